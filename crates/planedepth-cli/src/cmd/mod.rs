@@ -1,0 +1,7 @@
+//! One module per subcommand: its clap arguments and its run logic.
+
+pub mod eval;
+pub mod export_gt;
+pub mod info;
+pub mod infer;
+pub mod planes;

@@ -1,0 +1,19 @@
+//! planedepth-cli: the run logic of the `planedepth` binary (kept in a library so it is
+//! testable). I/O, the ONNX session, progress bars, parallel pipelines and error reporting
+//! live here; the geometry lives in `planedepth-core`.
+
+pub mod args;
+pub mod atomic;
+pub mod cmd;
+pub mod progress;
+
+/// Runs one parsed command line.
+pub fn run(cli: args::Cli) -> anyhow::Result<()> {
+    match cli.command {
+        args::Command::Planes(a) => cmd::planes::run(a),
+        args::Command::ExportGt(a) => cmd::export_gt::run(a),
+        args::Command::Eval(a) => cmd::eval::run(a),
+        args::Command::Infer(a) => cmd::infer::run(a),
+        args::Command::Info(a) => cmd::info::run(a),
+    }
+}

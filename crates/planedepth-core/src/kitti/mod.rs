@@ -1,0 +1,1 @@
+//! KITTI readers (to be written)
