@@ -1,1 +1,272 @@
-//! (to be written)
+//! NumPy `.npy` arrays as bytes: the exchange format of `export-gt`, `eval` and `infer`
+//! (monodepth2's `export_gt_depth.py` and PlaneDepth's `evaluate_depth_HR.py` store their
+//! ground truth and predictions with `np.save`/`np.savez`).
+//!
+//! Writing produces format version 1.0, little-endian `'<f4'`, C order, with the header padded
+//! to a multiple of 64 bytes as `numpy.lib.format` does. Reading accepts versions 1.0, 2.0 and
+//! 3.0 with `'<f4'` or `'<f8'` (converted to `f32`) in C order; anything else is an error
+//! naming `what`.
+
+use crate::{Error, Result};
+
+/// The magic string that starts every `.npy` file.
+pub const MAGIC: &[u8; 6] = b"\x93NUMPY";
+
+/// A decoded array: its shape and its values in C (row-major) order.
+#[derive(Debug, Clone, PartialEq)]
+pub struct NpyArray {
+    /// Dimensions, outermost first (`[]` for a 0-d scalar array).
+    pub shape: Vec<usize>,
+    /// `shape.iter().product()` values in C order.
+    pub data: Vec<f32>,
+}
+
+impl NpyArray {
+    /// Number of elements implied by the shape.
+    pub fn len(&self) -> usize {
+        self.data.len()
+    }
+
+    /// True when the array holds no elements.
+    pub fn is_empty(&self) -> bool {
+        self.data.is_empty()
+    }
+}
+
+fn parse_err(what: &str, msg: impl Into<String>) -> Error {
+    Error::Parse {
+        what: what.to_string(),
+        msg: msg.into(),
+    }
+}
+
+fn element_count(shape: &[usize]) -> Option<usize> {
+    shape.iter().try_fold(1usize, |acc, &d| acc.checked_mul(d))
+}
+
+/// Encodes `data` with shape `shape` as an NPY v1.0 file (`'<f4'`, C order), the bytes
+/// `np.save` would write for a float32 array.
+pub fn encode_f32(shape: &[usize], data: &[f32]) -> Result<Vec<u8>> {
+    let n = element_count(shape)
+        .ok_or_else(|| Error::Shape(format!("shape {shape:?} overflows the element count")))?;
+    if n != data.len() {
+        return Err(Error::Shape(format!(
+            "shape {shape:?} holds {n} values but {} were given",
+            data.len()
+        )));
+    }
+    let dims = match shape.len() {
+        0 => String::new(),
+        1 => format!("{},", shape[0]),
+        _ => shape
+            .iter()
+            .map(|d| d.to_string())
+            .collect::<Vec<_>>()
+            .join(", "),
+    };
+    let mut header = format!("{{'descr': '<f4', 'fortran_order': False, 'shape': ({dims}), }}");
+    // magic(6) + version(2) + header_len(2) + header + '\n' must be a multiple of 64.
+    let unpadded = 10 + header.len() + 1;
+    let pad = (64 - unpadded % 64) % 64;
+    header.extend(std::iter::repeat_n(' ', pad));
+    header.push('\n');
+    let header_len = u16::try_from(header.len())
+        .map_err(|_| Error::Shape(format!("shape {shape:?} needs a header over 64 KiB")))?;
+    let mut out = Vec::with_capacity(10 + header.len() + 4 * data.len());
+    out.extend_from_slice(MAGIC);
+    out.extend_from_slice(&[1, 0]);
+    out.extend_from_slice(&header_len.to_le_bytes());
+    out.extend_from_slice(header.as_bytes());
+    for v in data {
+        out.extend_from_slice(&v.to_le_bytes());
+    }
+    Ok(out)
+}
+
+/// The three header fields this module understands.
+struct Header {
+    descr: String,
+    fortran_order: bool,
+    shape: Vec<usize>,
+}
+
+/// A tiny parser for the Python dict literal of an NPY header.
+struct Lit<'a> {
+    s: &'a [u8],
+    i: usize,
+}
+
+impl<'a> Lit<'a> {
+    fn ws(&mut self) {
+        while self.i < self.s.len() && self.s[self.i].is_ascii_whitespace() {
+            self.i += 1;
+        }
+    }
+
+    fn eat(&mut self, c: u8) -> bool {
+        self.ws();
+        if self.s.get(self.i) == Some(&c) {
+            self.i += 1;
+            true
+        } else {
+            false
+        }
+    }
+
+    fn string(&mut self) -> Option<String> {
+        self.ws();
+        let q = *self.s.get(self.i)?;
+        if q != b'\'' && q != b'"' {
+            return None;
+        }
+        let start = self.i + 1;
+        let len = self.s.get(start..)?.iter().position(|&c| c == q)?;
+        self.i = start + len + 1;
+        String::from_utf8(self.s[start..start + len].to_vec()).ok()
+    }
+
+    fn word(&mut self) -> &'a [u8] {
+        self.ws();
+        let start = self.i;
+        while self.i < self.s.len() && (self.s[self.i].is_ascii_alphanumeric()) {
+            self.i += 1;
+        }
+        &self.s[start..self.i]
+    }
+
+    fn shape(&mut self) -> Option<Vec<usize>> {
+        if !self.eat(b'(') {
+            return None;
+        }
+        let mut dims = Vec::new();
+        loop {
+            if self.eat(b')') {
+                return Some(dims);
+            }
+            let w = self.word();
+            let w = w.strip_suffix(b"L").unwrap_or(w);
+            let d: usize = std::str::from_utf8(w).ok()?.parse().ok()?;
+            dims.push(d);
+            if !self.eat(b',') {
+                return self.eat(b')').then_some(dims);
+            }
+        }
+    }
+}
+
+fn parse_header(text: &[u8], what: &str) -> Result<Header> {
+    let bad = |m: &str| parse_err(what, format!("malformed .npy header: {m}"));
+    let mut p = Lit { s: text, i: 0 };
+    if !p.eat(b'{') {
+        return Err(bad("expected '{'"));
+    }
+    let (mut descr, mut fortran, mut shape) = (None, None, None);
+    loop {
+        if p.eat(b'}') {
+            break;
+        }
+        let key = p.string().ok_or_else(|| bad("expected a quoted key"))?;
+        if !p.eat(b':') {
+            return Err(bad("expected ':'"));
+        }
+        match key.as_str() {
+            "descr" => descr = Some(p.string().ok_or_else(|| bad("descr is not a string"))?),
+            "fortran_order" => {
+                fortran = Some(match p.word() {
+                    b"True" => true,
+                    b"False" => false,
+                    _ => return Err(bad("fortran_order is not True/False")),
+                })
+            }
+            "shape" => {
+                shape = Some(
+                    p.shape()
+                        .ok_or_else(|| bad("shape is not a tuple of ints"))?,
+                )
+            }
+            other => return Err(bad(&format!("unexpected key '{other}'"))),
+        }
+        if !p.eat(b',') {
+            if p.eat(b'}') {
+                break;
+            }
+            return Err(bad("expected ',' or '}'"));
+        }
+    }
+    Ok(Header {
+        descr: descr.ok_or_else(|| bad("missing 'descr'"))?,
+        fortran_order: fortran.ok_or_else(|| bad("missing 'fortran_order'"))?,
+        shape: shape.ok_or_else(|| bad("missing 'shape'"))?,
+    })
+}
+
+/// Decodes an `.npy` file holding a little-endian float32 (`'<f4'`) or float64 (`'<f8'`)
+/// array in C order; float64 values are rounded to `f32`. Errors name `what` (typically the
+/// file name or the `.npz` key) and say what is wrong: bad magic, unsupported version,
+/// dtype or order, malformed header, or a data size that does not match the shape.
+pub fn decode_f32(bytes: &[u8], what: &str) -> Result<NpyArray> {
+    if bytes.len() < 10 || &bytes[..6] != MAGIC {
+        return Err(parse_err(what, "not a .npy file (bad magic)"));
+    }
+    let (major, minor) = (bytes[6], bytes[7]);
+    let (header_len, start) = match major {
+        1 => (u16::from_le_bytes([bytes[8], bytes[9]]) as usize, 10usize),
+        2 | 3 => {
+            let b = bytes
+                .get(8..12)
+                .ok_or_else(|| parse_err(what, "truncated .npy header"))?;
+            (u32::from_le_bytes([b[0], b[1], b[2], b[3]]) as usize, 12)
+        }
+        _ => {
+            return Err(parse_err(
+                what,
+                format!("unsupported .npy version {major}.{minor}"),
+            ))
+        }
+    };
+    let end = start
+        .checked_add(header_len)
+        .filter(|&e| e <= bytes.len())
+        .ok_or_else(|| parse_err(what, "truncated .npy header"))?;
+    let header = parse_header(&bytes[start..end], what)?;
+    if header.fortran_order {
+        return Err(parse_err(what, "Fortran-order arrays are not supported"));
+    }
+    let itemsize = match header.descr.as_str() {
+        "<f4" => 4,
+        "<f8" => 8,
+        d => {
+            return Err(parse_err(
+                what,
+                format!("unsupported dtype '{d}' (expected '<f4' or '<f8')"),
+            ))
+        }
+    };
+    let n = element_count(&header.shape)
+        .ok_or_else(|| parse_err(what, format!("shape {:?} is too large", header.shape)))?;
+    let body = &bytes[end..];
+    if n.checked_mul(itemsize) != Some(body.len()) {
+        return Err(parse_err(
+            what,
+            format!(
+                "shape {:?} needs {} data bytes but the file has {}",
+                header.shape,
+                n.saturating_mul(itemsize),
+                body.len()
+            ),
+        ));
+    }
+    let data = if itemsize == 4 {
+        body.chunks_exact(4)
+            .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+            .collect()
+    } else {
+        body.chunks_exact(8)
+            .map(|c| f64::from_le_bytes([c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7]]) as f32)
+            .collect()
+    };
+    Ok(NpyArray {
+        shape: header.shape,
+        data,
+    })
+}

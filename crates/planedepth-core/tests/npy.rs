@@ -1,0 +1,108 @@
+//! `.npy` encoding/decoding: byte-exact agreement with `np.save` (numpy 2.4) and round trips.
+
+use planedepth_core::npy::{decode_f32, encode_f32, NpyArray};
+
+/// Header `np.save` writes for a (2, 3) float32 array, padded to 128 bytes in total.
+fn numpy_header(descr: &str, shape: &str) -> Vec<u8> {
+    let mut h = format!("{{'descr': '{descr}', 'fortran_order': False, 'shape': {shape}, }}");
+    while (10 + h.len() + 1) % 64 != 0 {
+        h.push(' ');
+    }
+    h.push('\n');
+    let mut out = b"\x93NUMPY\x01\x00".to_vec();
+    out.extend_from_slice(&(h.len() as u16).to_le_bytes());
+    out.extend_from_slice(h.as_bytes());
+    out
+}
+
+#[test]
+fn encode_matches_numpy_bytes() {
+    let data: Vec<f32> = (0..6).map(|i| i as f32).collect();
+    let bytes = encode_f32(&[2, 3], &data).unwrap();
+    // np.save(np.arange(6, dtype='<f4').reshape(2, 3)): 152 bytes, header "...(2, 3), }" + pad.
+    let mut expected = numpy_header("<f4", "(2, 3)");
+    assert_eq!(expected.len(), 128);
+    expected.extend_from_slice(&[
+        0, 0, 0, 0, 0, 0, 128, 63, 0, 0, 0, 64, 0, 0, 64, 64, 0, 0, 128, 64, 0, 0, 160, 64,
+    ]);
+    assert_eq!(bytes, expected);
+}
+
+#[test]
+fn encode_one_d_and_scalar_shapes() {
+    let b = encode_f32(&[3], &[1.0, 2.0, 3.0]).unwrap();
+    assert!(String::from_utf8_lossy(&b[10..128]).contains("'shape': (3,)"));
+    let s = encode_f32(&[], &[1.5]).unwrap();
+    assert!(String::from_utf8_lossy(&s[10..128]).contains("'shape': ()"));
+    assert_eq!(decode_f32(&s, "s").unwrap().data, vec![1.5]);
+    assert!(encode_f32(&[2, 2], &[1.0; 3]).is_err());
+}
+
+#[test]
+fn decode_numpy_f8_bytes() {
+    // np.save(np.array([0.5, -1.25, 3e-40], dtype='<f8'))
+    let mut bytes = numpy_header("<f8", "(3,)");
+    bytes.extend_from_slice(&[
+        0, 0, 0, 0, 0, 0, 224, 63, 0, 0, 0, 0, 0, 0, 244, 191, 107, 3, 51, 59, 57, 34, 186, 55,
+    ]);
+    let a = decode_f32(&bytes, "x.npy").unwrap();
+    assert_eq!(a.shape, vec![3]);
+    assert_eq!(a.data[0], 0.5);
+    assert_eq!(a.data[1], -1.25);
+    assert_eq!(a.data[2], 3e-40f64 as f32);
+}
+
+#[test]
+fn round_trip_various_shapes() {
+    for shape in [vec![0usize], vec![1, 1], vec![4, 5, 6], vec![375, 1242]] {
+        let n: usize = shape.iter().product();
+        let data: Vec<f32> = (0..n).map(|i| (i as f32 * 0.37).sin() * 80.0).collect();
+        let bytes = encode_f32(&shape, &data).unwrap();
+        assert_eq!((bytes.len() - 4 * n) % 64, 0);
+        let back = decode_f32(&bytes, "rt").unwrap();
+        assert_eq!(back, NpyArray { shape, data });
+    }
+}
+
+#[test]
+fn decode_accepts_version_2_and_reordered_keys() {
+    let h = "{'shape': (2,), 'fortran_order': False, 'descr': '<f4'}\n";
+    let mut b = b"\x93NUMPY\x02\x00".to_vec();
+    b.extend_from_slice(&(h.len() as u32).to_le_bytes());
+    b.extend_from_slice(h.as_bytes());
+    b.extend_from_slice(&2.0f32.to_le_bytes());
+    b.extend_from_slice(&(-3.0f32).to_le_bytes());
+    assert_eq!(decode_f32(&b, "v2").unwrap().data, vec![2.0, -3.0]);
+}
+
+fn err(bytes: &[u8]) -> String {
+    decode_f32(bytes, "bad.npy").unwrap_err().to_string()
+}
+
+#[test]
+fn decode_errors_name_the_input_and_problem() {
+    let good = encode_f32(&[2, 2], &[1.0; 4]).unwrap();
+    assert!(err(b"hello").contains("bad.npy: not a .npy file"));
+    assert!(err(&good[..good.len() - 1]).contains("needs 16 data bytes but the file has 15"));
+    let mut v9 = good.clone();
+    v9[6] = 9;
+    assert!(err(&v9).contains("unsupported .npy version 9.0"));
+    let swap = |from: &str, to: &str| {
+        let s = String::from_utf8_lossy(&good[10..128]).replace(from, to);
+        let mut b = good[..10].to_vec();
+        b.extend_from_slice(s.as_bytes());
+        b.extend_from_slice(&good[128..]);
+        b
+    };
+    assert!(err(&swap("<f4", "<i4")).contains("unsupported dtype '<i4'"));
+    assert!(err(&swap("<f4", ">f4")).contains("unsupported dtype '>f4'"));
+    assert!(err(&swap("False", "True ")).contains("Fortran-order"));
+    assert!(err(&swap("(2, 2)", "(2, x)")).contains("malformed .npy header"));
+    assert!(err(&swap("(2, 2)", "(99999999999999999999, 2)")).contains("malformed"));
+    let huge = swap("(2, 2)", "(4294967296, 4294967296)");
+    assert!(err(&huge).contains("too large"));
+    let mut short_hdr = good.clone();
+    short_hdr[8] = 255;
+    short_hdr.truncate(100);
+    assert!(err(&short_hdr).contains("truncated .npy header"));
+}
