@@ -1,0 +1,113 @@
+"""Atomic checkpoints (CONTRACTS.md): one torch.save dict per file, written temp + rename."""
+
+from __future__ import annotations
+
+import os
+import random
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from torch import nn
+
+from .config import Config
+
+#: Bumped when the checkpoint layout changes.
+CHECKPOINT_VERSION = 1
+
+
+def unwrap(model: nn.Module) -> nn.Module:
+    """The bare module under DistributedDataParallel (or the model itself)."""
+    return model.module if hasattr(model, "module") else model
+
+
+def rng_state() -> dict[str, Any]:
+    """Python, numpy and torch (CPU and CUDA) generator states."""
+    state: dict[str, Any] = {
+        "python": random.getstate(),
+        "numpy": np.random.get_state(),
+        "torch": torch.get_rng_state(),
+    }
+    if torch.cuda.is_available():
+        state["cuda"] = torch.cuda.get_rng_state_all()
+    return state
+
+
+def set_rng_state(state: dict[str, Any]) -> None:
+    """Restore what `rng_state` captured."""
+    random.setstate(state["python"])
+    np.random.set_state(state["numpy"])
+    torch.set_rng_state(state["torch"])
+    if "cuda" in state and torch.cuda.is_available():
+        torch.cuda.set_rng_state_all(state["cuda"])
+
+
+def save_checkpoint(
+    path: str | os.PathLike[str],
+    model: nn.Module,
+    cfg: Config,
+    *,
+    stage: int | None = None,
+    step: int = 0,
+    epoch: int = 0,
+    optimizer: torch.optim.Optimizer | None = None,
+    scheduler: Any = None,
+    rng: dict[str, Any] | None = None,
+    extra: dict[str, Any] | None = None,
+) -> Path:
+    """Write the checkpoint dict to `path` atomically (a crash leaves the old file intact)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    state = {
+        "model": {k: v.detach().cpu() for k, v in unwrap(model).state_dict().items()},
+        "config": cfg.to_dict(),
+        "stage": cfg.stage if stage is None else stage,
+        "step": step,
+        "epoch": epoch,
+        "optimizer": optimizer.state_dict() if optimizer is not None else None,
+        "scheduler": scheduler.state_dict() if scheduler is not None else None,
+        "rng": rng if rng is not None else rng_state(),
+        "version": CHECKPOINT_VERSION,
+    }
+    if extra:
+        state.update(extra)
+    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            torch.save(state, f)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def load_checkpoint(path: str | os.PathLike[str], map_location: str = "cpu") -> dict[str, Any]:
+    """Read a checkpoint dict, with a clear error naming the file when it is not one."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"checkpoint {path} not found")
+    try:
+        state = torch.load(path, map_location=map_location, weights_only=False)
+    except Exception as e:  # noqa: BLE001 - torch raises many types for corrupt files
+        raise ValueError(f"checkpoint {path}: cannot be read ({e})") from e
+    if not isinstance(state, dict) or "model" not in state or "config" not in state:
+        raise ValueError(f"checkpoint {path}: not a planedepth_train checkpoint (no model/config)")
+    return state
+
+
+def model_from_checkpoint(path: str | os.PathLike[str]) -> tuple[nn.Module, Config, dict[str, Any]]:
+    """`(model.eval(), cfg, meta)`; meta holds stage, step, epoch and version."""
+    from .models import build_model
+
+    state = load_checkpoint(path)
+    cfg = Config.from_dict(state["config"])
+    cfg.pretrained = ""  # the weights come from the checkpoint
+    model = build_model(cfg)
+    model.load_state_dict(state["model"])
+    meta = {k: state.get(k) for k in ("stage", "step", "epoch", "version")}
+    return model.eval(), cfg, meta

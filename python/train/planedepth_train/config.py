@@ -1,0 +1,214 @@
+"""One configuration object for model, planes, data, losses and schedule.
+
+`Config.preset("tiny" | "paper")` gives the two model presets; `Config.stage(k)` applies the
+stage presets of the paper's training strategy (Sec. 4.1, supplement Sec. 3.1):
+
+- stage 1: 640x192, random resize-crop, lr 1e-4, milestones [30, 40], 50 epochs.
+- stage 2: 1280x384 "HR" finetune, no crop, lr 2.5e-5, 1 epoch.
+- stage 3 (self-distillation) is left to its own module; `stage=3` only sets its schedule.
+
+Key=value overrides (`lr=5e-5 milestones=10,20 use_denseaspp=false`) are parsed against the
+field types, so a misspelt key or a bad value is a clear error.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, fields
+from typing import Any, Iterable
+
+#: KITTI stereo baseline in metres (official STEREO_SCALE_FACTOR 5.4 x 0.1).
+KITTI_BASELINE_M = 0.54
+#: Normalised focal lengths of the KITTI intrinsics used by monodepth2 / PlaneDepth.
+KITTI_FX_NORM = 0.58
+KITTI_FY_NORM = 1.92
+
+
+class ConfigError(ValueError):
+    """A bad preset name, override key or override value."""
+
+
+@dataclass
+class Config:
+    """Everything that defines a PlaneDepth run. Field names are a contract (CONTRACTS.md)."""
+
+    name: str = "paper"
+    # --- network (official `ResnetEncoder`, `DepthDecoder`) ---
+    encoder_layers: int = 50
+    use_denseaspp: bool = True
+    use_npe: bool = True
+    num_ep: int = 8
+    dec_channels: tuple[int, ...] = (16, 32, 64, 128, 256)
+    plane_residual: bool = True
+    pretrained: str = ""  # path of a torchvision ImageNet ResNet state_dict ("" = random init)
+    # --- input size ---
+    width: int = 640
+    height: int = 192
+    # --- planes (paper Eq. 2-3; official defaults) ---
+    n_vertical: int = 49
+    d_min: float = 2.0  # pixel disparity at `width`
+    d_max: float = 300.0
+    n_ground: int = 14
+    h_min: float = 1.0  # camera height in metres
+    h_max: float = 2.0
+    baseline: float = KITTI_BASELINE_M
+    # --- data ---
+    do_crop: bool = True  # stage 1 random resize-crop; False = whole frame resized (stages 2/3)
+    scale_min: float = 0.75
+    scale_max: float = 1.5
+    color_aug: bool = True
+    lr_flip: bool = True  # dataset-level l/r swap-and-mirror, p = 0.5
+    flip_right: bool = True  # half of every batch is the mirrored pair
+    num_workers: int = 0
+    # --- losses ---
+    photometric: str = "mll"  # "mll" (paper) | "l1" (composite-image L1 baseline)
+    planes: str = "orthogonal"  # "orthogonal" | "vertical-only"
+    vgg_weights: str = ""  # path of a torchvision VGG19 state_dict ("" = perceptual loss off)
+    lambda_pc: float = 0.1
+    lambda_smooth: float = 0.04
+    smooth_gamma: float = 2.0
+    smooth_border: float = 0.2
+    # --- schedule ---
+    stage: int = 1
+    batch_size: int = 8  # global batch, mirrored half included
+    lr: float = 1e-4
+    beta1: float = 0.5
+    beta2: float = 0.999
+    epochs: int = 50
+    steps: int = 0  # > 0: stop after this many optimiser steps (overrides epochs)
+    milestones: tuple[int, ...] = (30, 40)  # epochs, integers (never strings)
+    lr_gamma: float = 0.5
+    seed: int = 1
+    # --- bookkeeping ---
+    ckpt_every: int = 200  # steps between atomic checkpoints (and one at every epoch end)
+    log_every: int = 10
+    val_every: int = 0  # steps between validations (0 = at every epoch end only)
+    val_max: int = 200  # validate on at most this many lines of the val split
+    init_from: str = ""  # checkpoint whose weights start this stage (e.g. stage 1 -> stage 2)
+    debug_kill_at: int = 0  # tests only: SIGKILL this process right after this step
+
+    # ------------------------------------------------------------------ presets
+    @staticmethod
+    def preset(name: str) -> "Config":
+        """The `tiny` (CPU, ResNet-18, no DenseASPP) or `paper` (ResNet-50-A) preset."""
+        if name == "paper":
+            return Config(name="paper")
+        if name == "tiny":
+            return Config(
+                name="tiny",
+                encoder_layers=18,
+                use_denseaspp=False,
+                batch_size=4,
+                epochs=20,
+                milestones=(12, 16),
+                lr=2e-4,
+                ckpt_every=100,
+            )
+        raise ConfigError(f"unknown config preset {name!r} (expected 'tiny' or 'paper')")
+
+    def with_stage(self, stage: int) -> "Config":
+        """Apply a stage preset (1 = resize-crop, 2 = high-resolution finetune, 3 = SD schedule)."""
+        c = dataclasses.replace(self, stage=stage)
+        if stage == 1:
+            return c
+        if stage == 2:
+            c.width, c.height = 2 * self.width, 2 * self.height
+            c.do_crop = False
+            c.lr = self.lr / 4.0
+            c.epochs = 1
+            c.milestones = ()
+            return c
+        if stage == 3:
+            c.width, c.height = 2 * self.width, 2 * self.height
+            c.do_crop = False
+            c.flip_right = False
+            c.batch_size = max(1, self.batch_size // 2)
+            c.lr = self.lr / 5.0
+            c.epochs = 10
+            c.milestones = (5,)
+            return c
+        raise ConfigError(f"unknown stage {stage} (expected 1, 2 or 3)")
+
+    # -------------------------------------------------------------- derived
+    @property
+    def n_planes(self) -> int:
+        """N = vertical + ground planes actually used (ground off for `planes=vertical-only`)."""
+        return self.n_vertical + self.n_ground_used
+
+    @property
+    def n_ground_used(self) -> int:
+        """Ground planes in use (0 under the `vertical-only` ablation)."""
+        return 0 if self.planes == "vertical-only" else self.n_ground
+
+    def validate(self) -> "Config":
+        """Raise ConfigError on inconsistent values; return self."""
+        if self.encoder_layers not in (18, 34, 50, 101, 152):
+            raise ConfigError(f"encoder_layers must be 18/34/50/101/152, got {self.encoder_layers}")
+        if self.width % 32 or self.height % 32:
+            raise ConfigError(f"width/height must be multiples of 32, got {self.width}x{self.height}")
+        if self.photometric not in ("mll", "l1"):
+            raise ConfigError(f"photometric must be 'mll' or 'l1', got {self.photometric!r}")
+        if self.planes not in ("orthogonal", "vertical-only"):
+            raise ConfigError(f"planes must be 'orthogonal' or 'vertical-only', got {self.planes!r}")
+        if self.n_vertical < 2 or not 0 < self.d_min < self.d_max:
+            raise ConfigError("need n_vertical >= 2 and 0 < d_min < d_max")
+        if self.n_ground_used == 1 or (self.n_ground_used and not 0 < self.h_min < self.h_max):
+            raise ConfigError("need n_ground = 0 or >= 2, and 0 < h_min < h_max")
+        if self.batch_size < 1 or (self.flip_right and self.batch_size % 2):
+            raise ConfigError(f"batch_size must be >= 1 (even with flip_right), got {self.batch_size}")
+        if not 0 < self.scale_min <= self.scale_max:
+            raise ConfigError("need 0 < scale_min <= scale_max")
+        return self
+
+    # --------------------------------------------------------- (de)serialise
+    def to_dict(self) -> dict[str, Any]:
+        """Plain JSON-able dict (tuples become lists)."""
+        d = dataclasses.asdict(self)
+        return {k: list(v) if isinstance(v, tuple) else v for k, v in d.items()}
+
+    @staticmethod
+    def from_dict(d: dict[str, Any]) -> "Config":
+        """Inverse of `to_dict`; unknown keys are an error, missing keys take defaults."""
+        known = {f.name: f for f in fields(Config)}
+        unknown = sorted(set(d) - set(known))
+        if unknown:
+            raise ConfigError(f"unknown config keys {unknown}")
+        kwargs = {k: tuple(v) if isinstance(v, list) else v for k, v in d.items()}
+        return Config(**kwargs)
+
+    def override(self, items: Iterable[str]) -> "Config":
+        """Apply `key=value` strings, parsed by the field's type."""
+        c = dataclasses.replace(self)
+        known = {f.name: f for f in fields(Config)}
+        for item in items:
+            if "=" not in item:
+                raise ConfigError(f"override {item!r} is not key=value")
+            key, raw = item.split("=", 1)
+            key = key.strip().replace("-", "_")
+            if key not in known:
+                raise ConfigError(f"unknown config key {key!r} in override {item!r}")
+            setattr(c, key, _parse(raw.strip(), getattr(self, key), key))
+        return c
+
+
+def _parse(raw: str, current: Any, key: str) -> Any:
+    try:
+        if isinstance(current, bool):
+            low = raw.lower()
+            if low in ("1", "true", "yes", "on"):
+                return True
+            if low in ("0", "false", "no", "off"):
+                return False
+            raise ValueError("expected true/false")
+        if isinstance(current, int):
+            return int(raw)
+        if isinstance(current, float):
+            return float(raw)
+        if isinstance(current, tuple):
+            if raw in ("", "[]", "()"):
+                return ()
+            return tuple(int(v) for v in raw.strip("[]()").split(",") if v.strip())
+        return raw
+    except ValueError as e:
+        raise ConfigError(f"bad value {raw!r} for {key} ({type(current).__name__}): {e}") from e
+

@@ -1,0 +1,58 @@
+"""Output heads: plane logits, Laplace scales and per-image plane residuals."""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+
+class Conv3x3(nn.Module):
+    """Reflection-padded 3x3 convolution (monodepth2 `Conv3x3`)."""
+
+    def __init__(self, in_ch: int, out_ch: int) -> None:
+        super().__init__()
+        self.pad = nn.ReflectionPad2d(1)
+        self.conv = nn.Conv2d(in_ch, out_ch, 3)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.conv(self.pad(x))
+
+
+class ConvBlock(nn.Module):
+    """Conv3x3 + ELU (monodepth2 `ConvBlock`)."""
+
+    def __init__(self, in_ch: int, out_ch: int) -> None:
+        super().__init__()
+        self.conv = Conv3x3(in_ch, out_ch)
+        self.act = nn.ELU(inplace=True)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.act(self.conv(x))
+
+
+class PlaneHeads(nn.Module):
+    """`dispconv` (raw logits), `sigmaconv` (sigmoid, clamp [0.01, 1]) and `residualconv`.
+
+    The residual head is Conv1x1 -> global average pool -> Conv1x1 -> sigmoid - 0.5: one offset
+    per plane and image, in (-0.5, 0.5), added to the plane index (paper Eq. 2-3, r_i).
+    """
+
+    def __init__(self, in_ch: int, n_planes: int, residual: bool = True) -> None:
+        super().__init__()
+        self.n_planes = n_planes
+        self.dispconv = Conv3x3(in_ch, n_planes)
+        self.sigmaconv = Conv3x3(in_ch, n_planes)
+        self.residual = residual
+        if residual:
+            self.residualconv = nn.Sequential(
+                nn.Conv2d(in_ch, in_ch, 1), nn.AdaptiveAvgPool2d(1), nn.Conv2d(in_ch, n_planes, 1)
+            )
+
+    def forward(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        logits = self.dispconv(x)
+        sigma = torch.sigmoid(self.sigmaconv(x)).clamp(0.01, 1.0)
+        if self.residual:
+            residual = torch.sigmoid(self.residualconv(x)).flatten(1) - 0.5
+        else:
+            residual = x.new_zeros(x.shape[0], self.n_planes)
+        return logits, sigma, residual
