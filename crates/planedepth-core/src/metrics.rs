@@ -1,1 +1,283 @@
-//! (to be written)
+//! The Eigen depth-evaluation protocol of monodepth2's `evaluate_depth.py` and PlaneDepth's
+//! `evaluate_depth_HR.py` (official-implementation.md §9), per image:
+//!
+//! 1. the prediction's disparity (its inverse, for depth predictions) is resized to the
+//!    ground-truth size with [`crate::resize::resize_bilinear`] (`cv2.resize`, `INTER_LINEAR`);
+//! 2. depth = 1/disp, times `baseline·fx_norm·W` for pixel disparities at prediction width `W`
+//!    (PlaneDepth: `0.1·0.58·W/disp × 5.4`);
+//! 3. mask = `min < gt < max`, and for [`Crop::Eigen`] the Garg/Eigen crop;
+//! 4. optional median scaling `median(gt)/median(pred)` over the mask;
+//! 5. the prediction is clipped to `[min, max]`;
+//! 6. `compute_errors`: abs_rel, sq_rel, rmse, rmse_log, a1, a2, a3.
+//!
+//! The summary is the mean over images. Per-pixel depths are `f32` as in the official code;
+//! the scaling, clipping and error sums are `f64`.
+
+use serde::{Deserialize, Serialize};
+
+use crate::resize::resize_bilinear;
+use crate::{Error, Result};
+
+/// Which region of the ground truth is evaluated.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Crop {
+    /// Garg/Eigen crop: rows `[⌊0.40810811·H⌋, ⌊0.99189189·H⌋)`, columns
+    /// `[⌊0.03594771·W⌋, ⌊0.96405229·W⌋)` (monodepth2 `--eval_split eigen`).
+    Eigen,
+    /// The whole image.
+    None,
+}
+
+/// What the prediction arrays hold.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PredKind {
+    /// Metric depth in metres.
+    Depth,
+    /// Disparity in pixels at the prediction's own width (PlaneDepth's stereo evaluation).
+    Disparity,
+}
+
+/// Protocol settings (defaults: PlaneDepth's `eval.sh`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EvalOptions {
+    /// Depth or disparity predictions.
+    pub pred_kind: PredKind,
+    /// Evaluated region.
+    pub crop: Crop,
+    /// `MIN_DEPTH` (1e-3).
+    pub min_depth: f64,
+    /// `MAX_DEPTH` (80).
+    pub max_depth: f64,
+    /// Per-image median scaling (monodepth2's monocular evaluation; off for stereo).
+    pub median_scaling: bool,
+    /// Stereo baseline in metres (KITTI: 0.54).
+    pub baseline: f64,
+    /// Normalised focal length fx/W (KITTI: 0.58).
+    pub fx_norm: f64,
+}
+
+impl Default for EvalOptions {
+    fn default() -> Self {
+        EvalOptions {
+            pred_kind: PredKind::Depth,
+            crop: Crop::Eigen,
+            min_depth: 1e-3,
+            max_depth: 80.0,
+            median_scaling: false,
+            baseline: 0.54,
+            fx_norm: 0.58,
+        }
+    }
+}
+
+/// The seven standard errors (monodepth2 `compute_errors`), for one image or averaged.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct Errors {
+    /// mean(|gt − pred| / gt)
+    pub abs_rel: f64,
+    /// mean((gt − pred)² / gt)
+    pub sq_rel: f64,
+    /// sqrt(mean((gt − pred)²))
+    pub rmse: f64,
+    /// sqrt(mean((ln gt − ln pred)²))
+    pub rmse_log: f64,
+    /// fraction with max(gt/pred, pred/gt) < 1.25
+    pub a1: f64,
+    /// … < 1.25²
+    pub a2: f64,
+    /// … < 1.25³
+    pub a3: f64,
+}
+
+/// The result for one image.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ImageResult {
+    /// The errors over the mask.
+    pub errors: Errors,
+    /// Number of evaluated pixels.
+    pub n_pixels: usize,
+    /// The median-scaling ratio applied (1 without `--median-scaling`).
+    pub scale: f64,
+}
+
+/// The Garg/Eigen crop `(row0, row1, col0, col1)` (half-open) for an `h × w` ground truth,
+/// `np.array([0.40810811·h, 0.99189189·h, 0.03594771·w, 0.96405229·w]).astype(np.int32)`.
+pub fn eigen_crop(h: usize, w: usize) -> (usize, usize, usize, usize) {
+    let (h, w) = (h as f64, w as f64);
+    (
+        (0.40810811 * h) as usize,
+        (0.99189189 * h) as usize,
+        (0.03594771 * w) as usize,
+        (0.96405229 * w) as usize,
+    )
+}
+
+/// monodepth2's `compute_errors(gt, pred)` over matched `f64` values (non-empty, positive).
+pub fn compute_errors(gt: &[f64], pred: &[f64]) -> Errors {
+    let n = gt.len() as f64;
+    let mut e = Errors::default();
+    let (mut sq, mut sq_log) = (0.0, 0.0);
+    for (&g, &p) in gt.iter().zip(pred) {
+        let thresh = (g / p).max(p / g);
+        e.a1 += f64::from(u8::from(thresh < 1.25));
+        e.a2 += f64::from(u8::from(thresh < 1.25 * 1.25));
+        e.a3 += f64::from(u8::from(thresh < 1.25 * 1.25 * 1.25));
+        let d = g - p;
+        sq += d * d;
+        let dl = g.ln() - p.ln();
+        sq_log += dl * dl;
+        e.abs_rel += d.abs() / g;
+        e.sq_rel += d * d / g;
+    }
+    Errors {
+        abs_rel: e.abs_rel / n,
+        sq_rel: e.sq_rel / n,
+        rmse: (sq / n).sqrt(),
+        rmse_log: (sq_log / n).sqrt(),
+        a1: e.a1 / n,
+        a2: e.a2 / n,
+        a3: e.a3 / n,
+    }
+}
+
+/// `np.median` of `f64` values (mean of the two middle values for an even count).
+pub fn median(values: &mut [f64]) -> f64 {
+    let n = values.len();
+    if n == 0 {
+        return f64::NAN;
+    }
+    let (_, &mut hi, _) = values.select_nth_unstable_by(n / 2, f64::total_cmp);
+    if n % 2 == 1 {
+        hi
+    } else {
+        let lo = values[..n / 2]
+            .iter()
+            .copied()
+            .fold(f64::NEG_INFINITY, f64::max);
+        (lo + hi) / 2.0
+    }
+}
+
+fn invalid(what: &str, msg: String) -> Error {
+    Error::InvalidValue {
+        what: what.to_string(),
+        msg,
+    }
+}
+
+/// A borrowed row-major `height × width` image.
+#[derive(Debug, Clone, Copy)]
+pub struct ImageRef<'a> {
+    /// `width * height` values.
+    pub data: &'a [f32],
+    /// Columns.
+    pub width: usize,
+    /// Rows.
+    pub height: usize,
+}
+
+/// Evaluates one prediction (`pred_h × pred_w`) against one ground truth (`gt_h × gt_w`,
+/// metres, 0 = missing) with the protocol in the module doc. `what` names the image in
+/// errors: a NaN, infinite or non-positive predicted depth inside the mask, or a mask with
+/// no valid ground-truth pixel, is an error (never skipped).
+pub fn evaluate_image(
+    gt: ImageRef<'_>,
+    pred: ImageRef<'_>,
+    opts: &EvalOptions,
+    what: &str,
+) -> Result<ImageResult> {
+    let (gt_w, gt_h, pred_w, pred_h) = (gt.width, gt.height, pred.width, pred.height);
+    let (gt, pred) = (gt.data, pred.data);
+    if gt_w.checked_mul(gt_h) != Some(gt.len()) {
+        return Err(Error::Shape(format!(
+            "{what}: {} ground-truth values for {gt_w}x{gt_h}",
+            gt.len()
+        )));
+    }
+    let disp: Vec<f32> = match opts.pred_kind {
+        PredKind::Depth => pred.iter().map(|&d| 1.0 / d).collect(),
+        PredKind::Disparity => pred.to_vec(),
+    };
+    let disp = resize_bilinear(&disp, pred_w, pred_h, gt_w, gt_h)
+        .map_err(|e| invalid(what, format!("prediction: {e}")))?;
+    let factor = match opts.pred_kind {
+        PredKind::Depth => None,
+        PredKind::Disparity => Some((opts.baseline * opts.fx_norm * pred_w as f64) as f32),
+    };
+    let (r0, r1, c0, c1) = match opts.crop {
+        Crop::Eigen => eigen_crop(gt_h, gt_w),
+        Crop::None => (0, gt_h, 0, gt_w),
+    };
+    let (mut g, mut p) = (Vec::new(), Vec::new());
+    for r in r0..r1.min(gt_h) {
+        for c in c0..c1.min(gt_w) {
+            let i = r * gt_w + c;
+            let gv = gt[i] as f64;
+            if !(gv > opts.min_depth && gv < opts.max_depth) {
+                continue;
+            }
+            let inv = 1.0 / disp[i];
+            let d = match factor {
+                Some(f) => inv * f,
+                None => inv,
+            };
+            if !(d.is_finite() && d > 0.0) {
+                return Err(invalid(
+                    what,
+                    format!("predicted depth {d} at row {r}, column {c} (inside the evaluation mask) is not finite and positive"),
+                ));
+            }
+            g.push(gv);
+            p.push(d as f64);
+        }
+    }
+    if g.is_empty() {
+        return Err(invalid(
+            what,
+            "no ground-truth pixel inside the evaluation mask".to_string(),
+        ));
+    }
+    let scale = if opts.median_scaling {
+        let mg = median(&mut g.clone());
+        let mp = median(&mut p.clone());
+        mg / mp
+    } else {
+        1.0
+    };
+    for v in &mut p {
+        *v = (*v * scale).clamp(opts.min_depth, opts.max_depth);
+    }
+    Ok(ImageResult {
+        errors: compute_errors(&g, &p),
+        n_pixels: g.len(),
+        scale,
+    })
+}
+
+/// The mean over images (`np.array(errors).mean(0)`), with the number of images and pixels.
+pub fn mean_errors(results: &[ImageResult]) -> (Errors, usize, usize) {
+    let n = results.len().max(1) as f64;
+    let mut m = Errors::default();
+    let mut px = 0;
+    for r in results {
+        let e = &r.errors;
+        m.abs_rel += e.abs_rel;
+        m.sq_rel += e.sq_rel;
+        m.rmse += e.rmse;
+        m.rmse_log += e.rmse_log;
+        m.a1 += e.a1;
+        m.a2 += e.a2;
+        m.a3 += e.a3;
+        px += r.n_pixels;
+    }
+    let e = Errors {
+        abs_rel: m.abs_rel / n,
+        sq_rel: m.sq_rel / n,
+        rmse: m.rmse / n,
+        rmse_log: m.rmse_log / n,
+        a1: m.a1 / n,
+        a2: m.a2 / n,
+        a3: m.a3 / n,
+    };
+    (e, results.len(), px)
+}

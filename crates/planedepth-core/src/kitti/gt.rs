@@ -1,0 +1,162 @@
+//! Ground-truth depth maps for the Eigen split, exactly as monodepth2's
+//! `generate_depth_map(calib_dir, velo_filename, cam, vel_depth=True)` builds them (used by
+//! PlaneDepth's `splits/eigen_raw/export_gt_depth.py`), plus the improved (annotated) 16-bit
+//! PNG ground truth (`splits/eigen_improved/prepare_groundtruth.py`).
+
+use super::calib::Calib;
+use super::split::Side;
+use crate::{Error, Result};
+
+/// A dense depth map in metres, row-major `[row][col]`; 0 = no measurement.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DepthMap {
+    /// Columns.
+    pub width: usize,
+    /// Rows.
+    pub height: usize,
+    /// `width * height` depths.
+    pub data: Vec<f32>,
+}
+
+/// The velodyne → image projection of one camera: `P_velo2im = P_rect_0c · R_rect_00 ·
+/// [R|T]` (3×4) and the rectified image size `S_rect_0c`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct VeloProjection {
+    /// The 3×4 projection matrix, row-major.
+    pub p: [[f64; 4]; 3],
+    /// Image width from `S_rect_0c` (truncated to an integer, as `astype(np.int32)`).
+    pub width: usize,
+    /// Image height from `S_rect_0c`.
+    pub height: usize,
+}
+
+/// Largest accepted `S_rect` side, so a corrupt calibration cannot request a huge buffer.
+const MAX_SIDE: f64 = 65_535.0;
+
+fn matmul(a: &[[f64; 4]], b: &[[f64; 4]; 4]) -> Vec<[f64; 4]> {
+    a.iter()
+        .map(|row| {
+            let mut out = [0.0; 4];
+            for (j, o) in out.iter_mut().enumerate() {
+                *o = (0..4).fold(0.0, |s, k| s + row[k] * b[k][j]);
+            }
+            out
+        })
+        .collect()
+}
+
+impl VeloProjection {
+    /// Builds the projection of `side`'s camera from the two calibration files: keys `R`
+    /// (9) and `T` (3) of `calib_velo_to_cam.txt`; `R_rect_00` (9), `P_rect_0c` (12) and
+    /// `S_rect_0c` (2) of `calib_cam_to_cam.txt` (c = 2 for `l`, 3 for `r`). A missing key is
+    /// an error naming the file and the key.
+    pub fn from_calib(cam_to_cam: &Calib, velo_to_cam: &Calib, side: Side) -> Result<Self> {
+        let c = side.camera();
+        let r = velo_to_cam.numbers("R", 9)?;
+        let t = velo_to_cam.numbers("T", 3)?;
+        let r_rect = cam_to_cam.numbers("R_rect_00", 9)?;
+        let p_rect = cam_to_cam.numbers(&format!("P_rect_0{c}"), 12)?;
+        let s_key = format!("S_rect_0{c}");
+        let s = cam_to_cam.numbers(&s_key, 2)?;
+        let side_len = |v: f64| -> Result<usize> {
+            if (1.0..=MAX_SIDE).contains(&v) {
+                Ok(v as usize)
+            } else {
+                Err(Error::Parse {
+                    what: cam_to_cam.what.clone(),
+                    msg: format!("`{s_key}` image size {v} is not in [1, {MAX_SIDE}]"),
+                })
+            }
+        };
+        let (width, height) = (side_len(s[0])?, side_len(s[1])?);
+        let mut velo2cam = [[0.0; 4]; 4];
+        let mut cam2rect = [[0.0; 4]; 4];
+        for i in 0..3 {
+            for j in 0..3 {
+                velo2cam[i][j] = r[3 * i + j];
+                cam2rect[i][j] = r_rect[3 * i + j];
+            }
+            velo2cam[i][3] = t[i];
+        }
+        velo2cam[3][3] = 1.0;
+        cam2rect[3][3] = 1.0;
+        let p: Vec<[f64; 4]> = (0..3)
+            .map(|i| {
+                [
+                    p_rect[4 * i],
+                    p_rect[4 * i + 1],
+                    p_rect[4 * i + 2],
+                    p_rect[4 * i + 3],
+                ]
+            })
+            .collect();
+        let pr = matmul(&p, &cam2rect);
+        let m = matmul(&pr, &velo2cam);
+        Ok(VeloProjection {
+            p: [m[0], m[1], m[2]],
+            width,
+            height,
+        })
+    }
+}
+
+/// Projects velodyne points into a depth map with monodepth2's `generate_depth_map`
+/// semantics (`vel_depth=True`): points with x < 0 are dropped; `(u, v) = (X/Z, Y/Z)` of
+/// `P_velo2im · [x y z 1]`; the pixel is `round(u) − 1, round(v) − 1` (`np.round`: half to
+/// even); only `0 ≤ u < W`, `0 ≤ v < H` are kept; the depth is the forward distance `x`;
+/// where several points hit one pixel the smallest depth wins; negative depths become 0.
+pub fn velodyne_depth_map(proj: &VeloProjection, points: &[[f32; 4]]) -> DepthMap {
+    let (w, h) = (proj.width, proj.height);
+    let mut data = vec![f32::INFINITY; w * h];
+    let m = &proj.p;
+    for pt in points {
+        // `x >= 0` is false for NaN too.
+        if pt[0].is_nan() || pt[0] < 0.0 {
+            continue;
+        }
+        let v = [pt[0] as f64, pt[1] as f64, pt[2] as f64, 1.0];
+        let row = |i: usize| m[i][0] * v[0] + m[i][1] * v[1] + m[i][2] * v[2] + m[i][3] * v[3];
+        let z = row(2);
+        let u = (row(0) / z).round_ties_even() - 1.0;
+        let vv = (row(1) / z).round_ties_even() - 1.0;
+        // Comparisons are false for NaN, so points behind the camera plane drop out too.
+        if u >= 0.0 && vv >= 0.0 && u < w as f64 && vv < h as f64 {
+            let idx = vv as usize * w + u as usize;
+            if pt[0] < data[idx] {
+                data[idx] = pt[0];
+            }
+        }
+    }
+    for d in &mut data {
+        if *d == f32::INFINITY || *d < 0.0 {
+            *d = 0.0;
+        }
+    }
+    DepthMap {
+        width: w,
+        height: h,
+        data,
+    }
+}
+
+/// Converts a decoded 16-bit KITTI depth PNG (`proj_depth/groundtruth/image_0c/*.png`) to
+/// metres: `depth = value / scale`, 0 = invalid. KITTI's devkit uses `scale = 256`;
+/// PlaneDepth's `prepare_groundtruth.py` divides by 255 (official-implementation.md §9).
+pub fn improved_depth(values: &[u16], width: usize, height: usize, scale: f32) -> Result<DepthMap> {
+    if !(scale.is_finite() && scale > 0.0) {
+        return Err(Error::InvalidArgument(format!(
+            "PNG depth scale must be positive, got {scale}"
+        )));
+    }
+    if width.checked_mul(height) != Some(values.len()) {
+        return Err(Error::Shape(format!(
+            "{} PNG values for a {width}x{height} image",
+            values.len()
+        )));
+    }
+    Ok(DepthMap {
+        width,
+        height,
+        data: values.iter().map(|&v| v as f32 / scale).collect(),
+    })
+}
