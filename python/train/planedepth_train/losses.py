@@ -1,0 +1,141 @@
+"""Stereo self-supervision losses (paper Eq. 7-10; official `trainer.compute_losses`).
+
+total = L_photometric + lambda_1 L_pc + lambda_2 L_ds with
+- L_MLL = -log(sum_i pi_i exp(-e_i / s_i) / (2 s_i) + 1e-7), e_i = mean over RGB of |I_i - I_r|;
+  `photometric="l1"` replaces it by the composite-image L1 (the paper's baseline);
+- L_pc: frozen VGG19 features after pool1, pool2, pool3 (squared error, mean, summed);
+- L_ds: edge-aware smoothness of the pixel disparity, gamma = 2, left 20% of columns excluded.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+from pathlib import Path
+
+import torch
+from torch import nn
+
+from .config import Config
+from .mixture import compose_official
+from .planes import plane_maps
+from .warp import Reconstruction, reconstruct_right
+
+log = logging.getLogger(__name__)
+
+#: Added inside the log of the MLL, as in the official `multimodal_loss`.
+MLL_EPS = 1e-7
+
+
+def mll_map(rgb_planes: torch.Tensor, target: torch.Tensor, pi: torch.Tensor, sigma: torch.Tensor) -> torch.Tensor:
+    """Per-pixel mixture Laplace loss [B,H,W]."""
+    err = (rgb_planes - target.unsqueeze(1)).abs().mean(dim=2)  # [B,N,H,W]
+    lik = (pi / (2.0 * sigma) * torch.exp(-err / sigma)).sum(dim=1)
+    return -torch.log(lik + MLL_EPS)
+
+
+def l1_loss(rgb: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+    """Composite-image L1 (mean over channels and pixels)."""
+    return (rgb - target).abs().mean()
+
+
+def smooth_loss(disp: torch.Tensor, image: torch.Tensor, gamma: float = 2.0, border: float = 0.2) -> torch.Tensor:
+    """Edge-aware smoothness |d_x disp| exp(-gamma mean_c |d_x I|) + same in y, columns >= int(border W)."""
+    c0 = int(border * disp.shape[-1])
+    disp, image = disp[..., c0:], image[..., c0:]
+    gdx = (disp[..., :, :-1] - disp[..., :, 1:]).abs()
+    gdy = (disp[..., :-1, :] - disp[..., 1:, :]).abs()
+    gix = (image[..., :, :-1] - image[..., :, 1:]).abs().mean(dim=1, keepdim=True)
+    giy = (image[..., :-1, :] - image[..., 1:, :]).abs().mean(dim=1, keepdim=True)
+    return (gdx * torch.exp(-gamma * gix)).mean() + (gdy * torch.exp(-gamma * giy)).mean()
+
+
+class VGGPerceptual(nn.Module):
+    """Frozen VGG19 (torchvision layout) cut after pool1, pool2 and pool3 (features 0-4, 5-9, 10-18)."""
+
+    def __init__(self, weights: str | Path) -> None:
+        super().__init__()
+        from torchvision.models import vgg19
+
+        path = Path(weights)
+        if not path.is_file():
+            raise FileNotFoundError(f"VGG19 weights {path} not found")
+        net = vgg19(weights=None)
+        state = torch.load(path, map_location="cpu", weights_only=True)
+        try:
+            net.load_state_dict(state)
+        except RuntimeError as e:
+            raise ValueError(f"{path}: not a torchvision VGG19 state_dict ({e})") from e
+        f = net.features
+        self.slices = nn.ModuleList([f[0:5], f[5:10], f[10:19]])
+        self.register_buffer("mean", torch.tensor([0.485, 0.456, 0.406]).view(1, 3, 1, 1))
+        self.register_buffer("std", torch.tensor([0.229, 0.224, 0.225]).view(1, 3, 1, 1))
+        for p in self.parameters():
+            p.requires_grad_(False)
+        self.eval()
+
+    def train(self, mode: bool = True) -> "VGGPerceptual":  # always frozen, always eval
+        return super().train(False)
+
+    def forward(self, pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+        x = (pred - self.mean) / self.std
+        with torch.no_grad():
+            y = (target - self.mean) / self.std
+            ys = []
+            for s in self.slices:
+                y = s(y)
+                ys.append(y)
+        loss = pred.new_zeros(())
+        for s, yt in zip(self.slices, ys):
+            x = s(x)
+            loss = loss + ((x - yt) ** 2).mean()
+        return loss
+
+
+def build_perceptual(cfg: Config) -> VGGPerceptual | None:
+    """The perceptual loss module, or None (with a message) when no VGG19 weights are given."""
+    if not cfg.vgg_weights:
+        log.warning("perceptual loss OFF: no VGG19 weights given (vgg_weights=PATH / --vgg-weights)")
+        return None
+    return VGGPerceptual(cfg.vgg_weights)
+
+
+@dataclass
+class StereoOutputs:
+    """What one forward pass of the objective produced (for logging and tests)."""
+
+    total: torch.Tensor
+    terms: dict[str, torch.Tensor]
+    disp: torch.Tensor  # [B,1,H,W] composed left disparity (pixels at W)
+    rec: Reconstruction
+
+
+def stereo_objective(
+    model: nn.Module,
+    batch: dict[str, torch.Tensor],
+    cfg: Config,
+    perceptual: nn.Module | None = None,
+) -> StereoOutputs:
+    """Forward the network on the (augmented) left image and score the right reconstruction.
+
+    batch: "aug_l" network input, "color_l" / "color_r" non-augmented loss images, "grid".
+    """
+    logits, sigma, residual = model(batch["aug_l"], batch["grid"])
+    width = batch["aug_l"].shape[-1]
+    d_planes, mask = plane_maps(cfg, residual, batch["grid"], width)
+    disp, _ = compose_official(logits, sigma, d_planes, mask)
+    rec = reconstruct_right(batch["color_l"], logits, sigma, d_planes, mask)
+    target = batch["color_r"]
+    terms: dict[str, torch.Tensor] = {}
+    if cfg.photometric == "mll":
+        terms["mll"] = mll_map(rec.rgb_planes, target, rec.pi, rec.sigma).mean()
+    else:
+        terms["l1"] = l1_loss(rec.rgb, target)
+    total = terms[cfg.photometric]
+    if perceptual is not None:
+        terms["pc"] = perceptual(rec.rgb, target)
+        total = total + cfg.lambda_pc * terms["pc"]
+    terms["smooth"] = smooth_loss(disp, batch["color_l"], cfg.smooth_gamma, cfg.smooth_border)
+    total = total + cfg.lambda_smooth * terms["smooth"]
+    terms["total"] = total
+    return StereoOutputs(total, terms, disp, rec)
