@@ -3,9 +3,15 @@
 //! live here; the geometry lives in `planedepth-core`.
 
 pub mod args;
+pub mod arrays;
 pub mod atomic;
 pub mod cmd;
 pub mod progress;
+pub mod ort_runtime;
+pub mod model_meta;
+pub mod colormap;
+pub mod ply;
+pub mod bev;
 
 /// Runs one parsed command line.
 pub fn run(cli: args::Cli) -> anyhow::Result<()> {

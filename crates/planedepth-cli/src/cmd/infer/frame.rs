@@ -1,0 +1,222 @@
+//! One frame's way through `infer`: decode and resize to the network input (the training
+//! loader's bicubic resize), then, from the network's heads, the plane maps, the official
+//! composition, optional flip post-processing, the cv2-style bilinear resize back to the
+//! input size (disparity values kept in network-width pixels, as the official evaluation
+//! does) and the metric conversion.
+
+use anyhow::{bail, Context, Result};
+use planedepth_core::planes::{plane_maps, PlaneSet};
+use planedepth_core::rectify::CropGrid;
+use planedepth_core::{bicubic, mixture, postprocess, resize};
+
+use super::inputs::InputItem;
+use super::outputs::FrameResult;
+use super::PostProcess;
+use crate::model_meta::ModelMeta;
+use crate::ort_runtime::Heads;
+
+/// A decoded frame, resized for the network.
+#[derive(Debug)]
+pub struct Prepared {
+    /// The input.
+    pub item: InputItem,
+    /// Input width.
+    pub width: usize,
+    /// Input height.
+    pub height: usize,
+    /// The input's colours (interleaved RGB), kept only for point-cloud outputs.
+    pub rgb: Vec<u8>,
+    /// `[3][H][W]` network input in `[0, 1]`.
+    pub net_input: Vec<f32>,
+}
+
+/// What a model implies for every frame: plane set, input size, grids, metric convention.
+#[derive(Debug, Clone)]
+pub struct FrameModel {
+    /// Network input width.
+    pub width: usize,
+    /// Network input height.
+    pub height: usize,
+    /// The plane set from the model's metadata.
+    pub set: PlaneSet,
+    /// The full-frame crop grid (f_s = 1).
+    pub crop: CropGrid,
+    /// `[2][H][W]` grid input.
+    pub grid: Vec<f32>,
+    /// Grid of the mirrored input (flip post-processing).
+    pub grid_flipped: Vec<f32>,
+    /// Stereo baseline (metres).
+    pub baseline_m: f32,
+    /// Normalised horizontal focal length of the training convention.
+    pub fx_norm: f32,
+}
+
+/// Hard cap on decoded input size (pixels), far above any camera frame.
+const MAX_PIXELS: u64 = 100_000_000;
+
+impl FrameModel {
+    /// From a model's metadata.
+    pub fn new(meta: &ModelMeta) -> Result<Self> {
+        let set = PlaneSet {
+            n_vertical: meta.n_vertical,
+            d_min: meta.d_min as f64,
+            d_max: meta.d_max as f64,
+            n_ground: meta.n_ground,
+            h_min: meta.h_min as f64,
+            h_max: meta.h_max as f64,
+            n_side: 0,
+        };
+        set.validate().context("the model's plane set")?;
+        let crop = CropGrid::full(meta.width, meta.height);
+        Ok(FrameModel {
+            width: meta.width,
+            height: meta.height,
+            set,
+            grid: crop.grid(),
+            grid_flipped: crop.flipped().grid(),
+            crop,
+            baseline_m: meta.baseline_m,
+            fx_norm: meta.fx_norm,
+        })
+    }
+
+    /// Reads, decodes and resizes one input. Errors say what is wrong with the file (the
+    /// caller adds its path).
+    pub fn prepare(&self, item: &InputItem, keep_rgb: bool) -> Result<Prepared> {
+        let meta = std::fs::metadata(&item.path)
+            .context("cannot read the file (missing or unreadable)")?;
+        if meta.is_dir() {
+            bail!("is a directory, not an image");
+        }
+        if meta.len() == 0 {
+            bail!("is empty (0 bytes), not an image");
+        }
+        let bytes = std::fs::read(&item.path).context("cannot read the file")?;
+        let reader = image::ImageReader::new(std::io::Cursor::new(&bytes))
+            .with_guessed_format()
+            .context("cannot read the file")?;
+        if reader.format().is_none() {
+            bail!("is not a PNG or JPEG image (unrecognised content)");
+        }
+        let (w, h) = reader
+            .into_dimensions()
+            .context("is not a valid image (bad header)")?;
+        if w == 0 || h == 0 {
+            bail!("has zero size ({w}x{h})");
+        }
+        if w as u64 * h as u64 > MAX_PIXELS {
+            bail!("is too large ({w}x{h} pixels)");
+        }
+        let img = image::load_from_memory(&bytes)
+            .context("is not a valid image (truncated or corrupt data)")?;
+        let rgb = img.to_rgb8();
+        let (w, h) = (w as usize, h as usize);
+        let mut planar = vec![0f32; 3 * w * h];
+        for (i, px) in rgb.as_raw().chunks_exact(3).enumerate() {
+            for c in 0..3 {
+                planar[c * w * h + i] = px[c] as f32 / 255.0;
+            }
+        }
+        let net_input = bicubic::resize_image(&planar, 3, h, w, self.height, self.width)?;
+        Ok(Prepared {
+            item: item.clone(),
+            width: w,
+            height: h,
+            rgb: if keep_rgb { rgb.into_raw() } else { Vec::new() },
+            net_input,
+        })
+    }
+
+    /// The network input of the mirrored image.
+    pub fn mirrored(&self, net_input: &[f32]) -> Vec<f32> {
+        let mut out = net_input.to_vec();
+        for row in out.chunks_mut(self.width) {
+            row.reverse();
+        }
+        out
+    }
+
+    fn compose(&self, heads: &Heads, i: usize, crop: &CropGrid) -> Result<mixture::Composition> {
+        let n = heads.n_planes;
+        if n != self.set.n_planes() {
+            bail!(
+                "the network gives {n} planes but its metadata describes {}",
+                self.set.n_planes()
+            );
+        }
+        let len = n * self.width * self.height;
+        let logits = &heads.logits[i * len..(i + 1) * len];
+        let sigma = &heads.sigma[i * len..(i + 1) * len];
+        let residual = &heads.residual[i * n..(i + 1) * n];
+        let maps = plane_maps(&self.set, residual, crop)?;
+        Ok(mixture::compose_official(
+            logits,
+            sigma,
+            &maps,
+            self.set.n_vertical,
+        )?)
+    }
+
+    /// Composes image `i` of `heads` (and its mirror at `flipped`), resizes to the input's
+    /// size and converts to metres with the camera `cam` (`[fx, fy, cx, cy]`, input pixels).
+    pub fn finish(
+        &self,
+        p: &Prepared,
+        heads: &Heads,
+        i: usize,
+        flipped: Option<usize>,
+        post: PostProcess,
+        cam: [f32; 4],
+    ) -> Result<FrameResult> {
+        let (w, h) = (self.width, self.height);
+        let comp = self.compose(heads, i, &self.crop)?;
+        let disp = match (flipped, post) {
+            (Some(j), PostProcess::Plain | PostProcess::Edge) => {
+                let comp_f = self.compose(heads, j, &self.crop.flipped())?;
+                let rule = if post == PostProcess::Edge {
+                    postprocess::PostProcess::Edge
+                } else {
+                    postprocess::PostProcess::Mean
+                };
+                postprocess::post_process(rule, &comp.disp, &comp_f.disp, h, w)?
+            }
+            _ => comp.disp,
+        };
+        let back = |m: &[f32]| -> Result<Vec<f32>> {
+            if (p.width, p.height) == (w, h) {
+                Ok(m.to_vec())
+            } else {
+                Ok(resize::resize_bilinear(m, w, h, p.width, p.height)?)
+            }
+        };
+        let disp_net = back(&disp)?;
+        let ground_prob = back(&comp.ground_prob)?;
+        let confidence = back(&comp.confidence)?;
+        // Disparity in input pixels, then depth = B·fx / disp (fx in input pixels). With the
+        // default camera fx = fx_norm·W_in this is the official 0.54·0.58·W_net / disp_net.
+        let to_input = p.width as f32 / w as f32;
+        let disp_in: Vec<f32> = disp_net.iter().map(|&d| d * to_input).collect();
+        let bf = self.baseline_m * cam[0];
+        let depth = disp_in
+            .iter()
+            .map(|&d| {
+                let z = bf / d;
+                if d > 0.0 && z.is_finite() {
+                    z
+                } else {
+                    0.0
+                }
+            })
+            .collect();
+        Ok(FrameResult {
+            width: p.width,
+            height: p.height,
+            depth,
+            disp: disp_in,
+            ground_prob,
+            confidence,
+            rgb: p.rgb.clone(),
+            intrinsics: cam,
+        })
+    }
+}

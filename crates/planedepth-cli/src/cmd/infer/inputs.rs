@@ -1,0 +1,270 @@
+//! Collecting the frames to process: files, directories (recursive), globs and list files,
+//! sorted and de-duplicated, then one deterministic `--shard K/N` slice of that list.
+//!
+//! Every input gets a relative output stem: a file named directly keeps only its stem; a file
+//! found under a directory (or under a glob's literal prefix) keeps its sub-folders relative
+//! to it; a relative path in a list file keeps its relative folders.
+
+use std::collections::BTreeMap;
+use std::path::{Component, Path, PathBuf};
+
+use anyhow::{bail, Context, Result};
+
+/// Image extensions picked up when walking directories and globs (case-insensitive).
+pub const IMAGE_EXTENSIONS: [&str; 3] = ["png", "jpg", "jpeg"];
+
+/// One frame to process.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct InputItem {
+    /// The image file.
+    pub path: PathBuf,
+    /// Output stem relative to `--out`, without extension (e.g. `drive/0000000001`).
+    pub rel_stem: PathBuf,
+}
+
+/// A `--shard K/N` selection: the K-th (0-based) of N contiguous slices.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Shard {
+    /// Slice index, `0 <= k < n`.
+    pub k: usize,
+    /// Number of slices.
+    pub n: usize,
+}
+
+impl std::str::FromStr for Shard {
+    type Err = String;
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        let (k, n) = s
+            .split_once('/')
+            .ok_or_else(|| format!("--shard {s:?}: expected K/N, e.g. 0/4"))?;
+        let k: usize = k
+            .trim()
+            .parse()
+            .map_err(|_| format!("--shard {s:?}: K is not a number"))?;
+        let n: usize = n
+            .trim()
+            .parse()
+            .map_err(|_| format!("--shard {s:?}: N is not a number"))?;
+        if n == 0 || k >= n {
+            return Err(format!("--shard {s:?}: need 0 <= K < N (K is 0-based)"));
+        }
+        Ok(Shard { k, n })
+    }
+}
+
+impl Shard {
+    /// The index range of this shard in a list of `len` items: `[len*k/n, len*(k+1)/n)`.
+    pub fn range(&self, len: usize) -> std::ops::Range<usize> {
+        (len * self.k / self.n)..(len * (self.k + 1) / self.n)
+    }
+}
+
+fn is_image(p: &Path) -> bool {
+    p.extension()
+        .map(|e| IMAGE_EXTENSIONS.iter().any(|x| e.eq_ignore_ascii_case(x)))
+        .unwrap_or(false)
+}
+
+fn stem_of(p: &Path) -> PathBuf {
+    PathBuf::from(p.file_stem().unwrap_or(p.as_os_str()))
+}
+
+/// `rel` with its extension removed, if it is a plain relative path (no `..`, no root).
+fn clean_relative(rel: &Path) -> Option<PathBuf> {
+    let ok = rel
+        .components()
+        .all(|c| matches!(c, Component::Normal(_) | Component::CurDir));
+    if !ok || rel.file_name().is_none() {
+        return None;
+    }
+    let parent = rel.parent().unwrap_or(Path::new(""));
+    let parent: PathBuf = parent
+        .components()
+        .filter(|c| matches!(c, Component::Normal(_)))
+        .collect();
+    Some(parent.join(stem_of(rel)))
+}
+
+fn walk(dir: &Path, out: &mut Vec<PathBuf>) -> Result<()> {
+    let entries = std::fs::read_dir(dir)
+        .with_context(|| format!("cannot read directory {}", dir.display()))?;
+    for e in entries {
+        let e = e.with_context(|| format!("cannot read directory {}", dir.display()))?;
+        let p = e.path();
+        let name = e.file_name();
+        if name.to_string_lossy().starts_with('.') {
+            continue; // hidden files, including our own in-flight temporaries
+        }
+        if p.is_dir() {
+            walk(&p, out)?;
+        } else if is_image(&p) {
+            out.push(p);
+        }
+    }
+    Ok(())
+}
+
+fn has_glob_chars(s: &str) -> bool {
+    s.contains(['*', '?', '['])
+}
+
+/// The literal directory prefix of a glob pattern (the part before the first metacharacter).
+fn glob_base(pattern: &str) -> PathBuf {
+    let mut base = PathBuf::new();
+    for c in Path::new(pattern).components() {
+        if has_glob_chars(&c.as_os_str().to_string_lossy()) {
+            break;
+        }
+        base.push(c);
+    }
+    base
+}
+
+fn add_path(arg: &str, list_entry: bool, items: &mut Vec<InputItem>) -> Result<()> {
+    let p = PathBuf::from(arg);
+    if p.is_dir() {
+        let mut files = Vec::new();
+        walk(&p, &mut files)?;
+        for f in files {
+            let rel = f.strip_prefix(&p).unwrap_or(&f).to_path_buf();
+            let rel_stem = clean_relative(&rel).unwrap_or_else(|| stem_of(&f));
+            items.push(InputItem { path: f, rel_stem });
+        }
+        return Ok(());
+    }
+    if !p.exists() && has_glob_chars(arg) {
+        let base = glob_base(arg);
+        let paths = glob::glob(arg).with_context(|| format!("bad glob pattern {arg:?}"))?;
+        let mut n = 0;
+        for entry in paths {
+            let f = entry.with_context(|| format!("while expanding {arg:?}"))?;
+            let hidden = f
+                .file_name()
+                .map(|n| n.to_string_lossy().starts_with('.'))
+                .unwrap_or(false);
+            if f.is_file() && is_image(&f) && !hidden {
+                let rel = f.strip_prefix(&base).unwrap_or(&f).to_path_buf();
+                let rel_stem = clean_relative(&rel).unwrap_or_else(|| stem_of(&f));
+                items.push(InputItem { path: f, rel_stem });
+                n += 1;
+            }
+        }
+        if n == 0 {
+            bail!("glob {arg:?} matches no PNG or JPEG file");
+        }
+        return Ok(());
+    }
+    // A single file; a missing or unreadable one fails later, per item, so that
+    // `--keep-going` can report it beside the others.
+    let rel_stem = if list_entry && p.is_relative() {
+        clean_relative(&p).unwrap_or_else(|| stem_of(&p))
+    } else {
+        stem_of(&p)
+    };
+    items.push(InputItem { path: p, rel_stem });
+    Ok(())
+}
+
+/// Reads a list file: one path per line (relative to the current directory), blank lines
+/// and lines starting with `#` ignored. Only the first whitespace-separated field is used,
+/// so KITTI-style `folder frame side` lines are rejected with a clear message instead.
+fn read_list(list: &Path) -> Result<Vec<String>> {
+    let text = std::fs::read_to_string(list)
+        .with_context(|| format!("cannot read input list {}", list.display()))?;
+    Ok(text
+        .lines()
+        .map(str::trim)
+        .filter(|l| !l.is_empty() && !l.starts_with('#'))
+        .map(str::to_string)
+        .collect())
+}
+
+/// Collects, sorts (by path) and de-duplicates all inputs, then applies the shard. Errors when
+/// nothing is given, or when two inputs would write the same outputs.
+pub fn collect(
+    args: &[String],
+    list: Option<&Path>,
+    shard: Option<Shard>,
+) -> Result<(Vec<InputItem>, usize)> {
+    let mut items = Vec::new();
+    for a in args {
+        add_path(a, false, &mut items)?;
+    }
+    if let Some(list) = list {
+        for line in read_list(list)? {
+            add_path(&line, true, &mut items)?;
+        }
+    }
+    if items.is_empty() {
+        bail!("no input images: give files, directories, globs or --input-list");
+    }
+    items.sort_by(|a, b| a.path.cmp(&b.path));
+    items.dedup_by(|a, b| a.path == b.path);
+    let mut seen: BTreeMap<&Path, &Path> = BTreeMap::new();
+    for it in &items {
+        if let Some(other) = seen.insert(&it.rel_stem, &it.path) {
+            bail!(
+                "inputs {} and {} would write the same outputs ({}_*): pass their common directory instead",
+                other.display(),
+                it.path.display(),
+                it.rel_stem.display()
+            );
+        }
+    }
+    let total = items.len();
+    if let Some(s) = shard {
+        let r = s.range(total);
+        items = items[r].to_vec();
+    }
+    Ok((items, total))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn shards_cover_everything_once() {
+        for len in [0usize, 1, 7, 100] {
+            let mut covered = Vec::new();
+            for k in 0..3 {
+                covered.extend(Shard { k, n: 3 }.range(len));
+            }
+            assert_eq!(covered, (0..len).collect::<Vec<_>>());
+        }
+        assert!("3/3".parse::<Shard>().is_err());
+        assert!("1-3".parse::<Shard>().is_err());
+        assert_eq!("1/3".parse::<Shard>(), Ok(Shard { k: 1, n: 3 }));
+    }
+
+    #[test]
+    fn directories_keep_subfolders_and_globs_their_base() {
+        let d = tempfile::tempdir().unwrap();
+        let root = d.path();
+        std::fs::create_dir_all(root.join("a/b")).unwrap();
+        for f in [
+            "a/b/2.png",
+            "a/1.JPG",
+            "a/.hidden.png",
+            "a/notes.txt",
+            "z.png",
+        ] {
+            std::fs::write(root.join(f), b"x").unwrap();
+        }
+        let dir = root.join("a").to_string_lossy().into_owned();
+        let (items, total) = collect(&[dir], None, None).unwrap();
+        assert_eq!(total, 2);
+        let stems: Vec<_> = items.iter().map(|i| i.rel_stem.clone()).collect();
+        assert_eq!(stems, vec![PathBuf::from("1"), PathBuf::from("b/2")]);
+        let pat = format!("{}/**/*.png", root.display());
+        let (items, _) = collect(&[pat], None, Some(Shard { k: 1, n: 2 })).unwrap();
+        assert_eq!(items.len(), 1);
+        assert_eq!(items[0].rel_stem, PathBuf::from("z"));
+        let clash = [root.join("z.png"), root.join("a/b/../../z.png")]
+            .map(|p| p.to_string_lossy().into_owned());
+        assert!(collect(&clash, None, None)
+            .unwrap_err()
+            .to_string()
+            .contains("same outputs"));
+    }
+}

@@ -1,0 +1,240 @@
+//! `planedepth infer`: frames in; metric depth, ground mask, confidence and point clouds out.
+//!
+//! The exported network (`planedepth_train.export`) runs through ONNX Runtime; the plane
+//! maps, the official Laplace-mixture composition, flip post-processing and the metric
+//! conversion run in planedepth-core. See docs/infer.md for the outputs and conventions.
+
+pub mod frame;
+pub mod inputs;
+pub mod outputs;
+pub mod pipeline;
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{bail, Context, Result};
+use planedepth_core::camera::Intrinsics;
+
+use crate::model_meta::ModelMeta;
+use crate::ort_runtime::Network;
+use inputs::Shard;
+
+/// File name of the bundled default model under `models/`.
+pub const DEFAULT_MODEL: &str = "planedepth-tiny-synth.onnx";
+
+/// Flip post-processing (official `--post_process`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum PostProcess {
+    /// One forward pass.
+    None,
+    /// Mean of the prediction and the flipped prediction of the flipped image (official).
+    Plain,
+    /// monodepth2's edge-ramp blend of the two.
+    Edge,
+}
+
+/// Arguments of `planedepth infer`.
+#[derive(Debug, clap::Args)]
+pub struct InferArgs {
+    /// Images (PNG, JPEG), directories (searched recursively) or glob patterns.
+    pub inputs: Vec<String>,
+    /// Output directory (sub-folders of directory inputs are kept under it).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Exported model (default: the bundled models/planedepth-tiny-synth.onnx).
+    #[arg(long)]
+    pub model: Option<PathBuf>,
+    /// A file with one image path per line (blank lines and `#` comments ignored).
+    #[arg(long)]
+    pub input_list: Option<PathBuf>,
+    /// Process only the K-th (0-based) of N contiguous slices of the sorted input list.
+    #[arg(long, value_name = "K/N")]
+    pub shard: Option<Shard>,
+    /// Images per network call.
+    #[arg(long, default_value_t = 4)]
+    pub batch: usize,
+    /// Threads for decoding/encoding and for ONNX Runtime (default: all cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Outputs: depth-npy, depth-png, disp-npy, color, ground, confidence, ply, bev.
+    #[arg(long, default_value = "depth-npy,depth-png,color,ground")]
+    pub outputs: String,
+    /// Flip post-processing.
+    #[arg(long, value_enum, default_value_t = PostProcess::None)]
+    pub post_process: PostProcess,
+    /// Camera intrinsics in pixels of the input images: fx,fy,cx,cy.
+    #[arg(long, value_name = "FX,FY,CX,CY", conflicts_with = "calib")]
+    pub intrinsics: Option<String>,
+    /// KITTI calib_cam_to_cam.txt: P_rect_02 (scaled by S_rect_02 to the input size).
+    #[arg(long)]
+    pub calib: Option<PathBuf>,
+    /// Continue after a bad input; exit non-zero at the end if any failed.
+    #[arg(long)]
+    pub keep_going: bool,
+    /// Rewrite outputs that already exist (default: skip inputs whose outputs all exist).
+    #[arg(long)]
+    pub overwrite: bool,
+    /// ONNX Runtime library (default: ORT_DYLIB_PATH, the repository's .venv, python3).
+    #[arg(long)]
+    pub ort_lib: Option<PathBuf>,
+}
+
+/// How the camera is known.
+#[derive(Debug, Clone)]
+pub enum CameraSpec {
+    /// KITTI stereo convention scaled to each input (fx = fx_norm·W, fy = 1.92·H, centred).
+    Kitti,
+    /// Fixed intrinsics in input pixels.
+    Fixed(Intrinsics),
+    /// KITTI calibration: intrinsics at `size` (S_rect_02), scaled to each input.
+    Calib(Intrinsics, Option<(f64, f64)>),
+}
+
+impl CameraSpec {
+    /// `[fx, fy, cx, cy]` for an input of `w × h` pixels.
+    pub fn at(&self, w: usize, h: usize, fx_norm: f32) -> [f32; 4] {
+        let k = match self {
+            CameraSpec::Kitti => {
+                let mut k = Intrinsics::kitti(w, h);
+                k.fx = fx_norm as f64 * w as f64;
+                k
+            }
+            CameraSpec::Fixed(k) => *k,
+            CameraSpec::Calib(k, None) => *k,
+            CameraSpec::Calib(k, Some((sw, sh))) => k.scaled(w as f64 / sw, h as f64 / sh),
+        };
+        [k.fx as f32, k.fy as f32, k.cx as f32, k.cy as f32]
+    }
+}
+
+fn parse_intrinsics(s: &str) -> Result<Intrinsics> {
+    let v: Vec<f64> = s
+        .split(',')
+        .map(|x| x.trim().parse::<f64>())
+        .collect::<std::result::Result<_, _>>()
+        .with_context(|| format!("--intrinsics {s:?}: expected four numbers fx,fy,cx,cy"))?;
+    if v.len() != 4 {
+        bail!(
+            "--intrinsics {s:?}: expected four numbers fx,fy,cx,cy, got {}",
+            v.len()
+        );
+    }
+    Ok(Intrinsics::new(v[0], v[1], v[2], v[3]).context("--intrinsics")?)
+}
+
+fn parse_calib(path: &Path) -> Result<CameraSpec> {
+    let bytes = std::fs::read(path)
+        .with_context(|| format!("cannot read calibration {}", path.display()))?;
+    let what = path.display().to_string();
+    let calib = planedepth_core::kitti::calib::Calib::parse_bytes(&bytes, &what)?;
+    let p = calib.numbers("P_rect_02", 12)?;
+    let k =
+        Intrinsics::new(p[0], p[5], p[2], p[6]).with_context(|| format!("{what}: P_rect_02"))?;
+    let size = calib.numbers("S_rect_02", 2).ok().map(|s| (s[0], s[1]));
+    Ok(CameraSpec::Calib(k, size))
+}
+
+/// The model used when `--model` is not given: `$PLANEDEPTH_MODEL`, then `models/` in the
+/// current directory, beside the executable's repository, or in the build-time workspace.
+pub fn default_model() -> Result<PathBuf> {
+    if let Some(p) = std::env::var_os("PLANEDEPTH_MODEL").filter(|v| !v.is_empty()) {
+        return Ok(PathBuf::from(p));
+    }
+    let mut roots = vec![PathBuf::from(".")];
+    if let Ok(exe) = std::env::current_exe() {
+        roots.extend(exe.ancestors().skip(1).take(4).map(Path::to_path_buf));
+    }
+    roots.push(Path::new(env!("CARGO_MANIFEST_DIR")).join("../.."));
+    roots
+        .iter()
+        .map(|r| r.join("models").join(DEFAULT_MODEL))
+        .find(|p| p.is_file())
+        .context("no --model given and the bundled models/planedepth-tiny-synth.onnx was not found")
+}
+
+/// Runs the command.
+pub fn run(args: InferArgs) -> Result<()> {
+    let start = Instant::now();
+    let outputs = outputs::parse_outputs(&args.outputs)?;
+    if args.batch == 0 {
+        bail!("--batch must be at least 1");
+    }
+    let camera = match (&args.intrinsics, &args.calib) {
+        (Some(s), _) => CameraSpec::Fixed(parse_intrinsics(s)?),
+        (None, Some(c)) => parse_calib(c)?,
+        (None, None) => CameraSpec::Kitti,
+    };
+    let threads = args
+        .threads
+        .unwrap_or_else(|| {
+            std::thread::available_parallelism()
+                .map(|n| n.get())
+                .unwrap_or(1)
+        })
+        .max(1);
+    // Only the first call in a process configures the global pool; later calls keep it.
+    let _ = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build_global();
+
+    let (items, total) = inputs::collect(&args.inputs, args.input_list.as_deref(), args.shard)?;
+    let model_path = match &args.model {
+        Some(m) => m.clone(),
+        None => default_model()?,
+    };
+    let network = Network::open(&model_path, threads, args.ort_lib.as_deref())?;
+    let meta = ModelMeta::parse(&network.metadata, &model_path.display().to_string())?;
+
+    let (todo, skipped): (Vec<_>, Vec<_>) = items.into_iter().partition(|it| {
+        args.overwrite
+            || outputs
+                .iter()
+                .any(|&k| !outputs::output_path(&args.out, &it.rel_stem, k).exists())
+    });
+    if let Some(s) = args.shard {
+        eprintln!(
+            "shard {}/{}: {} of {} inputs",
+            s.k,
+            s.n,
+            todo.len() + skipped.len(),
+            total
+        );
+    }
+    let settings = pipeline::Settings {
+        out_dir: args.out.clone(),
+        needs_rgb: outputs.iter().any(|k| k.needs_rgb()),
+        outputs,
+        post: args.post_process,
+        camera,
+        frame: frame::FrameModel::new(&meta)?,
+        keep_going: args.keep_going,
+        comment: format!(
+            "planedepth {} model {} metres camera-frame x-right y-down z-forward",
+            env!("CARGO_PKG_VERSION"),
+            model_path.file_name().unwrap_or_default().to_string_lossy()
+        ),
+    };
+    let summary = pipeline::run(todo, network, &settings, args.batch)?;
+    let secs = start.elapsed().as_secs_f64();
+    let rate = summary.done as f64 / summary.wall_s.max(1e-9);
+    eprintln!(
+        "done {}, skipped {} (outputs exist; --overwrite to redo), failed {} in {secs:.1} s: {rate:.2} images/s \
+         (network {:.0}% of the processing time)",
+        summary.done,
+        skipped.len(),
+        summary.failed.len(),
+        100.0 * summary.net_s / summary.wall_s.max(1e-9)
+    );
+    eprintln!("outputs under {}", args.out.display());
+    if !summary.failed.is_empty() {
+        for (path, msg) in &summary.failed {
+            eprintln!("failed: {}: {msg}", path.display());
+        }
+        bail!(
+            "{} of {} inputs failed",
+            summary.failed.len(),
+            summary.failed.len() + summary.done
+        );
+    }
+    Ok(())
+}

@@ -1,0 +1,234 @@
+//! The bounded-memory pipeline of `planedepth infer`, three stages joined by bounded
+//! channels (at most two batches in flight between stages, whatever the number of inputs):
+//!
+//! 1. a decoder thread: read + decode + bicubic resize of one batch in parallel (rayon);
+//! 2. the calling thread: the network (ONNX Runtime) on the batch (and its mirror with
+//!    flip post-processing);
+//! 3. a writer thread: composition, post-processing, resizing back, encoding and atomic
+//!    writes, in parallel over the batch (rayon).
+
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::mpsc::sync_channel;
+use std::sync::Mutex;
+use std::time::Instant;
+
+use anyhow::{anyhow, Result};
+use rayon::prelude::*;
+
+use super::frame::{FrameModel, Prepared};
+use super::inputs::InputItem;
+use super::outputs::{self, OutputKind};
+use super::{CameraSpec, PostProcess};
+use crate::ort_runtime::{Heads, Network};
+
+/// What the pipeline needs besides the inputs and the network.
+pub struct Settings {
+    /// Output directory.
+    pub out_dir: PathBuf,
+    /// Requested outputs.
+    pub outputs: Vec<OutputKind>,
+    /// Whether some output needs the input colours.
+    pub needs_rgb: bool,
+    /// Flip post-processing.
+    pub post: PostProcess,
+    /// The camera for metric depth and points.
+    pub camera: CameraSpec,
+    /// The model's plane set, input size and grid.
+    pub frame: FrameModel,
+    /// Continue after failures.
+    pub keep_going: bool,
+    /// Comment for PLY headers.
+    pub comment: String,
+}
+
+/// The outcome of a run.
+#[derive(Debug, Default)]
+pub struct Summary {
+    /// Inputs fully written.
+    pub done: usize,
+    /// Inputs that failed, with the message.
+    pub failed: Vec<(PathBuf, String)>,
+    /// Wall time of the pipeline, seconds.
+    pub wall_s: f64,
+    /// Time inside the network, seconds.
+    pub net_s: f64,
+}
+
+type Failure = (PathBuf, String);
+
+struct Shared {
+    stop: AtomicBool,
+    done: AtomicUsize,
+    failed: Mutex<Vec<Failure>>,
+}
+
+impl Shared {
+    fn fail(&self, keep_going: bool, f: Failure) {
+        if !keep_going {
+            self.stop.store(true, Ordering::SeqCst);
+        }
+        if let Ok(mut v) = self.failed.lock() {
+            v.push(f);
+        }
+    }
+}
+
+fn write_outputs(
+    s: &Settings,
+    p: &Prepared,
+    heads: &Heads,
+    i: usize,
+    flipped: Option<usize>,
+) -> Result<()> {
+    let cam = s.camera.at(p.width, p.height, s.frame.fx_norm);
+    let result = s.frame.finish(p, heads, i, flipped, s.post, cam)?;
+    // Encode everything first, so a failure leaves no output of this frame at all.
+    let encoded: Vec<(PathBuf, Vec<u8>)> = s
+        .outputs
+        .iter()
+        .map(|&k| {
+            Ok((
+                outputs::output_path(&s.out_dir, &p.item.rel_stem, k),
+                outputs::encode(k, &result, &s.comment)?,
+            ))
+        })
+        .collect::<Result<_>>()?;
+    for (path, bytes) in &encoded {
+        crate::atomic::write_atomic(path, bytes)?;
+    }
+    Ok(())
+}
+
+/// Runs the pipeline over `items` (already sorted, sharded and filtered for existing outputs).
+/// Without `keep_going` the first failure stops the run and is returned as the error.
+pub fn run(items: Vec<InputItem>, mut net: Network, s: &Settings, batch: usize) -> Result<Summary> {
+    let start = Instant::now();
+    let pb = crate::progress::bar(items.len() as u64, "infer");
+    let shared = Shared {
+        stop: AtomicBool::new(false),
+        done: AtomicUsize::new(0),
+        failed: Mutex::new(Vec::new()),
+    };
+    let (w, h) = (s.frame.width, s.frame.height);
+    let flip = s.post != PostProcess::None;
+    let mut net_s = 0.0;
+    let mut net_err: Option<anyhow::Error> = None;
+    std::thread::scope(|scope| {
+        let (tx_in, rx_in) = sync_channel::<Vec<std::result::Result<Prepared, Failure>>>(1);
+        let (tx_out, rx_out) = sync_channel::<(Vec<Prepared>, Heads)>(1);
+        let shared = &shared;
+        let pb = &pb;
+        scope.spawn(move || {
+            for chunk in items.chunks(batch) {
+                if shared.stop.load(Ordering::SeqCst) {
+                    break;
+                }
+                let prepared: Vec<_> = chunk
+                    .par_iter()
+                    .map(|it| {
+                        s.frame
+                            .prepare(it, s.needs_rgb)
+                            .map_err(|e| (it.path.clone(), format!("{e:#}")))
+                    })
+                    .collect();
+                if tx_in.send(prepared).is_err() {
+                    break;
+                }
+            }
+        });
+        scope.spawn(move || {
+            for (preps, heads) in rx_out {
+                let n = preps.len();
+                preps.par_iter().enumerate().for_each(|(i, p)| {
+                    if shared.stop.load(Ordering::SeqCst) {
+                        return;
+                    }
+                    match write_outputs(s, p, &heads, i, flip.then_some(n + i)) {
+                        Ok(()) => {
+                            shared.done.fetch_add(1, Ordering::SeqCst);
+                        }
+                        Err(e) => {
+                            shared.fail(s.keep_going, (p.item.path.clone(), format!("{e:#}")))
+                        }
+                    }
+                    pb.inc(1);
+                });
+            }
+        });
+        for prepared in rx_in {
+            let mut ok = Vec::with_capacity(prepared.len());
+            for r in prepared {
+                match r {
+                    Ok(p) => ok.push(p),
+                    Err(f) => {
+                        shared.fail(s.keep_going, f);
+                        pb.inc(1);
+                    }
+                }
+            }
+            if shared.stop.load(Ordering::SeqCst) {
+                break;
+            }
+            if ok.is_empty() {
+                continue;
+            }
+            let n = ok.len();
+            let copies = if flip { 2 } else { 1 };
+            let mut image = Vec::with_capacity(copies * n * 3 * w * h);
+            for p in &ok {
+                image.extend_from_slice(&p.net_input);
+            }
+            if flip {
+                for p in &ok {
+                    image.extend(s.frame.mirrored(&p.net_input));
+                }
+            }
+            let mut grid = Vec::with_capacity(copies * n * 2 * w * h);
+            for c in 0..copies * n {
+                grid.extend_from_slice(if c < n {
+                    &s.frame.grid
+                } else {
+                    &s.frame.grid_flipped
+                });
+            }
+            let t0 = Instant::now();
+            let heads = match net.run(copies * n, h, w, image, grid) {
+                Ok(heads) => heads,
+                Err(e) => {
+                    shared.stop.store(true, Ordering::SeqCst);
+                    net_err = Some(e);
+                    break;
+                }
+            };
+            net_s += t0.elapsed().as_secs_f64();
+            if tx_out.send((ok, heads)).is_err() {
+                break;
+            }
+        }
+        drop(tx_out);
+    });
+    pb.finish_and_clear();
+    if let Some(e) = net_err {
+        return Err(e);
+    }
+    let mut failed = shared
+        .failed
+        .into_inner()
+        .map_err(|_| anyhow!("a worker thread panicked"))?;
+    if !s.keep_going && !failed.is_empty() {
+        failed.sort();
+        let (path, msg) = &failed[0];
+        return Err(anyhow!(
+            "{}: {msg} (use --keep-going to continue past bad inputs)",
+            path.display()
+        ));
+    }
+    failed.sort();
+    Ok(Summary {
+        done: shared.done.load(Ordering::SeqCst),
+        failed,
+        wall_s: start.elapsed().as_secs_f64(),
+        net_s,
+    })
+}

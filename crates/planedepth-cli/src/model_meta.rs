@@ -1,0 +1,202 @@
+//! The `metadata_props` an exported PlaneDepth model carries (written by
+//! `planedepth_train.export`): the plane set, input size, normalisation, the disparity /
+//! baseline convention and provenance. `infer` refuses a model without them, because the
+//! heads cannot be composed into depth without the plane set.
+
+use std::collections::HashMap;
+
+use anyhow::{bail, Context, Result};
+
+/// Metadata key prefix used by `planedepth_train.export`.
+pub const PREFIX: &str = "planedepth.";
+
+/// The keys every model must carry (without [`PREFIX`]).
+pub const REQUIRED: [&str; 11] = [
+    "format",
+    "n_vertical",
+    "n_ground",
+    "d_min",
+    "d_max",
+    "h_min",
+    "h_max",
+    "width",
+    "height",
+    "baseline_m",
+    "fx_norm",
+];
+
+/// Parsed model metadata.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ModelMeta {
+    /// Number of vertical (fronto-parallel) planes (official `disp_levels`, 49).
+    pub n_vertical: usize,
+    /// Number of ground planes (official `xz_levels`, 14).
+    pub n_ground: usize,
+    /// Smallest vertical-plane disparity, pixels at `width` (official `disp_min`, 2).
+    pub d_min: f32,
+    /// Largest vertical-plane disparity, pixels at `width` (official `disp_max`, 300).
+    pub d_max: f32,
+    /// Lowest camera height of the ground planes, metres (official `xz_min` × 5.4 = 1.0).
+    pub h_min: f32,
+    /// Highest camera height of the ground planes, metres (official `xz_max` × 5.4 = 2.0).
+    pub h_max: f32,
+    /// Network input width.
+    pub width: usize,
+    /// Network input height.
+    pub height: usize,
+    /// Stereo baseline of the metric convention, metres (KITTI 0.54).
+    pub baseline_m: f32,
+    /// Normalised horizontal focal length of the convention (KITTI 0.58).
+    pub fx_norm: f32,
+    /// Every `planedepth.*` key, for `planedepth info` (prefix stripped), sorted.
+    pub all: Vec<(String, String)>,
+}
+
+impl ModelMeta {
+    /// Total number of planes N.
+    pub fn n_planes(&self) -> usize {
+        self.n_vertical + self.n_ground
+    }
+
+    /// Parses the metadata of the model `what` (a file name, for messages).
+    pub fn parse(props: &HashMap<String, String>, what: &str) -> Result<Self> {
+        let get = |k: &str| props.get(&format!("{PREFIX}{k}"));
+        let missing: Vec<&str> = REQUIRED
+            .iter()
+            .copied()
+            .filter(|k| get(k).is_none())
+            .collect();
+        if missing.len() == REQUIRED.len() {
+            bail!(
+                "{what} has no PlaneDepth metadata (metadata_props `{PREFIX}*`): export it with \
+                 `python -m planedepth_train.export`"
+            );
+        }
+        if !missing.is_empty() {
+            bail!(
+                "{what}: PlaneDepth metadata is missing {}",
+                missing.join(", ")
+            );
+        }
+        let text = |k: &str| {
+            get(k)
+                .map(String::as_str)
+                .unwrap_or_default()
+                .trim()
+                .to_string()
+        };
+        let f = |k: &str| -> Result<f32> {
+            let v: f32 = text(k).parse().with_context(|| {
+                format!(
+                    "{what}: metadata `{PREFIX}{k}` = {:?} is not a number",
+                    text(k)
+                )
+            })?;
+            if !v.is_finite() {
+                bail!("{what}: metadata `{PREFIX}{k}` is not finite");
+            }
+            Ok(v)
+        };
+        let u = |k: &str| -> Result<usize> {
+            text(k).parse().with_context(|| {
+                format!(
+                    "{what}: metadata `{PREFIX}{k}` = {:?} is not a count",
+                    text(k)
+                )
+            })
+        };
+        if text("format") != "1" {
+            bail!(
+                "{what}: unsupported PlaneDepth metadata format {:?} (this build reads 1)",
+                text("format")
+            );
+        }
+        let mut all: Vec<(String, String)> = props
+            .iter()
+            .filter_map(|(k, v)| k.strip_prefix(PREFIX).map(|k| (k.to_string(), v.clone())))
+            .collect();
+        all.sort();
+        let meta = ModelMeta {
+            n_vertical: u("n_vertical")?,
+            n_ground: u("n_ground")?,
+            d_min: f("d_min")?,
+            d_max: f("d_max")?,
+            h_min: f("h_min")?,
+            h_max: f("h_max")?,
+            width: u("width")?,
+            height: u("height")?,
+            baseline_m: f("baseline_m")?,
+            fx_norm: f("fx_norm")?,
+            all,
+        };
+        if meta.n_vertical < 2 || meta.width < 2 || meta.height < 2 {
+            bail!("{what}: metadata gives an unusable plane set or input size ({meta:?})");
+        }
+        if !(meta.d_min > 0.0 && meta.d_max > meta.d_min) {
+            bail!("{what}: metadata needs 0 < d_min < d_max");
+        }
+        if meta.n_ground > 0 && !(meta.h_min > 0.0 && meta.h_max >= meta.h_min) {
+            bail!("{what}: metadata needs 0 < h_min <= h_max");
+        }
+        if meta.baseline_m <= 0.0 || meta.fx_norm <= 0.0 {
+            bail!("{what}: metadata needs a positive baseline_m and fx_norm");
+        }
+        Ok(meta)
+    }
+
+    /// A metadata value by key (prefix stripped), for display.
+    pub fn value(&self, key: &str) -> Option<&str> {
+        self.all
+            .iter()
+            .find(|(k, _)| k == key)
+            .map(|(_, v)| v.as_str())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn props() -> HashMap<String, String> {
+        [
+            ("format", "1"),
+            ("n_vertical", "49"),
+            ("n_ground", "14"),
+            ("d_min", "2"),
+            ("d_max", "300"),
+            ("h_min", "1.0"),
+            ("h_max", "2.0"),
+            ("width", "640"),
+            ("height", "192"),
+            ("baseline_m", "0.54"),
+            ("fx_norm", "0.58"),
+            ("config", "paper"),
+        ]
+        .into_iter()
+        .map(|(k, v)| (format!("{PREFIX}{k}"), v.to_string()))
+        .collect()
+    }
+
+    #[test]
+    fn parses_and_rejects() {
+        let m = ModelMeta::parse(&props(), "m.onnx").unwrap();
+        assert_eq!((m.n_planes(), m.width, m.height), (63, 640, 192));
+        assert_eq!(m.value("config"), Some("paper"));
+        let err = ModelMeta::parse(&HashMap::new(), "bare.onnx")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("bare.onnx has no PlaneDepth metadata"),
+            "{err}"
+        );
+        let mut p = props();
+        p.remove("planedepth.d_max");
+        assert!(ModelMeta::parse(&p, "m")
+            .unwrap_err()
+            .to_string()
+            .contains("missing d_max"));
+        let mut p = props();
+        p.insert("planedepth.d_min".into(), "abc".into());
+        assert!(ModelMeta::parse(&p, "m").is_err());
+    }
+}

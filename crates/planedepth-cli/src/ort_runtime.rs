@@ -1,0 +1,263 @@
+//! ONNX Runtime through `ort` (load-dynamic): finding the shared library, one environment
+//! per process, and a small session wrapper for the PlaneDepth network (inputs `image`,
+//! `grid`; outputs `logits`, `sigma`, `residual`, see `planedepth_train.export`).
+//!
+//! The library is resolved in this order: `--ort-lib`, `ORT_DYLIB_PATH`, the repository's
+//! `.venv` onnxruntime wheel, then `python3 -c 'import onnxruntime'`. `ort` panics when asked
+//! to run without a loadable library, so nothing touches `ort` before [`environment`] succeeds.
+
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
+
+use anyhow::{anyhow, bail, Context, Result};
+use ort::session::Session;
+use ort::value::Tensor;
+
+static ENV: OnceLock<ort::environment::Environment> = OnceLock::new();
+
+/// Where the ONNX Runtime library was found, and how.
+#[derive(Debug, Clone)]
+pub struct OrtLibrary {
+    /// The library file.
+    pub path: PathBuf,
+    /// Which rule found it (`--ort-lib`, `ORT_DYLIB_PATH`, `.venv`, `python3`).
+    pub source: &'static str,
+}
+
+/// Candidate repository roots: the current directory and its parents, the directory two
+/// levels above the executable (`target/release/planedepth`), and the build-time workspace.
+fn repo_roots() -> Vec<PathBuf> {
+    let mut roots = Vec::new();
+    if let Ok(cwd) = std::env::current_dir() {
+        roots.extend(cwd.ancestors().map(Path::to_path_buf));
+    }
+    if let Ok(exe) = std::env::current_exe() {
+        roots.extend(exe.ancestors().skip(1).take(4).map(Path::to_path_buf));
+    }
+    roots.push(Path::new(env!("CARGO_MANIFEST_DIR")).join("../.."));
+    roots
+}
+
+/// The `libonnxruntime.so*` (or `.dylib`/`.dll`) inside an installed `onnxruntime` package.
+fn lib_in_package(pkg: &Path) -> Option<PathBuf> {
+    let capi = pkg.join("capi");
+    let mut found: Vec<PathBuf> = std::fs::read_dir(&capi)
+        .ok()?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| {
+            let n = p
+                .file_name()
+                .map(|n| n.to_string_lossy().into_owned())
+                .unwrap_or_default();
+            (n.starts_with("libonnxruntime.so")
+                || n.starts_with("libonnxruntime.") && n.ends_with(".dylib")
+                || n == "onnxruntime.dll")
+                && !n.contains("providers")
+        })
+        .collect();
+    found.sort();
+    found.pop()
+}
+
+fn lib_in_venv(root: &Path) -> Option<PathBuf> {
+    let lib = root.join(".venv").join("lib");
+    let mut pys: Vec<PathBuf> = std::fs::read_dir(lib)
+        .ok()?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .collect();
+    pys.sort();
+    pys.iter()
+        .rev()
+        .find_map(|py| lib_in_package(&py.join("site-packages").join("onnxruntime")))
+}
+
+fn lib_from_python() -> Option<PathBuf> {
+    let out = std::process::Command::new("python3")
+        .args([
+            "-c",
+            "import onnxruntime, os; print(os.path.dirname(onnxruntime.__file__))",
+        ])
+        .stderr(std::process::Stdio::null())
+        .output()
+        .ok()?;
+    if !out.status.success() {
+        return None;
+    }
+    let dir = String::from_utf8_lossy(&out.stdout).trim().to_string();
+    lib_in_package(Path::new(&dir))
+}
+
+/// Resolves the ONNX Runtime shared library (see the module docs for the order).
+pub fn resolve_library(flag: Option<&Path>) -> Result<OrtLibrary> {
+    let check = |p: PathBuf, source: &'static str| -> Result<OrtLibrary> {
+        if !p.is_file() {
+            bail!(
+                "ONNX Runtime library {} (from {source}) does not exist or is not a file",
+                p.display()
+            );
+        }
+        Ok(OrtLibrary { path: p, source })
+    };
+    if let Some(p) = flag {
+        return check(p.to_path_buf(), "--ort-lib");
+    }
+    if let Some(p) = std::env::var_os("ORT_DYLIB_PATH").filter(|v| !v.is_empty()) {
+        return check(PathBuf::from(p), "ORT_DYLIB_PATH");
+    }
+    if let Some(p) = repo_roots().iter().find_map(|r| lib_in_venv(r)) {
+        return Ok(OrtLibrary {
+            path: p,
+            source: ".venv",
+        });
+    }
+    if let Some(p) = lib_from_python() {
+        return Ok(OrtLibrary {
+            path: p,
+            source: "python3",
+        });
+    }
+    bail!(
+        "cannot find the ONNX Runtime library: pass --ort-lib PATH or set ORT_DYLIB_PATH to \
+         libonnxruntime.so (1.22 or newer), or install it with `pip install onnxruntime` \
+         (bash scripts/setup.sh puts it in .venv/)"
+    )
+}
+
+/// Loads the library (once per process) and returns the `ort` environment.
+pub fn environment(flag: Option<&Path>) -> Result<&'static ort::environment::Environment> {
+    if let Some(env) = ENV.get() {
+        return Ok(env);
+    }
+    let lib = resolve_library(flag)?;
+    let builder = ort::init_from(&lib.path).map_err(|e| {
+        anyhow!(
+            "cannot load ONNX Runtime from {} (found via {}): {e}",
+            lib.path.display(),
+            lib.source
+        )
+    })?;
+    let env = builder
+        .with_name("planedepth")
+        .build()
+        .map_err(|e| anyhow!("cannot create the ONNX Runtime environment: {e}"))?;
+    Ok(ENV.get_or_init(|| env))
+}
+
+/// The three heads of one batch, flat and C-ordered.
+#[derive(Debug, Clone)]
+pub struct Heads {
+    /// Batch size.
+    pub batch: usize,
+    /// Number of planes N.
+    pub n_planes: usize,
+    /// Raw logits `[B][N][H][W]` (mask not applied).
+    pub logits: Vec<f32>,
+    /// Laplace scales `[B][N][H][W]` in `[0.01, 1]`.
+    pub sigma: Vec<f32>,
+    /// Per-image plane-index offsets `[B][N]` in `(-0.5, 0.5)`.
+    pub residual: Vec<f32>,
+}
+
+/// An ONNX session of the exported PlaneDepth network.
+pub struct Network {
+    session: Session,
+    /// Custom metadata (`metadata_props`) of the model file.
+    pub metadata: HashMap<String, String>,
+}
+
+fn ort_err<R>(what: String) -> impl FnOnce(ort::Error<R>) -> anyhow::Error {
+    move |e| anyhow!("{what}: {}", e.message())
+}
+
+impl Network {
+    /// Opens `model` with `threads` intra-op threads (0 = ONNX Runtime's default).
+    pub fn open(model: &Path, threads: usize, ort_lib: Option<&Path>) -> Result<Self> {
+        if !model.is_file() {
+            bail!("model {} does not exist or is not a file", model.display());
+        }
+        let env = environment(ort_lib)?;
+        let what = format!("cannot open model {}", model.display());
+        let mut b = Session::builder(env).map_err(ort_err(what.clone()))?;
+        if threads > 0 {
+            b = b
+                .with_intra_threads(threads)
+                .map_err(ort_err(what.clone()))?;
+        }
+        let session = b.commit_from_file(model).map_err(ort_err(what.clone()))?;
+        let mut metadata = HashMap::new();
+        {
+            let meta = session.metadata().map_err(ort_err(what.clone()))?;
+            for key in meta.custom_keys().map_err(ort_err(what.clone()))? {
+                if let Some(v) = meta.custom(&key) {
+                    metadata.insert(key, v);
+                }
+            }
+        }
+        let net = Network { session, metadata };
+        net.check_io()
+            .with_context(|| format!("model {}", model.display()))?;
+        Ok(net)
+    }
+
+    fn check_io(&self) -> Result<()> {
+        let ins: Vec<&str> = self.session.inputs().iter().map(|o| o.name()).collect();
+        let outs: Vec<&str> = self.session.outputs().iter().map(|o| o.name()).collect();
+        for want in ["image", "grid"] {
+            if !ins.contains(&want) {
+                bail!("is not a PlaneDepth export: no input `{want}` (inputs: {ins:?})");
+            }
+        }
+        for want in ["logits", "sigma", "residual"] {
+            if !outs.contains(&want) {
+                bail!("is not a PlaneDepth export: no output `{want}` (outputs: {outs:?})");
+            }
+        }
+        Ok(())
+    }
+
+    /// Runs one batch: `image` `[B][3][H][W]` in `[0,1]`, `grid` `[B][2][H][W]`.
+    pub fn run(
+        &mut self,
+        batch: usize,
+        height: usize,
+        width: usize,
+        image: Vec<f32>,
+        grid: Vec<f32>,
+    ) -> Result<Heads> {
+        let image = Tensor::from_array(([batch, 3, height, width], image))
+            .map_err(ort_err("image tensor".into()))?;
+        let grid = Tensor::from_array(([batch, 2, height, width], grid))
+            .map_err(ort_err("grid tensor".into()))?;
+        let outputs = self
+            .session
+            .run(ort::inputs!["image" => image, "grid" => grid])
+            .map_err(ort_err("running the network".into()))?;
+        let get = |name: &str| -> Result<(Vec<usize>, Vec<f32>)> {
+            let v = outputs
+                .get(name)
+                .ok_or_else(|| anyhow!("network gave no `{name}`"))?;
+            let (shape, data) = v
+                .try_extract_tensor::<f32>()
+                .map_err(ort_err(format!("output `{name}`")))?;
+            Ok((
+                shape.iter().map(|&d| d.max(0) as usize).collect(),
+                data.to_vec(),
+            ))
+        };
+        let (ls, logits) = get("logits")?;
+        let (ss, sigma) = get("sigma")?;
+        let (rs, residual) = get("residual")?;
+        let n = rs.get(1).copied().unwrap_or(0);
+        if ls != [batch, n, height, width] || ss != ls || rs != [batch, n] {
+            bail!("network output shapes logits {ls:?}, sigma {ss:?}, residual {rs:?} do not agree with batch {batch} at {width}x{height}");
+        }
+        Ok(Heads {
+            batch,
+            n_planes: n,
+            logits,
+            sigma,
+            residual,
+        })
+    }
+}

@@ -1,0 +1,213 @@
+"""ONNX export of the PlaneDepth network (heads only; composition happens in planedepth-core).
+
+    python -m planedepth_train.export --checkpoint CKPT --out MODEL.onnx [--width 640 --height 192]
+    python -m planedepth_train.export --random-init tiny --out MODEL.onnx   # placeholder / tests
+
+The graph has inputs ``image`` [B,3,H,W] (RGB in [0,1]; (x-0.45)/0.225 happens inside) and
+``grid`` [B,2,H,W] (normalised original-image coordinates, linspace(-1,1)); outputs ``logits``
+[B,N,H,W] (raw, mask not applied), ``sigma`` [B,N,H,W] and ``residual`` [B,N]; the batch axis is
+dynamic. ``metadata_props`` (keys ``planedepth.*``) carry the plane set, input size,
+normalisation, the disparity/baseline convention and provenance; ``planedepth infer`` refuses a
+model without them. The export verifies itself: onnxruntime vs torch on a batch of 2, max abs
+difference printed, failure above ``--tol`` (1e-4).
+
+``--compress int8`` stores the large convolution weights as per-output-channel int8 with a
+``DequantizeLinear`` (weights only; activations stay float32), about 4x smaller. The float graph is
+verified at ``--tol`` first; the compressed one is then checked against torch at ``--compress-tol``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import onnx
+import torch
+from onnx import helper, numpy_helper
+from torch import nn
+
+from . import __version__
+from .config import KITTI_BASELINE_M, KITTI_FX_NORM, KITTI_FY_NORM, Config
+from .rectify import full_grid
+
+#: Metadata layout version read by `planedepth infer` (crates/planedepth-cli/src/model_meta.rs).
+METADATA_FORMAT = "1"
+INPUTS = ("image", "grid")
+OUTPUTS = ("logits", "sigma", "residual")
+
+
+def metadata(cfg: Config, width: int, height: int, stage: Any, step: Any, source: str) -> dict[str, str]:
+    """The ``planedepth.*`` metadata_props of an export."""
+    props = {
+        "format": METADATA_FORMAT,
+        "n_vertical": cfg.n_vertical,
+        "n_ground": cfg.n_ground_used,
+        "n_side": 0,
+        "d_min": cfg.d_min,
+        "d_max": cfg.d_max,
+        "h_min": cfg.h_min,
+        "h_max": cfg.h_max,
+        "width": width,
+        "height": height,
+        "input": "image [B,3,H,W] RGB in [0,1]; grid [B,2,H,W] normalised original-image x,y (linspace -1..1)",
+        "normalisation": "(x - 0.45) / 0.225 inside the graph",
+        "outputs": "logits [B,N,H,W] raw (mask not applied); sigma [B,N,H,W] in [0.01,1]; residual [B,N] in (-0.5,0.5)",
+        "disparity": "vertical plane disparities are pixels at the network width; "
+        "metric depth = baseline_m * fx_norm * width / disp / f_s",
+        "baseline_m": cfg.baseline,
+        "fx_norm": KITTI_FX_NORM,
+        "fy_norm": KITTI_FY_NORM,
+        "composition": "official (softmax of masked logits, weights pi/sigma, expectation in disparity)",
+        "config": cfg.name,
+        "config_json": json.dumps(cfg.to_dict(), sort_keys=True),
+        "stage": stage,
+        "step": step,
+        "source": source,
+        "version": __version__,
+    }
+    return {f"planedepth.{k}": str(v) for k, v in props.items()}
+
+
+def _quantize_int8(w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Symmetric per-output-channel int8: (q [same shape], scale [out])."""
+    flat = np.abs(w.reshape(w.shape[0], -1)).max(axis=1)
+    scale = np.where(flat > 0, flat / 127.0, 1.0).astype(np.float32)
+    q = np.clip(np.round(w / scale.reshape(-1, *([1] * (w.ndim - 1)))), -127, 127).astype(np.int8)
+    return q, scale
+
+
+def compress_onnx_int8(model: onnx.ModelProto, min_numel: int = 4096) -> int:
+    """Replace large 4-D float initializers feeding Conv by int8 + DequantizeLinear."""
+    conv_weights = {n.input[1] for n in model.graph.node if n.op_type == "Conv" and len(n.input) > 1}
+    new_inits, new_nodes, n = [], [], 0
+    for init in model.graph.initializer:
+        arr = numpy_helper.to_array(init)
+        if init.name in conv_weights and arr.dtype == np.float32 and arr.ndim == 4 and arr.size >= min_numel:
+            q, s = _quantize_int8(arr)
+            qn, sn, zn = f"{init.name}_q", f"{init.name}_scale", f"{init.name}_zero"
+            new_inits += [
+                numpy_helper.from_array(q, qn),
+                numpy_helper.from_array(s, sn),
+                numpy_helper.from_array(np.zeros(s.shape, np.int8), zn),
+            ]
+            new_nodes.append(helper.make_node("DequantizeLinear", [qn, sn, zn], [init.name], axis=0))
+            n += 1
+        else:
+            new_inits.append(init)
+    del model.graph.initializer[:]
+    model.graph.initializer.extend(new_inits)
+    for node in reversed(new_nodes):
+        model.graph.node.insert(0, node)
+    return n
+
+
+def export_onnx(model: nn.Module, out: Path, width: int, height: int) -> None:
+    """torch.onnx.export (dynamo, dynamic batch) of `model(image, grid)` to `out`."""
+    image = torch.rand(2, 3, height, width)
+    grid = full_grid(2, height, width)
+    batch = torch.export.Dim("batch", min=1, max=1024)
+    torch.onnx.export(
+        model,
+        (image, grid),
+        str(out),
+        input_names=list(INPUTS),
+        output_names=list(OUTPUTS),
+        dynamic_shapes={"image": {0: batch}, "grid": {0: batch}},
+        dynamo=True,
+        optimize=True,
+        verbose=False,
+    )
+
+
+def verify(model: nn.Module, path: Path, width: int, height: int, tol: float, seed: int = 0) -> float:
+    """Max abs difference onnxruntime vs torch over the three outputs (batch 2); raises above tol."""
+    import onnxruntime as ort
+
+    g = torch.Generator().manual_seed(seed)
+    image = torch.rand(2, 3, height, width, generator=g)
+    grid = full_grid(2, height, width)
+    with torch.no_grad():
+        ref = [t.numpy() for t in model(image, grid)]
+    sess = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
+    got = sess.run(list(OUTPUTS), {"image": image.numpy(), "grid": grid.numpy()})
+    diff = 0.0
+    for name, r, o in zip(OUTPUTS, ref, got):
+        if r.shape != o.shape:
+            raise RuntimeError(f"{path}: output {name} has shape {o.shape}, torch gives {r.shape}")
+        diff = max(diff, float(np.abs(r - o).max()))
+    print(f"verify: onnxruntime vs torch max abs diff {diff:.3g} (tolerance {tol:g})")
+    if not diff <= tol:
+        raise RuntimeError(f"{path}: onnxruntime differs from torch by {diff:.3g} > {tol:g}")
+    return diff
+
+
+def load(args: argparse.Namespace) -> tuple[nn.Module, Config, dict[str, Any], str]:
+    """(model.eval(), cfg, meta, source) from --checkpoint or --random-init."""
+    if args.checkpoint:
+        from .checkpoint import model_from_checkpoint
+
+        model, cfg, meta = model_from_checkpoint(args.checkpoint)
+        return model, cfg, meta, f"checkpoint {Path(args.checkpoint).name}"
+    from .models import build_model
+
+    torch.manual_seed(args.seed)
+    cfg = Config.preset(args.random_init).override(args.set)
+    cfg.pretrained = ""
+    return build_model(cfg).eval(), cfg, {"stage": 0, "step": 0}, f"random init (seed {args.seed})"
+
+
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    p = argparse.ArgumentParser(prog="python -m planedepth_train.export", description=__doc__.split("\n")[0])
+    src = p.add_mutually_exclusive_group(required=True)
+    src.add_argument("--checkpoint", help="planedepth_train checkpoint (.pt)")
+    src.add_argument("--random-init", metavar="PRESET", help="untrained network of a preset (tests, placeholders)")
+    p.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE", help="config overrides (with --random-init)")
+    p.add_argument("--seed", type=int, default=0, help="seed of --random-init")
+    p.add_argument("--out", required=True, help="output .onnx path")
+    p.add_argument("--width", type=int, default=None, help="network input width (default: the config's)")
+    p.add_argument("--height", type=int, default=None, help="network input height (default: the config's)")
+    p.add_argument("--compress", choices=["none", "int8"], default="none", help="int8 conv weights (~4x smaller)")
+    p.add_argument("--tol", type=float, default=1e-4, help="max abs difference allowed onnxruntime vs torch")
+    p.add_argument("--compress-tol", type=float, default=0.1, help="the same for the int8-compressed graph")
+    return p.parse_args(argv)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(argv)
+    model, cfg, meta, source = load(args)
+    width = args.width or cfg.width
+    height = args.height or cfg.height
+    if width % 32 or height % 32:
+        print(f"error: --width/--height must be multiples of 32, got {width}x{height}", file=sys.stderr)
+        return 2
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(dir=out.parent, prefix=f".{out.name}.") as tmpdir:
+        raw = Path(tmpdir) / "raw.onnx"
+        export_onnx(model, raw, width, height)
+        verify(model, raw, width, height, args.tol)
+        proto = onnx.load(str(raw), load_external_data=True)
+        if args.compress == "int8":
+            n = compress_onnx_int8(proto)
+            print(f"compress: {n} convolution weights stored as int8 (verified below with --compress-tol)")
+        del proto.metadata_props[:]
+        for k, v in metadata(cfg, width, height, meta.get("stage"), meta.get("step"), source).items():
+            proto.metadata_props.append(onnx.StringStringEntryProto(key=k, value=v))
+        onnx.checker.check_model(proto)
+        final = Path(tmpdir) / "final.onnx"
+        onnx.save(proto, str(final))
+        verify(model, final, width, height, args.compress_tol if args.compress == "int8" else args.tol)
+        os.replace(final, out)
+    size = out.stat().st_size / 1e6
+    print(f"wrote {out} ({size:.1f} MB, {cfg.name} {width}x{height}, {cfg.n_planes} planes, {source})")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
