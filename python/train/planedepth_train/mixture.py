@@ -12,13 +12,18 @@ import torch
 
 from .config import KITTI_FX_NORM
 
+SIGMA_MIN, SIGMA_MAX = 0.01, 1.0
+#: The official code's nominal stereo baseline ("net units"); metric = 5.4 x net.
+NET_BASELINE = 0.1
+
 
 def official_weights(
     logits: torch.Tensor, sigma: torch.Tensor, mask: torch.Tensor
 ) -> tuple[torch.Tensor, torch.Tensor]:
-    """(pi, w) [B,N,H,W]: softmax of the masked logits and the normalised peak-height weights."""
+    """(pi, w) [B,N,H,W]: softmax of the masked logits and the normalised peak-height weights
+    (sigma is clamped to [0.01, 1], a no-op for the network's own sigma)."""
     pi = torch.softmax(logits * mask, dim=1)
-    w = pi / sigma * mask
+    w = pi / sigma.clamp(SIGMA_MIN, SIGMA_MAX) * mask
     return pi, w / w.sum(dim=1, keepdim=True)
 
 
@@ -31,15 +36,29 @@ def compose_official(
 
 
 def compose_paper(
-    logits: torch.Tensor, sigma: torch.Tensor, disp: torch.Tensor, mask: torch.Tensor
+    logits: torch.Tensor,
+    sigma: torch.Tensor,
+    disp: torch.Tensor,
+    mask: torch.Tensor,
+    width: int,
 ) -> tuple[torch.Tensor, torch.Tensor]:
-    """Paper Eq. 4 in disparity space: p_i = sum_j pi_j exp(-|d_i - d_j| / s_j) / (2 s_j)."""
-    pi = torch.softmax(logits * mask, dim=1)
-    diff = (disp.unsqueeze(1) - disp.unsqueeze(2)).abs()  # [B, j, i, H, W]
-    comp = pi.unsqueeze(2) * torch.exp(-diff / sigma.unsqueeze(2)) / (2.0 * sigma.unsqueeze(2))
-    p = comp.sum(dim=1) * mask
-    w = p / p.sum(dim=1, keepdim=True)
-    return (w * disp).sum(dim=1, keepdim=True), w
+    """Paper Eq. 4 in (net) depth space D_i = 0.1 f_x W / d_i:
+    p_i = sum_j pi_j exp(-|D_i - D_j| / s_j) / (2 s_j) over unmasked j, D = sum p_i D_i / sum p_i.
+    Returns (disp [B,1,H,W] of the composed depth, normalised p [B,N,H,W]). O(N^2) memory."""
+    pi = torch.softmax(logits * mask, dim=1) * mask
+    s = sigma.clamp(SIGMA_MIN, SIGMA_MAX)
+    depth = NET_BASELINE * KITTI_FX_NORM * width / disp
+    diff = (depth.unsqueeze(2) - depth.unsqueeze(1)).abs()  # [B, i, j, H, W]
+    comp = (pi / (2.0 * s)).unsqueeze(1) * torch.exp(-diff / s.unsqueeze(1))
+    p = comp.sum(dim=2) * mask
+    p = p / p.sum(dim=1, keepdim=True)
+    dhat = (p * depth).sum(dim=1, keepdim=True)
+    return NET_BASELINE * KITTI_FX_NORM * width / dhat, p
+
+
+def ground_probability(weights: torch.Tensor, n_vertical: int) -> torch.Tensor:
+    """Sum of the ground-plane weights [B,1,H,W] (planes n_vertical..N-1)."""
+    return weights[:, n_vertical:].sum(dim=1, keepdim=True)
 
 
 def max_mixture_probability(weights: torch.Tensor) -> torch.Tensor:
