@@ -4,6 +4,7 @@
 
 pub mod args;
 pub mod arrays;
+pub mod arrays;
 pub mod atomic;
 pub mod cmd;
 pub mod progress;
