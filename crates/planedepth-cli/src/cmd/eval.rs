@@ -1,10 +1,310 @@
-//! `planedepth eval` (to be written).
+//! `planedepth eval`: the Eigen protocol of monodepth2's `evaluate_depth.py` and PlaneDepth's
+//! `evaluate_depth_HR.py` (official-implementation.md §9) over a directory or `.npz` of
+//! predictions, matched by name to a directory or `.npz` of ground truth.
+
+use std::io::Write;
+use std::path::PathBuf;
+
+use anyhow::{bail, Context, Result};
+use clap::ValueEnum;
+use planedepth_core::metrics::{self, Crop, EvalOptions, ImageRef, ImageResult, PredKind};
+use rayon::prelude::*;
+
+use crate::arrays::{self, ArrayStore};
+
+/// `--pred-kind`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum PredKindArg {
+    /// Metric depth in metres.
+    Depth,
+    /// Disparity in pixels at the prediction's own width.
+    Disparity,
+}
+
+/// `--crop`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum CropArg {
+    /// Garg/Eigen crop.
+    Eigen,
+    /// Whole image.
+    None,
+}
 
 /// Arguments of `planedepth eval`.
 #[derive(Debug, clap::Args)]
-pub struct EvalArgs {}
+pub struct EvalArgs {
+    /// Ground truth: a directory of 2-D `.npy` (metres, 0 = missing) or an `.npz`.
+    #[arg(long)]
+    pub gt: PathBuf,
+    /// Predictions: a directory of 2-D `.npy` or an `.npz`, matched to the GT by name.
+    #[arg(long)]
+    pub pred: PathBuf,
+    /// What the predictions hold.
+    #[arg(long, value_enum, default_value = "depth")]
+    pub pred_kind: PredKindArg,
+    /// Evaluated region.
+    #[arg(long, value_enum, default_value = "eigen")]
+    pub crop: CropArg,
+    /// Minimum depth (metres): GT must exceed it; predictions are clipped to it.
+    #[arg(long, default_value_t = 1e-3)]
+    pub min_depth: f64,
+    /// Maximum depth (metres): GT must be below it; predictions are clipped to it.
+    #[arg(long, default_value_t = 80.0)]
+    pub max_depth: f64,
+    /// Scale each prediction by median(gt)/median(pred) over the mask (monocular protocol).
+    #[arg(long)]
+    pub median_scaling: bool,
+    /// Stereo baseline in metres (disparity predictions).
+    #[arg(long, default_value_t = 0.54)]
+    pub baseline: f64,
+    /// Focal length divided by image width (disparity predictions).
+    #[arg(long, default_value_t = 0.58)]
+    pub fx_norm: f64,
+    /// Write the mean metrics as JSON.
+    #[arg(long)]
+    pub json: Option<PathBuf>,
+    /// Write one CSV row per image.
+    #[arg(long)]
+    pub per_image: Option<PathBuf>,
+    /// Evaluate the images that work, list the ones that fail, exit non-zero.
+    #[arg(long)]
+    pub keep_going: bool,
+}
+
+/// The `--json` document (keys are a contract).
+#[derive(Debug, serde::Serialize)]
+struct Summary {
+    abs_rel: f64,
+    sq_rel: f64,
+    rmse: f64,
+    rmse_log: f64,
+    a1: f64,
+    a2: f64,
+    a3: f64,
+    n_images: usize,
+    n_pixels: usize,
+}
+
+fn options(a: &EvalArgs) -> Result<EvalOptions> {
+    if !(a.min_depth.is_finite()
+        && a.max_depth.is_finite()
+        && 0.0 <= a.min_depth
+        && a.min_depth < a.max_depth)
+    {
+        bail!(
+            "need 0 <= --min-depth < --max-depth, got {} and {}",
+            a.min_depth,
+            a.max_depth
+        );
+    }
+    if !(a.baseline > 0.0 && a.fx_norm > 0.0 && a.baseline.is_finite() && a.fx_norm.is_finite()) {
+        bail!("--baseline and --fx-norm must be positive");
+    }
+    Ok(EvalOptions {
+        pred_kind: match a.pred_kind {
+            PredKindArg::Depth => PredKind::Depth,
+            PredKindArg::Disparity => PredKind::Disparity,
+        },
+        crop: match a.crop {
+            CropArg::Eigen => Crop::Eigen,
+            CropArg::None => Crop::None,
+        },
+        min_depth: a.min_depth,
+        max_depth: a.max_depth,
+        median_scaling: a.median_scaling,
+        baseline: a.baseline,
+        fx_norm: a.fx_norm,
+    })
+}
+
+/// Matches GT and prediction names; any name present on one side only is an error.
+fn matched_names(gt: &ArrayStore, pred: &ArrayStore) -> Result<Vec<String>> {
+    let (g, p) = (gt.names()?, pred.names()?);
+    let only = |a: &std::collections::BTreeSet<String>, b: &std::collections::BTreeSet<String>| {
+        a.difference(b).cloned().collect::<Vec<_>>()
+    };
+    let (only_g, only_p) = (only(&g, &p), only(&p, &g));
+    if !only_g.is_empty() || !only_p.is_empty() {
+        let show = |v: &[String]| {
+            let mut s = v.iter().take(5).cloned().collect::<Vec<_>>().join(", ");
+            if v.len() > 5 {
+                s.push_str(&format!(", ... ({} in all)", v.len()));
+            }
+            s
+        };
+        let mut msg = String::from("ground truth and predictions do not match by name:");
+        if !only_g.is_empty() {
+            msg.push_str(&format!(
+                "\n  only in {}: {}",
+                gt.path().display(),
+                show(&only_g)
+            ));
+        }
+        if !only_p.is_empty() {
+            msg.push_str(&format!(
+                "\n  only in {}: {}",
+                pred.path().display(),
+                show(&only_p)
+            ));
+        }
+        bail!(msg);
+    }
+    Ok(g.into_iter().collect())
+}
+
+fn eval_one(
+    name: &str,
+    readers: &mut (arrays::ArrayReader, arrays::ArrayReader),
+    opts: &EvalOptions,
+) -> Result<ImageResult> {
+    let g = readers.0.read(name)?;
+    let p = readers.1.read(name)?;
+    let (gd, gw, gh) = arrays::as_2d(g, &format!("ground truth `{name}`"))?;
+    let (pd, pw, ph) = arrays::as_2d(p, &format!("prediction `{name}`"))?;
+    let gt = ImageRef {
+        data: &gd,
+        width: gw,
+        height: gh,
+    };
+    let pred = ImageRef {
+        data: &pd,
+        width: pw,
+        height: ph,
+    };
+    Ok(metrics::evaluate_image(
+        gt,
+        pred,
+        opts,
+        &format!("image `{name}`"),
+    )?)
+}
+
+fn print_report(r: &Summary, opts: &EvalOptions, scales: &[f64]) {
+    let crop = match opts.crop {
+        Crop::Eigen => "eigen",
+        Crop::None => "none",
+    };
+    println!(
+        "evaluated {} images, {} pixels (crop {crop}, {} < gt < {}, median scaling {})",
+        r.n_images,
+        r.n_pixels,
+        opts.min_depth,
+        opts.max_depth,
+        if opts.median_scaling { "on" } else { "off" }
+    );
+    if opts.median_scaling && !scales.is_empty() {
+        let n = scales.len() as f64;
+        let med = metrics::median(&mut scales.to_vec());
+        let mean = scales.iter().sum::<f64>() / n;
+        let std = (scales
+            .iter()
+            .map(|s| (s / med - mean / med).powi(2))
+            .sum::<f64>()
+            / n)
+            .sqrt();
+        println!(" Scaling ratios | med: {med:0.3} | std: {std:0.3}");
+    }
+    let names = ["abs_rel", "sq_rel", "rmse", "rmse_log", "a1", "a2", "a3"];
+    let vals = [r.abs_rel, r.sq_rel, r.rmse, r.rmse_log, r.a1, r.a2, r.a3];
+    println!();
+    for (n, v) in names.iter().zip(vals) {
+        println!("  {n:<9}{v:>10.4}");
+    }
+    println!();
+    println!(
+        "{}",
+        names
+            .iter()
+            .map(|n| format!("{n:>8} | "))
+            .collect::<String>()
+    );
+    println!(
+        "{}\\\\",
+        vals.iter()
+            .map(|v| format!("&{v:8.3}  "))
+            .collect::<String>()
+    );
+}
 
 /// Runs the command.
-pub fn run(_args: EvalArgs) -> anyhow::Result<()> {
-    anyhow::bail!("`eval` is not implemented yet")
+pub fn run(args: EvalArgs) -> Result<()> {
+    let opts = options(&args)?;
+    let gt = ArrayStore::open(&args.gt)?;
+    let pred = ArrayStore::open(&args.pred)?;
+    let names = matched_names(&gt, &pred)?;
+    let pb = crate::progress::bar(names.len() as u64, "eval");
+    let results: Vec<Result<ImageResult>> = names
+        .par_iter()
+        .map_init(
+            || -> Result<_> { Ok((gt.reader()?, pred.reader()?)) },
+            |readers, name| {
+                let r = match readers {
+                    Ok(rd) => eval_one(name, rd, &opts),
+                    Err(e) => Err(anyhow::anyhow!("{e:#}")),
+                };
+                pb.inc(1);
+                r
+            },
+        )
+        .collect();
+    pb.finish_and_clear();
+    let mut ok: Vec<(&String, ImageResult)> = Vec::new();
+    let mut failed = Vec::new();
+    for (name, r) in names.iter().zip(results) {
+        match r {
+            Ok(r) => ok.push((name, r)),
+            Err(e) if args.keep_going => failed.push(format!("{e:#}")),
+            Err(e) => return Err(e),
+        }
+    }
+    if ok.is_empty() {
+        bail!("no image could be evaluated");
+    }
+    let per: Vec<ImageResult> = ok.iter().map(|(_, r)| *r).collect();
+    let (m, n_images, n_pixels) = metrics::mean_errors(&per);
+    let summary = Summary {
+        abs_rel: m.abs_rel,
+        sq_rel: m.sq_rel,
+        rmse: m.rmse,
+        rmse_log: m.rmse_log,
+        a1: m.a1,
+        a2: m.a2,
+        a3: m.a3,
+        n_images,
+        n_pixels,
+    };
+    if let Some(p) = &args.per_image {
+        crate::atomic::write_atomic_with(p, |w| {
+            writeln!(
+                w,
+                "name,n_pixels,scale,abs_rel,sq_rel,rmse,rmse_log,a1,a2,a3"
+            )?;
+            for (name, r) in &ok {
+                let e = &r.errors;
+                writeln!(
+                    w,
+                    "{name},{},{},{},{},{},{},{},{},{}",
+                    r.n_pixels, r.scale, e.abs_rel, e.sq_rel, e.rmse, e.rmse_log, e.a1, e.a2, e.a3
+                )?;
+            }
+            Ok(())
+        })?;
+    }
+    if let Some(p) = &args.json {
+        let text = serde_json::to_string_pretty(&summary).context("cannot serialise metrics")?;
+        crate::atomic::write_atomic(p, format!("{text}\n").as_bytes())?;
+    }
+    let scales: Vec<f64> = per.iter().map(|r| r.scale).collect();
+    print_report(&summary, &opts, &scales);
+    if !failed.is_empty() {
+        for f in &failed {
+            eprintln!("failed: {f}");
+        }
+        bail!(
+            "{} of {} images failed; the metrics above cover the other {n_images}",
+            failed.len(),
+            names.len()
+        );
+    }
+    Ok(())
 }

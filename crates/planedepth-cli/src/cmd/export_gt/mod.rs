@@ -1,10 +1,256 @@
-//! `planedepth export-gt` (to be written).
+//! `planedepth export-gt`: ground-truth depth for every line of a KITTI split, from raw
+//! velodyne scans (monodepth2's `export_gt_depth.py`, `generate_depth_map(cam, vel_depth=True)`)
+//! or from the improved 16-bit PNG annotations, written as `NNNNNN.npy` files (float32 metres,
+//! 0 = no measurement) in a directory or as keys of an `.npz`.
+
+use std::collections::BTreeMap;
+use std::fs;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+
+use anyhow::{bail, Context, Result};
+use clap::ValueEnum;
+use planedepth_core::kitti::{self, Calib, DepthMap, SplitEntry, VeloProjection};
+use planedepth_core::npy::encode_f32;
+use rayon::prelude::*;
+
+mod output_dir;
+use crate::arrays;
+use output_dir::OutDir;
+
+/// Where the ground truth comes from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum Source {
+    /// Project the raw velodyne scan (Eigen `eigen_raw`).
+    Velodyne,
+    /// The KITTI depth-completion annotations (`proj_depth/groundtruth`, Eigen improved).
+    Improved,
+}
 
 /// Arguments of `planedepth export-gt`.
 #[derive(Debug, clap::Args)]
-pub struct ExportGtArgs {}
+pub struct ExportGtArgs {
+    /// KITTI raw root (holds `2011_09_26/calib_cam_to_cam.txt`, `.../velodyne_points/data`).
+    #[arg(long)]
+    pub kitti_root: PathBuf,
+    /// Split list (`date/drive frame side` per line), e.g. `splits/eigen/test_files.txt`.
+    #[arg(long)]
+    pub split: PathBuf,
+    /// Output: a directory (one `NNNNNN.npy` per split line) or a path ending in `.npz`.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Ground-truth source.
+    #[arg(long, value_enum, default_value = "velodyne")]
+    pub source: Source,
+    /// Root of the improved ground truth (default: the KITTI root). Searched as
+    /// `DIR/{date/drive, drive, train/drive, val/drive}/proj_depth/groundtruth/image_0c/`.
+    #[arg(long)]
+    pub improved_root: Option<PathBuf>,
+    /// PNG value per metre: 256 (KITTI devkit); 255 reproduces PlaneDepth's variant.
+    #[arg(long, default_value_t = 256.0)]
+    pub png_scale: f32,
+    /// Replace an existing output (a directory must hold only `.npy` files).
+    #[arg(long)]
+    pub overwrite: bool,
+    /// Process every frame and write the ones that succeed; exit non-zero with a summary.
+    #[arg(long)]
+    pub keep_going: bool,
+}
+
+fn read_text(p: &Path) -> Result<String> {
+    fs::read_to_string(p).with_context(|| format!("cannot read {}", p.display()))
+}
+
+/// Loads both calibration files of every date folder the split uses.
+fn load_calibs(root: &Path, split: &[SplitEntry]) -> Result<BTreeMap<String, (Calib, Calib)>> {
+    let mut out = BTreeMap::new();
+    for e in split {
+        if out.contains_key(e.date()) {
+            continue;
+        }
+        let dir = root.join(e.date());
+        let c2c = dir.join("calib_cam_to_cam.txt");
+        let v2c = dir.join("calib_velo_to_cam.txt");
+        let c2c = Calib::parse(&read_text(&c2c)?, &c2c.display().to_string())?;
+        let v2c = Calib::parse(&read_text(&v2c)?, &v2c.display().to_string())?;
+        out.insert(e.date().to_string(), (c2c, v2c));
+    }
+    Ok(out)
+}
+
+/// The improved-GT PNG of a split entry: the first candidate that exists.
+fn improved_path(root: &Path, e: &SplitEntry) -> Result<PathBuf> {
+    let tail = Path::new("proj_depth/groundtruth")
+        .join(e.side.image_dir())
+        .join(format!("{}.png", e.frame_name()));
+    let candidates = [
+        root.join(&e.folder),
+        root.join(e.drive()),
+        root.join("train").join(e.drive()),
+        root.join("val").join(e.drive()),
+    ];
+    for c in &candidates {
+        let p = c.join(&tail);
+        if p.is_file() {
+            return Ok(p);
+        }
+    }
+    bail!(
+        "improved ground truth for `{} {} {}` not found (looked for {} under {})",
+        e.folder,
+        e.frame,
+        if e.side == kitti::Side::Left {
+            "l"
+        } else {
+            "r"
+        },
+        tail.display(),
+        candidates
+            .iter()
+            .map(|c| c.display().to_string())
+            .collect::<Vec<_>>()
+            .join(", ")
+    )
+}
+
+fn velodyne_frame(
+    root: &Path,
+    e: &SplitEntry,
+    calibs: &BTreeMap<String, (Calib, Calib)>,
+) -> Result<DepthMap> {
+    let (c2c, v2c) = calibs
+        .get(e.date())
+        .with_context(|| format!("no calibration loaded for {}", e.date()))?;
+    let proj = VeloProjection::from_calib(c2c, v2c, e.side)?;
+    let p = root
+        .join(&e.folder)
+        .join("velodyne_points/data")
+        .join(format!("{}.bin", e.frame_name()));
+    let bytes = fs::read(&p).with_context(|| format!("cannot read {}", p.display()))?;
+    let pts = kitti::decode_points(&bytes, &p.display().to_string())?;
+    Ok(kitti::velodyne_depth_map(&proj, &pts))
+}
+
+fn improved_frame(root: &Path, e: &SplitEntry, scale: f32) -> Result<DepthMap> {
+    let p = improved_path(root, e)?;
+    let bytes = fs::read(&p).with_context(|| format!("cannot read {}", p.display()))?;
+    let (v, w, h) = arrays::decode_png16(&bytes, &p.display().to_string())?;
+    Ok(kitti::improved_depth(&v, w, h, scale)?)
+}
 
 /// Runs the command.
-pub fn run(_args: ExportGtArgs) -> anyhow::Result<()> {
-    anyhow::bail!("`export-gt` is not implemented yet")
+pub fn run(args: ExportGtArgs) -> Result<()> {
+    let split_name = args.split.display().to_string();
+    let split = kitti::parse_split(&read_text(&args.split)?, &split_name)?;
+    if split.is_empty() {
+        bail!("{split_name}: the split list is empty");
+    }
+    if !(args.png_scale.is_finite() && args.png_scale > 0.0) {
+        bail!("--png-scale must be positive, got {}", args.png_scale);
+    }
+    let calibs = match args.source {
+        Source::Velodyne => load_calibs(&args.kitti_root, &split)?,
+        Source::Improved => BTreeMap::new(),
+    };
+    let improved_root = args
+        .improved_root
+        .clone()
+        .unwrap_or(args.kitti_root.clone());
+    let frame = |e: &SplitEntry| match args.source {
+        Source::Velodyne => velodyne_frame(&args.kitti_root, e, &calibs),
+        Source::Improved => improved_frame(&improved_root, e, args.png_scale),
+    };
+    let encode = |i: usize, e: &SplitEntry| -> Result<(String, Vec<u8>)> {
+        let d =
+            frame(e).with_context(|| format!("split line {} ({} {})", i + 1, e.folder, e.frame))?;
+        Ok((
+            format!("{i:06}"),
+            encode_f32(&[d.height, d.width], &d.data)?,
+        ))
+    };
+    let pb = crate::progress::bar(split.len() as u64, "export-gt");
+    let stop = AtomicBool::new(false);
+    let run_one = |i: usize, e: &SplitEntry| -> Option<Result<(String, Vec<u8>)>> {
+        if stop.load(Ordering::Relaxed) {
+            return None;
+        }
+        let r = encode(i, e);
+        if r.is_err() && !args.keep_going {
+            stop.store(true, Ordering::Relaxed);
+        }
+        pb.inc(1);
+        Some(r)
+    };
+    let mut failures: Vec<String> = Vec::new();
+    let mut note = |r: Result<(String, Vec<u8>)>| -> Result<Option<(String, Vec<u8>)>> {
+        match r {
+            Ok(x) => Ok(Some(x)),
+            Err(e) if args.keep_going => {
+                failures.push(format!("{e:#}"));
+                Ok(None)
+            }
+            Err(e) => Err(e),
+        }
+    };
+    if arrays::is_npz(&args.out) {
+        output_dir::check_replaceable_file(&args.out, args.overwrite)?;
+        // Frames are computed in parallel chunks and streamed into the archive in order.
+        let indexed: Vec<(usize, &SplitEntry)> = split.iter().enumerate().collect();
+        crate::atomic::write_atomic_with(&args.out, |w| {
+            let mut entries = Vec::new();
+            for chunk in indexed.chunks(64) {
+                let done: Vec<_> = chunk
+                    .par_iter()
+                    .filter_map(|&(i, e)| run_one(i, e))
+                    .collect();
+                for r in done {
+                    if let Some(x) = note(r)? {
+                        entries.push(x);
+                    }
+                }
+                if stop.load(Ordering::Relaxed) {
+                    break;
+                }
+            }
+            arrays::write_npz(w, entries)?;
+            Ok(())
+        })?;
+    } else {
+        let out = OutDir::create(&args.out, args.overwrite)?;
+        let results: Vec<Result<String>> = split
+            .par_iter()
+            .enumerate()
+            .filter_map(|(i, e)| run_one(i, e))
+            .map(|r| {
+                let (name, bytes) = r?;
+                let p = out.tmp.join(format!("{name}.npy"));
+                fs::write(&p, bytes).with_context(|| format!("cannot write {}", p.display()))?;
+                Ok(name)
+            })
+            .collect();
+        for r in results {
+            if let Err(e) = note(r.map(|n| (n, Vec::new()))) {
+                return Err(e); // `out` is dropped: the temporary directory is removed.
+            }
+        }
+        out.commit()?;
+    }
+    pb.finish_and_clear();
+    let written = split.len() - failures.len();
+    if !failures.is_empty() {
+        for f in &failures {
+            eprintln!("failed: {f}");
+        }
+        bail!(
+            "{} of {} frames failed; wrote the other {written} to {}",
+            failures.len(),
+            split.len(),
+            args.out.display()
+        );
+    }
+    eprintln!(
+        "wrote {written} ground-truth depth maps to {}",
+        args.out.display()
+    );
+    Ok(())
 }
