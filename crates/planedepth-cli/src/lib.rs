@@ -4,7 +4,6 @@
 
 pub mod args;
 pub mod arrays;
-pub mod arrays;
 pub mod atomic;
 pub mod cmd;
 pub mod progress;
