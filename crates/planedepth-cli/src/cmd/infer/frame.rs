@@ -83,15 +83,14 @@ impl FrameModel {
     /// Reads, decodes and resizes one input. Errors say what is wrong with the file (the
     /// caller adds its path).
     pub fn prepare(&self, item: &InputItem, keep_rgb: bool) -> Result<Prepared> {
-        let meta = std::fs::metadata(&item.path)
-            .context("cannot read the file (missing or unreadable)")?;
+        let meta = std::fs::metadata(&item.path).context("cannot read the file (missing or unreadable)")?;
         if meta.is_dir() {
             bail!("is a directory, not an image");
         }
-        if meta.len() == 0 {
+        let bytes = std::fs::read(&item.path).context("cannot read the file")?;
+        if bytes.is_empty() {
             bail!("is empty (0 bytes), not an image");
         }
-        let bytes = std::fs::read(&item.path).context("cannot read the file")?;
         let reader = image::ImageReader::new(std::io::Cursor::new(&bytes))
             .with_guessed_format()
             .context("cannot read the file")?;
