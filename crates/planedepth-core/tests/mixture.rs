@@ -79,3 +79,46 @@ fn sigma_is_clamped_and_large_logits_are_stable() {
     assert!(compose_official(&logits[1..], &sigma, &maps, 49).is_err());
     assert!(compose_official(&logits, &sigma, &maps, 64).is_err());
 }
+
+#[test]
+fn density_one_hot_component_gives_its_laplace_profile() {
+    use planedepth_core::mixture::compose_density;
+    let maps = plane_maps(&PlaneSet::default(), &[], &CropGrid::full(640, 2)).unwrap();
+    let hw = 1280;
+    let k = 30usize;
+    let mut logits = vec![-500f32; 63 * hw];
+    logits[k * hw..(k + 1) * hw].fill(500.0);
+    let sigma = vec![0.25f32; 63 * hw];
+    let c = compose_density(&logits, &sigma, &maps, 49).unwrap();
+    // row 0 (above the horizon): only vertical planes; p_i ∝ exp(−|D_i − D_k|/σ)
+    let depth = |i: usize| 0.1 * 0.58 * 640.0 / maps.disp[i * hw] as f64;
+    let p: Vec<f64> = (0..49)
+        .map(|i| (-(depth(i) - depth(k)).abs() / 0.25).exp())
+        .collect();
+    let z: f64 = p.iter().sum();
+    let dhat: f64 = (0..49).map(|i| p[i] * depth(i)).sum::<f64>() / z;
+    assert!(((c.confidence[0] as f64) - 1.0 / z).abs() < 1e-6);
+    assert!(((c.disp[0] as f64) - 37.12 / dhat).abs() < 1e-4 * 37.12 / dhat);
+    assert_eq!((c.argmax[0], c.ground_prob[0]), (k as u32, 0.0));
+}
+
+#[test]
+fn pruned_density_is_identical_to_naive_on_a_peaked_image() {
+    use planedepth_core::mixture::{compose_density, compose_density_naive};
+    let maps = plane_maps(&PlaneSet::default(), &[], &CropGrid::full(96, 8)).unwrap();
+    let hw = 96 * 8;
+    let mut state = 7u64;
+    let mut next = || {
+        state = state.wrapping_mul(6364136223846793005).wrapping_add(1);
+        ((state >> 40) as f32) / (1u64 << 24) as f32
+    };
+    // trained-network-like: one dominant plane per pixel, small σ
+    let mut logits: Vec<f32> = (0..63 * hw).map(|_| next() * 4.0).collect();
+    for p in 0..hw {
+        logits[(p * 7 % 63) * hw + p] += 12.0;
+    }
+    let sigma: Vec<f32> = (0..63 * hw).map(|_| 0.01 + next() * 0.2).collect();
+    let a = compose_density(&logits, &sigma, &maps, 49).unwrap();
+    let b = compose_density_naive(&logits, &sigma, &maps, 49).unwrap();
+    assert_eq!(a, b);
+}
