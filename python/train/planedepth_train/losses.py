@@ -55,18 +55,20 @@ class VGGPerceptual(nn.Module):
 
     def __init__(self, weights: str | Path) -> None:
         super().__init__()
-        from torchvision.models import vgg19
+        from torchvision.models.vgg import cfgs, make_layers
 
         path = Path(weights)
         if not path.is_file():
             raise FileNotFoundError(f"VGG19 weights {path} not found")
-        net = vgg19(weights=None)
         state = torch.load(path, map_location="cpu", weights_only=True)
-        try:
-            net.load_state_dict(state)
-        except RuntimeError as e:
-            raise ValueError(f"{path}: not a torchvision VGG19 state_dict ({e})") from e
-        f = net.features
+        if not isinstance(state, dict):
+            raise ValueError(f"{path}: not a torchvision VGG19 state_dict")
+        f = make_layers(cfgs["E"])[:19]  # VGG19 `features` up to pool3; a state_dict holding only these layers is enough
+        needed = {f"features.{k}" for k in f.state_dict()}
+        missing = sorted(needed - set(state))
+        if missing:
+            raise ValueError(f"{path}: not a torchvision VGG19 state_dict (missing {missing[:3]})")
+        f.load_state_dict({k[len("features."):]: v for k, v in state.items() if k in needed})
         self.slices = nn.ModuleList([f[0:5], f[5:10], f[10:19]])
         self.register_buffer("mean", torch.tensor([0.485, 0.456, 0.406]).view(1, 3, 1, 1))
         self.register_buffer("std", torch.tensor([0.229, 0.224, 0.225]).view(1, 3, 1, 1))
