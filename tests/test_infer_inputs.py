@@ -5,7 +5,9 @@ from __future__ import annotations
 
 import os
 import subprocess
+import struct
 import sys
+import zlib
 from pathlib import Path
 
 import numpy as np
@@ -53,14 +55,15 @@ def bad_inputs(d: Path) -> dict[str, tuple[Path, str]]:
     trunc.write_bytes(good.read_bytes()[:200])
     empty = d / "empty.png"
     empty.write_bytes(b"")
-    zero = d / "zero.png"  # a valid PNG header that declares a 0x0 image
+    zero = d / "zero.png"  # a well-formed PNG whose header declares a 0x0 image
     hdr = good.read_bytes()
-    zero.write_bytes(hdr[:16] + b"\0\0\0\0\0\0\0\0" + hdr[24:])
+    ihdr = b"IHDR" + bytes(8) + hdr[24:29]
+    zero.write_bytes(hdr[:12] + ihdr + struct.pack(">I", zlib.crc32(ihdr)) + hdr[33:])
     cases = {
         "not-an-image": (text, "is not a PNG or JPEG image"),
         "truncated": (trunc, "is not a valid image"),
         "zero-bytes": (empty, "is empty (0 bytes)"),
-        "zero-size": (zero, "is not a valid image"),
+        "zero-size": (zero, "Invalid image dimensions"),
         "missing": (d / "missing.png", "cannot read the file (missing or unreadable)"),
     }
     if os.geteuid() == 0:  # root reads anything chmod forbids; /proc/self/mem fails to read
@@ -91,7 +94,7 @@ def test_keep_going_processes_the_rest(model: Path, planedepth_bin: Path, tmp_pa
     r = infer(planedepth_bin, model, str(d), str(cases["missing"][0]), "--out", str(out), "--keep-going")
     assert r.returncode == 1
     n_bad = 5 if os.geteuid() == 0 else 6  # /proc/self/mem is outside the folder
-    assert f"done 1, skipped 0 (outputs exist; --overwrite to redo), failed {n_bad}" in r.stderr, r.stderr
+    assert f"done 1, skipped 0, failed {n_bad}" in r.stderr, r.stderr
     assert f"error: {n_bad} of {n_bad + 1} inputs failed" in r.stderr
     assert f"failed: {d / 'trunc.png'}: is not a valid image" in r.stderr
     assert files(out) == ["good_depth.npy", "good_ground.png"]

@@ -217,9 +217,10 @@ pub fn run(args: InferArgs) -> Result<()> {
     let summary = pipeline::run(todo, network, &settings, args.batch)?;
     let secs = start.elapsed().as_secs_f64();
     let rate = summary.done as f64 / summary.wall_s.max(1e-9);
+    let hint = if skipped.is_empty() { "" } else { " (outputs exist; --overwrite to redo)" };
     eprintln!(
-        "done {}, skipped {} (outputs exist; --overwrite to redo), failed {} in {secs:.1} s: {rate:.2} images/s \
-         (network {:.0}% of the processing time)",
+        "done {}, skipped {}{hint}, failed {} in {secs:.1} s: {rate:.2} images/s \
+         (network {:.0}% of the pipeline time)",
         summary.done,
         skipped.len(),
         summary.failed.len(),
