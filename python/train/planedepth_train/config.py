@@ -144,8 +144,10 @@ class Config:
         """Raise ConfigError on inconsistent values; return self."""
         if self.encoder_layers not in (18, 34, 50, 101, 152):
             raise ConfigError(f"encoder_layers must be 18/34/50/101/152, got {self.encoder_layers}")
-        if self.width % 32 or self.height % 32:
-            raise ConfigError(f"width/height must be multiples of 32, got {self.width}x{self.height}")
+        if self.width % 32 or self.height % 32 or self.width < 64 or self.height < 64:
+            raise ConfigError(
+                f"width/height must be multiples of 32 and >= 64, got {self.width}x{self.height}"
+            )
         if self.photometric not in ("mll", "l1"):
             raise ConfigError(f"photometric must be 'mll' or 'l1', got {self.photometric!r}")
         if self.planes not in ("orthogonal", "vertical-only"):

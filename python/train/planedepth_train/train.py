@@ -11,6 +11,7 @@ best.ckpt (best validation Abs Rel), log.csv and curves.png.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import logging
 import os
@@ -149,10 +150,14 @@ def run(args: argparse.Namespace) -> int:
     resume_state = load_checkpoint(ckpt) if args.resume and ckpt.is_file() else None
     if args.resume and resume_state is None:
         log.info("no %s yet: starting fresh", ckpt)
-    if resume_state is not None:
-        cfg = Config.from_dict(resume_state["config"])
+    if resume_state is not None:  # the saved config, plus what this command line says
+        cfg = dataclasses.replace(Config.from_dict(resume_state["config"]), debug_kill_at=0)
+        if args.overrides:
+            log.warning("resume with overrides %s: the run is no longer an exact continuation", args.overrides)
+        cfg = cfg.override(args.overrides)
         if args.steps is not None or args.epochs is not None:
             cfg = cfg.override([f"steps={args.steps or 0}", f"epochs={args.epochs or cfg.epochs}"])
+        cfg.validate()
     else:
         cfg = build_config(args)
     seed_all(cfg.seed + env.rank)

@@ -39,6 +39,8 @@ def test_overrides_are_typed() -> None:
         Config.preset("tiny").override(["width=abc"])
     with pytest.raises(ConfigError, match="not key=value"):
         Config.preset("tiny").override(["width"])
+    with pytest.raises(ConfigError, match="multiples of 32 and >= 64"):
+        Config.preset("tiny").override(["height=32"]).validate()
     with pytest.raises(ConfigError, match="multiples of 32"):
         Config.preset("tiny").override(["width=100"]).validate()
     with pytest.raises(ConfigError, match="photometric"):

@@ -1,0 +1,65 @@
+"""A tiny model overfits one stereo pair; the entry point rejects bad input cleanly."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+import torch
+
+from planedepth_train.config import Config
+from planedepth_train.data import StereoDataset, write_toy_stereo
+from planedepth_train.losses import stereo_objective
+from planedepth_train.models import build_model
+from planedepth_train.train import main
+
+torch.set_num_threads(1)
+
+
+def test_tiny_model_overfits_one_pair(tmp_path: Path) -> None:
+    torch.manual_seed(0)
+    disparity = 6
+    split = write_toy_stereo(tmp_path, n_frames=1, height=64, width=160, disparity=disparity)
+    cfg = Config.preset("tiny").override(["width=160", "height=64"])
+    item = StereoDataset(tmp_path, split, cfg, augment=False)[0]
+    batch = {k: v[None] for k, v in item.items()}
+    model = build_model(cfg)
+    opt = torch.optim.Adam(model.parameters(), lr=5e-4, betas=(cfg.beta1, cfg.beta2))
+    losses = []
+    for _ in range(25):
+        out = stereo_objective(model, batch, cfg)
+        opt.zero_grad()
+        out.total.backward()
+        opt.step()
+        losses.append(float(out.total.detach()))
+    first, last = losses[0], losses[-1]
+    assert last <= first - 0.5 * abs(first), losses
+    # and it learnt the right geometry: the composed disparity is the true shift
+    c0 = int(0.2 * 160)
+    disp = out.disp.detach()[0, 0, :, c0:-disparity]
+    assert abs(float(disp.mean()) - disparity) < 0.1 * disparity, float(disp.mean())
+
+
+@pytest.mark.parametrize("extra", [["--photometric", "l1"], ["--planes", "vertical-only"]])
+def test_ablation_switches_run(tmp_path: Path, extra: list[str]) -> None:
+    split = write_toy_stereo(tmp_path / "data", n_frames=2, height=48, width=120, disparity=3)
+    rc = main(["--config", "tiny", "--data-root", str(tmp_path / "data"), "--train-split", str(split),
+               "--out", str(tmp_path / "run"), "--steps", "1", *extra,
+               "width=128", "height=64", "batch_size=2", "log_every=1"])
+    assert rc == 0
+    cfg = (tmp_path / "run" / "config.json").read_text()
+    assert ('"photometric": "l1"' in cfg) or ('"planes": "vertical-only"' in cfg)
+    assert (tmp_path / "run" / "last.ckpt").is_file() and (tmp_path / "run" / "curves.png").is_file()
+
+
+def test_bad_inputs_fail_with_a_message(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    base = ["--config", "tiny", "--data-root", str(tmp_path), "--out", str(tmp_path / "run")]
+    assert main([*base, "--train-split", str(tmp_path / "nope.txt")]) == 2
+    assert "nope.txt" in capsys.readouterr().err
+    split = tmp_path / "s.txt"
+    split.write_text("a/b 0 l\n")
+    assert main([*base, "--train-split", str(split), "--steps", "1", "width=128", "height=64", "batch_size=2"]) == 2
+    assert "image" in capsys.readouterr().err
+    assert main([*base, "--train-split", str(split), "wdth=128"]) == 2
+    assert "unknown config key 'wdth'" in capsys.readouterr().err
+    assert not (tmp_path / "run" / "last.ckpt").exists()
