@@ -1,0 +1,59 @@
+"""One camera view of a frame: rays, box culling, ray casting, shading."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .raycast import Hits, cast, project_bounds
+from .rig import Intrinsics
+from .scene import Scene
+from .shading import shade
+
+MAX_RANGE = 300.0  # boxes further than this from the camera are not considered
+
+
+@dataclass
+class View:
+    """Rendered camera: linear RGB, depth Z (0 = none), class ids."""
+
+    rgb: np.ndarray
+    depth: np.ndarray
+    cls: np.ndarray
+
+
+def camera_rects(lo: np.ndarray, hi: np.ndarray, r_world_cam: np.ndarray, k: Intrinsics):
+    """Pixel rectangles (r0, r1, c0, c1) of boxes (relative to the camera) and their indices."""
+    near = np.abs(np.maximum(np.abs(lo[:, 0]), np.abs(hi[:, 0]))) < MAX_RANGE
+    ids = np.nonzero(near)[0]
+    u0, u1, v0, v1, ok = project_bounds(lo[ids], hi[ids], r_world_cam.T)
+    c0 = np.floor(u0 * k.f + k.cx - 1.0) - 1
+    c1 = np.ceil(u1 * k.f + k.cx - 1.0) + 2
+    r0 = np.floor(v0 * k.f + k.cy - 1.0) - 1
+    r1 = np.ceil(v1 * k.f + k.cy - 1.0) + 2
+    with np.errstate(invalid="ignore"):
+        c0 = np.clip(np.nan_to_num(c0, neginf=0, posinf=0), 0, k.width)
+        c1 = np.clip(np.nan_to_num(c1, neginf=0, posinf=0), 0, k.width)
+        r0 = np.clip(np.nan_to_num(r0, neginf=0, posinf=0), 0, k.height)
+        r1 = np.clip(np.nan_to_num(r1, neginf=0, posinf=0), 0, k.height)
+    keep = ok & (c1 > c0) & (r1 > r0)
+    rects = np.stack([r0, r1, c0, c1], axis=1)[keep].astype(np.int64)
+    return rects, ids[keep]
+
+
+def render_view(scene: Scene, lo: np.ndarray, hi: np.ndarray, centre: np.ndarray, r_world_cam: np.ndarray,
+                k: Intrinsics, rays_cam: np.ndarray, gain: float) -> View:
+    """Ray-cast and shade the camera at world position `centre` with rotation R_world_cam.
+
+    lo/hi are the world boxes at this frame's time; rays_cam are z = 1 camera rays."""
+    r = r_world_cam.astype(np.float32)
+    u, v = rays_cam[0, :, 0][None, :], rays_cam[:, 0, 1][:, None]
+    d = tuple(r[c, 0] * u + r[c, 1] * v + r[c, 2] for c in range(3))
+    rlo, rhi = lo - centre, hi - centre
+    rects, ids = camera_rects(rlo, rhi, r_world_cam, k)
+    hits: Hits = cast(d, centre, scene.road, rlo, rhi, scene.cls, rects, ids)
+    rgb, cls = shade(hits, d, centre, 1.0 / k.f, scene, lo, hi, gain)
+    # rays have camera z = 1, so the ray parameter is the depth Z
+    depth = np.where(np.isfinite(hits.t), hits.t, 0.0).astype(np.float32)
+    return View(rgb=rgb, depth=depth, cls=cls)

@@ -1,0 +1,189 @@
+"""Frame rendering and the whole-world generation loop (parallel over frames, deterministic)."""
+
+from __future__ import annotations
+
+import json
+import multiprocessing as mp
+from dataclasses import asdict
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from . import kitti_writer as W
+from . import scene as S
+from .camera import View, render_view
+from .config import SynthConfig
+from .lidar import LidarGrid, scan
+from .rig import T_VELO_TO_CAM, Intrinsics, cam_rotation
+
+VELO_ABOVE_CAM = float(-T_VELO_TO_CAM[1])
+_LUT = (np.clip(np.linspace(0.0, 1.0, 4096) * 1.2, 0.0, 1.0) ** (1 / 1.6) * 255.0).astype(np.float32)
+
+
+def ground_mask(cls: np.ndarray) -> np.ndarray:
+    """uint8 mask: 255 road (incl. markings), 128 sidewalk, 64 terrain, 0 elsewhere (kerb faces too)."""
+    lut = np.zeros(256, np.uint8)
+    lut[[S.ROAD, S.LANE]] = 255
+    lut[S.SIDEWALK] = 128
+    lut[S.TERRAIN] = 64
+    return lut[cls]
+
+
+def depth_png(depth: np.ndarray) -> np.ndarray:
+    """KITTI improved-GT encoding: uint16 round(Z * 256), 0 = none (sky, or beyond 255.99 m)."""
+    v = np.round(depth.astype(np.float64) * 256.0)
+    return np.where((v > 0) & (v <= 65535), v, 0).astype(np.uint16)
+
+
+def to_uint8(rgb: np.ndarray, sigma: float, rng: np.random.Generator) -> np.ndarray:
+    """Tone-map linear RGB to 8 bits and add Gaussian sensor noise (sigma grey levels)."""
+    idx = np.clip(rgb * 4095.0, 0, 4095).astype(np.int32)
+    img = _LUT[idx]
+    if sigma > 0:
+        img += rng.standard_normal(img.shape, dtype=np.float32) * np.float32(sigma)
+    return np.clip(img + 0.5, 0, 255).astype(np.uint8)
+
+
+class Renderer:
+    """Per-process renderer: rays, lidar grid and a cache of drive scenes."""
+
+    def __init__(self, cfg: SynthConfig):
+        self.cfg = cfg
+        self.k = Intrinsics.from_config(cfg)
+        self.rays = self.k.pixel_rays()
+        self.lidar = LidarGrid(cfg.lidar_step_deg)
+        self.scenes: dict[int, S.Scene] = {}
+
+    def scene(self, drive: int) -> S.Scene:
+        """The (cached) scene of a drive."""
+        if drive not in self.scenes:
+            self.scenes = {drive: S.build_scene(self.cfg, drive)}
+        return self.scenes[drive]
+
+    def render(self, drive: int, frame: int) -> tuple[View, View, np.ndarray | None, dict]:
+        """Left view, right view, velodyne points (None without lidar) and pose info of a frame."""
+        cfg, sc = self.cfg, self.scene(drive)
+        t = frame / cfg.fps
+        lo, hi = sc.boxes_at(t)
+        r_wr, c_left, ang = sc.traj.rig_pose(t)
+        r_wc = cam_rotation(r_wr)
+        c_right = c_left + r_wr @ np.array([0.0, -cfg.baseline, 0.0])
+        c_velo = c_left + r_wr @ np.array([0.0, 0.0, VELO_ABOVE_CAM])
+        lt = sc.light
+        gain = float(1.0 + 0.03 * np.sin(lt["gain_w"][0] * t + lt["gain_phase"][0])
+                     + 0.015 * np.sin(lt["gain_w"][1] * t + lt["gain_phase"][1]))
+        left = render_view(sc, lo, hi, c_left, r_wc, self.k, self.rays, gain)
+        right = render_view(sc, lo, hi, c_right, r_wc, self.k, self.rays, gain * float(lt["stereo_gain"]))
+        rng = np.random.default_rng(np.random.SeedSequence([cfg.seed, drive, frame, 7]))
+        velo = None
+        if cfg.has_lidar(drive):
+            velo = scan(self.lidar, sc, lo, hi, c_velo, r_wr, cfg.lidar_range, cfg.lidar_noise, rng)
+        t_wc = np.eye(4)
+        t_wc[:3, :3], t_wc[:3, 3] = r_wc, c_left
+        info = {"frame": frame, "time": t, "height": float(c_left[2]), "gain": gain, **ang,
+                "T_world_cam02": t_wc.tolist()}
+        return left, right, velo, info
+
+    def write(self, drive: int, frame: int) -> dict:
+        """Render one frame and write all of its files; returns its pose info."""
+        cfg = self.cfg
+        left, right, velo, info = self.render(drive, frame)
+        rng = np.random.default_rng(np.random.SeedSequence([cfg.seed, drive, frame, 11]))
+        d = cfg.out / cfg.date / W.drive_name(cfg.date, drive)
+        name = W.frame_name(frame)
+        lvl = cfg.png_level
+        for cam, view in (("image_02", left), ("image_03", right)):
+            W.write_png(d / cam / "data" / f"{name}.png", to_uint8(view.rgb, cfg.noise_sigma, rng), lvl)
+            W.write_png(d / "proj_depth" / "groundtruth" / cam / f"{name}.png", depth_png(view.depth), lvl)
+            W.write_png(d / "ground_mask" / cam / f"{name}.png", ground_mask(view.cls), lvl)
+            W.write_png(d / "class_id" / cam / f"{name}.png", view.cls, lvl)
+        if velo is not None:
+            W.write_bin(d / "velodyne_points" / "data" / f"{name}.bin", velo)
+        info["drive"] = drive
+        info["n_velodyne"] = 0 if velo is None else int(len(velo))
+        return info
+
+
+_WORKER: Renderer | None = None
+
+
+def _init_worker(cfg: SynthConfig) -> None:
+    global _WORKER
+    _WORKER = Renderer(cfg)
+
+
+def _work(task: tuple[int, int]) -> dict:
+    assert _WORKER is not None
+    return _WORKER.write(*task)
+
+
+def _timestamp(t: float) -> str:
+    s = 12 * 3600 + t
+    return f"2030-01-01 {int(s // 3600):02d}:{int(s % 3600 // 60):02d}:{s % 60:012.9f}"
+
+
+def write_drive_meta(cfg: SynthConfig, drive: int, infos: list[dict]) -> None:
+    """poses.txt (cam 02 -> cam 02 of frame 0, KITTI odometry style), timestamps, meta JSON."""
+    d = cfg.out / cfg.date / W.drive_name(cfg.date, drive)
+    t0 = np.array(infos[0]["T_world_cam02"])
+    inv0 = np.linalg.inv(t0)
+    W.write_text(d / "poses.txt", "".join(W.pose_line(inv0 @ np.array(i["T_world_cam02"])) + "\n" for i in infos))
+    stamps = "".join(_timestamp(i["time"]) + "\n" for i in infos)
+    for sub in ("image_02", "image_03") + (("velodyne_points",) if cfg.has_lidar(drive) else ()):
+        W.write_text(d / sub / "timestamps.txt", stamps)
+    sc = S.build_scene(cfg, drive)
+    meta = {"drive": drive, "camera_height": sc.traj.height, "speed": sc.traj.speed,
+            "road": asdict(sc.road), "classes": S.CLASS_NAMES, "frames": infos}
+    W.write_text(d / "synth_meta.json", json.dumps(meta, indent=1))
+
+
+def write_splits(cfg: SynthConfig) -> dict[str, list[str]]:
+    """train/val/test split files; test drives are the last ones, disjoint from train/val."""
+    rng = np.random.default_rng(np.random.SeedSequence([cfg.seed, 0, 3]))
+    n_test = cfg.n_test_drives
+    inner = np.arange(1, cfg.frames - 1)  # frames with both monocular neighbours
+    splits: dict[str, list[str]] = {"train": [], "val": [], "test": []}
+    for drive in range(1, cfg.drives + 1):
+        if drive > cfg.drives - n_test:
+            splits["test"] += W.split_lines(cfg.date, drive, inner, ["l"] * len(inner))
+            continue
+        is_val = rng.random(len(inner)) < cfg.val_fraction
+        sides = np.where(rng.random(len(inner)) < 0.5, "l", "r")
+        splits["train"] += W.split_lines(cfg.date, drive, inner[~is_val], sides[~is_val])
+        splits["val"] += W.split_lines(cfg.date, drive, inner[is_val], sides[is_val])
+    for name, lines in splits.items():
+        W.write_text(cfg.out / "splits" / f"{name}_files.txt", "".join(ln + "\n" for ln in lines))
+    return splits
+
+
+def generate(cfg: SynthConfig, progress: bool = True) -> dict[int, list[dict]]:
+    """Write the whole world below cfg.out; returns the per-drive frame infos."""
+    cfg.validate()
+    k = Intrinsics.from_config(cfg)
+    W.write_calib(cfg.out / cfg.date, k, cfg.baseline)
+    tasks = [(d, f) for d in range(1, cfg.drives + 1) for f in range(cfg.frames)]
+    infos: dict[int, list[dict]] = {d: [] for d in range(1, cfg.drives + 1)}
+    bar = tqdm(total=len(tasks), unit="frame", disable=not progress, desc="synth")
+    if cfg.n_workers <= 1:
+        _init_worker(cfg)
+        results = map(_work, tasks)
+        for info in results:
+            infos[info["drive"]].append(info)
+            bar.update()
+    else:
+        ctx = mp.get_context("spawn" if mp.get_start_method(allow_none=True) == "spawn" else "fork")
+        with ctx.Pool(cfg.n_workers, initializer=_init_worker, initargs=(cfg,)) as pool:
+            for info in pool.imap_unordered(_work, tasks, chunksize=4):
+                infos[info["drive"]].append(info)
+                bar.update()
+    bar.close()
+    for d, lst in infos.items():
+        lst.sort(key=lambda i: i["frame"])
+        write_drive_meta(cfg, d, lst)
+    write_splits(cfg)
+    conf = {k2: (str(v) if isinstance(v, Path) else v) for k2, v in asdict(cfg).items()}
+    conf["intrinsics"] = {"f": k.f, "cx": k.cx, "cy": k.cy, "pixel_convention": "P_rect 1-based"}
+    conf["classes"] = S.CLASS_NAMES
+    W.write_text(cfg.out / "synth_config.json", json.dumps(conf, indent=1))
+    return infos

@@ -1,0 +1,84 @@
+"""Simulated 64-beam spinning lidar (HDL-64E-like elevations), written as KITTI velodyne points.
+
+The scan is a grid of 64 beams x N azimuth columns, cast with the same exact ray caster as the
+cameras. The 360 degrees are split into four 90-degree sectors, each treated as a virtual
+pinhole for the box culling (conservative in azimuth and elevation, hence still exact).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import scene as S
+from .raycast import cast, project_bounds
+
+#: beam elevations (degrees), ascending: 32 lower beams at 1/2 deg, 32 upper beams at 1/3 deg
+ELEVATIONS_DEG = np.concatenate([np.linspace(-24.33, -8.83, 32), np.linspace(-8.33, 2.0, 32)])
+# lidar reflectance by class id (KITTI's 4th channel is in [0, 1])
+_REFLECT = np.array([0.0, 0.22, 0.75, 0.3, 0.35, 0.15, 0.3, 0.3, 0.2, 0.18, 0.45, 0.5, 0.5], np.float32)
+
+
+class LidarGrid:
+    """Beam directions in the rig frame and the sector layout of the azimuth columns."""
+
+    def __init__(self, step_deg: float):
+        n = int(4 * max(1, round(360.0 / step_deg / 4)))
+        self.n_az = n
+        self.step = 2 * np.pi / n
+        self.az = -0.75 * np.pi + (np.arange(n) + 0.5) * self.step  # 4 contiguous sectors
+        self.elev = np.deg2rad(ELEVATIONS_DEG)
+        ce, se = np.cos(self.elev)[:, None], np.sin(self.elev)[:, None]
+        self.dirs = np.stack([ce * np.cos(self.az)[None], ce * np.sin(self.az)[None],
+                              np.broadcast_to(se, (64, n))], axis=-1).astype(np.float32)
+        self.sector_az = -0.5 * np.pi + 0.5 * np.pi * np.arange(4)
+
+    def rects(self, lo: np.ndarray, hi: np.ndarray, r_world_rig: np.ndarray, max_range: float):
+        """Grid rectangles (r0, r1, c0, c1) and box indices for boxes relative to the lidar."""
+        nearest = np.clip(0.0, lo, hi)
+        ids = np.nonzero(np.linalg.norm(nearest, axis=1) < max_range)[0]
+        out_r, out_i = [], []
+        q = self.n_az // 4
+        for s, a in enumerate(self.sector_az):
+            fwd = np.array([np.cos(a), np.sin(a), 0.0])
+            right = np.array([np.sin(a), -np.cos(a), 0.0])
+            axes = np.stack([right, [0.0, 0.0, -1.0], fwd])  # sector x right, y down, z forward
+            u0, u1, v0, v1, ok = project_bounds(lo[ids], hi[ids], axes @ r_world_rig.T)
+            with np.errstate(invalid="ignore"):
+                d0 = np.clip(-np.arctan(u1), -np.pi / 4, np.pi / 4)
+                d1 = np.clip(-np.arctan(u0), -np.pi / 4, np.pi / 4)
+                cmin = np.cos(np.maximum(np.abs(d0), np.abs(d1)))
+                tan_lo = np.minimum(-v1, -v1 * cmin)
+                tan_hi = np.maximum(-v0, -v0 * cmin)
+                e_lo, e_hi = np.arctan(tan_lo), np.arctan(tan_hi)
+                c0 = np.floor((a + d0 + 0.75 * np.pi) / self.step - 0.5) - 1
+                c1 = np.ceil((a + d1 + 0.75 * np.pi) / self.step - 0.5) + 2
+            c0 = np.clip(np.nan_to_num(c0), s * q, (s + 1) * q)
+            c1 = np.clip(np.nan_to_num(c1), s * q, (s + 1) * q)
+            r0 = np.clip(np.searchsorted(self.elev, e_lo) - 1, 0, 64)
+            r1 = np.clip(np.searchsorted(self.elev, e_hi) + 1, 0, 64)
+            keep = ok & (c1 > c0) & (r1 > r0)
+            out_r.append(np.stack([r0, r1, c0, c1], axis=1)[keep].astype(np.int64))
+            out_i.append(ids[keep])
+        return np.concatenate(out_r), np.concatenate(out_i)
+
+
+def scan(grid: LidarGrid, scene: S.Scene, lo: np.ndarray, hi: np.ndarray, origin: np.ndarray,
+         r_world_rig: np.ndarray, max_range: float, noise: float, rng: np.random.Generator) -> np.ndarray:
+    """(N, 4) float32 velodyne points (x fwd, y left, z up, reflectance) of one sweep.
+
+    The lidar frame is the rig frame at `origin`; lo/hi are the world boxes at this time."""
+    r32 = r_world_rig.astype(np.float32)
+    dr = grid.dirs
+    d = tuple(dr[..., 0] * r32[c, 0] + dr[..., 1] * r32[c, 1] + dr[..., 2] * r32[c, 2] for c in range(3))
+    rlo, rhi = lo - origin, hi - origin
+    rects, ids = grid.rects(rlo, rhi, r_world_rig, max_range)
+    hits = cast(d, origin, scene.road, rlo, rhi, scene.cls, rects, ids)
+    keep = np.isfinite(hits.t) & (hits.t < max_range)
+    t = hits.t[keep]
+    if noise > 0:
+        t = t + rng.normal(0.0, noise, t.shape).astype(np.float32)
+    pts = np.empty((t.size, 4), np.float32)
+    pts[:, :3] = t[:, None] * dr[keep]
+    refl = _REFLECT[hits.cls[keep]] + rng.uniform(-0.05, 0.05, t.shape).astype(np.float32)
+    pts[:, 3] = np.clip(refl, 0.0, 1.0)
+    return pts

@@ -1,0 +1,159 @@
+"""Exact vectorised ray casting: analytic ray-plane (ground, kerbs) and ray-box (slab) hits.
+
+Rays come as a grid of world-axis direction components (dx, dy, dz), each (R, C) float32,
+from one origin. Boxes are only slab-tested on the grid rectangle their near-plane-clipped
+projection covers, which is exact for pinhole grids (a box is convex, lines project to lines).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .scene import KERB, ROAD, SIDEWALK, TERRAIN, Road
+
+_CORNERS = np.array([[(i >> k) & 1 for k in range(3)] for i in range(8)], np.float64)
+_EDGES = np.array([(i, i | (1 << k)) for i in range(8) for k in range(3) if not i & (1 << k)])
+
+Dirs = tuple[np.ndarray, np.ndarray, np.ndarray]
+
+
+@dataclass
+class Hits:
+    """Per-ray nearest hit: ray parameter t (inf = nothing), class id, box index (-1 = ground)."""
+
+    t: np.ndarray  # (R, C) float32
+    cls: np.ndarray  # (R, C) uint8
+    obj: np.ndarray  # (R, C) int32
+
+
+def project_bounds(lo: np.ndarray, hi: np.ndarray, r_sensor: np.ndarray, near: float = 0.05):
+    """Normalised image bounds (u0, u1, v0, v1, ok) of boxes (corners relative to the sensor)
+    seen by a pinhole whose axes (x right, y down, z forward) are the rows of r_sensor."""
+    corners = lo[:, None, :] + _CORNERS[None] * (hi - lo)[:, None, :]
+    c = corners @ r_sensor.T
+    a, b = c[:, _EDGES[:, 0]], c[:, _EDGES[:, 1]]
+    za, zb = a[..., 2], b[..., 2]
+    cross = (za - near) * (zb - near) < 0
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s = np.where(cross, (near - za) / (zb - za), 0.0)
+    pts = np.concatenate([c, a + s[..., None] * (b - a)], axis=1)
+    valid = np.concatenate([c[..., 2] >= near, cross], axis=1)
+    z = np.where(valid, np.maximum(pts[..., 2], near), 1.0)
+    u, v = pts[..., 0] / z, pts[..., 1] / z
+    u0 = np.where(valid, u, np.inf).min(1)
+    u1 = np.where(valid, u, -np.inf).max(1)
+    v0 = np.where(valid, v, np.inf).min(1)
+    v1 = np.where(valid, v, -np.inf).max(1)
+    return u0, u1, v0, v1, valid.any(1)
+
+
+def safe_inverse(d: np.ndarray) -> np.ndarray:
+    """1/d with exact zeros nudged so the slab test never sees 0 * inf."""
+    d = np.where(np.abs(d) < 1e-12, np.float32(1e-12), d)
+    return (np.float32(1.0) / d).astype(np.float32)
+
+
+def cast_ground(d: Dirs, o: np.ndarray, road: Road) -> tuple[np.ndarray, np.ndarray]:
+    """Road (Z=0, |Y|<half), raised sidewalk/terrain (Z=kerb, |Y|>=half) and kerb faces.
+
+    Returns t (inf = no hit) and class id for every ray from world origin o."""
+    rw, hk = np.float32(road.half_width), np.float32(road.kerb_height)
+    _, dy, dz = d
+    oy, oz = np.float32(o[1]), np.float32(o[2])
+    inf = np.float32(np.inf)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inv_dz = np.where(dz < 0, np.float32(1.0) / dz, -inf)
+        t_road = -oz * inv_dz
+        t_road[np.abs(oy + t_road * dy) >= rw] = inf
+        t_up = (hk - oz) * inv_dz
+        y_up = oy + t_up * dy
+        t_up[np.abs(y_up) < rw] = inf
+        face = np.where(dy > 0, rw, -rw)
+        t_kerb = (face - oy) / dy
+        zk = oz + t_kerb * dz
+        if abs(oy) < rw:
+            t_kerb[~((t_kerb > 0) & (zk >= 0) & (zk <= hk))] = inf
+        else:
+            t_kerb[...] = inf
+    t = np.minimum(np.minimum(t_road, t_up), t_kerb)
+    t[t < 0] = inf
+    cls = np.zeros(t.shape, np.uint8)
+    fin = np.isfinite(t)
+    cls[fin & (t == t_road)] = ROAD
+    side = fin & (t == t_up)
+    cls[side] = np.where(np.abs(y_up[side]) < rw + road.sidewalk_width, SIDEWALK, TERRAIN)
+    cls[fin & (t == t_kerb)] = KERB
+    return t, cls
+
+
+def cast_boxes(inv: Dirs, lo: np.ndarray, hi: np.ndarray, rects: np.ndarray, ids: np.ndarray,
+               t: np.ndarray, obj: np.ndarray) -> None:
+    """Slab test of box k on rectangle rects[k] = (r0, r1, c0, c1); updates t and obj in place."""
+    lo32, hi32 = lo.astype(np.float32), hi.astype(np.float32)
+    ix, iy, iz = inv
+    for k in range(len(ids)):
+        r0, r1, c0, c1 = rects[k]
+        sl = (slice(r0, r1), slice(c0, c1))
+        a = lo32[k, 0] * ix[sl]
+        b = hi32[k, 0] * ix[sl]
+        tn = np.minimum(a, b)
+        tf = np.maximum(a, b)
+        for ax, iv in ((1, iy), (2, iz)):
+            a = lo32[k, ax] * iv[sl]
+            b = hi32[k, ax] * iv[sl]
+            np.maximum(tn, np.minimum(a, b), out=tn)
+            np.minimum(tf, np.maximum(a, b), out=tf)
+        ts = t[sl]
+        hit = (tn <= tf) & (tn > 0) & (tn < ts)
+        ts[hit] = tn[hit]
+        obj[sl][hit] = ids[k]
+
+
+def cast(d: Dirs, o: np.ndarray, road: Road, lo: np.ndarray, hi: np.ndarray, box_cls: np.ndarray,
+         rects: np.ndarray, ids: np.ndarray) -> Hits:
+    """Nearest hit for every ray of the grid d from world origin o.
+
+    lo/hi are all boxes relative to o; rects/ids the rectangles of the boxes worth testing."""
+    t, cls = cast_ground(d, o, road)
+    obj = np.full(t.shape, -1, np.int32)
+    inv = tuple(safe_inverse(c) for c in d)
+    cast_boxes(inv, lo[ids], hi[ids], rects, ids, t, obj)
+    m = obj >= 0
+    cls[m] = box_cls[obj[m]]
+    return Hits(t=t, cls=cls, obj=obj)
+
+
+def hit_normals(cls: np.ndarray, obj: np.ndarray, q: Dirs, lo: np.ndarray, hi: np.ndarray,
+                dy: np.ndarray) -> np.ndarray:
+    """(n, 3) unit normals of a list of hits: class ids cls, box ids obj (-1 = ground), hit
+    points q relative to the origin, boxes lo/hi relative to the origin, ray y-directions dy.
+
+    A box hit lies on its entry face, so the face is the nearest face plane; its outward
+    normal is -axis on the lo side and +axis on the hi side."""
+    n = np.zeros((cls.size, 3), np.float32)
+    n[:, 2] = 1.0
+    kerb = (cls == KERB) & (obj < 0)
+    n[kerb, 2] = 0.0
+    n[kerb, 1] = np.where(dy[kerb] > 0, -1.0, 1.0)
+    m = np.flatnonzero(obj >= 0)
+    if m.size:
+        k = obj[m]
+        best = np.full(k.size, np.inf, np.float32)
+        code = np.zeros(k.size, np.int8)  # +-(axis + 1)
+        for ax in range(3):
+            p = q[ax][m]
+            e_lo = np.abs(p - lo[:, ax].astype(np.float32)[k])
+            e_hi = np.abs(p - hi[:, ax].astype(np.float32)[k])
+            better_lo = e_lo < best
+            best = np.where(better_lo, e_lo, best)
+            code = np.where(better_lo, np.int8(-(ax + 1)), code)
+            better_hi = e_hi < best
+            best = np.where(better_hi, e_hi, best)
+            code = np.where(better_hi, np.int8(ax + 1), code)
+        nb = np.zeros((k.size, 3), np.float32)
+        for ax in range(3):
+            nb[:, ax] = (code == ax + 1).astype(np.float32) - (code == -(ax + 1))
+        n[m] = nb
+    return n

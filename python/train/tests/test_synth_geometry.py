@@ -1,0 +1,73 @@
+"""Unit checks of the synthetic world's ray caster and texture filters (analytic cases)."""
+
+from __future__ import annotations
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from planedepth_train.synth.raycast import cast_boxes, project_bounds, safe_inverse
+from planedepth_train.synth.rig import rot_x, rot_y, rot_z
+from planedepth_train.synth.texture import noise, pulse, stripes
+
+
+def test_slab_hits_a_wall_at_the_analytic_distance():
+    # rays (1, y, z) towards a wall x in [10, 11]: t = 10 exactly where |y|, |z| are inside
+    ys, zs = np.meshgrid(np.linspace(-0.5, 0.5, 11), np.linspace(-0.3, 0.3, 7))
+    d = (np.ones_like(ys, np.float32), ys.astype(np.float32), zs.astype(np.float32))
+    inv = tuple(safe_inverse(c) for c in d)
+    t = np.full(ys.shape, np.inf, np.float32)
+    obj = np.full(ys.shape, -1, np.int32)
+    lo, hi = np.array([[10.0, -20.0, -10.0]]), np.array([[11.0, 20.0, 10.0]])
+    cast_boxes(inv, lo, hi, np.array([[0, 7, 0, 11]]), np.array([0]), t, obj)
+    np.testing.assert_allclose(t, 10.0, rtol=1e-6)
+    assert (obj == 0).all()
+    # a nearer box in front of part of the wall wins there
+    lo2, hi2 = np.array([[5.0, 0.0, -2.0]]), np.array([[6.0, 10.0, 2.0]])
+    cast_boxes(inv, lo2, hi2, np.array([[0, 7, 0, 11]]), np.array([1]), t, obj)
+    assert (t[:, ys[0] > 0] == 5.0).all() and (obj[:, ys[0] > 0] == 1).all()
+    assert (t[:, ys[0] < 0] == 10.0).all()
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.floats(-1.0, 1.0), st.floats(-0.3, 0.3), st.floats(-0.2, 0.2), st.integers(0, 10_000))
+def test_projected_bounds_contain_every_visible_box_point(yaw, pitch, roll, seed):
+    rng = np.random.default_rng(seed)
+    lo = rng.uniform(-20, 20, (1, 3))
+    hi = lo + rng.uniform(0.1, 15, (1, 3))
+    r_world_cam = rot_z(yaw) @ rot_y(pitch) @ rot_x(roll)
+    r_sensor = r_world_cam.T
+    u0, u1, v0, v1, ok = project_bounds(lo, hi, r_sensor, near=0.05)
+    pts = lo + rng.random((4000, 3)) * (hi - lo)
+    c = pts @ r_sensor.T
+    vis = c[:, 2] > 0.05
+    if not ok[0]:
+        assert not vis.any()
+        return
+    u, v = c[vis, 0] / c[vis, 2], c[vis, 1] / c[vis, 2]
+    eps = 1e-9
+    assert (u >= u0[0] - eps).all() and (u <= u1[0] + eps).all()
+    assert (v >= v0[0] - eps).all() and (v <= v1[0] + eps).all()
+
+
+def test_stripe_coverage_is_the_exact_box_filter():
+    # a 0.1-wide line every 1.0: coverage averages to 0.1 for any footprint, is 1 at the centre
+    x = np.linspace(0, 1, 100001)[:-1]
+    for fp in (0.01, 0.05, 0.3, 2.0):
+        cov = stripes(x, 1.0, 0.1, np.full_like(x, fp))
+        assert abs(cov.mean() - 0.1) < 1e-3
+    sharp = stripes(np.array([0.0, 0.04, 0.06, 0.5]), 1.0, 0.1, np.full(4, 1e-3))
+    np.testing.assert_allclose(sharp, [1, 1, 0, 0], atol=1e-9)
+    np.testing.assert_allclose(pulse(np.array([0.0, 0.05, 1.0]), 0.1, np.full(3, 0.02)), [1, 0.5, 0])
+
+
+def test_noise_is_filtered_towards_zero_far_away():
+    rng = np.random.default_rng(0)
+    s, t = rng.uniform(0, 100, 20000), rng.uniform(0, 100, 20000)
+    near = noise(s, t, np.full(s.shape, 0.001), 0.01)
+    far = noise(s, t, np.full(s.shape, 2.0), 0.01)
+    assert 0.5 < near.std() < 1.5
+    assert far.std() < 0.5 * near.std()
+    # the same surface point gives the same value (left/right views agree)
+    np.testing.assert_array_equal(noise(s, t, np.full(s.shape, 0.02), 0.01),
+                                  noise(s.copy(), t.copy(), np.full(s.shape, 0.02), 0.01))
