@@ -27,8 +27,7 @@ pub fn render(points: &[Point], ground: &[bool]) -> Vec<u8> {
     let mut img: Vec<u8> = [24u8, 24, 24].repeat(w * h);
     for (i, p) in points.iter().enumerate() {
         let [x, y, z] = p.xyz;
-        if !(z > 0.0 && z < RANGE_AHEAD_M && x > -RANGE_SIDE_M && x < RANGE_SIDE_M)
-            || !y.is_finite()
+        if !(z > 0.0 && z < RANGE_AHEAD_M && x > -RANGE_SIDE_M && x < RANGE_SIDE_M && y.is_finite())
         {
             continue;
         }

@@ -119,7 +119,7 @@ fn parse_intrinsics(s: &str) -> Result<Intrinsics> {
             v.len()
         );
     }
-    Ok(Intrinsics::new(v[0], v[1], v[2], v[3]).context("--intrinsics")?)
+    Intrinsics::new(v[0], v[1], v[2], v[3]).context("--intrinsics")
 }
 
 fn parse_calib(path: &Path) -> Result<CameraSpec> {
@@ -217,7 +217,11 @@ pub fn run(args: InferArgs) -> Result<()> {
     let summary = pipeline::run(todo, network, &settings, args.batch)?;
     let secs = start.elapsed().as_secs_f64();
     let rate = summary.done as f64 / summary.wall_s.max(1e-9);
-    let hint = if skipped.is_empty() { "" } else { " (outputs exist; --overwrite to redo)" };
+    let hint = if skipped.is_empty() {
+        ""
+    } else {
+        " (outputs exist; --overwrite to redo)"
+    };
     eprintln!(
         "done {}, skipped {}{hint}, failed {} in {secs:.1} s: {rate:.2} images/s \
          (network {:.0}% of the pipeline time)",
