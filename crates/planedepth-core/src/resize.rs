@@ -4,9 +4,12 @@
 //! (official-implementation.md §9, step 1).
 //!
 //! Pixel centres are aligned (`align_corners=False`): destination pixel `d` samples source
-//! coordinate `s = (d + 0.5)·(src/dst) − 0.5`, computed as in OpenCV (`float` coordinate,
-//! `sx = floor(s)`, weight `s − sx`); coordinates below 0 clamp to the first pixel and those at
-//! or past the last pixel clamp to the last, with weight 0 (the unused neighbour then does not contribute at all). Each output is
+//! coordinate `s = (d + 0.5)·scale − 0.5` with `scale = 1/(dst/src)`, computed in `f64`,
+//! `sx = floor(s)` and the weight `s − sx` rounded to `f32`. This is what OpenCV 5.1 does
+//! (measured agreement with `cv2.resize`: ~3e-6 relative at KITTI sizes); OpenCV 4.x rounds
+//! `s` to `float` first, which moves weights by up to ~6e-5 at 1280 px. Coordinates below 0
+//! clamp to the first pixel and those at or past the last pixel to the last, with weight 0
+//! (the unused neighbour then does not contribute at all). Each output is
 //! `(1−β)·((1−α)·a + α·b) + β·((1−α)·c + α·d)` in `f32` (horizontal pass, then vertical).
 
 use rayon::prelude::*;
@@ -15,12 +18,12 @@ use crate::{Error, Result};
 
 /// Per-destination-index source index and weight along one axis (OpenCV's `xofs`/`alpha`).
 fn axis_taps(src: usize, dst: usize) -> Vec<(usize, usize, f32)> {
-    let scale = src as f64 / dst as f64;
+    let scale = 1.0 / (dst as f64 / src as f64);
     (0..dst)
         .map(|d| {
-            let f = ((d as f64 + 0.5) * scale - 0.5) as f32;
+            let f = (d as f64 + 0.5) * scale - 0.5;
             let s = f.floor();
-            let mut w = f - s;
+            let mut w = (f - s) as f32;
             let mut i0 = s as i64;
             if i0 < 0 {
                 i0 = 0;
