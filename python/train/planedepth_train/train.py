@@ -68,7 +68,7 @@ def parse_args(argv: list[str] | None) -> tuple[argparse.Namespace, list[str]]:
     p.add_argument("--planes", choices=["orthogonal", "vertical-only"], default=None)
     p.add_argument("--device", default="auto", help="auto | cpu | cuda")
     p.add_argument("overrides", nargs="*", help="key=value config overrides")
-    return p.parse_args(argv), []
+    return p.parse_intermixed_args(argv), []
 
 
 def build_config(args: argparse.Namespace) -> Config:

@@ -63,3 +63,48 @@ def test_bad_inputs_fail_with_a_message(tmp_path: Path, capsys: pytest.CaptureFi
     assert main([*base, "--train-split", str(split), "wdth=128"]) == 2
     assert "unknown config key 'wdth'" in capsys.readouterr().err
     assert not (tmp_path / "run" / "last.ckpt").exists()
+
+
+def test_stage2_from_stage1_uses_the_configured_lr_and_integer_milestones(tmp_path: Path) -> None:
+    from planedepth_train.checkpoint import load_checkpoint
+    from planedepth_train.logging_utils import read_csv
+
+    data = tmp_path / "data"
+    split = write_toy_stereo(data, n_frames=2, height=64, width=128, disparity=3)
+    base = ["--config", "tiny", "--data-root", str(data), "--train-split", str(split), "log_every=1"]
+    assert main([*base, "--out", str(tmp_path / "s1"), "--steps", "1", "width=128", "height=64", "batch_size=2"]) == 0
+    s1 = load_checkpoint(tmp_path / "s1" / "last.ckpt")
+    # pretend stage 1 ended with a decayed LR: the official loader would silently keep it
+    s1["optimizer"]["param_groups"][0]["lr"] = 1e-7
+    torch.save(s1, tmp_path / "s1" / "decayed.ckpt")
+    rc = main([*base, "--stage", "2", "--out", str(tmp_path / "s2"), "--steps", "3",
+               "--init-from", str(tmp_path / "s1" / "decayed.ckpt"),
+               "width=128", "height=64", "batch_size=2", "milestones=1"])
+    assert rc == 0
+    rows = read_csv(tmp_path / "s2" / "log.csv")
+    lr2 = Config.preset("tiny").lr / 4  # stage 2 preset: lr / 4 (official 1e-4 -> 2.5e-5)
+    # 2 pairs, 1 per step: epoch 1 ends after step 2, then milestone 1 halves the LR
+    assert [float(r["lr"]) for r in rows] == pytest.approx([lr2, lr2, lr2 / 2])
+    s2 = load_checkpoint(tmp_path / "s2" / "last.ckpt")
+    assert s2["stage"] == 2 and s2["config"]["do_crop"] is False
+
+
+def test_validation_abs_rel_after_overfitting(tmp_path: Path) -> None:
+    from planedepth_train.train import validate
+
+    torch.manual_seed(0)
+    split = write_toy_stereo(tmp_path, n_frames=1, height=64, width=128, disparity=5)
+    cfg = Config.preset("tiny").override(["width=128", "height=64"])
+    batch = {k: v[None] for k, v in StereoDataset(tmp_path, split, cfg, augment=False)[0].items()}
+    model = build_model(cfg)
+    untrained = validate(model, cfg, tmp_path, split, torch.device("cpu"))
+    opt = torch.optim.Adam(model.parameters(), lr=5e-4, betas=(0.5, 0.999))
+    for _ in range(25):
+        out = stereo_objective(model, batch, cfg)
+        opt.zero_grad()
+        out.total.backward()
+        opt.step()
+    trained = validate(model, cfg, tmp_path, split, torch.device("cpu"))
+    assert untrained is not None and trained is not None
+    assert trained < 0.15 < untrained, (untrained, trained)
+    assert model.training  # validate restores the mode
