@@ -224,7 +224,7 @@ pub fn run(args: InferArgs) -> Result<()> {
     };
     eprintln!(
         "done {}, skipped {}{hint}, failed {} in {secs:.1} s: {rate:.2} images/s \
-         (network {:.0}% of the pipeline time)",
+         (network {:.1}% of the pipeline time)",
         summary.done,
         skipped.len(),
         summary.failed.len(),

@@ -1,0 +1,83 @@
+"""The PyTorch-eager baseline of `planedepth infer --outputs depth-npy`: the same job on the
+same model and images (read, training-loader resize, forward, official composition, metric
+depth, bilinear resize back to the input size, write <stem>_depth.npy).
+
+    python bench/infer/torch_infer.py --checkpoint CKPT | --random-init PRESET --seed S
+        --inputs DIR --out DIR [--width 640 --height 192] [--batch 4] [--threads 2]
+
+Prints one JSON line: {"images": n, "wall_s": t, "net_s": t_forward}.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from PIL import Image
+
+from planedepth_train.config import Config
+from planedepth_train.data import resize_image
+from planedepth_train.mixture import compose_official
+from planedepth_train.planes import plane_maps
+from planedepth_train.rectify import full_grid
+
+
+def load_model(args: argparse.Namespace) -> tuple[torch.nn.Module, Config]:
+    if args.checkpoint:
+        from planedepth_train.checkpoint import model_from_checkpoint
+
+        model, cfg, _ = model_from_checkpoint(args.checkpoint)
+        return model, cfg
+    from planedepth_train.models import build_model
+
+    torch.manual_seed(args.seed)
+    cfg = Config.preset(args.random_init)
+    return build_model(cfg).eval(), cfg
+
+
+def main() -> None:
+    p = argparse.ArgumentParser()
+    src = p.add_mutually_exclusive_group(required=True)
+    src.add_argument("--checkpoint")
+    src.add_argument("--random-init")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--inputs", required=True)
+    p.add_argument("--out", required=True)
+    p.add_argument("--width", type=int, default=640)
+    p.add_argument("--height", type=int, default=192)
+    p.add_argument("--batch", type=int, default=4)
+    p.add_argument("--threads", type=int, default=2)
+    args = p.parse_args()
+    torch.set_num_threads(args.threads)
+    model, cfg = load_model(args)
+    w, h = args.width, args.height
+    paths = sorted(Path(args.inputs).glob("*.png"))
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    net_s = 0.0
+    with torch.inference_mode():
+        for i in range(0, len(paths), args.batch):
+            chunk = paths[i : i + args.batch]
+            imgs = [np.asarray(Image.open(q).convert("RGB"), dtype=np.float32) / 255.0 for q in chunk]
+            x = torch.cat([resize_image(torch.from_numpy(a).permute(2, 0, 1)[None], h, w) for a in imgs])
+            grid = full_grid(len(chunk), h, w)
+            t1 = time.perf_counter()
+            logits, sigma, residual = model(x, grid)
+            net_s += time.perf_counter() - t1
+            disp_planes, mask = plane_maps(cfg, residual, grid, w)
+            disp, _ = compose_official(logits, sigma, disp_planes, mask)
+            for q, a, d in zip(chunk, imgs, disp):
+                d = F.interpolate(d[None], size=a.shape[:2], mode="bilinear", align_corners=False)[0, 0]
+                depth = (0.54 * 0.58 * w / d).numpy().astype(np.float32)
+                np.save(out / f"{q.stem}_depth.npy", depth)
+    print(json.dumps({"images": len(paths), "wall_s": time.perf_counter() - t0, "net_s": net_s}))
+
+
+if __name__ == "__main__":
+    main()
