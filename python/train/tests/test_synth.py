@@ -163,8 +163,8 @@ def test_export_gt_matches(world, planedepth_bin, tmp_path):
         assert np.median(np.abs(got[m] - gt[m]) / gt[m]) < 0.01
 
 
-def _warp_error(left: np.ndarray, right: np.ndarray, disp: np.ndarray) -> tuple[float, float]:
-    """Mean abs error of right sampled at x - disp (bilinear) vs left, and of no warp."""
+def _warp_error(left: np.ndarray, right: np.ndarray, disp: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per-pixel mean abs error of right sampled at x - disp (bilinear) vs left, and of no warp."""
     h, w = disp.shape
     x = np.arange(w)[None, :] - disp
     ok = (disp > 0) & (x >= 0) & (x <= w - 1)
@@ -172,9 +172,7 @@ def _warp_error(left: np.ndarray, right: np.ndarray, disp: np.ndarray) -> tuple[
     a = np.clip(x - x0, 0, 1)[..., None]
     rows = np.arange(h)[:, None]
     warped = right[rows, x0] * (1 - a) + right[rows, x0 + 1] * a
-    e_warp = np.abs(warped - left).mean(-1)[ok].mean()
-    e_none = np.abs(right - left).mean(-1)[ok].mean()
-    return float(e_warp), float(e_none)
+    return np.abs(warped - left).mean(-1)[ok], np.abs(right - left).mean(-1)[ok]
 
 
 def test_true_disparity_warp_is_photometrically_consistent(world):
@@ -187,8 +185,11 @@ def test_true_disparity_warp_is_photometrically_consistent(world):
         z = dense(root, drive, frame)
         disp = np.where(z > 0, f * cfg.baseline / np.maximum(z, 1e-6), 0.0)
         e_warp, e_none = _warp_error(left, right, disp)
-        assert e_warp < 0.4 * e_none, (e_warp, e_none)
-        assert e_warp < 6.0
+        # the median warped error is at the sensor-noise level (sigma 1.5 per image);
+        # the mean also carries occlusions and anti-aliased edges
+        assert np.median(e_warp) < 2.5, np.median(e_warp)
+        assert np.median(e_warp) < 0.35 * np.median(e_none)
+        assert e_warp.mean() < 0.35 * e_none.mean(), (e_warp.mean(), e_none.mean())
 
 
 def test_ground_mask_gives_camera_height(world):

@@ -18,15 +18,24 @@ def test_slab_hits_a_wall_at_the_analytic_distance():
     inv = tuple(safe_inverse(c) for c in d)
     t = np.full(ys.shape, np.inf, np.float32)
     obj = np.full(ys.shape, -1, np.int32)
+    axis = np.zeros(ys.shape, np.int8)
     lo, hi = np.array([[10.0, -20.0, -10.0]]), np.array([[11.0, 20.0, 10.0]])
-    cast_boxes(inv, lo, hi, np.array([[0, 7, 0, 11]]), np.array([0]), t, obj)
+    cast_boxes(inv, lo, hi, np.array([[0, 7, 0, 11]]), np.array([0]), t, obj, axis)
     np.testing.assert_allclose(t, 10.0, rtol=1e-6)
     assert (obj == 0).all()
     # a nearer box in front of part of the wall wins there
     lo2, hi2 = np.array([[5.0, 0.0, -2.0]]), np.array([[6.0, 10.0, 2.0]])
-    cast_boxes(inv, lo2, hi2, np.array([[0, 7, 0, 11]]), np.array([1]), t, obj)
+    cast_boxes(inv, lo2, hi2, np.array([[0, 7, 0, 11]]), np.array([1]), t, obj, axis)
     assert (t[:, ys[0] > 0] == 5.0).all() and (obj[:, ys[0] > 0] == 1).all()
     assert (t[:, ys[0] < 0] == 10.0).all()
+    assert (axis == 0).all()  # every ray entered through an x face
+    # rays grazing along +y into the side face y = 1 of a box enter through the y slab
+    t2 = np.full((1, 1), np.inf, np.float32)
+    o2, a2 = np.full((1, 1), -1, np.int32), np.zeros((1, 1), np.int8)
+    d2 = tuple(safe_inverse(np.full((1, 1), v, np.float32)) for v in (0.1, 1.0, 0.0))
+    cast_boxes(d2, np.array([[-1.0, 1.0, -1.0]]), np.array([[1.0, 3.0, 1.0]]), np.array([[0, 1, 0, 1]]),
+               np.array([0]), t2, o2, a2)
+    assert t2[0, 0] == 1.0 and a2[0, 0] == 1
 
 
 @settings(max_examples=60, deadline=None)

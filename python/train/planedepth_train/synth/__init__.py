@@ -5,6 +5,6 @@ docs/synth.md for the layout, conventions and measured speed.
 """
 
 from .config import SynthConfig, parse_args
-from .generate import Renderer, generate
+from .world import Renderer, generate
 
 __all__ = ["SynthConfig", "parse_args", "Renderer", "generate"]

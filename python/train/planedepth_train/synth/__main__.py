@@ -6,7 +6,7 @@ import sys
 import time
 
 from .config import parse_args
-from .generate import generate
+from .world import generate
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -17,6 +17,8 @@ _CORNERS = np.array([[(i >> k) & 1 for k in range(3)] for i in range(8)], np.flo
 _EDGES = np.array([(i, i | (1 << k)) for i in range(8) for k in range(3) if not i & (1 << k)])
 
 Dirs = tuple[np.ndarray, np.ndarray, np.ndarray]
+# outward normals of the faces lo_x, hi_x, lo_y, hi_y, lo_z, hi_z
+_FACE_NORMALS = np.array([[-1, 0, 0], [1, 0, 0], [0, -1, 0], [0, 1, 0], [0, 0, -1], [0, 0, 1]], np.float32)
 
 
 @dataclass
@@ -26,6 +28,7 @@ class Hits:
     t: np.ndarray  # (R, C) float32
     cls: np.ndarray  # (R, C) uint8
     obj: np.ndarray  # (R, C) int32
+    axis: np.ndarray  # (R, C) int8 entry slab axis of box hits
 
 
 def project_bounds(lo: np.ndarray, hi: np.ndarray, r_sensor: np.ndarray, near: float = 0.05):
@@ -89,8 +92,9 @@ def cast_ground(d: Dirs, o: np.ndarray, road: Road) -> tuple[np.ndarray, np.ndar
 
 
 def cast_boxes(inv: Dirs, lo: np.ndarray, hi: np.ndarray, rects: np.ndarray, ids: np.ndarray,
-               t: np.ndarray, obj: np.ndarray) -> None:
-    """Slab test of box k on rectangle rects[k] = (r0, r1, c0, c1); updates t and obj in place."""
+               t: np.ndarray, obj: np.ndarray, axis: np.ndarray) -> None:
+    """Slab test of box k on rectangle rects[k] = (r0, r1, c0, c1); updates in place t, obj and
+    axis (the slab axis 0/1/2 through which the ray entered the box, i.e. the hit face)."""
     lo32, hi32 = lo.astype(np.float32), hi.astype(np.float32)
     ix, iy, iz = inv
     for k in range(len(ids)):
@@ -98,17 +102,25 @@ def cast_boxes(inv: Dirs, lo: np.ndarray, hi: np.ndarray, rects: np.ndarray, ids
         sl = (slice(r0, r1), slice(c0, c1))
         a = lo32[k, 0] * ix[sl]
         b = hi32[k, 0] * ix[sl]
-        tn = np.minimum(a, b)
+        tx = np.minimum(a, b)
         tf = np.maximum(a, b)
-        for ax, iv in ((1, iy), (2, iz)):
-            a = lo32[k, ax] * iv[sl]
-            b = hi32[k, ax] * iv[sl]
-            np.maximum(tn, np.minimum(a, b), out=tn)
-            np.minimum(tf, np.maximum(a, b), out=tf)
+        a = lo32[k, 1] * iy[sl]
+        b = hi32[k, 1] * iy[sl]
+        ty = np.minimum(a, b)
+        np.minimum(tf, np.maximum(a, b), out=tf)
+        a = lo32[k, 2] * iz[sl]
+        b = hi32[k, 2] * iz[sl]
+        tz = np.minimum(a, b)
+        np.minimum(tf, np.maximum(a, b), out=tf)
+        ax = (ty > tx).astype(np.int8)
+        tn = np.maximum(tx, ty)
+        ax[tz > tn] = 2
+        np.maximum(tn, tz, out=tn)
         ts = t[sl]
         hit = (tn <= tf) & (tn > 0) & (tn < ts)
         ts[hit] = tn[hit]
         obj[sl][hit] = ids[k]
+        axis[sl][hit] = ax[hit]
 
 
 def cast(d: Dirs, o: np.ndarray, road: Road, lo: np.ndarray, hi: np.ndarray, box_cls: np.ndarray,
@@ -118,42 +130,26 @@ def cast(d: Dirs, o: np.ndarray, road: Road, lo: np.ndarray, hi: np.ndarray, box
     lo/hi are all boxes relative to o; rects/ids the rectangles of the boxes worth testing."""
     t, cls = cast_ground(d, o, road)
     obj = np.full(t.shape, -1, np.int32)
+    axis = np.zeros(t.shape, np.int8)
     inv = tuple(safe_inverse(c) for c in d)
-    cast_boxes(inv, lo[ids], hi[ids], rects, ids, t, obj)
+    cast_boxes(inv, lo[ids], hi[ids], rects, ids, t, obj, axis)
     m = obj >= 0
     cls[m] = box_cls[obj[m]]
-    return Hits(t=t, cls=cls, obj=obj)
+    return Hits(t=t, cls=cls, obj=obj, axis=axis)
 
 
-def hit_normals(cls: np.ndarray, obj: np.ndarray, q: Dirs, lo: np.ndarray, hi: np.ndarray,
-                dy: np.ndarray) -> np.ndarray:
-    """(n, 3) unit normals of a list of hits: class ids cls, box ids obj (-1 = ground), hit
-    points q relative to the origin, boxes lo/hi relative to the origin, ray y-directions dy.
-
-    A box hit lies on its entry face, so the face is the nearest face plane; its outward
-    normal is -axis on the lo side and +axis on the hi side."""
+def hit_normals(cls: np.ndarray, obj: np.ndarray, axis: np.ndarray, d: Dirs) -> np.ndarray:
+    """(n, 3) unit normals of a list of hits: class ids cls, box ids obj (-1 = ground), box
+    entry axis and ray directions d. A ray entering through a slab moving in +axis direction
+    crosses the lo face, whose outward normal is -axis (and vice versa)."""
     n = np.zeros((cls.size, 3), np.float32)
     n[:, 2] = 1.0
     kerb = (cls == KERB) & (obj < 0)
     n[kerb, 2] = 0.0
-    n[kerb, 1] = np.where(dy[kerb] > 0, -1.0, 1.0)
+    n[kerb, 1] = np.where(d[1][kerb] > 0, -1.0, 1.0)
     m = np.flatnonzero(obj >= 0)
     if m.size:
-        k = obj[m]
-        best = np.full(k.size, np.inf, np.float32)
-        code = np.zeros(k.size, np.int8)  # +-(axis + 1)
-        for ax in range(3):
-            p = q[ax][m]
-            e_lo = np.abs(p - lo[:, ax].astype(np.float32)[k])
-            e_hi = np.abs(p - hi[:, ax].astype(np.float32)[k])
-            better_lo = e_lo < best
-            best = np.where(better_lo, e_lo, best)
-            code = np.where(better_lo, np.int8(-(ax + 1)), code)
-            better_hi = e_hi < best
-            best = np.where(better_hi, e_hi, best)
-            code = np.where(better_hi, np.int8(ax + 1), code)
-        nb = np.zeros((k.size, 3), np.float32)
-        for ax in range(3):
-            nb[:, ax] = (code == ax + 1).astype(np.float32) - (code == -(ax + 1))
-        n[m] = nb
+        ax = axis[m]
+        dax = np.choose(ax, [d[0][m], d[1][m], d[2][m]])
+        n[m] = _FACE_NORMALS[2 * ax + (dax < 0)]
     return n

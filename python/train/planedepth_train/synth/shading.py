@@ -91,27 +91,36 @@ def _facade(s: Surf, sc: S.Scene, lo, hi):
         fade = np.clip(1.0 - fp / 0.05, 0.0, 1.0)
         alb = alb * ((1.0 + 0.25 * jit * fade) * (1 - mortar))[:, None] + (mortar * 0.72)[:, None]
     win = sc.windows[o]
-    vertical = np.abs(s.n[2]) < 0.5
-    has = (win[:, 0] > 0) & vertical
+    has = (win[:, 0] > 0) & (np.abs(s.n[2]) < 0.5)
     if has.any():
-        oh = o[has]
-        along_x = np.abs(s.n[0][has]) < 0.5
-        a_loc = np.where(along_x, p[0][has] - lo[oh, 0], p[1][has] - lo[oh, 1])
-        span = np.where(along_x, hi[oh, 0] - lo[oh, 0], hi[oh, 1] - lo[oh, 1])
-        sx, fh, ww, wh, sill = (win[has, i] for i in range(5))
-        a_loc = a_loc - 0.5 * np.mod(span, sx) - 0.5 * sx  # centre the grid on the face
-        zh, f = z[has], fp[has]
-        zc = np.mod(zh, fh) - (sill + 0.5 * wh)
-        cov = stripes(a_loc, sx, ww, f) * pulse(zc, wh, f)
-        frame = stripes(a_loc, sx, ww + 0.16, f) * pulse(zc, wh + 0.16, f) - cov
-        inside = ((zh > fh * 0.8) & (zh < hi[oh, 2] - 0.6)).astype(np.float32)
-        cov *= inside
-        frame *= inside
-        glass = 0.1 + 0.05 * coarse_noise(a[has], zh, 0.1) + 0.05 * (zh % fh) / fh
-        sub = alb[has] * (1 - cov - frame)[:, None]
-        sub += (cov * glass)[:, None] * np.array([0.8, 0.9, 1.0], np.float32) + frame[:, None] * 0.85
-        alb[has] = sub
+        _windows(alb, has, a, p, fp, o, s.n, win, lo, hi)
     return alb, None
+
+
+def _windows(alb, has, a, p, fp, o, n, win, lo, hi) -> None:
+    """Paint a centred grid of framed dark windows onto facade pixels `has` (in place)."""
+    oh = o[has]
+    along_x = np.abs(n[0][has]) < 0.5
+    lo0, lo1 = lo[:, 0][oh], lo[:, 1][oh]
+    span = np.where(along_x, hi[:, 0][oh] - lo0, hi[:, 1][oh] - lo1)
+    a_loc = np.where(along_x, p[0][has] - lo0, p[1][has] - lo1)
+    sx, fh, ww, wh, sill = (np.ascontiguousarray(win[has, i]) for i in range(5))
+    a_loc -= 0.5 * np.mod(span, sx) + 0.5 * sx  # centre the grid on the face
+    zh, f = p[2][has], fp[has]
+    zc = np.mod(zh, fh) - (sill + 0.5 * wh)
+    ac = np.mod(a_loc + 0.5 * sx, sx) - 0.5 * sx
+    # only pixels near a window (frame + footprint margin) on a storey below the roof need them
+    storey = np.floor(zh / fh)
+    near = ((np.abs(ac) < 0.5 * ww + 0.1 + f) & (np.abs(zc) < 0.5 * wh + 0.1 + f)
+            & ((storey + 1) * fh <= hi[:, 2][oh] + 0.01))
+    idx = np.flatnonzero(has)[near]
+    ac, zc, f, ww, wh, zh, fh = ac[near], zc[near], f[near], ww[near], wh[near], zh[near], fh[near]
+    cov = pulse(ac, ww, f) * pulse(zc, wh, f)
+    frame = pulse(ac, ww + 0.16, f) * pulse(zc, wh + 0.16, f) - cov
+    glass = 0.1 + 0.05 * coarse_noise(a[idx], zh, 0.1) + 0.05 * np.mod(zh, fh) / fh
+    sub = rows(alb, idx) * (1 - cov - frame)[:, None]
+    sub += (cov * glass)[:, None] * np.array([0.8, 0.9, 1.0], np.float32) + frame[:, None] * 0.85
+    alb[idx] = sub
 
 
 def _noisy(contrast: float, texel: float, sa: float = 1.0, sb: float = 1.0, multi: bool = False):
@@ -184,10 +193,10 @@ def shade(hits: Hits, d: Dirs, origin: np.ndarray, pixel_angle: float, sc: S.Sce
     hd = (dx[idx], dy[idx], dz[idx])
     q = [th * c for c in hd]  # hit point relative to the origin
     o32 = origin.astype(np.float32)
-    nrm = hit_normals(cls, obj, q, lo - origin, hi - origin, hd[1])
+    nrm = hit_normals(cls, obj, hits.axis.ravel()[idx], hd)
     dl = np.sqrt(hd[0] * hd[0] + hd[1] * hd[1] + hd[2] * hd[2])
     cos = np.abs(nrm[:, 0] * hd[0] + nrm[:, 1] * hd[1] + nrm[:, 2] * hd[2]) / dl
-    fp = (th * dl * np.float32(pixel_angle)) / np.maximum(cos, np.float32(0.08)) ** np.float32(0.7)
+    fp = (th * dl * np.float32(pixel_angle)) / np.sqrt(np.maximum(cos, np.float32(0.03)))
     p = np.stack([q[0] + o32[0], q[1] + o32[1], q[2] + o32[2]])
     nt = np.ascontiguousarray(nrm.T)
     alb = np.empty((idx.size, 3), np.float32)

@@ -101,17 +101,22 @@ def multi_noise(s: np.ndarray, t: np.ndarray, footprint: np.ndarray, texel: floa
     return 0.75 * noise(s, t, footprint, texel) + 0.4 * coarse_noise(s * 0.37 + 91.0, t * 0.37, texel * 23.0)
 
 
+def _line_integral(x: np.ndarray, period, width) -> np.ndarray:
+    """Antiderivative of the periodic indicator of lines [0, width) + k * period."""
+    k = np.floor(x / period)
+    return k * width + np.minimum(x - k * period, width)
+
+
 def stripes(coord: np.ndarray, period: float | np.ndarray, width: float | np.ndarray,
             footprint: np.ndarray) -> np.ndarray:
-    """Box-filtered coverage in [0, 1] of lines of `width` (m) repeating every `period` metres,
-    seen through a pixel footprint (m): the exact overlap with the nearest lines for footprints
-    up to one period; beyond, the footprint is clamped to one period (giving width / period)."""
-    d = np.mod(coord + 0.5 * period, period) - 0.5 * period
-    fp = np.clip(footprint, np.float32(1e-4), period)
-    cov = pulse(d, width, fp)
-    cov += pulse(d - period, width, fp)
-    cov += pulse(d + period, width, fp)
-    return cov
+    """Box-filtered coverage in [0, 1] of lines of `width` (m) centred on multiples of `period`,
+    seen through a pixel footprint (m): the exact mean of the line indicator over the footprint
+    (difference of its antiderivative), for any footprint."""
+    fp = np.maximum(footprint, np.float32(1e-4))
+    x = coord + 0.5 * width
+    hi = _line_integral(x + 0.5 * fp, period, width)
+    lo = _line_integral(x - 0.5 * fp, period, width)
+    return (hi - lo) / fp
 
 
 def pulse(coord: np.ndarray, width: float | np.ndarray, footprint: np.ndarray) -> np.ndarray:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import multiprocessing as mp
+from functools import lru_cache
 from dataclasses import asdict
 from pathlib import Path
 
@@ -36,12 +37,23 @@ def depth_png(depth: np.ndarray) -> np.ndarray:
     return np.where((v > 0) & (v <= 65535), v, 0).astype(np.uint16)
 
 
+@lru_cache(maxsize=1)
+def _gauss_table() -> np.ndarray:
+    """A fixed table of standard normal samples; frames read it at a random offset (fast)."""
+    return np.random.default_rng(20240613).standard_normal(1 << 22, dtype=np.float32)
+
+
 def to_uint8(rgb: np.ndarray, sigma: float, rng: np.random.Generator) -> np.ndarray:
     """Tone-map linear RGB to 8 bits and add Gaussian sensor noise (sigma grey levels)."""
-    idx = np.clip(rgb * 4095.0, 0, 4095).astype(np.int32)
-    img = _LUT[idx]
+    img = _LUT.take(np.clip(rgb * 4095.0, 0, 4095).astype(np.int32))
     if sigma > 0:
-        img += rng.standard_normal(img.shape, dtype=np.float32) * np.float32(sigma)
+        table = _gauss_table()
+        n = img.size
+        if n < table.size // 2:
+            start = int(rng.integers(0, table.size - n))
+            img += table[start:start + n].reshape(img.shape) * np.float32(sigma)
+        else:
+            img += rng.standard_normal(img.shape, dtype=np.float32) * np.float32(sigma)
     return np.clip(img + 0.5, 0, 255).astype(np.uint8)
 
 
