@@ -90,7 +90,7 @@ fn eigen_crop_limits_the_mask() {
     let gt = vec![10.0f32; h * w];
     let r = evaluate_image(
         img(&gt, w, h),
-        img(&vec![10.0; 12], 4, 3),
+        img(&[10.0; 12], 4, 3),
         &EvalOptions::default(),
         "x",
     )

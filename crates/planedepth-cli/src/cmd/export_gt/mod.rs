@@ -229,9 +229,8 @@ pub fn run(args: ExportGtArgs) -> Result<()> {
             })
             .collect();
         for r in results {
-            if let Err(e) = note(r.map(|n| (n, Vec::new()))) {
-                return Err(e); // `out` is dropped: the temporary directory is removed.
-            }
+            // On error `out` is dropped, which removes the temporary directory.
+            note(r.map(|n| (n, Vec::new())))?;
         }
         out.commit()?;
     }
