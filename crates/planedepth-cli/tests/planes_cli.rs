@@ -66,8 +66,8 @@ fn crop_rectifies_the_ground_plane() {
     let rc = nums(&v["rc"]);
     assert!((rc[2] - 0.2 / (2.0 * 0.58)).abs() < 1e-12);
     assert!((rc[5] + 0.3 / (2.0 * 1.92)).abs() < 1e-12 && rc[8] == 0.5);
-    let b = 0.3 / (2.0 * 1.92 * 0.5);
-    let s = 1.0 / (1.0 + b * b as f64).sqrt();
+    let b: f64 = 0.3 / (2.0 * 1.92 * 0.5);
+    let s = 1.0 / (1.0 + b * b).sqrt();
     let n = nums(&v["ground_normal"]);
     assert!((n[1] - s).abs() < 1e-12 && (n[2] - b * s).abs() < 1e-12 && n[0] == 0.0);
     let dist = nums(&v["ground_distance"]);

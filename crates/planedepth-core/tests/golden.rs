@@ -214,21 +214,21 @@ fn compositions_official_and_density() {
                 &format!("{name} official disp"),
                 &r.disp,
                 &data(&o["disp"]),
-                1e-5,
+                2e-6,
                 0.0,
             );
             close(
                 &format!("{name} official ground"),
                 &r.ground_prob,
                 &data(&o["ground_prob"]),
-                1e-5,
+                2e-6,
                 1e-7,
             );
             close(
                 &format!("{name} official conf"),
                 &r.confidence,
                 &data(&o["confidence"]),
-                1e-5,
+                2e-6,
                 0.0,
             );
             close(

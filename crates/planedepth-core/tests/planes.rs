@@ -70,7 +70,7 @@ fn flat_ground_depth_is_h_fy_over_y_minus_cy() {
     let rr = maps.row_range(10, 7);
     assert!(maps.disp[rr.clone()]
         .iter()
-        .all(|&v| v == maps.disp[0 + 10 * h * w]));
+        .all(|&v| v == maps.disp[10 * h * w]));
     assert!(maps.mask[rr].iter().all(|&v| v == 1.0));
 }
 

@@ -20,7 +20,11 @@ pub fn exp_neg(x: f32) -> f32 {
     let nan = x.is_nan();
     let xc = x.clamp(EXP_FLUSH, 0.0);
     // n = round(x·log2 e), r = x − n·ln 2 ∈ [−ln2/2, ln2/2]
-    let n = (xc * LOG2E + ROUND_MAGIC) - ROUND_MAGIC;
+    let kf = xc * LOG2E + ROUND_MAGIC;
+    let n = kf - ROUND_MAGIC;
+    // n as an integer straight from the mantissa of kf (no float→int conversion, which
+    // would keep the loop scalar): bits(kf) = bits(1.5·2^23) + n
+    let ni = (kf.to_bits() as i32).wrapping_sub(ROUND_MAGIC.to_bits() as i32);
     let r = (xc - n * LN2_HI) - n * LN2_LO;
     // Taylor series of e^r to degree 7 (truncation error < 6e-9 on |r| ≤ 0.347).
     let p = 1.0
@@ -29,7 +33,7 @@ pub fn exp_neg(x: f32) -> f32 {
                 + r * (1.0 / 6.0
                     + r * (1.0 / 24.0
                         + r * (1.0 / 120.0 + r * (1.0 / 720.0 + r * (1.0 / 5040.0)))))));
-    let bits = (((n as i32) + 127) as u32) << 23;
+    let bits = (ni.wrapping_add(127) as u32) << 23;
     let v = p * f32::from_bits(bits);
     let v = if x < EXP_FLUSH { 0.0 } else { v };
     if nan {

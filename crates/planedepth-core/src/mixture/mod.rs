@@ -140,6 +140,36 @@ struct RowScratch {
     best: Vec<f32>,
 }
 
+/// One plane's row of inputs.
+struct AccRow<'a> {
+    l: &'a [f32],
+    s: &'a [f32],
+    m: &'a [f32],
+    d: &'a [f32],
+}
+
+/// Adds one plane's weights to a row's accumulators (all slices re-cut to the row width so
+/// that the loop has no bounds checks and vectorises).
+#[inline(always)]
+fn accumulate_plane(x: AccRow<'_>, s: &mut RowScratch, arg: &mut [u32], idx: u32, ground: bool) {
+    let w = arg.len();
+    let (l, sg, m, d) = (&x.l[..w], &x.s[..w], &x.m[..w], &x.d[..w]);
+    let (mx, sum_w, sum_wd) = (&s.max[..w], &mut s.sum_w[..w], &mut s.sum_wd[..w]);
+    let (sum_g, best) = (&mut s.sum_g[..w], &mut s.best[..w]);
+    for c in 0..w {
+        let e = exp_neg(l[c] * m[c] - mx[c]);
+        let wt = e * m[c] / sg[c].clamp(SIGMA_MIN, SIGMA_MAX);
+        sum_w[c] += wt;
+        sum_wd[c] += wt * d[c];
+        if ground {
+            sum_g[c] += wt;
+        }
+        let better = wt > best[c];
+        best[c] = if better { wt } else { best[c] };
+        arg[c] = if better { idx } else { arg[c] };
+    }
+}
+
 /// The official composition (official `DepthDecoder.forward`, reference §3):
 /// `l' = l·mask` (masked planes get logit 0), `π = softmax(l')`, `w_i = mask_i·π_i/σ_i`
 /// normalised to sum 1, `disp = Σ_i w_i·d_i`. Numerically stable for any finite logits
@@ -188,24 +218,18 @@ pub fn compose_official(
             arg.fill(0);
             for i in 0..n {
                 let rr = maps.row_range(i, r);
-                let l = &logits[rr.clone()];
-                let sg = &sigma[rr.clone()];
-                let m = &maps.mask[rr.clone()];
-                let d = &maps.disp[rr];
-                let idx = i as u32;
-                let ground = i >= n_vertical;
-                for c in 0..w {
-                    let e = exp_neg(l[c] * m[c] - s.max[c]);
-                    let wt = e * m[c] / sg[c].clamp(SIGMA_MIN, SIGMA_MAX);
-                    s.sum_w[c] += wt;
-                    s.sum_wd[c] += wt * d[c];
-                    if ground {
-                        s.sum_g[c] += wt;
-                    }
-                    let better = wt > s.best[c];
-                    s.best[c] = if better { wt } else { s.best[c] };
-                    arg[c] = if better { idx } else { arg[c] };
-                }
+                accumulate_plane(
+                    AccRow {
+                        l: &logits[rr.clone()],
+                        s: &sigma[rr.clone()],
+                        m: &maps.mask[rr.clone()],
+                        d: &maps.disp[rr],
+                    },
+                    s,
+                    arg,
+                    i as u32,
+                    i >= n_vertical,
+                );
             }
             for c in 0..w {
                 let sw = s.sum_w[c];

@@ -1,0 +1,122 @@
+//! Composition of 63 planes (49 vertical + 14 ground): the official rule at 640×192 and
+//! 1280×384, and the paper's density rule, pruned vs naive, on 640-wide strips (its per-pixel
+//! cost does not depend on the image size; the naive rule needs ~N² exps per pixel).
+//! Throughput is reported in pixels/s (criterion "elem/s").
+//!
+//! `cargo bench -p planedepth-core --bench composition -- --warm-up-time 1 --measurement-time 3`
+#![allow(missing_docs, clippy::unwrap_used, clippy::expect_used)]
+
+use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
+use planedepth_core::mixture::{compose_density, compose_density_naive, compose_official};
+use planedepth_core::planes::{plane_maps, PlaneMaps, PlaneSet};
+use planedepth_core::rectify::CropGrid;
+
+struct Inputs {
+    maps: PlaneMaps,
+    logits: Vec<f32>,
+    sigma: Vec<f32>,
+}
+
+/// Random inputs; `peaked` adds a dominant plane per pixel and uses small σ (what a trained
+/// network produces), otherwise logits ~ U(−4, 4) and σ ~ U(0.01, 1) (the pruning worst case).
+fn inputs(w: usize, h: usize, peaked: bool) -> Inputs {
+    let maps = plane_maps(&PlaneSet::default(), &[], &CropGrid::full(w, h)).unwrap();
+    let hw = w * h;
+    let mut state = 0x9e37_79b9_7f4a_7c15u64;
+    let mut next = || {
+        state = state
+            .wrapping_mul(6_364_136_223_846_793_005)
+            .wrapping_add(1_442_695_040_888_963_407);
+        ((state >> 40) as f32) / (1u64 << 24) as f32
+    };
+    let mut logits: Vec<f32> = (0..63 * hw).map(|_| (next() - 0.5) * 8.0).collect();
+    let sigma: Vec<f32> = if peaked {
+        (0..63 * hw).map(|_| 0.01 + next() * 0.1).collect()
+    } else {
+        (0..63 * hw).map(|_| 0.01 + next() * 0.99).collect()
+    };
+    if peaked {
+        for p in 0..hw {
+            logits[((p / 7) % 63) * hw + p] += 10.0;
+        }
+    }
+    Inputs {
+        maps,
+        logits,
+        sigma,
+    }
+}
+
+fn official(c: &mut Criterion) {
+    let mut g = c.benchmark_group("official");
+    g.sample_size(10);
+    for &(w, h) in &[(640usize, 192usize), (1280, 384)] {
+        let x = inputs(w, h, true);
+        g.throughput(Throughput::Elements((w * h) as u64));
+        g.bench_function(BenchmarkId::from_parameter(format!("{w}x{h}")), |b| {
+            b.iter(|| compose_official(&x.logits, &x.sigma, &x.maps, 49).unwrap())
+        });
+    }
+    g.finish();
+}
+
+fn density(c: &mut Criterion) {
+    let mut g = c.benchmark_group("density");
+    g.sample_size(10);
+    for (name, peaked) in [("peaked", true), ("uniform", false)] {
+        // a 640-wide strip: rows 100..108 of a 192-row image would need the ground rows, so
+        // use an 8-row image whose lower half lies below the horizon
+        let (w, h) = (640usize, 8usize);
+        let x = inputs(w, h, peaked);
+        g.throughput(Throughput::Elements((w * h) as u64));
+        g.bench_function(BenchmarkId::new("pruned", name), |b| {
+            b.iter(|| compose_density(&x.logits, &x.sigma, &x.maps, 49).unwrap())
+        });
+        g.bench_function(BenchmarkId::new("naive", name), |b| {
+            b.iter(|| compose_density_naive(&x.logits, &x.sigma, &x.maps, 49).unwrap())
+        });
+        let a = compose_density(&x.logits, &x.sigma, &x.maps, 49).unwrap();
+        let n = compose_density_naive(&x.logits, &x.sigma, &x.maps, 49).unwrap();
+        println!(
+            "density {name}: pruned output identical to naive: {}",
+            a == n
+        );
+    }
+    // the density rule at the two full sizes, pruned only
+    for &(w, h) in &[(640usize, 192usize), (1280, 384)] {
+        let x = inputs(w, h, true);
+        g.throughput(Throughput::Elements((w * h) as u64));
+        g.bench_function(BenchmarkId::new("pruned_full", format!("{w}x{h}")), |b| {
+            b.iter(|| compose_density(&x.logits, &x.sigma, &x.maps, 49).unwrap())
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(benches, official, density);
+criterion_main!(benches, micro_g);
+
+fn micro(c: &mut Criterion) {
+    let xs: Vec<f32> = (0..1_000_000).map(|i| -(i as f32) * 1e-5).collect();
+    let mut out = vec![0f32; xs.len()];
+    let mut g = c.benchmark_group("micro");
+    g.throughput(Throughput::Elements(xs.len() as u64));
+    g.bench_function("exp_neg", |b| {
+        b.iter(|| {
+            for (o, &x) in out.iter_mut().zip(&xs) {
+                *o = planedepth_core::mixture::exp_neg(x);
+            }
+            criterion::black_box(&out);
+        })
+    });
+    g.bench_function("std_exp", |b| {
+        b.iter(|| {
+            for (o, &x) in out.iter_mut().zip(&xs) {
+                *o = x.exp();
+            }
+            criterion::black_box(&out);
+        })
+    });
+    g.finish();
+}
+criterion_group!(micro_g, micro);
