@@ -15,12 +15,13 @@ from PIL import Image
 from .kitti_writer import drive_name, frame_name
 
 
-def colour_depth(depth: np.ndarray, max_depth: float = 80.0) -> np.ndarray:
-    """uint8 RGB of log depth with matplotlib's magma (near = bright), black where 0."""
+def colour_depth(depth: np.ndarray, near: float = 3.0) -> np.ndarray:
+    """uint8 RGB of inverse depth (sqrt of near / Z) with matplotlib's magma, as monodepth-style
+    disparity pictures: near = bright, far = dark, sky (0 = no depth) black."""
     from matplotlib import colormaps
 
-    x = np.clip(np.log(np.maximum(depth, 1.0)) / np.log(max_depth), 0.0, 1.0)
-    rgb = (colormaps["magma"](1.0 - x)[..., :3] * 255).astype(np.uint8)
+    inv = np.where(depth > 0, near / np.maximum(depth, 1e-6), 0.0)
+    rgb = (colormaps["magma"](np.sqrt(np.clip(inv, 0.0, 1.0)))[..., :3] * 255).astype(np.uint8)
     rgb[depth <= 0] = 0
     return rgb
 

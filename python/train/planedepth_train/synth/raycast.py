@@ -19,6 +19,8 @@ _EDGES = np.array([(i, i | (1 << k)) for i in range(8) for k in range(3) if not 
 Dirs = tuple[np.ndarray, np.ndarray, np.ndarray]
 # outward normals of the faces lo_x, hi_x, lo_y, hi_y, lo_z, hi_z
 _FACE_NORMALS = np.array([[-1, 0, 0], [1, 0, 0], [0, -1, 0], [0, 1, 0], [0, 0, -1], [0, 0, 1]], np.float32)
+# columns: the 6 box faces, then code 6 = horizontal ground (+z)
+_CODE_NORMALS_T = np.ascontiguousarray(np.concatenate([_FACE_NORMALS, np.float32([[0, 0, 1]])]).T)
 
 
 @dataclass
@@ -139,17 +141,15 @@ def cast(d: Dirs, o: np.ndarray, road: Road, lo: np.ndarray, hi: np.ndarray, box
 
 
 def hit_normals(cls: np.ndarray, obj: np.ndarray, axis: np.ndarray, d: Dirs) -> np.ndarray:
-    """(n, 3) unit normals of a list of hits: class ids cls, box ids obj (-1 = ground), box
+    """(3, n) unit normals of a list of hits: class ids cls, box ids obj (-1 = ground), box
     entry axis and ray directions d. A ray entering through a slab moving in +axis direction
-    crosses the lo face, whose outward normal is -axis (and vice versa)."""
-    n = np.zeros((cls.size, 3), np.float32)
-    n[:, 2] = 1.0
+    crosses the lo face, whose outward normal is -axis (and vice versa); kerb faces look back
+    at the road (against the ray's y direction); all other ground is horizontal."""
+    code = np.full(cls.size, 6, np.int8)
     kerb = (cls == KERB) & (obj < 0)
-    n[kerb, 2] = 0.0
-    n[kerb, 1] = np.where(d[1][kerb] > 0, -1.0, 1.0)
-    m = np.flatnonzero(obj >= 0)
-    if m.size:
-        ax = axis[m]
-        dax = np.choose(ax, [d[0][m], d[1][m], d[2][m]])
-        n[m] = _FACE_NORMALS[2 * ax + (dax < 0)]
-    return n
+    code[kerb] = np.where(d[1][kerb] > 0, 2, 3)
+    box = obj >= 0
+    ax = axis[box]
+    dax = np.where(ax == 0, d[0][box], np.where(ax == 1, d[1][box], d[2][box]))
+    code[box] = 2 * ax + (dax < 0)
+    return _CODE_NORMALS_T[:, code]

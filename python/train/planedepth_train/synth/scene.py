@@ -209,5 +209,6 @@ def build_scene(cfg: SynthConfig, drive: int) -> Scene:
         "gain_w": rng.uniform(0.2, 0.6, 2), "gain_phase": rng.uniform(0, 2 * np.pi, 2),
         "tint": rng.uniform(0.96, 1.04, 3).astype(np.float32),
         "stereo_gain": np.float32(rng.uniform(0.985, 1.015)),
+        "sky_off": rng.uniform(0, 1000, 2).astype(np.float32),
     }
     return Scene(road=road, traj=traj, light=light, **arr)

@@ -159,13 +159,13 @@ _BOX = {
 }
 
 
-def sky(dx: np.ndarray, dy: np.ndarray, dz: np.ndarray) -> np.ndarray:
-    """Sky colour by direction: horizon haze to zenith blue, soft clouds."""
+def sky(dx: np.ndarray, dy: np.ndarray, dz: np.ndarray, off: np.ndarray) -> np.ndarray:
+    """Sky colour by direction: horizon haze to zenith blue, soft clouds (per-drive offset)."""
     e = np.clip(dz / np.sqrt(dx * dx + dy * dy + dz * dz), 0.0, 1.0)
     az = np.arctan2(dy, dx)
     k = (np.clip(e / 0.45, 0, 1) ** 0.7)[:, None]
     col = np.array([0.86, 0.9, 0.95], np.float32) * (1 - k) + np.array([0.45, 0.62, 0.9], np.float32) * k
-    cl = np.clip(coarse_noise(az * 40.0, e * 80.0, 1.0) * 0.5, 0, 1)[:, None]
+    cl = np.clip(coarse_noise(az * 40.0 + off[0], e * 80.0 + off[1], 1.0) * 0.5, 0, 1)[:, None]
     return col * (1 - cl) + cl * 0.97
 
 
@@ -182,7 +182,7 @@ def shade(hits: Hits, d: Dirs, origin: np.ndarray, pixel_angle: float, sc: S.Sce
     rv = rgb.view("V12").ravel()
     out_cls = hits.cls.ravel().copy()
     sk = np.flatnonzero(~fin)
-    rv[sk] = sky(dx[sk], dy[sk], dz[sk]).view("V12").ravel()
+    rv[sk] = sky(dx[sk], dy[sk], dz[sk], sc.light["sky_off"]).view("V12").ravel()
     idx = np.flatnonzero(fin)
     cls = out_cls[idx]
     obj = hits.obj.ravel()[idx]
@@ -193,12 +193,11 @@ def shade(hits: Hits, d: Dirs, origin: np.ndarray, pixel_angle: float, sc: S.Sce
     hd = (dx[idx], dy[idx], dz[idx])
     q = [th * c for c in hd]  # hit point relative to the origin
     o32 = origin.astype(np.float32)
-    nrm = hit_normals(cls, obj, hits.axis.ravel()[idx], hd)
+    nt = hit_normals(cls, obj, hits.axis.ravel()[idx], hd)
     dl = np.sqrt(hd[0] * hd[0] + hd[1] * hd[1] + hd[2] * hd[2])
-    cos = np.abs(nrm[:, 0] * hd[0] + nrm[:, 1] * hd[1] + nrm[:, 2] * hd[2]) / dl
+    cos = np.abs(nt[0] * hd[0] + nt[1] * hd[1] + nt[2] * hd[2]) / dl
     fp = (th * dl * np.float32(pixel_angle)) / np.sqrt(np.maximum(cos, np.float32(0.03)))
     p = np.stack([q[0] + o32[0], q[1] + o32[1], q[2] + o32[2]])
-    nt = np.ascontiguousarray(nrm.T)
     alb = np.empty((idx.size, 3), np.float32)
     lane = np.zeros(idx.size, bool)
     groups = np.unique(key)
@@ -214,7 +213,8 @@ def shade(hits: Hits, d: Dirs, origin: np.ndarray, pixel_angle: float, sc: S.Sce
         if mark is not None:
             lane[a:b] = mark
     light = sc.light
-    lam = np.maximum(nrm @ light["sun"], np.float32(0.0))
+    sun = light["sun"]
+    lam = np.maximum(nt[0] * sun[0] + nt[1] * sun[1] + nt[2] * sun[2], np.float32(0.0))
     amb = light["ambient"]
     occl = np.where(np.abs(nt[2]) < 0.5, 1.0 - 0.3 * np.exp(-p[2] / np.float32(0.5)), np.float32(1.0))
     alb *= ((amb + (1.0 - amb) * np.float32(1.1) * lam) * occl)[:, None]
