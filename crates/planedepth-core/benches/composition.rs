@@ -7,8 +7,10 @@
 #![allow(missing_docs, clippy::unwrap_used, clippy::expect_used)]
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
-use planedepth_core::mixture::{compose_density, compose_density_naive, compose_official};
-use planedepth_core::planes::{plane_maps, PlaneMaps, PlaneSet};
+use planedepth_core::mixture::{
+    compose_density, compose_density_naive, compose_official, compose_official_rows,
+};
+use planedepth_core::planes::{plane_maps, plane_rows, PlaneMaps, PlaneSet};
 use planedepth_core::rectify::CropGrid;
 
 struct Inputs {
@@ -53,8 +55,12 @@ fn official(c: &mut Criterion) {
     for &(w, h) in &[(640usize, 192usize), (1280, 384)] {
         let x = inputs(w, h, true);
         g.throughput(Throughput::Elements((w * h) as u64));
-        g.bench_function(BenchmarkId::from_parameter(format!("{w}x{h}")), |b| {
+        g.bench_function(BenchmarkId::new("maps", format!("{w}x{h}")), |b| {
             b.iter(|| compose_official(&x.logits, &x.sigma, &x.maps, 49).unwrap())
+        });
+        let rows = plane_rows(&PlaneSet::default(), &[], &CropGrid::full(w, h)).unwrap();
+        g.bench_function(BenchmarkId::new("rows", format!("{w}x{h}")), |b| {
+            b.iter(|| compose_official_rows(&x.logits, &x.sigma, &rows, 49).unwrap())
         });
     }
     g.finish();

@@ -199,12 +199,48 @@ impl PlaneMaps {
     }
 }
 
-/// Renders the plane set for one image exactly as the official `DepthDecoder.forward`:
-/// vertical planes constant `d_k` (Eq. d_space), ground planes `d_j(gy)` from
-/// [`ground_disparity`] with `fs` and the per-row `gy` of `grid`, masks from [`ground_mask`].
-/// `residual` holds the network's `N` per-image offsets (empty = zeros). The width used
-/// for disparities is `grid.width`.
-pub fn plane_maps(set: &PlaneSet, residual: &[f32], grid: &CropGrid) -> Result<PlaneMaps> {
+/// Plane disparities and masks that are constant along each row, `[plane][row]` (every
+/// plane of an affine crop grid is: vertical planes are constant, ground planes depend on
+/// the original row only). [`PlaneRows::to_maps`] expands them to [`PlaneMaps`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct PlaneRows {
+    /// Number of planes `N`.
+    pub n_planes: usize,
+    /// Input height `H`.
+    pub height: usize,
+    /// Input width `W`.
+    pub width: usize,
+    /// Plane disparity in px at width `W`, `N·H` values.
+    pub disp: Vec<f32>,
+    /// 1 where the plane is valid, 0 where masked, `N·H` values.
+    pub mask: Vec<f32>,
+}
+
+impl PlaneRows {
+    /// Expands to full `[N][H][W]` maps.
+    pub fn to_maps(&self) -> PlaneMaps {
+        let w = self.width;
+        let expand = |v: &[f32]| -> Vec<f32> {
+            let mut out = vec![0f32; v.len() * w];
+            if w > 0 {
+                out.par_chunks_mut(w)
+                    .zip(v.par_iter())
+                    .for_each(|(row, &x)| row.fill(x));
+            }
+            out
+        };
+        PlaneMaps {
+            n_planes: self.n_planes,
+            height: self.height,
+            width: w,
+            disp: expand(&self.disp),
+            mask: expand(&self.mask),
+        }
+    }
+}
+
+/// The per-row planes of [`plane_maps`] (same values, `[N][H]`); see [`PlaneRows`].
+pub fn plane_rows(set: &PlaneSet, residual: &[f32], grid: &CropGrid) -> Result<PlaneRows> {
     set.validate()?;
     set.check_residual(residual)?;
     let (w, h) = (grid.width, grid.height);
@@ -220,30 +256,35 @@ pub fn plane_maps(set: &PlaneSet, residual: &[f32], grid: &CropGrid) -> Result<P
         )));
     }
     let n = set.n_planes();
-    let hw = h * w;
-    let mut disp = vec![0f32; n * hw];
-    let mut mask = vec![1f32; n * hw];
-    let gys: Vec<f64> = (0..h).map(|r| grid.gy(r)).collect();
-    disp.par_chunks_mut(hw)
-        .zip(mask.par_chunks_mut(hw))
-        .enumerate()
-        .for_each(|(i, (d, m))| {
+    let mut disp = vec![0f32; n * h];
+    let mut mask = vec![1f32; n * h];
+    for i in 0..n {
+        for r in 0..h {
             if i < set.n_vertical {
-                d.fill(set.vertical_disparity(i, res_at(residual, i)) as f32);
+                disp[i * h + r] = set.vertical_disparity(i, res_at(residual, i)) as f32;
             } else {
                 let h_net = set.ground_height_net(i - set.n_vertical, res_at(residual, i));
-                for (r, &gy) in gys.iter().enumerate() {
-                    let row = r * w..(r + 1) * w;
-                    d[row.clone()].fill(ground_disparity(h_net, gy, fs, w) as f32);
-                    m[row].fill(ground_mask(gy));
-                }
+                let gy = grid.gy(r);
+                disp[i * h + r] = ground_disparity(h_net, gy, fs, w) as f32;
+                mask[i * h + r] = ground_mask(gy);
             }
-        });
-    Ok(PlaneMaps {
+        }
+    }
+    Ok(PlaneRows {
         n_planes: n,
         height: h,
         width: w,
         disp,
         mask,
     })
+}
+
+/// Renders the plane set for one image exactly as the official `DepthDecoder.forward`:
+/// vertical planes constant `d_k` (Eq. d_space), ground planes `d_j(gy)` from
+/// [`ground_disparity`] with `fs` and the per-row `gy` of `grid`, masks from [`ground_mask`].
+/// `residual` holds the network's `N` per-image offsets (empty = zeros). The width used
+/// for disparities is `grid.width`. (For the composition alone, [`plane_rows`] with
+/// [`crate::mixture::compose_official_rows`] avoids the two `[N][H][W]` buffers.)
+pub fn plane_maps(set: &PlaneSet, residual: &[f32], grid: &CropGrid) -> Result<PlaneMaps> {
+    Ok(plane_rows(set, residual, grid)?.to_maps())
 }

@@ -122,3 +122,28 @@ fn pruned_density_is_identical_to_naive_on_a_peaked_image() {
     let b = compose_density_naive(&logits, &sigma, &maps, 49).unwrap();
     assert_eq!(a, b);
 }
+
+#[test]
+fn row_constant_planes_compose_identically() {
+    use planedepth_core::mixture::compose_official_rows;
+    use planedepth_core::planes::plane_rows;
+    let set = PlaneSet::default();
+    let grid = CropGrid::from_crop(33, 9, 0.6, 0.1, 0.2).unwrap();
+    let res: Vec<f32> = (0..63)
+        .map(|i| ((i * 37) % 97) as f32 / 97.0 - 0.5)
+        .collect();
+    let rows = plane_rows(&set, &res, &grid).unwrap();
+    let maps = plane_maps(&set, &res, &grid).unwrap();
+    assert_eq!(rows.to_maps(), maps);
+    let hw = 33 * 9;
+    let logits: Vec<f32> = (0..63 * hw)
+        .map(|i| ((i * 7919) % 1013) as f32 / 50.0 - 10.0)
+        .collect();
+    let sigma: Vec<f32> = (0..63 * hw)
+        .map(|i| ((i * 104729) % 997) as f32 / 900.0)
+        .collect();
+    let a = compose_official(&logits, &sigma, &maps, 49).unwrap();
+    let b = compose_official_rows(&logits, &sigma, &rows, 49).unwrap();
+    assert_eq!(a, b);
+    assert!(compose_official_rows(&logits[1..], &sigma, &rows, 49).is_err());
+}
