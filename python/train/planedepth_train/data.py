@@ -41,7 +41,7 @@ class SplitLine:
     side: str
 
 
-def read_split(path: str | Path) -> list[SplitLine]:
+def read_split(path: str | Path, allow_empty: bool = False) -> list[SplitLine]:
     """Parse a split file; errors name the file and the line."""
     path = Path(path)
     if not path.is_file():
@@ -54,7 +54,7 @@ def read_split(path: str | Path) -> list[SplitLine]:
         if len(parts) != 3 or parts[2] not in SIDES or not parts[1].lstrip("-").isdigit():
             raise DataError(f"{path}:{no}: expected 'date/drive frame l|r', got {raw!r}")
         out.append(SplitLine(parts[0], int(parts[1]), parts[2]))
-    if not out:
+    if not out and not allow_empty:
         raise DataError(f"split file {path} has no lines")
     return out
 

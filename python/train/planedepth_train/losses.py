@@ -19,7 +19,7 @@ from torch import nn
 from .config import Config
 from .mixture import compose_official
 from .planes import plane_maps
-from .warp import Reconstruction, reconstruct_right
+from .warp import photometric_terms
 
 log = logging.getLogger(__name__)
 
@@ -109,7 +109,7 @@ class StereoOutputs:
     total: torch.Tensor
     terms: dict[str, torch.Tensor]
     disp: torch.Tensor  # [B,1,H,W] composed left disparity (pixels at W)
-    rec: Reconstruction
+    rgb_right: torch.Tensor | None  # [B,3,H,W] composite right view (when a loss needs it)
 
 
 def stereo_objective(
@@ -126,18 +126,22 @@ def stereo_objective(
     width = batch["aug_l"].shape[-1]
     d_planes, mask = plane_maps(cfg, residual, batch["grid"], width)
     disp, _ = compose_official(logits, sigma, d_planes, mask)
-    rec = reconstruct_right(batch["color_l"], logits, sigma, d_planes, mask)
     target = batch["color_r"]
+    need_rgb = perceptual is not None or cfg.photometric == "l1"
+    lik, rgb = photometric_terms(batch["color_l"], target, logits, sigma, d_planes, mask, need_rgb)
     terms: dict[str, torch.Tensor] = {}
     if cfg.photometric == "mll":
-        terms["mll"] = mll_map(rec.rgb_planes, target, rec.pi, rec.sigma).mean()
+        terms["mll"] = (-torch.log(lik + MLL_EPS)).mean()
+        total = terms["mll"]
     else:
-        terms["l1"] = l1_loss(rec.rgb, target)
-    total = terms[cfg.photometric]
+        assert rgb is not None
+        terms["l1"] = l1_loss(rgb, target)
+        total = terms["l1"]
     if perceptual is not None:
-        terms["pc"] = perceptual(rec.rgb, target)
+        assert rgb is not None
+        terms["pc"] = perceptual(rgb, target)
         total = total + cfg.lambda_pc * terms["pc"]
     terms["smooth"] = smooth_loss(disp, batch["color_l"], cfg.smooth_gamma, cfg.smooth_border)
     total = total + cfg.lambda_smooth * terms["smooth"]
     terms["total"] = total
-    return StereoOutputs(total, terms, disp, rec)
+    return StereoOutputs(total, terms, disp, rgb)

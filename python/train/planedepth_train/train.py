@@ -97,7 +97,7 @@ def validate(model: torch.nn.Module, cfg: Config, root: Path, split: Path, devic
     was_training = net.training
     net.eval()
     errors: list[float] = []
-    for line in read_split(split)[: cfg.val_max]:
+    for line in read_split(split, allow_empty=True)[: cfg.val_max]:
         gp = gt_path(root, line)
         if not gp.is_file():
             continue
@@ -162,8 +162,9 @@ def run(args: argparse.Namespace) -> int:
         cfg = build_config(args)
     seed_all(cfg.seed + env.rank)
     dataset = StereoDataset(args.data_root, args.train_split, cfg)
-    if args.val_split is not None:
-        read_split(args.val_split)  # fail early on a bad val split
+    if args.val_split is not None and not read_split(args.val_split, allow_empty=True):
+        log.info("validation split %s is empty: no validation", args.val_split)
+        args.val_split = None
     loader_batch = cfg.batch_size // 2 if cfg.flip_right else cfg.batch_size
     model = build_model(cfg)
     opt, sched = setup_optim(model, cfg)

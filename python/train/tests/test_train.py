@@ -11,7 +11,7 @@ from planedepth_train.config import Config
 from planedepth_train.data import StereoDataset, write_toy_stereo
 from planedepth_train.losses import stereo_objective
 from planedepth_train.models import build_model
-from planedepth_train.train import main
+from planedepth_train.train import main, validate
 
 torch.set_num_threads(1)
 
@@ -24,6 +24,7 @@ def test_tiny_model_overfits_one_pair(tmp_path: Path) -> None:
     item = StereoDataset(tmp_path, split, cfg, augment=False)[0]
     batch = {k: v[None] for k, v in item.items()}
     model = build_model(cfg)
+    untrained = validate(model, cfg, tmp_path, split, torch.device("cpu"))
     opt = torch.optim.Adam(model.parameters(), lr=5e-4, betas=(cfg.beta1, cfg.beta2))
     losses = []
     for _ in range(25):
@@ -38,6 +39,11 @@ def test_tiny_model_overfits_one_pair(tmp_path: Path) -> None:
     c0 = int(0.2 * 160)
     disp = out.disp.detach()[0, 0, :, c0:-disparity]
     assert abs(float(disp.mean()) - disparity) < 0.1 * disparity, float(disp.mean())
+    # validation (eval protocol against the dense GT PNG) sees it too
+    trained = validate(model, cfg, tmp_path, split, torch.device("cpu"))
+    assert untrained is not None and trained is not None
+    assert trained < 0.15 < untrained, (untrained, trained)
+    assert model.training  # validate restores the mode
 
 
 @pytest.mark.parametrize("extra", [["--photometric", "l1"], ["--planes", "vertical-only"]])
@@ -87,24 +93,3 @@ def test_stage2_from_stage1_uses_the_configured_lr_and_integer_milestones(tmp_pa
     assert [float(r["lr"]) for r in rows] == pytest.approx([lr2, lr2, lr2 / 2])
     s2 = load_checkpoint(tmp_path / "s2" / "last.ckpt")
     assert s2["stage"] == 2 and s2["config"]["do_crop"] is False
-
-
-def test_validation_abs_rel_after_overfitting(tmp_path: Path) -> None:
-    from planedepth_train.train import validate
-
-    torch.manual_seed(0)
-    split = write_toy_stereo(tmp_path, n_frames=1, height=64, width=128, disparity=5)
-    cfg = Config.preset("tiny").override(["width=128", "height=64"])
-    batch = {k: v[None] for k, v in StereoDataset(tmp_path, split, cfg, augment=False)[0].items()}
-    model = build_model(cfg)
-    untrained = validate(model, cfg, tmp_path, split, torch.device("cpu"))
-    opt = torch.optim.Adam(model.parameters(), lr=5e-4, betas=(0.5, 0.999))
-    for _ in range(25):
-        out = stereo_objective(model, batch, cfg)
-        opt.zero_grad()
-        out.total.backward()
-        opt.step()
-    trained = validate(model, cfg, tmp_path, split, torch.device("cpu"))
-    assert untrained is not None and trained is not None
-    assert trained < 0.15 < untrained, (untrained, trained)
-    assert model.training  # validate restores the mode

@@ -55,3 +55,37 @@ def test_reconstruction_with_one_plane_selected() -> None:
     mask[:, 2] = 0.0
     rec = reconstruct_right(left, logits, sigma, disp, mask)
     assert rec.rgb_planes[:, 2].abs().max() == 0 and torch.allclose(rec.sigma[:, 2], torch.full((1, 6, 20), 0.01))
+
+
+def test_chunked_photometric_terms_equal_the_reference_with_gradients() -> None:
+    from planedepth_train.config import Config
+    from planedepth_train.losses import MLL_EPS, mll_map
+    from planedepth_train.planes import plane_maps
+    from planedepth_train.rectify import crop_grid
+    from planedepth_train.warp import photometric_terms
+
+    g = torch.Generator().manual_seed(4)
+    b, n, h, w = 2, 63, 16, 40
+    cfg = Config.preset("paper")
+    grid = crop_grid(40, 90, 30, 12, h, w)[None].expand(b, 2, h, w).double()  # ground rows masked above the horizon
+    img, tgt = torch.rand(b, 3, h, w, generator=g).double(), torch.rand(b, 3, h, w, generator=g).double()
+    logits = torch.randn(b, n, h, w, generator=g).double().requires_grad_()
+    sigma = torch.rand(b, n, h, w, generator=g).double().clamp(0.01, 1).requires_grad_()
+    res = (torch.rand(b, n, generator=g).double() - 0.5).requires_grad_()
+    grads = []
+    for fast in (False, True):
+        disp, mask = plane_maps(cfg, res, grid, w)
+        assert 0 < float(mask[:, 49:].mean()) < 1
+        if fast:
+            lik, rgb = photometric_terms(img, tgt, logits, sigma, disp, mask)
+            mll = -torch.log(lik + MLL_EPS)
+        else:
+            rec = reconstruct_right(img, logits, sigma, disp, mask)
+            mll, rgb = mll_map(rec.rgb_planes, tgt, rec.pi, rec.sigma), rec.rgb
+        assert rgb is not None
+        (mll.mean() + (rgb * tgt).mean()).backward()
+        grads.append((mll.detach(), rgb.detach(), res.grad.clone(), logits.grad.clone(), sigma.grad.clone()))
+        res.grad = logits.grad = sigma.grad = None
+    for a, c in zip(*grads):
+        assert torch.allclose(a, c, rtol=1e-9, atol=1e-12)
+    assert grads[0][2].abs().sum() > 0  # the plane residuals get a gradient through the warp
