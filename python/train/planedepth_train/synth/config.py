@@ -79,6 +79,12 @@ class SynthConfig:
             raise ValueError("need 0 < --speed-min <= --speed-max")
         if not 0.0 <= self.val_fraction < 1.0:
             raise ValueError("--val-fraction must be in [0, 1)")
+        if self.fps <= 0 or self.baseline <= 0 or self.lidar_range <= 0 or self.fx_at_1242 <= 0:
+            raise ValueError("--fps, --baseline, --lidar-range and --fx-at-1242 must be positive")
+        if self.noise_sigma < 0 or self.lidar_noise < 0:
+            raise ValueError("--noise-sigma and --lidar-noise must be >= 0")
+        if not 0 <= self.png_level <= 9:
+            raise ValueError("--png-level must be in 0..9")
         if self.lidar not in ("all", "test", "none"):
             raise ValueError("--lidar must be all, test or none")
         if not 0.01 <= self.lidar_step_deg <= 10.0:

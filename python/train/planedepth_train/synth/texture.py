@@ -16,7 +16,10 @@ TILE = 1024  # texels per side of mip level 0
 
 @lru_cache(maxsize=2)
 def noise_pyramid(seed: int = 12345) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(flat float32 texels, level offsets, level sizes) of a periodic zero-mean unit-std tile."""
+    """(texel quads, level offsets, level sizes) of a periodic zero-mean unit-std 1/f tile.
+
+    Quads hold, for texel (i, j) of every mip level, the four texels (i, j), (i, j+1),
+    (i+1, j), (i+1, j+1) (periodic), so a bilinear lookup is a single 16-byte gather."""
     rng = np.random.default_rng(seed)
     fy = np.fft.fftfreq(TILE)[:, None]
     fx = np.fft.rfftfreq(TILE)[None, :]
@@ -33,32 +36,30 @@ def noise_pyramid(seed: int = 12345) -> tuple[np.ndarray, np.ndarray, np.ndarray
         levels.append(0.25 * (a[0::2, 0::2] + a[1::2, 0::2] + a[0::2, 1::2] + a[1::2, 1::2]))
     sizes = np.array([lv.shape[0] for lv in levels], np.int64)
     offsets = np.concatenate([[0], np.cumsum(sizes * sizes)[:-1]]).astype(np.int64)
-    return np.concatenate([lv.ravel() for lv in levels]), offsets, sizes
+    quads = []
+    for lv in levels:
+        right = np.roll(lv, -1, axis=1)
+        quads.append(np.stack([lv, right, np.roll(lv, -1, axis=0), np.roll(right, -1, axis=0)], -1).reshape(-1, 4))
+    return np.ascontiguousarray(np.concatenate(quads), np.float32).view("V16").ravel(), offsets, sizes
 
 
-def _bilinear(flat: np.ndarray, off: np.ndarray, size: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+def _bilinear(quads: np.ndarray, off: np.ndarray, size: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
     """Periodic bilinear lookup at level coordinates (x, y) (texel centres at integers)."""
     x0 = np.floor(x)
     y0 = np.floor(y)
     fx = x - x0
     fy = y - y0
     m = size - 1
-    ix0 = x0.astype(np.int32)
-    iy0 = y0.astype(np.int32)
-    ix1 = ix0 + 1
-    iy1 = iy0 + 1
-    ix0 &= m
-    ix1 &= m
-    iy0 &= m
-    iy1 &= m
-    iy0 *= size
-    iy1 *= size
-    iy0 += off
-    iy1 += off
-    top = flat.take(iy0 + ix0)
-    top += (flat.take(iy0 + ix1) - top) * fx
-    bot = flat.take(iy1 + ix0)
-    bot += (flat.take(iy1 + ix1) - bot) * fx
+    iy = y0.astype(np.int32)
+    iy &= m
+    iy *= size
+    iy += off
+    ix = x0.astype(np.int32)
+    ix &= m
+    iy += ix
+    q = quads.take(iy).view(np.float32).reshape(-1, 4)
+    top = q[:, 0] + (q[:, 1] - q[:, 0]) * fx
+    bot = q[:, 2] + (q[:, 3] - q[:, 2]) * fx
     top += (bot - top) * fy
     return top
 

@@ -184,7 +184,7 @@ def generate(cfg: SynthConfig, progress: bool = True) -> dict[int, list[dict]]:
             infos[info["drive"]].append(info)
             bar.update()
     else:
-        ctx = mp.get_context("spawn" if mp.get_start_method(allow_none=True) == "spawn" else "fork")
+        ctx = mp.get_context("spawn")  # no inherited threads or state: safe beside torch
         with ctx.Pool(cfg.n_workers, initializer=_init_worker, initargs=(cfg,)) as pool:
             for info in pool.imap_unordered(_work, tasks, chunksize=4):
                 infos[info["drive"]].append(info)
