@@ -9,6 +9,7 @@ term and a slow per-frame gain drift (no cast shadows).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 
@@ -22,6 +23,10 @@ def rows(a: np.ndarray, idx: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(a).view("V12").ravel()[idx].view(np.float32).reshape(-1, 3)
 
 
+#: (n, 3) albedo and an optional (n,) lane-marking mask
+Albedo = tuple[np.ndarray, "np.ndarray | None"]
+
+
 @dataclass
 class Surf:
     """A contiguous run of hits of one material: world point, footprint (m), normal, box id."""
@@ -32,7 +37,10 @@ class Surf:
     obj: np.ndarray  # (n,) int32 (-1 = ground)
 
 
-def _road(s: Surf, sc: S.Scene, lo, hi) -> tuple[np.ndarray, np.ndarray]:
+Material = Callable[[Surf, S.Scene, np.ndarray, np.ndarray], Albedo]
+
+
+def _road(s: Surf, sc: S.Scene, lo: np.ndarray, hi: np.ndarray) -> Albedo:
     """Asphalt grain and patches with dashed centre line and optional solid lane lines."""
     x, y, fp, road = s.p[0], s.p[1], s.fp, sc.road
     n = multi_noise(x, y, fp, 0.008)
@@ -47,7 +55,7 @@ def _road(s: Surf, sc: S.Scene, lo, hi) -> tuple[np.ndarray, np.ndarray]:
     return g[:, None] * np.array([1.0, 1.0, 1.02], np.float32), mark > 0.5
 
 
-def _sidewalk(s: Surf, sc: S.Scene, lo, hi):
+def _sidewalk(s: Surf, sc: S.Scene, lo: np.ndarray, hi: np.ndarray) -> Albedo:
     """Paving slabs (0.3 m) with dark joints."""
     x, y, fp = s.p[0], s.p[1], s.fp
     n = multi_noise(x + 300.0, y, fp, 0.01)
@@ -56,19 +64,19 @@ def _sidewalk(s: Surf, sc: S.Scene, lo, hi):
     return g[:, None] * np.array([1.0, 0.96, 0.92], np.float32), None
 
 
-def _kerb(s: Surf, sc: S.Scene, lo, hi):
+def _kerb(s: Surf, sc: S.Scene, lo: np.ndarray, hi: np.ndarray) -> Albedo:
     """Granite kerb stones."""
     n = noise(s.p[0] * 1.3, s.p[2] * 1.3 + 50.0, s.fp, 0.008)
     return np.repeat((0.58 + 0.08 * n)[:, None], 3, axis=1), None
 
 
-def _terrain(s: Surf, sc: S.Scene, lo, hi):
+def _terrain(s: Surf, sc: S.Scene, lo: np.ndarray, hi: np.ndarray) -> Albedo:
     """Grass behind the sidewalk."""
     n = multi_noise(s.p[0], s.p[1] + 777.0, s.fp, 0.012)
     return np.array([0.22, 0.3, 0.12], np.float32) * (1.0 + 0.35 * n)[:, None], None
 
 
-def _face_coords(s: Surf, sc: S.Scene):
+def _face_coords(s: Surf, sc: S.Scene) -> tuple[np.ndarray, np.ndarray]:
     """Surface coordinates (a, b) of box faces (horizontal, vertical), with per-box offsets."""
     off = sc.tex_off[s.obj]
     a = np.where(np.abs(s.n[0]) > 0.5, s.p[1], s.p[0]) + off[:, 0]
@@ -76,7 +84,7 @@ def _face_coords(s: Surf, sc: S.Scene):
     return a, b
 
 
-def _facade(s: Surf, sc: S.Scene, lo, hi):
+def _facade(s: Surf, sc: S.Scene, lo: np.ndarray, hi: np.ndarray) -> Albedo:
     """Plaster or brick walls with a centred window grid on vertical faces."""
     o, p, fp = s.obj, s.p, s.fp
     a, b = _face_coords(s, sc)
@@ -97,7 +105,8 @@ def _facade(s: Surf, sc: S.Scene, lo, hi):
     return alb, None
 
 
-def _windows(alb, has, a, p, fp, o, n, win, lo, hi) -> None:
+def _windows(alb: np.ndarray, has: np.ndarray, a: np.ndarray, p: np.ndarray, fp: np.ndarray, o: np.ndarray,
+             n: np.ndarray, win: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> None:
     """Paint a centred grid of framed dark windows onto facade pixels `has` (in place)."""
     oh = o[has]
     along_x = np.abs(n[0][has]) < 0.5
@@ -123,10 +132,10 @@ def _windows(alb, has, a, p, fp, o, n, win, lo, hi) -> None:
     alb[idx] = sub
 
 
-def _noisy(contrast: float, texel: float, sa: float = 1.0, sb: float = 1.0, multi: bool = False):
+def _noisy(contrast: float, texel: float, sa: float = 1.0, sb: float = 1.0, multi: bool = False) -> Material:
     """Base colour modulated by (multi-)noise of the face coordinates."""
 
-    def f(s: Surf, sc: S.Scene, lo, hi):
+    def f(s: Surf, sc: S.Scene, lo: np.ndarray, hi: np.ndarray) -> Albedo:
         a, b = _face_coords(s, sc)
         fn = multi_noise if multi else noise
         n = fn(a * sa, b * sb, s.fp * max(sa, sb), texel)
@@ -135,7 +144,7 @@ def _noisy(contrast: float, texel: float, sa: float = 1.0, sb: float = 1.0, mult
     return f
 
 
-def _paint(s: Surf, sc: S.Scene, lo, hi):
+def _paint(s: Surf, sc: S.Scene, lo: np.ndarray, hi: np.ndarray) -> Albedo:
     """Car body: low-texture paint, dark bumper band, wheels on the side faces."""
     a, b = _face_coords(s, sc)
     o, p, fp = s.obj, s.p, np.maximum(s.fp, 1e-3)
