@@ -302,3 +302,32 @@ def test_export_gt_improved_reads_the_dense_depth(world, planedepth_bin, tmp_pat
         cam = "image_02" if side == "l" else "image_03"
         ref = dense(root, int(folder[-9:-5]), int(frame), cam)
         np.testing.assert_allclose(got[f"{i:06d}"], ref, rtol=1e-6)
+
+
+def test_poses_reproject_consecutive_frames(world):
+    """Frame t warped into frame t-1 with its depth and the written poses matches photometrically
+    (poses.txt maps camera-02 coordinates of frame i to those of frame 0)."""
+    root, cfg = world
+    p = read_calib(root / DATE / "calib_cam_to_cam.txt")["P_rect_02"].reshape(3, 4)
+    k = p[:, :3]
+    d = drive_dir(root, 2)
+    poses = np.loadtxt(d / "poses.txt").reshape(-1, 3, 4)
+    t4 = np.tile(np.eye(4), (len(poses), 1, 1))
+    t4[:, :3, :] = poses
+    for t in (1, 3):
+        target = png(d / f"image_02/data/{t:010d}.png").astype(np.float64)
+        source = png(d / f"image_02/data/{t - 1:010d}.png").astype(np.float64)
+        z = dense(root, 2, t)
+        v, u = np.nonzero(z > 0)
+        pix = np.stack([u + 1.0, v + 1.0, np.ones_like(u, float)])  # P's 1-based pixels
+        cam = np.linalg.inv(k) @ pix * z[v, u]
+        rel = np.linalg.inv(t4[t - 1]) @ t4[t]  # frame t camera -> frame t-1 camera
+        src = k @ (rel[:3, :3] @ cam + rel[:3, 3:4])
+        us, vs = src[0] / src[2] - 1.0, src[1] / src[2] - 1.0
+        ok = (src[2] > 0) & (us >= 0) & (us <= W - 1) & (vs >= 0) & (vs <= H - 1)
+        ui, vi = np.round(us[ok]).astype(int), np.round(vs[ok]).astype(int)
+        e_warp = np.abs(source[vi, ui] - target[v[ok], u[ok]]).mean(-1)
+        e_none = np.abs(source[v[ok], u[ok]] - target[v[ok], u[ok]]).mean(-1)
+        assert ok.mean() > 0.8
+        assert np.median(e_warp) < 0.5 * np.median(e_none), (np.median(e_warp), np.median(e_none))
+        assert np.median(e_warp) < 4.0
