@@ -64,10 +64,10 @@ fn row_max<M: At>(mx: &mut [f32], l: &[f32], m: M) {
 }
 
 /// Adds one plane's weights `e^{l·m − max}·m/σ` to a row's accumulators (slices re-cut to the
-/// row width: no bounds checks in the loop, which vectorises).
+/// row width: no bounds checks; `GROUND` is a const so the loop has no branch and vectorises).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn accumulate<D: At, M: At>(
+fn accumulate<D: At, M: At, const GROUND: bool>(
     s: &mut RowScratch,
     arg: &mut [u32],
     l: &[f32],
@@ -75,7 +75,6 @@ fn accumulate<D: At, M: At>(
     d: D,
     m: M,
     idx: u32,
-    ground: bool,
 ) {
     let w = arg.len();
     let (l, sg, d, m) = (&l[..w], &sg[..w], d.cut(w), m.cut(w));
@@ -87,12 +86,14 @@ fn accumulate<D: At, M: At>(
         let wt = e * mc / sg[c].clamp(SIGMA_MIN, SIGMA_MAX);
         sum_w[c] += wt;
         sum_wd[c] += wt * d.at(c);
-        if ground {
+        if GROUND {
             sum_g[c] += wt;
         }
         let better = wt > best[c];
         best[c] = if better { wt } else { best[c] };
-        arg[c] = if better { idx } else { arg[c] };
+        // a bit-mask select: an `if` on the u32 lane keeps LLVM from vectorising
+        let sel = (better as u32).wrapping_neg();
+        arg[c] = (idx & sel) | (arg[c] & !sel);
     }
 }
 
@@ -142,17 +143,20 @@ fn kernel<'a, F>(
             for i in 0..n {
                 let (l, sg) = (&logits[range(i)], &sigma[range(i)]);
                 let (idx, gr) = (i as u32, i >= n_vertical);
+                macro_rules! acc {
+                    ($d:expr, $m:expr) => {
+                        if gr {
+                            accumulate::<_, _, true>(s, arg, l, sg, $d, $m, idx)
+                        } else {
+                            accumulate::<_, _, false>(s, arg, l, sg, $d, $m, idx)
+                        }
+                    };
+                }
                 match planes(i, r) {
-                    (Vals::Row(d), Vals::Row(m)) => accumulate(s, arg, l, sg, d, m, idx, gr),
-                    (Vals::Const(d), Vals::Const(m)) => {
-                        accumulate(s, arg, l, sg, Splat(d), Splat(m), idx, gr)
-                    }
-                    (Vals::Row(d), Vals::Const(m)) => {
-                        accumulate(s, arg, l, sg, d, Splat(m), idx, gr)
-                    }
-                    (Vals::Const(d), Vals::Row(m)) => {
-                        accumulate(s, arg, l, sg, Splat(d), m, idx, gr)
-                    }
+                    (Vals::Row(d), Vals::Row(m)) => acc!(d, m),
+                    (Vals::Const(d), Vals::Const(m)) => acc!(Splat(d), Splat(m)),
+                    (Vals::Row(d), Vals::Const(m)) => acc!(d, Splat(m)),
+                    (Vals::Const(d), Vals::Row(m)) => acc!(Splat(d), m),
                 }
             }
             for c in 0..w {
