@@ -78,9 +78,8 @@ def _terrain(s: Surf, sc: S.Scene, lo: np.ndarray, hi: np.ndarray) -> Albedo:
 
 def _face_coords(s: Surf, sc: S.Scene) -> tuple[np.ndarray, np.ndarray]:
     """Surface coordinates (a, b) of box faces (horizontal, vertical), with per-box offsets."""
-    off = sc.tex_off[s.obj]
-    a = np.where(np.abs(s.n[0]) > 0.5, s.p[1], s.p[0]) + off[:, 0]
-    b = np.where(np.abs(s.n[2]) < 0.5, s.p[2], s.p[1]) + off[:, 1]
+    a = np.where(np.abs(s.n[0]) > 0.5, s.p[1], s.p[0]) + sc.tex_off[:, 0].take(s.obj)
+    b = np.where(np.abs(s.n[2]) < 0.5, s.p[2], s.p[1]) + sc.tex_off[:, 1].take(s.obj)
     return a, b
 
 
@@ -98,22 +97,22 @@ def _facade(s: Surf, sc: S.Scene, lo: np.ndarray, hi: np.ndarray) -> Albedo:
         jit = (((idx ^ (idx >> 13)) * 1274126177) & 0xFFFF).astype(np.float32) / 65535.0 - 0.5
         fade = np.clip(1.0 - fp / 0.05, 0.0, 1.0)
         alb = alb * ((1.0 + 0.25 * jit * fade) * (1 - mortar))[:, None] + (mortar * 0.72)[:, None]
-    win = sc.windows[o]
-    has = (win[:, 0] > 0) & (np.abs(s.n[2]) < 0.5)
+    has = (sc.windows[:, 0].take(o) > 0) & (np.abs(s.n[2]) < 0.5)
     if has.any():
-        _windows(alb, has, a, p, fp, o, s.n, win, lo, hi)
+        _windows(alb, has, a, p, fp, o, s.n, sc.windows, lo, hi)
     return alb, None
 
 
 def _windows(alb: np.ndarray, has: np.ndarray, a: np.ndarray, p: np.ndarray, fp: np.ndarray, o: np.ndarray,
              n: np.ndarray, win: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> None:
-    """Paint a centred grid of framed dark windows onto facade pixels `has` (in place)."""
+    """Paint a centred grid of framed dark windows onto facade pixels `has` (in place);
+    win is the per-box window table (spacing, storey height, width, height, sill)."""
     oh = o[has]
     along_x = np.abs(n[0][has]) < 0.5
     lo0, lo1 = lo[:, 0][oh], lo[:, 1][oh]
     span = np.where(along_x, hi[:, 0][oh] - lo0, hi[:, 1][oh] - lo1)
     a_loc = np.where(along_x, p[0][has] - lo0, p[1][has] - lo1)
-    sx, fh, ww, wh, sill = (np.ascontiguousarray(win[has, i]) for i in range(5))
+    sx, fh, ww, wh, sill = (np.ascontiguousarray(win[:, i]).take(oh) for i in range(5))
     a_loc -= 0.5 * np.mod(span, sx) + 0.5 * sx  # centre the grid on the face
     zh, f = p[2][has], fp[has]
     zc = np.mod(zh, fh) - (sill + 0.5 * wh)
