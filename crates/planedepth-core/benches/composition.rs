@@ -1,6 +1,8 @@
 //! Composition of 63 planes (49 vertical + 14 ground): the official rule at 640×192 and
-//! 1280×384, and the paper's density rule, pruned vs naive, on 640-wide strips (its per-pixel
-//! cost does not depend on the image size; the naive rule needs ~N² exps per pixel).
+//! 1280×384 (plane maps and row-constant planes), and the paper's density rule, pruned vs
+//! naive, at widths 640 and 1280 on 8 rows spread over the full image height (its per-pixel
+//! cost does not depend on the image size; the naive rule needs ~N² exps per pixel and would
+//! take minutes per full frame here).
 //! Throughput is reported in pixels/s (criterion "elem/s").
 //!
 //! `cargo bench -p planedepth-core --bench composition -- --warm-up-time 1 --measurement-time 3`
@@ -69,32 +71,24 @@ fn official(c: &mut Criterion) {
 fn density(c: &mut Criterion) {
     let mut g = c.benchmark_group("density");
     g.sample_size(10);
-    for (name, peaked) in [("peaked", true), ("uniform", false)] {
-        // a 640-wide strip: rows 100..108 of a 192-row image would need the ground rows, so
-        // use an 8-row image whose lower half lies below the horizon
-        let (w, h) = (640usize, 8usize);
-        let x = inputs(w, h, peaked);
-        g.throughput(Throughput::Elements((w * h) as u64));
-        g.bench_function(BenchmarkId::new("pruned", name), |b| {
-            b.iter(|| compose_density(&x.logits, &x.sigma, &x.maps, 49).unwrap())
-        });
-        g.bench_function(BenchmarkId::new("naive", name), |b| {
-            b.iter(|| compose_density_naive(&x.logits, &x.sigma, &x.maps, 49).unwrap())
-        });
-        let a = compose_density(&x.logits, &x.sigma, &x.maps, 49).unwrap();
-        let n = compose_density_naive(&x.logits, &x.sigma, &x.maps, 49).unwrap();
-        println!(
-            "density {name}: pruned output identical to naive: {}",
-            a == n
-        );
-    }
-    // the density rule at the two full sizes, pruned only
-    for &(w, h) in &[(640usize, 192usize), (1280, 384)] {
-        let x = inputs(w, h, true);
-        g.throughput(Throughput::Elements((w * h) as u64));
-        g.bench_function(BenchmarkId::new("pruned_full", format!("{w}x{h}")), |b| {
-            b.iter(|| compose_density(&x.logits, &x.sigma, &x.maps, 49).unwrap())
-        });
+    for &w in &[640usize, 1280] {
+        for (name, peaked) in [("peaked", true), ("uniform", false)] {
+            // 8 rows spread over the whole image height (gy from -1 to 1), so the per-pixel
+            // work (49 planes above the horizon, 63 below) is that of the full W×(W·0.3) frame
+            let h = 8usize;
+            let x = inputs(w, h, peaked);
+            g.throughput(Throughput::Elements((w * h) as u64));
+            let id = format!("{w}x{}/{name}", w * 3 / 10);
+            g.bench_function(BenchmarkId::new("pruned", &id), |b| {
+                b.iter(|| compose_density(&x.logits, &x.sigma, &x.maps, 49).unwrap())
+            });
+            g.bench_function(BenchmarkId::new("naive", &id), |b| {
+                b.iter(|| compose_density_naive(&x.logits, &x.sigma, &x.maps, 49).unwrap())
+            });
+            let a = compose_density(&x.logits, &x.sigma, &x.maps, 49).unwrap();
+            let n = compose_density_naive(&x.logits, &x.sigma, &x.maps, 49).unwrap();
+            println!("density {id}: pruned output identical to naive: {}", a == n);
+        }
     }
     g.finish();
 }
