@@ -131,6 +131,9 @@ class StereoDataset(Dataset):
         self.lines = read_split(split)
         self.cfg = cfg
         self.augment = augment
+        for line in self.lines:  # fail before training starts, naming the first missing image
+            image_path(self.root, line, "l")
+            image_path(self.root, line, "r")
 
     def __len__(self) -> int:
         return len(self.lines)

@@ -31,7 +31,7 @@ from .checkpoint import load_checkpoint, rng_state, save_checkpoint, set_rng_sta
 from .config import Config, ConfigError
 from .data import DataError, StepBatchSampler, StereoDataset, append_mirrored, gt_path, image_path
 from .data import load_depth_png, load_image, read_split, resize_image
-from .distributed import DistEnv, barrier, cleanup, gather_objects, init_distributed, mean_over_processes
+from .distributed import barrier, cleanup, gather_objects, init_distributed, mean_over_processes
 from .distributed import wrap_model
 from .logging_utils import CsvLog
 from .losses import build_perceptual, stereo_objective

@@ -65,7 +65,8 @@ def test_bad_inputs_fail_with_a_message(tmp_path: Path, capsys: pytest.CaptureFi
     split = tmp_path / "s.txt"
     split.write_text("a/b 0 l\n")
     assert main([*base, "--train-split", str(split), "--steps", "1", "width=128", "height=64", "batch_size=2"]) == 2
-    assert "image" in capsys.readouterr().err
+    assert "image_02/data/0000000000.png" in capsys.readouterr().err
+    assert not (tmp_path / "run").exists()  # nothing written before the data is known to be there
     assert main([*base, "--train-split", str(split), "wdth=128"]) == 2
     assert "unknown config key 'wdth'" in capsys.readouterr().err
     assert not (tmp_path / "run" / "last.ckpt").exists()
