@@ -7,7 +7,7 @@ use std::io::{BufReader, Read, Write};
 use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context, Result};
-use planedepth_core::npy::{decode_f32, NpyArray};
+use planedepth_core::npy::{decode_f32, decode_f32_into, NpyArray};
 
 /// Largest `.npy` entry read from an `.npz` (guards against zip bombs).
 const MAX_ENTRY_BYTES: u64 = 1 << 31;
@@ -109,16 +109,32 @@ pub enum ArrayReader {
 impl ArrayReader {
     /// Reads and decodes array `name`.
     pub fn read(&mut self, name: &str) -> Result<NpyArray> {
+        let (mut bytes, mut data) = (Vec::new(), Vec::new());
+        let shape = self.read_into(name, &mut bytes, &mut data)?;
+        Ok(NpyArray { shape, data })
+    }
+
+    /// Reads array `name` into caller-owned buffers (`bytes`: the file, `data`: the values);
+    /// returns its shape.
+    pub fn read_into(
+        &mut self,
+        name: &str,
+        bytes: &mut Vec<u8>,
+        data: &mut Vec<f32>,
+    ) -> Result<Vec<usize>> {
+        bytes.clear();
         match self {
             ArrayReader::Dir(d) => {
                 let p = d.join(format!("{name}.npy"));
-                let bytes = fs::read(&p).with_context(|| format!("cannot read {}", p.display()))?;
-                Ok(decode_f32(&bytes, &p.display().to_string())?)
+                fs::File::open(&p)
+                    .and_then(|mut f| f.read_to_end(bytes))
+                    .with_context(|| format!("cannot read {}", p.display()))?;
+                Ok(decode_f32_into(bytes, &p.display().to_string(), data)?)
             }
             ArrayReader::Npz(zip, p) => {
                 let what = format!("{}[{name}]", p.display());
-                let bytes = read_npz_entry(zip, name, &what)?;
-                Ok(decode_f32(&bytes, &what)?)
+                read_npz_entry(zip, name, &what, bytes)?;
+                Ok(decode_f32_into(bytes, &what, data)?)
             }
         }
     }
@@ -128,19 +144,21 @@ fn read_npz_entry<R: Read + std::io::Seek>(
     zip: &mut zip::ZipArchive<R>,
     name: &str,
     what: &str,
-) -> Result<Vec<u8>> {
+    bytes: &mut Vec<u8>,
+) -> Result<()> {
     let entry = zip
         .by_name(&format!("{name}.npy"))
         .with_context(|| format!("{what}: no such entry"))?;
-    let mut bytes = Vec::with_capacity(entry.size().min(MAX_ENTRY_BYTES) as usize);
+    bytes.clear();
+    bytes.reserve(entry.size().min(MAX_ENTRY_BYTES) as usize);
     entry
         .take(MAX_ENTRY_BYTES + 1)
-        .read_to_end(&mut bytes)
+        .read_to_end(bytes)
         .with_context(|| format!("{what}: cannot decompress"))?;
     if bytes.len() as u64 > MAX_ENTRY_BYTES {
         bail!("{what}: entry larger than {MAX_ENTRY_BYTES} bytes");
     }
-    Ok(bytes)
+    Ok(())
 }
 
 /// Decodes every `.npy` entry of in-memory `.npz` bytes (for tests and fuzzing).
@@ -154,28 +172,53 @@ pub fn decode_npz(bytes: &[u8], what: &str) -> Result<Vec<(String, NpyArray)>> {
     let mut out = Vec::with_capacity(names.len());
     for name in names {
         let w = format!("{what}[{name}]");
-        let bytes = read_npz_entry(&mut zip, &name, &w)?;
+        let mut bytes = Vec::new();
+        read_npz_entry(&mut zip, &name, &w, &mut bytes)?;
         out.push((name, decode_f32(&bytes, &w)?));
     }
     Ok(out)
 }
 
-/// Streams `(name, npy bytes)` entries into an `.npz` written through `w` (deflate level 1,
-/// readable by `np.load`).
+/// Writes `.npz` archives entry by entry (deflate level 1, readable by `np.load`).
+pub struct NpzWriter<W: Write + std::io::Seek> {
+    zip: zip::ZipWriter<W>,
+}
+
+impl<W: Write + std::io::Seek> NpzWriter<W> {
+    /// Starts an archive on `w`.
+    pub fn new(w: W) -> Self {
+        NpzWriter {
+            zip: zip::ZipWriter::new(w),
+        }
+    }
+
+    /// Adds entry `NAME.npy` holding the encoded array `npy`.
+    pub fn add(&mut self, name: &str, npy: &[u8]) -> Result<()> {
+        let opts = zip::write::SimpleFileOptions::default()
+            .compression_method(zip::CompressionMethod::Deflated)
+            .compression_level(Some(1))
+            .large_file(npy.len() as u64 >= u32::MAX as u64);
+        self.zip.start_file(format!("{name}.npy"), opts)?;
+        self.zip.write_all(npy)?;
+        Ok(())
+    }
+
+    /// Writes the central directory and returns the writer.
+    pub fn finish(self) -> Result<W> {
+        Ok(self.zip.finish()?)
+    }
+}
+
+/// Writes `(name, npy bytes)` entries as an `.npz` through `w`.
 pub fn write_npz<W: Write + std::io::Seek>(
     w: W,
     entries: impl IntoIterator<Item = (String, Vec<u8>)>,
 ) -> Result<W> {
-    let mut zip = zip::ZipWriter::new(w);
-    let opts = zip::write::SimpleFileOptions::default()
-        .compression_method(zip::CompressionMethod::Deflated)
-        .compression_level(Some(1))
-        .large_file(false);
+    let mut npz = NpzWriter::new(w);
     for (name, bytes) in entries {
-        zip.start_file(format!("{name}.npy"), opts)?;
-        zip.write_all(&bytes)?;
+        npz.add(&name, &bytes)?;
     }
-    Ok(zip.finish()?)
+    npz.finish()
 }
 
 /// Decodes a 16-bit grayscale PNG (KITTI depth annotations) into `(values, width, height)`;
@@ -210,18 +253,22 @@ pub fn encode_png16(values: &[u16], width: usize, height: usize) -> Result<Vec<u
     Ok(out.into_inner())
 }
 
+/// `(height, width)` of a 2-D array shape, squeezing leading singleton dimensions; other
+/// shapes are a shape-mismatch error naming `what`.
+pub fn shape_2d(shape: &[usize], what: &str) -> Result<(usize, usize)> {
+    let mut s = shape;
+    while s.len() > 2 && s[0] == 1 {
+        s = &s[1..];
+    }
+    match *s {
+        [h, w] if h > 0 && w > 0 => Ok((h, w)),
+        _ => bail!("{what}: shape mismatch: expected a 2-D (H, W) array, found shape {shape:?}"),
+    }
+}
+
 /// Reads a 2-D array, squeezing leading singleton dimensions (`[1, H, W]` → `[H, W]`);
 /// returns `(data, width, height)`. Other shapes are a shape-mismatch error naming `what`.
 pub fn as_2d(a: NpyArray, what: &str) -> Result<(Vec<f32>, usize, usize)> {
-    let mut shape: &[usize] = &a.shape;
-    while shape.len() > 2 && shape[0] == 1 {
-        shape = &shape[1..];
-    }
-    match *shape {
-        [h, w] if h > 0 && w > 0 => Ok((a.data, w, h)),
-        _ => bail!(
-            "{what}: shape mismatch: expected a 2-D (H, W) array, found shape {:?}",
-            a.shape
-        ),
-    }
+    let (h, w) = shape_2d(&a.shape, what)?;
+    Ok((a.data, w, h))
 }

@@ -2,7 +2,9 @@
 //! `evaluate_depth_HR.py` (official-implementation.md §9), per image:
 //!
 //! 1. the prediction's disparity (its inverse, for depth predictions) is resized to the
-//!    ground-truth size with [`crate::resize::resize_bilinear`] (`cv2.resize`, `INTER_LINEAR`);
+//!    ground-truth size with `cv2.resize` `INTER_LINEAR` semantics
+//!    ([`crate::resize::sample_bilinear`]: only the mask pixels are sampled, bit-identical to
+//!    [`crate::resize::resize_bilinear`] of the whole image);
 //! 2. depth = 1/disp, times `baseline·fx_norm·W` for pixel disparities at prediction width `W`
 //!    (PlaneDepth: `0.1·0.58·W/disp × 5.4`);
 //! 3. mask = `min < gt < max`, and for [`Crop::Eigen`] the Garg/Eigen crop;
@@ -15,7 +17,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::resize::resize_bilinear;
+use crate::resize::{axis_taps, sample_bilinear};
 use crate::{Error, Result};
 
 /// Which region of the ground truth is evaluated.
@@ -186,6 +188,25 @@ pub fn evaluate_image(
     opts: &EvalOptions,
     what: &str,
 ) -> Result<ImageResult> {
+    evaluate_image_with(gt, pred, opts, what, &mut EvalScratch::default())
+}
+
+/// Reusable buffers for [`evaluate_image_with`] (one per thread in batch evaluation).
+#[derive(Debug, Default)]
+pub struct EvalScratch {
+    g: Vec<f64>,
+    p: Vec<f64>,
+    sort: Vec<f64>,
+}
+
+/// [`evaluate_image`] with caller-owned scratch buffers (same results).
+pub fn evaluate_image_with(
+    gt: ImageRef<'_>,
+    pred: ImageRef<'_>,
+    opts: &EvalOptions,
+    what: &str,
+    scratch: &mut EvalScratch,
+) -> Result<ImageResult> {
     let (gt_w, gt_h, pred_w, pred_h) = (gt.width, gt.height, pred.width, pred.height);
     let (gt, pred) = (gt.data, pred.data);
     if gt_w.checked_mul(gt_h) != Some(gt.len()) {
@@ -194,12 +215,17 @@ pub fn evaluate_image(
             gt.len()
         )));
     }
-    let disp: Vec<f32> = match opts.pred_kind {
-        PredKind::Depth => pred.iter().map(|&d| 1.0 / d).collect(),
-        PredKind::Disparity => pred.to_vec(),
-    };
-    let disp = resize_bilinear(&disp, pred_w, pred_h, gt_w, gt_h)
-        .map_err(|e| invalid(what, format!("prediction: {e}")))?;
+    if pred_w == 0 || pred_h == 0 || pred_w.checked_mul(pred_h) != Some(pred.len()) {
+        return Err(invalid(
+            what,
+            format!("prediction has {} values for {pred_w}x{pred_h}", pred.len()),
+        ));
+    }
+    // The resized disparity is only needed where the mask holds, so it is sampled there
+    // (bit-identical to resizing the whole image, see `resize::sample_bilinear`).
+    let (xt, yt) = (axis_taps(pred_w, gt_w), axis_taps(pred_h, gt_h));
+    let inverse = matches!(opts.pred_kind, PredKind::Depth);
+    let value = |i: usize| if inverse { 1.0 / pred[i] } else { pred[i] };
     let factor = match opts.pred_kind {
         PredKind::Depth => None,
         PredKind::Disparity => Some((opts.baseline * opts.fx_norm * pred_w as f64) as f32),
@@ -208,7 +234,9 @@ pub fn evaluate_image(
         Crop::Eigen => eigen_crop(gt_h, gt_w),
         Crop::None => (0, gt_h, 0, gt_w),
     };
-    let (mut g, mut p) = (Vec::new(), Vec::new());
+    let (g, p) = (&mut scratch.g, &mut scratch.p);
+    g.clear();
+    p.clear();
     for r in r0..r1.min(gt_h) {
         for c in c0..c1.min(gt_w) {
             let i = r * gt_w + c;
@@ -216,7 +244,7 @@ pub fn evaluate_image(
             if !(gv > opts.min_depth && gv < opts.max_depth) {
                 continue;
             }
-            let inv = 1.0 / disp[i];
+            let inv = 1.0 / sample_bilinear(value, pred_w, xt[c], yt[r]);
             let d = match factor {
                 Some(f) => inv * f,
                 None => inv,
@@ -238,17 +266,21 @@ pub fn evaluate_image(
         ));
     }
     let scale = if opts.median_scaling {
-        let mg = median(&mut g.clone());
-        let mp = median(&mut p.clone());
-        mg / mp
+        let sort = &mut scratch.sort;
+        sort.clear();
+        sort.extend_from_slice(g);
+        let mg = median(sort);
+        sort.clear();
+        sort.extend_from_slice(p);
+        mg / median(sort)
     } else {
         1.0
     };
-    for v in &mut p {
+    for v in p.iter_mut() {
         *v = (*v * scale).clamp(opts.min_depth, opts.max_depth);
     }
     Ok(ImageResult {
-        errors: compute_errors(&g, &p),
+        errors: compute_errors(g, p),
         n_pixels: g.len(),
         scale,
     })

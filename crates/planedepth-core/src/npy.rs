@@ -47,6 +47,14 @@ fn element_count(shape: &[usize]) -> Option<usize> {
 /// Encodes `data` with shape `shape` as an NPY v1.0 file (`'<f4'`, C order), the bytes
 /// `np.save` would write for a float32 array.
 pub fn encode_f32(shape: &[usize], data: &[f32]) -> Result<Vec<u8>> {
+    let mut out = Vec::new();
+    encode_f32_into(shape, data, &mut out)?;
+    Ok(out)
+}
+
+/// [`encode_f32`] into a caller-owned buffer (cleared first), so batch writers can reuse
+/// one allocation per thread.
+pub fn encode_f32_into(shape: &[usize], data: &[f32], out: &mut Vec<u8>) -> Result<()> {
     let n = element_count(shape)
         .ok_or_else(|| Error::Shape(format!("shape {shape:?} overflows the element count")))?;
     if n != data.len() {
@@ -72,15 +80,17 @@ pub fn encode_f32(shape: &[usize], data: &[f32]) -> Result<Vec<u8>> {
     header.push('\n');
     let header_len = u16::try_from(header.len())
         .map_err(|_| Error::Shape(format!("shape {shape:?} needs a header over 64 KiB")))?;
-    let mut out = Vec::with_capacity(10 + header.len() + 4 * data.len());
-    out.extend_from_slice(MAGIC);
-    out.extend_from_slice(&[1, 0]);
-    out.extend_from_slice(&header_len.to_le_bytes());
-    out.extend_from_slice(header.as_bytes());
-    for v in data {
-        out.extend_from_slice(&v.to_le_bytes());
+    let start = 10 + header.len();
+    out.clear();
+    out.resize(start + 4 * data.len(), 0);
+    out[..6].copy_from_slice(MAGIC);
+    out[6..8].copy_from_slice(&[1, 0]);
+    out[8..10].copy_from_slice(&header_len.to_le_bytes());
+    out[10..start].copy_from_slice(header.as_bytes());
+    for (chunk, v) in out[start..].chunks_exact_mut(4).zip(data) {
+        chunk.copy_from_slice(&v.to_le_bytes());
     }
-    Ok(out)
+    Ok(())
 }
 
 /// The three header fields this module understands.
@@ -205,6 +215,13 @@ fn parse_header(text: &[u8], what: &str) -> Result<Header> {
 /// file name or the `.npz` key) and say what is wrong: bad magic, unsupported version,
 /// dtype or order, malformed header, or a data size that does not match the shape.
 pub fn decode_f32(bytes: &[u8], what: &str) -> Result<NpyArray> {
+    let mut data = Vec::new();
+    let shape = decode_f32_into(bytes, what, &mut data)?;
+    Ok(NpyArray { shape, data })
+}
+
+/// [`decode_f32`] into a caller-owned buffer (cleared first); returns the shape.
+pub fn decode_f32_into(bytes: &[u8], what: &str, data: &mut Vec<f32>) -> Result<Vec<usize>> {
     if bytes.len() < 10 || &bytes[..6] != MAGIC {
         return Err(parse_err(what, "not a .npy file (bad magic)"));
     }
@@ -256,17 +273,19 @@ pub fn decode_f32(bytes: &[u8], what: &str) -> Result<NpyArray> {
             ),
         ));
     }
-    let data = if itemsize == 4 {
-        body.chunks_exact(4)
-            .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
-            .collect()
+    data.clear();
+    data.reserve(n);
+    if itemsize == 4 {
+        data.extend(
+            body.chunks_exact(4)
+                .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])),
+        );
     } else {
-        body.chunks_exact(8)
-            .map(|c| f64::from_le_bytes([c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7]]) as f32)
-            .collect()
-    };
-    Ok(NpyArray {
-        shape: header.shape,
-        data,
-    })
+        data.extend(
+            body.chunks_exact(8).map(|c| {
+                f64::from_le_bytes([c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7]]) as f32
+            }),
+        );
+    }
+    Ok(header.shape)
 }

@@ -16,8 +16,10 @@ use rayon::prelude::*;
 
 use crate::{Error, Result};
 
-/// Per-destination-index source index and weight along one axis (OpenCV's `xofs`/`alpha`).
-fn axis_taps(src: usize, dst: usize) -> Vec<(usize, usize, f32)> {
+/// Per-destination-index `(i0, i1, w)` along one axis (OpenCV's `xofs`/`alpha`): destination
+/// `d` blends source `i0` and `i1` as `(1−w)·s[i0] + w·s[i1]` ([`lerp`]). `src` and `dst`
+/// must be positive.
+pub fn axis_taps(src: usize, dst: usize) -> Vec<(usize, usize, f32)> {
     let scale = 1.0 / (dst as f64 / src as f64);
     (0..dst)
         .map(|d| {
@@ -42,12 +44,32 @@ fn axis_taps(src: usize, dst: usize) -> Vec<(usize, usize, f32)> {
 /// `(1−w)·p + w·q`, or exactly `p` when `w = 0` (so a non-finite unused neighbour does not
 /// leak in through `0·∞`).
 #[inline]
-fn lerp(p: f32, q: f32, w: f32) -> f32 {
+pub fn lerp(p: f32, q: f32, w: f32) -> f32 {
     if w == 0.0 {
         p
     } else {
         p * (1.0 - w) + q * w
     }
+}
+
+/// One destination pixel of [`resize_bilinear`] (bit-identical), for sparse use: `value(i)`
+/// gives source pixel `i` (row-major), `tx`/`ty` are the column/row taps of the destination
+/// pixel from [`axis_taps`].
+#[inline]
+pub fn sample_bilinear(
+    value: impl Fn(usize) -> f32,
+    src_w: usize,
+    tx: (usize, usize, f32),
+    ty: (usize, usize, f32),
+) -> f32 {
+    let (x0, x1, a) = tx;
+    let (y0, y1, b) = ty;
+    let h0 = lerp(value(y0 * src_w + x0), value(y0 * src_w + x1), a);
+    if b == 0.0 {
+        return h0;
+    }
+    let h1 = lerp(value(y1 * src_w + x0), value(y1 * src_w + x1), a);
+    lerp(h0, h1, b)
 }
 
 /// Resizes a row-major `src_h × src_w` image to `dst_h × dst_w` with OpenCV `INTER_LINEAR`
@@ -60,6 +82,20 @@ pub fn resize_bilinear(
     dst_w: usize,
     dst_h: usize,
 ) -> Result<Vec<f32>> {
+    let mut out = Vec::new();
+    resize_bilinear_into(src, src_w, src_h, dst_w, dst_h, &mut out)?;
+    Ok(out)
+}
+
+/// [`resize_bilinear`] into a caller-owned buffer (overwritten with `dst_w·dst_h` values).
+pub fn resize_bilinear_into(
+    src: &[f32],
+    src_w: usize,
+    src_h: usize,
+    dst_w: usize,
+    dst_h: usize,
+    out: &mut Vec<f32>,
+) -> Result<()> {
     if src_w == 0 || src_h == 0 || dst_w == 0 || dst_h == 0 {
         return Err(Error::InvalidArgument(format!(
             "cannot resize {src_w}x{src_h} to {dst_w}x{dst_h}: sizes must be positive"
@@ -73,7 +109,8 @@ pub fn resize_bilinear(
     }
     let xt = axis_taps(src_w, dst_w);
     let yt = axis_taps(src_h, dst_h);
-    let mut out = vec![0.0f32; dst_w * dst_h];
+    out.clear();
+    out.resize(dst_w * dst_h, 0.0);
     let hpass = |row: &[f32], buf: &mut [f32]| {
         for (b, &(x0, x1, a)) in buf.iter_mut().zip(&xt) {
             *b = lerp(row[x0], row[x1], a);
@@ -89,5 +126,5 @@ pub fn resize_bilinear(
             }
         },
     );
-    Ok(out)
+    Ok(())
 }

@@ -2,7 +2,7 @@
 //! and analytic cases.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
-use planedepth_core::resize::resize_bilinear;
+use planedepth_core::resize::{axis_taps, resize_bilinear, sample_bilinear};
 
 fn close(got: &[f32], want: &[f32], rel: f32) {
     assert_eq!(got.len(), want.len());
@@ -91,4 +91,20 @@ fn unused_infinite_neighbour_does_not_leak() {
 fn bad_sizes_are_errors() {
     assert!(resize_bilinear(&[1.0; 6], 3, 2, 0, 1).is_err());
     assert!(resize_bilinear(&[1.0; 5], 3, 2, 4, 4).is_err());
+}
+
+#[test]
+fn sparse_sampling_is_bit_identical_to_full_resize() {
+    let (sw, sh, dw, dh) = (37, 23, 31, 29);
+    let src: Vec<f32> = (0..sw * sh)
+        .map(|i| ((i * 7919) % 1000) as f32 * 0.013 + 0.1)
+        .collect();
+    let full = resize_bilinear(&src, sw, sh, dw, dh).unwrap();
+    let (xt, yt) = (axis_taps(sw, dw), axis_taps(sh, dh));
+    for r in 0..dh {
+        for c in 0..dw {
+            let v = sample_bilinear(|i| src[i], sw, xt[c], yt[r]);
+            assert_eq!(v.to_bits(), full[r * dw + c].to_bits(), "({r}, {c})");
+        }
+    }
 }

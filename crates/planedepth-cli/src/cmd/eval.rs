@@ -152,30 +152,37 @@ fn matched_names(gt: &ArrayStore, pred: &ArrayStore) -> Result<Vec<String>> {
     Ok(g.into_iter().collect())
 }
 
-fn eval_one(
-    name: &str,
-    readers: &mut (arrays::ArrayReader, arrays::ArrayReader),
-    opts: &EvalOptions,
-) -> Result<ImageResult> {
-    let g = readers.0.read(name)?;
-    let p = readers.1.read(name)?;
-    let (gd, gw, gh) = arrays::as_2d(g, &format!("ground truth `{name}`"))?;
-    let (pd, pw, ph) = arrays::as_2d(p, &format!("prediction `{name}`"))?;
+/// Per-thread readers and buffers, reused across images.
+struct Worker {
+    gt: arrays::ArrayReader,
+    pred: arrays::ArrayReader,
+    bytes: Vec<u8>,
+    gt_data: Vec<f32>,
+    pred_data: Vec<f32>,
+    scratch: metrics::EvalScratch,
+}
+
+fn eval_one(name: &str, w: &mut Worker, opts: &EvalOptions) -> Result<ImageResult> {
+    let gs = w.gt.read_into(name, &mut w.bytes, &mut w.gt_data)?;
+    let ps = w.pred.read_into(name, &mut w.bytes, &mut w.pred_data)?;
+    let (gh, gw) = arrays::shape_2d(&gs, &format!("ground truth `{name}`"))?;
+    let (ph, pw) = arrays::shape_2d(&ps, &format!("prediction `{name}`"))?;
     let gt = ImageRef {
-        data: &gd,
+        data: &w.gt_data,
         width: gw,
         height: gh,
     };
     let pred = ImageRef {
-        data: &pd,
+        data: &w.pred_data,
         width: pw,
         height: ph,
     };
-    Ok(metrics::evaluate_image(
+    Ok(metrics::evaluate_image_with(
         gt,
         pred,
         opts,
         &format!("image `{name}`"),
+        &mut w.scratch,
     )?)
 }
 
@@ -235,11 +242,21 @@ pub fn run(args: EvalArgs) -> Result<()> {
     let pb = crate::progress::bar(names.len() as u64, "eval");
     let results: Vec<Result<ImageResult>> = names
         .par_iter()
+        .with_min_len(8)
         .map_init(
-            || -> Result<_> { Ok((gt.reader()?, pred.reader()?)) },
-            |readers, name| {
-                let r = match readers {
-                    Ok(rd) => eval_one(name, rd, &opts),
+            || -> Result<Worker> {
+                Ok(Worker {
+                    gt: gt.reader()?,
+                    pred: pred.reader()?,
+                    bytes: Vec::new(),
+                    gt_data: Vec::new(),
+                    pred_data: Vec::new(),
+                    scratch: metrics::EvalScratch::default(),
+                })
+            },
+            |worker, name| {
+                let r = match worker {
+                    Ok(w) => eval_one(name, w, &opts),
                     Err(e) => Err(anyhow::anyhow!("{e:#}")),
                 };
                 pb.inc(1);

@@ -100,42 +100,66 @@ impl VeloProjection {
     }
 }
 
+/// `np.round` (round half to even) for `f64`. For |v| < 2^51, adding and subtracting
+/// 1.5·2^52 rounds to an integer in the default ties-to-even mode (exact, no libm call);
+/// larger values are already integers, NaN and ±inf pass through.
+#[inline]
+fn round_half_even(v: f64) -> f64 {
+    const MAGIC: f64 = 6_755_399_441_055_744.0; // 1.5 * 2^52
+    if v.abs() < 2_251_799_813_685_248.0 {
+        (v + MAGIC) - MAGIC
+    } else {
+        v
+    }
+}
+
 /// Projects velodyne points into a depth map with monodepth2's `generate_depth_map`
 /// semantics (`vel_depth=True`): points with x < 0 are dropped; `(u, v) = (X/Z, Y/Z)` of
 /// `P_velo2im · [x y z 1]`; the pixel is `round(u) − 1, round(v) − 1` (`np.round`: half to
 /// even); only `0 ≤ u < W`, `0 ≤ v < H` are kept; the depth is the forward distance `x`;
 /// where several points hit one pixel the smallest depth wins; negative depths become 0.
 pub fn velodyne_depth_map(proj: &VeloProjection, points: &[[f32; 4]]) -> DepthMap {
+    let mut data = Vec::new();
+    velodyne_depth_map_into(proj, points.iter().copied(), &mut data);
+    DepthMap {
+        width: proj.width,
+        height: proj.height,
+        data,
+    }
+}
+
+/// [`velodyne_depth_map`] over any point iterator, into a caller-owned `width·height`
+/// buffer (overwritten), so batch exporters can reuse one allocation per thread.
+pub fn velodyne_depth_map_into(
+    proj: &VeloProjection,
+    points: impl IntoIterator<Item = [f32; 4]>,
+    data: &mut Vec<f32>,
+) {
     let (w, h) = (proj.width, proj.height);
-    let mut data = vec![f32::INFINITY; w * h];
+    data.clear();
+    data.resize(w * h, f32::INFINITY);
     let m = &proj.p;
+    let (wf, hf) = (w as f64, h as f64);
     for pt in points {
-        // `x >= 0` is false for NaN too.
-        if pt[0].is_nan() || pt[0] < 0.0 {
-            continue;
-        }
         let v = [pt[0] as f64, pt[1] as f64, pt[2] as f64, 1.0];
         let row = |i: usize| m[i][0] * v[0] + m[i][1] * v[1] + m[i][2] * v[2] + m[i][3] * v[3];
         let z = row(2);
-        let u = (row(0) / z).round_ties_even() - 1.0;
-        let vv = (row(1) / z).round_ties_even() - 1.0;
-        // Comparisons are false for NaN, so points behind the camera plane drop out too.
-        if u >= 0.0 && vv >= 0.0 && u < w as f64 && vv < h as f64 {
+        let u = round_half_even(row(0) / z) - 1.0;
+        let vv = round_half_even(row(1) / z) - 1.0;
+        // One well-predicted branch instead of three: `x >= 0` (false for NaN too) and the
+        // image bounds (`contains` is false for NaN, e.g. z = 0).
+        let keep = (pt[0] >= 0.0) & (0.0..wf).contains(&u) & (0.0..hf).contains(&vv);
+        if keep {
             let idx = vv as usize * w + u as usize;
             if pt[0] < data[idx] {
                 data[idx] = pt[0];
             }
         }
     }
-    for d in &mut data {
+    for d in data.iter_mut() {
         if *d == f32::INFINITY || *d < 0.0 {
             *d = 0.0;
         }
-    }
-    DepthMap {
-        width: w,
-        height: h,
-        data,
     }
 }
 

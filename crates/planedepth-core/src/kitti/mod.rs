@@ -15,6 +15,8 @@ pub mod split;
 pub mod velodyne;
 
 pub use calib::{Calib, CalibValue};
-pub use gt::{improved_depth, velodyne_depth_map, DepthMap, VeloProjection};
+pub use gt::{
+    improved_depth, velodyne_depth_map, velodyne_depth_map_into, DepthMap, VeloProjection,
+};
 pub use split::{parse_split, Side, SplitEntry};
-pub use velodyne::decode_points;
+pub use velodyne::{decode_points, iter_points};

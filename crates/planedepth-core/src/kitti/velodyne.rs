@@ -6,6 +6,14 @@ use crate::{Error, Result};
 /// Decodes a velodyne scan into `[x, y, z, reflectance]` points. A byte count that is not a
 /// multiple of 16 (a truncated file) is an error naming `what`.
 pub fn decode_points(bytes: &[u8], what: &str) -> Result<Vec<[f32; 4]>> {
+    Ok(iter_points(bytes, what)?.collect())
+}
+
+/// Like [`decode_points`] but yields the points without collecting them (same size check).
+pub fn iter_points<'a>(
+    bytes: &'a [u8],
+    what: &str,
+) -> Result<impl ExactSizeIterator<Item = [f32; 4]> + 'a> {
     if bytes.len() % 16 != 0 {
         return Err(Error::Parse {
             what: what.to_string(),
@@ -15,11 +23,8 @@ pub fn decode_points(bytes: &[u8], what: &str) -> Result<Vec<[f32; 4]>> {
             ),
         });
     }
-    Ok(bytes
-        .chunks_exact(16)
-        .map(|c| {
-            let f = |i: usize| f32::from_le_bytes([c[i], c[i + 1], c[i + 2], c[i + 3]]);
-            [f(0), f(4), f(8), f(12)]
-        })
-        .collect())
+    Ok(bytes.chunks_exact(16).map(|c| {
+        let f = |i: usize| f32::from_le_bytes([c[i], c[i + 1], c[i + 2], c[i + 3]]);
+        [f(0), f(4), f(8), f(12)]
+    }))
 }

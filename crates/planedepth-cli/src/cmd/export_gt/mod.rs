@@ -5,13 +5,14 @@
 
 use std::collections::BTreeMap;
 use std::fs;
+use std::io::Read;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use anyhow::{bail, Context, Result};
 use clap::ValueEnum;
-use planedepth_core::kitti::{self, Calib, DepthMap, SplitEntry, VeloProjection};
-use planedepth_core::npy::encode_f32;
+use planedepth_core::kitti::{self, Calib, SplitEntry, VeloProjection};
+use planedepth_core::npy::encode_f32_into;
 use rayon::prelude::*;
 
 mod output_dir;
@@ -113,11 +114,29 @@ fn improved_path(root: &Path, e: &SplitEntry) -> Result<PathBuf> {
     )
 }
 
+/// Per-thread buffers, reused across frames (avoids page-faulting fresh megabytes per frame).
+#[derive(Default)]
+struct Scratch {
+    bytes: Vec<u8>,
+    depth: Vec<f32>,
+    npy: Vec<u8>,
+}
+
+fn read_into(p: &Path, buf: &mut Vec<u8>) -> Result<()> {
+    buf.clear();
+    fs::File::open(p)
+        .and_then(|mut f| f.read_to_end(buf))
+        .with_context(|| format!("cannot read {}", p.display()))?;
+    Ok(())
+}
+
+/// Fills `s.depth` with the velodyne depth map of `e`; returns `(height, width)`.
 fn velodyne_frame(
     root: &Path,
     e: &SplitEntry,
     calibs: &BTreeMap<String, (Calib, Calib)>,
-) -> Result<DepthMap> {
+    s: &mut Scratch,
+) -> Result<(usize, usize)> {
     let (c2c, v2c) = calibs
         .get(e.date())
         .with_context(|| format!("no calibration loaded for {}", e.date()))?;
@@ -126,16 +145,24 @@ fn velodyne_frame(
         .join(&e.folder)
         .join("velodyne_points/data")
         .join(format!("{}.bin", e.frame_name()));
-    let bytes = fs::read(&p).with_context(|| format!("cannot read {}", p.display()))?;
-    let pts = kitti::decode_points(&bytes, &p.display().to_string())?;
-    Ok(kitti::velodyne_depth_map(&proj, &pts))
+    read_into(&p, &mut s.bytes)?;
+    let pts = kitti::iter_points(&s.bytes, &p.display().to_string())?;
+    kitti::velodyne_depth_map_into(&proj, pts, &mut s.depth);
+    Ok((proj.height, proj.width))
 }
 
-fn improved_frame(root: &Path, e: &SplitEntry, scale: f32) -> Result<DepthMap> {
+/// Fills `s.depth` with the improved ground truth of `e`; returns `(height, width)`.
+fn improved_frame(
+    root: &Path,
+    e: &SplitEntry,
+    scale: f32,
+    s: &mut Scratch,
+) -> Result<(usize, usize)> {
     let p = improved_path(root, e)?;
-    let bytes = fs::read(&p).with_context(|| format!("cannot read {}", p.display()))?;
-    let (v, w, h) = arrays::decode_png16(&bytes, &p.display().to_string())?;
-    Ok(kitti::improved_depth(&v, w, h, scale)?)
+    read_into(&p, &mut s.bytes)?;
+    let (v, w, h) = arrays::decode_png16(&s.bytes, &p.display().to_string())?;
+    s.depth = kitti::improved_depth(&v, w, h, scale)?.data;
+    Ok((h, w))
 }
 
 /// Runs the command.
@@ -156,25 +183,24 @@ pub fn run(args: ExportGtArgs) -> Result<()> {
         .improved_root
         .clone()
         .unwrap_or(args.kitti_root.clone());
-    let frame = |e: &SplitEntry| match args.source {
-        Source::Velodyne => velodyne_frame(&args.kitti_root, e, &calibs),
-        Source::Improved => improved_frame(&improved_root, e, args.png_scale),
-    };
-    let encode = |i: usize, e: &SplitEntry| -> Result<(String, Vec<u8>)> {
-        let d =
-            frame(e).with_context(|| format!("split line {} ({} {})", i + 1, e.folder, e.frame))?;
-        Ok((
-            format!("{i:06}"),
-            encode_f32(&[d.height, d.width], &d.data)?,
-        ))
+    // Encodes frame `i` into `s.npy`; returns its array name.
+    let encode = |i: usize, e: &SplitEntry, s: &mut Scratch| -> Result<String> {
+        let (h, w) = match args.source {
+            Source::Velodyne => velodyne_frame(&args.kitti_root, e, &calibs, s),
+            Source::Improved => improved_frame(&improved_root, e, args.png_scale, s),
+        }
+        .with_context(|| format!("split line {} ({} {})", i + 1, e.folder, e.frame))?;
+        encode_f32_into(&[h, w], &s.depth, &mut s.npy)?;
+        Ok(format!("{i:06}"))
     };
     let pb = crate::progress::bar(split.len() as u64, "export-gt");
     let stop = AtomicBool::new(false);
-    let run_one = |i: usize, e: &SplitEntry| -> Option<Result<(String, Vec<u8>)>> {
+    // Runs `f` unless an earlier frame failed (without --keep-going).
+    let guarded = |f: &mut dyn FnMut() -> Result<String>| -> Option<Result<String>> {
         if stop.load(Ordering::Relaxed) {
             return None;
         }
-        let r = encode(i, e);
+        let r = f();
         if r.is_err() && !args.keep_going {
             stop.store(true, Ordering::Relaxed);
         }
@@ -182,12 +208,12 @@ pub fn run(args: ExportGtArgs) -> Result<()> {
         Some(r)
     };
     let mut failures: Vec<String> = Vec::new();
-    let mut note = |r: Result<(String, Vec<u8>)>| -> Result<Option<(String, Vec<u8>)>> {
+    let mut note = |r: Result<String>| -> Result<bool> {
         match r {
-            Ok(x) => Ok(Some(x)),
+            Ok(_) => Ok(true),
             Err(e) if args.keep_going => {
                 failures.push(format!("{e:#}"));
-                Ok(None)
+                Ok(false)
             }
             Err(e) => Err(e),
         }
@@ -197,22 +223,27 @@ pub fn run(args: ExportGtArgs) -> Result<()> {
         // Frames are computed in parallel chunks and streamed into the archive in order.
         let indexed: Vec<(usize, &SplitEntry)> = split.iter().enumerate().collect();
         crate::atomic::write_atomic_with(&args.out, |w| {
-            let mut entries = Vec::new();
-            for chunk in indexed.chunks(64) {
-                let done: Vec<_> = chunk
+            let mut npz = arrays::NpzWriter::new(w);
+            for chunk in indexed.chunks(32) {
+                let done: Vec<(Option<Result<String>>, Vec<u8>)> = chunk
                     .par_iter()
-                    .filter_map(|&(i, e)| run_one(i, e))
+                    .map_init(Scratch::default, |s, &(i, e)| {
+                        let r = guarded(&mut || encode(i, e, s));
+                        (r, std::mem::take(&mut s.npy))
+                    })
                     .collect();
-                for r in done {
-                    if let Some(x) = note(r)? {
-                        entries.push(x);
+                for (r, bytes) in done {
+                    let Some(r) = r else { continue };
+                    if let Ok(name) = &r {
+                        npz.add(name, &bytes)?;
                     }
+                    note(r)?;
                 }
                 if stop.load(Ordering::Relaxed) {
                     break;
                 }
             }
-            arrays::write_npz(w, entries)?;
+            npz.finish()?;
             Ok(())
         })?;
     } else {
@@ -220,17 +251,21 @@ pub fn run(args: ExportGtArgs) -> Result<()> {
         let results: Vec<Result<String>> = split
             .par_iter()
             .enumerate()
-            .filter_map(|(i, e)| run_one(i, e))
-            .map(|r| {
-                let (name, bytes) = r?;
-                let p = out.tmp.join(format!("{name}.npy"));
-                fs::write(&p, bytes).with_context(|| format!("cannot write {}", p.display()))?;
-                Ok(name)
+            .with_min_len(8)
+            .map_init(Scratch::default, |s, (i, e)| {
+                guarded(&mut || {
+                    let name = encode(i, e, s)?;
+                    let p = out.tmp.join(format!("{name}.npy"));
+                    fs::write(&p, &s.npy)
+                        .with_context(|| format!("cannot write {}", p.display()))?;
+                    Ok(name)
+                })
             })
+            .flatten()
             .collect();
         for r in results {
             // On error `out` is dropped, which removes the temporary directory.
-            note(r.map(|n| (n, Vec::new())))?;
+            note(r)?;
         }
         out.commit()?;
     }
