@@ -16,11 +16,13 @@ MAX_RANGE = 300.0  # boxes further than this from the camera are not considered
 
 @dataclass
 class View:
-    """Rendered camera: linear RGB, depth Z (0 = none), class ids."""
+    """Rendered camera: linear RGB before `gain`, depth Z (0 = none), class ids, and the
+    per-channel gain (frame gain drift x drive tint) that the tone mapping applies."""
 
     rgb: np.ndarray
     depth: np.ndarray
     cls: np.ndarray
+    gain: np.ndarray
 
 
 def camera_rects(lo: np.ndarray, hi: np.ndarray, r_world_cam: np.ndarray, k: Intrinsics):
@@ -43,17 +45,20 @@ def camera_rects(lo: np.ndarray, hi: np.ndarray, r_world_cam: np.ndarray, k: Int
 
 
 def render_view(scene: Scene, lo: np.ndarray, hi: np.ndarray, centre: np.ndarray, r_world_cam: np.ndarray,
-                k: Intrinsics, rays_cam: np.ndarray, gain: float) -> View:
+                k: Intrinsics, rays_cam: np.ndarray, gain: float, ray_len: np.ndarray | None = None) -> View:
     """Ray-cast and shade the camera at world position `centre` with rotation R_world_cam.
 
-    lo/hi are the world boxes at this frame's time; rays_cam are z = 1 camera rays."""
+    lo/hi are the world boxes at this frame's time; rays_cam are z = 1 camera rays and
+    ray_len their lengths (computed when not given)."""
+    if ray_len is None:
+        ray_len = np.sqrt((rays_cam * rays_cam).sum(-1)).astype(np.float32)
     r = r_world_cam.astype(np.float32)
     u, v = rays_cam[0, :, 0][None, :], rays_cam[:, 0, 1][:, None]
     d = tuple(r[c, 0] * u + r[c, 1] * v + r[c, 2] for c in range(3))
     rlo, rhi = lo - centre, hi - centre
     rects, ids = camera_rects(rlo, rhi, r_world_cam, k)
     hits: Hits = cast(d, centre, scene.road, rlo, rhi, scene.cls, rects, ids)
-    rgb, cls = shade(hits, d, centre, 1.0 / k.f, scene, lo, hi, gain)
+    rgb, cls = shade(hits, d, centre, 1.0 / k.f, scene, lo, hi, ray_len)
     # rays have camera z = 1, so the ray parameter is the depth Z
     depth = np.where(np.isfinite(hits.t), hits.t, 0.0).astype(np.float32)
-    return View(rgb=rgb, depth=depth, cls=cls)
+    return View(rgb=rgb, depth=depth, cls=cls, gain=scene.light["tint"] * np.float32(gain))

@@ -7,10 +7,11 @@ so an interrupted run never leaves a truncated file under its final name.
 from __future__ import annotations
 
 import os
+import struct
+import zlib
 from pathlib import Path
 
 import numpy as np
-from PIL import Image
 
 from .rig import R_VELO_TO_CAM, T_VELO_TO_CAM, Intrinsics
 
@@ -34,12 +35,53 @@ def write_text(path: Path, text: str) -> None:
     _atomic(path, lambda p: p.write_text(text))
 
 
+def _chunk(kind: bytes, data: bytes) -> bytes:
+    return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(data, zlib.crc32(kind)))
+
+
+def encode_png(arr: np.ndarray, level: int) -> bytes:
+    """PNG bytes of a uint8 (H, W) / (H, W, 3) or uint16 (H, W) array (one IDAT chunk).
+
+    Scanlines are filtered in numpy with one fixed filter for the whole image (PNG filter
+    1 "Sub" for RGB, 2 "Up" for single-channel maps), then deflated by zlib: level 0 stores,
+    level 1 (the default) uses Huffman-only coding for RGB (photo-like noise has no long
+    matches, so this is as small as LZ77 and several times faster) and normal deflate at
+    level 1 for the maps; levels 2-9 use normal deflate at that level for everything."""
+    if arr.dtype not in (np.uint8, np.uint16) or arr.ndim not in (2, 3) or (arr.ndim == 3 and arr.shape[2] != 3):
+        raise TypeError(f"PNG arrays must be uint8/uint16 (H, W) or uint8 (H, W, 3), got {arr.dtype} {arr.shape}")
+    h, w = arr.shape[:2]
+    rgb = arr.ndim == 3
+    if rgb and arr.dtype != np.uint8:
+        raise TypeError("RGB PNG arrays must be uint8")
+    rows = np.ascontiguousarray(arr, arr.dtype.newbyteorder(">")).view(np.uint8).reshape(h, -1)
+    bpp = 3 if rgb else arr.itemsize
+    raw = np.empty((h, rows.shape[1] + 1), np.uint8)
+    if level == 0:
+        raw[:, 0] = 0
+        raw[:, 1:] = rows
+    elif rgb:
+        raw[:, 0] = 1  # Sub: byte minus the same channel of the pixel to the left
+        raw[:, 1:bpp + 1] = rows[:, :bpp]
+        np.subtract(rows[:, bpp:], rows[:, :-bpp], out=raw[:, bpp + 1:])
+    else:
+        raw[:, 0] = 2  # Up: byte minus the byte above
+        raw[0, 1:] = rows[0]
+        np.subtract(rows[1:], rows[:-1], out=raw[1:, 1:])
+    strategy = zlib.Z_HUFFMAN_ONLY if (rgb and level == 1) else zlib.Z_DEFAULT_STRATEGY
+    comp = zlib.compressobj(level, zlib.DEFLATED, 15, 9, strategy)
+    data = comp.compress(raw.data) + comp.flush()
+    depth, colour = (8, 2) if rgb else (8 * arr.itemsize, 0)
+    ihdr = struct.pack(">IIBBBBB", w, h, depth, colour, 0, 0, 0)
+    return b"\x89PNG\r\n\x1a\n" + _chunk(b"IHDR", ihdr) + _chunk(b"IDAT", data) + _chunk(b"IEND", b"")
+
+
 def write_png(path: Path, arr: np.ndarray, level: int) -> None:
     """Atomically write a uint8 (H, W) / (H, W, 3) or uint16 (H, W) array as PNG."""
-    if arr.dtype not in (np.uint8, np.uint16):
-        raise TypeError(f"{path}: PNG arrays must be uint8 or uint16, got {arr.dtype}")
-    img = Image.fromarray(np.ascontiguousarray(arr))  # uint16 (H, W) -> mode "I;16"
-    _atomic(path, lambda p: img.save(p, format="PNG", compress_level=level))
+    try:
+        data = encode_png(arr, level)
+    except TypeError as e:
+        raise TypeError(f"{path}: {e}") from None
+    _atomic(path, lambda p: p.write_bytes(data))
 
 
 def write_bin(path: Path, pts: np.ndarray) -> None:

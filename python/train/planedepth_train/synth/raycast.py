@@ -17,10 +17,6 @@ _CORNERS = np.array([[(i >> k) & 1 for k in range(3)] for i in range(8)], np.flo
 _EDGES = np.array([(i, i | (1 << k)) for i in range(8) for k in range(3) if not i & (1 << k)])
 
 Dirs = tuple[np.ndarray, np.ndarray, np.ndarray]
-# outward normals of the faces lo_x, hi_x, lo_y, hi_y, lo_z, hi_z
-_FACE_NORMALS = np.array([[-1, 0, 0], [1, 0, 0], [0, -1, 0], [0, 1, 0], [0, 0, -1], [0, 0, 1]], np.float32)
-# columns: the 6 box faces, then code 6 = horizontal ground (+z)
-_CODE_NORMALS_T = np.ascontiguousarray(np.concatenate([_FACE_NORMALS, np.float32([[0, 0, 1]])]).T)
 
 
 @dataclass
@@ -138,18 +134,3 @@ def cast(d: Dirs, o: np.ndarray, road: Road, lo: np.ndarray, hi: np.ndarray, box
     m = obj >= 0
     cls[m] = box_cls[obj[m]]
     return Hits(t=t, cls=cls, obj=obj, axis=axis)
-
-
-def hit_normals(cls: np.ndarray, obj: np.ndarray, axis: np.ndarray, d: Dirs) -> np.ndarray:
-    """(3, n) unit normals of a list of hits: class ids cls, box ids obj (-1 = ground), box
-    entry axis and ray directions d. A ray entering through a slab moving in +axis direction
-    crosses the lo face, whose outward normal is -axis (and vice versa); kerb faces look back
-    at the road (against the ray's y direction); all other ground is horizontal."""
-    code = np.full(cls.size, 6, np.int8)
-    kerb = (cls == KERB) & (obj < 0)
-    code[kerb] = np.where(d[1][kerb] > 0, 2, 3)
-    box = obj >= 0
-    ax = axis[box]
-    dax = np.where(ax == 0, d[0][box], np.where(ax == 1, d[1][box], d[2][box]))
-    code[box] = 2 * ax + (dax < 0)
-    return _CODE_NORMALS_T[:, code]

@@ -14,7 +14,7 @@ from typing import Callable
 import numpy as np
 
 from . import scene as S
-from .raycast import Dirs, Hits, hit_normals
+from .raycast import Dirs, Hits
 from .texture import coarse_noise, multi_noise, noise, pulse, stripes
 
 
@@ -29,11 +29,11 @@ Albedo = tuple[np.ndarray, "np.ndarray | None"]
 
 @dataclass
 class Surf:
-    """A contiguous run of hits of one material: world point, footprint (m), normal, box id."""
+    """The hits of one material: world point, footprint (m), face axis, box id."""
 
-    p: np.ndarray  # (3, n) float32 world point
+    p: tuple[np.ndarray, np.ndarray, np.ndarray]  # world point x, y, z, each (n,) float32
     fp: np.ndarray  # (n,)
-    n: np.ndarray  # (3, n) unit normal
+    ax: np.ndarray  # (n,) int8 axis of the face normal (0 x, 1 y, 2 z; ground: 2)
     obj: np.ndarray  # (n,) int32 (-1 = ground)
 
 
@@ -78,8 +78,10 @@ def _terrain(s: Surf, sc: S.Scene, lo: np.ndarray, hi: np.ndarray) -> Albedo:
 
 def _face_coords(s: Surf, sc: S.Scene) -> tuple[np.ndarray, np.ndarray]:
     """Surface coordinates (a, b) of box faces (horizontal, vertical), with per-box offsets."""
-    a = np.where(np.abs(s.n[0]) > 0.5, s.p[1], s.p[0]) + sc.tex_off[:, 0].take(s.obj)
-    b = np.where(np.abs(s.n[2]) < 0.5, s.p[2], s.p[1]) + sc.tex_off[:, 1].take(s.obj)
+    a = np.where(s.ax == 0, s.p[1], s.p[0])
+    a += sc.tex_off[:, 0].take(s.obj)
+    b = np.where(s.ax != 2, s.p[2], s.p[1])
+    b += sc.tex_off[:, 1].take(s.obj)
     return a, b
 
 
@@ -97,18 +99,18 @@ def _facade(s: Surf, sc: S.Scene, lo: np.ndarray, hi: np.ndarray) -> Albedo:
         jit = (((idx ^ (idx >> 13)) * 1274126177) & 0xFFFF).astype(np.float32) / 65535.0 - 0.5
         fade = np.clip(1.0 - fp / 0.05, 0.0, 1.0)
         alb = alb * ((1.0 + 0.25 * jit * fade) * (1 - mortar))[:, None] + (mortar * 0.72)[:, None]
-    has = (sc.windows[:, 0].take(o) > 0) & (np.abs(s.n[2]) < 0.5)
+    has = (sc.windows[:, 0].take(o) > 0) & (s.ax != 2)
     if has.any():
-        _windows(alb, has, a, p, fp, o, s.n, sc.windows, lo, hi)
+        _windows(alb, has, a, p, fp, o, s.ax, sc.windows, lo, hi)
     return alb, None
 
 
-def _windows(alb: np.ndarray, has: np.ndarray, a: np.ndarray, p: np.ndarray, fp: np.ndarray, o: np.ndarray,
-             n: np.ndarray, win: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> None:
+def _windows(alb: np.ndarray, has: np.ndarray, a: np.ndarray, p, fp: np.ndarray, o: np.ndarray,
+             ax: np.ndarray, win: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> None:
     """Paint a centred grid of framed dark windows onto facade pixels `has` (in place);
     win is the per-box window table (spacing, storey height, width, height, sill)."""
     oh = o[has]
-    along_x = np.abs(n[0][has]) < 0.5
+    along_x = ax[has] != 0
     lo0, lo1 = lo[:, 0][oh], lo[:, 1][oh]
     span = np.where(along_x, hi[:, 0][oh] - lo0, hi[:, 1][oh] - lo1)
     a_loc = np.where(along_x, p[0][has] - lo0, p[1][has] - lo1)
@@ -154,7 +156,7 @@ def _paint(s: Surf, sc: S.Scene, lo: np.ndarray, hi: np.ndarray) -> Albedo:
     for xc in (x0 + 0.18 * length, x1 - 0.18 * length):
         r = np.hypot(p[0] - xc, p[2] - 0.33)
         wheel = np.maximum(wheel, np.clip((0.33 - r) / fp + 0.5, 0, 1))
-    wheel *= np.abs(s.n[1]) > 0.5
+    wheel *= s.ax == 1
     dark = np.maximum(wheel, 0.6 * np.clip((0.4 - p[2]) / fp + 0.5, 0, 1))
     return base * (1 - dark)[:, None] + (0.06 * dark)[:, None], None
 
@@ -177,56 +179,94 @@ def sky(dx: np.ndarray, dy: np.ndarray, dz: np.ndarray, off: np.ndarray) -> np.n
     return col * (1 - cl) + cl * 0.97
 
 
-def shade(hits: Hits, d: Dirs, origin: np.ndarray, pixel_angle: float, sc: S.Scene,
-          lo: np.ndarray, hi: np.ndarray, gain: float) -> tuple[np.ndarray, np.ndarray]:
-    """Linear RGB (R, C, 3) float32 and refined class ids (lane markings) of a hit grid.
+def _normal_codes(ax: np.ndarray, dax: np.ndarray) -> np.ndarray:
+    """Face codes 0..5 (lo_x, hi_x, lo_y, hi_y, lo_z, hi_z) of box hits from the entry axis and
+    the ray direction along it: a ray entering through a slab moving in +axis direction
+    crosses the lo face, whose outward normal is -axis (and vice versa)."""
+    code = ax.astype(np.int8) * np.int8(2)
+    code += dax < 0
+    return code
 
-    lo/hi are the world boxes at this time; d the ray grid from world point `origin`."""
+
+#: outward normals of the codes 0..5 (box faces) and 6 (horizontal ground, +z)
+_CODE_NORMALS = np.array([[-1, 0, 0], [1, 0, 0], [0, -1, 0], [0, 1, 0], [0, 0, -1], [0, 0, 1], [0, 0, 1]],
+                         np.float32)
+
+
+def shade(hits: Hits, d: Dirs, origin: np.ndarray, pixel_angle: float, sc: S.Scene,
+          lo: np.ndarray, hi: np.ndarray, dlen: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Linear RGB (R, C, 3) float32 (before the per-frame gain and tint) and refined class ids
+    (lane markings) of a hit grid.
+
+    lo/hi are the world boxes at this time; d the ray grid from world point `origin`, dlen the
+    length of its rays. Pixels are grouped by material (one stable radix sort of a uint8 key)
+    and every group is lit and shaded on its own gathered pixels."""
     shape = hits.t.shape
     t = hits.t.ravel()
     dx, dy, dz = (c.ravel() for c in d)
-    fin = np.isfinite(t)
+    dl = dlen.ravel()
+    obj_all = hits.obj.ravel()
+    out_cls = hits.cls.ravel().copy()
+    style = np.append(sc.style.astype(np.uint8) + np.uint8(16), np.uint8(255))  # index -1: ground
+    key = style.take(obj_all)
+    np.copyto(key, out_cls, where=key == 255)  # ground and sky: their class id (sky = 0)
+    order = np.argsort(key, kind="stable")  # radix sort for uint8 keys
+    counts = np.bincount(key, minlength=256)
+    ends = np.cumsum(counts)
     rgb = np.empty((t.size, 3), np.float32)
     rv = rgb.view("V12").ravel()
-    out_cls = hits.cls.ravel().copy()
-    sk = np.flatnonzero(~fin)
-    rv[sk] = sky(dx[sk], dy[sk], dz[sk], sc.light["sky_off"]).view("V12").ravel()
-    idx = np.flatnonzero(fin)
-    cls = out_cls[idx]
-    obj = hits.obj.ravel()[idx]
-    key = np.where(obj >= 0, 16 + sc.style[np.maximum(obj, 0)], cls).astype(np.uint8)
-    order = np.argsort(key, kind="stable")  # radix sort for uint8 keys
-    idx, key, cls, obj = idx[order], key[order], cls[order], obj[order]
-    th = t[idx]
-    hd = (dx[idx], dy[idx], dz[idx])
-    q = [th * c for c in hd]  # hit point relative to the origin
+    light = sc.light
+    amb = float(light["ambient"])
+    lam = np.maximum(_CODE_NORMALS @ light["sun"].astype(np.float32), np.float32(0.0))
+    lut = (amb + (1.0 - amb) * 1.1 * lam).astype(np.float32)  # Lambert + ambient per face code
     o32 = origin.astype(np.float32)
-    nt = hit_normals(cls, obj, hits.axis.ravel()[idx], hd)
-    dl = np.sqrt(hd[0] * hd[0] + hd[1] * hd[1] + hd[2] * hd[2])
-    cos = np.abs(nt[0] * hd[0] + nt[1] * hd[1] + nt[2] * hd[2]) / dl
-    fp = (th * dl * np.float32(pixel_angle)) / np.sqrt(np.maximum(cos, np.float32(0.03)))
-    p = np.stack([q[0] + o32[0], q[1] + o32[1], q[2] + o32[2]])
-    alb = np.empty((idx.size, 3), np.float32)
-    lane = np.zeros(idx.size, bool)
-    groups = np.unique(key)
-    starts = np.searchsorted(key, groups)
-    ends = np.searchsorted(key, groups, side="right")
-    for g, a, b in zip(groups, starts, ends):
+    pa = np.float32(pixel_angle)
+    for g in np.flatnonzero(counts):
+        idx = order[ends[g] - counts[g]:ends[g]]
+        hd = (dx.take(idx), dy.take(idx), dz.take(idx))
+        if g == S.SKY:
+            rv[idx] = sky(*hd, light["sky_off"]).view("V12").ravel()
+            continue
+        th = t.take(idx)
+        p = tuple(th * c + o for c, o in zip(hd, o32))
+        obj = obj_all.take(idx)
+        if g >= 16:  # box faces
+            ax = hits.axis.ravel().take(idx)
+            dax = np.choose(ax, hd)
+            code = _normal_codes(ax, dax)
+        elif g == S.KERB:  # vertical kerb faces look back at the road (against the ray's y)
+            ax = np.ones(idx.size, np.int8)
+            code = np.where(hd[1] > 0, np.int8(2), np.int8(3))
+            dax = hd[1]
+        else:  # horizontal ground
+            ax = np.full(idx.size, 2, np.int8)
+            code = None
+            dax = hd[2]
+        cos = np.abs(dax)
+        cos /= dl.take(idx)
+        np.maximum(cos, np.float32(0.03), out=cos)
+        fp = th * dl.take(idx)
+        fp *= pa
+        fp /= np.sqrt(cos, out=cos)
         fn = _GROUND.get(int(g)) if g < 16 else _BOX[int(g) - 16]
         if fn is None:
-            alb[a:b] = 0.5
-            continue
-        col, mark = fn(Surf(p=p[:, a:b], fp=fp[a:b], n=nt[:, a:b], obj=obj[a:b]), sc, lo, hi)
-        alb[a:b] = col
+            alb, mark = np.full((idx.size, 3), 0.5, np.float32), None
+        else:
+            alb, mark = fn(Surf(p=p, fp=fp, ax=ax, obj=obj), sc, lo, hi)
+        if code is None:
+            f = np.full(idx.size, lut[6], np.float32)
+        else:
+            f = lut.take(code)
+            # darkening at the foot of vertical faces
+            occl = np.exp(p[2] * np.float32(-2.0))
+            occl *= np.float32(-0.3)
+            occl += np.float32(1.0)
+            if g >= 16:
+                np.copyto(occl, np.float32(1.0), where=ax == 2)
+            f *= occl
+        alb = np.ascontiguousarray(alb, np.float32)
+        alb *= f[:, None]
+        rv[idx] = alb.view("V12").ravel()
         if mark is not None:
-            lane[a:b] = mark
-    light = sc.light
-    sun = light["sun"]
-    lam = np.maximum(nt[0] * sun[0] + nt[1] * sun[1] + nt[2] * sun[2], np.float32(0.0))
-    amb = light["ambient"]
-    occl = np.where(np.abs(nt[2]) < 0.5, 1.0 - 0.3 * np.exp(-p[2] / np.float32(0.5)), np.float32(1.0))
-    alb *= ((amb + (1.0 - amb) * np.float32(1.1) * lam) * occl)[:, None]
-    rv[idx] = alb.view("V12").ravel()
-    out_cls[idx[lane]] = S.LANE
-    rgb *= light["tint"] * np.float32(gain)
+            out_cls[idx[mark]] = S.LANE
     return rgb.reshape(shape + (3,)), out_cls.reshape(shape)

@@ -14,12 +14,8 @@ import numpy as np
 TILE = 1024  # texels per side of mip level 0
 
 
-@lru_cache(maxsize=2)
-def noise_pyramid(seed: int = 12345) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(texel quads, level offsets, level sizes) of a periodic zero-mean unit-std 1/f tile.
-
-    Quads hold, for texel (i, j) of every mip level, the four texels (i, j), (i, j+1),
-    (i+1, j), (i+1, j+1) (periodic), so a bilinear lookup is a single 16-byte gather."""
+def _tile(seed: int) -> np.ndarray:
+    """A periodic zero-mean unit-std 1/f noise tile of TILE x TILE texels."""
     rng = np.random.default_rng(seed)
     fy = np.fft.fftfreq(TILE)[:, None]
     fx = np.fft.rfftfreq(TILE)[None, :]
@@ -29,77 +25,132 @@ def noise_pyramid(seed: int = 12345) -> tuple[np.ndarray, np.ndarray, np.ndarray
     amp[0, 0] = 0.0
     spec = amp * np.exp(2j * np.pi * rng.random(amp.shape))
     tile = np.fft.irfft2(spec, s=(TILE, TILE))
-    tile = (tile - tile.mean()) / tile.std()
-    levels = [tile.astype(np.float32)]
+    return (tile - tile.mean()) / tile.std()
+
+
+def _cell_coeffs(c00: np.ndarray, c01: np.ndarray, c10: np.ndarray, c11: np.ndarray) -> list[np.ndarray]:
+    """Bilinear coefficients (a, b, c, d) of a cell: value = a + b fx + fy (c + d fx)."""
+    return [c00, c01 - c00, c10 - c00, c11 - c10 - c01 + c00]
+
+
+@lru_cache(maxsize=2)
+def noise_tables(seed: int = 12345) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(trilinear cell table, level offsets, level-3 bilinear table) of the mip pyramid.
+
+    Cell (i, j) of level l (the square between texel centres (i, j) and (i+1, j+1), periodic)
+    holds 8 float32: the bilinear coefficients of level l and those of level l+1 (sampled at
+    level l's texel centres) minus level l's. Blending the coefficients with the mip fraction
+    and evaluating once gives the trilinear value with a single 32-byte gather. (Level l+1 is
+    thereby bilinear per level-l cell instead of per level-(l+1) cell: a slightly smoother
+    in-between image, the same texture.)"""
+    levels = [_tile(seed).astype(np.float64)]
     while levels[-1].shape[0] > 1:
         a = levels[-1]
         levels.append(0.25 * (a[0::2, 0::2] + a[1::2, 0::2] + a[0::2, 1::2] + a[1::2, 1::2]))
     sizes = np.array([lv.shape[0] for lv in levels], np.int64)
-    offsets = np.concatenate([[0], np.cumsum(sizes * sizes)[:-1]]).astype(np.int64)
-    quads = []
-    for lv in levels:
+    offsets = np.concatenate([[0], np.cumsum(sizes * sizes)[:-1]]).astype(np.int32)
+
+    def corners(lv: np.ndarray) -> list[np.ndarray]:
         right = np.roll(lv, -1, axis=1)
-        quads.append(np.stack([lv, right, np.roll(lv, -1, axis=0), np.roll(right, -1, axis=0)], -1).reshape(-1, 4))
-    return np.ascontiguousarray(np.concatenate(quads), np.float32).view("V16").ravel(), offsets, sizes
+        return [lv, right, np.roll(lv, -1, axis=0), np.roll(right, -1, axis=0)]
+
+    cells = []
+    for i, lv in enumerate(levels):
+        own = _cell_coeffs(*corners(lv))
+        if i + 1 < len(levels):
+            # level l+1 at level l's texel centres i: coordinate i / 2 - 1/4 on level l+1
+            up = np.repeat(np.repeat(levels[i + 1], 2, axis=0), 2, axis=1)
+            n = lv.shape[0]
+            if n > 2:
+                nb = np.roll(up, 2, axis=0)  # the coarse texel before / after, per parity
+                na = np.roll(up, -2, axis=0)
+                par = (np.arange(n) % 2 == 0)[:, None]
+                up = 0.75 * up + 0.25 * np.where(par, nb, na)
+                nb, na = np.roll(up, 2, axis=1), np.roll(up, -2, axis=1)
+                up = 0.75 * up + 0.25 * np.where(par.T, nb, na)
+            nxt = [b - a for a, b in zip(own, _cell_coeffs(*corners(up)))]
+        else:
+            nxt = [np.zeros_like(lv)] * 4
+        cells.append(np.stack(own + nxt, -1).reshape(-1, 8))
+    table = np.ascontiguousarray(np.concatenate(cells), np.float32).view("V32").ravel()
+    lv3 = np.ascontiguousarray(np.stack(_cell_coeffs(*corners(levels[3])), -1), np.float32)
+    return table, offsets, lv3.reshape(-1, 4).view("V16").ravel()
 
 
-def _bilinear(quads: np.ndarray, off: np.ndarray, size: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
-    """Periodic bilinear lookup at level coordinates (x, y) (texel centres at integers)."""
+def _cell(x: np.ndarray, y: np.ndarray, mask, shift, off) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Cell index (periodic) and fractions of level coordinates (x, y) (texel centres at integers)."""
     x0 = np.floor(x)
     y0 = np.floor(y)
-    fx = x - x0
-    fy = y - y0
-    m = size - 1
+    fx = np.subtract(x, x0, out=x)
+    fy = np.subtract(y, y0, out=y)
     iy = y0.astype(np.int32)
-    iy &= m
-    iy *= size
-    iy += off
+    iy &= mask
+    iy <<= shift
     ix = x0.astype(np.int32)
-    ix &= m
-    iy += ix
-    q = quads.take(iy).view(np.float32).reshape(-1, 4)
-    top = q[:, 0] + (q[:, 1] - q[:, 0]) * fx
-    bot = q[:, 2] + (q[:, 3] - q[:, 2]) * fx
-    top += (bot - top) * fy
-    return top
+    ix &= mask
+    iy |= ix
+    iy += off
+    return iy, fx, fy
+
+
+def _eval(c: np.ndarray, fx: np.ndarray, fy: np.ndarray) -> np.ndarray:
+    """a + b fx + fy (c + d fx) from an (n, 4) coefficient view."""
+    out = c[:, 3] * fx
+    out += c[:, 2]
+    out *= fy
+    out += c[:, 0]
+    t = c[:, 1] * fx
+    out += t
+    return out
 
 
 def noise(s: np.ndarray, t: np.ndarray, footprint: np.ndarray, texel: float) -> np.ndarray:
     """Unit-std noise at surface coordinates (s, t) in metres, filtered to the footprint (m).
 
     texel is the size (m) of one level-0 texel; the tile repeats every TILE * texel metres.
-    Trilinear: bilinear on the two mip levels around log2(footprint / texel)."""
-    flat, offsets, sizes = noise_pyramid()
+    Trilinear: bilinear on the two mip levels around the footprint's level of detail, whose
+    fraction is log2 linearised between powers of two (frexp mantissa)."""
+    table, offsets, _ = noise_tables()
+    top = len(offsets) - 1
     inv = np.float32(1.0 / texel)
-    x = s.astype(np.float32) * inv
-    y = t.astype(np.float32) * inv
-    lod = np.log2(np.maximum(footprint.astype(np.float32) * inv, np.float32(1.0)))
-    top = len(sizes) - 1
-    l0 = np.minimum(lod.astype(np.int32), top)
-    frac = np.where(l0 >= top, np.float32(0.0), lod - l0.astype(np.float32))
-    l1 = np.minimum(l0 + 1, top)
-    scales = np.ldexp(np.float32(1.0), -np.arange(top + 1)).astype(np.float32)
-    off32, size32 = offsets.astype(np.int32), sizes.astype(np.int32)
-    out = None
-    for lv in (l0, l1):
-        sc = scales[lv]
-        val = _bilinear(flat, off32[lv], size32[lv], x * sc - 0.5, y * sc - 0.5)
-        out = val if out is None else out + (val - out) * frac
-    return out
+    v = footprint.astype(np.float32) * inv
+    np.clip(v, np.float32(1.0), np.float32(2.0 ** top), out=v)
+    m, e = np.frexp(v)  # v = m 2^e, m in [0.5, 1): level e - 1, fraction 2 m - 1
+    frac = m * np.float32(2.0)
+    frac -= np.float32(1.0)
+    lv = e - 1
+    x = np.ldexp(s.astype(np.float32) * inv, -lv)
+    x -= np.float32(0.5)
+    y = np.ldexp(t.astype(np.float32) * inv, -lv)
+    y -= np.float32(0.5)
+    shift = np.int32(10) - lv
+    mask = np.right_shift(np.int32(TILE - 1), lv)
+    iy, fx, fy = _cell(x, y, mask, shift, offsets.take(lv))
+    q = table.take(iy).view(np.float32).reshape(-1, 8)
+    c = q[:, 4:] * frac[:, None]
+    c += q[:, :4]
+    return _eval(c, fx, fy)
 
 
 def coarse_noise(s: np.ndarray, t: np.ndarray, texel: float) -> np.ndarray:
     """Low-frequency unit-std noise (one bilinear lookup on mip level 3, no filtering)."""
-    flat, offsets, sizes = noise_pyramid()
+    lv3 = noise_tables()[2]
     inv = np.float32(1.0 / texel)
-    lv = 3
-    return _bilinear(flat, np.int32(offsets[lv]), np.int32(sizes[lv]), s.astype(np.float32) * inv,
-                     t.astype(np.float32) * inv) * np.float32(2.0)
+    iy, fx, fy = _cell(s.astype(np.float32) * inv, t.astype(np.float32) * inv, np.int32(TILE // 8 - 1),
+                       np.int32(7), np.int32(0))
+    out = _eval(lv3.take(iy).view(np.float32).reshape(-1, 4), fx, fy)
+    out *= np.float32(2.0)
+    return out
 
 
 def multi_noise(s: np.ndarray, t: np.ndarray, footprint: np.ndarray, texel: float) -> np.ndarray:
     """Fine filtered noise plus an incommensurate coarse layer, so no repetition is visible."""
-    return 0.75 * noise(s, t, footprint, texel) + 0.4 * coarse_noise(s * 0.37 + 91.0, t * 0.37, texel * 23.0)
+    out = noise(s, t, footprint, texel)
+    out *= np.float32(0.75)
+    c = coarse_noise(s * np.float32(0.37) + np.float32(91.0), t * np.float32(0.37), texel * 23.0)
+    c *= np.float32(0.4)
+    out += c
+    return out
 
 
 def _line_integral(x: np.ndarray, period, width) -> np.ndarray:

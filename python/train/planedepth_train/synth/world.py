@@ -43,9 +43,13 @@ def _gauss_table() -> np.ndarray:
     return np.random.default_rng(20240613).standard_normal(1 << 22, dtype=np.float32)
 
 
-def to_uint8(rgb: np.ndarray, sigma: float, rng: np.random.Generator) -> np.ndarray:
-    """Tone-map linear RGB to 8 bits and add Gaussian sensor noise (sigma grey levels)."""
-    img = _LUT.take(np.clip(rgb * 4095.0, 0, 4095).astype(np.int32))
+def to_uint8(rgb: np.ndarray, sigma: float, rng: np.random.Generator, gain: np.ndarray | None = None) -> np.ndarray:
+    """Tone-map linear RGB (times the per-channel gain) to 8 bits and add Gaussian sensor
+    noise (sigma grey levels)."""
+    scale = np.float32(4095.0) * (np.ones(3, np.float32) if gain is None else np.asarray(gain, np.float32))
+    q = np.multiply(rgb, scale)
+    np.clip(q, np.float32(0.0), np.float32(4095.0), out=q)
+    img = _LUT.take(q.astype(np.int32))
     if sigma > 0:
         table = _gauss_table()
         n = img.size
@@ -64,6 +68,7 @@ class Renderer:
         self.cfg = cfg
         self.k = Intrinsics.from_config(cfg)
         self.rays = self.k.pixel_rays()
+        self.ray_len = np.sqrt((self.rays * self.rays).sum(-1)).astype(np.float32)
         self.lidar = LidarGrid(cfg.lidar_step_deg)
         self.scenes: dict[int, S.Scene] = {}
 
@@ -85,8 +90,9 @@ class Renderer:
         lt = sc.light
         gain = float(1.0 + 0.03 * np.sin(lt["gain_w"][0] * t + lt["gain_phase"][0])
                      + 0.015 * np.sin(lt["gain_w"][1] * t + lt["gain_phase"][1]))
-        left = render_view(sc, lo, hi, c_left, r_wc, self.k, self.rays, gain)
-        right = render_view(sc, lo, hi, c_right, r_wc, self.k, self.rays, gain * float(lt["stereo_gain"]))
+        left = render_view(sc, lo, hi, c_left, r_wc, self.k, self.rays, gain, self.ray_len)
+        right = render_view(sc, lo, hi, c_right, r_wc, self.k, self.rays, gain * float(lt["stereo_gain"]),
+                            self.ray_len)
         rng = np.random.default_rng(np.random.SeedSequence([cfg.seed, drive, frame, 7]))
         velo = None
         if cfg.has_lidar(drive):
@@ -106,7 +112,7 @@ class Renderer:
         name = W.frame_name(frame)
         lvl = cfg.png_level
         for cam, view in (("image_02", left), ("image_03", right)):
-            W.write_png(d / cam / "data" / f"{name}.png", to_uint8(view.rgb, cfg.noise_sigma, rng), lvl)
+            W.write_png(d / cam / "data" / f"{name}.png", to_uint8(view.rgb, cfg.noise_sigma, rng, view.gain), lvl)
             W.write_png(d / "proj_depth" / "groundtruth" / cam / f"{name}.png", depth_png(view.depth), lvl)
             W.write_png(d / "ground_mask" / cam / f"{name}.png", ground_mask(view.cls), lvl)
             W.write_png(d / "class_id" / cam / f"{name}.png", view.cls, lvl)
