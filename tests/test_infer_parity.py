@@ -201,3 +201,31 @@ def test_info_and_missing_metadata(model, planedepth_bin: Path, tmp_path: Path) 
     assert not (tmp_path / "o").exists()
     r = run(planedepth_bin, "info", str(bare_path))
     assert r.returncode == 1 and "has no PlaneDepth metadata" in r.stderr
+
+
+def test_plain_post_process_matches_torch(model, planedepth_bin: Path, tmp_path: Path) -> None:
+    """--post-process plain: mean of the prediction and the flipped-back prediction of the
+    mirrored image with the mirrored grid (official evaluate_depth_HR.py --post_process)."""
+    onnx_path, net, cfg = model
+    src = images(tmp_path / "in")[0]
+    out = tmp_path / "out"
+    r = run(planedepth_bin, "infer", str(src), "--out", str(out), "--model", str(onnx_path),
+            "--outputs", "disp-npy", "--post-process", "plain")
+    assert r.returncode == 0, r.stderr
+    rgb = np.asarray(Image.open(src).convert("RGB"), dtype=np.float32) / 255.0
+    img = torch.from_numpy(rgb).permute(2, 0, 1)[None]
+    grid = full_grid(1, H, W)
+    from planedepth_train.rectify import flip_grid
+
+    def disp_of(x: torch.Tensor, g: torch.Tensor) -> torch.Tensor:
+        with torch.no_grad():
+            logits, sigma, residual = net(x, g)
+            d, m = plane_maps(cfg, residual, g, W)
+            return compose_official(logits, sigma, d, m)[0][0, 0]
+
+    plain = disp_of(img, grid)
+    mirrored = torch.flip(disp_of(torch.flip(img, dims=[-1]), flip_grid(grid)), dims=[-1])
+    expected = (0.5 * (plain + mirrored)).double().numpy()
+    got = np.load(out / "exact_disp.npy")
+    np.testing.assert_allclose(got, expected, rtol=1e-4)
+    assert np.abs(plain.numpy() - expected).max() > 1e-3  # the flip branch really contributes
