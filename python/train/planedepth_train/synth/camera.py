@@ -26,7 +26,9 @@ class View:
 
 
 def camera_rects(lo: np.ndarray, hi: np.ndarray, r_world_cam: np.ndarray, k: Intrinsics):
-    """Pixel rectangles (r0, r1, c0, c1) of boxes (relative to the camera) and their indices."""
+    """Pixel rectangles (r0, r1, c0, c1) of boxes (relative to the camera), their indices and
+    a lower bound of their depth (the nearest corner's camera z, at least 0: rays have z = 1,
+    so a hit's ray parameter is its depth, and depth is linear over the convex box)."""
     near = np.abs(np.maximum(np.abs(lo[:, 0]), np.abs(hi[:, 0]))) < MAX_RANGE
     ids = np.nonzero(near)[0]
     u0, u1, v0, v1, ok = project_bounds(lo[ids], hi[ids], r_world_cam.T)
@@ -41,7 +43,10 @@ def camera_rects(lo: np.ndarray, hi: np.ndarray, r_world_cam: np.ndarray, k: Int
         r1 = np.clip(np.nan_to_num(r1, neginf=0, posinf=0), 0, k.height)
     keep = ok & (c1 > c0) & (r1 > r0)
     rects = np.stack([r0, r1, c0, c1], axis=1)[keep].astype(np.int64)
-    return rects, ids[keep]
+    ids = ids[keep]
+    zc = r_world_cam[:, 2]  # camera z axis in the world
+    zmin = np.minimum(lo[ids] * zc, hi[ids] * zc).sum(1)  # min of the linear z over the box
+    return rects, ids, np.maximum(zmin, 0.0).astype(np.float32)
 
 
 def render_view(scene: Scene, lo: np.ndarray, hi: np.ndarray, centre: np.ndarray, r_world_cam: np.ndarray,
@@ -56,8 +61,8 @@ def render_view(scene: Scene, lo: np.ndarray, hi: np.ndarray, centre: np.ndarray
     u, v = rays_cam[0, :, 0][None, :], rays_cam[:, 0, 1][:, None]
     d = tuple(r[c, 0] * u + r[c, 1] * v + r[c, 2] for c in range(3))
     rlo, rhi = lo - centre, hi - centre
-    rects, ids = camera_rects(rlo, rhi, r_world_cam, k)
-    hits: Hits = cast(d, centre, scene.road, rlo, rhi, scene.cls, rects, ids)
+    rects, ids, bound = camera_rects(rlo, rhi, r_world_cam, k)
+    hits: Hits = cast(d, centre, scene.road, rlo, rhi, scene.cls, rects, ids, bound)
     rgb, cls = shade(hits, d, centre, 1.0 / k.f, scene, lo, hi, ray_len)
     # rays have camera z = 1, so the ray parameter is the depth Z
     depth = np.where(np.isfinite(hits.t), hits.t, 0.0).astype(np.float32)

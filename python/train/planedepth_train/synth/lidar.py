@@ -33,9 +33,11 @@ class LidarGrid:
         self.sector_az = -0.5 * np.pi + 0.5 * np.pi * np.arange(4)
 
     def rects(self, lo: np.ndarray, hi: np.ndarray, r_world_rig: np.ndarray, max_range: float):
-        """Grid rectangles (r0, r1, c0, c1) and box indices for boxes relative to the lidar."""
+        """Grid rectangles (r0, r1, c0, c1), box indices and the boxes' distances (a lower
+        bound of the range of any hit: the beams are unit vectors) for boxes relative to the lidar."""
         nearest = np.clip(0.0, lo, hi)
-        ids = np.nonzero(np.linalg.norm(nearest, axis=1) < max_range)[0]
+        dist = np.linalg.norm(nearest, axis=1)
+        ids = np.nonzero(dist < max_range)[0]
         out_r, out_i = [], []
         q = self.n_az // 4
         for s, a in enumerate(self.sector_az):
@@ -59,7 +61,8 @@ class LidarGrid:
             keep = ok & (c1 > c0) & (r1 > r0)
             out_r.append(np.stack([r0, r1, c0, c1], axis=1)[keep].astype(np.int64))
             out_i.append(ids[keep])
-        return np.concatenate(out_r), np.concatenate(out_i)
+        box = np.concatenate(out_i)
+        return np.concatenate(out_r), box, dist[box].astype(np.float32)
 
 
 def scan(grid: LidarGrid, scene: S.Scene, lo: np.ndarray, hi: np.ndarray, origin: np.ndarray,
@@ -71,8 +74,8 @@ def scan(grid: LidarGrid, scene: S.Scene, lo: np.ndarray, hi: np.ndarray, origin
     dr = grid.dirs
     d = tuple(dr[..., 0] * r32[c, 0] + dr[..., 1] * r32[c, 1] + dr[..., 2] * r32[c, 2] for c in range(3))
     rlo, rhi = lo - origin, hi - origin
-    rects, ids = grid.rects(rlo, rhi, r_world_rig, max_range)
-    hits = cast(d, origin, scene.road, rlo, rhi, scene.cls, rects, ids)
+    rects, ids, bound = grid.rects(rlo, rhi, r_world_rig, max_range)
+    hits = cast(d, origin, scene.road, rlo, rhi, scene.cls, rects, ids, bound, faces=False)
     keep = np.isfinite(hits.t) & (hits.t < max_range)
     t = hits.t[keep]
     if noise > 0:

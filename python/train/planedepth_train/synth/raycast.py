@@ -52,8 +52,8 @@ def project_bounds(lo: np.ndarray, hi: np.ndarray, r_sensor: np.ndarray, near: f
 
 def safe_inverse(d: np.ndarray) -> np.ndarray:
     """1/d with exact zeros nudged so the slab test never sees 0 * inf."""
-    d = np.where(np.abs(d) < 1e-12, np.float32(1e-12), d)
-    return (np.float32(1.0) / d).astype(np.float32)
+    d = np.where(np.abs(d) < 1e-12, np.float32(1e-12), d).astype(np.float32, copy=False)
+    return np.divide(np.float32(1.0), d, out=d)
 
 
 def cast_ground(d: Dirs, o: np.ndarray, road: Road) -> tuple[np.ndarray, np.ndarray]:
@@ -90,47 +90,76 @@ def cast_ground(d: Dirs, o: np.ndarray, road: Road) -> tuple[np.ndarray, np.ndar
 
 
 def cast_boxes(inv: Dirs, lo: np.ndarray, hi: np.ndarray, rects: np.ndarray, ids: np.ndarray,
-               t: np.ndarray, obj: np.ndarray, axis: np.ndarray) -> None:
+               t: np.ndarray, obj: np.ndarray, axis: np.ndarray | None, bound: np.ndarray | None = None) -> None:
     """Slab test of box k on rectangle rects[k] = (r0, r1, c0, c1); updates in place t, obj and
-    axis (the slab axis 0/1/2 through which the ray entered the box, i.e. the hit face)."""
+    axis (the slab axis 0/1/2 through which the ray entered the box, i.e. the hit face; None:
+    not wanted). t, obj and axis must be C-contiguous.
+
+    Exact and cheaper than the textbook test: for a slab the origin lies outside of, the entry
+    and exit planes are known from the side it lies on (a ray going the other way gets
+    entry > exit and misses), and a slab the origin lies inside only bounds the exit. With
+    `bound` (a lower bound of the ray parameter of any hit on box k) boxes are tested nearest
+    first and skipped when every ray of their rectangle already hit something nearer. The
+    entry axis is worked out once at the end, for the rays some box of this call won."""
     lo32, hi32 = lo.astype(np.float32), hi.astype(np.float32)
-    ix, iy, iz = inv
-    for k in range(len(ids)):
-        r0, r1, c0, c1 = rects[k]
+    kk = np.full(t.shape, -1, np.int32)  # index k of the box each ray hit in this call
+    order = range(len(ids)) if bound is None else np.argsort(bound, kind="stable").tolist()
+    outside = ((lo32 > 0) | (hi32 < 0)).tolist()
+    lol, hil, rl = lo32.tolist(), hi32.tolist(), np.asarray(rects).tolist()
+    bl = None if bound is None else np.asarray(bound, np.float32).tolist()
+    for k in order:
+        out, lk, hk = outside[k], lol[k], hil[k]
+        if not (out[0] or out[1] or out[2]):  # origin inside the box: it sees nothing of it
+            continue
+        r0, r1, c0, c1 = rl[k]
         sl = (slice(r0, r1), slice(c0, c1))
-        a = lo32[k, 0] * ix[sl]
-        b = hi32[k, 0] * ix[sl]
-        tx = np.minimum(a, b)
-        tf = np.maximum(a, b)
-        a = lo32[k, 1] * iy[sl]
-        b = hi32[k, 1] * iy[sl]
-        ty = np.minimum(a, b)
-        np.minimum(tf, np.maximum(a, b), out=tf)
-        a = lo32[k, 2] * iz[sl]
-        b = hi32[k, 2] * iz[sl]
-        tz = np.minimum(a, b)
-        np.minimum(tf, np.maximum(a, b), out=tf)
-        ax = (ty > tx).astype(np.int8)
-        tn = np.maximum(tx, ty)
-        ax[tz > tn] = 2
-        np.maximum(tn, tz, out=tn)
         ts = t[sl]
-        hit = (tn <= tf) & (tn > 0) & (tn < ts)
-        ts[hit] = tn[hit]
-        obj[sl][hit] = ids[k]
-        axis[sl][hit] = ax[hit]
+        if bl is not None and ts.max() < bl[k]:
+            continue
+        tn = tf = None
+        for a in range(3):
+            ia = inv[a][sl]
+            if out[a]:
+                near, far = (lk[a], hk[a]) if lk[a] > 0 else (hk[a], lk[a])
+                te = ia * near
+                tx = ia * far
+                tn = te if tn is None else np.maximum(tn, te, out=tn)
+            else:
+                tx = ia * lk[a]
+                np.maximum(tx, ia * hk[a], out=tx)
+            tf = tx if tf is None else np.minimum(tf, tx, out=tf)
+        hit = tn <= tf
+        hit &= tn < ts
+        np.copyto(ts, tn, where=hit)
+        np.copyto(kk[sl], k, where=hit)
+    m = np.flatnonzero(kk >= 0)
+    if m.size == 0:
+        return
+    kh = kk.ravel().take(m)
+    np.put(obj, m, ids.take(kh))
+    if axis is None:
+        return
+    ent = []
+    for a in range(3):
+        ia = inv[a].ravel().take(m)
+        e = np.ascontiguousarray(lo32[:, a]).take(kh) * ia
+        ent.append(np.minimum(e, np.ascontiguousarray(hi32[:, a]).take(kh) * ia, out=e))
+    ax = (ent[1] > ent[0]).astype(np.int8)
+    ax[ent[2] > np.maximum(ent[0], ent[1])] = 2
+    np.put(axis, m, ax)
 
 
 def cast(d: Dirs, o: np.ndarray, road: Road, lo: np.ndarray, hi: np.ndarray, box_cls: np.ndarray,
-         rects: np.ndarray, ids: np.ndarray) -> Hits:
+         rects: np.ndarray, ids: np.ndarray, bound: np.ndarray | None = None, faces: bool = True) -> Hits:
     """Nearest hit for every ray of the grid d from world origin o.
 
-    lo/hi are all boxes relative to o; rects/ids the rectangles of the boxes worth testing."""
+    lo/hi are all boxes relative to o; rects/ids the rectangles of the boxes worth testing,
+    bound an optional lower bound of the ray parameter of each one's hits (see cast_boxes);
+    faces=False leaves Hits.axis at 0 (the lidar needs no normals)."""
     t, cls = cast_ground(d, o, road)
     obj = np.full(t.shape, -1, np.int32)
     axis = np.zeros(t.shape, np.int8)
     inv = tuple(safe_inverse(c) for c in d)
-    cast_boxes(inv, lo[ids], hi[ids], rects, ids, t, obj, axis)
-    m = obj >= 0
-    cls[m] = box_cls[obj[m]]
+    cast_boxes(inv, lo[ids], hi[ids], rects, ids, t, obj, axis if faces else None, bound)
+    np.copyto(cls, box_cls.take(obj), where=obj >= 0)
     return Hits(t=t, cls=cls, obj=obj, axis=axis)

@@ -105,31 +105,47 @@ def _facade(s: Surf, sc: S.Scene, lo: np.ndarray, hi: np.ndarray) -> Albedo:
     return alb, None
 
 
+def _window_table(win: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """Per-box float32 window parameters (n, 8): the first window centre along x (for faces
+    along x) and along y (faces along y), spacing, storey height, window width,
+    height, window centre height within a storey, roof height. The grid is centred on the face."""
+    sx, fh, ww, wh, sill = (win[:, i].astype(np.float64) for i in range(5))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ox = lo[:, 0] + np.where(sx > 0, 0.5 * np.mod(hi[:, 0] - lo[:, 0], sx), 0.0) + 0.5 * sx
+        oy = lo[:, 1] + np.where(sx > 0, 0.5 * np.mod(hi[:, 1] - lo[:, 1], sx), 0.0) + 0.5 * sx
+    return np.stack([ox, oy, sx, fh, ww, wh, sill + 0.5 * wh, hi[:, 2] + 0.01], 1).astype(np.float32)
+
+
 def _windows(alb: np.ndarray, has: np.ndarray, a: np.ndarray, p, fp: np.ndarray, o: np.ndarray,
              ax: np.ndarray, win: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> None:
     """Paint a centred grid of framed dark windows onto facade pixels `has` (in place);
     win is the per-box window table (spacing, storey height, width, height, sill)."""
-    oh = o[has]
-    along_x = ax[has] != 0
-    lo0, lo1 = lo[:, 0][oh], lo[:, 1][oh]
-    span = np.where(along_x, hi[:, 0][oh] - lo0, hi[:, 1][oh] - lo1)
-    a_loc = np.where(along_x, p[0][has] - lo0, p[1][has] - lo1)
-    sx, fh, ww, wh, sill = (np.ascontiguousarray(win[:, i]).take(oh) for i in range(5))
-    a_loc -= 0.5 * np.mod(span, sx) + 0.5 * sx  # centre the grid on the face
-    zh, f = p[2][has], fp[has]
-    zc = np.mod(zh, fh) - (sill + 0.5 * wh)
-    ac = np.mod(a_loc + 0.5 * sx, sx) - 0.5 * sx
-    # only pixels near a window (frame + footprint margin) on a storey below the roof need them
+    hidx = np.flatnonzero(has)
+    oh = o.take(hidx)
+    tab = np.ascontiguousarray(_window_table(win, lo, hi)).view("V32").ravel().take(oh).view(np.float32)
+    tab = tab.reshape(-1, 8)
+    sx, fh, ww, wh, zmid, roof = (tab[:, i] for i in range(2, 8))
+    along_x = ax.take(hidx) != 0
+    ac = np.where(along_x, p[0].take(hidx) - tab[:, 0], p[1].take(hidx) - tab[:, 1])
+    ac /= sx  # window column coordinate: centres at integers
+    ac -= np.floor(ac + np.float32(0.5))
+    ac *= sx
+    zh, f = p[2].take(hidx), fp.take(hidx)
     storey = np.floor(zh / fh)
-    near = ((np.abs(ac) < 0.5 * ww + 0.1 + f) & (np.abs(zc) < 0.5 * wh + 0.1 + f)
-            & ((storey + 1) * fh <= hi[:, 2][oh] + 0.01))
-    idx = np.flatnonzero(has)[near]
-    ac, zc, f, ww, wh, zh, fh = ac[near], zc[near], f[near], ww[near], wh[near], zh[near], fh[near]
+    zc = zh - storey * fh  # height within the storey
+    zc -= zmid
+    # only pixels near a window (frame + footprint margin) on a storey below the roof need them
+    near = np.abs(ac) < np.float32(0.5) * ww + np.float32(0.1) + f
+    near &= np.abs(zc) < np.float32(0.5) * wh + np.float32(0.1) + f
+    near &= (storey + np.float32(1.0)) * fh <= roof
+    sel = np.flatnonzero(near)
+    idx = hidx.take(sel)
+    ac, zc, f, ww, wh, zh, fh, zmid = (v.take(sel) for v in (ac, zc, f, ww, wh, zh, fh, zmid))
     cov = pulse(ac, ww, f) * pulse(zc, wh, f)
-    frame = pulse(ac, ww + 0.16, f) * pulse(zc, wh + 0.16, f) - cov
-    glass = 0.1 + 0.05 * coarse_noise(a[idx], zh, 0.1) + 0.05 * np.mod(zh, fh) / fh
+    frame = pulse(ac, ww + np.float32(0.16), f) * pulse(zc, wh + np.float32(0.16), f) - cov
+    glass = 0.1 + 0.05 * coarse_noise(a.take(idx), zh, 0.1) + 0.05 * (zc + zmid) / fh
     sub = rows(alb, idx) * (1 - cov - frame)[:, None]
-    sub += (cov * glass)[:, None] * np.array([0.8, 0.9, 1.0], np.float32) + frame[:, None] * 0.85
+    sub += (cov * glass)[:, None] * np.array([0.8, 0.9, 1.0], np.float32) + frame[:, None] * np.float32(0.85)
     alb[idx] = sub
 
 
