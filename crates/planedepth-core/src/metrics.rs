@@ -237,14 +237,15 @@ pub fn evaluate_image_with(
     let (g, p) = (&mut scratch.g, &mut scratch.p);
     g.clear();
     p.clear();
-    for r in r0..r1.min(gt_h) {
-        for c in c0..c1.min(gt_w) {
+    let (r1, c1) = (r1.min(gt_h), c1.min(gt_w));
+    for (r, &ty) in yt.iter().enumerate().take(r1).skip(r0) {
+        for (c, &tx) in xt.iter().enumerate().take(c1).skip(c0) {
             let i = r * gt_w + c;
             let gv = gt[i] as f64;
             if !(gv > opts.min_depth && gv < opts.max_depth) {
                 continue;
             }
-            let inv = 1.0 / sample_bilinear(value, pred_w, xt[c], yt[r]);
+            let inv = 1.0 / sample_bilinear(value, pred_w, tx, ty);
             let d = match factor {
                 Some(f) => inv * f,
                 None => inv,
