@@ -114,7 +114,7 @@ def test_eval_matches_reference(planedepth_bin: Path, kitti, tmp_path: Path, kin
     for k, v in preds.items():
         np.save(pdir / f"{k}.npy", v)
     npz = tmp_path / "pred.npz"
-    np.savez(npz, **preds)
+    (np.savez_compressed if dtype == np.float64 else np.savez)(npz, **preds)
     o = protocol.Options(pred_kind=kind, crop=crop, median_scaling=median)
     want = protocol.evaluate(gts, {k: v.astype(np.float32) for k, v in preds.items()}, o)
     flags = ["--pred-kind", kind, "--crop", crop] + (["--median-scaling"] if median else [])
