@@ -59,33 +59,55 @@ def safe_inverse(d: np.ndarray) -> np.ndarray:
 def cast_ground(d: Dirs, o: np.ndarray, road: Road) -> tuple[np.ndarray, np.ndarray]:
     """Road (Z=0, |Y|<half), raised sidewalk/terrain (Z=kerb, |Y|>=half) and kerb faces.
 
-    Returns t (inf = no hit) and class id for every ray from world origin o."""
+    Returns t (inf = no hit) and class id for every ray from world origin o. Only the band of
+    grid rows holding a downward ray is computed (the origin is above the kerbs, so no other
+    ray can hit the ground)."""
+    dz = d[2]
+    t = np.full(dz.shape, np.inf, np.float32)
+    cls = np.zeros(dz.shape, np.uint8)
+    down = np.flatnonzero((dz < 0).any(axis=1))
+    if down.size:
+        sl = slice(int(down[0]), int(down[-1]) + 1)
+        t[sl], cls[sl] = _ground_rows(d[1][sl], dz[sl], o, road)
+    return t, cls
+
+
+def _ground_rows(dy: np.ndarray, dz: np.ndarray, o: np.ndarray, road: Road) -> tuple[np.ndarray, np.ndarray]:
+    """cast_ground on a band of rows."""
     rw, hk = np.float32(road.half_width), np.float32(road.kerb_height)
-    _, dy, dz = d
     oy, oz = np.float32(o[1]), np.float32(o[2])
     inf = np.float32(np.inf)
     with np.errstate(divide="ignore", invalid="ignore"):
-        inv_dz = np.where(dz < 0, np.float32(1.0) / dz, -inf)
-        t_road = -oz * inv_dz
-        t_road[np.abs(oy + t_road * dy) >= rw] = inf
-        t_up = (hk - oz) * inv_dz
-        y_up = oy + t_up * dy
-        t_up[np.abs(y_up) < rw] = inf
-        face = np.where(dy > 0, rw, -rw)
-        t_kerb = (face - oy) / dy
-        zk = oz + t_kerb * dz
+        inv_dz = np.divide(np.float32(1.0), dz)
+        np.copyto(inv_dz, -inf, where=dz >= 0)
+        t_road = inv_dz * -oz
+        y = t_road * dy
+        y += oy
+        np.copyto(t_road, inf, where=np.abs(y, out=y) >= rw)
+        t_up = inv_dz * (hk - oz)
+        y_up = t_up * dy
+        y_up += oy
+        np.abs(y_up, out=y_up)
+        np.copyto(t_up, inf, where=y_up < rw)
+        t = np.minimum(t_road, t_up)
         if abs(oy) < rw:
-            t_kerb[~((t_kerb > 0) & (zk >= 0) & (zk <= hk))] = inf
+            face = np.where(dy > 0, rw, -rw)
+            face -= oy
+            t_kerb = np.divide(face, dy, out=face)
+            zk = t_kerb * dz
+            zk += oz
+            ok = (zk >= 0) & (zk <= hk) & (t_kerb > 0)
+            np.copyto(t_kerb, inf, where=~ok)
+            np.minimum(t, t_kerb, out=t)
         else:
-            t_kerb[...] = inf
-    t = np.minimum(np.minimum(t_road, t_up), t_kerb)
-    t[t < 0] = inf
-    cls = np.zeros(t.shape, np.uint8)
+            t_kerb = None
+    np.copyto(t, inf, where=t < 0)
     fin = np.isfinite(t)
-    cls[fin & (t == t_road)] = ROAD
-    side = fin & (t == t_up)
-    cls[side] = np.where(np.abs(y_up[side]) < rw + road.sidewalk_width, SIDEWALK, TERRAIN)
-    cls[fin & (t == t_kerb)] = KERB
+    side = np.where(y_up < rw + np.float32(road.sidewalk_width), np.uint8(SIDEWALK), np.uint8(TERRAIN))
+    cls = np.where(t == t_road, np.uint8(ROAD), side)
+    if t_kerb is not None:
+        np.copyto(cls, np.uint8(KERB), where=t == t_kerb)
+    np.copyto(cls, np.uint8(0), where=~fin)
     return t, cls
 
 

@@ -48,7 +48,7 @@ def noise_tables(seed: int = 12345) -> tuple[np.ndarray, np.ndarray, np.ndarray]
         a = levels[-1]
         levels.append(0.25 * (a[0::2, 0::2] + a[1::2, 0::2] + a[0::2, 1::2] + a[1::2, 1::2]))
     sizes = np.array([lv.shape[0] for lv in levels], np.int64)
-    offsets = np.concatenate([[0], np.cumsum(sizes * sizes)[:-1]]).astype(np.int32)
+    offsets = np.concatenate([[0], np.cumsum(sizes * sizes)[:-1]]).astype(np.intp)
 
     def corners(lv: np.ndarray) -> list[np.ndarray]:
         right = np.roll(lv, -1, axis=1)
@@ -83,10 +83,10 @@ def _cell(x: np.ndarray, y: np.ndarray, mask, shift, off) -> tuple[np.ndarray, n
     y0 = np.floor(y)
     fx = np.subtract(x, x0, out=x)
     fy = np.subtract(y, y0, out=y)
-    iy = y0.astype(np.int32)
+    iy = y0.astype(np.intp)  # intp: take() would convert int32 indices itself
     iy &= mask
     iy <<= shift
-    ix = x0.astype(np.int32)
+    ix = x0.astype(np.intp)
     ix &= mask
     iy |= ix
     iy += off

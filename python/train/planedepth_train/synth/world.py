@@ -20,6 +20,7 @@ from .rig import T_VELO_TO_CAM, Intrinsics, cam_rotation
 
 VELO_ABOVE_CAM = float(-T_VELO_TO_CAM[1])
 _LUT = (np.clip(np.linspace(0.0, 1.0, 4096) * 1.2, 0.0, 1.0) ** (1 / 1.6) * 255.0).astype(np.float32)
+_LUT_ROUND = _LUT + np.float32(0.5)  # + 0.5: the final cast to uint8 truncates
 
 
 def ground_mask(cls: np.ndarray) -> np.ndarray:
@@ -43,22 +44,28 @@ def _gauss_table() -> np.ndarray:
     return np.random.default_rng(20240613).standard_normal(1 << 22, dtype=np.float32)
 
 
+@lru_cache(maxsize=2)
+def _scaled_gauss_table(sigma: float) -> np.ndarray:
+    return _gauss_table() * np.float32(sigma)
+
+
 def to_uint8(rgb: np.ndarray, sigma: float, rng: np.random.Generator, gain: np.ndarray | None = None) -> np.ndarray:
     """Tone-map linear RGB (times the per-channel gain) to 8 bits and add Gaussian sensor
     noise (sigma grey levels)."""
     scale = np.float32(4095.0) * (np.ones(3, np.float32) if gain is None else np.asarray(gain, np.float32))
     q = np.multiply(rgb, scale)
     np.clip(q, np.float32(0.0), np.float32(4095.0), out=q)
-    img = _LUT.take(q.astype(np.int32))
+    img = _LUT_ROUND.take(q.astype(np.intp))
     if sigma > 0:
-        table = _gauss_table()
         n = img.size
+        table = _scaled_gauss_table(float(sigma))
         if n < table.size // 2:
             start = int(rng.integers(0, table.size - n))
-            img += table[start:start + n].reshape(img.shape) * np.float32(sigma)
+            img += table[start:start + n].reshape(img.shape)
         else:
             img += rng.standard_normal(img.shape, dtype=np.float32) * np.float32(sigma)
-    return np.clip(img + 0.5, 0, 255).astype(np.uint8)
+    np.clip(img, np.float32(0.0), np.float32(255.0), out=img)
+    return img.astype(np.uint8)
 
 
 class Renderer:
