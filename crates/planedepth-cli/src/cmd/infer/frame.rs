@@ -83,7 +83,8 @@ impl FrameModel {
     /// Reads, decodes and resizes one input. Errors say what is wrong with the file (the
     /// caller adds its path).
     pub fn prepare(&self, item: &InputItem, keep_rgb: bool) -> Result<Prepared> {
-        let meta = std::fs::metadata(&item.path).context("cannot read the file (missing or unreadable)")?;
+        let meta = std::fs::metadata(&item.path)
+            .context("cannot read the file (missing or unreadable)")?;
         if meta.is_dir() {
             bail!("is a directory, not an image");
         }
