@@ -8,9 +8,11 @@ import sys
 from pathlib import Path
 
 import pytest
+import torch
 
 from planedepth_train.data import write_toy_stereo
 from planedepth_train.logging_utils import read_csv
+from planedepth_train.train import main
 
 
 def run(cmd: list[str]) -> None:
@@ -24,7 +26,8 @@ def test_two_cpu_processes_match_one(tmp_path: Path) -> None:
     args = ["-m", "planedepth_train.train", "--config", "tiny", "--data-root", str(tmp_path / "data"),
             "--train-split", str(split), "--steps", "2", "--device", "cpu",
             "width=128", "height=64", "batch_size=4", "log_every=1"]
-    run([sys.executable, *args, "--out", str(tmp_path / "one")])
+    torch.set_num_threads(1)
+    assert main([*args[2:], "--out", str(tmp_path / "one")]) == 0  # 1 process: this one
     run([sys.executable, "-m", "torch.distributed.run", "--standalone", "--nproc_per_node", "2",
          *args, "--out", str(tmp_path / "two")])
     one, two = read_csv(tmp_path / "one" / "log.csv"), read_csv(tmp_path / "two" / "log.csv")

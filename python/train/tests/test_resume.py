@@ -13,14 +13,19 @@ import torch
 from planedepth_train.checkpoint import load_checkpoint
 from planedepth_train.data import write_toy_stereo
 from planedepth_train.logging_utils import read_csv
+from planedepth_train.train import main
+
+
+def train_args(data: Path, split: Path, out: Path, *extra: str) -> list[str]:
+    args = ["--config", "tiny", "--data-root", str(data), "--train-split", str(split),
+            "--val-split", str(split), "--out", str(out), "--steps", "5", *extra]
+    if "--resume" not in extra:
+        args += ["width=128", "height=64", "batch_size=2", "ckpt_every=2", "log_every=1"]
+    return args
 
 
 def train(data: Path, split: Path, out: Path, *extra: str) -> subprocess.CompletedProcess[str]:
-    cmd = [sys.executable, "-m", "planedepth_train.train", "--config", "tiny", "--data-root", str(data),
-           "--train-split", str(split), "--val-split", str(split), "--out", str(out), "--steps", "5",
-           *extra]
-    if "--resume" not in extra:
-        cmd += ["width=128", "height=64", "batch_size=2", "ckpt_every=2", "log_every=1"]
+    cmd = [sys.executable, "-m", "planedepth_train.train", *train_args(data, split, out, *extra)]
     env = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
     return subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=300)
 
@@ -33,8 +38,8 @@ def test_resume_after_sigkill_is_exact(tmp_path: Path) -> None:
     assert load_checkpoint(tmp_path / "a" / "last.ckpt")["step"] == 2  # step 3 was lost
     resumed = train(data, split, tmp_path / "a", "--resume")
     assert resumed.returncode == 0, resumed.stderr[-2000:]
-    straight = train(data, split, tmp_path / "b")
-    assert straight.returncode == 0, straight.stderr[-2000:]
+    torch.set_num_threads(1)  # the uninterrupted reference runs in this process
+    assert main(train_args(data, split, tmp_path / "b")) == 0
     a, b = load_checkpoint(tmp_path / "a" / "last.ckpt"), load_checkpoint(tmp_path / "b" / "last.ckpt")
     assert a["step"] == b["step"] == 5 and a["epoch"] == b["epoch"] == 1  # 4 pairs, 1 per step
     for k in b["model"]:
