@@ -92,13 +92,25 @@ def _facade(s: Surf, sc: S.Scene, lo: np.ndarray, hi: np.ndarray) -> Albedo:
     z = p[2]
     alb = rows(sc.color, o) * (1.0 + 0.08 * multi_noise(a, b, fp, 0.012))[:, None]
     if sc.style[o[0]] == S.BRICK:
-        row = np.floor(z / 0.075)
-        ab = a + 0.12 * (row % 2)
-        mortar = np.maximum(stripes(z, 0.075, 0.012, fp), stripes(ab, 0.24, 0.012, fp))
-        idx = (np.floor(ab / 0.24).astype(np.int64) * 73856093) ^ (row.astype(np.int64) * 19349663)
-        jit = (((idx ^ (idx >> 13)) * 1274126177) & 0xFFFF).astype(np.float32) / 65535.0 - 0.5
-        fade = np.clip(1.0 - fp / 0.05, 0.0, 1.0)
-        alb = alb * ((1.0 + 0.25 * jit * fade) * (1 - mortar))[:, None] + (mortar * 0.72)[:, None]
+        ri = np.floor(z * np.float32(1.0 / 0.075)).astype(np.int32)  # brick course
+        ab = (ri & 1).astype(np.float32)
+        ab *= np.float32(0.12)  # every other course shifted by half a brick
+        ab += a
+        mortar = stripes(z, 0.075, 0.012, fp)
+        np.maximum(mortar, stripes(ab, 0.24, 0.012, fp), out=mortar)
+        h = np.floor(ab * np.float32(1.0 / 0.24)).astype(np.int32).view(np.uint32)
+        h *= np.uint32(73856093)
+        h ^= ri.view(np.uint32) * np.uint32(19349663)
+        h ^= h >> np.uint32(13)
+        h *= np.uint32(1274126177)
+        jit = (h & np.uint32(0xFFFF)).astype(np.float32)  # per-brick brightness jitter
+        jit *= np.float32(0.25 / 65535.0)
+        jit -= np.float32(0.125)
+        jit *= np.clip(1.0 - fp * np.float32(20.0), 0.0, 1.0)  # fades out once bricks are sub-pixel
+        jit += np.float32(1.0)
+        jit *= 1 - mortar
+        alb *= jit[:, None]
+        alb += (mortar * np.float32(0.72))[:, None]
     has = (sc.windows[:, 0].take(o) > 0) & (s.ax != 2)
     if has.any():
         _windows(alb, has, a, p, fp, o, s.ax, sc.windows, lo, hi)
@@ -166,13 +178,23 @@ def _paint(s: Surf, sc: S.Scene, lo: np.ndarray, hi: np.ndarray) -> Albedo:
     a, b = _face_coords(s, sc)
     o, p, fp = s.obj, s.p, np.maximum(s.fp, 1e-3)
     base = rows(sc.color, o) * (1.0 + 0.05 * noise(a, b, fp, 0.01))[:, None]
-    x0, x1 = lo[o, 0], hi[o, 0]
-    length = x1 - x0
+    x0, x1 = lo[:, 0], hi[:, 0]
+    centres = np.stack([0.82 * x0 + 0.18 * x1, 0.18 * x0 + 0.82 * x1], 1).astype(np.float32)
     wheel = np.zeros(o.size, np.float32)
-    for xc in (x0 + 0.18 * length, x1 - 0.18 * length):
-        r = np.hypot(p[0] - xc, p[2] - 0.33)
-        wheel = np.maximum(wheel, np.clip((0.33 - r) / fp + 0.5, 0, 1))
-    wheel *= s.ax == 1
+    side = np.flatnonzero((s.ax == 1) & (p[2] < np.float32(0.66) + fp))  # only there can wheels be
+    if side.size:
+        os_, xs, zs, fs = o.take(side), p[0].take(side), p[2].take(side) - np.float32(0.33), fp.take(side)
+        zs *= zs
+        w = None
+        for c in range(2):
+            dx = xs - centres[:, c].take(os_)
+            dx *= dx
+            dx += zs
+            r = np.sqrt(dx, out=dx)
+            cov = (np.float32(0.33) - r) / fs
+            w = cov if w is None else np.maximum(w, cov, out=w)
+        w += np.float32(0.5)
+        wheel[side] = np.clip(w, 0.0, 1.0, out=w)
     dark = np.maximum(wheel, 0.6 * np.clip((0.4 - p[2]) / fp + 0.5, 0, 1))
     return base * (1 - dark)[:, None] + (0.06 * dark)[:, None], None
 

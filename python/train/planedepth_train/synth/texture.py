@@ -155,8 +155,13 @@ def multi_noise(s: np.ndarray, t: np.ndarray, footprint: np.ndarray, texel: floa
 
 def _line_integral(x: np.ndarray, period, width) -> np.ndarray:
     """Antiderivative of the periodic indicator of lines [0, width) + k * period."""
-    k = np.floor(x / period)
-    return k * width + np.minimum(x - k * period, width)
+    k = np.floor(x * (1.0 / period) if np.isscalar(period) else x / period)
+    r = k * period
+    np.subtract(x, r, out=r)
+    np.minimum(r, width, out=r)
+    k *= width
+    k += r
+    return k
 
 
 def stripes(coord: np.ndarray, period: float | np.ndarray, width: float | np.ndarray,
@@ -165,10 +170,12 @@ def stripes(coord: np.ndarray, period: float | np.ndarray, width: float | np.nda
     seen through a pixel footprint (m): the exact mean of the line indicator over the footprint
     (difference of its antiderivative), for any footprint."""
     fp = np.maximum(footprint, np.float32(1e-4))
-    x = coord + 0.5 * width
-    hi = _line_integral(x + 0.5 * fp, period, width)
-    lo = _line_integral(x - 0.5 * fp, period, width)
-    return (hi - lo) / fp
+    half = fp * np.float32(0.5)
+    x = coord + (0.5 * width if np.isscalar(width) else np.float32(0.5) * width)
+    hi = _line_integral(x + half, period, width)
+    hi -= _line_integral(np.subtract(x, half, out=x), period, width)
+    hi /= fp
+    return hi
 
 
 def pulse(coord: np.ndarray, width: float | np.ndarray, footprint: np.ndarray) -> np.ndarray:
