@@ -92,7 +92,7 @@ class Config:
     def preset(name: str) -> "Config":
         """The `tiny` (CPU, ResNet-18, no DenseASPP) or `paper` (ResNet-50-A) preset."""
         if name == "paper":
-            return Config(name="paper")
+            return Config(name="paper", num_workers=4)  # GPU machines: decode + resize in workers
         if name == "tiny":
             return Config(
                 name="tiny",
