@@ -115,19 +115,17 @@ def cast_boxes(inv: Dirs, lo: np.ndarray, hi: np.ndarray, rects: np.ndarray, ids
                t: np.ndarray, obj: np.ndarray, axis: np.ndarray | None, bound: np.ndarray | None = None) -> None:
     """Slab test of box k on rectangle rects[k] = (r0, r1, c0, c1); updates in place t, obj and
     axis (the slab axis 0/1/2 through which the ray entered the box, i.e. the hit face; None:
-    not wanted). t, obj and axis must be C-contiguous.
+    not wanted).
 
     Exact and cheaper than the textbook test: for a slab the origin lies outside of, the entry
     and exit planes are known from the side it lies on (a ray going the other way gets
     entry > exit and misses), and a slab the origin lies inside only bounds the exit. With
     `bound` (a lower bound of the ray parameter of any hit on box k) boxes are tested nearest
-    first and skipped when every ray of their rectangle already hit something nearer. The
-    entry axis is worked out once at the end, for the rays some box of this call won."""
+    first and skipped when every ray of their rectangle already hit something nearer."""
     lo32, hi32 = lo.astype(np.float32), hi.astype(np.float32)
-    kk = np.full(t.shape, -1, np.int32)  # index k of the box each ray hit in this call
     order = range(len(ids)) if bound is None else np.argsort(bound, kind="stable").tolist()
     outside = ((lo32 > 0) | (hi32 < 0)).tolist()
-    lol, hil, rl = lo32.tolist(), hi32.tolist(), np.asarray(rects).tolist()
+    lol, hil, rl, idl = lo32.tolist(), hi32.tolist(), np.asarray(rects).tolist(), np.asarray(ids).tolist()
     bl = None if bound is None else np.asarray(bound, np.float32).tolist()
     for k in order:
         out, lk, hk = outside[k], lol[k], hil[k]
@@ -139,36 +137,29 @@ def cast_boxes(inv: Dirs, lo: np.ndarray, hi: np.ndarray, rects: np.ndarray, ids
         if bl is not None and ts.max() < bl[k]:
             continue
         tn = tf = None
+        ax: np.ndarray | int = 0
         for a in range(3):
             ia = inv[a][sl]
             if out[a]:
                 near, far = (lk[a], hk[a]) if lk[a] > 0 else (hk[a], lk[a])
                 te = ia * near
                 tx = ia * far
-                tn = te if tn is None else np.maximum(tn, te, out=tn)
-            else:
+                if tn is None:
+                    tn, ax = te, a
+                else:
+                    if axis is not None:  # entry axis: the last strictly later entry plane
+                        ax = np.where(te > tn, np.int8(a), np.int8(ax) if isinstance(ax, int) else ax)
+                    np.maximum(tn, te, out=tn)
+            else:  # only slabs the origin is outside of can be the entry face
                 tx = ia * lk[a]
                 np.maximum(tx, ia * hk[a], out=tx)
             tf = tx if tf is None else np.minimum(tf, tx, out=tf)
         hit = tn <= tf
         hit &= tn < ts
         np.copyto(ts, tn, where=hit)
-        np.copyto(kk[sl], k, where=hit)
-    m = np.flatnonzero(kk >= 0)
-    if m.size == 0:
-        return
-    kh = kk.ravel().take(m)
-    np.put(obj, m, ids.take(kh))
-    if axis is None:
-        return
-    ent = []
-    for a in range(3):
-        ia = inv[a].ravel().take(m)
-        e = np.ascontiguousarray(lo32[:, a]).take(kh) * ia
-        ent.append(np.minimum(e, np.ascontiguousarray(hi32[:, a]).take(kh) * ia, out=e))
-    ax = (ent[1] > ent[0]).astype(np.int8)
-    ax[ent[2] > np.maximum(ent[0], ent[1])] = 2
-    np.put(axis, m, ax)
+        np.copyto(obj[sl], idl[k], where=hit)
+        if axis is not None:
+            np.copyto(axis[sl], ax, where=hit)
 
 
 def cast(d: Dirs, o: np.ndarray, road: Road, lo: np.ndarray, hi: np.ndarray, box_cls: np.ndarray,

@@ -1,0 +1,147 @@
+"""Benchmark: the synthetic KITTI-layout world generator (`python -m planedepth_train.synth`).
+
+    .venv/bin/python bench/synth/run.py [--frames 200] [--workers 2] [--width 1242 --height 375]
+                                        [--lidar all] [--inproc 6]
+
+Two measurements, both at the given resolution with default scene options:
+
+- `generate`: the real command path (process pool, all files written) on `--frames` frames
+  (2 drives) into a temporary folder; wall time and CPU time (user + sys of this process and
+  of the reaped workers).
+- `in-process`: `Renderer.write` on `--inproc` frames in this process, timed with
+  time.process_time(), plus where that CPU time goes (render of both views, lidar, tone
+  mapping, PNG encoding).
+
+The machine may be shared, so CPU-seconds per frame is the number to compare; the projection
+for 2,000 frames on two idle cores is 2,000 x CPU-s/frame / 2. The load average is recorded.
+Prints a table and writes bench/out/synth.json.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import resource
+import shutil
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[2]
+OUT = REPO / "bench" / "out" / "synth.json"
+
+
+def cpu_now() -> float:
+    """User + system CPU seconds of this process and of its reaped children."""
+    s, c = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return s.ru_utime + s.ru_stime + c.ru_utime + c.ru_stime
+
+
+def run_generate(args: argparse.Namespace, root: Path) -> dict:
+    """Time the generator's own command path (pool of workers, all files written)."""
+    from planedepth_train.synth import SynthConfig, generate
+
+    per_drive = max(3, args.frames // 2)
+    cfg = SynthConfig(out=root / "gen", drives=2, frames=per_drive, width=args.width, height=args.height,
+                      lidar=args.lidar, workers=args.workers)
+    load0 = os.getloadavg()
+    c0, w0 = cpu_now(), time.perf_counter()
+    generate(cfg, progress=False)
+    wall, cpu = time.perf_counter() - w0, cpu_now() - c0
+    n = cfg.drives * cfg.frames
+    size = sum(f.stat().st_size for f in (root / "gen").rglob("*") if f.is_file())
+    return {"run": f"generate, {args.workers} workers", "frames": n, "wall_s": wall, "cpu_s": cpu,
+            "frames_per_s": n / wall, "cpu_s_per_frame": cpu / n, "mb_per_frame": size / n / 1e6,
+            "load_before": load0, "load_after": os.getloadavg()}
+
+
+def run_inproc(args: argparse.Namespace, root: Path) -> dict:
+    """Time Renderer.write in this process and split its CPU time into stages."""
+    from planedepth_train.synth import SynthConfig, Renderer
+    from planedepth_train.synth import kitti_writer, world
+
+    cfg = SynthConfig(out=root / "inproc", drives=5, frames=max(3, args.inproc + 2), width=args.width,
+                      height=args.height, lidar=args.lidar)
+    stages: dict[str, float] = {}
+
+    def timed(mod, name: str, label: str) -> None:
+        f = getattr(mod, name, None)
+        if f is None:  # an older generator without this stage function
+            return
+
+        def g(*a, **k):
+            t0 = time.process_time()
+            try:
+                return f(*a, **k)
+            finally:
+                stages[label] = stages.get(label, 0.0) + time.process_time() - t0
+
+        setattr(mod, name, g)
+
+    timed(world, "render_view", "ray cast + shade (2 views)")
+    timed(world, "scan", "lidar")
+    timed(world, "to_uint8", "tone map + noise")
+    timed(kitti_writer, "encode_png", "PNG encoding (8 files)")
+    r = Renderer(cfg)
+    r.write(1, 0)  # warm-up: scene, noise tables
+    stages.clear()
+    load0 = os.getloadavg()
+    c0, w0 = time.process_time(), time.perf_counter()
+    for i in range(args.inproc):
+        r.write(1 + i % 4, 1 + i)
+    cpu, wall = time.process_time() - c0, time.perf_counter() - w0
+    n = args.inproc
+    stages["other (scene, depth/mask arrays, file writes)"] = cpu - sum(stages.values())
+    return {"run": "in-process", "frames": n, "wall_s": wall, "cpu_s": cpu, "frames_per_s": n / wall,
+            "cpu_s_per_frame": cpu / n, "stages_cpu_s_per_frame": {k: v / n for k, v in stages.items()},
+            "load_before": load0, "load_after": os.getloadavg()}
+
+
+def main(argv: list[str] | None = None) -> int:
+    """CLI entry point."""
+    p = argparse.ArgumentParser(prog="bench/synth/run.py", description=__doc__.split("\n")[0])
+    p.add_argument("--frames", type=int, default=200, help="frames for the generate run (2 drives)")
+    p.add_argument("--workers", type=int, default=2, help="worker processes of the generate run")
+    p.add_argument("--width", type=int, default=1242)
+    p.add_argument("--height", type=int, default=375)
+    p.add_argument("--lidar", default="all", choices=["all", "test", "none"])
+    p.add_argument("--inproc", type=int, default=6, help="frames of the in-process run (0 = skip)")
+    p.add_argument("--json", type=Path, default=OUT, help="where to write the results")
+    a = p.parse_args(argv)
+    if a.frames < 6 or a.workers < 1 or a.inproc < 0:
+        p.error("need --frames >= 6, --workers >= 1, --inproc >= 0")
+    root = Path(tempfile.mkdtemp(prefix="synth_bench_"))
+    try:
+        rows = [run_generate(a, root)]
+        if a.inproc:
+            rows.append(run_inproc(a, root))
+    finally:
+        shutil.rmtree(root, ignore_errors=True)
+    print(f"synth generator, {a.width}x{a.height}, --lidar {a.lidar}, {os.cpu_count()} CPUs")
+    print(f"{'run':24s} {'frames':>6s} {'wall s':>7s} {'CPU s':>7s} {'frames/s':>8s} {'CPU s/fr':>8s} "
+          f"{'2000 fr, 2 idle cores':>22s} {'2000 fr at this wall rate':>26s} {'load (1 min)':>13s}")
+    for r in rows:
+        proj = 2000 * r["cpu_s_per_frame"] / 2
+        r["projected_2000_frames_2_idle_cores_s"] = proj
+        r["projected_2000_frames_at_measured_wall_rate_s"] = 2000 / r["frames_per_s"]
+        print(f"{r['run']:24s} {r['frames']:6d} {r['wall_s']:7.1f} {r['cpu_s']:7.1f} {r['frames_per_s']:8.2f} "
+              f"{r['cpu_s_per_frame']:8.3f} {proj / 60:18.1f} min {2000 / r['frames_per_s'] / 60:22.1f} min "
+              f"{r['load_before'][0]:5.1f}->{r['load_after'][0]:4.1f}")
+    if a.inproc:
+        print("in-process CPU per frame by stage:")
+        for k, v in rows[1]["stages_cpu_s_per_frame"].items():
+            print(f"  {k:48s} {v * 1000:7.1f} ms")
+    out = {"width": a.width, "height": a.height, "lidar": a.lidar, "cpus": os.cpu_count(),
+           "python": sys.version.split()[0], "machine": platform.machine(), "runs": rows,
+           "time": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
+    a.json.parent.mkdir(parents=True, exist_ok=True)
+    a.json.write_text(json.dumps(out, indent=1))
+    print(f"wrote {a.json}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
