@@ -12,6 +12,9 @@ use planedepth_core::npy::{decode_f32, decode_f32_into, NpyArray};
 /// Largest `.npy` entry read from an `.npz` (guards against zip bombs).
 const MAX_ENTRY_BYTES: u64 = 1 << 31;
 
+/// Most bytes reserved ahead of decompressing an `.npz` entry.
+const RESERVE_LIMIT: u64 = 64 << 20;
+
 /// True if `path` names an `.npz` archive (by extension).
 pub fn is_npz(path: &Path) -> bool {
     path.extension()
@@ -150,7 +153,9 @@ fn read_npz_entry<R: Read + std::io::Seek>(
         .by_name(&format!("{name}.npy"))
         .with_context(|| format!("{what}: no such entry"))?;
     bytes.clear();
-    bytes.reserve(entry.size().min(MAX_ENTRY_BYTES) as usize);
+    // The declared size comes from the archive and may be a lie (found by fuzzing: a
+    // 100-byte file declaring 2 GiB), so only a modest amount is reserved up front.
+    bytes.reserve(entry.size().min(RESERVE_LIMIT) as usize);
     entry
         .take(MAX_ENTRY_BYTES + 1)
         .read_to_end(bytes)

@@ -197,3 +197,15 @@ fn corrupt_npy_and_npz_are_errors() {
     fs::write(&npz, b"PK not a zip").unwrap();
     assert_fails_without_output(eval(&gt, &npz), d.path(), "not a valid .npz");
 }
+
+/// Fuzzing regression: a 440-byte archive whose entries declare 2 GiB used to make the
+/// reader reserve 2 GiB up front (libFuzzer out-of-memory). It must now fail or succeed
+/// cheaply, like any other archive.
+#[test]
+fn npz_with_lying_entry_size_is_cheap() {
+    let bytes = include_bytes!("../../../tests/fixtures/fuzz/npz_declared_size_2gib.npz");
+    let r = planedepth_cli::arrays::decode_npz(bytes, "fuzz.npz");
+    if let Err(e) = r {
+        assert!(format!("{e:#}").starts_with("fuzz.npz"), "{e:#}");
+    }
+}
