@@ -133,16 +133,19 @@ def _windows(alb: np.ndarray, has: np.ndarray, a: np.ndarray, p, fp: np.ndarray,
     """Paint a centred grid of framed dark windows onto facade pixels `has` (in place);
     win is the per-box window table (spacing, storey height, width, height, sill)."""
     hidx = np.flatnonzero(has)
-    oh = o.take(hidx)
-    tab = np.ascontiguousarray(_window_table(win, lo, hi)).view("V32").ravel().take(oh).view(np.float32)
+    every = hidx.size == has.size
+
+    def pick(v: np.ndarray) -> np.ndarray:
+        return v if every else v.take(hidx)
+
+    tab = np.ascontiguousarray(_window_table(win, lo, hi)).view("V32").ravel().take(pick(o)).view(np.float32)
     tab = tab.reshape(-1, 8)
     sx, fh, ww, wh, zmid, roof = (tab[:, i] for i in range(2, 8))
-    along_x = ax.take(hidx) != 0
-    ac = np.where(along_x, p[0].take(hidx) - tab[:, 0], p[1].take(hidx) - tab[:, 1])
+    ac = np.where(pick(ax) != 0, pick(p[0]) - tab[:, 0], pick(p[1]) - tab[:, 1])
     ac /= sx  # window column coordinate: centres at integers
     ac -= np.floor(ac + np.float32(0.5))
     ac *= sx
-    zh, f = p[2].take(hidx), fp.take(hidx)
+    zh, f = pick(p[2]), pick(fp)
     storey = np.floor(zh / fh)
     zc = zh - storey * fh  # height within the storey
     zc -= zmid

@@ -34,8 +34,10 @@ def ground_mask(cls: np.ndarray) -> np.ndarray:
 
 def depth_png(depth: np.ndarray) -> np.ndarray:
     """KITTI improved-GT encoding: uint16 round(Z * 256), 0 = none (sky, or beyond 255.99 m)."""
-    v = np.round(depth.astype(np.float64) * 256.0)
-    return np.where((v > 0) & (v <= 65535), v, 0).astype(np.uint16)
+    v = np.multiply(depth, np.float32(256.0), dtype=np.float32)  # exact: a power of two
+    np.rint(v, out=v)
+    np.copyto(v, np.float32(0.0), where=~(v <= 65535))  # beyond 255.99 m (and inf / nan): none
+    return v.astype(np.uint16)
 
 
 @lru_cache(maxsize=1)
