@@ -1,7 +1,7 @@
 """Benchmark: the synthetic KITTI-layout world generator (`python -m planedepth_train.synth`).
 
     .venv/bin/python bench/synth/run.py [--frames 200] [--workers 2] [--width 1242 --height 375]
-                                        [--lidar all] [--inproc 6]
+                                        [--lidar all] [--png-level 1] [--inproc 6]
 
 Two measurements, both at the given resolution with default scene options:
 
@@ -46,7 +46,7 @@ def run_generate(args: argparse.Namespace, root: Path) -> dict:
 
     per_drive = max(3, args.frames // 2)
     cfg = SynthConfig(out=root / "gen", drives=2, frames=per_drive, width=args.width, height=args.height,
-                      lidar=args.lidar, workers=args.workers)
+                      lidar=args.lidar, workers=args.workers, png_level=args.png_level)
     load0 = os.getloadavg()
     c0, w0 = cpu_now(), time.perf_counter()
     generate(cfg, progress=False)
@@ -64,7 +64,7 @@ def run_inproc(args: argparse.Namespace, root: Path) -> dict:
     from planedepth_train.synth import kitti_writer, world
 
     cfg = SynthConfig(out=root / "inproc", drives=5, frames=max(3, args.inproc + 2), width=args.width,
-                      height=args.height, lidar=args.lidar)
+                      height=args.height, lidar=args.lidar, png_level=args.png_level)
     stages: dict[str, float] = {}
 
     def timed(mod, name: str, label: str) -> None:
@@ -108,6 +108,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--width", type=int, default=1242)
     p.add_argument("--height", type=int, default=375)
     p.add_argument("--lidar", default="all", choices=["all", "test", "none"])
+    p.add_argument("--png-level", type=int, default=1, help="generator --png-level (0 = store, fastest)")
     p.add_argument("--inproc", type=int, default=6, help="frames of the in-process run (0 = skip)")
     p.add_argument("--json", type=Path, default=OUT, help="where to write the results")
     a = p.parse_args(argv)
@@ -120,7 +121,8 @@ def main(argv: list[str] | None = None) -> int:
             rows.append(run_inproc(a, root))
     finally:
         shutil.rmtree(root, ignore_errors=True)
-    print(f"synth generator, {a.width}x{a.height}, --lidar {a.lidar}, {os.cpu_count()} CPUs")
+    print(f"synth generator, {a.width}x{a.height}, --lidar {a.lidar}, --png-level {a.png_level}, "
+          f"{os.cpu_count()} CPUs")
     print(f"{'run':24s} {'frames':>6s} {'wall s':>7s} {'CPU s':>7s} {'frames/s':>8s} {'CPU s/fr':>8s} "
           f"{'2000 fr, 2 idle cores':>22s} {'2000 fr at this wall rate':>26s} {'load (1 min)':>13s}")
     for r in rows:
@@ -134,7 +136,7 @@ def main(argv: list[str] | None = None) -> int:
         print("in-process CPU per frame by stage:")
         for k, v in rows[1]["stages_cpu_s_per_frame"].items():
             print(f"  {k:48s} {v * 1000:7.1f} ms")
-    out = {"width": a.width, "height": a.height, "lidar": a.lidar, "cpus": os.cpu_count(),
+    out = {"width": a.width, "height": a.height, "lidar": a.lidar, "png_level": a.png_level, "cpus": os.cpu_count(),
            "python": sys.version.split()[0], "machine": platform.machine(), "runs": rows,
            "time": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
     a.json.parent.mkdir(parents=True, exist_ok=True)
