@@ -6,7 +6,7 @@ the same job (bench/infer/torch_infer.py) on the same model, images and thread c
 For each config a randomly initialised network is exported at 640x192 (speed does not depend on
 the weights). Prints a table (images/s of both, the ratio, the share of the Rust pipeline's wall
 time spent outside the network, and the max relative depth difference between the two) and
-writes bench/out/infer/results.json.
+writes bench/out/infer/results.json (the latest row per config is kept).
 """
 
 from __future__ import annotations
@@ -56,6 +56,7 @@ def main() -> None:
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--batch", type=int, default=4)
     ap.add_argument("--configs", default="tiny,paper")
+    ap.add_argument("--repeat", type=int, default=1, help="interleaved runs per side; the best counts")
     ap.add_argument("--binary", default=str(REPO / "target" / "release" / "planedepth"))
     args = ap.parse_args()
     py = sys.executable
@@ -68,24 +69,28 @@ def main() -> None:
         if not model.exists():
             run([py, "-m", "planedepth_train.export", "--random-init", cfg, "--seed", "0", "--out", str(model)], env)
         rust_out, torch_out = OUT / f"rust-{cfg}", OUT / f"torch-{cfg}"
-        wall, _, err = run([args.binary, "infer", str(inputs), "--out", str(rust_out), "--model", str(model),
-                            "--outputs", "depth-npy", "--batch", str(args.batch), "--threads", str(args.threads),
-                            "--overwrite"], env)
-        m = re.search(r"done (\d+),.*: ([0-9.]+) images/s \(network ([0-9.]+)% of the pipeline time\)", err)
-        if not m or int(m.group(1)) != args.images:
-            sys.exit(f"unexpected planedepth output:\n{err}")
-        rust_ips, net_share = float(m.group(2)), float(m.group(3)) / 100
-        _, out, _ = run([py, str(REPO / "bench" / "infer" / "torch_infer.py"), "--random-init", cfg, "--seed", "0",
-                         "--inputs", str(inputs), "--out", str(torch_out), "--batch", str(args.batch),
-                         "--threads", str(args.threads)], env)
-        t = json.loads(out.strip().splitlines()[-1])
-        torch_ips = t["images"] / t["wall_s"]
+        rust_ips, torch_ips, net_share, wall, t = 0.0, 0.0, 0.0, 0.0, {}
+        for _ in range(args.repeat):  # interleaved; the best run of each side counts
+            w_s, _, err = run([args.binary, "infer", str(inputs), "--out", str(rust_out), "--model", str(model),
+                               "--outputs", "depth-npy", "--batch", str(args.batch), "--threads", str(args.threads),
+                               "--overwrite"], env)
+            m = re.search(r"done (\d+),.*: ([0-9.]+) images/s \(network ([0-9.]+)% of the pipeline time\)", err)
+            if not m or int(m.group(1)) != args.images:
+                sys.exit(f"unexpected planedepth output:\n{err}")
+            if float(m.group(2)) > rust_ips:
+                rust_ips, net_share, wall = float(m.group(2)), float(m.group(3)) / 100, w_s
+            _, out, _ = run([py, str(REPO / "bench" / "infer" / "torch_infer.py"), "--random-init", cfg, "--seed", "0",
+                             "--inputs", str(inputs), "--out", str(torch_out), "--batch", str(args.batch),
+                             "--threads", str(args.threads)], env)
+            tt = json.loads(out.strip().splitlines()[-1])
+            if tt["images"] / tt["wall_s"] > torch_ips:
+                torch_ips, t = tt["images"] / tt["wall_s"], tt
         rel = 0.0
         for f in sorted(rust_out.glob("*_depth.npy")):
             a, b = np.load(f), np.load(torch_out / f.name)
             rel = max(rel, float(np.max(np.abs(a - b) / b)))
         rows.append({
-            "config": cfg, "images": args.images, "threads": args.threads, "batch": args.batch,
+            "config": cfg, "images": args.images, "threads": args.threads, "batch": args.batch, "repeat": args.repeat,
             "rust_images_per_s": rust_ips, "torch_images_per_s": torch_ips, "ratio": rust_ips / torch_ips,
             "rust_share_outside_network": 1 - net_share, "rust_process_wall_s": wall,
             "torch_forward_share": t["net_s"] / t["wall_s"], "max_rel_depth_diff": rel,
@@ -94,8 +99,15 @@ def main() -> None:
     for r in rows:
         print(f"{r['config']:8} {r['rust_images_per_s']:10.2f} {r['torch_images_per_s']:11.2f} {r['ratio']:6.2f} "
               f"{100 * r['rust_share_outside_network']:15.1f}% {r['max_rel_depth_diff']:12.2e}")
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else None
+    for r in rows:
+        r["load_average_1min_at_end"] = load
+    path = OUT / "results.json"
+    kept = json.loads(path.read_text()).get("rows", []) if path.exists() else []
+    rows = [r for r in kept if r["config"] not in {x["config"] for x in rows}] + rows  # latest per config
     result = {"machine": platform.processor() or platform.machine(), "cpus": os.cpu_count(), "rows": rows}
-    (OUT / "results.json").write_text(json.dumps(result, indent=1) + "\n")
+    print(f"load average (1 min) at the end: {load}")
+    path.write_text(json.dumps(result, indent=1) + "\n")
     print(f"wrote {OUT / 'results.json'}")
 
 
