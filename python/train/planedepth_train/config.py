@@ -68,6 +68,12 @@ class Config:
     lambda_smooth: float = 0.04
     smooth_gamma: float = 2.0
     smooth_border: float = 0.2
+    # --- monocular / MS training (mono.py, docs/monocular.md) ---
+    mode: str = "stereo"  # "stereo" | "mono" | "ms"
+    mono_scale: str = "pose_prior"  # pure mono: "pose_prior" (known |t|) | "ground" (ground planes only)
+    automask: bool = True  # monodepth2 auto-mask of static pixels
+    pose_npe: bool = True  # NPE of the crop grid at the pose decoder input
+    lambda_mono: float = 1.0
     # --- schedule ---
     stage: int = 1
     batch_size: int = 8  # global batch, mirrored half included
@@ -160,6 +166,8 @@ class Config:
             raise ConfigError(f"batch_size must be >= 1 (even with flip_right), got {self.batch_size}")
         if not 0 < self.scale_min <= self.scale_max:
             raise ConfigError("need 0 < scale_min <= scale_max")
+        if self.mode not in ("stereo", "mono", "ms") or self.mono_scale not in ("pose_prior", "ground"):
+            raise ConfigError(f"mode must be stereo/mono/ms and mono_scale pose_prior/ground, got {self.mode!r}/{self.mono_scale!r}")
         return self
 
     # --------------------------------------------------------- (de)serialise

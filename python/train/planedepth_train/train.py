@@ -40,6 +40,9 @@ from .models import build_model
 from .planes import plane_maps
 from .plots import plot_curves
 from .rectify import full_grid
+from .mono import mono_objective, scale_report
+from .models.pose import build_pose_net
+from .sequence_data import SequenceDataset, append_mirrored_sequence
 
 log = logging.getLogger("planedepth_train")
 
@@ -67,6 +70,8 @@ def parse_args(argv: list[str] | None) -> tuple[argparse.Namespace, list[str]]:
     p.add_argument("--photometric", choices=["mll", "l1"], default=None)
     p.add_argument("--planes", choices=["orthogonal", "vertical-only"], default=None)
     p.add_argument("--device", default="auto", help="auto | cpu | cuda")
+    p.add_argument("--mode", choices=["stereo", "mono", "ms"], default=None,
+                   help="stereo (default) | mono | ms: temporal neighbours (docs/monocular.md)")
     p.add_argument("overrides", nargs="*", help="key=value config overrides")
     return p.parse_intermixed_args(argv), []
 
@@ -75,7 +80,8 @@ def build_config(args: argparse.Namespace) -> Config:
     cfg = Config.preset(args.config).with_stage(args.stage)
     cfg = cfg.override(args.overrides)
     flags = {"init_from": args.init_from, "pretrained": args.pretrained, "vgg_weights": args.vgg_weights,
-             "photometric": args.photometric, "planes": args.planes, "steps": args.steps, "epochs": args.epochs}
+             "photometric": args.photometric, "planes": args.planes, "steps": args.steps, "epochs": args.epochs,
+             "mode": getattr(args, "mode", None)}
     cfg = cfg.override(f"{k}={v}" for k, v in flags.items() if v is not None)
     if args.epochs is not None:
         cfg.steps = 0
@@ -161,16 +167,20 @@ def run(args: argparse.Namespace) -> int:
     else:
         cfg = build_config(args)
     seed_all(cfg.seed + env.rank)
-    dataset = StereoDataset(args.data_root, args.train_split, cfg)
+    dataset = StereoDataset(args.data_root, args.train_split, cfg) if cfg.mode == "stereo" else \
+        SequenceDataset(args.data_root, args.train_split, cfg, need_poses=cfg.mode == "mono" and cfg.mono_scale == "pose_prior")
     if args.val_split is not None and not read_split(args.val_split, allow_empty=True):
         log.info("validation split %s is empty: no validation", args.val_split)
         args.val_split = None
     loader_batch = cfg.batch_size // 2 if cfg.flip_right else cfg.batch_size
     model = build_model(cfg)
-    opt, sched = setup_optim(model, cfg)
+    pose_net = build_pose_net(cfg.num_ep, cfg.pose_npe) if cfg.mode != "stereo" else None
+    opt, sched = setup_optim(model if pose_net is None else torch.nn.ModuleList([model, pose_net]), cfg)
     start_step, epoch, best = 0, 0, float("inf")
     if resume_state is not None:
         model.load_state_dict(resume_state["model"])
+        if pose_net is not None:
+            pose_net.load_state_dict(resume_state["pose_net"])
         opt.load_state_dict(resume_state["optimizer"])
         sched.load_state_dict(resume_state["scheduler"])
         start_step, epoch = int(resume_state["step"]), int(resume_state["epoch"])
@@ -180,6 +190,7 @@ def run(args: argparse.Namespace) -> int:
     elif cfg.init_from:
         init_weights_from(model, opt, cfg, cfg.init_from)
     model = wrap_model(model, env)
+    pose_net = wrap_model(pose_net, env) if pose_net is not None else None
     perceptual = build_perceptual(cfg)
     if perceptual is not None:
         perceptual = perceptual.to(env.device)
@@ -193,13 +204,14 @@ def run(args: argparse.Namespace) -> int:
         log.info("config %s stage %d: %d planes, %dx%d, global batch %d on %d process(es) [%s], steps %d..%d",
                  cfg.name, cfg.stage, cfg.n_planes, cfg.width, cfg.height, cfg.batch_size, env.world,
                  env.device, start_step, total)
+        log.info("mode %s; %s", cfg.mode, scale_report(cfg))
     csv = CsvLog(out, start_step if resume_state is not None else None) if env.is_main else None
 
     def checkpoint(step: int) -> None:
         rngs = gather_objects(rng_state(), env)
         if env.is_main:
             save_checkpoint(ckpt, model, cfg, step=step, epoch=epoch, optimizer=opt, scheduler=sched,
-                            rng=rngs, extra={"best": best})
+                            rng=rngs, extra={"best": best, **({"pose_net": unwrap(pose_net).state_dict()} if pose_net is not None else {})})
             plot_curves(out)
 
     step, t0 = start_step, time.time()
@@ -208,8 +220,11 @@ def run(args: argparse.Namespace) -> int:
     for batch in bar:
         batch = {k: v.to(env.device, non_blocking=True) for k, v in batch.items()}
         if cfg.flip_right:
-            batch = append_mirrored(batch)
-        outp = stereo_objective(model, batch, cfg, perceptual)
+            batch = append_mirrored(batch) if pose_net is None else append_mirrored_sequence(batch)
+        if pose_net is None:
+            outp = stereo_objective(model, batch, cfg, perceptual)
+        else:
+            outp = mono_objective(model, pose_net, batch, cfg, perceptual)
         opt.zero_grad(set_to_none=True)
         outp.total.backward()
         opt.step()
