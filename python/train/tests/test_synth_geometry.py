@@ -2,13 +2,19 @@
 
 from __future__ import annotations
 
+import io
+
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from planedepth_train.synth.raycast import cast_boxes, project_bounds, safe_inverse
 from planedepth_train.synth.rig import rot_x, rot_y, rot_z
-from planedepth_train.synth.texture import noise, pulse, stripes
+from PIL import Image
+
+from planedepth_train.synth.kitti_writer import encode_png
+from planedepth_train.synth.texture import _tile, noise, pulse, stripes
 
 
 def test_slab_hits_a_wall_at_the_analytic_distance():
@@ -80,3 +86,78 @@ def test_noise_is_filtered_towards_zero_far_away():
     # the same surface point gives the same value (left/right views agree)
     np.testing.assert_array_equal(noise(s, t, np.full(s.shape, 0.02), 0.01),
                                   noise(s.copy(), t.copy(), np.full(s.shape, 0.02), 0.01))
+
+
+def _textbook_slab(d: tuple, lo: np.ndarray, hi: np.ndarray):
+    """Reference: nearest hit of every ray (origin 0) over all boxes by the plain slab test."""
+    t = np.full(d[0].shape, np.inf)
+    obj = np.full(d[0].shape, -1)
+    axis = np.zeros(d[0].shape, int)
+    for k in range(len(lo)):
+        with np.errstate(divide="ignore", invalid="ignore"):
+            a = [lo[k, c] / d[c].astype(np.float64) for c in range(3)]
+            b = [hi[k, c] / d[c].astype(np.float64) for c in range(3)]
+        te = np.stack([np.minimum(x, y) for x, y in zip(a, b)])
+        tx = np.stack([np.maximum(x, y) for x, y in zip(a, b)])
+        tn, tf = te.max(0), tx.min(0)
+        hit = (tn <= tf) & (tn > 0) & (tn < t)
+        t[hit], obj[hit], axis[hit] = tn[hit], k, te.argmax(0)[hit]
+    return t, obj, axis
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.integers(0, 10_000))
+def test_specialised_slab_test_with_culling_matches_the_textbook_test(seed):
+    rng = np.random.default_rng(seed)
+    n = 12
+    lo = rng.uniform(-15, 15, (n, 3))
+    hi = lo + rng.uniform(0.2, 6, (n, 3))
+    lo[0], hi[0] = [-1.0, -1.0, -1.0], [1.0, 1.0, 1.0]  # the origin inside a box: it sees nothing of it
+    d = tuple(rng.uniform(-1, 1, (9, 13)).astype(np.float32) for _ in range(3))
+    inv = tuple(safe_inverse(c) for c in d)
+    ref_t, ref_obj, ref_axis = _textbook_slab(tuple(1.0 / c for c in inv), lo, hi)
+    nearest = np.linalg.norm(np.clip(0.0, lo, hi), axis=1) / np.sqrt(3.0)  # |d| <= sqrt(3)
+    rects = np.tile([0, 9, 0, 13], (n, 1))
+    for bound in (None, nearest):
+        t = np.full((9, 13), np.inf, np.float32)
+        obj = np.full((9, 13), -1, np.int32)
+        axis = np.zeros((9, 13), np.int8)
+        cast_boxes(inv, lo, hi, rects, np.arange(n), t, obj, axis, bound)
+        np.testing.assert_allclose(t, ref_t, rtol=1e-5)
+        hit = np.isfinite(ref_t)
+        assert (obj == ref_obj).mean() > 0.99 and (axis[hit] == ref_axis[hit]).mean() > 0.99  # float32 ties
+        assert not (obj == 0).any()
+
+
+def test_trilinear_noise_is_the_exact_mip_level_at_power_of_two_footprints():
+    # at footprint = texel * 2^l the lookup must be plain periodic bilinear on mip level l
+    tile = _tile(12345)
+    rng = np.random.default_rng(1)
+    s, t = rng.uniform(-30, 30, 3000), rng.uniform(-30, 30, 3000)
+    for lvl in (0, 2, 5):
+        m = tile.reshape(1024 >> lvl, 1 << lvl, 1024 >> lvl, 1 << lvl).mean(axis=(1, 3))
+        x, y = s / 0.01 / 2**lvl - 0.5, t / 0.01 / 2**lvl - 0.5
+        x0, y0 = np.floor(x).astype(int), np.floor(y).astype(int)
+        fx, fy = x - x0, y - y0
+        n = m.shape[0]
+
+        def at(i, j):
+            return m[j % n, i % n]
+
+        ref = ((1 - fy) * ((1 - fx) * at(x0, y0) + fx * at(x0 + 1, y0))
+               + fy * ((1 - fx) * at(x0, y0 + 1) + fx * at(x0 + 1, y0 + 1)))
+        got = noise(s, t, np.full(s.shape, 0.01 * 2**lvl), 0.01)
+        np.testing.assert_allclose(got, ref, atol=2e-3)  # float32 texel coordinates
+
+
+@settings(max_examples=20, deadline=None)
+@given(st.integers(0, 10_000), st.sampled_from([0, 1, 6]))
+def test_png_encoder_round_trips_through_pil(seed, level):
+    rng = np.random.default_rng(seed)
+    h, w = rng.integers(1, 20, 2)
+    for a in (rng.integers(0, 256, (h, w, 3), dtype=np.uint8), rng.integers(0, 65536, (h, w), dtype=np.uint16),
+              rng.integers(0, 256, (h, w), dtype=np.uint8)):
+        back = np.array(Image.open(io.BytesIO(encode_png(a, level))))
+        np.testing.assert_array_equal(back.astype(np.int64), a.astype(np.int64))
+    with pytest.raises(TypeError):
+        encode_png(np.zeros((4, 4), np.float32), 1)

@@ -43,10 +43,11 @@ def encode_png(arr: np.ndarray, level: int) -> bytes:
     """PNG bytes of a uint8 (H, W) / (H, W, 3) or uint16 (H, W) array (one IDAT chunk).
 
     Scanlines are filtered in numpy with one fixed filter for the whole image (PNG filter
-    1 "Sub" for RGB, 2 "Up" for single-channel maps), then deflated by zlib: level 0 stores,
-    level 1 (the default) uses Huffman-only coding for RGB (photo-like noise has no long
-    matches, so this is as small as LZ77 and several times faster) and normal deflate at
-    level 1 for the maps; levels 2-9 use normal deflate at that level for everything."""
+    1 "Sub" for RGB, 2 "Up" for single-channel maps), then deflated by zlib. Single-channel
+    maps (depth, masks, class ids; mostly flat) always use normal deflate, at level
+    max(level, 1). RGB: level 0 stores it unfiltered (fastest, 1.4 MB at 1242x375), level 1
+    (the default) uses Huffman-only coding (sensor noise leaves no long matches, so this is
+    about as small as LZ77 and several times faster), levels 2-9 normal deflate."""
     if arr.dtype not in (np.uint8, np.uint16) or arr.ndim not in (2, 3) or (arr.ndim == 3 and arr.shape[2] != 3):
         raise TypeError(f"PNG arrays must be uint8/uint16 (H, W) or uint8 (H, W, 3), got {arr.dtype} {arr.shape}")
     h, w = arr.shape[:2]
@@ -56,7 +57,7 @@ def encode_png(arr: np.ndarray, level: int) -> bytes:
     rows = np.ascontiguousarray(arr, arr.dtype.newbyteorder(">")).view(np.uint8).reshape(h, -1)
     bpp = 3 if rgb else arr.itemsize
     raw = np.empty((h, rows.shape[1] + 1), np.uint8)
-    if level == 0:
+    if rgb and level == 0:
         raw[:, 0] = 0
         raw[:, 1:] = rows
     elif rgb:
@@ -68,7 +69,7 @@ def encode_png(arr: np.ndarray, level: int) -> bytes:
         raw[0, 1:] = rows[0]
         np.subtract(rows[1:], rows[:-1], out=raw[1:, 1:])
     strategy = zlib.Z_HUFFMAN_ONLY if (rgb and level == 1) else zlib.Z_DEFAULT_STRATEGY
-    comp = zlib.compressobj(level, zlib.DEFLATED, 15, 9, strategy)
+    comp = zlib.compressobj(level if rgb else max(level, 1), zlib.DEFLATED, 15, 9, strategy)
     data = comp.compress(raw.data) + comp.flush()
     depth, colour = (8, 2) if rgb else (8 * arr.itemsize, 0)
     ihdr = struct.pack(">IIBBBBB", w, h, depth, colour, 0, 0, 0)
