@@ -10,7 +10,11 @@ fuzz_target!(|data: &[u8]| {
         if let Ok(bytes) = encode_f32(&a.shape, &a.data) {
             let b = decode_f32(&bytes, "re-encoded").expect("re-encoded array decodes");
             assert_eq!(a.shape, b.shape);
-            assert!(a.data.iter().zip(&b.data).all(|(x, y)| x.to_bits() == y.to_bits()));
+            assert!(a
+                .data
+                .iter()
+                .zip(&b.data)
+                .all(|(x, y)| x.to_bits() == y.to_bits()));
         }
     }
 });
