@@ -5,7 +5,8 @@ stage presets of the paper's training strategy (Sec. 4.1, supplement Sec. 3.1):
 
 - stage 1: 640x192, random resize-crop, lr 1e-4, milestones [30, 40], 50 epochs.
 - stage 2: 1280x384 "HR" finetune, no crop, lr 2.5e-5, 1 epoch.
-- stage 3 (self-distillation) is left to its own module; `stage=3` only sets its schedule.
+- stage 3 (self-distillation, `distill.py`): 1280x384, no crop, no flip_right, batch 4,
+  lr 2e-5 halved at epoch 5, 10 epochs, lambda_sd = 1, a frozen `teacher` checkpoint.
 
 Key=value overrides (`lr=5e-5 milestones=10,20 use_denseaspp=false`) are parsed against the
 field types, so a misspelt key or a bad value is a clear error.
@@ -92,6 +93,10 @@ class Config:
     val_max: int = 200  # validate on at most this many lines of the val split
     init_from: str = ""  # checkpoint whose weights start this stage (e.g. stage 1 -> stage 2)
     debug_kill_at: int = 0  # tests only: SIGKILL this process right after this step
+    # --- stage 3: augmented self-distillation (distill.py, docs/distillation.md) ---
+    teacher: str = ""  # frozen teacher checkpoint (the stage-2 model)
+    sd_label: str = "bilateral"  # "pp" | "unilateral" | "bilateral" (paper Eq. disp_pp)
+    lambda_sd: float = 1.0  # lambda_3 of L_distill
 
     # ------------------------------------------------------------------ presets
     @staticmethod
@@ -166,6 +171,8 @@ class Config:
             raise ConfigError(f"batch_size must be >= 1 (even with flip_right), got {self.batch_size}")
         if not 0 < self.scale_min <= self.scale_max:
             raise ConfigError("need 0 < scale_min <= scale_max")
+        if self.sd_label not in ("pp", "unilateral", "bilateral"):
+            raise ConfigError(f"sd_label must be pp, unilateral or bilateral, got {self.sd_label!r}")
         if self.mode not in ("stereo", "mono", "ms") or self.mono_scale not in ("pose_prior", "ground"):
             raise ConfigError(f"mode must be stereo/mono/ms and mono_scale pose_prior/ground, got {self.mode!r}/{self.mono_scale!r}")
         return self

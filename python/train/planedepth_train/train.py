@@ -1,7 +1,7 @@
 """Training entry point (a contract):
 
     python -m planedepth_train.train --config tiny|paper --data-root DIR --train-split FILE
-        --val-split FILE --out RUN_DIR [--stage 1|2] [--steps N | --epochs N] [--resume] [key=value ...]
+        --val-split FILE --out RUN_DIR [--stage 1|2|3] [--teacher CKPT] [--steps N | --epochs N] [--resume] [key=value ...]
 
 Under `torchrun --nproc_per_node K` the same command runs DDP (see `distributed.py`).
 RUN_DIR gets config.json, last.ckpt (atomic, every `ckpt_every` steps and at each epoch end),
@@ -29,6 +29,7 @@ from tqdm import tqdm
 
 from .checkpoint import load_checkpoint, rng_state, save_checkpoint, set_rng_state, unwrap
 from .config import Config, ConfigError
+from .distill import SD_LABELS, distill_objective, load_teacher, stage3_config
 from .data import DataError, StepBatchSampler, StereoDataset, append_mirrored, gt_path, image_path
 from .data import load_depth_png, load_image, read_split, resize_image
 from .distributed import barrier, cleanup, gather_objects, init_distributed, mean_over_processes
@@ -59,7 +60,10 @@ def parse_args(argv: list[str] | None) -> tuple[argparse.Namespace, list[str]]:
     p.add_argument("--train-split", required=True, type=Path)
     p.add_argument("--val-split", type=Path, default=None)
     p.add_argument("--out", required=True, type=Path, help="run directory")
-    p.add_argument("--stage", type=int, default=1, choices=[1, 2])
+    p.add_argument("--stage", type=int, default=1, choices=[1, 2, 3])
+    p.add_argument("--teacher", default=None, help="stage 3: frozen teacher checkpoint (stage 2)")
+    p.add_argument("--sd-label", choices=list(SD_LABELS), default=None,
+                   help="stage 3 distillation label (default bilateral; docs/distillation.md)")
     g = p.add_mutually_exclusive_group()
     g.add_argument("--steps", type=int, default=None, help="total optimiser steps of this stage")
     g.add_argument("--epochs", type=int, default=None)
@@ -83,9 +87,11 @@ def build_config(args: argparse.Namespace) -> Config:
              "photometric": args.photometric, "planes": args.planes, "steps": args.steps, "epochs": args.epochs,
              "mode": getattr(args, "mode", None)}
     cfg = cfg.override(f"{k}={v}" for k, v in flags.items() if v is not None)
+    sd = {"teacher": args.teacher, "sd_label": args.sd_label}
+    cfg = cfg.override(f"{k}={v}" for k, v in sd.items() if v is not None)
     if args.epochs is not None:
         cfg.steps = 0
-    return cfg.validate()
+    return stage3_config(cfg.validate())
 
 
 def seed_all(seed: int) -> None:
@@ -190,6 +196,7 @@ def run(args: argparse.Namespace) -> int:
     elif cfg.init_from:
         init_weights_from(model, opt, cfg, cfg.init_from)
     model = wrap_model(model, env)
+    teacher = load_teacher(cfg, env.device) if cfg.stage == 3 else None
     pose_net = wrap_model(pose_net, env) if pose_net is not None else None
     perceptual = build_perceptual(cfg)
     if perceptual is not None:
@@ -222,7 +229,10 @@ def run(args: argparse.Namespace) -> int:
         if cfg.flip_right:
             batch = append_mirrored(batch) if pose_net is None else append_mirrored_sequence(batch)
         if pose_net is None:
-            outp = stereo_objective(model, batch, cfg, perceptual)
+            if teacher is not None:
+                outp = distill_objective(model, teacher, batch, cfg, perceptual)
+            else:
+                outp = stereo_objective(model, batch, cfg, perceptual)
         else:
             outp = mono_objective(model, pose_net, batch, cfg, perceptual)
         opt.zero_grad(set_to_none=True)
