@@ -283,10 +283,11 @@ def shade(hits: Hits, d: Dirs, origin: np.ndarray, pixel_angle: float, sc: S.Sce
             ax = np.full(idx.size, 2, np.int8)
             code = None
             dax = hd[2]
+        dli = dl.take(idx)
         cos = np.abs(dax)
-        cos /= dl.take(idx)
+        cos /= dli
         np.maximum(cos, np.float32(0.03), out=cos)
-        fp = th * dl.take(idx)
+        fp = np.multiply(th, dli, out=dli)
         fp *= pa
         fp /= np.sqrt(cos, out=cos)
         fn = _GROUND.get(int(g)) if g < 16 else _BOX[int(g) - 16]
