@@ -195,6 +195,8 @@ def run(args: argparse.Namespace) -> int:
         set_rng_state(rngs[env.rank] if isinstance(rngs, list) and env.rank < len(rngs) else rngs)
     elif cfg.init_from:
         init_weights_from(model, opt, cfg, cfg.init_from)
+    elif cfg.stage > 1:
+        log.warning("stage %d without --init-from: starting from random weights", cfg.stage)
     model = wrap_model(model, env)
     teacher = load_teacher(cfg, env.device) if cfg.stage == 3 else None
     pose_net = wrap_model(pose_net, env) if pose_net is not None else None
