@@ -23,6 +23,29 @@ def rows(a: np.ndarray, idx: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(a).view("V12").ravel()[idx].view(np.float32).reshape(-1, 3)
 
 
+def mul_cols(m: np.ndarray, f: np.ndarray) -> np.ndarray:
+    """m[:, c] *= f for the 3 columns of an (n, 3) float32 array, in place (numpy broadcasts
+    over a length-3 last axis 2-3x slower than over three long strided columns)."""
+    for c in range(3):
+        m[:, c] *= f
+    return m
+
+
+def add_cols(m: np.ndarray, f: np.ndarray) -> np.ndarray:
+    """m[:, c] += f for the 3 columns, in place."""
+    for c in range(3):
+        m[:, c] += f
+    return m
+
+
+def outer3(f: np.ndarray, colour) -> np.ndarray:
+    """(n, 3) float32 f[:, None] * colour[None, :] (colour: 3 numbers)."""
+    out = np.empty((f.size, 3), np.float32)
+    for c in range(3):
+        np.multiply(f, np.float32(colour[c]), out=out[:, c])
+    return out
+
+
 #: (n, 3) albedo and an optional (n,) lane-marking mask
 Albedo = tuple[np.ndarray, "np.ndarray | None"]
 
@@ -52,7 +75,7 @@ def _road(s: Surf, sc: S.Scene, lo: np.ndarray, hi: np.ndarray) -> Albedo:
         for yc in (road.lane_width, -road.lane_width):
             mark = np.maximum(mark, pulse(y - yc, 0.12, fp))
     g = g + (0.78 + 0.1 * np.clip(n, -1, 1) - g) * mark
-    return g[:, None] * np.array([1.0, 1.0, 1.02], np.float32), mark > 0.5
+    return outer3(g, (1.0, 1.0, 1.02)), mark > 0.5
 
 
 def _sidewalk(s: Surf, sc: S.Scene, lo: np.ndarray, hi: np.ndarray) -> Albedo:
@@ -61,19 +84,19 @@ def _sidewalk(s: Surf, sc: S.Scene, lo: np.ndarray, hi: np.ndarray) -> Albedo:
     n = multi_noise(x + 300.0, y, fp, 0.01)
     joints = np.maximum(stripes(x, 0.3, 0.012, fp), stripes(y - sc.road.half_width, 0.3, 0.012, fp))
     g = (0.5 + 0.07 * n) * (1.0 - 0.45 * joints)
-    return g[:, None] * np.array([1.0, 0.96, 0.92], np.float32), None
+    return outer3(g, (1.0, 0.96, 0.92)), None
 
 
 def _kerb(s: Surf, sc: S.Scene, lo: np.ndarray, hi: np.ndarray) -> Albedo:
     """Granite kerb stones."""
     n = noise(s.p[0] * 1.3, s.p[2] * 1.3 + 50.0, s.fp, 0.008)
-    return np.repeat((0.58 + 0.08 * n)[:, None], 3, axis=1), None
+    return outer3(0.58 + 0.08 * n, (1.0, 1.0, 1.0)), None
 
 
 def _terrain(s: Surf, sc: S.Scene, lo: np.ndarray, hi: np.ndarray) -> Albedo:
     """Grass behind the sidewalk."""
     n = multi_noise(s.p[0], s.p[1] + 777.0, s.fp, 0.012)
-    return np.array([0.22, 0.3, 0.12], np.float32) * (1.0 + 0.35 * n)[:, None], None
+    return outer3(1.0 + 0.35 * n, (0.22, 0.3, 0.12)), None
 
 
 def _face_coords(s: Surf, sc: S.Scene) -> tuple[np.ndarray, np.ndarray]:
@@ -90,7 +113,7 @@ def _facade(s: Surf, sc: S.Scene, lo: np.ndarray, hi: np.ndarray) -> Albedo:
     o, p, fp = s.obj, s.p, s.fp
     a, b = _face_coords(s, sc)
     z = p[2]
-    alb = rows(sc.color, o) * (1.0 + 0.08 * multi_noise(a, b, fp, 0.012))[:, None]
+    alb = mul_cols(rows(sc.color, o), 1.0 + 0.08 * multi_noise(a, b, fp, 0.012))
     if sc.style[o[0]] == S.BRICK:
         ri = np.floor(z * np.float32(1.0 / 0.075)).astype(np.int32)  # brick course
         ab = (ri & 1).astype(np.float32)
@@ -109,8 +132,7 @@ def _facade(s: Surf, sc: S.Scene, lo: np.ndarray, hi: np.ndarray) -> Albedo:
         jit *= np.clip(1.0 - fp * np.float32(20.0), 0.0, 1.0)  # fades out once bricks are sub-pixel
         jit += np.float32(1.0)
         jit *= 1 - mortar
-        alb *= jit[:, None]
-        alb += (mortar * np.float32(0.72))[:, None]
+        add_cols(mul_cols(alb, jit), mortar * np.float32(0.72))
     has = (sc.windows[:, 0].take(o) > 0) & (s.ax != 2)
     if has.any():
         _windows(alb, has, a, p, fp, o, s.ax, sc.windows, lo, hi)
@@ -159,8 +181,11 @@ def _windows(alb: np.ndarray, has: np.ndarray, a: np.ndarray, p, fp: np.ndarray,
     cov = pulse(ac, ww, f) * pulse(zc, wh, f)
     frame = pulse(ac, ww + np.float32(0.16), f) * pulse(zc, wh + np.float32(0.16), f) - cov
     glass = 0.1 + 0.05 * coarse_noise(a.take(idx), zh, 0.1) + 0.05 * (zc + zmid) / fh
-    sub = rows(alb, idx) * (1 - cov - frame)[:, None]
-    sub += (cov * glass)[:, None] * np.array([0.8, 0.9, 1.0], np.float32) + frame[:, None] * np.float32(0.85)
+    sub = mul_cols(rows(alb, idx), 1 - cov - frame)
+    cg = cov * glass
+    frame *= np.float32(0.85)
+    for c, tint in enumerate((0.8, 0.9, 1.0)):
+        sub[:, c] += cg * np.float32(tint) + frame
     alb[idx] = sub
 
 
@@ -171,7 +196,7 @@ def _noisy(contrast: float, texel: float, sa: float = 1.0, sb: float = 1.0, mult
         a, b = _face_coords(s, sc)
         fn = multi_noise if multi else noise
         n = fn(a * sa, b * sb, s.fp * max(sa, sb), texel)
-        return rows(sc.color, s.obj) * np.clip(1.0 + contrast * n, 0.15, 3.0)[:, None], None
+        return mul_cols(rows(sc.color, s.obj), np.clip(1.0 + contrast * n, 0.15, 3.0)), None
 
     return f
 
@@ -180,7 +205,7 @@ def _paint(s: Surf, sc: S.Scene, lo: np.ndarray, hi: np.ndarray) -> Albedo:
     """Car body: low-texture paint, dark bumper band, wheels on the side faces."""
     a, b = _face_coords(s, sc)
     o, p, fp = s.obj, s.p, np.maximum(s.fp, 1e-3)
-    base = rows(sc.color, o) * (1.0 + 0.05 * noise(a, b, fp, 0.01))[:, None]
+    base = mul_cols(rows(sc.color, o), 1.0 + 0.05 * noise(a, b, fp, 0.01))
     x0, x1 = lo[:, 0], hi[:, 0]
     centres = np.stack([0.82 * x0 + 0.18 * x1, 0.18 * x0 + 0.82 * x1], 1).astype(np.float32)
     wheel = np.zeros(o.size, np.float32)
@@ -199,7 +224,7 @@ def _paint(s: Surf, sc: S.Scene, lo: np.ndarray, hi: np.ndarray) -> Albedo:
         w += np.float32(0.5)
         wheel[side] = np.clip(w, 0.0, 1.0, out=w)
     dark = np.maximum(wheel, 0.6 * np.clip((0.4 - p[2]) / fp + 0.5, 0, 1))
-    return base * (1 - dark)[:, None] + (0.06 * dark)[:, None], None
+    return add_cols(mul_cols(base, 1 - dark), 0.06 * dark), None
 
 
 _GROUND = {S.ROAD: _road, S.SIDEWALK: _sidewalk, S.KERB: _kerb, S.TERRAIN: _terrain}
@@ -307,7 +332,7 @@ def shade(hits: Hits, d: Dirs, origin: np.ndarray, pixel_angle: float, sc: S.Sce
                 np.copyto(occl, np.float32(1.0), where=ax == 2)
             f *= occl
         alb = np.ascontiguousarray(alb, np.float32)
-        alb *= f[:, None]
+        mul_cols(alb, f)
         rv[idx] = alb.view("V12").ravel()
         if mark is not None:
             out_cls[idx[mark]] = S.LANE
