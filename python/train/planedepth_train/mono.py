@@ -29,7 +29,7 @@ from .config import Config
 from .homography_warp import intrinsics, map_pixels, plane_parameters, rectify_pose, sample_planes
 from .losses import MLL_EPS, StereoOutputs, smooth_loss, stereo_objective
 from .mixture import SIGMA_MAX, SIGMA_MIN, compose_official
-from .models.pose import pose_to_target_source
+from .models.pose import pose_from_parameters
 from .planes import plane_maps
 from .rectify import rc_matrix
 from .sequence_data import FRAME_IDS
@@ -87,9 +87,16 @@ class PoseEstimate:
 
 def predict_poses(pose_net: nn.Module, batch: dict[str, torch.Tensor], cfg: Config) -> list[PoseEstimate]:
     """Pose of every temporal source; `mono_scale=pose_prior` (mono mode) rescales |t|."""
+    # one batched call for all sources (a DDP module may run only one forward per step);
+    # monodepth2 order: the net sees (source, target) for f < 0 and (target, source) for f > 0
+    tgt, b = batch["aug_l"], batch["aug_l"].shape[0]
+    srcs = [batch["seq_aug_l"][:, j] for j in range(len(FRAME_IDS))]
+    first = torch.cat([s if f < 0 else tgt for s, f in zip(srcs, FRAME_IDS)])
+    second = torch.cat([tgt if f < 0 else s for s, f in zip(srcs, FRAME_IDS)])
+    aa_all, tr_all = pose_net(first, second, batch["grid"].repeat(len(FRAME_IDS), 1, 1, 1))
     out = []
     for j, f in enumerate(FRAME_IDS):
-        r, t = pose_to_target_source(pose_net, batch["aug_l"], batch["seq_aug_l"][:, j], batch["grid"], f)
+        r, t = pose_from_parameters(aa_all[j * b:(j + 1) * b], tr_all[j * b:(j + 1) * b], invert=f < 0)
         if cfg.mode == "mono" and cfg.mono_scale == "pose_prior":
             prior = batch["t_norm"][:, j]
             if torch.isnan(prior).any():

@@ -57,3 +57,23 @@ def test_previous_frame_pose_is_inverted() -> None:
     # frame -1: the net gives the motion (t-1 -> t); we need t -> t-1, its inverse
     y = r1[0] @ x + t1[0]
     assert torch.allclose(rm[0] @ y + tm[0], x, atol=1e-6)
+
+
+def test_batched_poses_match_per_source_calls_and_the_prior_fixes_norms() -> None:
+    from planedepth_train.config import Config
+    from planedepth_train.mono import predict_poses
+
+    torch.manual_seed(1)
+    net = build_pose_net(8).eval()
+    batch = {"aug_l": torch.rand(2, 3, 64, 128), "seq_aug_l": torch.rand(2, 2, 3, 64, 128),
+             "grid": rectify.full_grid(2, 64, 128), "t_norm": torch.tensor([[0.7, 0.8], [1.1, 0.9]])}
+    with torch.no_grad():
+        poses = predict_poses(net, batch, Config.preset("tiny").override(["mode=ms"]))
+        for j, pose in enumerate(poses):
+            r, t = pose_to_target_source(net, batch["aug_l"], batch["seq_aug_l"][:, j], batch["grid"], pose.frame_id)
+            assert torch.allclose(pose.r, r, atol=1e-5) and torch.allclose(pose.t, t, atol=1e-6)
+        mono = predict_poses(net, batch, Config.preset("tiny").override(["mode=mono", "mono_scale=pose_prior"]))
+    for j, pose in enumerate(mono):
+        assert torch.allclose(pose.t.norm(dim=-1), batch["t_norm"][:, j], atol=1e-6)
+        assert torch.allclose(pose.t / pose.t.norm(dim=-1, keepdim=True),
+                              poses[j].t / poses[j].t.norm(dim=-1, keepdim=True), atol=1e-5)

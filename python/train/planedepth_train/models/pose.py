@@ -66,18 +66,23 @@ def rotation_from_axisangle(aa: torch.Tensor) -> torch.Tensor:
     return eye + s * kx + (1.0 - c) * (kx @ kx)
 
 
+def pose_from_parameters(aa: torch.Tensor, tr: torch.Tensor, invert: bool) -> tuple[torch.Tensor, torch.Tensor]:
+    """(R, t) of the predicted motion, or of its inverse (monodepth2 `transformation_from_parameters`)."""
+    r = rotation_from_axisangle(aa)
+    if not invert:
+        return r, tr
+    rt = r.transpose(1, 2)
+    return rt, -(rt @ tr.unsqueeze(-1)).squeeze(-1)
+
+
 def pose_to_target_source(
     pose_net: nn.Module, target: torch.Tensor, source: torch.Tensor, grid: torch.Tensor, frame_id: int
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """(R, t) with X_source = R X_target + t, monodepth2 ordering: frame_id < 0 feeds
     (source, target) and inverts, frame_id > 0 feeds (target, source)."""
     if frame_id < 0:
-        aa, tr = pose_net(source, target, grid)
-        r = rotation_from_axisangle(aa)
-        rt = r.transpose(1, 2)
-        return rt, -(rt @ tr.unsqueeze(-1)).squeeze(-1)
-    aa, tr = pose_net(target, source, grid)
-    return rotation_from_axisangle(aa), tr
+        return pose_from_parameters(*pose_net(source, target, grid), invert=True)
+    return pose_from_parameters(*pose_net(target, source, grid), invert=False)
 
 
 def build_pose_net(num_ep: int = 8, use_npe: bool = True) -> PoseNet:
