@@ -30,6 +30,7 @@ class LidarGrid:
         ce, se = np.cos(self.elev)[:, None], np.sin(self.elev)[:, None]
         self.dirs = np.stack([ce * np.cos(self.az)[None], ce * np.sin(self.az)[None],
                               np.broadcast_to(se, (64, n))], axis=-1).astype(np.float32)
+        self.comps = tuple(np.ascontiguousarray(self.dirs[..., c]) for c in range(3))  # x, y, z planes
         self.sector_az = -0.5 * np.pi + 0.5 * np.pi * np.arange(4)
 
     def rects(self, lo: np.ndarray, hi: np.ndarray, r_world_rig: np.ndarray, max_range: float):
@@ -71,17 +72,18 @@ def scan(grid: LidarGrid, scene: S.Scene, lo: np.ndarray, hi: np.ndarray, origin
 
     The lidar frame is the rig frame at `origin`; lo/hi are the world boxes at this time."""
     r32 = r_world_rig.astype(np.float32)
-    dr = grid.dirs
-    d = tuple(dr[..., 0] * r32[c, 0] + dr[..., 1] * r32[c, 1] + dr[..., 2] * r32[c, 2] for c in range(3))
+    dx, dy, dz = grid.comps
+    d = tuple(dx * r32[c, 0] + dy * r32[c, 1] + dz * r32[c, 2] for c in range(3))
     rlo, rhi = lo - origin, hi - origin
     rects, ids, bound = grid.rects(rlo, rhi, r_world_rig, max_range)
     hits = cast(d, origin, scene.road, rlo, rhi, scene.cls, rects, ids, bound, faces=False)
-    keep = np.isfinite(hits.t) & (hits.t < max_range)
-    t = hits.t[keep]
+    keep = np.flatnonzero(hits.t < max_range)  # (inf: no hit)
+    t = hits.t.ravel().take(keep)
     if noise > 0:
         t = t + rng.normal(0.0, noise, t.shape).astype(np.float32)
     pts = np.empty((t.size, 4), np.float32)
-    pts[:, :3] = t[:, None] * dr[keep]
-    refl = _REFLECT[hits.cls[keep]] + rng.uniform(-0.05, 0.05, t.shape).astype(np.float32)
+    for c in range(3):
+        np.multiply(t, grid.comps[c].ravel().take(keep), out=pts[:, c])
+    refl = _REFLECT.take(hits.cls.ravel().take(keep)) + rng.uniform(-0.05, 0.05, t.shape).astype(np.float32)
     pts[:, 3] = np.clip(refl, 0.0, 1.0)
     return pts
