@@ -1,15 +1,15 @@
 """bench/distill: accuracy of the three self-distillation labels (paper Table "distillation label").
 
-On a synthetic KITTI-layout world (dense true depth) and a briefly trained tiny stage-1 -> stage-2
-model, the teacher (`planedepth_train.distill.run_teacher`) runs on every test frame and its
+On a synthetic KITTI-layout world (dense true depth; 3 drives x 40 frames at 640x192, one test
+drive) and a briefly trained tiny stage-1 -> stage-2 model (32 planes, 192x64), the teacher (`planedepth_train.distill.run_teacher`) runs on every test frame and its
 mirror; the labels "pp" (plain post-processing), "unilateral" (FAL-Net mask) and "bilateral"
 (paper Eq. disp_pp), plus the teacher's own d and d_ff, are scored against the true depth with
 the eval protocol (disparity bilinearly resized to the GT size, metric depth B f_x W / d,
 1e-3 < gt < 80, Garg crop, prediction clamped to [1e-3, 80], mean of per-image Abs Rel).
-Also: Abs Rel on the pixels where the labels differ (M_RL^L < 0.5 or M_LR^L < 0.5) and the mask
-coverage.
+Also: Abs Rel on the occlusion bands (M_RL^L or M_LR^L < 0.9, where the masks move the labels),
+their share of the pixels (GT size, before the crop), and the share of pixels with each mask < 0.5.
 
-  # everything (synth world, ~10 min of niced CPU training, scoring):
+  # everything (synth world, a few minutes of niced CPU training, scoring):
   .venv/bin/python bench/distill/run.py --work /tmp/sd_bench
   # score an existing world and checkpoint only:
   .venv/bin/python bench/distill/run.py --data DIR --ckpt RUN/last.ckpt
@@ -34,11 +34,15 @@ import torch.nn.functional as F
 
 REPO = Path(__file__).resolve().parents[2]
 OUT = REPO / "bench" / "out" / "distill.json"
+#: A pixel is in an occlusion band when M_RL^L or M_LR^L is below this.
+BAND = 0.9
 GARG = (0.40810811, 0.99189189, 0.03594771, 0.96405229)
-#: The small plane set and sizes of the bench model (CPU budget); stage 2 doubles the size.
+#: The small plane set and sizes of the bench model (shared 2-core CPU, <= 10 min of training):
+#: stage 1 with the resize-crop at 192x64, then a stage-2 style no-crop full-frame finetune kept at
+#: 192x64 (the 2x stage-2 size costs 4x per step), which is also the size the labels are built at.
 PLANES = ["n_vertical=25", "n_ground=7"]
-S1 = ["--steps", "200", "width=192", "height=64", "ckpt_every=25", "log_every=10", "lr=3e-4"]
-S2 = ["--steps", "30", "width=384", "height=128", "ckpt_every=10", "log_every=5", "lr=7.5e-5"]
+S1 = ["--steps", "125", "width=192", "height=64", "ckpt_every=25", "log_every=10", "lr=3e-4"]
+S2 = ["--steps", "25", "width=192", "height=64", "ckpt_every=5", "log_every=5", "lr=7.5e-5"]
 
 
 def sh(cmd: list[str]) -> float:
@@ -91,14 +95,16 @@ def score(data: Path, ckpt: Path, split: Path, max_frames: int) -> dict:
     names = ["d", "d_ff", *SD_LABELS]
     full: dict[str, list[float]] = {k: [] for k in names}
     band: dict[str, list[float]] = {k: [] for k in names}
-    cover = {"m_rl": [], "m_lr": [], "m_r": []}
+    cover: dict[str, list[float]] = {"m_rl": [], "m_lr": [], "m_r": []}
+    differ: list[float] = []
     lines = read_split(split)[:max_frames]
     for line in lines:
         gt = torch.from_numpy(load_depth_png(gt_path(data, line)))
         img = resize_image(load_image(image_path(data, line, line.side))[None], cfg.height, cfg.width)
         t = run_teacher(model, cfg, img, full_grid(1, cfg.height, cfg.width))
-        occ = (t.m_rl < 0.5) | (t.m_lr < 0.5)
+        occ = (t.m_rl < BAND) | (t.m_lr < BAND)  # where the masks move the labels away from pp / d
         occ = F.interpolate(occ.float(), size=gt.shape, mode="nearest")[0, 0] > 0.5
+        differ.append(float(occ.float().mean()))
         for k in names:
             disp = {"d": t.disp, "d_ff": t.disp_ff}.get(k)
             disp = t.label(k) if disp is None else disp
@@ -114,6 +120,7 @@ def score(data: Path, ckpt: Path, split: Path, max_frames: int) -> dict:
         "abs_rel": {k: float(np.mean(v)) for k, v in full.items()},
         "abs_rel_occlusion_band": {k: float(np.mean(v)) if v else None for k, v in band.items()},
         "frames_with_band": len(band["pp"]),
+        "band_fraction": float(np.mean(differ)),
         "mask_fraction_below_half": {k: float(np.mean(v)) for k, v in cover.items()},
     }
 
@@ -137,7 +144,7 @@ def main() -> int:
     res.update({"times": times, "host": platform.node(), "load_avg": os.getloadavg(), "torch": torch.__version__})
     print(f"teacher {res['checkpoint']} (stage {res['stage']}, step {res['step']}, {res['size'][0]}x"
           f"{res['size'][1]}, {res['planes']} planes), {res['frames']} test frames")
-    print(f"{'label':<12}{'Abs Rel':>10}{'Abs Rel (bands)':>18}")
+    print(f"{'label':<12}{'Abs Rel':>10}{'Abs Rel (bands)':>18}   bands = {res['band_fraction']:.4f} of the pixels")
     for k, v in res["abs_rel"].items():
         b = res["abs_rel_occlusion_band"][k]
         print(f"{k:<12}{v:>10.4f}{(f'{b:.4f}' if b is not None else '-'):>18}")
