@@ -5,13 +5,13 @@
 pub mod args;
 pub mod arrays;
 pub mod atomic;
-pub mod cmd;
-pub mod progress;
-pub mod ort_runtime;
-pub mod model_meta;
-pub mod colormap;
-pub mod ply;
 pub mod bev;
+pub mod cmd;
+pub mod colormap;
+pub mod model_meta;
+pub mod ort_runtime;
+pub mod ply;
+pub mod progress;
 
 /// Runs one parsed command line.
 pub fn run(cli: args::Cli) -> anyhow::Result<()> {

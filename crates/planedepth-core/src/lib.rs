@@ -8,6 +8,7 @@
 //! Per-pixel plane tensors are contiguous `[plane][row][col]` `f32` buffers.
 #![warn(missing_docs)]
 
+pub mod bicubic;
 pub mod camera;
 pub mod error;
 pub mod homography;
@@ -19,6 +20,5 @@ pub mod planes;
 pub mod postprocess;
 pub mod rectify;
 pub mod resize;
-pub mod bicubic;
 
 pub use error::{Error, Result};

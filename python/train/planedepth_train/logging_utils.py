@@ -9,7 +9,10 @@ from pathlib import Path
 
 log = logging.getLogger(__name__)
 
-FIELDS = ["step", "epoch", "lr", "total", "mll", "l1", "pc", "smooth", "val_abs_rel", "sec_per_step"]
+FIELDS = [
+    "step", "epoch", "lr", "total", "mll", "l1", "pc", "smooth", "sd", "mask_r",
+    "mono_mll", "stereo_total", "automask_frac", "val_abs_rel", "sec_per_step",
+]
 
 
 class CsvLog:

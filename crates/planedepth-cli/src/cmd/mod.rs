@@ -2,6 +2,6 @@
 
 pub mod eval;
 pub mod export_gt;
-pub mod info;
 pub mod infer;
+pub mod info;
 pub mod planes;
