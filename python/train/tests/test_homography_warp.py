@@ -26,8 +26,7 @@ def arr(d: dict) -> torch.Tensor:
 
 def golden(name: str) -> list[dict]:
     path = GOLDEN / name
-    if not path.is_file():
-        pytest.skip(f"{path} not generated yet")
+    assert path.is_file(), f"{path} is missing: run tests/golden/reference.py"
     return json.loads(path.read_text())["cases"]
 
 

@@ -21,8 +21,7 @@ def arr(d: dict) -> np.ndarray:
 
 
 def cases() -> list[dict]:
-    if not GOLDEN.is_file():
-        pytest.skip(f"{GOLDEN} not generated yet")
+    assert GOLDEN.is_file(), f"{GOLDEN} is missing: run tests/golden/reference.py"
     return json.loads(GOLDEN.read_text())["cases"]
 
 

@@ -13,20 +13,6 @@ from PIL import Image
 from planedepth_train.synth import SynthConfig, generate
 
 
-def _shared_fixtures():
-    """The repository's root tests/conftest.py (its fixtures only reach tests/ by default)."""
-    import importlib.util
-
-    path = Path(__file__).resolve().parents[3] / "tests" / "conftest.py"
-    spec = importlib.util.spec_from_file_location("planedepth_root_conftest", path)
-    assert spec is not None and spec.loader is not None
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
-
-
-planedepth_bin = _shared_fixtures().planedepth_bin  # the `planedepth_bin` fixture, reused
-
 W, H = 320, 96
 DATE = "2030_01_01"
 
@@ -146,8 +132,6 @@ def test_export_gt_matches(world, planedepth_bin, tmp_path):
     out = tmp_path / "gt"
     r = subprocess.run([str(planedepth_bin), "export-gt", "--kitti-root", str(root), "--split", str(split),
                         "--out", str(out)], capture_output=True, text=True)
-    if r.returncode != 0 and "not implemented" in (r.stdout + r.stderr).lower():
-        pytest.skip("`planedepth export-gt` is not implemented yet")
     assert r.returncode == 0, r.stderr
     lines = split.read_text().split("\n")[:-1]
     assert len(lines) > 0
@@ -293,8 +277,6 @@ def test_export_gt_improved_reads_the_dense_depth(world, planedepth_bin, tmp_pat
     out = tmp_path / "gt.npz"
     r = subprocess.run([str(planedepth_bin), "export-gt", "--kitti-root", str(root), "--split", str(split),
                         "--out", str(out), "--source", "improved"], capture_output=True, text=True)
-    if r.returncode != 0 and "not implemented" in (r.stdout + r.stderr).lower():
-        pytest.skip("`planedepth export-gt --source improved` is not implemented yet")
     assert r.returncode == 0, r.stderr
     got = np.load(out)
     for i, line in enumerate(split.read_text().splitlines()):

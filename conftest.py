@@ -1,4 +1,4 @@
-"""Shared fixtures for the cross-language tests (Python <-> Rust)."""
+"""Shared pytest fixtures for every test folder (Python package tests and cross-language tests)."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parent
 SHARED = REPO.parent / "shared"
 GOLDEN = REPO / "tests" / "golden"
 
