@@ -125,6 +125,13 @@ impl ArrayReader {
         bytes: &mut Vec<u8>,
         data: &mut Vec<f32>,
     ) -> Result<Vec<usize>> {
+        let what = self.read_bytes(name, bytes)?;
+        Ok(decode_f32_into(bytes, &what, data)?)
+    }
+
+    /// Reads the undecoded `.npy` bytes of array `name` into `bytes` (one read into a reused
+    /// buffer); returns the name to use in errors (the file, or `archive[key]`).
+    pub fn read_bytes(&mut self, name: &str, bytes: &mut Vec<u8>) -> Result<String> {
         bytes.clear();
         match self {
             ArrayReader::Dir(d) => {
@@ -132,12 +139,12 @@ impl ArrayReader {
                 fs::File::open(&p)
                     .and_then(|mut f| f.read_to_end(bytes))
                     .with_context(|| format!("cannot read {}", p.display()))?;
-                Ok(decode_f32_into(bytes, &p.display().to_string(), data)?)
+                Ok(p.display().to_string())
             }
             ArrayReader::Npz(zip, p) => {
                 let what = format!("{}[{name}]", p.display());
                 read_npz_entry(zip, name, &what, bytes)?;
-                Ok(decode_f32_into(bytes, &what, data)?)
+                Ok(what)
             }
         }
     }

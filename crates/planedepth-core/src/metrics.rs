@@ -197,6 +197,88 @@ pub struct EvalScratch {
     g: Vec<f64>,
     p: Vec<f64>,
     sort: Vec<f64>,
+    cols: Vec<usize>,
+}
+
+/// Read access to the values of a row-major image, so the evaluation can run on decoded
+/// `f32` slices or straight on the little-endian bytes of an `.npy` body ([`LeF32`]).
+pub trait Pixels {
+    /// Number of values.
+    fn count(&self) -> usize;
+    /// Value `i` (`i < count()`).
+    fn at(&self, i: usize) -> f32;
+    /// Writes to the front of `out` the indices `i` in `start..end` for which
+    /// `keep(value i)` holds and returns how many; `out` needs `end − start + 1` slots.
+    fn select(
+        &self,
+        start: usize,
+        end: usize,
+        keep: impl Fn(f32) -> bool,
+        out: &mut [usize],
+    ) -> usize {
+        let mut k = 0;
+        for i in start..end {
+            out[k] = i;
+            k += usize::from(keep(self.at(i)));
+        }
+        k
+    }
+}
+
+impl Pixels for [f32] {
+    #[inline]
+    fn count(&self) -> usize {
+        self.len()
+    }
+    #[inline]
+    fn at(&self, i: usize) -> f32 {
+        self[i]
+    }
+    fn select(
+        &self,
+        start: usize,
+        end: usize,
+        keep: impl Fn(f32) -> bool,
+        out: &mut [usize],
+    ) -> usize {
+        let mut k = 0;
+        for (i, &v) in (start..).zip(&self[start..end]) {
+            out[k] = i;
+            k += usize::from(keep(v));
+        }
+        k
+    }
+}
+
+/// Little-endian `f32` values read in place from bytes (an `.npy` `'<f4'` body), which
+/// saves decoding the whole array when only the mask pixels are needed.
+#[derive(Debug, Clone, Copy)]
+pub struct LeF32<'a>(pub &'a [u8]);
+
+impl Pixels for LeF32<'_> {
+    #[inline]
+    fn count(&self) -> usize {
+        self.0.len() / 4
+    }
+    #[inline]
+    fn at(&self, i: usize) -> f32 {
+        let c = &self.0[4 * i..4 * i + 4];
+        f32::from_le_bytes([c[0], c[1], c[2], c[3]])
+    }
+    fn select(
+        &self,
+        start: usize,
+        end: usize,
+        keep: impl Fn(f32) -> bool,
+        out: &mut [usize],
+    ) -> usize {
+        let mut k = 0;
+        for (i, c) in (start..).zip(self.0[4 * start..4 * end].chunks_exact(4)) {
+            out[k] = i;
+            k += usize::from(keep(f32::from_le_bytes([c[0], c[1], c[2], c[3]])));
+        }
+        k
+    }
 }
 
 /// [`evaluate_image`] with caller-owned scratch buffers (same results).
@@ -207,25 +289,47 @@ pub fn evaluate_image_with(
     what: &str,
     scratch: &mut EvalScratch,
 ) -> Result<ImageResult> {
-    let (gt_w, gt_h, pred_w, pred_h) = (gt.width, gt.height, pred.width, pred.height);
-    let (gt, pred) = (gt.data, pred.data);
-    if gt_w.checked_mul(gt_h) != Some(gt.len()) {
+    let g = (gt.data, gt.width, gt.height);
+    evaluate_pixels_with(g, (pred.data, pred.width, pred.height), opts, what, scratch)
+}
+
+/// [`evaluate_image_with`] over any [`Pixels`] storage, as `(values, width, height)` for
+/// the ground truth and the prediction (same results, bit for bit).
+pub fn evaluate_pixels_with<G: Pixels + ?Sized, P: Pixels + ?Sized>(
+    gt: (&G, usize, usize),
+    pred: (&P, usize, usize),
+    opts: &EvalOptions,
+    what: &str,
+    scratch: &mut EvalScratch,
+) -> Result<ImageResult> {
+    let ((gt, gt_w, gt_h), (pred, pred_w, pred_h)) = (gt, pred);
+    if gt_w.checked_mul(gt_h) != Some(gt.count()) {
         return Err(Error::Shape(format!(
             "{what}: {} ground-truth values for {gt_w}x{gt_h}",
-            gt.len()
+            gt.count()
         )));
     }
-    if pred_w == 0 || pred_h == 0 || pred_w.checked_mul(pred_h) != Some(pred.len()) {
+    if pred_w == 0 || pred_h == 0 || pred_w.checked_mul(pred_h) != Some(pred.count()) {
         return Err(invalid(
             what,
-            format!("prediction has {} values for {pred_w}x{pred_h}", pred.len()),
+            format!(
+                "prediction has {} values for {pred_w}x{pred_h}",
+                pred.count()
+            ),
         ));
     }
     // The resized disparity is only needed where the mask holds, so it is sampled there
     // (bit-identical to resizing the whole image, see `resize::sample_bilinear`).
     let (xt, yt) = (axis_taps(pred_w, gt_w), axis_taps(pred_h, gt_h));
     let inverse = matches!(opts.pred_kind, PredKind::Depth);
-    let value = |i: usize| if inverse { 1.0 / pred[i] } else { pred[i] };
+    let value = |i: usize| {
+        let v = pred.at(i);
+        if inverse {
+            1.0 / v
+        } else {
+            v
+        }
+    };
     let factor = match opts.pred_kind {
         PredKind::Depth => None,
         PredKind::Disparity => Some((opts.baseline * opts.fx_norm * pred_w as f64) as f32),
@@ -238,14 +342,20 @@ pub fn evaluate_image_with(
     g.clear();
     p.clear();
     let (r1, c1) = (r1.min(gt_h), c1.min(gt_w));
+    let (lo, hi) = (opts.min_depth, opts.max_depth);
+    let valid = |gv: f64| (gv > lo) & (gv < hi);
+    // Two passes per row: collect the valid columns without branching (the valid pixels
+    // of velodyne ground truth are sparse and scattered, so a branch would mispredict),
+    // then sample the prediction at those only.
+    let cols = &mut scratch.cols;
     for (r, &ty) in yt.iter().enumerate().take(r1).skip(r0) {
-        for (c, &tx) in xt.iter().enumerate().take(c1).skip(c0) {
-            let i = r * gt_w + c;
-            let gv = gt[i] as f64;
-            if !(gv > opts.min_depth && gv < opts.max_depth) {
-                continue;
-            }
-            let inv = 1.0 / sample_bilinear(value, pred_w, tx, ty);
+        let row = r * gt_w;
+        cols.clear();
+        cols.resize(c1.saturating_sub(c0) + 1, 0);
+        let k = gt.select(row + c0, row + c1, |v| valid(v as f64), cols);
+        for &i in &cols[..k] {
+            let (c, gv) = (i - row, gt.at(i) as f64);
+            let inv = 1.0 / sample_bilinear(value, pred_w, xt[c], ty);
             let d = match factor {
                 Some(f) => inv * f,
                 None => inv,

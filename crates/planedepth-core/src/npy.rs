@@ -220,8 +220,9 @@ pub fn decode_f32(bytes: &[u8], what: &str) -> Result<NpyArray> {
     Ok(NpyArray { shape, data })
 }
 
-/// [`decode_f32`] into a caller-owned buffer (cleared first); returns the shape.
-pub fn decode_f32_into(bytes: &[u8], what: &str, data: &mut Vec<f32>) -> Result<Vec<usize>> {
+/// Parses and checks an `.npy` file like [`decode_f32`]; returns the shape, the item size
+/// (4 or 8) and the data bytes.
+fn parse_f32_or_f64<'a>(bytes: &'a [u8], what: &str) -> Result<(Vec<usize>, usize, &'a [u8])> {
     if bytes.len() < 10 || &bytes[..6] != MAGIC {
         return Err(parse_err(what, "not a .npy file (bad magic)"));
     }
@@ -273,6 +274,21 @@ pub fn decode_f32_into(bytes: &[u8], what: &str, data: &mut Vec<f32>) -> Result<
             ),
         ));
     }
+    Ok((header.shape, itemsize, body))
+}
+
+/// The shape and raw little-endian data bytes of a float32 (`'<f4'`) `.npy` file, checked
+/// like [`decode_f32`] but not decoded (readers can pick values with `f32::from_le_bytes`);
+/// `None` for a valid float64 file, which needs [`decode_f32_into`].
+pub fn f32_le_body<'a>(bytes: &'a [u8], what: &str) -> Result<Option<(Vec<usize>, &'a [u8])>> {
+    let (shape, itemsize, body) = parse_f32_or_f64(bytes, what)?;
+    Ok((itemsize == 4).then_some((shape, body)))
+}
+
+/// [`decode_f32`] into a caller-owned buffer (cleared first); returns the shape.
+pub fn decode_f32_into(bytes: &[u8], what: &str, data: &mut Vec<f32>) -> Result<Vec<usize>> {
+    let (shape, itemsize, body) = parse_f32_or_f64(bytes, what)?;
+    let n = body.len() / itemsize;
     data.clear();
     data.reserve(n);
     if itemsize == 4 {
@@ -287,5 +303,5 @@ pub fn decode_f32_into(bytes: &[u8], what: &str, data: &mut Vec<f32>) -> Result<
             }),
         );
     }
-    Ok(header.shape)
+    Ok(shape)
 }

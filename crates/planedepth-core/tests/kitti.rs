@@ -2,8 +2,8 @@
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 use planedepth_core::kitti::{
-    decode_points, improved_depth, parse_split, velodyne_depth_map, Calib, CalibValue, Side,
-    VeloProjection,
+    decode_points, improved_depth, parse_split, velodyne_depth_map, velodyne_depth_map_with, Calib,
+    CalibValue, Side, VeloProjection, VeloScratch,
 };
 use planedepth_core::Error;
 
@@ -99,6 +99,20 @@ fn depth_map_rounding_ranges_and_duplicates() {
     assert_eq!(d.data[179 * 1242 + 597], xt);
     assert_eq!(d.data[179 * 1242 + 598], 0.0);
     assert_eq!(d.data.iter().filter(|&&v| v > 0.0).count(), 2);
+
+    // Reused scratch (a longer frame first, then this one and one with no hit at all)
+    // gives the same maps as fresh buffers.
+    let (mut scratch, mut data) = (VeloScratch::default(), Vec::new());
+    let many: Vec<[f32; 4]> = (0..500)
+        .map(|i| [5.0 + i as f32 * 0.1, (i % 7) as f32 - 3.0, 0.5, 0.0])
+        .collect();
+    velodyne_depth_map_with(&p, many.iter().copied(), &mut scratch, &mut data);
+    assert_eq!(data, velodyne_depth_map(&p, &many).data);
+    assert!(data.iter().filter(|&&v| v > 0.0).count() > 10);
+    velodyne_depth_map_with(&p, pts.iter().copied(), &mut scratch, &mut data);
+    assert_eq!(data, d.data);
+    velodyne_depth_map_with(&p, [[-1.0f32, 0.0, 0.0, 0.0]], &mut scratch, &mut data);
+    assert!(data.iter().all(|&v| v == 0.0));
 }
 
 #[test]

@@ -7,7 +7,8 @@ use std::path::PathBuf;
 
 use anyhow::{bail, Context, Result};
 use clap::ValueEnum;
-use planedepth_core::metrics::{self, Crop, EvalOptions, ImageRef, ImageResult, PredKind};
+use planedepth_core::metrics::{self, Crop, EvalOptions, ImageResult, PredKind};
+use planedepth_core::npy;
 use rayon::prelude::*;
 
 use crate::arrays::{self, ArrayStore};
@@ -156,34 +157,56 @@ fn matched_names(gt: &ArrayStore, pred: &ArrayStore) -> Result<Vec<String>> {
 struct Worker {
     gt: arrays::ArrayReader,
     pred: arrays::ArrayReader,
-    bytes: Vec<u8>,
+    gt_bytes: Vec<u8>,
+    pred_bytes: Vec<u8>,
     gt_data: Vec<f32>,
     pred_data: Vec<f32>,
     scratch: metrics::EvalScratch,
 }
 
+/// The values of one array: float32 files are read in place from their bytes
+/// ([`metrics::LeF32`]); float64 files are decoded (rounded to f32) into `data`.
+enum Values<'a> {
+    Le(metrics::LeF32<'a>),
+    Decoded(&'a [f32]),
+}
+
+fn values<'a>(
+    bytes: &'a [u8],
+    what: &str,
+    data: &'a mut Vec<f32>,
+) -> Result<(Vec<usize>, Values<'a>)> {
+    if let Some((shape, body)) = npy::f32_le_body(bytes, what)? {
+        return Ok((shape, Values::Le(metrics::LeF32(body))));
+    }
+    let shape = npy::decode_f32_into(bytes, what, data)?;
+    Ok((shape, Values::Decoded(data)))
+}
+
 fn eval_one(name: &str, w: &mut Worker, opts: &EvalOptions) -> Result<ImageResult> {
-    let gs = w.gt.read_into(name, &mut w.bytes, &mut w.gt_data)?;
-    let ps = w.pred.read_into(name, &mut w.bytes, &mut w.pred_data)?;
+    let gw_what = w.gt.read_bytes(name, &mut w.gt_bytes)?;
+    let pw_what = w.pred.read_bytes(name, &mut w.pred_bytes)?;
+    let (gs, gv) = values(&w.gt_bytes, &gw_what, &mut w.gt_data)?;
+    let (ps, pv) = values(&w.pred_bytes, &pw_what, &mut w.pred_data)?;
     let (gh, gw) = arrays::shape_2d(&gs, &format!("ground truth `{name}`"))?;
     let (ph, pw) = arrays::shape_2d(&ps, &format!("prediction `{name}`"))?;
-    let gt = ImageRef {
-        data: &w.gt_data,
-        width: gw,
-        height: gh,
+    let what = format!("image `{name}`");
+    let s = &mut w.scratch;
+    let r = match (&gv, &pv) {
+        (Values::Le(g), Values::Le(p)) => {
+            metrics::evaluate_pixels_with((g, gw, gh), (p, pw, ph), opts, &what, s)
+        }
+        (Values::Le(g), Values::Decoded(p)) => {
+            metrics::evaluate_pixels_with((g, gw, gh), (*p, pw, ph), opts, &what, s)
+        }
+        (Values::Decoded(g), Values::Le(p)) => {
+            metrics::evaluate_pixels_with((*g, gw, gh), (p, pw, ph), opts, &what, s)
+        }
+        (Values::Decoded(g), Values::Decoded(p)) => {
+            metrics::evaluate_pixels_with((*g, gw, gh), (*p, pw, ph), opts, &what, s)
+        }
     };
-    let pred = ImageRef {
-        data: &w.pred_data,
-        width: pw,
-        height: ph,
-    };
-    Ok(metrics::evaluate_image_with(
-        gt,
-        pred,
-        opts,
-        &format!("image `{name}`"),
-        &mut w.scratch,
-    )?)
+    Ok(r?)
 }
 
 fn print_report(r: &Summary, opts: &EvalOptions, scales: &[f64]) {
@@ -248,7 +271,8 @@ pub fn run(args: EvalArgs) -> Result<()> {
                 Ok(Worker {
                     gt: gt.reader()?,
                     pred: pred.reader()?,
-                    bytes: Vec::new(),
+                    gt_bytes: Vec::new(),
+                    pred_bytes: Vec::new(),
                     gt_data: Vec::new(),
                     pred_data: Vec::new(),
                     scratch: metrics::EvalScratch::default(),

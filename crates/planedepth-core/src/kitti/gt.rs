@@ -135,31 +135,68 @@ pub fn velodyne_depth_map_into(
     points: impl IntoIterator<Item = [f32; 4]>,
     data: &mut Vec<f32>,
 ) {
+    velodyne_depth_map_with(proj, points, &mut VeloScratch::default(), data);
+}
+
+/// Per-thread scratch of [`velodyne_depth_map_with`]: the pixel index and depth of every
+/// point that lands in the image, reused across frames.
+#[derive(Debug, Default)]
+pub struct VeloScratch {
+    hits: Vec<(u32, f32)>,
+}
+
+/// [`velodyne_depth_map_into`] with caller-owned scratch (same result, bit for bit).
+///
+/// Two passes, both without data-dependent branches (random point order would make branches
+/// mispredict): (1) project every point and append `(pixel, x)` to `scratch`, advancing the
+/// write position only for points kept (`x ≥ 0` and inside the image); (2) scatter the kept
+/// points into the map with a `min`.
+pub fn velodyne_depth_map_with(
+    proj: &VeloProjection,
+    points: impl IntoIterator<Item = [f32; 4]>,
+    scratch: &mut VeloScratch,
+    data: &mut Vec<f32>,
+) {
     let (w, h) = (proj.width, proj.height);
     data.clear();
     data.resize(w * h, f32::INFINITY);
     let m = &proj.p;
     let (wf, hf) = (w as f64, h as f64);
+    let points = points.into_iter();
+    let hits = &mut scratch.hits;
+    // Sized once for the largest frame seen, never shrunk: slots past `k` are stale.
+    let expected = points.size_hint().0;
+    if hits.len() < expected {
+        hits.resize(expected, (0, 0.0));
+    }
+    let mut k = 0usize;
     for pt in points {
         let v = [pt[0] as f64, pt[1] as f64, pt[2] as f64, 1.0];
         let row = |i: usize| m[i][0] * v[0] + m[i][1] * v[1] + m[i][2] * v[2] + m[i][3] * v[3];
         let z = row(2);
         let u = round_half_even(row(0) / z) - 1.0;
         let vv = round_half_even(row(1) / z) - 1.0;
-        // One well-predicted branch instead of three: `x >= 0` (false for NaN too) and the
-        // image bounds (`contains` is false for NaN, e.g. z = 0).
+        // `x >= 0` is false for NaN; `contains` is false for NaN (e.g. z = 0).
         let keep = (pt[0] >= 0.0) & (0.0..wf).contains(&u) & (0.0..hf).contains(&vv);
-        if keep {
-            let idx = vv as usize * w + u as usize;
-            if pt[0] < data[idx] {
-                data[idx] = pt[0];
+        // In range whenever `keep` holds (w, h ≤ 65535, so the index fits in u32); the
+        // saturating casts make any other value harmless, since it is overwritten.
+        let idx = (vv as u32).wrapping_mul(w as u32).wrapping_add(u as u32);
+        match hits.get_mut(k) {
+            Some(slot) => *slot = (idx, pt[0]),
+            None => hits.push((idx, pt[0])),
+        }
+        k += usize::from(keep);
+    }
+    for &(idx, x) in &hits[..k] {
+        if let Some(d) = data.get_mut(idx as usize) {
+            if x < *d {
+                *d = x;
             }
         }
     }
     for d in data.iter_mut() {
-        if *d == f32::INFINITY || *d < 0.0 {
-            *d = 0.0;
-        }
+        let keep = (*d != f32::INFINITY) & (*d >= 0.0);
+        *d = if keep { *d } else { 0.0 };
     }
 }
 

@@ -120,6 +120,7 @@ struct Scratch {
     bytes: Vec<u8>,
     depth: Vec<f32>,
     npy: Vec<u8>,
+    velo: kitti::VeloScratch,
 }
 
 fn read_into(p: &Path, buf: &mut Vec<u8>) -> Result<()> {
@@ -147,7 +148,7 @@ fn velodyne_frame(
         .join(format!("{}.bin", e.frame_name()));
     read_into(&p, &mut s.bytes)?;
     let pts = kitti::iter_points(&s.bytes, &p.display().to_string())?;
-    kitti::velodyne_depth_map_into(&proj, pts, &mut s.depth);
+    kitti::velodyne_depth_map_with(&proj, pts, &mut s.velo, &mut s.depth);
     Ok((proj.height, proj.width))
 }
 
