@@ -36,6 +36,14 @@ from tqdm import tqdm
 REPO = Path(__file__).resolve().parents[2]
 
 
+def _scripts_like():
+    spec = importlib.util.spec_from_file_location("planedepth_bench_scripts_like", Path(__file__).with_name("scripts_like.py"))
+    assert spec is not None and spec.loader is not None
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
 def _reference():
     here = REPO / "tests" / "reference"
     name = "planedepth_eval_reference"
@@ -135,6 +143,35 @@ def main() -> None:
         ref = {m: float(np.mean([r[m] for r in per])) for m in protocol.METRICS}
         ref["n_images"], ref["n_pixels"] = len(per), int(sum(r["n_pixels"] for r in per))
 
+    # The same work the way the official scripts do it (bench/eval/scripts_like.py).
+    like = _scripts_like()
+    gt_like = cfg.out / "gt_scripts"
+    gt_like.mkdir()
+    with Clock() as like_export:
+        for i, (folder, frame, _) in enumerate(tqdm(lines, desc="scripts-like export")):
+            velo = root / folder / "velodyne_points" / "data" / f"{int(frame):010d}.bin"
+            np.save(gt_like / f"{i:06d}.npy", like.depth_map_counter_loop(root / folder.split("/")[0], velo))
+    like_differing, like_inner = 0, 0  # maps that differ; of those, outside the edge columns
+    for i in range(len(lines)):
+        a, b = np.load(gt_like / f"{i:06d}.npy"), np.load(gt_rust / f"{i:06d}.npy")
+        cols = np.nonzero(a != b)[1]
+        like_differing += cols.size > 0
+        like_inner += bool(np.any((cols > 0) & (cols < a.shape[1] - 1)))
+    like_eval, like_metrics = None, None
+    try:
+        import cv2  # noqa: PLC0415
+    except ImportError:
+        cv2 = None
+        print("OpenCV not installed: the scripts-like eval timing (cv2.resize) is skipped")
+    if cv2 is not None:
+        with Clock() as like_eval:
+            per_cv = []
+            for i in tqdm(range(len(lines)), desc="scripts-like eval"):
+                g = np.load(gt_ref / f"{i:06d}.npy")
+                p = np.load(pred_dir / f"{i:06d}.npy")
+                per_cv.append(like.evaluate_image_cv2(cv2, g, p, o))
+            like_metrics = {m: float(np.mean([r[m] for r in per_cv])) for m in protocol.METRICS}
+
     differing = sum(
         not np.array_equal(np.load(gt_rust / f"{i:06d}.npy"), np.load(gt_ref / f"{i:06d}.npy"))
         for i in range(len(lines))
@@ -152,6 +189,18 @@ def main() -> None:
     print(f"\n{'stage':<10} {'rust wall':>10} {'numpy wall':>11} {'speed-up':>9} {'rust cpu':>9} {'numpy cpu':>10} {'cpu ratio':>10}")
     for name, r, n in rows:
         print(f"{name:<10} {r[0]:>9.2f}s {n[0]:>10.2f}s {n[0] / r[0]:>8.1f}x {r[1]:>8.2f}s {n[1]:>9.2f}s {n[1] / r[1]:>9.1f}x")
+    like_rows = [("export-gt", rust_export, (like_export.wall, like_export.cpu))]
+    if like_eval is not None:
+        like_rows.append(("eval", rust_eval, (like_eval.wall, like_eval.cpu)))
+        like_rows.append(("total", rows[2][1], tot(like_rows[0][2], like_rows[1][2])))
+    print("\nagainst scripts-like numpy (monodepth2 Counter loop; cv2.resize):")
+    for name, r, n in like_rows:
+        print(f"{name:<10} {r[0]:>9.2f}s {n[0]:>10.2f}s {n[0] / r[0]:>8.1f}x {r[1]:>8.2f}s {n[1]:>9.2f}s {n[1] / r[1]:>9.1f}x")
+    print(f"scripts-like GT maps differing from ours: {like_differing}/{len(lines)} "
+          f"(sub2ind; {like_inner} of them outside the first/last column)")
+    if like_metrics is not None:
+        like_rel = max(abs(rust[m] - like_metrics[m]) / max(abs(like_metrics[m]), 1e-300) for m in protocol.METRICS)
+        print(f"scripts-like (cv2 {cv2.__version__}) metrics vs ours: max relative difference {like_rel:.3e}")
     print(f"(load average during the run: {load:.1f} on {os.cpu_count()} CPUs)")
     print(f"\nmetrics rust : " + "  ".join(f"{m}={rust[m]:.6f}" for m in protocol.METRICS))
     print(f"metrics numpy: " + "  ".join(f"{m}={ref[m]:.6f}" for m in protocol.METRICS))
@@ -165,6 +214,16 @@ def main() -> None:
                         "numpy_export_gt": ref_export.cpu, "numpy_eval": ref_eval.cpu},
         "speedup_wall": {name: n[0] / r[0] for name, r, n in rows},
         "speedup_cpu": {name: n[1] / r[1] for name, r, n in rows},
+        "scripts_like": {
+            "wall_seconds": {name: n[0] for name, _, n in like_rows},
+            "cpu_seconds": {name: n[1] for name, _, n in like_rows},
+            "speedup_wall": {name: n[0] / r[0] for name, r, n in like_rows},
+            "speedup_cpu": {name: n[1] / r[1] for name, r, n in like_rows},
+            "gt_maps_differing": like_differing,
+            "gt_maps_differing_inside_edge_columns": like_inner,
+            "metrics": like_metrics,
+            "opencv": None if cv2 is None else cv2.__version__,
+        },
         "load_average": load,
         "metrics_rust": rust, "metrics_numpy": ref,
         "gt_maps_differing": differing, "max_relative_metric_difference": max_rel, "identical": identical,
