@@ -35,11 +35,11 @@ import torch
 from torch import nn
 
 from .config import Config, ConfigError
-from .losses import MLL_EPS, StereoOutputs, l1_loss, smooth_loss
+from .losses import StereoOutputs, stereo_objective
 from .mixture import compose_official
 from .planes import plane_maps
 from .rectify import flip_grid
-from .warp import photometric_terms, shift_sample
+from .warp import shift_sample
 
 SD_LABELS = ("pp", "unilateral", "bilateral")
 #: Config fields that must agree between teacher and student (same network and plane set).
@@ -159,34 +159,13 @@ def distill_objective(model: nn.Module, teacher: nn.Module, batch: dict[str, tor
     The teacher sees the student's input ("aug_l", as the official code's color_aug).
     """
     t = run_teacher(teacher, cfg, batch["aug_l"], batch["grid"])
-    logits, sigma, residual = model(batch["aug_l"], batch["grid"])
-    width = batch["aug_l"].shape[-1]
-    d_planes, mask = plane_maps(cfg, residual, batch["grid"], width)
-    disp, _ = compose_official(logits, sigma, d_planes, mask)
-    target = batch["color_r"]
-    need_rgb = perceptual is not None or cfg.photometric == "l1"
-    lik, rgb = photometric_terms(batch["color_l"], target, logits, sigma, d_planes, mask, need_rgb)
-    m_r = t.m_r
-    masked_rgb = rgb * m_r + target * (1.0 - m_r) if rgb is not None else None
-    terms: dict[str, torch.Tensor] = {}
-    if cfg.photometric == "mll":
-        terms["mll"] = (-torch.log(lik + MLL_EPS) * m_r[:, 0]).mean()
-        total = terms["mll"]
-    else:
-        assert masked_rgb is not None
-        terms["l1"] = l1_loss(masked_rgb, target)
-        total = terms["l1"]
-    if perceptual is not None:
-        assert masked_rgb is not None
-        terms["pc"] = perceptual(masked_rgb, target)
-        total = total + cfg.lambda_pc * terms["pc"]
-    terms["smooth"] = smooth_loss(disp, batch["color_l"], cfg.smooth_gamma, cfg.smooth_border)
-    total = total + cfg.lambda_smooth * terms["smooth"]
-    terms["sd"] = (disp - t.label(cfg.sd_label)).abs().mean()
-    total = total + cfg.lambda_sd * terms["sd"]
-    terms["mask_r"] = m_r.mean()
+    out = stereo_objective(model, batch, cfg, perceptual, mask_r=t.m_r)
+    terms = out.terms
+    terms["sd"] = (out.disp - t.label(cfg.sd_label)).abs().mean()
+    total = out.total + cfg.lambda_sd * terms["sd"]
+    terms["mask_r"] = t.m_r.mean()
     terms["total"] = total
-    return StereoOutputs(total, terms, disp, masked_rgb)
+    return StereoOutputs(total, terms, out.disp, out.rgb_right)
 
 
 __all__ = [

@@ -117,10 +117,14 @@ def stereo_objective(
     batch: dict[str, torch.Tensor],
     cfg: Config,
     perceptual: nn.Module | None = None,
+    mask_r: torch.Tensor | None = None,
 ) -> StereoOutputs:
     """Forward the network on the (augmented) left image and score the right reconstruction.
 
     batch: "aug_l" network input, "color_l" / "color_r" non-augmented loss images, "grid".
+    mask_r: optional right-view occlusion mask M^R [B,1,H,W] (stage 3, supplement): the MLL map
+    is multiplied by it (then averaged over all pixels) and the composite image fed to the
+    perceptual / L1 losses becomes M^R·Î_r + (1−M^R)·I_r.
     """
     logits, sigma, residual = model(batch["aug_l"], batch["grid"])
     width = batch["aug_l"].shape[-1]
@@ -129,9 +133,12 @@ def stereo_objective(
     target = batch["color_r"]
     need_rgb = perceptual is not None or cfg.photometric == "l1"
     lik, rgb = photometric_terms(batch["color_l"], target, logits, sigma, d_planes, mask, need_rgb)
+    if mask_r is not None and rgb is not None:
+        rgb = rgb * mask_r + target * (1.0 - mask_r)
     terms: dict[str, torch.Tensor] = {}
     if cfg.photometric == "mll":
-        terms["mll"] = (-torch.log(lik + MLL_EPS)).mean()
+        nll = -torch.log(lik + MLL_EPS)
+        terms["mll"] = (nll * mask_r[:, 0] if mask_r is not None else nll).mean()
         total = terms["mll"]
     else:
         assert rgb is not None
