@@ -138,19 +138,20 @@ pub fn velodyne_depth_map_into(
     velodyne_depth_map_with(proj, points, &mut VeloScratch::default(), data);
 }
 
-/// Per-thread scratch of [`velodyne_depth_map_with`]: the pixel index and depth of every
-/// point that lands in the image, reused across frames.
+/// Per-thread scratch of [`velodyne_depth_map_with`]: the points in front of the sensor and
+/// the pixel index and depth of those that land in the image, reused across frames.
 #[derive(Debug, Default)]
 pub struct VeloScratch {
+    front: Vec<[f32; 3]>,
     hits: Vec<(u32, f32)>,
 }
 
 /// [`velodyne_depth_map_into`] with caller-owned scratch (same result, bit for bit).
 ///
-/// Two passes, both without data-dependent branches (random point order would make branches
-/// mispredict): (1) project every point and append `(pixel, x)` to `scratch`, advancing the
-/// write position only for points kept (`x ≥ 0` and inside the image); (2) scatter the kept
-/// points into the map with a `min`.
+/// Passes without data-dependent branches (random point order would make branches
+/// mispredict), each compacting into `scratch` by advancing its write position only for the
+/// points kept: (0) the points with `x ≥ 0`; (1) their `(pixel, x)` where the pixel is inside
+/// the image; (2) the scatter of those into the map with a `min`.
 pub fn velodyne_depth_map_with(
     proj: &VeloProjection,
     points: impl IntoIterator<Item = [f32; 4]>,
@@ -162,29 +163,35 @@ pub fn velodyne_depth_map_with(
     data.resize(w * h, f32::INFINITY);
     let m = &proj.p;
     let (wf, hf) = (w as f64, h as f64);
-    let points = points.into_iter();
+    // Pass 0: keep the points in front (x >= 0, false for NaN) without branching, so only
+    // those pay for the two divisions.
+    let front = &mut scratch.front;
+    let mut nf = 0usize;
+    for pt in points {
+        let p3 = [pt[0], pt[1], pt[2]];
+        match front.get_mut(nf) {
+            Some(slot) => *slot = p3,
+            None => front.push(p3),
+        }
+        nf += usize::from(pt[0] >= 0.0);
+    }
     let hits = &mut scratch.hits;
-    // Sized once for the largest frame seen, never shrunk: slots past `k` are stale.
-    let expected = points.size_hint().0;
-    if hits.len() < expected {
-        hits.resize(expected, (0, 0.0));
+    if hits.len() < nf {
+        hits.resize(nf, (0, 0.0));
     }
     let mut k = 0usize;
-    for pt in points {
+    for pt in &front[..nf] {
         let v = [pt[0] as f64, pt[1] as f64, pt[2] as f64, 1.0];
         let row = |i: usize| m[i][0] * v[0] + m[i][1] * v[1] + m[i][2] * v[2] + m[i][3] * v[3];
         let z = row(2);
         let u = round_half_even(row(0) / z) - 1.0;
         let vv = round_half_even(row(1) / z) - 1.0;
-        // `x >= 0` is false for NaN; `contains` is false for NaN (e.g. z = 0).
-        let keep = (pt[0] >= 0.0) & (0.0..wf).contains(&u) & (0.0..hf).contains(&vv);
+        // `contains` is false for NaN (e.g. z = 0).
+        let keep = (0.0..wf).contains(&u) & (0.0..hf).contains(&vv);
         // In range whenever `keep` holds (w, h ≤ 65535, so the index fits in u32); the
         // saturating casts make any other value harmless, since it is overwritten.
         let idx = (vv as u32).wrapping_mul(w as u32).wrapping_add(u as u32);
-        match hits.get_mut(k) {
-            Some(slot) => *slot = (idx, pt[0]),
-            None => hits.push((idx, pt[0])),
-        }
+        hits[k] = (idx, pt[0]);
         k += usize::from(keep);
     }
     for &(idx, x) in &hits[..k] {
