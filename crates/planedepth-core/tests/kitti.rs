@@ -130,15 +130,15 @@ fn velodyne_decoding() {
 #[test]
 fn split_lines() {
     let s = parse_split(
-        "2011_09_26/2011_09_26_drive_0002_sync 0000000069 l\r\n\n2011_09_26/d 7 r",
+        "2030_01_01/2030_01_01_drive_0042_sync 0000000069 l\r\n\n2030_01_01/d 7 r",
         "t",
     )
     .unwrap();
     assert_eq!(s.len(), 2);
     assert_eq!(s[0].frame, 69);
     assert_eq!(s[0].frame_name(), "0000000069");
-    assert_eq!(s[0].date(), "2011_09_26");
-    assert_eq!(s[0].drive(), "2011_09_26_drive_0002_sync");
+    assert_eq!(s[0].date(), "2030_01_01");
+    assert_eq!(s[0].drive(), "2030_01_01_drive_0042_sync");
     assert_eq!(s[1].side, Side::Right);
     assert_eq!(s[1].side.image_dir(), "image_03");
     for (bad, msg) in [
