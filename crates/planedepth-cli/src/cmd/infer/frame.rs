@@ -5,7 +5,7 @@
 //! does) and the metric conversion.
 
 use anyhow::{bail, Context, Result};
-use planedepth_core::planes::{plane_maps, PlaneSet};
+use planedepth_core::planes::{plane_rows, PlaneSet};
 use planedepth_core::rectify::CropGrid;
 use planedepth_core::{bicubic, mixture, postprocess, resize};
 
@@ -148,11 +148,13 @@ impl FrameModel {
         let logits = &heads.logits[i * len..(i + 1) * len];
         let sigma = &heads.sigma[i * len..(i + 1) * len];
         let residual = &heads.residual[i * n..(i + 1) * n];
-        let maps = plane_maps(&self.set, residual, crop)?;
-        Ok(mixture::compose_official(
+        // Plane disparities are constant along rows: the row form avoids two [N][H][W]
+        // buffers per frame and gives bit-identical results.
+        let rows = plane_rows(&self.set, residual, crop)?;
+        Ok(mixture::compose_official_rows(
             logits,
             sigma,
-            &maps,
+            &rows,
             self.set.n_vertical,
         )?)
     }
