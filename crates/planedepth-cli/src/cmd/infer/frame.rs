@@ -10,7 +10,7 @@ use planedepth_core::rectify::CropGrid;
 use planedepth_core::{bicubic, mixture, postprocess, resize};
 
 use super::inputs::InputItem;
-use super::outputs::FrameResult;
+use super::outputs::{FrameResult, OutputKind};
 use super::PostProcess;
 use crate::model_meta::ModelMeta;
 use crate::ort_runtime::Heads;
@@ -161,6 +161,8 @@ impl FrameModel {
 
     /// Composes image `i` of `heads` (and its mirror at `flipped`), resizes to the input's
     /// size and converts to metres with the camera `cam` (`[fx, fy, cx, cy]`, input pixels).
+    /// The ground and confidence maps are resized only when one of `outputs` uses them.
+    #[allow(clippy::too_many_arguments)]
     pub fn finish(
         &self,
         p: &Prepared,
@@ -169,6 +171,7 @@ impl FrameModel {
         flipped: Option<usize>,
         post: PostProcess,
         cam: [f32; 4],
+        outputs: &[OutputKind],
     ) -> Result<FrameResult> {
         let (w, h) = (self.width, self.height);
         let comp = self.compose(heads, i, &self.crop)?;
@@ -192,8 +195,15 @@ impl FrameModel {
             }
         };
         let disp_net = back(&disp)?;
-        let ground_prob = back(&comp.ground_prob)?;
-        let confidence = back(&comp.confidence)?;
+        let wanted = |need: fn(OutputKind) -> bool, m: &[f32]| -> Result<Vec<f32>> {
+            if outputs.iter().any(|&k| need(k)) {
+                back(m)
+            } else {
+                Ok(Vec::new())
+            }
+        };
+        let ground_prob = wanted(OutputKind::needs_ground, &comp.ground_prob)?;
+        let confidence = wanted(OutputKind::needs_confidence, &comp.confidence)?;
         // Disparity in input pixels, then depth = B·fx / disp (fx in input pixels). With the
         // default camera fx = fx_norm·W_in this is the official 0.54·0.58·W_net / disp_net.
         let to_input = p.width as f32 / w as f32;

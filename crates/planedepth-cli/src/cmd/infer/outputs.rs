@@ -61,6 +61,16 @@ impl OutputKind {
     pub fn needs_rgb(self) -> bool {
         matches!(self, OutputKind::Ply | OutputKind::Bev)
     }
+
+    /// Whether this output needs the ground probability map.
+    pub fn needs_ground(self) -> bool {
+        matches!(self, OutputKind::Ground | OutputKind::Bev)
+    }
+
+    /// Whether this output needs the confidence map.
+    pub fn needs_confidence(self) -> bool {
+        matches!(self, OutputKind::Confidence)
+    }
 }
 
 /// Parses an `--outputs` list (comma-separated names), sorted and de-duplicated.
@@ -104,9 +114,9 @@ pub struct FrameResult {
     pub depth: Vec<f32>,
     /// Disparity in pixels of the input width.
     pub disp: Vec<f32>,
-    /// Ground probability (sum of the ground-plane weights).
+    /// Ground probability (sum of the ground-plane weights); empty unless an output needs it.
     pub ground_prob: Vec<f32>,
-    /// Confidence in [0, 1].
+    /// Confidence in [0, 1]; empty unless an output needs it.
     pub confidence: Vec<f32>,
     /// The input's colours, interleaved RGB (empty unless a point-cloud output is requested).
     pub rgb: Vec<u8>,
@@ -137,7 +147,7 @@ impl FrameResult {
                     xyz: [(u as f32 - cx) * z / fx, (v as f32 - cy) * z / fy, z],
                     rgb,
                 });
-                ground.push(self.ground_prob[i] > 0.5);
+                ground.push(self.ground_prob.get(i).is_some_and(|&g| g > 0.5));
             }
         }
         (pts, ground)

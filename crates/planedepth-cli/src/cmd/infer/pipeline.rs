@@ -82,7 +82,9 @@ fn write_outputs(
     flipped: Option<usize>,
 ) -> Result<()> {
     let cam = s.camera.at(p.width, p.height, s.frame.fx_norm);
-    let result = s.frame.finish(p, heads, i, flipped, s.post, cam)?;
+    let result = s
+        .frame
+        .finish(p, heads, i, flipped, s.post, cam, &s.outputs)?;
     // Encode everything first, so a failure leaves no output of this frame at all.
     let encoded: Vec<(PathBuf, Vec<u8>)> = s
         .outputs
