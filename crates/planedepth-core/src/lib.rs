@@ -11,6 +11,7 @@
 pub mod bicubic;
 pub mod camera;
 pub mod error;
+pub mod ground_metrics;
 pub mod homography;
 pub mod kitti;
 pub mod metrics;

@@ -220,9 +220,24 @@ pub fn decode_f32(bytes: &[u8], what: &str) -> Result<NpyArray> {
     Ok(NpyArray { shape, data })
 }
 
-/// Parses and checks an `.npy` file like [`decode_f32`]; returns the shape, the item size
-/// (4 or 8) and the data bytes.
-fn parse_f32_or_f64<'a>(bytes: &'a [u8], what: &str) -> Result<(Vec<usize>, usize, &'a [u8])> {
+/// The header of an `.npy` file and where its data starts: parsed from a prefix of the
+/// file (at least the magic, version, length and header), so that readers can seek to the
+/// rows they need instead of reading the whole file.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct NpyLayout {
+    /// The dtype string (`descr`), e.g. `<f4`.
+    pub descr: String,
+    /// The array shape (C order; Fortran order is rejected).
+    pub shape: Vec<usize>,
+    /// Byte offset of the first data value.
+    pub data_offset: usize,
+}
+
+/// Parses the header of an `.npy` file from `prefix` (the first bytes of the file, at least
+/// up to the end of the header). Rejects a bad magic, unsupported versions, malformed headers
+/// and Fortran order, naming `what`; does not check the dtype or the data size.
+pub fn parse_layout(prefix: &[u8], what: &str) -> Result<NpyLayout> {
+    let bytes = prefix;
     if bytes.len() < 10 || &bytes[..6] != MAGIC {
         return Err(parse_err(what, "not a .npy file (bad magic)"));
     }
@@ -250,31 +265,89 @@ fn parse_f32_or_f64<'a>(bytes: &'a [u8], what: &str) -> Result<(Vec<usize>, usiz
     if header.fortran_order {
         return Err(parse_err(what, "Fortran-order arrays are not supported"));
     }
-    let itemsize = match header.descr.as_str() {
+    Ok(NpyLayout {
+        descr: header.descr,
+        shape: header.shape,
+        data_offset: end,
+    })
+}
+
+/// Checks that a file of `file_len` bytes with layout `l` holds exactly the data its shape
+/// needs at `itemsize` bytes per value; returns the number of values.
+pub fn check_data_len(
+    l: &NpyLayout,
+    itemsize: usize,
+    file_len: usize,
+    what: &str,
+) -> Result<usize> {
+    let n = element_count(&l.shape)
+        .ok_or_else(|| parse_err(what, format!("shape {:?} is too large", l.shape)))?;
+    let body = file_len.saturating_sub(l.data_offset);
+    if n.checked_mul(itemsize) != Some(body) {
+        return Err(parse_err(
+            what,
+            format!(
+                "shape {:?} needs {} data bytes but the file has {}",
+                l.shape,
+                n.saturating_mul(itemsize),
+                body
+            ),
+        ));
+    }
+    Ok(n)
+}
+
+/// The item size of a float dtype this module decodes: 4 for `'<f4'`, 8 for `'<f8'`.
+pub fn float_itemsize(descr: &str, what: &str) -> Result<usize> {
+    match descr {
+        "<f4" => Ok(4),
+        "<f8" => Ok(8),
+        d => Err(parse_err(
+            what,
+            format!("unsupported dtype '{d}' (expected '<f4' or '<f8')"),
+        )),
+    }
+}
+
+/// Parses and checks an `.npy` file like [`decode_f32`]; returns the shape, the item size
+/// (4 or 8) and the data bytes.
+fn parse_f32_or_f64<'a>(bytes: &'a [u8], what: &str) -> Result<(Vec<usize>, usize, &'a [u8])> {
+    let l = parse_layout(bytes, what)?;
+    let itemsize = float_itemsize(&l.descr, what)?;
+    check_data_len(&l, itemsize, bytes.len(), what)?;
+    Ok((l.shape, itemsize, &bytes[l.data_offset..]))
+}
+
+/// Decodes a 2-D-or-more `.npy` mask: dtype bool (`'|b1'`), uint8 (`'|u1'`), float32 or
+/// float64; a pixel is set when its value is `> 0.5` (for bool and uint8: non-zero; NaN is
+/// not set). Returns the shape and the values in C order; errors name `what`.
+pub fn decode_mask(bytes: &[u8], what: &str) -> Result<(Vec<usize>, Vec<bool>)> {
+    let l = parse_layout(bytes, what)?;
+    let itemsize = match l.descr.as_str() {
+        "|b1" | "<b1" | "b1" | "|u1" | "<u1" | "u1" => 1,
         "<f4" => 4,
         "<f8" => 8,
         d => {
             return Err(parse_err(
                 what,
-                format!("unsupported dtype '{d}' (expected '<f4' or '<f8')"),
+                format!("unsupported mask dtype '{d}' (expected bool, uint8, float32 or float64)"),
             ))
         }
     };
-    let n = element_count(&header.shape)
-        .ok_or_else(|| parse_err(what, format!("shape {:?} is too large", header.shape)))?;
-    let body = &bytes[end..];
-    if n.checked_mul(itemsize) != Some(body.len()) {
-        return Err(parse_err(
-            what,
-            format!(
-                "shape {:?} needs {} data bytes but the file has {}",
-                header.shape,
-                n.saturating_mul(itemsize),
-                body.len()
-            ),
-        ));
-    }
-    Ok((header.shape, itemsize, body))
+    check_data_len(&l, itemsize, bytes.len(), what)?;
+    let body = &bytes[l.data_offset..];
+    let data = match itemsize {
+        1 => body.iter().map(|&b| b != 0).collect(),
+        4 => body
+            .chunks_exact(4)
+            .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]) > 0.5)
+            .collect(),
+        _ => body
+            .chunks_exact(8)
+            .map(|c| f64::from_le_bytes([c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7]]) > 0.5)
+            .collect(),
+    };
+    Ok((l.shape, data))
 }
 
 /// The shape and raw little-endian data bytes of a float32 (`'<f4'`) `.npy` file, checked
