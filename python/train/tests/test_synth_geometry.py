@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from planedepth_train.synth.raycast import cast_boxes, project_bounds, safe_inverse
+from planedepth_train.synth.raycast import cast_boxes, entry_axes, project_bounds, safe_inverse
 from planedepth_train.synth.rig import rot_x, rot_y, rot_z
 from PIL import Image
 
@@ -24,24 +24,32 @@ def test_slab_hits_a_wall_at_the_analytic_distance():
     inv = tuple(safe_inverse(c) for c in d)
     t = np.full(ys.shape, np.inf, np.float32)
     obj = np.full(ys.shape, -1, np.int32)
-    axis = np.zeros(ys.shape, np.int8)
     lo, hi = np.array([[10.0, -20.0, -10.0]]), np.array([[11.0, 20.0, 10.0]])
-    cast_boxes(inv, lo, hi, np.array([[0, 7, 0, 11]]), np.array([0]), t, obj, axis)
+    cast_boxes(inv, lo, hi, np.array([[0, 7, 0, 11]]), np.array([0]), t, obj)
     np.testing.assert_allclose(t, 10.0, rtol=1e-6)
     assert (obj == 0).all()
     # a nearer box in front of part of the wall wins there
     lo2, hi2 = np.array([[5.0, 0.0, -2.0]]), np.array([[6.0, 10.0, 2.0]])
-    cast_boxes(inv, lo2, hi2, np.array([[0, 7, 0, 11]]), np.array([1]), t, obj, axis)
+    cast_boxes(inv, lo2, hi2, np.array([[0, 7, 0, 11]]), np.array([1]), t, obj)
     assert (t[:, ys[0] > 0] == 5.0).all() and (obj[:, ys[0] > 0] == 1).all()
     assert (t[:, ys[0] < 0] == 10.0).all()
-    assert (axis == 0).all()  # every ray entered through an x face
+    axis, hi_face = entry_axes(inv, np.concatenate([lo, lo2]), np.concatenate([hi, hi2]), obj)
+    assert (axis == 0).all() and not hi_face.any()  # every ray entered through a lo x face
     # rays grazing along +y into the side face y = 1 of a box enter through the y slab
     t2 = np.full((1, 1), np.inf, np.float32)
-    o2, a2 = np.full((1, 1), -1, np.int32), np.zeros((1, 1), np.int8)
+    o2 = np.full((1, 1), -1, np.int32)
     d2 = tuple(safe_inverse(np.full((1, 1), v, np.float32)) for v in (0.1, 1.0, 0.0))
-    cast_boxes(d2, np.array([[-1.0, 1.0, -1.0]]), np.array([[1.0, 3.0, 1.0]]), np.array([[0, 1, 0, 1]]),
-               np.array([0]), t2, o2, a2)
-    assert t2[0, 0] == 1.0 and a2[0, 0] == 1
+    lo3, hi3 = np.array([[-1.0, 1.0, -1.0]]), np.array([[1.0, 3.0, 1.0]])
+    cast_boxes(d2, lo3, hi3, np.array([[0, 1, 0, 1]]), np.array([0]), t2, o2)
+    a2, h2 = entry_axes(d2, lo3, hi3, o2)
+    assert t2[0, 0] == 1.0 and a2[0, 0] == 1 and not h2[0, 0]
+    # and a ray going -x into a box behind the origin enters through its hi x face
+    d3 = tuple(safe_inverse(np.full((1, 1), v, np.float32)) for v in (-1.0, 0.05, 0.0))
+    t3, o3 = np.full((1, 1), np.inf, np.float32), np.full((1, 1), -1, np.int32)
+    lo4, hi4 = np.array([[-8.0, -1.0, -1.0]]), np.array([[-4.0, 1.0, 1.0]])
+    cast_boxes(d3, lo4, hi4, np.array([[0, 1, 0, 1]]), np.array([0]), t3, o3)
+    a3, h3 = entry_axes(d3, lo4, hi4, o3)
+    assert t3[0, 0] == 4.0 and a3[0, 0] == 0 and h3[0, 0]
 
 
 @settings(max_examples=60, deadline=None)
@@ -121,12 +129,16 @@ def test_specialised_slab_test_with_culling_matches_the_textbook_test(seed):
     for bound in (None, nearest):
         t = np.full((9, 13), np.inf, np.float32)
         obj = np.full((9, 13), -1, np.int32)
-        axis = np.zeros((9, 13), np.int8)
-        cast_boxes(inv, lo, hi, rects, np.arange(n), t, obj, axis, bound)
+        cast_boxes(inv, lo, hi, rects, np.arange(n), t, obj, bound)
+        axis, hi_face = entry_axes(inv, lo, hi, obj)
         np.testing.assert_allclose(t, ref_t, rtol=1e-5)
         hit = np.isfinite(ref_t)
         assert (obj == ref_obj).mean() > 0.99 and (axis[hit] == ref_axis[hit]).mean() > 0.99  # float32 ties
         assert not (obj == 0).any()
+        # the entry face is the hi face exactly when the ray runs against that axis
+        mine = obj >= 0
+        hit_dir = np.choose(axis.astype(int), d)
+        assert (hi_face[mine] == (hit_dir[mine] < 0)).all()
 
 
 def test_trilinear_noise_is_the_exact_mip_level_at_power_of_two_footprints():

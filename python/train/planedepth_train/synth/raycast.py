@@ -21,12 +21,20 @@ Dirs = tuple[np.ndarray, np.ndarray, np.ndarray]
 
 @dataclass
 class Hits:
-    """Per-ray nearest hit: ray parameter t (inf = nothing), class id, box index (-1 = ground)."""
+    """Per-ray nearest hit: ray parameter t (inf = nothing), class id, box index (-1 = ground),
+    and (faces=True) the face code of the hit surface and the ray's direction component along
+    that face's normal axis."""
 
     t: np.ndarray  # (R, C) float32
     cls: np.ndarray  # (R, C) uint8
     obj: np.ndarray  # (R, C) int32
-    axis: np.ndarray  # (R, C) int8 entry slab axis of box hits
+    code: np.ndarray | None = None  # (R, C) int8, see FACE_CODES
+    dax: np.ndarray | None = None  # (R, C) float32
+
+
+#: face codes of Hits.code: 0..5 box faces lo_x, hi_x, lo_y, hi_y, lo_z, hi_z (outward normal
+#: -x, +x, -y, +y, -z, +z; kerb faces use 2 and 3), 6 horizontal ground, 7 sky / nothing
+FACE_CODES = 8
 
 
 def project_bounds(lo: np.ndarray, hi: np.ndarray, r_sensor: np.ndarray, near: float = 0.05):
@@ -112,16 +120,15 @@ def _ground_rows(dy: np.ndarray, dz: np.ndarray, o: np.ndarray, road: Road) -> t
 
 
 def cast_boxes(inv: Dirs, lo: np.ndarray, hi: np.ndarray, rects: np.ndarray, ids: np.ndarray,
-               t: np.ndarray, obj: np.ndarray, axis: np.ndarray | None, bound: np.ndarray | None = None) -> None:
-    """Slab test of box k on rectangle rects[k] = (r0, r1, c0, c1); updates in place t, obj and
-    axis (the slab axis 0/1/2 through which the ray entered the box, i.e. the hit face; None:
-    not wanted).
+               t: np.ndarray, obj: np.ndarray, bound: np.ndarray | None = None) -> None:
+    """Slab test of box k on rectangle rects[k] = (r0, r1, c0, c1); updates t and obj in place.
 
     Exact and cheaper than the textbook test: for a slab the origin lies outside of, the entry
     and exit planes are known from the side it lies on (a ray going the other way gets
     entry > exit and misses), and a slab the origin lies inside only bounds the exit. With
     `bound` (a lower bound of the ray parameter of any hit on box k) boxes are tested nearest
-    first and skipped when every ray of their rectangle already hit something nearer."""
+    first and skipped when every ray of their rectangle already hit something nearer. The
+    entry face is found afterwards, per hit (entry_axes)."""
     lo32, hi32 = lo.astype(np.float32), hi.astype(np.float32)
     order = range(len(ids)) if bound is None else np.argsort(bound, kind="stable").tolist()
     outside = ((lo32 > 0) | (hi32 < 0)).tolist()
@@ -137,19 +144,13 @@ def cast_boxes(inv: Dirs, lo: np.ndarray, hi: np.ndarray, rects: np.ndarray, ids
         if bl is not None and ts.max() < bl[k]:
             continue
         tn = tf = None
-        ax: np.ndarray | int = 0
         for a in range(3):
             ia = inv[a][sl]
             if out[a]:
                 near, far = (lk[a], hk[a]) if lk[a] > 0 else (hk[a], lk[a])
                 te = ia * near
                 tx = ia * far
-                if tn is None:
-                    tn, ax = te, a
-                else:
-                    if axis is not None:  # entry axis: the last strictly later entry plane
-                        ax = np.where(te > tn, np.int8(a), np.int8(ax) if isinstance(ax, int) else ax)
-                    np.maximum(tn, te, out=tn)
+                tn = te if tn is None else np.maximum(tn, te, out=tn)
             else:  # only slabs the origin is outside of can be the entry face
                 tx = ia * lk[a]
                 np.maximum(tx, ia * hk[a], out=tx)
@@ -158,21 +159,73 @@ def cast_boxes(inv: Dirs, lo: np.ndarray, hi: np.ndarray, rects: np.ndarray, ids
         hit &= tn < ts
         np.copyto(ts, tn, where=hit)
         np.copyto(obj[sl], idl[k], where=hit)
-        if axis is not None:
-            np.copyto(axis[sl], ax, where=hit)
+
+
+def _near_planes(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """(N + 1, 3) float32 entry plane of each box slab (lo if the origin is below it, hi if
+    above, 0 if inside: never the entry of a hit, whose entry parameter is > 0); the extra last
+    row (0) serves obj = -1."""
+    lo32, hi32 = lo.astype(np.float32), hi.astype(np.float32)
+    near = np.where(lo32 > 0, lo32, np.where(hi32 < 0, hi32, np.float32(0.0)))
+    return np.ascontiguousarray(np.concatenate([near, np.zeros((1, 3), np.float32)]))
+
+
+def entry_axes(inv: Dirs, lo: np.ndarray, hi: np.ndarray, obj: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Slab axis (int8 0/1/2) through which each ray entered its box obj (lo/hi relative to the
+    origin; garbage where obj = -1) and whether that is the box's hi face (bool).
+
+    The entry parameter of a hit is the largest of its outside slabs' entry planes (the first
+    axis on ties), computed with the very products of cast_boxes, so it is that test's entry."""
+    near = _near_planes(lo, hi)
+    oi = obj.astype(np.intp)  # once: take() would convert int32 indices on every call
+    nv = [np.ascontiguousarray(near[:, a]).take(oi) for a in range(3)]
+    te0 = np.multiply(inv[0], nv[0])
+    te1 = np.multiply(inv[1], nv[1])
+    c1 = te1 > te0
+    np.maximum(te0, te1, out=te0)
+    np.multiply(inv[2], nv[2], out=te1)
+    c2 = te1 > te0
+    ax = c1.view(np.int8)
+    np.copyto(ax, np.int8(2), where=c2)
+    hi_face = nv[0] < 0
+    np.copyto(hi_face, nv[1] < 0, where=c1)
+    np.copyto(hi_face, nv[2] < 0, where=c2)
+    return ax, hi_face
+
+
+def _box_faces(d: Dirs, inv: Dirs, lo: np.ndarray, hi: np.ndarray, hits: Hits) -> None:
+    """Face codes and normal direction components of all hits (see FACE_CODES), in place."""
+    ax, hi_face = entry_axes(inv, lo, hi, hits.obj)
+    code = np.left_shift(ax, np.int8(1))
+    code += hi_face.view(np.int8)
+    dax = np.where(ax == 2, d[2], np.where(ax == 1, d[1], d[0]))
+    ground = hits.obj < 0
+    kerb = hits.cls == KERB
+    np.copyto(code, np.int8(6), where=ground)
+    np.copyto(dax, d[2], where=ground)
+    if kerb.any():  # vertical kerb faces look back at the road (against the ray's y)
+        np.copyto(code, np.where(d[1] > 0, np.int8(2), np.int8(3)), where=kerb)
+        np.copyto(dax, d[1], where=kerb)
+    np.copyto(code, np.int8(7), where=~np.isfinite(hits.t))
+    hits.code, hits.dax = code, dax
 
 
 def cast(d: Dirs, o: np.ndarray, road: Road, lo: np.ndarray, hi: np.ndarray, box_cls: np.ndarray,
-         rects: np.ndarray, ids: np.ndarray, bound: np.ndarray | None = None, faces: bool = True) -> Hits:
+         rects: np.ndarray, ids: np.ndarray, bound: np.ndarray | None = None, faces: bool = True,
+         inv: Dirs | None = None) -> Hits:
     """Nearest hit for every ray of the grid d from world origin o.
 
     lo/hi are all boxes relative to o; rects/ids the rectangles of the boxes worth testing,
     bound an optional lower bound of the ray parameter of each one's hits (see cast_boxes);
-    faces=False leaves Hits.axis at 0 (the lidar needs no normals)."""
+    faces=False leaves Hits.code and Hits.dax unset (the lidar needs no normals); inv is the
+    safe inverse of d (computed when not given)."""
     t, cls = cast_ground(d, o, road)
     obj = np.full(t.shape, -1, np.int32)
-    axis = np.zeros(t.shape, np.int8)
-    inv = tuple(safe_inverse(c) for c in d)
-    cast_boxes(inv, lo[ids], hi[ids], rects, ids, t, obj, axis if faces else None, bound)
+    if inv is None:
+        inv = tuple(safe_inverse(c) for c in d)
+    cast_boxes(inv, lo[ids], hi[ids], rects, ids, t, obj, bound)
     np.copyto(cls, box_cls.take(obj), where=obj >= 0)
-    return Hits(t=t, cls=cls, obj=obj, axis=axis)
+    hits = Hits(t=t, cls=cls, obj=obj)
+    if faces:
+        _box_faces(d, inv, lo, hi, hits)
+    return hits

@@ -245,15 +245,6 @@ def sky(dx: np.ndarray, dy: np.ndarray, dz: np.ndarray, off: np.ndarray) -> np.n
     return col * (1 - cl) + cl * 0.97
 
 
-def _normal_codes(ax: np.ndarray, dax: np.ndarray) -> np.ndarray:
-    """Face codes 0..5 (lo_x, hi_x, lo_y, hi_y, lo_z, hi_z) of box hits from the entry axis and
-    the ray direction along it: a ray entering through a slab moving in +axis direction
-    crosses the lo face, whose outward normal is -axis (and vice versa)."""
-    code = ax.astype(np.int8) * np.int8(2)
-    code += dax < 0
-    return code
-
-
 #: outward normals of the codes 0..5 (box faces) and 6 (horizontal ground, +z)
 _CODE_NORMALS = np.array([[-1, 0, 0], [1, 0, 0], [0, -1, 0], [0, 1, 0], [0, 0, -1], [0, 0, 1], [0, 0, 1]],
                          np.float32)
@@ -272,6 +263,7 @@ def shade(hits: Hits, d: Dirs, origin: np.ndarray, pixel_angle: float, sc: S.Sce
     dx, dy, dz = (c.ravel() for c in d)
     dl = dlen.ravel()
     obj_all = hits.obj.ravel()
+    code_all, dax_all = hits.code.ravel(), hits.dax.ravel()
     out_cls = hits.cls.ravel().copy()
     style = np.append(sc.style.astype(np.uint8) + np.uint8(16), np.uint8(255))  # index -1: ground
     key = style.take(obj_all)
@@ -297,12 +289,12 @@ def shade(hits: Hits, d: Dirs, origin: np.ndarray, pixel_angle: float, sc: S.Sce
         p = tuple(th * c + o for c, o in zip(hd, o32))
         obj = obj_all.take(idx)
         if g >= 16:  # box faces
-            ax = hits.axis.ravel().take(idx)
-            dax = np.choose(ax, hd)
-            code = _normal_codes(ax, dax)
-        elif g == S.KERB:  # vertical kerb faces look back at the road (against the ray's y)
+            code = code_all.take(idx)
+            ax = np.right_shift(code, np.int8(1))
+            dax = dax_all.take(idx)
+        elif g == S.KERB:  # vertical kerb faces (codes 2 / 3: they look back at the road)
+            code = code_all.take(idx)
             ax = np.ones(idx.size, np.int8)
-            code = np.where(hd[1] > 0, np.int8(2), np.int8(3))
             dax = hd[1]
         else:  # horizontal ground
             ax = np.full(idx.size, 2, np.int8)

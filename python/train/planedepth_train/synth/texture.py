@@ -77,20 +77,22 @@ def noise_tables(seed: int = 12345) -> tuple[np.ndarray, np.ndarray, np.ndarray]
     return table, offsets, lv3.reshape(-1, 4).view("V16").ravel()
 
 
-def _cell(x: np.ndarray, y: np.ndarray, mask, shift, off) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Cell index (periodic) and fractions of level coordinates (x, y) (texel centres at integers)."""
+def _cell(x: np.ndarray, y: np.ndarray, mask, shift, off: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Cell index (periodic) and fractions of level coordinates (x, y) (texel centres at integers).
+
+    The index arithmetic runs in int32 (half the memory traffic of intp); adding the intp
+    level offset `off` (None: 0) widens it once for take()."""
     x0 = np.floor(x)
     y0 = np.floor(y)
     fx = np.subtract(x, x0, out=x)
     fy = np.subtract(y, y0, out=y)
-    iy = y0.astype(np.intp)  # intp: take() would convert int32 indices itself
+    iy = y0.astype(np.int32)
     iy &= mask
     iy <<= shift
-    ix = x0.astype(np.intp)
+    ix = x0.astype(np.int32)
     ix &= mask
     iy |= ix
-    iy += off
-    return iy, fx, fy
+    return (iy if off is None else np.add(iy, off, dtype=np.intp)), fx, fy
 
 
 def _eval(c: np.ndarray, fx: np.ndarray, fy: np.ndarray) -> np.ndarray:
@@ -127,9 +129,17 @@ def noise(s: np.ndarray, t: np.ndarray, footprint: np.ndarray, texel: float) -> 
     mask = np.right_shift(np.int32(TILE - 1), lv)
     iy, fx, fy = _cell(x, y, mask, shift, offsets.take(lv))
     q = table.take(iy).view(np.float32).reshape(-1, 8)
-    c = q[:, 4:] * frac[:, None]
-    c += q[:, :4]
-    return _eval(c, fx, fy)
+    # blended coefficients column by column (numpy broadcasts over a length-4 axis slowly)
+    c = [np.multiply(q[:, 4 + k], frac) for k in range(4)]
+    for k in range(4):
+        c[k] += q[:, k]
+    out = c[3] * fx
+    out += c[2]
+    out *= fy
+    out += c[0]
+    c[1] *= fx
+    out += c[1]
+    return out
 
 
 def coarse_noise(s: np.ndarray, t: np.ndarray, texel: float) -> np.ndarray:
@@ -137,7 +147,7 @@ def coarse_noise(s: np.ndarray, t: np.ndarray, texel: float) -> np.ndarray:
     lv3 = noise_tables()[2]
     inv = np.float32(1.0 / texel)
     iy, fx, fy = _cell(s.astype(np.float32) * inv, t.astype(np.float32) * inv, np.int32(TILE // 8 - 1),
-                       np.int32(7), np.int32(0))
+                       np.int32(7), None)
     out = _eval(lv3.take(iy).view(np.float32).reshape(-1, 4), fx, fy)
     out *= np.float32(2.0)
     return out

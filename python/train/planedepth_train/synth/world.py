@@ -13,7 +13,7 @@ from tqdm import tqdm
 
 from . import kitti_writer as W
 from . import scene as S
-from .camera import View, render_view
+from .camera import View, render_view, view_rays
 from .config import SynthConfig
 from .lidar import LidarGrid, scan
 from .rig import T_VELO_TO_CAM, Intrinsics, cam_rotation
@@ -101,9 +101,10 @@ class Renderer:
         lt = sc.light
         gain = float(1.0 + 0.03 * np.sin(lt["gain_w"][0] * t + lt["gain_phase"][0])
                      + 0.015 * np.sin(lt["gain_w"][1] * t + lt["gain_phase"][1]))
-        left = render_view(sc, lo, hi, c_left, r_wc, self.k, self.rays, gain, self.ray_len)
+        rays = view_rays(r_wc, self.rays)  # both cameras have the same rotation
+        left = render_view(sc, lo, hi, c_left, r_wc, self.k, self.rays, gain, self.ray_len, rays)
         right = render_view(sc, lo, hi, c_right, r_wc, self.k, self.rays, gain * float(lt["stereo_gain"]),
-                            self.ray_len)
+                            self.ray_len, rays)
         rng = np.random.default_rng(np.random.SeedSequence([cfg.seed, drive, frame, 7]))
         velo = None
         if cfg.has_lidar(drive):
