@@ -2,7 +2,6 @@
 //! `evaluate_depth_HR.py` (official-implementation.md §9) over a directory or `.npz` of
 //! predictions, matched by name to a directory or `.npz` of ground truth.
 
-use std::io::Write;
 use std::path::PathBuf;
 
 use anyhow::{bail, Context, Result};
@@ -12,6 +11,11 @@ use planedepth_core::npy;
 use rayon::prelude::*;
 
 use crate::arrays::{self, ArrayStore};
+
+mod ground;
+mod report;
+use ground::GroundDirs;
+use planedepth_core::ground_metrics::GroundResult;
 
 /// `--pred-kind`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -70,6 +74,14 @@ pub struct EvalArgs {
     /// Evaluate the images that work, list the ones that fail, exit non-zero.
     #[arg(long)]
     pub keep_going: bool,
+    /// Predicted ground masks (with --gt-ground): a directory of `NAME.png` (8-bit, non-zero
+    /// = ground) or `NAME.npy` (> 0.5 = ground), NAME the depth file name; `NAME_ground.png`
+    /// (infer's output) is found too.
+    #[arg(long, requires = "gt_ground")]
+    pub pred_ground: Option<PathBuf>,
+    /// True ground masks (with --pred-ground), same layout, at the GT depth's size.
+    #[arg(long, requires = "pred_ground")]
+    pub gt_ground: Option<PathBuf>,
 }
 
 /// The `--json` document (keys are a contract).
@@ -84,6 +96,8 @@ struct Summary {
     a3: f64,
     n_images: usize,
     n_pixels: usize,
+    #[serde(flatten)]
+    ground: Option<ground::GroundJson>,
 }
 
 fn options(a: &EvalArgs) -> Result<EvalOptions> {
@@ -183,7 +197,15 @@ fn values<'a>(
     Ok((shape, Values::Decoded(data)))
 }
 
-fn eval_one(name: &str, w: &mut Worker, opts: &EvalOptions) -> Result<ImageResult> {
+/// One image's depth metrics and, with ground masks, its ground metrics.
+type Scored = (ImageResult, Option<GroundResult>);
+
+fn eval_one(
+    name: &str,
+    w: &mut Worker,
+    opts: &EvalOptions,
+    ground: Option<&GroundDirs>,
+) -> Result<Scored> {
     let gw_what = w.gt.read_bytes(name, &mut w.gt_bytes)?;
     let pw_what = w.pred.read_bytes(name, &mut w.pred_bytes)?;
     let (gs, gv) = values(&w.gt_bytes, &gw_what, &mut w.gt_data)?;
@@ -206,54 +228,13 @@ fn eval_one(name: &str, w: &mut Worker, opts: &EvalOptions) -> Result<ImageResul
             metrics::evaluate_pixels_with((*g, gw, gh), (*p, pw, ph), opts, &what, s)
         }
     };
-    Ok(r?)
-}
-
-fn print_report(r: &Summary, opts: &EvalOptions, scales: &[f64]) {
-    let crop = match opts.crop {
-        Crop::Eigen => "eigen",
-        Crop::None => "none",
+    let r = r?;
+    let Some(dirs) = ground else {
+        return Ok((r, None));
     };
-    println!(
-        "evaluated {} images, {} pixels (crop {crop}, {} < gt < {}, median scaling {})",
-        r.n_images,
-        r.n_pixels,
-        opts.min_depth,
-        opts.max_depth,
-        if opts.median_scaling { "on" } else { "off" }
-    );
-    if opts.median_scaling && !scales.is_empty() {
-        let n = scales.len() as f64;
-        let med = metrics::median(&mut scales.to_vec());
-        let mean = scales.iter().sum::<f64>() / n;
-        let std = (scales
-            .iter()
-            .map(|s| (s / med - mean / med).powi(2))
-            .sum::<f64>()
-            / n)
-            .sqrt();
-        println!(" Scaling ratios | med: {med:0.3} | std: {std:0.3}");
-    }
-    let names = ["abs_rel", "sq_rel", "rmse", "rmse_log", "a1", "a2", "a3"];
-    let vals = [r.abs_rel, r.sq_rel, r.rmse, r.rmse_log, r.a1, r.a2, r.a3];
-    println!();
-    for (n, v) in names.iter().zip(vals) {
-        println!("  {n:<9}{v:>10.4}");
-    }
-    println!();
-    println!(
-        "{}",
-        names
-            .iter()
-            .map(|n| format!("{n:>8} | "))
-            .collect::<String>()
-    );
-    println!(
-        "{}\\\\",
-        vals.iter()
-            .map(|v| format!("&{v:8.3}  "))
-            .collect::<String>()
-    );
+    npy::decode_f32_into(&w.pred_bytes, &pw_what, &mut w.pred_data)?;
+    let g = ground::evaluate(dirs, name, &w.pred_data, (pw, ph), (gw, gh), opts)?;
+    Ok((r, Some(g)))
 }
 
 /// Runs the command.
@@ -262,8 +243,20 @@ pub fn run(args: EvalArgs) -> Result<()> {
     let gt = ArrayStore::open(&args.gt)?;
     let pred = ArrayStore::open(&args.pred)?;
     let names = matched_names(&gt, &pred)?;
+    let ground = match (&args.pred_ground, &args.gt_ground) {
+        (Some(p), Some(g)) => {
+            let d = GroundDirs {
+                pred: p.clone(),
+                gt: g.clone(),
+            };
+            d.check(&names)?;
+            Some(d)
+        }
+        (None, None) => None,
+        _ => bail!("--pred-ground and --gt-ground must be given together"),
+    };
     let pb = crate::progress::bar(names.len() as u64, "eval");
-    let results: Vec<Result<ImageResult>> = names
+    let results: Vec<Result<Scored>> = names
         .par_iter()
         .with_min_len(8)
         .map_init(
@@ -280,7 +273,7 @@ pub fn run(args: EvalArgs) -> Result<()> {
             },
             |worker, name| {
                 let r = match worker {
-                    Ok(w) => eval_one(name, w, &opts),
+                    Ok(w) => eval_one(name, w, &opts, ground.as_ref()),
                     Err(e) => Err(anyhow::anyhow!("{e:#}")),
                 };
                 pb.inc(1);
@@ -289,7 +282,7 @@ pub fn run(args: EvalArgs) -> Result<()> {
         )
         .collect();
     pb.finish_and_clear();
-    let mut ok: Vec<(&String, ImageResult)> = Vec::new();
+    let mut ok: Vec<(&String, Scored)> = Vec::new();
     let mut failed = Vec::new();
     for (name, r) in names.iter().zip(results) {
         match r {
@@ -301,7 +294,9 @@ pub fn run(args: EvalArgs) -> Result<()> {
     if ok.is_empty() {
         bail!("no image could be evaluated");
     }
-    let per: Vec<ImageResult> = ok.iter().map(|(_, r)| *r).collect();
+    let per: Vec<ImageResult> = ok.iter().map(|(_, (r, _))| *r).collect();
+    let per_ground: Vec<GroundResult> = ok.iter().filter_map(|(_, (_, g))| *g).collect();
+    let ground_summary = planedepth_core::ground_metrics::summarize(&per_ground);
     let (m, n_images, n_pixels) = metrics::mean_errors(&per);
     let summary = Summary {
         abs_rel: m.abs_rel,
@@ -313,30 +308,17 @@ pub fn run(args: EvalArgs) -> Result<()> {
         a3: m.a3,
         n_images,
         n_pixels,
+        ground: ground_summary.map(ground::GroundJson::from),
     };
     if let Some(p) = &args.per_image {
-        crate::atomic::write_atomic_with(p, |w| {
-            writeln!(
-                w,
-                "name,n_pixels,scale,abs_rel,sq_rel,rmse,rmse_log,a1,a2,a3"
-            )?;
-            for (name, r) in &ok {
-                let e = &r.errors;
-                writeln!(
-                    w,
-                    "{name},{},{},{},{},{},{},{},{},{}",
-                    r.n_pixels, r.scale, e.abs_rel, e.sq_rel, e.rmse, e.rmse_log, e.a1, e.a2, e.a3
-                )?;
-            }
-            Ok(())
-        })?;
+        report::write_per_image(p, &ok, ground.is_some())?;
     }
     if let Some(p) = &args.json {
         let text = serde_json::to_string_pretty(&summary).context("cannot serialise metrics")?;
         crate::atomic::write_atomic(p, format!("{text}\n").as_bytes())?;
     }
     let scales: Vec<f64> = per.iter().map(|r| r.scale).collect();
-    print_report(&summary, &opts, &scales);
+    report::print_report(&summary, &opts, &scales, ground_summary.as_ref());
     if !failed.is_empty() {
         for f in &failed {
             eprintln!("failed: {f}");

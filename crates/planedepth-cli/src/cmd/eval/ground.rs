@@ -1,0 +1,186 @@
+//! `planedepth eval --pred-ground DIR --gt-ground DIR`: the ground metrics of
+//! [`planedepth_core::ground_metrics`] (IoU, precision, recall, roughness) per image, with
+//! the masks found by the depth files' names.
+
+use std::fs;
+use std::path::{Path, PathBuf};
+
+use anyhow::{bail, Context, Result};
+use planedepth_core::ground_metrics::{self, GroundResult, GroundSummary};
+use planedepth_core::metrics::EvalOptions;
+use planedepth_core::npy;
+
+use crate::arrays;
+
+/// The two mask directories.
+#[derive(Debug, Clone)]
+pub struct GroundDirs {
+    /// Predicted masks (`--pred-ground`).
+    pub pred: PathBuf,
+    /// True masks (`--gt-ground`).
+    pub gt: PathBuf,
+}
+
+/// The file names tried for image `name`, in order.
+fn candidates(name: &str) -> [String; 4] {
+    [
+        format!("{name}.png"),
+        format!("{name}.npy"),
+        format!("{name}_ground.png"),
+        format!("{name}_ground.npy"),
+    ]
+}
+
+/// The mask file of image `name` in `dir`: the first of `NAME.png`, `NAME.npy`,
+/// `NAME_ground.png`, `NAME_ground.npy` that exists.
+pub fn find_mask(dir: &Path, name: &str) -> Option<PathBuf> {
+    candidates(name)
+        .iter()
+        .map(|c| dir.join(c))
+        .find(|p| p.is_file())
+}
+
+impl GroundDirs {
+    /// Checks that both directories exist and hold a mask for every name; the error lists
+    /// the names without one.
+    pub fn check(&self, names: &[String]) -> Result<()> {
+        for (flag, dir) in [("--pred-ground", &self.pred), ("--gt-ground", &self.gt)] {
+            if !dir.is_dir() {
+                bail!("{flag} {}: not a directory", dir.display());
+            }
+            let missing: Vec<&String> = names
+                .iter()
+                .filter(|n| find_mask(dir, n).is_none())
+                .collect();
+            if let Some(first) = missing.first() {
+                let mut list = missing
+                    .iter()
+                    .take(5)
+                    .map(|s| s.as_str())
+                    .collect::<Vec<_>>()
+                    .join(", ");
+                if missing.len() > 5 {
+                    list.push_str(&format!(", ... ({} in all)", missing.len()));
+                }
+                bail!(
+                    "{flag} {}: no ground mask for {list} (looked for {} and the .npy / _ground variants)",
+                    dir.display(),
+                    dir.join(format!("{first}.png")).display()
+                );
+            }
+        }
+        Ok(())
+    }
+}
+
+/// A mask: `(values, width, height)`.
+type Mask = (Vec<bool>, usize, usize);
+
+/// Reads a mask file: an 8-bit grayscale PNG (non-zero = ground) or a 2-D `.npy` of bool,
+/// uint8, float32 or float64 (`> 0.5` = ground). Errors name the file.
+pub fn read_mask(path: &Path) -> Result<Mask> {
+    let what = path.display().to_string();
+    let bytes = fs::read(path).with_context(|| format!("cannot read {what}"))?;
+    let is_npy = path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("npy"));
+    if is_npy {
+        let (shape, data) = npy::decode_mask(&bytes, &what)?;
+        let (h, w) = arrays::shape_2d(&shape, &what)?;
+        return Ok((data, w, h));
+    }
+    let mut reader =
+        image::ImageReader::with_format(std::io::Cursor::new(&bytes), image::ImageFormat::Png);
+    reader.limits(image::Limits::default());
+    let img = reader
+        .decode()
+        .with_context(|| format!("{what}: cannot decode PNG"))?;
+    let (w, h) = (img.width() as usize, img.height() as usize);
+    match img {
+        image::DynamicImage::ImageLuma8(buf) => {
+            Ok((buf.into_raw().iter().map(|&v| v != 0).collect(), w, h))
+        }
+        other => bail!(
+            "{what}: expected an 8-bit grayscale PNG ground mask, found {:?}",
+            other.color()
+        ),
+    }
+}
+
+/// The ground metrics of image `name`: `pred` is its decoded prediction (`pred_w × pred_h`),
+/// the GT depth is `gt_w × gt_h`, which the true mask must match; the predicted mask is
+/// resized to it by nearest neighbour if needed.
+pub fn evaluate(
+    dirs: &GroundDirs,
+    name: &str,
+    pred: &[f32],
+    pred_size: (usize, usize),
+    (gt_w, gt_h): (usize, usize),
+    opts: &EvalOptions,
+) -> Result<GroundResult> {
+    let locate = |dir: &Path| {
+        find_mask(dir, name).with_context(|| {
+            format!(
+                "{}: no ground mask for `{name}` (it disappeared?)",
+                dir.display()
+            )
+        })
+    };
+    let (gt_path, pred_path) = (locate(&dirs.gt)?, locate(&dirs.pred)?);
+    let (gt_mask, mw, mh) = read_mask(&gt_path)?;
+    if (mw, mh) != (gt_w, gt_h) {
+        bail!(
+            "{}: shape mismatch: the true ground mask is {mw}x{mh} but the ground-truth depth of `{name}` is {gt_w}x{gt_h}",
+            gt_path.display()
+        );
+    }
+    let (mut pred_mask, pw, ph) = read_mask(&pred_path)?;
+    if (pw, ph) != (gt_w, gt_h) {
+        pred_mask = ground_metrics::resize_mask_nearest(&pred_mask, pw, ph, gt_w, gt_h)?;
+    }
+    let what = format!("image `{name}`");
+    let disp = ground_metrics::pred_disparity_px(pred, pred_size, (gt_w, gt_h), opts)
+        .with_context(|| what.clone())?;
+    Ok(GroundResult::compute(
+        &pred_mask, &gt_mask, &disp, gt_w, gt_h, &what,
+    )?)
+}
+
+/// The ground keys of the `--json` document (a contract).
+#[derive(Debug, serde::Serialize)]
+pub struct GroundJson {
+    /// Mean per-image IoU.
+    pub ground_iou: f64,
+    /// Mean per-image precision.
+    pub ground_precision: f64,
+    /// Mean per-image recall.
+    pub ground_recall: f64,
+    /// Mean per-image roughness (`null` when no image has a pixel that qualifies).
+    pub ground_roughness: Option<f64>,
+    /// IoU over all pixels of all images.
+    pub ground_iou_pooled: f64,
+}
+
+impl From<GroundSummary> for GroundJson {
+    fn from(s: GroundSummary) -> Self {
+        GroundJson {
+            ground_iou: s.iou,
+            ground_precision: s.precision,
+            ground_recall: s.recall,
+            ground_roughness: s.roughness,
+            ground_iou_pooled: s.iou_pooled,
+        }
+    }
+}
+
+/// The per-image CSV header columns added by the ground metrics.
+pub const CSV_COLUMNS: &str = ",ground_iou,ground_precision,ground_recall,ground_roughness,ground_pred_pixels,ground_gt_pixels,ground_inter_pixels";
+
+/// The per-image CSV cells matching [`CSV_COLUMNS`] (an empty roughness when none).
+pub fn csv_cells(r: &GroundResult) -> String {
+    let rough = r.roughness.map(|v| v.to_string()).unwrap_or_default();
+    format!(
+        ",{},{},{},{rough},{},{},{}",
+        r.iou, r.precision, r.recall, r.counts.pred, r.counts.gt, r.counts.inter
+    )
+}

@@ -1,0 +1,106 @@
+//! The outputs of `planedepth eval`: the table on stdout (with monodepth2's `&`-separated
+//! row) and the per-image CSV.
+
+use std::io::Write;
+use std::path::Path;
+
+use anyhow::Result;
+use planedepth_core::ground_metrics::GroundSummary;
+use planedepth_core::metrics::{self, Crop, EvalOptions};
+
+use super::{ground, Scored, Summary};
+
+/// Writes the `--per-image` CSV: one row per image, in name order.
+pub(super) fn write_per_image(p: &Path, ok: &[(&String, Scored)], with_ground: bool) -> Result<()> {
+    crate::atomic::write_atomic_with(p, |w| {
+        write!(
+            w,
+            "name,n_pixels,scale,abs_rel,sq_rel,rmse,rmse_log,a1,a2,a3"
+        )?;
+        if with_ground {
+            write!(w, "{}", ground::CSV_COLUMNS)?;
+        }
+        writeln!(w)?;
+        for (name, (r, g)) in ok {
+            let e = &r.errors;
+            write!(
+                w,
+                "{name},{},{},{},{},{},{},{},{},{}",
+                r.n_pixels, r.scale, e.abs_rel, e.sq_rel, e.rmse, e.rmse_log, e.a1, e.a2, e.a3
+            )?;
+            if let Some(g) = g {
+                write!(w, "{}", ground::csv_cells(g))?;
+            }
+            writeln!(w)?;
+        }
+        Ok(())
+    })
+}
+
+/// Prints the table, the `&` row and, with ground masks, the ground metrics.
+pub(super) fn print_report(
+    r: &Summary,
+    opts: &EvalOptions,
+    scales: &[f64],
+    ground: Option<&GroundSummary>,
+) {
+    let crop = match opts.crop {
+        Crop::Eigen => "eigen",
+        Crop::None => "none",
+    };
+    println!(
+        "evaluated {} images, {} pixels (crop {crop}, {} < gt < {}, median scaling {})",
+        r.n_images,
+        r.n_pixels,
+        opts.min_depth,
+        opts.max_depth,
+        if opts.median_scaling { "on" } else { "off" }
+    );
+    if opts.median_scaling && !scales.is_empty() {
+        let n = scales.len() as f64;
+        let med = metrics::median(&mut scales.to_vec());
+        let mean = scales.iter().sum::<f64>() / n;
+        let std = (scales
+            .iter()
+            .map(|s| (s / med - mean / med).powi(2))
+            .sum::<f64>()
+            / n)
+            .sqrt();
+        println!(" Scaling ratios | med: {med:0.3} | std: {std:0.3}");
+    }
+    let names = ["abs_rel", "sq_rel", "rmse", "rmse_log", "a1", "a2", "a3"];
+    let vals = [r.abs_rel, r.sq_rel, r.rmse, r.rmse_log, r.a1, r.a2, r.a3];
+    println!();
+    for (n, v) in names.iter().zip(vals) {
+        println!("  {n:<9}{v:>10.4}");
+    }
+    println!();
+    println!(
+        "{}",
+        names
+            .iter()
+            .map(|n| format!("{n:>8} | "))
+            .collect::<String>()
+    );
+    println!(
+        "{}\\\\",
+        vals.iter()
+            .map(|v| format!("&{v:8.3}  "))
+            .collect::<String>()
+    );
+    if let Some(g) = ground {
+        println!();
+        println!("ground (all pixels, no crop):");
+        println!("  {:<18}{:>10.4}", "ground_iou", g.iou);
+        println!("  {:<18}{:>10.4}", "ground_precision", g.precision);
+        println!("  {:<18}{:>10.4}", "ground_recall", g.recall);
+        match g.roughness {
+            Some(v) => println!(
+                "  {:<18}{v:>10.4}  (px, over {} images)",
+                "ground_roughness", g.n_roughness
+            ),
+            None => println!("  {:<18}{:>10}", "ground_roughness", "n/a"),
+        }
+        println!("  {:<18}{:>10.4}", "ground_iou_pooled", g.iou_pooled);
+    }
+}
