@@ -64,6 +64,7 @@ class Config:
     # --- losses ---
     photometric: str = "mll"  # "mll" (paper) | "l1" (composite-image L1 baseline)
     planes: str = "orthogonal"  # "orthogonal" | "vertical-only"
+    rectify_planes: bool = True  # R_C ablation: False = ground planes built from the crop as if uncropped
     vgg_weights: str = ""  # path of a torchvision VGG19 state_dict ("" = perceptual loss off)
     lambda_pc: float = 0.1
     lambda_smooth: float = 0.04

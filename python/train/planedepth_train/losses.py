@@ -19,6 +19,7 @@ from torch import nn
 from .config import Config
 from .mixture import compose_official
 from .planes import plane_maps
+from .rectify import full_grid
 from .warp import photometric_terms
 
 log = logging.getLogger(__name__)
@@ -102,6 +103,20 @@ def build_perceptual(cfg: Config) -> VGGPerceptual | None:
     return VGGPerceptual(cfg.vgg_weights)
 
 
+def plane_grid(grid: torch.Tensor, cfg: Config) -> torch.Tensor:
+    """The grid the predefined planes are built from (paper Sec. 3.3, Eq. ground_planes_rc).
+
+    With `rectify_planes` (default, the paper and official code) it is the crop's grid in the
+    original image, so the ground planes stay perpendicular to the road under resize-crop (R_C).
+    The "w/o R_C" ablation builds them from the crop's own full grid (horizon at the crop's
+    centre row, f_s = 1), as a method unaware of the augmentation would.
+    """
+    if cfg.rectify_planes:
+        return grid
+    b, _, h, w = grid.shape
+    return full_grid(b, h, w).to(device=grid.device, dtype=grid.dtype)
+
+
 @dataclass
 class StereoOutputs:
     """What one forward pass of the objective produced (for logging and tests)."""
@@ -128,7 +143,7 @@ def stereo_objective(
     """
     logits, sigma, residual = model(batch["aug_l"], batch["grid"])
     width = batch["aug_l"].shape[-1]
-    d_planes, mask = plane_maps(cfg, residual, batch["grid"], width)
+    d_planes, mask = plane_maps(cfg, residual, plane_grid(batch["grid"], cfg), width)
     disp, _ = compose_official(logits, sigma, d_planes, mask)
     target = batch["color_r"]
     need_rgb = perceptual is not None or cfg.photometric == "l1"

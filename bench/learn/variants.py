@@ -1,0 +1,45 @@
+"""The benchmark's training recipe and the paper's ablations as config overrides.
+
+Everything is the `tiny` config (ResNet-18, no DenseASPP, NPE, 49 vertical + 14 ground planes),
+stage 1 with the resize-crop, made small enough for 2 CPU cores:
+
+- 192x64 network input on a 640x192 world. The plane disparities are pixels at the network
+  width (official semantics), so d_min/d_max are scaled by 192/640 (2 -> 0.6 px, 300 -> 90 px):
+  the same metric range as the paper's 640-wide network (about 100 m down to 0.7 m).
+- scale_min/scale_max 0.44-0.88 of the 640-wide frame, so the crop covers f_s = 0.34-0.69 of the
+  width, the official range (1242-wide frames, 0.75-1.5, 640 crops).
+"""
+
+from __future__ import annotations
+
+#: The recipe of the main run (and of every ablation, which changes one thing).
+BASE = ["width=192", "height=64", "d_min=0.6", "d_max=90", "scale_min=0.44", "scale_max=0.88",
+        "lr=2e-4", "milestones=", "log_every=10", "ckpt_every=100"]
+
+#: name -> (overrides on top of BASE, what it is).
+VARIANTS: dict[str, tuple[list[str], str]] = {
+    "op": ([], "orthogonal planes 49+14, MLL, R_C + NPE (the method)"),
+    "vp49": (["planes=vertical-only"], "vertical planes only (49)"),
+    "vp63": (["planes=vertical-only", "n_vertical=63"], "vertical planes only (63)"),
+    "l1": (["photometric=l1"], "composite-image L1 instead of MLL"),
+    "no_rc": (["rectify_planes=false"], "no R_C plane rectification"),
+    "no_npe": (["use_npe=false"], "no NPE"),
+    "no_rc_no_npe": (["rectify_planes=false", "use_npe=false"], "neither R_C nor NPE"),
+}
+
+#: The paper's tables: name -> the variants it compares (first = the method).
+TABLES: dict[str, list[str]] = {
+    "planes": ["op", "vp49", "vp63"],
+    "loss": ["op", "l1"],
+    "rc_npe": ["op", "no_rc", "no_npe", "no_rc_no_npe"],
+}
+
+
+def variants_of(tables: list[str]) -> list[str]:
+    """The variants the given tables need, in a stable order."""
+    names: list[str] = []
+    for t in tables:
+        for v in TABLES[t]:
+            if v not in names:
+                names.append(v)
+    return names
