@@ -21,20 +21,18 @@ Dirs = tuple[np.ndarray, np.ndarray, np.ndarray]
 
 @dataclass
 class Hits:
-    """Per-ray nearest hit: ray parameter t (inf = nothing), class id, box index (-1 = ground),
-    and (faces=True) the face code of the hit surface and the ray's direction component along
-    that face's normal axis."""
+    """Per-ray nearest hit: ray parameter t (inf = nothing), class id, box index (-1 = ground)
+    and (faces=True) the face code of the box face hit (garbage on ground and sky rays)."""
 
     t: np.ndarray  # (R, C) float32
     cls: np.ndarray  # (R, C) uint8
-    obj: np.ndarray  # (R, C) int32
+    obj: np.ndarray  # (R, C) intp
     code: np.ndarray | None = None  # (R, C) int8, see FACE_CODES
-    dax: np.ndarray | None = None  # (R, C) float32
 
 
-#: face codes of Hits.code: 0..5 box faces lo_x, hi_x, lo_y, hi_y, lo_z, hi_z (outward normal
-#: -x, +x, -y, +y, -z, +z; kerb faces use 2 and 3), 6 horizontal ground, 7 sky / nothing
-FACE_CODES = 8
+#: face codes: 0..5 box faces lo_x, hi_x, lo_y, hi_y, lo_z, hi_z (outward normal -x, +x, -y,
+#: +y, -z, +z; shading gives kerb faces 2 and 3), 6 horizontal ground
+FACE_CODES = 7
 
 
 def project_bounds(lo: np.ndarray, hi: np.ndarray, r_sensor: np.ndarray, near: float = 0.05):
@@ -128,7 +126,7 @@ def cast_boxes(inv: Dirs, lo: np.ndarray, hi: np.ndarray, rects: np.ndarray, ids
     entry > exit and misses), and a slab the origin lies inside only bounds the exit. With
     `bound` (a lower bound of the ray parameter of any hit on box k) boxes are tested nearest
     first and skipped when every ray of their rectangle already hit something nearer. The
-    entry face is found afterwards, per hit (entry_axes)."""
+    entry face is found afterwards, per hit (entry_faces)."""
     lo32, hi32 = lo.astype(np.float32), hi.astype(np.float32)
     order = range(len(ids)) if bound is None else np.argsort(bound, kind="stable").tolist()
     outside = ((lo32 > 0) | (hi32 < 0)).tolist()
@@ -161,53 +159,45 @@ def cast_boxes(inv: Dirs, lo: np.ndarray, hi: np.ndarray, rects: np.ndarray, ids
         np.copyto(obj[sl], idl[k], where=hit)
 
 
-def _near_planes(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-    """(N + 1, 3) float32 entry plane of each box slab (lo if the origin is below it, hi if
-    above, 0 if inside: never the entry of a hit, whose entry parameter is > 0); the extra last
-    row (0) serves obj = -1."""
+def _face_table(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """(N + 1, 4) float32 per box: the entry plane of each slab (lo if the origin is below it,
+    hi if above, 0 if inside: never the entry of a hit, whose entry parameter is > 0) and, as
+    uint32 bits, the face code an entry through each slab gives (axis a in bits 4a..4a+3); the
+    extra last row (zeros) serves obj = -1."""
     lo32, hi32 = lo.astype(np.float32), hi.astype(np.float32)
-    near = np.where(lo32 > 0, lo32, np.where(hi32 < 0, hi32, np.float32(0.0)))
-    return np.ascontiguousarray(np.concatenate([near, np.zeros((1, 3), np.float32)]))
+    tab = np.zeros((len(lo) + 1, 4), np.float32)
+    tab[:-1, :3] = np.where(lo32 > 0, lo32, np.where(hi32 < 0, hi32, np.float32(0.0)))
+    codes = 2 * np.arange(3, dtype=np.uint32) + (tab[:-1, :3] < 0)  # the hi face when above it
+    tab[:-1, 3] = (codes << (4 * np.arange(3, dtype=np.uint32))).sum(1, dtype=np.uint32).view(np.float32)
+    return tab
 
 
-def entry_axes(inv: Dirs, lo: np.ndarray, hi: np.ndarray, obj: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def entry_faces(inv: Dirs, lo: np.ndarray, hi: np.ndarray, obj: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Slab axis (int8 0/1/2) through which each ray entered its box obj (lo/hi relative to the
-    origin; garbage where obj = -1) and whether that is the box's hi face (bool).
+    origin; garbage where obj = -1) and the face code of that entry (FACE_CODES 0..5).
 
     The entry parameter of a hit is the largest of its outside slabs' entry planes (the first
     axis on ties), computed with the very products of cast_boxes, so it is that test's entry."""
-    near = _near_planes(lo, hi)
-    oi = obj.astype(np.intp)  # once: take() would convert int32 indices on every call
-    nv = [np.ascontiguousarray(near[:, a]).take(oi) for a in range(3)]
-    te0 = np.multiply(inv[0], nv[0])
-    te1 = np.multiply(inv[1], nv[1])
+    rowv = _face_table(lo, hi).view("V16").ravel().take(obj).view(np.float32).reshape(-1, 4)
+    shape = inv[0].shape
+    te0 = np.multiply(inv[0], rowv[:, 0].reshape(shape))
+    te1 = np.multiply(inv[1], rowv[:, 1].reshape(shape))
     c1 = te1 > te0
     np.maximum(te0, te1, out=te0)
-    np.multiply(inv[2], nv[2], out=te1)
+    np.multiply(inv[2], rowv[:, 2].reshape(shape), out=te1)
     c2 = te1 > te0
-    ax = c1.view(np.int8)
-    np.copyto(ax, np.int8(2), where=c2)
-    hi_face = nv[0] < 0
-    np.copyto(hi_face, nv[1] < 0, where=c1)
-    np.copyto(hi_face, nv[2] < 0, where=c2)
-    return ax, hi_face
+    ax = c1.view(np.uint8)
+    np.copyto(ax, np.uint8(2), where=c2)
+    sh = np.left_shift(ax, np.uint8(2), dtype=np.uint32)
+    code = np.right_shift(rowv[:, 3].view(np.uint32).reshape(shape), sh, out=sh)
+    code &= np.uint32(15)
+    return ax.view(np.int8), code.astype(np.int8)
 
 
-def _box_faces(d: Dirs, inv: Dirs, lo: np.ndarray, hi: np.ndarray, hits: Hits) -> None:
-    """Face codes and normal direction components of all hits (see FACE_CODES), in place."""
-    ax, hi_face = entry_axes(inv, lo, hi, hits.obj)
-    code = np.left_shift(ax, np.int8(1))
-    code += hi_face.view(np.int8)
-    dax = np.where(ax == 2, d[2], np.where(ax == 1, d[1], d[0]))
-    ground = hits.obj < 0
-    kerb = hits.cls == KERB
-    np.copyto(code, np.int8(6), where=ground)
-    np.copyto(dax, d[2], where=ground)
-    if kerb.any():  # vertical kerb faces look back at the road (against the ray's y)
-        np.copyto(code, np.where(d[1] > 0, np.int8(2), np.int8(3)), where=kerb)
-        np.copyto(dax, d[1], where=kerb)
-    np.copyto(code, np.int8(7), where=~np.isfinite(hits.t))
-    hits.code, hits.dax = code, dax
+def entry_axes(inv: Dirs, lo: np.ndarray, hi: np.ndarray, obj: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """entry_faces as (axis, whether the entry is through the box's hi face)."""
+    ax, code = entry_faces(inv, lo, hi, obj)
+    return ax, (code & 1).astype(bool)
 
 
 def cast(d: Dirs, o: np.ndarray, road: Road, lo: np.ndarray, hi: np.ndarray, box_cls: np.ndarray,
@@ -217,15 +207,15 @@ def cast(d: Dirs, o: np.ndarray, road: Road, lo: np.ndarray, hi: np.ndarray, box
 
     lo/hi are all boxes relative to o; rects/ids the rectangles of the boxes worth testing,
     bound an optional lower bound of the ray parameter of each one's hits (see cast_boxes);
-    faces=False leaves Hits.code and Hits.dax unset (the lidar needs no normals); inv is the
-    safe inverse of d (computed when not given)."""
+    faces=False leaves Hits.code unset (the lidar needs no normals); inv is the safe inverse of
+    d (computed when not given)."""
     t, cls = cast_ground(d, o, road)
-    obj = np.full(t.shape, -1, np.int32)
+    obj = np.full(t.shape, -1, np.intp)  # intp: it indexes per-box tables (take) without conversion
     if inv is None:
         inv = tuple(safe_inverse(c) for c in d)
     cast_boxes(inv, lo[ids], hi[ids], rects, ids, t, obj, bound)
     np.copyto(cls, box_cls.take(obj), where=obj >= 0)
     hits = Hits(t=t, cls=cls, obj=obj)
     if faces:
-        _box_faces(d, inv, lo, hi, hits)
+        hits.code = entry_faces(inv, lo, hi, obj)[1]
     return hits

@@ -140,44 +140,52 @@ def _facade(s: Surf, sc: S.Scene, lo: np.ndarray, hi: np.ndarray) -> Albedo:
 
 
 def _window_table(win: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-    """Per-box float32 window parameters (n, 8): the first window centre along x (for faces
-    along x) and along y (faces along y), spacing, storey height, window width,
-    height, window centre height within a storey, roof height. The grid is centred on the face."""
+    """Per-box float32 window parameters (n, 10): the first window centre along x (for faces
+    along x) and along y (faces along y), spacing, storey height, window width, height,
+    window centre height within a storey, roof height, and the half extents (+ 0.1 m frame
+    margin) of a window across and up. The grid is centred on the face."""
     sx, fh, ww, wh, sill = (win[:, i].astype(np.float64) for i in range(5))
     with np.errstate(divide="ignore", invalid="ignore"):
         ox = lo[:, 0] + np.where(sx > 0, 0.5 * np.mod(hi[:, 0] - lo[:, 0], sx), 0.0) + 0.5 * sx
         oy = lo[:, 1] + np.where(sx > 0, 0.5 * np.mod(hi[:, 1] - lo[:, 1], sx), 0.0) + 0.5 * sx
-    return np.stack([ox, oy, sx, fh, ww, wh, sill + 0.5 * wh, hi[:, 2] + 0.01], 1).astype(np.float32)
+    tab = np.stack([ox, oy, sx, fh, ww, wh, sill + 0.5 * wh, hi[:, 2] + 0.01, ww, wh], 1).astype(np.float32)
+    tab[:, 8:] *= np.float32(0.5)
+    tab[:, 8:] += np.float32(0.1)
+    return tab
 
 
 def _windows(alb: np.ndarray, has: np.ndarray, a: np.ndarray, p, fp: np.ndarray, o: np.ndarray,
              ax: np.ndarray, win: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> None:
     """Paint a centred grid of framed dark windows onto facade pixels `has` (in place);
-    win is the per-box window table (spacing, storey height, width, height, sill)."""
-    hidx = np.flatnonzero(has)
-    every = hidx.size == has.size
+    win is the per-box window table (spacing, storey height, width, height, sill).
 
-    def pick(v: np.ndarray) -> np.ndarray:
-        return v if every else v.take(hidx)
-
-    tab = np.ascontiguousarray(_window_table(win, lo, hi)).view("V32").ravel().take(pick(o)).view(np.float32)
-    tab = tab.reshape(-1, 8)
-    sx, fh, ww, wh, zmid, roof = (tab[:, i] for i in range(2, 8))
-    ac = np.where(pick(ax) != 0, pick(p[0]) - tab[:, 0], pick(p[1]) - tab[:, 1])
-    ac /= sx  # window column coordinate: centres at integers
-    ac -= np.floor(ac + np.float32(0.5))
-    ac *= sx
-    zh, f = pick(p[2]), pick(fp)
-    storey = np.floor(zh / fh)
-    zc = zh - storey * fh  # height within the storey
-    zc -= zmid
-    # only pixels near a window (frame + footprint margin) on a storey below the roof need them
-    near = np.abs(ac) < np.float32(0.5) * ww + np.float32(0.1) + f
-    near &= np.abs(zc) < np.float32(0.5) * wh + np.float32(0.1) + f
-    near &= (storey + np.float32(1.0)) * fh <= roof
-    sel = np.flatnonzero(near)
-    idx = hidx.take(sel)
-    ac, zc, f, ww, wh, zh, fh, zmid = (v.take(sel) for v in (ac, zc, f, ww, wh, zh, fh, zmid))
+    The window coordinates are computed for every facade pixel (boxes without windows give
+    nan and drop out with `has`); only the pixels near a window are then shaded."""
+    table = np.ascontiguousarray(_window_table(win, lo, hi)).view("V40").ravel()
+    tab = table.take(o).view(np.float32).reshape(-1, 10)
+    sx, fh, zmid, roof, hx, hz = (tab[:, i] for i in (2, 3, 6, 7, 8, 9))
+    zh = p[2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ac = np.where(ax != 0, p[0] - tab[:, 0], p[1] - tab[:, 1])
+        ac /= sx  # window column coordinate: centres at integers
+        ac -= np.floor(ac + np.float32(0.5))
+        ac *= sx
+        storey = np.floor(zh / fh)
+        zc = zh - storey * fh  # height within the storey
+        zc -= zmid
+        # only pixels near a window (frame + footprint margin) on a storey below the roof need them
+        near = np.abs(ac) < hx + fp
+        near &= np.abs(zc) < hz + fp
+        storey += np.float32(1.0)
+        storey *= fh
+        near &= storey <= roof
+    near &= has
+    idx = np.flatnonzero(near)
+    if not idx.size:
+        return
+    ac, zc, f, zh = (v.take(idx) for v in (ac, zc, fp, zh))
+    t2 = table.take(o.take(idx)).view(np.float32).reshape(-1, 10)
+    ww, wh, fh, zmid = (t2[:, i] for i in (4, 5, 3, 6))
     cov = pulse(ac, ww, f) * pulse(zc, wh, f)
     frame = pulse(ac, ww + np.float32(0.16), f) * pulse(zc, wh + np.float32(0.16), f) - cov
     glass = 0.1 + 0.05 * coarse_noise(a.take(idx), zh, 0.1) + 0.05 * (zc + zmid) / fh
@@ -263,7 +271,7 @@ def shade(hits: Hits, d: Dirs, origin: np.ndarray, pixel_angle: float, sc: S.Sce
     dx, dy, dz = (c.ravel() for c in d)
     dl = dlen.ravel()
     obj_all = hits.obj.ravel()
-    code_all, dax_all = hits.code.ravel(), hits.dax.ravel()
+    code_all = hits.code.ravel()
     out_cls = hits.cls.ravel().copy()
     style = np.append(sc.style.astype(np.uint8) + np.uint8(16), np.uint8(255))  # index -1: ground
     key = style.take(obj_all)
@@ -291,10 +299,10 @@ def shade(hits: Hits, d: Dirs, origin: np.ndarray, pixel_angle: float, sc: S.Sce
         if g >= 16:  # box faces
             code = code_all.take(idx)
             ax = np.right_shift(code, np.int8(1))
-            dax = dax_all.take(idx)
-        elif g == S.KERB:  # vertical kerb faces (codes 2 / 3: they look back at the road)
-            code = code_all.take(idx)
+            dax = np.where(ax == 2, hd[2], np.where(ax == 1, hd[1], hd[0]))
+        elif g == S.KERB:  # vertical kerb faces look back at the road (against the ray's y)
             ax = np.ones(idx.size, np.int8)
+            code = np.where(hd[1] > 0, np.int8(2), np.int8(3))
             dax = hd[1]
         else:  # horizontal ground
             ax = np.full(idx.size, 2, np.int8)

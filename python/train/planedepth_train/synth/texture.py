@@ -115,15 +115,16 @@ def noise(s: np.ndarray, t: np.ndarray, footprint: np.ndarray, texel: float) -> 
     table, offsets, _ = noise_tables()
     top = len(offsets) - 1
     inv = np.float32(1.0 / texel)
-    v = footprint.astype(np.float32) * inv
+    v = np.multiply(footprint, inv, dtype=np.float32)
     np.clip(v, np.float32(1.0), np.float32(2.0 ** top), out=v)
     m, e = np.frexp(v)  # v = m 2^e, m in [0.5, 1): level e - 1, fraction 2 m - 1
     frac = m * np.float32(2.0)
     frac -= np.float32(1.0)
     lv = e - 1
-    x = np.ldexp(s.astype(np.float32) * inv, -lv)
+    scale = np.ldexp(inv, np.negative(lv, out=e))  # inv / 2^lv, exact: (s inv) 2^-lv = s (inv 2^-lv)
+    x = np.multiply(s, scale, dtype=np.float32)
     x -= np.float32(0.5)
-    y = np.ldexp(t.astype(np.float32) * inv, -lv)
+    y = np.multiply(t, scale, dtype=np.float32)
     y -= np.float32(0.5)
     shift = np.int32(10) - lv
     mask = np.right_shift(np.int32(TILE - 1), lv)
@@ -146,7 +147,7 @@ def coarse_noise(s: np.ndarray, t: np.ndarray, texel: float) -> np.ndarray:
     """Low-frequency unit-std noise (one bilinear lookup on mip level 3, no filtering)."""
     lv3 = noise_tables()[2]
     inv = np.float32(1.0 / texel)
-    iy, fx, fy = _cell(s.astype(np.float32) * inv, t.astype(np.float32) * inv, np.int32(TILE // 8 - 1),
+    iy, fx, fy = _cell(np.multiply(s, inv, dtype=np.float32), np.multiply(t, inv, dtype=np.float32), np.int32(TILE // 8 - 1),
                        np.int32(7), None)
     out = _eval(lv3.take(iy).view(np.float32).reshape(-1, 4), fx, fy)
     out *= np.float32(2.0)
