@@ -11,8 +11,9 @@ use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
 use anyhow::{anyhow, bail, Context, Result};
+use ort::session::builder::GraphOptimizationLevel;
 use ort::session::Session;
-use ort::value::Tensor;
+use ort::value::{DynValue, Tensor};
 
 static ENV: OnceLock<ort::environment::Environment> = OnceLock::new();
 
@@ -144,19 +145,55 @@ pub fn environment(flag: Option<&Path>) -> Result<&'static ort::environment::Env
     Ok(ENV.get_or_init(|| env))
 }
 
-/// The three heads of one batch, flat and C-ordered.
-#[derive(Debug, Clone)]
+/// The three heads of one batch, C-ordered. `logits` and `sigma` stay in the tensors ONNX
+/// Runtime wrote (its arena), shared by reference count: no copy of the 2 x B x N x H x W floats
+/// per batch, and the arena's pages are reused from batch to batch.
+#[derive(Debug)]
 pub struct Heads {
     /// Batch size.
     pub batch: usize,
     /// Number of planes N.
     pub n_planes: usize,
-    /// Raw logits `[B][N][H][W]` (mask not applied).
-    pub logits: Vec<f32>,
-    /// Laplace scales `[B][N][H][W]` in `[0.01, 1]`.
-    pub sigma: Vec<f32>,
+    logits: DynValue,
+    sigma: DynValue,
     /// Per-image plane-index offsets `[B][N]` in `(-0.5, 0.5)`.
     pub residual: Vec<f32>,
+}
+
+fn f32_data(v: &DynValue) -> &[f32] {
+    // The type and shape were checked when the heads were built (`Network::run`).
+    v.try_extract_tensor::<f32>().map(|(_, d)| d).unwrap_or(&[])
+}
+
+impl Heads {
+    /// Raw logits `[B][N][H][W]` (mask not applied).
+    pub fn logits(&self) -> &[f32] {
+        f32_data(&self.logits)
+    }
+
+    /// Laplace scales `[B][N][H][W]` in `[0.01, 1]`.
+    pub fn sigma(&self) -> &[f32] {
+        f32_data(&self.sigma)
+    }
+}
+
+/// ONNX Runtime session settings (`planedepth infer` measured them, see docs/performance.md).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct SessionTuning {
+    /// Intra-op threads (0 = ONNX Runtime's default: all cores).
+    pub threads: usize,
+    /// Whether idle intra-op threads spin (ONNX Runtime's default) or sleep at once. Off by
+    /// default: the spinning threads take the cores the decode and writer threads need (and
+    /// any other job's); measured 1.27 -> 1.57 images/s on a loaded 2-core machine.
+    pub spinning: bool,
+}
+
+impl SessionTuning {
+    /// `threads` intra-op threads; no spinning unless `PLANEDEPTH_ORT_SPINNING=1`.
+    pub fn new(threads: usize) -> Self {
+        let spinning = std::env::var("PLANEDEPTH_ORT_SPINNING").is_ok_and(|v| v == "1");
+        SessionTuning { threads, spinning }
+    }
 }
 
 /// An ONNX session of the exported PlaneDepth network.
@@ -173,12 +210,25 @@ fn ort_err<R>(what: String) -> impl FnOnce(ort::Error<R>) -> anyhow::Error {
 impl Network {
     /// Opens `model` with `threads` intra-op threads (0 = ONNX Runtime's default).
     pub fn open(model: &Path, threads: usize, ort_lib: Option<&Path>) -> Result<Self> {
+        Self::open_tuned(model, SessionTuning::new(threads), ort_lib)
+    }
+
+    /// Opens `model` with the given session settings: all graph optimisations, one inter-op
+    /// thread (the graph is a chain: nothing to run in parallel), memory pattern and arena on.
+    pub fn open_tuned(model: &Path, tuning: SessionTuning, ort_lib: Option<&Path>) -> Result<Self> {
+        let threads = tuning.threads;
         if !model.is_file() {
             bail!("model {} does not exist or is not a file", model.display());
         }
         let env = environment(ort_lib)?;
         let what = format!("cannot open model {}", model.display());
         let mut b = Session::builder(env).map_err(ort_err(what.clone()))?;
+        b = b
+            .with_optimization_level(GraphOptimizationLevel::All)
+            .and_then(|b| b.with_inter_threads(1))
+            .and_then(|b| b.with_memory_pattern(true))
+            .and_then(|b| b.with_intra_op_spinning(tuning.spinning))
+            .map_err(ort_err(what.clone()))?;
         if threads > 0 {
             b = b
                 .with_intra_threads(threads)
@@ -229,25 +279,23 @@ impl Network {
             .map_err(ort_err("image tensor".into()))?;
         let grid = Tensor::from_array(([batch, 2, height, width], grid))
             .map_err(ort_err("grid tensor".into()))?;
-        let outputs = self
+        let mut outputs = self
             .session
             .run(ort::inputs!["image" => image, "grid" => grid])
             .map_err(ort_err("running the network".into()))?;
-        let get = |name: &str| -> Result<(Vec<usize>, Vec<f32>)> {
+        let mut take = |name: &str| -> Result<(Vec<usize>, DynValue)> {
             let v = outputs
-                .get(name)
+                .remove(name)
                 .ok_or_else(|| anyhow!("network gave no `{name}`"))?;
-            let (shape, data) = v
+            let (shape, _) = v
                 .try_extract_tensor::<f32>()
                 .map_err(ort_err(format!("output `{name}`")))?;
-            Ok((
-                shape.iter().map(|&d| d.max(0) as usize).collect(),
-                data.to_vec(),
-            ))
+            let shape = shape.iter().map(|&d| d.max(0) as usize).collect();
+            Ok((shape, v))
         };
-        let (ls, logits) = get("logits")?;
-        let (ss, sigma) = get("sigma")?;
-        let (rs, residual) = get("residual")?;
+        let (ls, logits) = take("logits")?;
+        let (ss, sigma) = take("sigma")?;
+        let (rs, residual) = take("residual")?;
         let n = rs.get(1).copied().unwrap_or(0);
         if ls != [batch, n, height, width] || ss != ls || rs != [batch, n] {
             bail!("network output shapes logits {ls:?}, sigma {ss:?}, residual {rs:?} do not agree with batch {batch} at {width}x{height}");
@@ -257,7 +305,7 @@ impl Network {
             n_planes: n,
             logits,
             sigma,
-            residual,
+            residual: f32_data(&residual).to_vec(),
         })
     }
 }

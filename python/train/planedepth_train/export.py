@@ -9,7 +9,11 @@ The graph has inputs ``image`` [B,3,H,W] (RGB in [0,1]; (x-0.45)/0.225 happens i
 dynamic. ``metadata_props`` (keys ``planedepth.*``) carry the plane set, input size,
 normalisation, the disparity/baseline convention and provenance; ``planedepth infer`` refuses a
 model without them. The export verifies itself: onnxruntime vs torch on a batch of 2, max abs
-difference printed, failure above ``--tol`` (1e-4).
+difference printed, failure above ``--tol`` (1e-4). ``planedepth.variant`` names the numeric form
+(``fp32``, ``fp32-int8-weights``, ``int8-qdq``).
+
+``--quantize int8`` writes, instead of the float graph, its int8 static QDQ quantisation calibrated
+on synthetic frames, with the measured accuracy delta in its metadata (see quantize.py).
 
 ``--compress int8`` stores the large convolution weights as per-output-channel int8 with a
 ``DequantizeLinear`` (weights only; activations stay float32), about 4x smaller. The float graph is
@@ -173,6 +177,11 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--width", type=int, default=None, help="network input width (default: the config's)")
     p.add_argument("--height", type=int, default=None, help="network input height (default: the config's)")
     p.add_argument("--compress", choices=["none", "int8"], default="none", help="int8 conv weights (~4x smaller)")
+    p.add_argument("--quantize", choices=["none", "int8"], default="none",
+                   help="int8 static QDQ quantisation calibrated on synthetic frames (planedepth_train.quantize)")
+    p.add_argument("--world", default="", help="synthetic world for --quantize (default: generate a small one)")
+    p.add_argument("--calib-frames", type=int, default=16, help="--quantize calibration frames")
+    p.add_argument("--test-frames", type=int, default=8, help="--quantize accuracy frames")
     p.add_argument("--tol", type=float, default=1e-4, help="max abs difference allowed onnxruntime vs torch")
     p.add_argument("--compress-tol", type=float, default=0.1, help="the same for the int8-compressed graph")
     return p.parse_args(argv)
@@ -197,13 +206,21 @@ def main(argv: list[str] | None = None) -> int:
             n = compress_onnx_int8(proto)
             print(f"compress: {n} convolution weights stored as int8 (verified below with --compress-tol)")
         del proto.metadata_props[:]
-        for k, v in metadata(cfg, width, height, meta.get("stage"), meta.get("step"), source).items():
+        props = metadata(cfg, width, height, meta.get("stage"), meta.get("step"), source)
+        props["planedepth.variant"] = "fp32-int8-weights" if args.compress == "int8" else "fp32"
+        for k, v in props.items():
             proto.metadata_props.append(onnx.StringStringEntryProto(key=k, value=v))
         onnx.checker.check_model(proto)
         final = Path(tmpdir) / "final.onnx"
         onnx.save(proto, str(final))
         verify(model, final, width, height, args.compress_tol if args.compress == "int8" else args.tol)
-        os.replace(final, out)
+        if args.quantize == "int8":
+            from .quantize import QuantizeConfig, print_report, quantize_model
+
+            qc = QuantizeConfig(calib_frames=args.calib_frames, test_frames=args.test_frames, world=args.world)
+            print_report(quantize_model(final, out, qc))
+        else:
+            os.replace(final, out)
     size = out.stat().st_size / 1e6
     print(f"wrote {out} ({size:.1f} MB, {cfg.name} {width}x{height}, {cfg.n_planes} planes, {source})")
     return 0

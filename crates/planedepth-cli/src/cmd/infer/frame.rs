@@ -11,6 +11,7 @@ use planedepth_core::{bicubic, mixture, postprocess, resize};
 
 use super::inputs::InputItem;
 use super::outputs::{FrameResult, OutputKind};
+use super::timings::{Stage, StageTimes};
 use super::PostProcess;
 use crate::model_meta::ModelMeta;
 use crate::ort_runtime::Heads;
@@ -82,7 +83,13 @@ impl FrameModel {
 
     /// Reads, decodes and resizes one input. Errors say what is wrong with the file (the
     /// caller adds its path).
-    pub fn prepare(&self, item: &InputItem, keep_rgb: bool) -> Result<Prepared> {
+    pub fn prepare(
+        &self,
+        item: &InputItem,
+        keep_rgb: bool,
+        times: &StageTimes,
+    ) -> Result<Prepared> {
+        let t0 = std::time::Instant::now();
         let meta = std::fs::metadata(&item.path)
             .context("cannot read the file (missing or unreadable)")?;
         if meta.is_dir() {
@@ -110,6 +117,8 @@ impl FrameModel {
         let img = image::load_from_memory(&bytes)
             .context("is not a valid image (truncated or corrupt data)")?;
         let rgb = img.to_rgb8();
+        times.add(Stage::Decode, t0.elapsed());
+        let t1 = std::time::Instant::now();
         let (w, h) = (w as usize, h as usize);
         let mut planar = vec![0f32; 3 * w * h];
         for (i, px) in rgb.as_raw().chunks_exact(3).enumerate() {
@@ -118,6 +127,7 @@ impl FrameModel {
             }
         }
         let net_input = bicubic::resize_image(&planar, 3, h, w, self.height, self.width)?;
+        times.add(Stage::Resize, t1.elapsed());
         Ok(Prepared {
             item: item.clone(),
             width: w,
@@ -145,8 +155,12 @@ impl FrameModel {
             );
         }
         let len = n * self.width * self.height;
-        let logits = &heads.logits[i * len..(i + 1) * len];
-        let sigma = &heads.sigma[i * len..(i + 1) * len];
+        let (logits, sigma) = (heads.logits(), heads.sigma());
+        if logits.len() < (i + 1) * len || sigma.len() < (i + 1) * len {
+            bail!("the network's heads hold fewer than {} images", i + 1);
+        }
+        let logits = &logits[i * len..(i + 1) * len];
+        let sigma = &sigma[i * len..(i + 1) * len];
         let residual = &heads.residual[i * n..(i + 1) * n];
         // Plane disparities are constant along rows: the row form avoids two [N][H][W]
         // buffers per frame and gives bit-identical results.

@@ -8,6 +8,7 @@ pub mod frame;
 pub mod inputs;
 pub mod outputs;
 pub mod pipeline;
+pub mod timings;
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -77,6 +78,9 @@ pub struct InferArgs {
     /// ONNX Runtime library (default: ORT_DYLIB_PATH, the repository's .venv, python3).
     #[arg(long)]
     pub ort_lib: Option<PathBuf>,
+    /// Write per-stage timings (decode, resize, network, compose, encode, write) as JSON.
+    #[arg(long, value_name = "FILE")]
+    pub timings: Option<PathBuf>,
 }
 
 /// How the camera is known.
@@ -215,6 +219,20 @@ pub fn run(args: InferArgs) -> Result<()> {
         ),
     };
     let summary = pipeline::run(todo, network, &settings, args.batch)?;
+    if let Some(path) = &args.timings {
+        let mut json = summary
+            .times
+            .to_json(summary.done, summary.wall_s, args.batch, threads);
+        json["model"] = serde_json::json!(model_path.display().to_string());
+        json["variant"] = serde_json::json!(meta
+            .all
+            .iter()
+            .find(|(k, _)| k == "variant")
+            .map_or("fp32", |(_, v)| v.as_str()));
+        let text = serde_json::to_string_pretty(&json)? + "\n";
+        crate::atomic::write_atomic(path, text.as_bytes())
+            .with_context(|| format!("cannot write --timings {}", path.display()))?;
+    }
     let secs = start.elapsed().as_secs_f64();
     let rate = summary.done as f64 / summary.wall_s.max(1e-9);
     let hint = if skipped.is_empty() {

@@ -19,6 +19,7 @@ use rayon::prelude::*;
 use super::frame::{FrameModel, Prepared};
 use super::inputs::InputItem;
 use super::outputs::{self, OutputKind};
+use super::timings::{Stage, StageTimes};
 use super::{CameraSpec, PostProcess};
 use crate::ort_runtime::{Heads, Network};
 
@@ -53,6 +54,8 @@ pub struct Summary {
     pub wall_s: f64,
     /// Time inside the network, seconds.
     pub net_s: f64,
+    /// Per-stage thread-seconds.
+    pub times: StageTimes,
 }
 
 type Failure = (PathBuf, String);
@@ -61,6 +64,7 @@ struct Shared {
     stop: AtomicBool,
     done: AtomicUsize,
     failed: Mutex<Vec<Failure>>,
+    times: StageTimes,
 }
 
 impl Shared {
@@ -80,25 +84,30 @@ fn write_outputs(
     heads: &Heads,
     i: usize,
     flipped: Option<usize>,
+    times: &StageTimes,
 ) -> Result<()> {
     let cam = s.camera.at(p.width, p.height, s.frame.fx_norm);
-    let result = s
-        .frame
-        .finish(p, heads, i, flipped, s.post, cam, &s.outputs)?;
+    let result = times.time(Stage::Compose, || {
+        s.frame
+            .finish(p, heads, i, flipped, s.post, cam, &s.outputs)
+    })?;
     // Encode everything first, so a failure leaves no output of this frame at all.
-    let encoded: Vec<(PathBuf, Vec<u8>)> = s
-        .outputs
-        .iter()
-        .map(|&k| {
-            Ok((
-                outputs::output_path(&s.out_dir, &p.item.rel_stem, k),
-                outputs::encode(k, &result, &s.comment)?,
-            ))
-        })
-        .collect::<Result<_>>()?;
-    for (path, bytes) in &encoded {
-        crate::atomic::write_atomic(path, bytes)?;
-    }
+    let encoded: Vec<(PathBuf, Vec<u8>)> = times.time(Stage::Encode, || {
+        s.outputs
+            .iter()
+            .map(|&k| {
+                Ok((
+                    outputs::output_path(&s.out_dir, &p.item.rel_stem, k),
+                    outputs::encode(k, &result, &s.comment)?,
+                ))
+            })
+            .collect::<Result<_>>()
+    })?;
+    times.time(Stage::Write, || {
+        encoded
+            .iter()
+            .try_for_each(|(path, bytes)| crate::atomic::write_atomic(path, bytes))
+    })?;
     Ok(())
 }
 
@@ -111,6 +120,7 @@ pub fn run(items: Vec<InputItem>, mut net: Network, s: &Settings, batch: usize) 
         stop: AtomicBool::new(false),
         done: AtomicUsize::new(0),
         failed: Mutex::new(Vec::new()),
+        times: StageTimes::default(),
     };
     let (w, h) = (s.frame.width, s.frame.height);
     let flip = s.post != PostProcess::None;
@@ -130,7 +140,7 @@ pub fn run(items: Vec<InputItem>, mut net: Network, s: &Settings, batch: usize) 
                     .par_iter()
                     .map(|it| {
                         s.frame
-                            .prepare(it, s.needs_rgb)
+                            .prepare(it, s.needs_rgb, &shared.times)
                             .map_err(|e| (it.path.clone(), format!("{e:#}")))
                     })
                     .collect();
@@ -146,7 +156,7 @@ pub fn run(items: Vec<InputItem>, mut net: Network, s: &Settings, batch: usize) 
                     if shared.stop.load(Ordering::SeqCst) {
                         return;
                     }
-                    match write_outputs(s, p, &heads, i, flip.then_some(n + i)) {
+                    match write_outputs(s, p, &heads, i, flip.then_some(n + i), &shared.times) {
                         Ok(()) => {
                             shared.done.fetch_add(1, Ordering::SeqCst);
                         }
@@ -175,6 +185,7 @@ pub fn run(items: Vec<InputItem>, mut net: Network, s: &Settings, batch: usize) 
             if ok.is_empty() {
                 continue;
             }
+            let t_batch = Instant::now();
             let n = ok.len();
             let copies = if flip { 2 } else { 1 };
             let mut image = Vec::with_capacity(copies * n * 3 * w * h);
@@ -194,6 +205,7 @@ pub fn run(items: Vec<InputItem>, mut net: Network, s: &Settings, batch: usize) 
                     &s.frame.grid_flipped
                 });
             }
+            shared.times.add(Stage::Batch, t_batch.elapsed());
             let t0 = Instant::now();
             let heads = match net.run(copies * n, h, w, image, grid) {
                 Ok(heads) => heads,
@@ -203,7 +215,9 @@ pub fn run(items: Vec<InputItem>, mut net: Network, s: &Settings, batch: usize) 
                     break;
                 }
             };
-            net_s += t0.elapsed().as_secs_f64();
+            let dt = t0.elapsed();
+            shared.times.add(Stage::Network, dt);
+            net_s += dt.as_secs_f64();
             if tx_out.send((ok, heads)).is_err() {
                 break;
             }
@@ -232,5 +246,6 @@ pub fn run(items: Vec<InputItem>, mut net: Network, s: &Settings, batch: usize) 
         failed,
         wall_s: start.elapsed().as_secs_f64(),
         net_s,
+        times: shared.times,
     })
 }
