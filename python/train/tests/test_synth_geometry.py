@@ -141,6 +141,49 @@ def test_specialised_slab_test_with_culling_matches_the_textbook_test(seed):
         assert (hi_face[mine] == (hit_dir[mine] < 0)).all()
 
 
+@settings(max_examples=25, deadline=None)
+@given(st.integers(0, 10_000))
+def test_batched_small_box_test_equals_the_box_by_box_test(seed):
+    # the batched test of small rectangles must give the very t and obj of testing the boxes
+    # one by one in bound order, ties included: duplicated boxes (exact ties everywhere) go
+    # to the box tested first, and a box never replaces an earlier hit at the same distance
+    from planedepth_train.synth import raycast
+
+    rng = np.random.default_rng(seed)
+    n = 10
+    lo = rng.uniform(-12, 12, (n, 3))
+    hi = lo + rng.uniform(0.2, 6, (n, 3))
+    lo[0], hi[0] = [2.0, -3.0, -3.0], [4.0, 3.0, 3.0]  # ahead of the +x rays below
+    lo[1], hi[1] = lo[0], hi[0]  # an exact duplicate
+    lo[2], hi[2] = [-1.0, -1.0, -1.0], [1.0, 1.0, 1.0]  # contains the origin
+    d = tuple(rng.uniform(-1, 1, (12, 17)).astype(np.float32) for _ in range(3))
+    d[0][:, :9] = np.abs(d[0][:, :9]) + 0.5
+    inv = tuple(safe_inverse(c) for c in d)
+    r0, c0 = rng.integers(0, 6, n), rng.integers(0, 8, n)
+    rects = np.stack([r0, r0 + rng.integers(1, 7, n), c0, c0 + rng.integers(1, 10, n)], 1)
+    rects[0] = rects[1] = [0, 12, 0, 17]
+    bound = rng.uniform(0, 2, n).astype(np.float32)
+    bound[1] = bound[0]
+    ids = rng.permutation(40)[:n]
+    t_before = np.full((12, 17), np.inf, np.float32)
+    t_before[:3] = rng.uniform(0.5, 20, (3, 17))  # earlier hits (ground) in the top rows
+    out = []
+    saved = raycast.SMALL_AREA
+    try:
+        for area in (0, 40, 10**9):  # every box one by one / mixed / every box batched
+            raycast.SMALL_AREA = area
+            t, obj = t_before.copy(), np.full((12, 17), -1, np.intp)
+            cast_boxes(inv, lo, hi, rects, ids, t, obj, bound)
+            out.append((t, obj))
+    finally:
+        raycast.SMALL_AREA = saved
+    for t, obj in out[1:]:
+        np.testing.assert_array_equal(t, out[0][0])
+        np.testing.assert_array_equal(obj, out[0][1])
+    assert not np.isin(out[0][1], ids[[1, 2]]).any()  # the duplicate loses every tie
+    assert (out[0][1] == ids[0]).sum() > 20
+
+
 def test_trilinear_noise_is_the_exact_mip_level_at_power_of_two_footprints():
     # at footprint = texel * 2^l the lookup must be plain periodic bilinear on mip level l
     tile = _tile(12345)

@@ -16,7 +16,7 @@ MAX_RANGE = 300.0  # boxes further than this from the camera are not considered
 
 @dataclass
 class View:
-    """Rendered camera: linear RGB before `gain`, depth Z (0 = none), class ids, and the
+    """Rendered camera: linear RGB before `gain`, depth Z (inf = none), class ids, and the
     per-channel gain (frame gain drift x drive tint) that the tone mapping applies."""
 
     rgb: np.ndarray
@@ -73,5 +73,4 @@ def render_view(scene: Scene, lo: np.ndarray, hi: np.ndarray, centre: np.ndarray
     hits: Hits = cast(d, centre, scene.road, rlo, rhi, scene.cls, rects, ids, bound, inv=inv)
     rgb, cls = shade(hits, d, centre, 1.0 / k.f, scene, lo, hi, ray_len)
     # rays have camera z = 1, so the ray parameter is the depth Z
-    depth = np.where(np.isfinite(hits.t), hits.t, 0.0).astype(np.float32)
-    return View(rgb=rgb, depth=depth, cls=cls, gain=scene.light["tint"] * np.float32(gain))
+    return View(rgb=rgb, depth=hits.t, cls=cls, gain=scene.light["tint"] * np.float32(gain))

@@ -17,6 +17,8 @@ _CORNERS = np.array([[(i >> k) & 1 for k in range(3)] for i in range(8)], np.flo
 _EDGES = np.array([(i, i | (1 << k)) for i in range(8) for k in range(3) if not i & (1 << k)])
 
 Dirs = tuple[np.ndarray, np.ndarray, np.ndarray]
+#: boxes whose pixel rectangle is smaller than this are slab-tested in one batch (_cast_small)
+SMALL_AREA = 2048
 
 
 @dataclass
@@ -119,23 +121,27 @@ def _ground_rows(dy: np.ndarray, dz: np.ndarray, o: np.ndarray, road: Road) -> t
 
 def cast_boxes(inv: Dirs, lo: np.ndarray, hi: np.ndarray, rects: np.ndarray, ids: np.ndarray,
                t: np.ndarray, obj: np.ndarray, bound: np.ndarray | None = None) -> None:
-    """Slab test of box k on rectangle rects[k] = (r0, r1, c0, c1); updates t and obj in place.
+    """Slab test of box k on rectangle rects[k] = (r0, r1, c0, c1); updates t and obj in place
+    (box ids[k] replaces a hit only if strictly nearer, so ties go to the earlier box).
 
     Exact and cheaper than the textbook test: for a slab the origin lies outside of, the entry
     and exit planes are known from the side it lies on (a ray going the other way gets
     entry > exit and misses), and a slab the origin lies inside only bounds the exit. With
     `bound` (a lower bound of the ray parameter of any hit on box k) boxes are tested nearest
-    first and skipped when every ray of their rectangle already hit something nearer. The
-    entry face is found afterwards, per hit (entry_faces)."""
+    first and skipped when every ray of their rectangle already hit something nearer. Boxes
+    with rectangles under SMALL_AREA pixels are tested all at once afterwards (_cast_small,
+    same result). The entry face is found afterwards, per hit (entry_faces)."""
     lo32, hi32 = lo.astype(np.float32), hi.astype(np.float32)
-    order = range(len(ids)) if bound is None else np.argsort(bound, kind="stable").tolist()
-    outside = ((lo32 > 0) | (hi32 < 0)).tolist()
-    lol, hil, rl, idl = lo32.tolist(), hi32.tolist(), np.asarray(rects).tolist(), np.asarray(ids).tolist()
+    rects = np.asarray(rects, np.int64).reshape(-1, 4)
+    order = np.arange(len(ids)) if bound is None else np.argsort(bound, kind="stable")
+    out_all = (lo32 > 0) | (hi32 < 0)
+    visible = out_all.any(1)  # the origin inside a box: it sees nothing of it
+    small = (rects[:, 1] - rects[:, 0]) * (rects[:, 3] - rects[:, 2]) < SMALL_AREA
+    outside = out_all.tolist()
+    lol, hil, rl, idl = lo32.tolist(), hi32.tolist(), rects.tolist(), np.asarray(ids).tolist()
     bl = None if bound is None else np.asarray(bound, np.float32).tolist()
-    for k in order:
+    for k in order[visible[order] & ~small[order]].tolist():
         out, lk, hk = outside[k], lol[k], hil[k]
-        if not (out[0] or out[1] or out[2]):  # origin inside the box: it sees nothing of it
-            continue
         r0, r1, c0, c1 = rl[k]
         sl = (slice(r0, r1), slice(c0, c1))
         ts = t[sl]
@@ -157,6 +163,67 @@ def cast_boxes(inv: Dirs, lo: np.ndarray, hi: np.ndarray, rects: np.ndarray, ids
         hit &= tn < ts
         np.copyto(ts, tn, where=hit)
         np.copyto(obj[sl], idl[k], where=hit)
+    rank = np.empty(len(ids), np.int64)
+    rank[order] = np.arange(len(ids))
+    _cast_small(inv, lo32, hi32, rects, np.asarray(ids), rank, np.flatnonzero(visible & small), t, obj)
+
+
+def _cast_small(inv: Dirs, lo32: np.ndarray, hi32: np.ndarray, rects: np.ndarray, ids: np.ndarray,
+                rank: np.ndarray, sel: np.ndarray, t: np.ndarray, obj: np.ndarray) -> None:
+    """The slab test of the boxes `sel` (small rectangles) on all their pixels at once, with
+    the result of testing them one by one in `rank` order after everything already in t/obj.
+
+    Per (pixel, box) pair the textbook slab test (entry = max of the slab minima, exit = min
+    of the maxima, hit if 0 < entry <= exit) gives bit for bit the entry of the specialised
+    test for every hit (a slab the ray runs away from has a negative exit). The nearest hit
+    per pixel, ties to the lowest rank and to what t/obj held before (rank 0), is the minimum
+    of the key (float32 bits of t) << 16 | rank + 1: positive floats order like their bits."""
+    if not sel.size:
+        return
+    cols = t.shape[1]
+    r0, r1, c0, c1 = rects[sel].T
+    w = c1 - c0
+    cnt = (r1 - r0) * w
+    box = np.repeat(sel, cnt)
+    local = np.arange(box.size) - np.repeat(np.cumsum(cnt) - cnt, cnt)
+    wb = np.repeat(w, cnt)
+    row = local // wb
+    local -= row * wb  # column within the rectangle
+    row += np.repeat(r0, cnt)
+    local += np.repeat(c0, cnt)
+    pix = row * cols + local
+    planes = np.ascontiguousarray(np.concatenate([lo32, hi32], 1)).view("V24").ravel().take(box)
+    planes = planes.view(np.float32).reshape(-1, 6)
+    tn = tf = None
+    for a in range(3):
+        ia = inv[a].ravel().take(pix)
+        e1 = ia * planes[:, a]
+        e2 = np.multiply(ia, planes[:, 3 + a], out=ia)
+        te = np.minimum(e1, e2)
+        tx = np.maximum(e1, e2, out=e1)
+        tn = te if tn is None else np.maximum(tn, te, out=tn)
+        tf = tx if tf is None else np.minimum(tf, tx, out=tf)
+    hit = tn <= tf
+    hit &= tn > 0
+    pix, box, tn = pix[hit], box[hit], tn[hit]
+    if not pix.size:
+        return
+    tv, ov = t.reshape(-1), obj.reshape(-1)
+    cur_obj = ov.take(pix)
+    rank_of_id = np.zeros(max(int(ids.max()), int(cur_obj.max())) + 2, np.int64)  # [-1]: none / ground
+    rank_of_id[ids] = rank + 1
+    cur_rank = rank_of_id.take(cur_obj)
+    best = np.empty(tv.size, np.int64)
+    best[pix] = (tv.take(pix).view(np.int32).astype(np.int64) << 16) | cur_rank
+    np.minimum.at(best, pix, (tn.view(np.int32).astype(np.int64) << 16) | (rank.take(box) + 1))
+    won = best.take(pix)
+    tv[pix] = (won >> 16).astype(np.int32).view(np.float32)
+    win_rank = won & 0xFFFF
+    by_rank = np.empty(len(ids) + 1, ov.dtype)
+    by_rank[0] = 0
+    by_rank[rank + 1] = ids
+    np.copyto(cur_obj, by_rank.take(win_rank), where=win_rank > 0)
+    ov[pix] = cur_obj  # duplicates of a pixel all write its winner
 
 
 def _face_table(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
