@@ -264,8 +264,8 @@ def shade(hits: Hits, d: Dirs, origin: np.ndarray, pixel_angle: float, sc: S.Sce
     (lane markings) of a hit grid.
 
     lo/hi are the world boxes at this time; d the ray grid from world point `origin`, dlen the
-    length of its rays. Pixels are grouped by material (one stable radix sort of a uint8 key)
-    and every group is lit and shaded on its own gathered pixels."""
+    length of its rays. Pixels are grouped by material (a uint8 key: box style + 16, or the
+    ground class) and every group is lit and shaded on its own gathered pixels."""
     shape = hits.t.shape
     t = hits.t.ravel()
     dx, dy, dz = (c.ravel() for c in d)
@@ -276,9 +276,6 @@ def shade(hits: Hits, d: Dirs, origin: np.ndarray, pixel_angle: float, sc: S.Sce
     style = np.append(sc.style.astype(np.uint8) + np.uint8(16), np.uint8(255))  # index -1: ground
     key = style.take(obj_all)
     np.copyto(key, out_cls, where=key == 255)  # ground and sky: their class id (sky = 0)
-    order = np.argsort(key, kind="stable")  # radix sort for uint8 keys
-    counts = np.bincount(key, minlength=256)
-    ends = np.cumsum(counts)
     rgb = np.empty((t.size, 3), np.float32)
     rv = rgb.view("V12").ravel()
     light = sc.light
@@ -287,8 +284,10 @@ def shade(hits: Hits, d: Dirs, origin: np.ndarray, pixel_angle: float, sc: S.Sce
     lut = (amb + (1.0 - amb) * 1.1 * lam).astype(np.float32)  # Lambert + ambient per face code
     o32 = origin.astype(np.float32)
     pa = np.float32(pixel_angle)
-    for g in np.flatnonzero(counts):
-        idx = order[ends[g] - counts[g]:ends[g]]
+    for g in [*range(S.TERRAIN + 1), *range(16, 16 + len(_BOX))]:  # few groups: a scan each beats a sort
+        idx = np.flatnonzero(key == g)
+        if not idx.size:
+            continue
         hd = (dx.take(idx), dy.take(idx), dz.take(idx))
         if g == S.SKY:
             rv[idx] = sky(*hd, light["sky_off"]).view("V12").ravel()
