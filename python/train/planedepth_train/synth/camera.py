@@ -49,28 +49,34 @@ def camera_rects(lo: np.ndarray, hi: np.ndarray, r_world_cam: np.ndarray, k: Int
     return rects, ids, np.maximum(zmin, 0.0).astype(np.float32)
 
 
-def view_rays(r_world_cam: np.ndarray, rays_cam: np.ndarray) -> tuple[Dirs, Dirs]:
-    """World-axis components of the z = 1 camera rays and their safe inverses (the same for
-    every camera with this rotation: both cameras of the rectified rig share them)."""
+def view_rays(r_world_cam: np.ndarray, rays_cam: np.ndarray, ray_len: np.ndarray) -> tuple[Dirs, Dirs, np.ndarray]:
+    """World-axis components of the z = 1 camera rays, their safe inverses and the rays packed
+    per pixel as (N, 4) float32 (dx, dy, dz, length: one gather per shaded pixel). They are
+    the same for every camera with this rotation: both cameras of the rectified rig share them."""
     r = r_world_cam.astype(np.float32)
     u, v = rays_cam[0, :, 0][None, :], rays_cam[:, 0, 1][:, None]
     d = tuple(r[c, 0] * u + r[c, 1] * v + r[c, 2] for c in range(3))
-    return d, tuple(safe_inverse(c) for c in d)
+    packed = np.empty((d[0].size, 4), np.float32)
+    for c in range(3):
+        packed[:, c] = d[c].ravel()
+    packed[:, 3] = ray_len.ravel()
+    return d, tuple(safe_inverse(c) for c in d), packed
 
 
 def render_view(scene: Scene, lo: np.ndarray, hi: np.ndarray, centre: np.ndarray, r_world_cam: np.ndarray,
                 k: Intrinsics, rays_cam: np.ndarray, gain: float, ray_len: np.ndarray | None = None,
-                rays: tuple[Dirs, Dirs] | None = None) -> View:
+                rays: tuple[Dirs, Dirs, np.ndarray] | None = None) -> View:
     """Ray-cast and shade the camera at world position `centre` with rotation R_world_cam.
 
     lo/hi are the world boxes at this frame's time; rays_cam are z = 1 camera rays and
-    ray_len their lengths, rays = view_rays(r_world_cam, rays_cam) (both computed when not given)."""
+    ray_len their lengths, rays = view_rays(r_world_cam, rays_cam, ray_len) (both computed
+    when not given)."""
     if ray_len is None:
         ray_len = np.sqrt((rays_cam * rays_cam).sum(-1)).astype(np.float32)
-    d, inv = view_rays(r_world_cam, rays_cam) if rays is None else rays
+    d, inv, packed = view_rays(r_world_cam, rays_cam, ray_len) if rays is None else rays
     rlo, rhi = lo - centre, hi - centre
     rects, ids, bound = camera_rects(rlo, rhi, r_world_cam, k)
     hits: Hits = cast(d, centre, scene.road, rlo, rhi, scene.cls, rects, ids, bound, inv=inv)
-    rgb, cls = shade(hits, d, centre, 1.0 / k.f, scene, lo, hi, ray_len)
+    rgb, cls = shade(hits, packed, centre, 1.0 / k.f, scene, lo, hi)
     # rays have camera z = 1, so the ray parameter is the depth Z
     return View(rgb=rgb, depth=hits.t, cls=cls, gain=scene.light["tint"] * np.float32(gain))

@@ -258,18 +258,18 @@ _CODE_NORMALS = np.array([[-1, 0, 0], [1, 0, 0], [0, -1, 0], [0, 1, 0], [0, 0, -
                          np.float32)
 
 
-def shade(hits: Hits, d: Dirs, origin: np.ndarray, pixel_angle: float, sc: S.Scene,
-          lo: np.ndarray, hi: np.ndarray, dlen: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def shade(hits: Hits, rays: np.ndarray, origin: np.ndarray, pixel_angle: float, sc: S.Scene,
+          lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Linear RGB (R, C, 3) float32 (before the per-frame gain and tint) and refined class ids
     (lane markings) of a hit grid.
 
-    lo/hi are the world boxes at this time; d the ray grid from world point `origin`, dlen the
-    length of its rays. Pixels are grouped by material (a uint8 key: box style + 16, or the
-    ground class) and every group is lit and shaded on its own gathered pixels."""
+    lo/hi are the world boxes at this time; rays the (R * C, 4) float32 ray grid from world
+    point `origin` (dx, dy, dz, ray length). Pixels are grouped by material (a uint8 key: box
+    style + 16, or the ground class) and every group is lit and shaded on its own gathered
+    pixels."""
     shape = hits.t.shape
     t = hits.t.ravel()
-    dx, dy, dz = (c.ravel() for c in d)
-    dl = dlen.ravel()
+    rv4 = np.ascontiguousarray(rays, np.float32).view("V16").ravel()
     obj_all = hits.obj.ravel()
     code_all = hits.code.ravel()
     out_cls = hits.cls.ravel().copy()
@@ -288,7 +288,8 @@ def shade(hits: Hits, d: Dirs, origin: np.ndarray, pixel_angle: float, sc: S.Sce
         idx = np.flatnonzero(key == g)
         if not idx.size:
             continue
-        hd = (dx.take(idx), dy.take(idx), dz.take(idx))
+        q = rv4.take(idx).view(np.float32).reshape(-1, 4)
+        hd = (q[:, 0], q[:, 1], q[:, 2])
         if g == S.SKY:
             rv[idx] = sky(*hd, light["sky_off"]).view("V12").ravel()
             continue
@@ -307,11 +308,11 @@ def shade(hits: Hits, d: Dirs, origin: np.ndarray, pixel_angle: float, sc: S.Sce
             ax = np.full(idx.size, 2, np.int8)
             code = None
             dax = hd[2]
-        dli = dl.take(idx)
+        dli = q[:, 3]
         cos = np.abs(dax)
         cos /= dli
         np.maximum(cos, np.float32(0.03), out=cos)
-        fp = np.multiply(th, dli, out=dli)
+        fp = np.multiply(th, dli)
         fp *= pa
         fp /= np.sqrt(cos, out=cos)
         fn = _GROUND.get(int(g)) if g < 16 else _BOX[int(g) - 16]

@@ -99,7 +99,7 @@ class Renderer:
         lt = sc.light
         gain = float(1.0 + 0.03 * np.sin(lt["gain_w"][0] * t + lt["gain_phase"][0])
                      + 0.015 * np.sin(lt["gain_w"][1] * t + lt["gain_phase"][1]))
-        rays = view_rays(r_wc, self.rays)  # both cameras have the same rotation
+        rays = view_rays(r_wc, self.rays, self.ray_len)  # both cameras have the same rotation
         left = render_view(sc, lo, hi, c_left, r_wc, self.k, self.rays, gain, self.ray_len, rays)
         right = render_view(sc, lo, hi, c_right, r_wc, self.k, self.rays, gain * float(lt["stereo_gain"]),
                             self.ray_len, rays)
