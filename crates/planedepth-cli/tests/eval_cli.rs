@@ -209,3 +209,19 @@ fn npz_with_lying_entry_size_is_cheap() {
         assert!(format!("{e:#}").starts_with("fuzz.npz"), "{e:#}");
     }
 }
+
+/// The row-window reader checks the file size like a whole read: a float32 `.npy` whose
+/// data is cut short is an error naming the file (GT and prediction side).
+#[test]
+fn truncated_npy_is_an_error() {
+    let d = tempfile::tempdir().unwrap();
+    let (gt, pred) = fixture(d.path());
+    for (dir, name) in [(&gt, "a"), (&pred, "b")] {
+        let p = dir.join(format!("{name}.npy"));
+        let bytes = fs::read(&p).unwrap();
+        fs::write(&p, &bytes[..bytes.len() - 4]).unwrap();
+        assert_fails_without_output(eval(&gt, &pred), d.path(), &format!("{name}.npy: shape"));
+        fs::write(&p, &bytes).unwrap();
+    }
+    eval(&gt, &pred).assert().success();
+}

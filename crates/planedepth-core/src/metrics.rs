@@ -20,6 +20,9 @@ use serde::{Deserialize, Serialize};
 use crate::resize::{axis_taps, sample_bilinear};
 use crate::{Error, Result};
 
+mod pixels;
+pub use pixels::{valid_bits, LeF32, LeF32Rows, Pixels, ValidBits};
+
 /// Which region of the ground truth is evaluated.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Crop {
@@ -200,87 +203,6 @@ pub struct EvalScratch {
     cols: Vec<usize>,
 }
 
-/// Read access to the values of a row-major image, so the evaluation can run on decoded
-/// `f32` slices or straight on the little-endian bytes of an `.npy` body ([`LeF32`]).
-pub trait Pixels {
-    /// Number of values.
-    fn count(&self) -> usize;
-    /// Value `i` (`i < count()`).
-    fn at(&self, i: usize) -> f32;
-    /// Writes to the front of `out` the indices `i` in `start..end` for which
-    /// `keep(value i)` holds and returns how many; `out` needs `end − start + 1` slots.
-    fn select(
-        &self,
-        start: usize,
-        end: usize,
-        keep: impl Fn(f32) -> bool,
-        out: &mut [usize],
-    ) -> usize {
-        let mut k = 0;
-        for i in start..end {
-            out[k] = i;
-            k += usize::from(keep(self.at(i)));
-        }
-        k
-    }
-}
-
-impl Pixels for [f32] {
-    #[inline]
-    fn count(&self) -> usize {
-        self.len()
-    }
-    #[inline]
-    fn at(&self, i: usize) -> f32 {
-        self[i]
-    }
-    fn select(
-        &self,
-        start: usize,
-        end: usize,
-        keep: impl Fn(f32) -> bool,
-        out: &mut [usize],
-    ) -> usize {
-        let mut k = 0;
-        for (i, &v) in (start..).zip(&self[start..end]) {
-            out[k] = i;
-            k += usize::from(keep(v));
-        }
-        k
-    }
-}
-
-/// Little-endian `f32` values read in place from bytes (an `.npy` `'<f4'` body), which
-/// saves decoding the whole array when only the mask pixels are needed.
-#[derive(Debug, Clone, Copy)]
-pub struct LeF32<'a>(pub &'a [u8]);
-
-impl Pixels for LeF32<'_> {
-    #[inline]
-    fn count(&self) -> usize {
-        self.0.len() / 4
-    }
-    #[inline]
-    fn at(&self, i: usize) -> f32 {
-        let c = &self.0[4 * i..4 * i + 4];
-        f32::from_le_bytes([c[0], c[1], c[2], c[3]])
-    }
-    fn select(
-        &self,
-        start: usize,
-        end: usize,
-        keep: impl Fn(f32) -> bool,
-        out: &mut [usize],
-    ) -> usize {
-        let mut k = 0;
-        for (i, c) in (start..).zip(self.0[4 * start..4 * end].chunks_exact(4)) {
-            out[k] = i;
-            k += usize::from(keep(f32::from_le_bytes([c[0], c[1], c[2], c[3]])));
-        }
-        k
-    }
-}
-
 /// [`evaluate_image`] with caller-owned scratch buffers (same results).
 pub fn evaluate_image_with(
     gt: ImageRef<'_>,
@@ -348,11 +270,16 @@ pub fn evaluate_pixels_with<G: Pixels + ?Sized, P: Pixels + ?Sized>(
     // of velodyne ground truth are sparse and scattered, so a branch would mispredict),
     // then sample the prediction at those only.
     let cols = &mut scratch.cols;
+    if cols.len() < c1.saturating_sub(c0) + 2 {
+        cols.resize(c1.saturating_sub(c0) + 2, 0);
+    }
+    let bits = valid_bits(lo, hi);
     for (r, &ty) in yt.iter().enumerate().take(r1).skip(r0) {
         let row = r * gt_w;
-        cols.clear();
-        cols.resize(c1.saturating_sub(c0) + 1, 0);
-        let k = gt.select(row + c0, row + c1, |v| valid(v as f64), cols);
+        let k = match &bits {
+            Some(b) => gt.select_valid(row + c0, row + c1, b, cols),
+            None => gt.select(row + c0, row + c1, |v| valid(v as f64), cols),
+        };
         for &i in &cols[..k] {
             let (c, gv) = (i - row, gt.at(i) as f64);
             let inv = 1.0 / sample_bilinear(value, pred_w, xt[c], ty);

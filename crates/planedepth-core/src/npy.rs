@@ -52,17 +52,10 @@ pub fn encode_f32(shape: &[usize], data: &[f32]) -> Result<Vec<u8>> {
     Ok(out)
 }
 
-/// [`encode_f32`] into a caller-owned buffer (cleared first), so batch writers can reuse
-/// one allocation per thread.
-pub fn encode_f32_into(shape: &[usize], data: &[f32], out: &mut Vec<u8>) -> Result<()> {
-    let n = element_count(shape)
-        .ok_or_else(|| Error::Shape(format!("shape {shape:?} overflows the element count")))?;
-    if n != data.len() {
-        return Err(Error::Shape(format!(
-            "shape {shape:?} holds {n} values but {} were given",
-            data.len()
-        )));
-    }
+/// The header bytes (magic, version 1.0, length, padded dict) that [`encode_f32`] writes
+/// before the data of a `'<f4'` C-order array of shape `shape`; with `n` values the file is
+/// this header followed by `4·n` little-endian data bytes.
+pub fn f32_header(shape: &[usize]) -> Result<Vec<u8>> {
     let dims = match shape.len() {
         0 => String::new(),
         1 => format!("{},", shape[0]),
@@ -80,13 +73,31 @@ pub fn encode_f32_into(shape: &[usize], data: &[f32], out: &mut Vec<u8>) -> Resu
     header.push('\n');
     let header_len = u16::try_from(header.len())
         .map_err(|_| Error::Shape(format!("shape {shape:?} needs a header over 64 KiB")))?;
-    let start = 10 + header.len();
+    let mut out = Vec::with_capacity(10 + header.len());
+    out.extend_from_slice(MAGIC);
+    out.extend_from_slice(&[1, 0]);
+    out.extend_from_slice(&header_len.to_le_bytes());
+    out.extend_from_slice(header.as_bytes());
+    Ok(out)
+}
+
+/// [`encode_f32`] into a caller-owned buffer (cleared first), so batch writers can reuse
+/// one allocation per thread.
+pub fn encode_f32_into(shape: &[usize], data: &[f32], out: &mut Vec<u8>) -> Result<()> {
+    let n = element_count(shape)
+        .ok_or_else(|| Error::Shape(format!("shape {shape:?} overflows the element count")))?;
+    if n != data.len() {
+        return Err(Error::Shape(format!(
+            "shape {shape:?} holds {n} values but {} were given",
+            data.len()
+        )));
+    }
+    let header = f32_header(shape)?;
+    let start = header.len();
     out.clear();
+    out.reserve(start + 4 * data.len());
+    out.extend_from_slice(&header);
     out.resize(start + 4 * data.len(), 0);
-    out[..6].copy_from_slice(MAGIC);
-    out[6..8].copy_from_slice(&[1, 0]);
-    out[8..10].copy_from_slice(&header_len.to_le_bytes());
-    out[10..start].copy_from_slice(header.as_bytes());
     for (chunk, v) in out[start..].chunks_exact_mut(4).zip(data) {
         chunk.copy_from_slice(&v.to_le_bytes());
     }

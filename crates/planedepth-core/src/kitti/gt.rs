@@ -138,31 +138,36 @@ pub fn velodyne_depth_map_into(
     velodyne_depth_map_with(proj, points, &mut VeloScratch::default(), data);
 }
 
-/// Per-thread scratch of [`velodyne_depth_map_with`]: the points in front of the sensor and
-/// the pixel index and depth of those that land in the image, reused across frames.
+/// Per-thread scratch of [`velodyne_depth_map_with`] and [`velodyne_depth_le_with`]: the
+/// points in front of the sensor, the pixel index and depth of those that land in the
+/// image, and (for [`velodyne_depth_le_with`]) a per-pixel minimum map that is all `+inf`
+/// between calls, reused across frames.
 #[derive(Debug, Default)]
 pub struct VeloScratch {
     front: Vec<[f32; 3]>,
     hits: Vec<(u32, f32)>,
+    n_hits: usize,
+    map: Vec<f32>,
 }
 
-/// [`velodyne_depth_map_into`] with caller-owned scratch (same result, bit for bit).
-///
-/// Passes without data-dependent branches (random point order would make branches
-/// mispredict), each compacting into `scratch` by advancing its write position only for the
-/// points kept: (0) the points with `x ≥ 0`; (1) their `(pixel, x)` where the pixel is inside
-/// the image; (2) the scatter of those into the map with a `min`.
-pub fn velodyne_depth_map_with(
+impl VeloScratch {
+    /// The pixel indices (row-major, possibly repeated) that the last
+    /// [`velodyne_depth_le_with`] call wrote; every other pixel of its map is 0.
+    pub fn touched(&self) -> impl Iterator<Item = usize> + '_ {
+        self.hits[..self.n_hits].iter().map(|&(i, _)| i as usize)
+    }
+}
+
+/// Passes 0 and 1 of [`velodyne_depth_map_with`]: leaves the `(pixel, x)` of the points that
+/// land in the image in `scratch.hits[..n]` and returns `n`.
+fn project_hits(
     proj: &VeloProjection,
     points: impl IntoIterator<Item = [f32; 4]>,
     scratch: &mut VeloScratch,
-    data: &mut Vec<f32>,
-) {
-    let (w, h) = (proj.width, proj.height);
-    data.clear();
-    data.resize(w * h, f32::INFINITY);
+) -> usize {
+    let w = proj.width;
     let m = &proj.p;
-    let (wf, hf) = (w as f64, h as f64);
+    let (wf, hf) = (w as f64, proj.height as f64);
     // Pass 0: keep the points in front (x >= 0, false for NaN) without branching, so only
     // those pay for the two divisions.
     let front = &mut scratch.front;
@@ -194,17 +199,107 @@ pub fn velodyne_depth_map_with(
         hits[k] = (idx, pt[0]);
         k += usize::from(keep);
     }
-    for &(idx, x) in &hits[..k] {
-        if let Some(d) = data.get_mut(idx as usize) {
+    k
+}
+
+/// `min` scatter of the hits into `map` (pass 2).
+fn scatter_min(hits: &[(u32, f32)], map: &mut [f32]) {
+    for &(idx, x) in hits {
+        if let Some(d) = map.get_mut(idx as usize) {
             if x < *d {
                 *d = x;
             }
         }
     }
-    for d in data.iter_mut() {
-        let keep = (*d != f32::INFINITY) & (*d >= 0.0);
-        *d = if keep { *d } else { 0.0 };
+}
+
+/// The output value of a pixel's minimum: 0 where nothing landed (`+inf`) or the depth is
+/// negative (monodepth2's `depth[depth < 0] = 0`).
+#[inline]
+fn finish(d: f32) -> f32 {
+    let keep = (d != f32::INFINITY) & (d >= 0.0);
+    if keep {
+        d
+    } else {
+        0.0
     }
+}
+
+/// [`velodyne_depth_map_into`] with caller-owned scratch (same result, bit for bit).
+///
+/// Passes without data-dependent branches (random point order would make branches
+/// mispredict), each compacting into `scratch` by advancing its write position only for the
+/// points kept: (0) the points with `x ≥ 0`; (1) their `(pixel, x)` where the pixel is inside
+/// the image; (2) the scatter of those into the map with a `min`.
+pub fn velodyne_depth_map_with(
+    proj: &VeloProjection,
+    points: impl IntoIterator<Item = [f32; 4]>,
+    scratch: &mut VeloScratch,
+    data: &mut Vec<f32>,
+) {
+    data.clear();
+    data.resize(proj.width * proj.height, f32::INFINITY);
+    let k = project_hits(proj, points, scratch);
+    scatter_min(&scratch.hits[..k], data);
+    for d in data.iter_mut() {
+        *d = finish(*d);
+    }
+}
+
+/// [`velodyne_depth_map_with`] written as little-endian `f32` bytes into `body` (the data
+/// of an `.npy` file: `4·width·height` bytes), which must be **all zero on entry**; only the
+/// pixels that points land on are written (same bytes as encoding the map, bit for bit),
+/// so no pass over the whole map is needed. Call [`velodyne_clear_le`] with the same
+/// scratch to make `body` all zero again for the next frame, before the scratch is used for
+/// any other projection. A `body` of the wrong size is a shape error (nothing written).
+pub fn velodyne_depth_le_with(
+    proj: &VeloProjection,
+    points: impl IntoIterator<Item = [f32; 4]>,
+    scratch: &mut VeloScratch,
+    body: &mut [u8],
+) -> Result<()> {
+    let n = proj.width * proj.height;
+    if body.len() != 4 * n {
+        return Err(Error::Shape(format!(
+            "{} bytes for a {}x{} float32 depth map",
+            body.len(),
+            proj.width,
+            proj.height
+        )));
+    }
+    let k = project_hits(proj, points, scratch);
+    scratch.n_hits = k;
+    let (hits, map) = (&scratch.hits[..k], &mut scratch.map);
+    if map.len() != n {
+        map.clear();
+        map.resize(n, f32::INFINITY);
+    }
+    scatter_min(hits, map);
+    for &(idx, _) in hits {
+        let i = idx as usize;
+        if let (Some(b), Some(&d)) = (body.get_mut(4 * i..4 * i + 4), map.get(i)) {
+            b.copy_from_slice(&finish(d).to_le_bytes());
+        }
+    }
+    // Back to all +inf for the next frame (repeated pixels are reset twice, harmlessly).
+    for &(idx, _) in hits {
+        if let Some(d) = map.get_mut(idx as usize) {
+            *d = f32::INFINITY;
+        }
+    }
+    Ok(())
+}
+
+/// Zeroes the pixels of `body` that the last [`velodyne_depth_le_with`] call with `scratch`
+/// wrote, so `body` is all zero again (and forgets them).
+pub fn velodyne_clear_le(scratch: &mut VeloScratch, body: &mut [u8]) {
+    for &(idx, _) in &scratch.hits[..scratch.n_hits] {
+        let i = 4 * idx as usize;
+        if let Some(b) = body.get_mut(i..i + 4) {
+            b.fill(0);
+        }
+    }
+    scratch.n_hits = 0;
 }
 
 /// Converts a decoded 16-bit KITTI depth PNG (`proj_depth/groundtruth/image_0c/*.png`) to

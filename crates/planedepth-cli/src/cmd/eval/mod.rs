@@ -7,12 +7,13 @@ use std::path::PathBuf;
 use anyhow::{bail, Context, Result};
 use clap::ValueEnum;
 use planedepth_core::metrics::{self, Crop, EvalOptions, ImageResult, PredKind};
-use planedepth_core::npy;
+use planedepth_core::resize::axis_taps;
 use rayon::prelude::*;
 
-use crate::arrays::{self, ArrayStore};
+use crate::arrays::ArrayStore;
 
 mod ground;
+mod load;
 mod report;
 use ground::GroundDirs;
 use planedepth_core::ground_metrics::GroundResult;
@@ -169,32 +170,9 @@ fn matched_names(gt: &ArrayStore, pred: &ArrayStore) -> Result<Vec<String>> {
 
 /// Per-thread readers and buffers, reused across images.
 struct Worker {
-    gt: arrays::ArrayReader,
-    pred: arrays::ArrayReader,
-    gt_bytes: Vec<u8>,
-    pred_bytes: Vec<u8>,
-    gt_data: Vec<f32>,
-    pred_data: Vec<f32>,
+    gt: load::Side,
+    pred: load::Side,
     scratch: metrics::EvalScratch,
-}
-
-/// The values of one array: float32 files are read in place from their bytes
-/// ([`metrics::LeF32`]); float64 files are decoded (rounded to f32) into `data`.
-enum Values<'a> {
-    Le(metrics::LeF32<'a>),
-    Decoded(&'a [f32]),
-}
-
-fn values<'a>(
-    bytes: &'a [u8],
-    what: &str,
-    data: &'a mut Vec<f32>,
-) -> Result<(Vec<usize>, Values<'a>)> {
-    if let Some((shape, body)) = npy::f32_le_body(bytes, what)? {
-        return Ok((shape, Values::Le(metrics::LeF32(body))));
-    }
-    let shape = npy::decode_f32_into(bytes, what, data)?;
-    Ok((shape, Values::Decoded(data)))
 }
 
 /// One image's depth metrics and, with ground masks, its ground metrics.
@@ -206,25 +184,42 @@ fn eval_one(
     opts: &EvalOptions,
     ground: Option<&GroundDirs>,
 ) -> Result<Scored> {
-    let gw_what = w.gt.read_bytes(name, &mut w.gt_bytes)?;
-    let pw_what = w.pred.read_bytes(name, &mut w.pred_bytes)?;
-    let (gs, gv) = values(&w.gt_bytes, &gw_what, &mut w.gt_data)?;
-    let (ps, pv) = values(&w.pred_bytes, &pw_what, &mut w.pred_data)?;
-    let (gh, gw) = arrays::shape_2d(&gs, &format!("ground truth `{name}`"))?;
-    let (ph, pw) = arrays::shape_2d(&ps, &format!("prediction `{name}`"))?;
+    // The GT rows the crop keeps, then the prediction rows their resize taps read.
+    let crop_rows = |h: usize, w: usize| match opts.crop {
+        Crop::Eigen => {
+            let (r0, r1, _, _) = metrics::eigen_crop(h, w);
+            (r0, r1.min(h))
+        }
+        Crop::None => (0, h),
+    };
+    let (gh, gw, gwin) =
+        w.gt.load(name, &format!("ground truth `{name}`"), crop_rows)?;
+    let (r0, r1) = crop_rows(gh, gw);
+    let pred_rows = |h: usize, _w: usize| {
+        if ground.is_some() || r0 >= r1 {
+            return (0, h);
+        }
+        let yt = axis_taps(h, gh);
+        (yt[r0].0, yt[r1 - 1].1 + 1)
+    };
+    let (ph, pw, pwin) = w
+        .pred
+        .load(name, &format!("prediction `{name}`"), pred_rows)?;
     let what = format!("image `{name}`");
     let s = &mut w.scratch;
-    let r = match (&gv, &pv) {
-        (Values::Le(g), Values::Le(p)) => {
+    let (g, p) = (w.gt.values((gh, gw), gwin), w.pred.values((ph, pw), pwin));
+    use load::Values::{Decoded, Rows};
+    let r = match (&g, &p) {
+        (Rows(g), Rows(p)) => {
             metrics::evaluate_pixels_with((g, gw, gh), (p, pw, ph), opts, &what, s)
         }
-        (Values::Le(g), Values::Decoded(p)) => {
+        (Rows(g), Decoded(p)) => {
             metrics::evaluate_pixels_with((g, gw, gh), (*p, pw, ph), opts, &what, s)
         }
-        (Values::Decoded(g), Values::Le(p)) => {
+        (Decoded(g), Rows(p)) => {
             metrics::evaluate_pixels_with((*g, gw, gh), (p, pw, ph), opts, &what, s)
         }
-        (Values::Decoded(g), Values::Decoded(p)) => {
+        (Decoded(g), Decoded(p)) => {
             metrics::evaluate_pixels_with((*g, gw, gh), (*p, pw, ph), opts, &what, s)
         }
     };
@@ -232,8 +227,8 @@ fn eval_one(
     let Some(dirs) = ground else {
         return Ok((r, None));
     };
-    npy::decode_f32_into(&w.pred_bytes, &pw_what, &mut w.pred_data)?;
-    let g = ground::evaluate(dirs, name, &w.pred_data, (pw, ph), (gw, gh), opts)?;
+    let pred = w.pred.decoded(name, pwin)?;
+    let g = ground::evaluate(dirs, name, pred, (pw, ph), (gw, gh), opts)?;
     Ok((r, Some(g)))
 }
 
@@ -262,12 +257,8 @@ pub fn run(args: EvalArgs) -> Result<()> {
         .map_init(
             || -> Result<Worker> {
                 Ok(Worker {
-                    gt: gt.reader()?,
-                    pred: pred.reader()?,
-                    gt_bytes: Vec::new(),
-                    pred_bytes: Vec::new(),
-                    gt_data: Vec::new(),
-                    pred_data: Vec::new(),
+                    gt: load::Side::new(gt.reader()?),
+                    pred: load::Side::new(pred.reader()?),
                     scratch: metrics::EvalScratch::default(),
                 })
             },

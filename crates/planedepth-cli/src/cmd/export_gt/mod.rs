@@ -16,6 +16,7 @@ use planedepth_core::npy::encode_f32_into;
 use rayon::prelude::*;
 
 mod output_dir;
+mod sparse;
 use crate::arrays;
 use output_dir::OutDir;
 
@@ -121,6 +122,7 @@ struct Scratch {
     depth: Vec<f32>,
     npy: Vec<u8>,
     velo: kitti::VeloScratch,
+    sparse: sparse::SparseNpy,
 }
 
 fn read_into(p: &Path, buf: &mut Vec<u8>) -> Result<()> {
@@ -131,13 +133,13 @@ fn read_into(p: &Path, buf: &mut Vec<u8>) -> Result<()> {
     Ok(())
 }
 
-/// Fills `s.depth` with the velodyne depth map of `e`; returns `(height, width)`.
-fn velodyne_frame(
+/// The projection of `e` and its velodyne scan, read into `bytes`.
+fn velodyne_input(
     root: &Path,
     e: &SplitEntry,
     calibs: &BTreeMap<String, (Calib, Calib)>,
-    s: &mut Scratch,
-) -> Result<(usize, usize)> {
+    bytes: &mut Vec<u8>,
+) -> Result<(VeloProjection, String)> {
     let (c2c, v2c) = calibs
         .get(e.date())
         .with_context(|| format!("no calibration loaded for {}", e.date()))?;
@@ -146,10 +148,35 @@ fn velodyne_frame(
         .join(&e.folder)
         .join("velodyne_points/data")
         .join(format!("{}.bin", e.frame_name()));
-    read_into(&p, &mut s.bytes)?;
-    let pts = kitti::iter_points(&s.bytes, &p.display().to_string())?;
+    read_into(&p, bytes)?;
+    Ok((proj, p.display().to_string()))
+}
+
+/// Fills `s.depth` with the velodyne depth map of `e`; returns `(height, width)`.
+fn velodyne_frame(
+    root: &Path,
+    e: &SplitEntry,
+    calibs: &BTreeMap<String, (Calib, Calib)>,
+    s: &mut Scratch,
+) -> Result<(usize, usize)> {
+    let (proj, what) = velodyne_input(root, e, calibs, &mut s.bytes)?;
+    let pts = kitti::iter_points(&s.bytes, &what)?;
     kitti::velodyne_depth_map_with(&proj, pts, &mut s.velo, &mut s.depth);
     Ok((proj.height, proj.width))
+}
+
+/// The velodyne depth map of `e` written straight to `out` ([`sparse::SparseNpy`]).
+fn velodyne_frame_to_file(
+    root: &Path,
+    e: &SplitEntry,
+    calibs: &BTreeMap<String, (Calib, Calib)>,
+    s: &mut Scratch,
+    out: &Path,
+) -> Result<()> {
+    let (proj, what) = velodyne_input(root, e, calibs, &mut s.bytes)?;
+    let pts = kitti::iter_points(&s.bytes, &what)?;
+    s.sparse.project(&proj, pts)?;
+    s.sparse.write_and_clear(out)
 }
 
 /// Fills `s.depth` with the improved ground truth of `e`; returns `(height, width)`.
@@ -255,8 +282,15 @@ pub fn run(args: ExportGtArgs) -> Result<()> {
             .with_min_len(8)
             .map_init(Scratch::default, |s, (i, e)| {
                 guarded(&mut || {
-                    let name = encode(i, e, s)?;
+                    let name = format!("{i:06}");
                     let p = out.tmp.join(format!("{name}.npy"));
+                    if args.source == Source::Velodyne {
+                        velodyne_frame_to_file(&args.kitti_root, e, &calibs, s, &p).with_context(
+                            || format!("split line {} ({} {})", i + 1, e.folder, e.frame),
+                        )?;
+                        return Ok(name);
+                    }
+                    let name = encode(i, e, s)?;
                     fs::write(&p, &s.npy)
                         .with_context(|| format!("cannot write {}", p.display()))?;
                     Ok(name)
