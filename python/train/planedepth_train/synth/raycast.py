@@ -192,8 +192,9 @@ def _cast_small(inv: Dirs, lo32: np.ndarray, hi32: np.ndarray, rects: np.ndarray
     row += np.repeat(r0, cnt)
     local += np.repeat(c0, cnt)
     pix = row * cols + local
-    planes = np.ascontiguousarray(np.concatenate([lo32, hi32], 1)).view("V24").ravel().take(box)
-    planes = planes.view(np.float32).reshape(-1, 6)
+    planes = np.zeros((len(lo32), 8), np.float32)  # 32-byte rows: numpy's fast gather
+    planes[:, :3], planes[:, 3:6] = lo32, hi32
+    planes = planes.view("V32").ravel().take(box).view(np.float32).reshape(-1, 8)
     tn = tf = None
     for a in range(3):
         ia = inv[a].ravel().take(pix)

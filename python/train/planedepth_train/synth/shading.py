@@ -19,12 +19,21 @@ from .texture import coarse_noise, multi_noise, noise, pulse, stripes
 
 
 def rows(a: np.ndarray, idx: np.ndarray) -> np.ndarray:
-    """a[idx] for a C-contiguous (n, 3) float32 array, as one 12-byte gather (much faster)."""
-    return np.ascontiguousarray(a).view("V12").ravel()[idx].view(np.float32).reshape(-1, 3)
+    """(k, 4) float32 rows idx of an (n, 3) or (n, 4) float32 table as one 16-byte gather:
+    numpy copies 16-byte items much faster than 12-byte ones (or rows of floats); a 3-column
+    (small) table is padded first, the 4th column is unused."""
+    if a.shape[1] == 3:
+        a = np.concatenate([a, np.zeros((len(a), 1), np.float32)], 1)
+    return np.ascontiguousarray(a, np.float32).view("V16").ravel().take(idx).view(np.float32).reshape(-1, 4)
+
+
+def put_rows(dst: np.ndarray, idx: np.ndarray, src: np.ndarray) -> None:
+    """dst[idx] = src for (n, 4) / (k, 4) float32 arrays, as one 16-byte scatter."""
+    dst.view("V16").ravel()[idx] = np.ascontiguousarray(src, np.float32).view("V16").ravel()
 
 
 def mul_cols(m: np.ndarray, f: np.ndarray) -> np.ndarray:
-    """m[:, c] *= f for the 3 columns of an (n, 3) float32 array, in place (numpy broadcasts
+    """m[:, c] *= f for the 3 colour columns of an (n, 4) float32 array, in place (numpy broadcasts
     over a length-3 last axis 2-3x slower than over three long strided columns)."""
     for c in range(3):
         m[:, c] *= f
@@ -39,14 +48,14 @@ def add_cols(m: np.ndarray, f: np.ndarray) -> np.ndarray:
 
 
 def outer3(f: np.ndarray, colour) -> np.ndarray:
-    """(n, 3) float32 f[:, None] * colour[None, :] (colour: 3 numbers)."""
-    out = np.empty((f.size, 3), np.float32)
+    """(n, 4) float32 f[:, None] * colour[None, :] (colour: 3 numbers; column 3 unused)."""
+    out = np.empty((f.size, 4), np.float32)
     for c in range(3):
         np.multiply(f, np.float32(colour[c]), out=out[:, c])
     return out
 
 
-#: (n, 3) albedo and an optional (n,) lane-marking mask
+#: (n, 4) albedo (column 3 unused) and an optional (n,) lane-marking mask
 Albedo = tuple[np.ndarray, "np.ndarray | None"]
 
 
@@ -139,19 +148,21 @@ def _facade(s: Surf, sc: S.Scene, lo: np.ndarray, hi: np.ndarray) -> Albedo:
     return alb, None
 
 
-def _window_table(win: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-    """Per-box float32 window parameters (n, 10): the first window centre along x (for faces
-    along x) and along y (faces along y), spacing, storey height, window width, height,
-    window centre height within a storey, roof height, and the half extents (+ 0.1 m frame
-    margin) of a window across and up. The grid is centred on the face."""
+def _window_table(win: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per-box float32 window parameters, as two tables of power-of-two row sizes (fast
+    gathers): (n, 8) the first window centre along x (for faces along x) and along y (faces
+    along y), spacing, storey height, window centre height within a storey, roof height and
+    the half extents (+ 0.1 m frame margin) of a window across and up; (n, 4) window width,
+    height, storey height and window centre height. The grid is centred on the face."""
     sx, fh, ww, wh, sill = (win[:, i].astype(np.float64) for i in range(5))
     with np.errstate(divide="ignore", invalid="ignore"):
         ox = lo[:, 0] + np.where(sx > 0, 0.5 * np.mod(hi[:, 0] - lo[:, 0], sx), 0.0) + 0.5 * sx
         oy = lo[:, 1] + np.where(sx > 0, 0.5 * np.mod(hi[:, 1] - lo[:, 1], sx), 0.0) + 0.5 * sx
-    tab = np.stack([ox, oy, sx, fh, ww, wh, sill + 0.5 * wh, hi[:, 2] + 0.01, ww, wh], 1).astype(np.float32)
-    tab[:, 8:] *= np.float32(0.5)
-    tab[:, 8:] += np.float32(0.1)
-    return tab
+    zmid = sill + 0.5 * wh
+    tab = np.stack([ox, oy, sx, fh, zmid, hi[:, 2] + 0.01, ww, wh], 1).astype(np.float32)
+    tab[:, 6:] *= np.float32(0.5)
+    tab[:, 6:] += np.float32(0.1)
+    return tab, np.stack([ww, wh, fh, zmid], 1).astype(np.float32)
 
 
 def _windows(alb: np.ndarray, has: np.ndarray, a: np.ndarray, p, fp: np.ndarray, o: np.ndarray,
@@ -161,9 +172,9 @@ def _windows(alb: np.ndarray, has: np.ndarray, a: np.ndarray, p, fp: np.ndarray,
 
     The window coordinates are computed for every facade pixel (boxes without windows give
     nan and drop out with `has`); only the pixels near a window are then shaded."""
-    table = np.ascontiguousarray(_window_table(win, lo, hi)).view("V40").ravel()
-    tab = table.take(o).view(np.float32).reshape(-1, 10)
-    sx, fh, zmid, roof, hx, hz = (tab[:, i] for i in (2, 3, 6, 7, 8, 9))
+    near_tab, win_tab = _window_table(win, lo, hi)
+    tab = near_tab.view("V32").ravel().take(o).view(np.float32).reshape(-1, 8)
+    sx, fh, zmid, roof, hx, hz = (tab[:, i] for i in range(2, 8))
     zh = p[2]
     with np.errstate(divide="ignore", invalid="ignore"):
         ac = np.where(ax != 0, p[0] - tab[:, 0], p[1] - tab[:, 1])
@@ -184,8 +195,8 @@ def _windows(alb: np.ndarray, has: np.ndarray, a: np.ndarray, p, fp: np.ndarray,
     if not idx.size:
         return
     ac, zc, f, zh = (v.take(idx) for v in (ac, zc, fp, zh))
-    t2 = table.take(o.take(idx)).view(np.float32).reshape(-1, 10)
-    ww, wh, fh, zmid = (t2[:, i] for i in (4, 5, 3, 6))
+    t2 = win_tab.view("V16").ravel().take(o.take(idx)).view(np.float32).reshape(-1, 4)
+    ww, wh, fh, zmid = (t2[:, i] for i in range(4))
     cov = pulse(ac, ww, f) * pulse(zc, wh, f)
     frame = pulse(ac, ww + np.float32(0.16), f) * pulse(zc, wh + np.float32(0.16), f) - cov
     glass = 0.1 + 0.05 * coarse_noise(a.take(idx), zh, 0.1) + 0.05 * (zc + zmid) / fh
@@ -194,7 +205,7 @@ def _windows(alb: np.ndarray, has: np.ndarray, a: np.ndarray, p, fp: np.ndarray,
     frame *= np.float32(0.85)
     for c, tint in enumerate((0.8, 0.9, 1.0)):
         sub[:, c] += cg * np.float32(tint) + frame
-    alb[idx] = sub
+    put_rows(alb, idx, sub)
 
 
 def _noisy(contrast: float, texel: float, sa: float = 1.0, sb: float = 1.0, multi: bool = False) -> Material:
@@ -276,8 +287,7 @@ def shade(hits: Hits, rays: np.ndarray, origin: np.ndarray, pixel_angle: float, 
     style = np.append(sc.style.astype(np.uint8) + np.uint8(16), np.uint8(255))  # index -1: ground
     key = style.take(obj_all)
     np.copyto(key, out_cls, where=key == 255)  # ground and sky: their class id (sky = 0)
-    rgb = np.empty((t.size, 3), np.float32)
-    rv = rgb.view("V12").ravel()
+    rgb = np.empty((t.size, 4), np.float32)  # RGB + an unused 4th float: 16-byte scatters
     light = sc.light
     amb = float(light["ambient"])
     lam = np.maximum(_CODE_NORMALS @ light["sun"].astype(np.float32), np.float32(0.0))
@@ -291,7 +301,9 @@ def shade(hits: Hits, rays: np.ndarray, origin: np.ndarray, pixel_angle: float, 
         q = rv4.take(idx).view(np.float32).reshape(-1, 4)
         hd = (q[:, 0], q[:, 1], q[:, 2])
         if g == S.SKY:
-            rv[idx] = sky(*hd, light["sky_off"]).view("V12").ravel()
+            sk = np.empty((idx.size, 4), np.float32)
+            sk[:, :3] = sky(*hd, light["sky_off"])
+            put_rows(rgb, idx, sk)
             continue
         th = t.take(idx)
         p = tuple(th * c + o for c, o in zip(hd, o32))
@@ -317,7 +329,7 @@ def shade(hits: Hits, rays: np.ndarray, origin: np.ndarray, pixel_angle: float, 
         fp /= np.sqrt(cos, out=cos)
         fn = _GROUND.get(int(g)) if g < 16 else _BOX[int(g) - 16]
         if fn is None:
-            alb, mark = np.full((idx.size, 3), 0.5, np.float32), None
+            alb, mark = np.full((idx.size, 4), 0.5, np.float32), None
         else:
             alb, mark = fn(Surf(p=p, fp=fp, ax=ax, obj=obj), sc, lo, hi)
         if code is None:
@@ -333,7 +345,7 @@ def shade(hits: Hits, rays: np.ndarray, origin: np.ndarray, pixel_angle: float, 
             f *= occl
         alb = np.ascontiguousarray(alb, np.float32)
         mul_cols(alb, f)
-        rv[idx] = alb.view("V12").ravel()
+        put_rows(rgb, idx, alb)
         if mark is not None:
             out_cls[idx[mark]] = S.LANE
-    return rgb.reshape(shape + (3,)), out_cls.reshape(shape)
+    return rgb.reshape(shape + (4,))[..., :3], out_cls.reshape(shape)
