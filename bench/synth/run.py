@@ -2,15 +2,19 @@
 
     .venv/bin/python bench/synth/run.py [--frames 200] [--workers 2] [--width 1242 --height 375]
                                         [--lidar all] [--png-level 1] [--inproc 6]
+                                        [--baseline-rev REV --ab 10]
 
 Two measurements, both at the given resolution with default scene options:
 
 - `generate`: the real command path (process pool, all files written) on `--frames` frames
   (2 drives) into a temporary folder; wall time and CPU time (user + sys of this process and
   of the reaped workers).
-- `in-process`: `Renderer.write` on `--inproc` frames in this process, timed with
-  time.process_time(), plus where that CPU time goes (render of both views, lidar, tone
-  mapping, PNG encoding).
+- `in-process`: `Renderer.write` on `--inproc` consecutive frames of one drive in this
+  process, timed with time.process_time(), plus where that CPU time goes (render of both
+  views, lidar, tone mapping, PNG encoding).
+
+- `A/B` (with --baseline-rev): the generator of an older git revision and this one, in this
+  process, frame by frame interleaved (both see the same load: their CPU ratio is robust).
 
 The machine may be shared, so CPU-seconds per frame is the number to compare; the projection
 for 2,000 frames on two idle cores is 2,000 x CPU-s/frame / 2. The load average is recorded.
@@ -20,11 +24,14 @@ Prints a table and writes bench/out/synth.json.
 from __future__ import annotations
 
 import argparse
+import importlib
 import json
 import os
 import platform
+import re
 import resource
 import shutil
+import subprocess
 import sys
 import tempfile
 import time
@@ -90,13 +97,58 @@ def run_inproc(args: argparse.Namespace, root: Path) -> dict:
     stages.clear()
     load0 = os.getloadavg()
     c0, w0 = time.process_time(), time.perf_counter()
-    for i in range(args.inproc):
-        r.write(1 + i % 4, 1 + i)
+    for i in range(args.inproc):  # consecutive frames of one drive, as a worker of `generate` renders them
+        r.write(1, 1 + i)
     cpu, wall = time.process_time() - c0, time.perf_counter() - w0
     n = args.inproc
     stages["other (scene, depth/mask arrays, file writes)"] = cpu - sum(stages.values())
     return {"run": "in-process", "frames": n, "wall_s": wall, "cpu_s": cpu, "frames_per_s": n / wall,
             "cpu_s_per_frame": cpu / n, "stages_cpu_s_per_frame": {k: v / n for k, v in stages.items()},
+            "load_before": load0, "load_after": os.getloadavg()}
+
+
+def load_revision(rev: str, root: Path):
+    """The synth package of git revision `rev` of this repository, imported under another name
+    (it only uses relative imports); raises SystemExit naming the revision if git cannot."""
+    name = "synth_rev_" + re.sub(r"[^0-9A-Za-z]", "_", rev)
+    dest = root / "rev"
+    dest.mkdir(parents=True, exist_ok=True)
+    sub = "python/train/planedepth_train/synth"
+    try:
+        tar = subprocess.run(["git", "-C", str(REPO), "archive", rev, sub], check=True, capture_output=True).stdout
+        subprocess.run(["tar", "-x", "-C", str(dest)], input=tar, check=True, capture_output=True)
+    except (subprocess.CalledProcessError, OSError) as e:
+        err = getattr(e, "stderr", b"") or b""
+        raise SystemExit(f"--baseline-rev {rev}: cannot extract {sub}: {err.decode(errors='replace').strip() or e}")
+    (dest / sub).rename(dest / name)
+    sys.path.insert(0, str(dest))
+    return importlib.import_module(name)
+
+
+def run_ab(args: argparse.Namespace, root: Path) -> dict:
+    """Frame-by-frame interleaved CPU time of the generator at --baseline-rev and of this one,
+    in this process (both see the same load, so their ratio is robust on a shared machine)."""
+    import planedepth_train.synth as cur
+
+    mods = {"baseline": load_revision(args.baseline_rev, root), "now": cur}
+    rend = {}
+    for k, m in mods.items():
+        cfg = m.SynthConfig(out=root / f"ab_{k}", drives=5, frames=args.ab + 2, width=args.width,
+                            height=args.height, lidar=args.lidar, png_level=args.png_level)
+        rend[k] = m.Renderer(cfg)
+        rend[k].write(1, 0)  # warm-up: scene, noise tables
+    cpu = {k: [] for k in mods}
+    load0 = os.getloadavg()
+    for i in range(args.ab):
+        for k in (("baseline", "now") if i % 2 == 0 else ("now", "baseline")):
+            c0 = time.process_time()
+            rend[k].write(1, 1 + i)
+            cpu[k].append(time.process_time() - c0)
+    per = {k: sum(v) / len(v) for k, v in cpu.items()}
+    return {"run": f"A/B in-process vs {args.baseline_rev}", "frames": args.ab, "baseline_rev": args.baseline_rev,
+            "cpu_s_per_frame_baseline": per["baseline"], "cpu_s_per_frame_now": per["now"],
+            "cpu_ratio_now_over_baseline": per["now"] / per["baseline"],
+            "cpu_s_per_frame_baseline_min": min(cpu["baseline"]), "cpu_s_per_frame_now_min": min(cpu["now"]),
             "load_before": load0, "load_after": os.getloadavg()}
 
 
@@ -110,12 +162,16 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--lidar", default="all", choices=["all", "test", "none"])
     p.add_argument("--png-level", type=int, default=1, help="generator --png-level (0 = store, fastest)")
     p.add_argument("--inproc", type=int, default=6, help="frames of the in-process run (0 = skip)")
+    p.add_argument("--baseline-rev", default=None,
+                   help="git revision of an older generator to compare with, frames interleaved in-process")
+    p.add_argument("--ab", type=int, default=10, help="frames of each generator in the --baseline-rev comparison")
     p.add_argument("--json", type=Path, default=OUT, help="where to write the results")
     a = p.parse_args(argv)
-    if a.frames < 6 or a.workers < 1 or a.inproc < 0:
-        p.error("need --frames >= 6, --workers >= 1, --inproc >= 0")
+    if a.frames < 6 or a.workers < 1 or a.inproc < 0 or a.ab < 1:
+        p.error("need --frames >= 6, --workers >= 1, --inproc >= 0, --ab >= 1")
     root = Path(tempfile.mkdtemp(prefix="synth_bench_"))
     try:
+        ab = run_ab(a, root) if a.baseline_rev else None
         rows = [run_generate(a, root)]
         if a.inproc:
             rows.append(run_inproc(a, root))
@@ -136,8 +192,13 @@ def main(argv: list[str] | None = None) -> int:
         print("in-process CPU per frame by stage:")
         for k, v in rows[1]["stages_cpu_s_per_frame"].items():
             print(f"  {k:48s} {v * 1000:7.1f} ms")
+    if ab:
+        print(f"A/B, {ab['frames']} frames each, interleaved in-process: {ab['baseline_rev']} "
+              f"{ab['cpu_s_per_frame_baseline']:.3f} CPU s/frame (min {ab['cpu_s_per_frame_baseline_min']:.3f}), "
+              f"now {ab['cpu_s_per_frame_now']:.3f} (min {ab['cpu_s_per_frame_now_min']:.3f}): "
+              f"ratio {ab['cpu_ratio_now_over_baseline']:.3f}, load {ab['load_before'][0]:.1f}->{ab['load_after'][0]:.1f}")
     out = {"width": a.width, "height": a.height, "lidar": a.lidar, "png_level": a.png_level, "cpus": os.cpu_count(),
-           "python": sys.version.split()[0], "machine": platform.machine(), "runs": rows,
+           "python": sys.version.split()[0], "machine": platform.machine(), "runs": rows, "ab": ab,
            "time": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
     a.json.parent.mkdir(parents=True, exist_ok=True)
     a.json.write_text(json.dumps(out, indent=1))
