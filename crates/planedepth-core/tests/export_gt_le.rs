@@ -21,6 +21,16 @@ fn proj(w: usize, h: usize) -> VeloProjection {
     }
 }
 
+/// A projection that ignores x (z = 1), so that points with x = +inf, 0 and −0 land too.
+fn flat(w: usize, h: usize) -> VeloProjection {
+    let (f, cx, cy) = (w as f64 / 2.0, w as f64 / 2.0, h as f64 / 2.0);
+    VeloProjection {
+        p: [[0.0, -f, 0.0, cx], [0.0, 0.0, -f, cy], [0.0, 0.0, 0.0, 1.0]],
+        width: w,
+        height: h,
+    }
+}
+
 /// Points in view (many on few pixels, so they collide), behind, at x = ±0, NaN, inf.
 fn points(seed: u64, n: usize) -> Vec<[f32; 4]> {
     let mut s = seed;
@@ -57,13 +67,13 @@ fn le_bytes_equal_the_encoded_map_across_frames() {
     let mut map = Vec::new();
     let frames = [
         (40, 30, 900),
-        (40, 30, 50),
+        (40, 30, 400),
         (50, 20, 2000),
         (40, 30, 0),
         (40, 30, 3000),
     ];
     for (f, &(w, h, n)) in frames.iter().enumerate() {
-        let p = proj(w, h);
+        let p = if f == 1 { flat(w, h) } else { proj(w, h) };
         let pts = points(f as u64 + 1, n);
         velodyne_depth_map_with(&p, pts.iter().copied(), &mut plain, &mut map);
         let want = encode_f32(&[h, w], &map).unwrap();
@@ -78,7 +88,11 @@ fn le_bytes_equal_the_encoded_map_across_frames() {
         assert_eq!(npy, want, "frame {f}");
         let touched: Vec<usize> = fast.touched().collect();
         assert!(touched.iter().all(|&i| i < w * h));
-        if n > 100 {
+        if f == 1 {
+            // x = +inf alone on a pixel gives 0; x = -0 is kept with its sign.
+            assert!(map.iter().any(|v| v.to_bits() == 0x8000_0000));
+        }
+        if n > 100 && f != 1 {
             assert!(
                 map.iter().filter(|&&v| v > 0.0).count() > 20,
                 "frame {f} is not trivial"

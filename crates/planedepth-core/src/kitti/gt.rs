@@ -105,13 +105,15 @@ impl VeloProjection {
 /// larger values are already integers, NaN and ±inf pass through.
 #[inline]
 fn round_half_even(v: f64) -> f64 {
-    const MAGIC: f64 = 6_755_399_441_055_744.0; // 1.5 * 2^52
     if v.abs() < 2_251_799_813_685_248.0 {
-        (v + MAGIC) - MAGIC
+        (v + ROUND_MAGIC) - ROUND_MAGIC
     } else {
         v
     }
 }
+
+/// 1.5·2^52: adding it to |v| < 2^51 leaves `round(v)` (ties to even) as an integer.
+const ROUND_MAGIC: f64 = 6_755_399_441_055_744.0;
 
 /// Projects velodyne points into a depth map with monodepth2's `generate_depth_map`
 /// semantics (`vel_depth=True`): points with x < 0 are dropped; `(u, v) = (X/Z, Y/Z)` of
@@ -140,14 +142,14 @@ pub fn velodyne_depth_map_into(
 
 /// Per-thread scratch of [`velodyne_depth_map_with`] and [`velodyne_depth_le_with`]: the
 /// points in front of the sensor, the pixel index and depth of those that land in the
-/// image, and (for [`velodyne_depth_le_with`]) a per-pixel minimum map that is all `+inf`
-/// between calls, reused across frames.
+/// image, and (for [`velodyne_depth_le_with`]) a bit per pixel, all zero between calls,
+/// reused across frames.
 #[derive(Debug, Default)]
 pub struct VeloScratch {
     front: Vec<[f32; 3]>,
     hits: Vec<(u32, f32)>,
     n_hits: usize,
-    map: Vec<f32>,
+    seen: Vec<u64>,
 }
 
 impl VeloScratch {
@@ -189,13 +191,17 @@ fn project_hits(
         let v = [pt[0] as f64, pt[1] as f64, pt[2] as f64, 1.0];
         let row = |i: usize| m[i][0] * v[0] + m[i][1] * v[1] + m[i][2] * v[2] + m[i][3] * v[3];
         let z = row(2);
-        let u = round_half_even(row(0) / z) - 1.0;
-        let vv = round_half_even(row(1) / z) - 1.0;
+        let (a, b) = (row(0) / z, row(1) / z);
+        let u = round_half_even(a) - 1.0;
+        let vv = round_half_even(b) - 1.0;
         // `contains` is false for NaN (e.g. z = 0).
         let keep = (0.0..wf).contains(&u) & (0.0..hf).contains(&vv);
-        // In range whenever `keep` holds (w, h ≤ 65535, so the index fits in u32); the
-        // saturating casts make any other value harmless, since it is overwritten.
-        let idx = (vv as u32).wrapping_mul(w as u32).wrapping_add(u as u32);
+        // The integer pixel without float-to-int casts (whose saturation is costly): for
+        // |a| < 2^51 the low 32 bits of `a + 1.5·2^52` are `round(a)` (two's complement).
+        // That is exact whenever `keep` holds (w, h ≤ 65535, so the index fits in u32); any
+        // other value is harmless, since it is overwritten.
+        let int = |v: f64| ((v + ROUND_MAGIC).to_bits() as u32).wrapping_sub(1);
+        let idx = int(b).wrapping_mul(w as u32).wrapping_add(int(a));
         hits[k] = (idx, pt[0]);
         k += usize::from(keep);
     }
@@ -269,23 +275,29 @@ pub fn velodyne_depth_le_with(
     }
     let k = project_hits(proj, points, scratch);
     scratch.n_hits = k;
-    let (hits, map) = (&scratch.hits[..k], &mut scratch.map);
-    if map.len() != n {
-        map.clear();
-        map.resize(n, f32::INFINITY);
+    // `seen` (one bit per pixel, all zero between calls) marks the pixels written so far,
+    // so the minimum is kept in `body` itself. Every hit has x ≥ 0 or x = −0 (pass 0), so
+    // the map's final `finish` only turns +inf into 0: hits with x = +inf are skipped
+    // (a pixel hit only by those stays 0) and the others are written as they are.
+    let (hits, seen) = (&scratch.hits[..k], &mut scratch.seen);
+    if seen.len() != n.div_ceil(64) {
+        seen.clear();
+        seen.resize(n.div_ceil(64), 0);
     }
-    scatter_min(hits, map);
-    for &(idx, _) in hits {
+    for &(idx, x) in hits {
         let i = idx as usize;
-        if let (Some(b), Some(&d)) = (body.get_mut(4 * i..4 * i + 4), map.get(i)) {
-            b.copy_from_slice(&finish(d).to_le_bytes());
+        let (Some(b), Some(word)) = (body.get_mut(4 * i..4 * i + 4), seen.get_mut(i / 64)) else {
+            continue;
+        };
+        if x == f32::INFINITY {
+            continue;
         }
-    }
-    // Back to all +inf for the next frame (repeated pixels are reset twice, harmlessly).
-    for &(idx, _) in hits {
-        if let Some(d) = map.get_mut(idx as usize) {
-            *d = f32::INFINITY;
+        let bit = 1u64 << (i % 64);
+        let cur = f32::from_le_bytes([b[0], b[1], b[2], b[3]]);
+        if *word & bit == 0 || x < cur {
+            b.copy_from_slice(&x.to_le_bytes());
         }
+        *word |= bit;
     }
     Ok(())
 }
@@ -294,9 +306,12 @@ pub fn velodyne_depth_le_with(
 /// wrote, so `body` is all zero again (and forgets them).
 pub fn velodyne_clear_le(scratch: &mut VeloScratch, body: &mut [u8]) {
     for &(idx, _) in &scratch.hits[..scratch.n_hits] {
-        let i = 4 * idx as usize;
-        if let Some(b) = body.get_mut(i..i + 4) {
+        let i = idx as usize;
+        if let Some(b) = body.get_mut(4 * i..4 * i + 4) {
             b.fill(0);
+        }
+        if let Some(word) = scratch.seen.get_mut(i / 64) {
+            *word = 0;
         }
     }
     scratch.n_hits = 0;
