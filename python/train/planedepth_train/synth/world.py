@@ -55,7 +55,9 @@ def to_uint8(rgb: np.ndarray, sigma: float, rng: np.random.Generator, gain: np.n
     """Tone-map linear RGB (times the per-channel gain) to 8 bits and add Gaussian sensor
     noise (sigma grey levels)."""
     scale = np.float32(4095.0) * (np.ones(3, np.float32) if gain is None else np.asarray(gain, np.float32))
-    q = np.multiply(rgb, scale, dtype=np.float32)
+    q = np.empty(rgb.shape, np.float32)
+    for c in range(3):  # per channel (rgb may be a strided view): broadcasting over the length-3 axis is slow
+        np.multiply(rgb[..., c], scale[c], out=q[..., c])
     np.clip(q, np.float32(0.0), np.float32(4095.0), out=q)
     img = _LUT_ROUND.take(q.astype(np.intp))
     if sigma > 0:
