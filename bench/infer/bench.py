@@ -1,12 +1,19 @@
-"""Benchmark: `planedepth infer` (ONNX Runtime + planedepth-core) vs a PyTorch-eager script doing
-the same job (bench/infer/torch_infer.py) on the same model, images and thread count.
+"""Benchmark: `planedepth infer` (ONNX Runtime + planedepth-core; fp32 and int8 QDQ) vs a
+PyTorch-eager script doing the same job (bench/infer/torch_infer.py; fp32, and bf16 autocast +
+channels_last) on the same model, images and thread count, interleaved. `int8` keeps the heads'
+last convolutions in float (the default of `--quantize int8`); `int8all` quantises them too.
 
-    .venv/bin/python bench/infer/bench.py [--images 64] [--threads 2] [--batch 4] [--configs tiny,paper]
+    .venv/bin/python bench/infer/bench.py [--images 64] [--threads 2] [--batch 4]
+        [--configs tiny@640x192,paper@640x192,paper@1280x384:16] [--repeat 1]
 
-For each config a randomly initialised network is exported at 640x192 (speed does not depend on
-the weights). Prints a table (images/s of both, the ratio, the share of the Rust pipeline's wall
-time spent outside the network, and the max relative depth difference between the two) and
-writes bench/out/infer/results.json (the latest row per config is kept).
+Per config (`PRESET@WxH[:IMAGES]`) a randomly initialised network is exported at WxH (speed does
+not depend on the weights) and quantised to int8 (calibrated on a small synthetic world). Rows:
+images/s, ratio vs PyTorch fp32 and vs PyTorch bf16, max/median relative depth difference vs
+PyTorch fp32, the Rust per-stage breakdown (`infer --timings`), and the network's achieved
+GFLOP/s against measured torch matmul rates. The int8 accuracy delta (Abs Rel, ground IoU vs the
+fp32 model) is measured with a trained model (default the bundled models/planedepth-tiny-synth.onnx,
+`--accuracy-model`) on a synthetic test drive, through `planedepth infer` + `planedepth eval`.
+Writes bench/out/infer/results.json.
 """
 
 from __future__ import annotations
@@ -26,6 +33,9 @@ from PIL import Image
 
 REPO = Path(__file__).resolve().parents[2]
 OUT = REPO / "bench" / "out" / "infer"
+PY = sys.executable
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from accuracy import accuracy_rows, conv_macs, matmul_rates, synth_world  # noqa: E402
 
 
 def make_inputs(d: Path, n: int) -> None:
@@ -43,11 +53,117 @@ def make_inputs(d: Path, n: int) -> None:
 
 def run(cmd: list[str], env: dict[str, str]) -> tuple[float, str, str]:
     t0 = time.perf_counter()
-    r = subprocess.run(cmd, capture_output=True, text=True, cwd=REPO, env=env)
+    r = subprocess.run(["nice", "-n", "5", *cmd], capture_output=True, text=True, cwd=REPO, env=env)
     wall = time.perf_counter() - t0
     if r.returncode != 0:
         sys.exit(f"failed: {' '.join(cmd)}\n{r.stderr[-3000:]}")
     return wall, r.stdout, r.stderr
+
+
+def models(cfg: str, w: int, h: int, world: Path, env: dict[str, str]) -> dict[str, Path]:
+    """fp32 export and its int8 QDQ quantisation (cached under bench/out/infer)."""
+    fp32 = OUT / f"{cfg}-random-{w}x{h}.onnx"
+    if not fp32.exists():
+        run([PY, "-m", "planedepth_train.export", "--random-init", cfg, "--seed", "0", "--out", str(fp32),
+             "--width", str(w), "--height", str(h)], env)
+    out = {"fp32": fp32}
+    for variant, extra in (("int8", []), ("int8all", ["--quantize-heads"])):
+        q = OUT / f"{cfg}-random-{w}x{h}-{variant}.onnx"
+        if not q.exists():
+            run([PY, "-m", "planedepth_train.quantize", "--model", str(fp32), "--out", str(q), "--world", str(world),
+                 "--calib-frames", "8", "--test-frames", "2", *extra], env)
+        out[variant] = q
+    return out
+
+
+def rust_once(args, inputs: Path, model: Path, out: Path, env) -> dict:
+    tj = out.with_suffix(".timings.json")
+    _, _, err = run([args.binary, "infer", str(inputs), "--out", str(out), "--model", str(model), "--outputs",
+                     "depth-npy", "--batch", str(args.batch), "--threads", str(args.threads), "--overwrite",
+                     "--timings", str(tj)], env)
+    m = re.search(r"done (\d+),", err)
+    t = json.loads(tj.read_text())
+    if not m or t["images"] != len(list(inputs.glob("*.png"))):
+        sys.exit(f"unexpected planedepth output:\n{err}")
+    return t
+
+
+def torch_once(args, cfg: str, w: int, h: int, inputs: Path, out: Path, bf16: bool, env) -> dict:
+    _, so, _ = run([PY, str(REPO / "bench" / "infer" / "torch_infer.py"), "--random-init", cfg, "--seed", "0",
+                    "--inputs", str(inputs), "--out", str(out), "--batch", str(args.batch), "--threads",
+                    str(args.threads), "--width", str(w), "--height", str(h), *(["--bf16"] if bf16 else [])], env)
+    t = json.loads(so.strip().splitlines()[-1])
+    t["images_per_s"] = t["images"] / t["wall_s"]
+    return t
+
+
+def depth_diff(a_dir: Path, ref_dir: Path) -> tuple[float, float]:
+    """(max, median) relative depth difference of a_dir vs ref_dir over all pixels."""
+    rel = [np.abs(np.load(f) - np.load(ref_dir / f.name)) / np.load(ref_dir / f.name)
+           for f in sorted(a_dir.glob("*_depth.npy"))]
+    allrel = np.concatenate([r.ravel() for r in rel])
+    return float(allrel.max()), float(np.median(allrel))
+
+
+def bench_config(args, spec: str, world: Path, env) -> list[dict]:
+    cfg, rest = spec.split("@")
+    size, _, n = rest.partition(":")
+    w, h = map(int, size.split("x"))
+    n_img = int(n) if n else args.images
+    inputs = OUT / f"inputs-{n_img}"
+    make_inputs(inputs, n_img)
+    mods = models(cfg, w, h, world, env)
+    gmac = conv_macs(mods["fp32"], h, w)
+    best: dict[str, dict] = {}
+    tag = f"{cfg}-{w}x{h}"
+    for _ in range(args.repeat):  # interleaved; the best run of each side counts
+        for side in ("rust-fp32", "torch-fp32", "rust-int8", "torch-bf16", "rust-int8all"):
+            out = OUT / f"{side}-{tag}"
+            if side.startswith("rust"):
+                t = rust_once(args, inputs, mods[side[5:]], out, env)
+            else:
+                t = torch_once(args, cfg, w, h, inputs, out, side == "torch-bf16", env)
+            if side not in best or t["images_per_s"] > best[side]["images_per_s"]:
+                best[side] = t
+    rows = []
+    base, bf = best["torch-fp32"]["images_per_s"], best["torch-bf16"]["images_per_s"]
+    for side, t in best.items():
+        mx, med = (0.0, 0.0) if side == "torch-fp32" else depth_diff(OUT / f"{side}-{tag}", OUT / f"torch-fp32-{tag}")
+        net_s = t["network_wall_s"] if side.startswith("rust") else t["net_s"]
+        row = {"config": cfg, "size": f"{w}x{h}", "path": side, "images": t["images"], "threads": args.threads,
+               "batch": args.batch, "images_per_s": t["images_per_s"], "ratio_vs_torch_fp32": t["images_per_s"] / base,
+               "ratio_vs_torch_bf16": t["images_per_s"] / bf, "max_rel_depth_diff_vs_torch_fp32": mx,
+               "median_rel_depth_diff_vs_torch_fp32": med, "network_gflop": 2 * gmac / 1e9,
+               "network_ms_per_image": 1e3 * net_s / t["images"],
+               "network_gflop_per_s": 2 * gmac * t["images"] / net_s / 1e9}
+        if side.startswith("rust"):
+            row["outside_network_share"] = t["outside_network_share"]
+            row["stages_ms_per_image"] = {k: v["ms_per_image"] for k, v in t["stages"].items()}
+        else:
+            row["forward_share"] = t["net_s"] / t["wall_s"]
+        rows.append(row)
+    return rows
+
+
+def print_table(rows: list[dict], acc: list[dict], mm: dict) -> None:
+    print(f"{'config':16} {'path':10} {'img/s':>6} {'x fp32':>6} {'x bf16':>6} {'net ms/img':>10} {'GFLOP/s':>8} "
+          f"{'outside':>7} {'max rel':>8} {'med rel':>8}")
+    for r in rows:
+        out = f"{100 * r['outside_network_share']:6.1f}%" if "outside_network_share" in r else "      -"
+        print(f"{r['config'] + '@' + r['size']:16} {r['path']:10} {r['images_per_s']:6.2f} {r['ratio_vs_torch_fp32']:6.2f} "
+              f"{r['ratio_vs_torch_bf16']:6.2f} {r['network_ms_per_image']:10.0f} {r['network_gflop_per_s']:8.1f} {out} "
+              f"{r['max_rel_depth_diff_vs_torch_fp32']:8.1e} {r['median_rel_depth_diff_vs_torch_fp32']:8.1e}")
+    print("\nRust per-stage thread-ms per image (decode resize batch network compose encode write):")
+    for r in rows:
+        if "stages_ms_per_image" in r:
+            s = r["stages_ms_per_image"]
+            print(f"  {r['config'] + '@' + r['size']:16} {r['path']:10} " + " ".join(
+                f"{k} {s[k]:.0f}" for k in ("decode", "resize", "batch", "network", "compose", "encode", "write")))
+    print(f"\nmatmul {mm['n']}x{mm['n']}, {mm['threads']} threads: fp32 {mm['fp32_gflop_per_s']:.0f} GFLOP/s, "
+          f"bf16 {mm['bf16_gflop_per_s']:.0f} GFLOP/s")
+    for a in acc:
+        print(f"accuracy {a['model']} {a['variant']}: Abs Rel {a['abs_rel']:.5f} (delta {a['abs_rel_delta']:+.5f}), "
+              f"ground IoU {a['ground_iou']:.5f} (delta {a['ground_iou_delta']:+.5f}) on {a['frames']} frames")
 
 
 def main() -> None:
@@ -55,59 +171,26 @@ def main() -> None:
     ap.add_argument("--images", type=int, default=64)
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--batch", type=int, default=4)
-    ap.add_argument("--configs", default="tiny,paper")
-    ap.add_argument("--repeat", type=int, default=1, help="interleaved runs per side; the best counts")
+    ap.add_argument("--configs", default="tiny@640x192,paper@640x192,paper@1280x384:16")
+    ap.add_argument("--repeat", type=int, default=1, help="interleaved runs per path; the best counts")
+    ap.add_argument("--accuracy-model", default=str(REPO / "models" / "planedepth-tiny-synth.onnx"))
+    ap.add_argument("--accuracy-frames", type=int, default=16)
     ap.add_argument("--binary", default=str(REPO / "target" / "release" / "planedepth"))
     args = ap.parse_args()
-    py = sys.executable
     env = {**os.environ, "OMP_NUM_THREADS": str(args.threads)}
-    inputs = OUT / "inputs"
-    make_inputs(inputs, args.images)
-    rows = []
-    for cfg in args.configs.split(","):
-        model = OUT / f"{cfg}-random-640x192.onnx"
-        if not model.exists():
-            run([py, "-m", "planedepth_train.export", "--random-init", cfg, "--seed", "0", "--out", str(model)], env)
-        rust_out, torch_out = OUT / f"rust-{cfg}", OUT / f"torch-{cfg}"
-        rust_ips, torch_ips, net_share, wall, t = 0.0, 0.0, 0.0, 0.0, {}
-        for _ in range(args.repeat):  # interleaved; the best run of each side counts
-            w_s, _, err = run([args.binary, "infer", str(inputs), "--out", str(rust_out), "--model", str(model),
-                               "--outputs", "depth-npy", "--batch", str(args.batch), "--threads", str(args.threads),
-                               "--overwrite"], env)
-            m = re.search(r"done (\d+),.*: ([0-9.]+) images/s \(network ([0-9.]+)% of the pipeline time\)", err)
-            if not m or int(m.group(1)) != args.images:
-                sys.exit(f"unexpected planedepth output:\n{err}")
-            if float(m.group(2)) > rust_ips:
-                rust_ips, net_share, wall = float(m.group(2)), float(m.group(3)) / 100, w_s
-            _, out, _ = run([py, str(REPO / "bench" / "infer" / "torch_infer.py"), "--random-init", cfg, "--seed", "0",
-                             "--inputs", str(inputs), "--out", str(torch_out), "--batch", str(args.batch),
-                             "--threads", str(args.threads)], env)
-            tt = json.loads(out.strip().splitlines()[-1])
-            if tt["images"] / tt["wall_s"] > torch_ips:
-                torch_ips, t = tt["images"] / tt["wall_s"], tt
-        rel = 0.0
-        for f in sorted(rust_out.glob("*_depth.npy")):
-            a, b = np.load(f), np.load(torch_out / f.name)
-            rel = max(rel, float(np.max(np.abs(a - b) / b)))
-        rows.append({
-            "config": cfg, "images": args.images, "threads": args.threads, "batch": args.batch, "repeat": args.repeat,
-            "rust_images_per_s": rust_ips, "torch_images_per_s": torch_ips, "ratio": rust_ips / torch_ips,
-            "rust_share_outside_network": 1 - net_share, "rust_process_wall_s": wall,
-            "torch_forward_share": t["net_s"] / t["wall_s"], "max_rel_depth_diff": rel,
-        })
-    print(f"{'config':8} {'rust img/s':>10} {'torch img/s':>11} {'ratio':>6} {'rust outside net':>16} {'max rel diff':>12}")
-    for r in rows:
-        print(f"{r['config']:8} {r['rust_images_per_s']:10.2f} {r['torch_images_per_s']:11.2f} {r['ratio']:6.2f} "
-              f"{100 * r['rust_share_outside_network']:15.1f}% {r['max_rel_depth_diff']:12.2e}")
-    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else None
-    for r in rows:
-        r["load_average_1min_at_end"] = load
-    path = OUT / "results.json"
-    kept = json.loads(path.read_text()).get("rows", []) if path.exists() else []
-    rows = [r for r in kept if r["config"] not in {x["config"] for x in rows}] + rows  # latest per config
-    result = {"machine": platform.processor() or platform.machine(), "cpus": os.cpu_count(), "rows": rows}
-    print(f"load average (1 min) at the end: {load}")
-    path.write_text(json.dumps(result, indent=1) + "\n")
+    OUT.mkdir(parents=True, exist_ok=True)
+    world = synth_world(OUT / "world", args.accuracy_frames, env)
+    load0 = os.getloadavg()
+    mm = matmul_rates(args.threads)
+    rows = [r for spec in args.configs.split(",") for r in bench_config(args, spec, world, env)]
+    acc = accuracy_rows(Path(args.accuracy_model), world, OUT / "accuracy", args, env)
+    load = os.getloadavg()
+    print_table(rows, acc, mm)
+    print(f"load average (1/5/15 min) at the start {load0}, at the end {load}")
+    result = {"machine": platform.processor() or platform.machine(), "cpus": os.cpu_count(),
+              "load_average_start": load0, "load_average_end": load, "matmul": mm, "rows": rows, "accuracy": acc,
+              "command": " ".join(sys.argv)}
+    (OUT / "results.json").write_text(json.dumps(result, indent=1) + "\n")
     print(f"wrote {OUT / 'results.json'}")
 
 

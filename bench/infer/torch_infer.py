@@ -3,7 +3,11 @@ same model and images (read, training-loader resize, forward, official compositi
 depth, bilinear resize back to the input size, write <stem>_depth.npy).
 
     python bench/infer/torch_infer.py --checkpoint CKPT | --random-init PRESET --seed S
-        --inputs DIR --out DIR [--width 640 --height 192] [--batch 4] [--threads 2]
+        --inputs DIR --out DIR [--width 640 --height 192] [--batch 4] [--threads 2] [--bf16]
+
+``--bf16``: the network under ``torch.autocast("cpu", bfloat16)`` with channels_last weights and
+inputs (the fastest PyTorch CPU path measured here); its heads are cast back to fp32 for the
+composition.
 
 Prints one JSON line: {"images": n, "wall_s": t, "net_s": t_forward}.
 """
@@ -52,9 +56,13 @@ def main() -> None:
     p.add_argument("--height", type=int, default=192)
     p.add_argument("--batch", type=int, default=4)
     p.add_argument("--threads", type=int, default=2)
+    p.add_argument("--bf16", action="store_true", help="bf16 autocast + channels_last (composition in fp32)")
     args = p.parse_args()
     torch.set_num_threads(args.threads)
     model, cfg = load_model(args)
+    fmt = torch.channels_last if args.bf16 else torch.contiguous_format
+    model = model.to(memory_format=fmt)
+    autocast = torch.autocast("cpu", dtype=torch.bfloat16, enabled=args.bf16)
     w, h = args.width, args.height
     paths = sorted(Path(args.inputs).glob("*.png"))
     out = Path(args.out)
@@ -68,7 +76,9 @@ def main() -> None:
             x = torch.cat([resize_image(torch.from_numpy(a).permute(2, 0, 1)[None], h, w) for a in imgs])
             grid = full_grid(len(chunk), h, w)
             t1 = time.perf_counter()
-            logits, sigma, residual = model(x, grid)
+            with autocast:
+                heads = model(x.contiguous(memory_format=fmt), grid.contiguous(memory_format=fmt))
+            logits, sigma, residual = (t.float() for t in heads)
             net_s += time.perf_counter() - t1
             disp_planes, mask = plane_maps(cfg, residual, grid, w)
             disp, _ = compose_official(logits, sigma, disp_planes, mask)

@@ -225,9 +225,11 @@ impl Network {
         let mut b = Session::builder(env).map_err(ort_err(what.clone()))?;
         b = b
             .with_optimization_level(GraphOptimizationLevel::All)
-            .and_then(|b| b.with_inter_threads(1))
-            .and_then(|b| b.with_memory_pattern(true))
-            .and_then(|b| b.with_intra_op_spinning(tuning.spinning))
+            .map_err(ort_err(what.clone()))?;
+        b = b.with_inter_threads(1).map_err(ort_err(what.clone()))?;
+        b = b.with_memory_pattern(true).map_err(ort_err(what.clone()))?;
+        b = b
+            .with_intra_op_spinning(tuning.spinning)
             .map_err(ort_err(what.clone()))?;
         if threads > 0 {
             b = b
