@@ -39,31 +39,31 @@ class LidarGrid:
         nearest = np.clip(0.0, lo, hi)
         dist = np.linalg.norm(nearest, axis=1)
         ids = np.nonzero(dist < max_range)[0]
-        out_r, out_i = [], []
         q = self.n_az // 4
-        for s, a in enumerate(self.sector_az):
-            fwd = np.array([np.cos(a), np.sin(a), 0.0])
-            right = np.array([np.sin(a), -np.cos(a), 0.0])
-            axes = np.stack([right, [0.0, 0.0, -1.0], fwd])  # sector x right, y down, z forward
-            u0, u1, v0, v1, ok = project_bounds(lo[ids], hi[ids], axes @ r_world_rig.T)
-            with np.errstate(invalid="ignore"):
-                d0 = np.clip(-np.arctan(u1), -np.pi / 4, np.pi / 4)
-                d1 = np.clip(-np.arctan(u0), -np.pi / 4, np.pi / 4)
-                cmin = np.cos(np.maximum(np.abs(d0), np.abs(d1)))
-                tan_lo = np.minimum(-v1, -v1 * cmin)
-                tan_hi = np.maximum(-v0, -v0 * cmin)
-                e_lo, e_hi = np.arctan(tan_lo), np.arctan(tan_hi)
-                c0 = np.floor((a + d0 + 0.75 * np.pi) / self.step - 0.5) - 1
-                c1 = np.ceil((a + d1 + 0.75 * np.pi) / self.step - 0.5) + 2
-            c0 = np.clip(np.nan_to_num(c0), s * q, (s + 1) * q)
-            c1 = np.clip(np.nan_to_num(c1), s * q, (s + 1) * q)
-            r0 = np.clip(np.searchsorted(self.elev, e_lo) - 1, 0, 64)
-            r1 = np.clip(np.searchsorted(self.elev, e_hi) + 1, 0, 64)
-            keep = ok & (c1 > c0) & (r1 > r0)
-            out_r.append(np.stack([r0, r1, c0, c1], axis=1)[keep].astype(np.int64))
-            out_i.append(ids[keep])
-        box = np.concatenate(out_i)
-        return np.concatenate(out_r), box, dist[box].astype(np.float32)
+        a = self.sector_az[:, None]  # the four sectors at once: (4, N) arrays
+        ca, sa = np.cos(self.sector_az), np.sin(self.sector_az)
+        zero, one = np.zeros(4), np.ones(4)
+        # sector x right, y down, z forward
+        axes = np.stack([np.stack([sa, -ca, zero], 1), np.stack([zero, zero, -one], 1), np.stack([ca, sa, zero], 1)], 1)
+        u0, u1, v0, v1, ok = project_bounds(lo[ids], hi[ids], axes @ r_world_rig.T)
+        with np.errstate(invalid="ignore"):
+            d0 = np.clip(-np.arctan(u1), -np.pi / 4, np.pi / 4)
+            d1 = np.clip(-np.arctan(u0), -np.pi / 4, np.pi / 4)
+            cmin = np.cos(np.maximum(np.abs(d0), np.abs(d1)))
+            tan_lo = np.minimum(-v1, -v1 * cmin)
+            tan_hi = np.maximum(-v0, -v0 * cmin)
+            e_lo, e_hi = np.arctan(tan_lo), np.arctan(tan_hi)
+            c0 = np.floor((a + d0 + 0.75 * np.pi) / self.step - 0.5) - 1
+            c1 = np.ceil((a + d1 + 0.75 * np.pi) / self.step - 0.5) + 2
+        first = (np.arange(4) * q)[:, None]
+        c0 = np.clip(np.nan_to_num(c0), first, first + q)
+        c1 = np.clip(np.nan_to_num(c1), first, first + q)
+        r0 = np.clip(np.searchsorted(self.elev, e_lo) - 1, 0, 64)
+        r1 = np.clip(np.searchsorted(self.elev, e_hi) + 1, 0, 64)
+        keep = ok & (c1 > c0) & (r1 > r0)  # (4, N): sector by sector, boxes in id order
+        rects = np.stack([r0, r1, c0, c1], axis=-1)[keep].astype(np.int64)
+        box = np.broadcast_to(ids, keep.shape)[keep]
+        return rects, box, dist[box].astype(np.float32)
 
 
 def scan(grid: LidarGrid, scene: S.Scene, lo: np.ndarray, hi: np.ndarray, origin: np.ndarray,

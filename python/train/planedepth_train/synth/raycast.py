@@ -39,23 +39,24 @@ FACE_CODES = 7
 
 def project_bounds(lo: np.ndarray, hi: np.ndarray, r_sensor: np.ndarray, near: float = 0.05):
     """Normalised image bounds (u0, u1, v0, v1, ok) of boxes (corners relative to the sensor)
-    seen by a pinhole whose axes (x right, y down, z forward) are the rows of r_sensor."""
+    seen by a pinhole whose axes (x right, y down, z forward) are the rows of r_sensor; with a
+    stack of k sensors r_sensor (k, 3, 3) every output is (k, N)."""
     corners = lo[:, None, :] + _CORNERS[None] * (hi - lo)[:, None, :]
-    c = corners @ r_sensor.T
-    a, b = c[:, _EDGES[:, 0]], c[:, _EDGES[:, 1]]
+    c = corners @ np.swapaxes(r_sensor, -1, -2)[..., None, :, :] if r_sensor.ndim == 3 else corners @ r_sensor.T
+    a, b = c[..., _EDGES[:, 0], :], c[..., _EDGES[:, 1], :]
     za, zb = a[..., 2], b[..., 2]
     cross = (za - near) * (zb - near) < 0
     with np.errstate(divide="ignore", invalid="ignore"):
         s = np.where(cross, (near - za) / (zb - za), 0.0)
-    pts = np.concatenate([c, a + s[..., None] * (b - a)], axis=1)
-    valid = np.concatenate([c[..., 2] >= near, cross], axis=1)
+    pts = np.concatenate([c, a + s[..., None] * (b - a)], axis=-2)
+    valid = np.concatenate([c[..., 2] >= near, cross], axis=-1)
     z = np.where(valid, np.maximum(pts[..., 2], near), 1.0)
     u, v = pts[..., 0] / z, pts[..., 1] / z
-    u0 = np.where(valid, u, np.inf).min(1)
-    u1 = np.where(valid, u, -np.inf).max(1)
-    v0 = np.where(valid, v, np.inf).min(1)
-    v1 = np.where(valid, v, -np.inf).max(1)
-    return u0, u1, v0, v1, valid.any(1)
+    u0 = np.where(valid, u, np.inf).min(-1)
+    u1 = np.where(valid, u, -np.inf).max(-1)
+    v0 = np.where(valid, v, np.inf).min(-1)
+    v1 = np.where(valid, v, -np.inf).max(-1)
+    return u0, u1, v0, v1, valid.any(-1)
 
 
 def safe_inverse(d: np.ndarray) -> np.ndarray:
