@@ -78,12 +78,16 @@ def _road(s: Surf, sc: S.Scene, lo: np.ndarray, hi: np.ndarray) -> Albedo:
     n = multi_noise(x, y, fp, 0.008)
     g = 0.27 + 0.06 * n + 0.02 * coarse_noise(x * 0.11, y * 0.11, 0.05)
     mark = np.zeros(x.size, np.float32)
-    if road.centre_line:
-        mark = pulse(y, 0.12, fp) * stripes(x - 0.5 * road.dash, road.dash + road.gap, road.dash, fp)
+    if road.centre_line:  # the dashes only where the line's band covers the pixel at all
+        mark = pulse(y, 0.12, fp)
+        on = np.flatnonzero(mark)
+        mark[on] *= stripes(x.take(on) - 0.5 * road.dash, road.dash + road.gap, road.dash, fp.take(on))
     if road.edge_lines:
         for yc in (road.lane_width, -road.lane_width):
             mark = np.maximum(mark, pulse(y - yc, 0.12, fp))
-    g = g + (0.78 + 0.1 * np.clip(n, -1, 1) - g) * mark
+    on = np.flatnonzero(mark)  # elsewhere the blend below leaves g as it is
+    gm, mm = g.take(on), mark.take(on)
+    g[on] = gm + (0.78 + 0.1 * np.clip(n.take(on), -1, 1) - gm) * mm
     return outer3(g, (1.0, 1.0, 1.02)), mark > 0.5
 
 
