@@ -36,6 +36,9 @@ pub enum Values<'a> {
     Decoded(&'a [f32]),
 }
 
+/// A loaded array's `(height, width)` and, for a row window, its rows `[r0, r1)`.
+pub type Loaded = (usize, usize, Option<(usize, usize)>);
+
 /// Reads `len` bytes at `offset` of `f` into `buf` (resized; only growth zero-fills, so a
 /// buffer reused for same-sized reads costs no memset).
 fn read_at(f: &fs::File, offset: u64, len: usize, buf: &mut Vec<u8>) -> std::io::Result<()> {
@@ -63,12 +66,12 @@ impl Side {
         name: &str,
         label: &str,
         rows: impl Fn(usize, usize) -> (usize, usize),
-    ) -> Result<(usize, usize, Option<(usize, usize)>)> {
+    ) -> Result<Loaded> {
         if let ArrayReader::Dir(d) = &self.reader {
             let p = d.join(format!("{name}.npy"));
             self.what = p.display().to_string();
-            if let Some((h, w, r)) = self.load_rows(&p, label, &rows)? {
-                return Ok((h, w, Some(r)));
+            if let Some(loaded) = self.load_rows(&p, label, &rows)? {
+                return Ok(loaded);
             }
         }
         self.what = self.reader.read_bytes(name, &mut self.bytes)?;
@@ -84,7 +87,7 @@ impl Side {
         p: &Path,
         label: &str,
         rows: &impl Fn(usize, usize) -> (usize, usize),
-    ) -> Result<Option<(usize, usize, (usize, usize))>> {
+    ) -> Result<Option<Loaded>> {
         let what = &self.what;
         let f = fs::File::open(p).with_context(|| format!("cannot read {what}"))?;
         let len = f
@@ -108,7 +111,7 @@ impl Side {
         let offset = layout.data_offset + 4 * r0 * w;
         read_at(&f, offset as u64, 4 * (r1 - r0) * w, &mut self.bytes)
             .with_context(|| format!("cannot read {what}"))?;
-        Ok(Some((h, w, (r0, r1))))
+        Ok(Some((h, w, Some((r0, r1)))))
     }
 
     /// The values loaded by the last [`Side::load`] (which returned `window` and the size).
