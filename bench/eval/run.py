@@ -10,6 +10,10 @@ the Eigen test split size) and 1280x384 disparity predictions, then times
 prints a table with the speed ratio (target >= 10x), checks that the ground truth is
 bit-identical and the metrics agree (relative 1e-9), and writes JSON.
 
+The machine is shared, so the Rust and numpy stages run interleaved `--repeat` times
+(default 2) and each stage reports its best (lowest) wall and CPU time over the rounds;
+every round is kept in the JSON.
+
 Run from the repository root:
   cargo build --release -p planedepth-cli
   .venv/bin/python bench/eval/run.py            # writes bench/out/eval/results.json
@@ -64,6 +68,7 @@ class Config:
     out: Path = REPO / "bench" / "out" / "eval"
     binary: Path = REPO / "target" / "release" / "planedepth"
     keep_data: bool = False
+    repeat: int = 2
 
 
 def parse_args() -> Config:
@@ -74,8 +79,9 @@ def parse_args() -> Config:
     p.add_argument("--out", type=Path, default=c.out)
     p.add_argument("--binary", type=Path, default=c.binary)
     p.add_argument("--keep-data", action="store_true", help="keep the generated data afterwards")
+    p.add_argument("--repeat", type=int, default=c.repeat, help="interleaved rounds (best time is reported)")
     a = p.parse_args()
-    return Config(a.frames, a.points, a.out, a.binary, a.keep_data)
+    return Config(a.frames, a.points, a.out, a.binary, a.keep_data, max(1, a.repeat))
 
 
 def _child_cpu() -> float:
@@ -118,30 +124,47 @@ def main() -> None:
         np.save(pred_dir / f"{i:06d}.npy", fake_kitti.synthetic_prediction(None, 1280, 384, "disparity", seed=i))
     gen_s = time.perf_counter() - t0
 
-    # Rust.
+    lines = [ln.split() for ln in split.read_text().splitlines()]
     gt_rust, js = cfg.out / "gt_rust", cfg.out / "rust_metrics.json"
-    b = str(cfg.binary)
-    rust_export = timed([b, "export-gt", "--kitti-root", str(root), "--split", str(split), "--out", str(gt_rust)])
-    rust_eval = timed([b, "eval", "--gt", str(gt_rust), "--pred", str(pred_dir), "--pred-kind", "disparity", "--json", str(js)])
-    rust = json.loads(js.read_text())
-
-    # Numpy reference, same data, same outputs on disk.
     gt_ref = cfg.out / "gt_numpy"
     gt_ref.mkdir()
-    lines = [ln.split() for ln in split.read_text().splitlines()]
-    with Clock() as ref_export:
-        for i, (folder, frame, _) in enumerate(tqdm(lines, desc="numpy export")):
-            velo = root / folder / "velodyne_points" / "data" / f"{int(frame):010d}.bin"
-            np.save(gt_ref / f"{i:06d}.npy", ref_gt.generate_depth_map(root / folder.split("/")[0], velo))
-    with Clock() as ref_eval:
-        o = protocol.Options(pred_kind="disparity")
-        per = []
-        for i in tqdm(range(len(lines)), desc="numpy eval"):
-            g = np.load(gt_ref / f"{i:06d}.npy")
-            p = np.load(pred_dir / f"{i:06d}.npy")
-            per.append(protocol.evaluate_image(g, p, o, f"{i:06d}"))
-        ref = {m: float(np.mean([r[m] for r in per])) for m in protocol.METRICS}
-        ref["n_images"], ref["n_pixels"] = len(per), int(sum(r["n_pixels"] for r in per))
+    b = str(cfg.binary)
+    o = protocol.Options(pred_kind="disparity")
+    rounds = []
+    for rnd in range(cfg.repeat):
+        load_start = os.getloadavg()[0]
+        # Rust.
+        if gt_rust.exists():
+            shutil.rmtree(gt_rust)
+        rust_export = timed([b, "export-gt", "--kitti-root", str(root), "--split", str(split), "--out", str(gt_rust)])
+        rust_eval = timed([b, "eval", "--gt", str(gt_rust), "--pred", str(pred_dir), "--pred-kind", "disparity",
+                           "--json", str(js)])
+        rust = json.loads(js.read_text())
+
+        # Numpy reference, same data, same outputs on disk.
+        with Clock() as ref_export:
+            for i, (folder, frame, _) in enumerate(tqdm(lines, desc=f"numpy export ({rnd + 1}/{cfg.repeat})")):
+                velo = root / folder / "velodyne_points" / "data" / f"{int(frame):010d}.bin"
+                np.save(gt_ref / f"{i:06d}.npy", ref_gt.generate_depth_map(root / folder.split("/")[0], velo))
+        with Clock() as ref_eval:
+            per = []
+            for i in tqdm(range(len(lines)), desc=f"numpy eval ({rnd + 1}/{cfg.repeat})"):
+                g = np.load(gt_ref / f"{i:06d}.npy")
+                p = np.load(pred_dir / f"{i:06d}.npy")
+                per.append(protocol.evaluate_image(g, p, o, f"{i:06d}"))
+            ref = {m: float(np.mean([r[m] for r in per])) for m in protocol.METRICS}
+            ref["n_images"], ref["n_pixels"] = len(per), int(sum(r["n_pixels"] for r in per))
+        rounds.append({
+            "rust_export_gt": rust_export, "rust_eval": rust_eval,
+            "numpy_export_gt": (ref_export.wall, ref_export.cpu), "numpy_eval": (ref_eval.wall, ref_eval.cpu),
+            "load_average_start": load_start, "load_average_end": os.getloadavg()[0],
+        })
+    best = {k: (min(r[k][0] for r in rounds), min(r[k][1] for r in rounds))
+            for k in ("rust_export_gt", "rust_eval", "numpy_export_gt", "numpy_eval")}
+    rust_export, rust_eval = best["rust_export_gt"], best["rust_eval"]
+    ref_export, ref_eval = Clock(), Clock()
+    ref_export.wall, ref_export.cpu = best["numpy_export_gt"]
+    ref_eval.wall, ref_eval.cpu = best["numpy_eval"]
 
     # The same work the way the official scripts do it (bench/eval/scripts_like.py).
     like = _scripts_like()
@@ -185,7 +208,7 @@ def main() -> None:
         ("eval", rust_eval, (ref_eval.wall, ref_eval.cpu)),
     ]
     rows.append(("total", tot(rows[0][1], rows[1][1]), tot(rows[0][2], rows[1][2])))
-    load = os.getloadavg()[0]
+    load = max(max(r["load_average_start"], r["load_average_end"]) for r in rounds)
     print(f"\n{'stage':<10} {'rust wall':>10} {'numpy wall':>11} {'speed-up':>9} {'rust cpu':>9} {'numpy cpu':>10} {'cpu ratio':>10}")
     for name, r, n in rows:
         print(f"{name:<10} {r[0]:>9.2f}s {n[0]:>10.2f}s {n[0] / r[0]:>8.1f}x {r[1]:>8.2f}s {n[1]:>9.2f}s {n[1] / r[1]:>9.1f}x")
@@ -201,7 +224,8 @@ def main() -> None:
     if like_metrics is not None:
         like_rel = max(abs(rust[m] - like_metrics[m]) / max(abs(like_metrics[m]), 1e-300) for m in protocol.METRICS)
         print(f"scripts-like (cv2 {cv2.__version__}) metrics vs ours: max relative difference {like_rel:.3e}")
-    print(f"(load average during the run: {load:.1f} on {os.cpu_count()} CPUs)")
+    print(f"(best of {cfg.repeat} interleaved rounds; highest 1-min load average seen: {load:.1f} "
+          f"on {os.cpu_count()} CPUs)")
     print(f"\nmetrics rust : " + "  ".join(f"{m}={rust[m]:.6f}" for m in protocol.METRICS))
     print(f"metrics numpy: " + "  ".join(f"{m}={ref[m]:.6f}" for m in protocol.METRICS))
     print(f"GT maps differing: {differing}/{len(lines)}; max relative metric difference: {max_rel:.3e}; "
@@ -225,6 +249,8 @@ def main() -> None:
             "opencv": None if cv2 is None else cv2.__version__,
         },
         "load_average": load,
+        "rounds": rounds,
+        "repeat": cfg.repeat,
         "metrics_rust": rust, "metrics_numpy": ref,
         "gt_maps_differing": differing, "max_relative_metric_difference": max_rel, "identical": identical,
         "machine": {"cpus": os.cpu_count(), "platform": platform.platform(), "numpy": np.__version__},
