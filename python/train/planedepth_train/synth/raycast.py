@@ -60,9 +60,12 @@ def project_bounds(lo: np.ndarray, hi: np.ndarray, r_sensor: np.ndarray, near: f
 
 
 def safe_inverse(d: np.ndarray) -> np.ndarray:
-    """1/d with exact zeros nudged so the slab test never sees 0 * inf."""
-    d = np.where(np.abs(d) < 1e-12, np.float32(1e-12), d).astype(np.float32, copy=False)
-    return np.divide(np.float32(1.0), d, out=d)
+    """1/d with exact zeros (|d| < 1e-12) nudged so the slab test never sees 0 * inf."""
+    d = np.asarray(d, np.float32)
+    if np.abs(d).min(initial=np.inf) < 1e-12:  # rare: only then the copy with the nudge
+        d = np.where(np.abs(d) < 1e-12, np.float32(1e-12), d).astype(np.float32, copy=False)
+        return np.divide(np.float32(1.0), d, out=d)
+    return np.divide(np.float32(1.0), d)
 
 
 def cast_ground(d: Dirs, o: np.ndarray, road: Road) -> tuple[np.ndarray, np.ndarray]:
