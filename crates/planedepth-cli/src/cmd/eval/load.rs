@@ -126,11 +126,28 @@ impl Side {
         }
     }
 
-    /// The whole decoded array of the last load, reading the rest of a windowed file.
-    pub fn decoded(&mut self, name: &str, window: Option<(usize, usize)>) -> Result<&[f32]> {
-        if window.is_some() {
-            self.what = self.reader.read_bytes(name, &mut self.bytes)?;
-            npy::decode_f32_into(&self.bytes, &self.what, &mut self.data)?;
+    /// The whole decoded array of the last load (`h` rows), reading the file again if the
+    /// window did not hold every row.
+    pub fn decoded(
+        &mut self,
+        name: &str,
+        h: usize,
+        window: Option<(usize, usize)>,
+    ) -> Result<&[f32]> {
+        match window {
+            Some((0, r1)) if r1 == h => {
+                self.data.clear();
+                self.data.extend(
+                    self.bytes
+                        .chunks_exact(4)
+                        .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])),
+                );
+            }
+            Some(_) => {
+                self.what = self.reader.read_bytes(name, &mut self.bytes)?;
+                npy::decode_f32_into(&self.bytes, &self.what, &mut self.data)?;
+            }
+            None => {}
         }
         Ok(&self.data)
     }

@@ -227,7 +227,7 @@ fn eval_one(
     let Some(dirs) = ground else {
         return Ok((r, None));
     };
-    let pred = w.pred.decoded(name, pwin)?;
+    let pred = w.pred.decoded(name, ph, pwin)?;
     let g = ground::evaluate(dirs, name, pred, (pw, ph), (gw, gh), opts)?;
     Ok((r, Some(g)))
 }
