@@ -186,24 +186,32 @@ fn project_hits(
     if hits.len() < nf {
         hits.resize(nf, (0, 0.0));
     }
+    // Pass 1 in blocks: the projection of a block is straight-line code (no dependence on
+    // the compaction, so it can use SIMD), then the block is compacted.
+    const BLOCK: usize = 32;
     let mut k = 0usize;
-    for pt in &front[..nf] {
-        let v = [pt[0] as f64, pt[1] as f64, pt[2] as f64, 1.0];
-        let row = |i: usize| m[i][0] * v[0] + m[i][1] * v[1] + m[i][2] * v[2] + m[i][3] * v[3];
-        let z = row(2);
-        let (a, b) = (row(0) / z, row(1) / z);
-        let u = round_half_even(a) - 1.0;
-        let vv = round_half_even(b) - 1.0;
-        // `contains` is false for NaN (e.g. z = 0).
-        let keep = (0.0..wf).contains(&u) & (0.0..hf).contains(&vv);
-        // The integer pixel without float-to-int casts (whose saturation is costly): for
-        // |a| < 2^51 the low 32 bits of `a + 1.5·2^52` are `round(a)` (two's complement).
-        // That is exact whenever `keep` holds (w, h ≤ 65535, so the index fits in u32); any
-        // other value is harmless, since it is overwritten.
-        let int = |v: f64| ((v + ROUND_MAGIC).to_bits() as u32).wrapping_sub(1);
-        let idx = int(b).wrapping_mul(w as u32).wrapping_add(int(a));
-        hits[k] = (idx, pt[0]);
-        k += usize::from(keep);
+    for chunk in front[..nf].chunks(BLOCK) {
+        let (mut idx, mut keep) = ([0u32; BLOCK], [false; BLOCK]);
+        for ((pt, i), kp) in chunk.iter().zip(&mut idx).zip(&mut keep) {
+            let v = [pt[0] as f64, pt[1] as f64, pt[2] as f64, 1.0];
+            let row = |i: usize| m[i][0] * v[0] + m[i][1] * v[1] + m[i][2] * v[2] + m[i][3] * v[3];
+            let z = row(2);
+            let (a, b) = (row(0) / z, row(1) / z);
+            let u = round_half_even(a) - 1.0;
+            let vv = round_half_even(b) - 1.0;
+            // `contains` is false for NaN (e.g. z = 0).
+            *kp = (0.0..wf).contains(&u) & (0.0..hf).contains(&vv);
+            // The integer pixel without float-to-int casts (whose saturation is costly):
+            // for |a| < 2^51 the low 32 bits of `a + 1.5·2^52` are `round(a)` (two's
+            // complement). That is exact whenever `keep` holds (w, h ≤ 65535, so the index
+            // fits in u32); any other value is harmless, since it is overwritten.
+            let int = |v: f64| ((v + ROUND_MAGIC).to_bits() as u32).wrapping_sub(1);
+            *i = int(b).wrapping_mul(w as u32).wrapping_add(int(a));
+        }
+        for ((pt, &i), &kp) in chunk.iter().zip(&idx).zip(&keep) {
+            hits[k] = (i, pt[0]);
+            k += usize::from(kp);
+        }
     }
     k
 }
