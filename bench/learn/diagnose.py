@@ -1,0 +1,97 @@
+"""Where a bench/learn model's depth error is: ground vs other pixels, and by true depth.
+
+  .venv/bin/python bench/learn/diagnose.py --world /tmp/learn/world --ckpt RUN/last.ckpt [--every 6]
+
+Protocol as `planedepth eval` (disparity bilinearly resized to the GT size, Garg crop,
+1e-3 < gt < 80, prediction clamped to [1e-3, 80]) on the world's dense GT of the test split.
+Also the Abs Rel of a per-row oracle (each row predicts the median of its own true depths), a
+yardstick for what row position alone can give. Prints a table and writes JSON (--json).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from PIL import Image
+
+from planedepth_train.checkpoint import model_from_checkpoint
+from planedepth_train.config import KITTI_FX_NORM
+from planedepth_train.data import gt_path, image_path, load_depth_png, load_image, read_split, resize_image
+from planedepth_train.mixture import compose_official
+from planedepth_train.planes import plane_maps
+from planedepth_train.rectify import full_grid
+
+GARG = (0.40810811, 0.99189189, 0.03594771, 0.96405229)
+BINS = [0.0, 5.0, 10.0, 20.0, 40.0, 80.0]
+
+
+@torch.no_grad()
+def predict(model: torch.nn.Module, cfg, img: torch.Tensor, size: tuple[int, int]) -> np.ndarray:
+    g = full_grid(1, cfg.height, cfg.width)
+    logits, sigma, residual = model(resize_image(img[None], cfg.height, cfg.width), g)
+    dp, mask = plane_maps(cfg, residual, g, cfg.width)
+    disp, _ = compose_official(logits, sigma, dp, mask)
+    disp = F.interpolate(disp, size=size, mode="bilinear", align_corners=False)[0, 0].numpy()
+    return np.clip(cfg.baseline * KITTI_FX_NORM * cfg.width / np.maximum(disp, 1e-9), 1e-3, 80.0)
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--world", type=Path, required=True)
+    p.add_argument("--ckpt", type=Path, required=True)
+    p.add_argument("--every", type=int, default=6, help="every k-th test-split line")
+    p.add_argument("--json", type=Path, default=None)
+    a = p.parse_args(argv)
+    torch.set_num_threads(1)
+    model, cfg, meta = model_from_checkpoint(a.ckpt)
+    per = {"all": [], "ground": [], "other": [], "row_oracle": []}
+    pooled_pred, pooled_gt = [], []
+    for line in read_split(a.world / "splits" / "test_files.txt")[:: a.every]:
+        gt = load_depth_png(gt_path(a.world, line))
+        h, w = gt.shape
+        pred = predict(model, cfg, load_image(image_path(a.world, line, line.side)), (h, w))
+        cam = "image_02" if line.side == "l" else "image_03"
+        ground = np.asarray(Image.open(a.world / line.folder / "ground_mask" / cam / f"{line.frame:010d}.png")) > 0
+        crop = np.zeros((h, w), bool)
+        crop[int(GARG[0] * h) : int(GARG[1] * h), int(GARG[2] * w) : int(GARG[3] * w)] = True
+        valid = (gt > 1e-3) & (gt < 80) & crop
+        err = np.abs(pred - gt) / np.maximum(gt, 1e-3)
+        per["all"].append(err[valid].mean())
+        per["ground"].append(err[valid & ground].mean() if (valid & ground).any() else np.nan)
+        per["other"].append(err[valid & ~ground].mean() if (valid & ~ground).any() else np.nan)
+        oracle = np.zeros_like(gt)
+        for r in range(h):
+            if valid[r].any():
+                oracle[r] = np.median(gt[r][valid[r]])
+        per["row_oracle"].append((np.abs(oracle - gt) / np.maximum(gt, 1e-3))[valid].mean())
+        pooled_pred.append(pred[valid & ~ground])
+        pooled_gt.append(gt[valid & ~ground])
+    pp, pg = np.concatenate(pooled_pred), np.concatenate(pooled_gt)
+    bins = []
+    for lo, hi in zip(BINS[:-1], BINS[1:]):
+        s = (pg >= lo) & (pg < hi)
+        if s.any():
+            bins.append({"gt_m": [lo, hi], "share": float(s.mean()), "abs_rel": float(np.mean(np.abs(pp[s] - pg[s]) / pg[s])),
+                         "median_pred_over_gt": float(np.median(pp[s] / pg[s]))})
+    res = {"checkpoint": str(a.ckpt), "step": meta.get("step"), "frames": len(per["all"]),
+           "abs_rel": {k: float(np.nanmean(v)) for k, v in per.items()}, "other_by_true_depth": bins}
+    print(f"{a.ckpt} (step {res['step']}), {res['frames']} test frames")
+    for k, v in res["abs_rel"].items():
+        print(f"  Abs Rel {k:<11} {v:.3f}")
+    print("  non-ground pixels by true depth:")
+    for b in bins:
+        print(f"    {b['gt_m'][0]:>4.0f}-{b['gt_m'][1]:<3.0f} m  share {b['share']:.2f}  Abs Rel {b['abs_rel']:.3f}"
+              f"  median pred/true {b['median_pred_over_gt']:.2f}")
+    if a.json is not None:
+        a.json.write_text(json.dumps(res, indent=1) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
