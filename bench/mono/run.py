@@ -128,8 +128,10 @@ def main() -> int:
     p.add_argument("--modes", default="stereo,mono,ms")
     p.add_argument("--mono-scale", default="pose_prior", choices=["pose_prior", "ground"])
     p.add_argument("--out", type=Path, default=Path("bench/out/mono.json"))
+    p.add_argument("--threads", type=int, default=max(1, min(2, os.cpu_count() or 1)),
+                   help="torch threads (1 is faster on a busy machine)")
     args = p.parse_args()
-    torch.set_num_threads(max(1, min(2, os.cpu_count() or 1)))
+    torch.set_num_threads(args.threads)
     ensure_world(args.data)
     train_split = args.data / "splits" / "train_files.txt"
     test = [SplitLine(x.folder, x.frame, "l") for x in read_split(args.data / "splits" / "test_files.txt")]
