@@ -86,10 +86,17 @@ def train(world: Path, run: Path, steps: int, overrides: list[str], extra: list[
 
 
 def export(run: Path, onnx: Path) -> float:
+    """ONNX export with int8-compressed weights (the bundled model's format); when the int8 graph
+    fails the export's own check against torch, the plain fp32 graph (logged)."""
     if onnx.is_file():
         return 0.0
-    return sh([PY, "-m", "planedepth_train.export", "--checkpoint", run / "last.ckpt", "--out", onnx,
-               "--compress", "int8"], log=onnx.parent / "logs" / f"export_{onnx.stem}.log")
+    cmd = [PY, "-m", "planedepth_train.export", "--checkpoint", run / "last.ckpt", "--out", onnx]
+    log = onnx.parent / "logs" / f"export_{onnx.stem}.log"
+    try:
+        return sh([*cmd, "--compress", "int8"], log=log)
+    except SystemExit as e:
+        print(f"{onnx.name}: int8 weights failed the export check ({str(e).splitlines()[-1]}); fp32", flush=True)
+        return sh([*cmd, "--compress", "none"], log=log)
 
 
 def image_rel(split: Path) -> list[Path]:
