@@ -6,7 +6,7 @@ import io
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from planedepth_train.synth.raycast import cast_boxes, entry_axes, project_bounds, safe_inverse
@@ -115,6 +115,7 @@ def _textbook_slab(d: tuple, lo: np.ndarray, hi: np.ndarray):
 
 @settings(max_examples=25, deadline=None)
 @given(st.integers(0, 10_000))
+@example(4712)  # no ray meets any box (found by CI)
 def test_specialised_slab_test_with_culling_matches_the_textbook_test(seed):
     rng = np.random.default_rng(seed)
     n = 12
@@ -133,7 +134,9 @@ def test_specialised_slab_test_with_culling_matches_the_textbook_test(seed):
         axis, hi_face = entry_axes(inv, lo, hi, obj)
         np.testing.assert_allclose(t, ref_t, rtol=1e-5)
         hit = np.isfinite(ref_t)
-        assert (obj == ref_obj).mean() > 0.99 and (axis[hit] == ref_axis[hit]).mean() > 0.99  # float32 ties
+        assert (obj == ref_obj).mean() > 0.99  # float32 ties
+        if hit.any():  # a draw where no ray meets a box has no entry faces to compare
+            assert (axis[hit] == ref_axis[hit]).mean() > 0.99
         assert not (obj == 0).any()
         # the entry face is the hi face exactly when the ray runs against that axis
         mine = obj >= 0
