@@ -233,15 +233,20 @@ pub fn write_npz<W: Write + std::io::Seek>(
     npz.finish()
 }
 
-/// Decodes a 16-bit grayscale PNG (KITTI depth annotations) into `(values, width, height)`;
-/// any other pixel format is an error naming `what`.
-pub fn decode_png16(bytes: &[u8], what: &str) -> Result<(Vec<u16>, usize, usize)> {
+/// Decodes PNG bytes (with the `image` crate's default memory limits); an error names `what`.
+pub fn decode_png(bytes: &[u8], what: &str) -> Result<image::DynamicImage> {
     let mut reader =
         image::ImageReader::with_format(std::io::Cursor::new(bytes), image::ImageFormat::Png);
     reader.limits(image::Limits::default());
-    let img = reader
+    reader
         .decode()
-        .with_context(|| format!("{what}: cannot decode PNG"))?;
+        .with_context(|| format!("{what}: cannot decode PNG"))
+}
+
+/// Decodes a 16-bit grayscale PNG (KITTI depth annotations) into `(values, width, height)`;
+/// any other pixel format is an error naming `what`.
+pub fn decode_png16(bytes: &[u8], what: &str) -> Result<(Vec<u16>, usize, usize)> {
+    let img = decode_png(bytes, what)?;
     let (w, h) = (img.width() as usize, img.height() as usize);
     match img {
         image::DynamicImage::ImageLuma16(buf) => Ok((buf.into_raw(), w, h)),

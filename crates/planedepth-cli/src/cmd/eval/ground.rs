@@ -89,12 +89,7 @@ pub fn read_mask(path: &Path) -> Result<Mask> {
         let (h, w) = arrays::shape_2d(&shape, &what)?;
         return Ok((data, w, h));
     }
-    let mut reader =
-        image::ImageReader::with_format(std::io::Cursor::new(&bytes), image::ImageFormat::Png);
-    reader.limits(image::Limits::default());
-    let img = reader
-        .decode()
-        .with_context(|| format!("{what}: cannot decode PNG"))?;
+    let img = arrays::decode_png(&bytes, &what)?;
     let (w, h) = (img.width() as usize, img.height() as usize);
     match img {
         image::DynamicImage::ImageLuma8(buf) => {
