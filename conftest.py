@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import importlib.util
 import os
 import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -11,6 +13,23 @@ import pytest
 REPO = Path(__file__).resolve().parent
 SHARED = REPO.parent / "shared"
 GOLDEN = REPO / "tests" / "golden"
+
+
+def _register_eval_reference() -> None:
+    """Imports tests/reference as the package `planedepth_eval_reference` (a unique name, so it
+    cannot clash with other helpers called `reference`); test modules import it by that name."""
+    name = "planedepth_eval_reference"
+    if name in sys.modules:
+        return
+    here = REPO / "tests" / "reference"
+    spec = importlib.util.spec_from_file_location(name, here / "__init__.py", submodule_search_locations=[str(here)])
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module
+    spec.loader.exec_module(module)
+
+
+_register_eval_reference()
 
 
 def _binary() -> Path:

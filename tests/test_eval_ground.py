@@ -4,34 +4,17 @@
 from __future__ import annotations
 
 import csv
-import importlib.util
 import json
 import math
 import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 from PIL import Image
 
-
-def _load_reference():
-    name = "planedepth_eval_reference"
-    if name not in sys.modules:
-        here = Path(__file__).resolve().parent / "reference"
-        spec = importlib.util.spec_from_file_location(
-            name, here / "__init__.py", submodule_search_locations=[str(here)]
-        )
-        assert spec is not None and spec.loader is not None
-        module = importlib.util.module_from_spec(spec)
-        sys.modules[name] = module
-        spec.loader.exec_module(module)
-    return sys.modules[name]
-
-
-_load_reference()
-from planedepth_eval_reference import fake_kitti, ground, protocol  # noqa: E402
+# `planedepth_eval_reference` (tests/reference) is registered by the root conftest.py.
+from planedepth_eval_reference import fake_kitti, ground, protocol
 
 GT_H, GT_W = 48, 160
 PRED_H, PRED_W = 52, 176

@@ -4,35 +4,16 @@
 from __future__ import annotations
 
 import csv
-import importlib.util
 import json
 import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 from PIL import Image
 
-
-def _load_reference():
-    """Imports tests/reference as the package `planedepth_eval_reference` (a unique name, so
-    it cannot clash with other test helpers called `reference`)."""
-    name = "planedepth_eval_reference"
-    if name not in sys.modules:
-        here = Path(__file__).resolve().parent / "reference"
-        spec = importlib.util.spec_from_file_location(
-            name, here / "__init__.py", submodule_search_locations=[str(here)]
-        )
-        assert spec is not None and spec.loader is not None
-        module = importlib.util.module_from_spec(spec)
-        sys.modules[name] = module
-        spec.loader.exec_module(module)
-    return sys.modules[name]
-
-
-_load_reference()
-from planedepth_eval_reference import fake_kitti, gt as ref_gt, protocol  # noqa: E402
+# `planedepth_eval_reference` (tests/reference) is registered by the root conftest.py.
+from planedepth_eval_reference import fake_kitti, gt as ref_gt, protocol
 
 N_FRAMES = 4
 
