@@ -15,6 +15,14 @@ if ! .venv/bin/python -c "import planedepth_train, torch, onnxruntime, pytest" 2
   .venv/bin/pip install -q -e "python/train[dev]"
   touch .venv/.installed
 fi
+# the synthetic world's compiled core (crates/planedepth-synth, a pyo3 extension built by
+# maturin, which pip fetches from PyPI), rebuilt whenever a file of that crate is newer
+if ! .venv/bin/python -c "import planedepth_synth" 2>/dev/null || [ ! -e .venv/.synth-installed ] \
+   || [ -n "$(find crates/planedepth-synth -newer .venv/.synth-installed -print -quit)" ]; then
+  echo "== building the synthetic world's compiled core (planedepth_synth)"
+  .venv/bin/pip install -q --force-reinstall --no-deps ./crates/planedepth-synth
+  touch .venv/.synth-installed
+fi
 echo "== building planedepth (release)"
 cargo build --release --workspace --quiet
 echo "== ready: target/release/planedepth"

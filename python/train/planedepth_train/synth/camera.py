@@ -1,4 +1,4 @@
-"""One camera view of a frame: rays, box culling, ray casting, shading."""
+"""One camera view of a frame: rays, box culling, then the compiled ray cast and shading."""
 
 from __future__ import annotations
 
@@ -6,10 +6,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .raycast import Dirs, Hits, cast, project_bounds, safe_inverse
+from .raycast import _boxes, _cull, native, project_bounds
 from .rig import Intrinsics
 from .scene import Scene
-from .shading import shade
 
 MAX_RANGE = 300.0  # boxes further than this from the camera are not considered
 
@@ -49,34 +48,28 @@ def camera_rects(lo: np.ndarray, hi: np.ndarray, r_world_cam: np.ndarray, k: Int
     return rects, ids, np.maximum(zmin, 0.0).astype(np.float32)
 
 
-def view_rays(r_world_cam: np.ndarray, rays_cam: np.ndarray, ray_len: np.ndarray) -> tuple[Dirs, Dirs, np.ndarray]:
-    """World-axis components of the z = 1 camera rays, their safe inverses and the rays packed
-    per pixel as (N, 4) float32 (dx, dy, dz, length: one gather per shaded pixel). They are
-    the same for every camera with this rotation: both cameras of the rectified rig share them."""
+def view_rays(r_world_cam: np.ndarray, rays_cam: np.ndarray, ray_len: np.ndarray) -> np.ndarray:
+    """The z = 1 camera rays rotated to world axes, packed per pixel as (H, W, 4) float32
+    (dx, dy, dz, length). They are the same for every camera with this rotation: both cameras
+    of the rectified rig share them."""
     r = r_world_cam.astype(np.float32)
     u, v = rays_cam[0, :, 0][None, :], rays_cam[:, 0, 1][:, None]
-    d = tuple(r[c, 0] * u + r[c, 1] * v + r[c, 2] for c in range(3))
-    packed = np.empty((d[0].size, 4), np.float32)
+    packed = np.empty(rays_cam.shape[:2] + (4,), np.float32)
     for c in range(3):
-        packed[:, c] = d[c].ravel()
-    packed[:, 3] = ray_len.ravel()
-    return d, tuple(safe_inverse(c) for c in d), packed
+        packed[..., c] = r[c, 0] * u + r[c, 1] * v + r[c, 2]
+    packed[..., 3] = ray_len
+    return packed
 
 
-def render_view(scene: Scene, lo: np.ndarray, hi: np.ndarray, centre: np.ndarray, r_world_cam: np.ndarray,
-                k: Intrinsics, rays_cam: np.ndarray, gain: float, ray_len: np.ndarray | None = None,
-                rays: tuple[Dirs, Dirs, np.ndarray] | None = None) -> View:
+def render_view(scene: Scene, native_scene, lo: np.ndarray, hi: np.ndarray, centre: np.ndarray,
+                r_world_cam: np.ndarray, k: Intrinsics, gain: float, rays: np.ndarray) -> View:
     """Ray-cast and shade the camera at world position `centre` with rotation R_world_cam.
 
-    lo/hi are the world boxes at this frame's time; rays_cam are z = 1 camera rays and
-    ray_len their lengths, rays = view_rays(r_world_cam, rays_cam, ray_len) (both computed
-    when not given)."""
-    if ray_len is None:
-        ray_len = np.sqrt((rays_cam * rays_cam).sum(-1)).astype(np.float32)
-    d, inv, packed = view_rays(r_world_cam, rays_cam, ray_len) if rays is None else rays
-    rlo, rhi = lo - centre, hi - centre
-    rects, ids, bound = camera_rects(rlo, rhi, r_world_cam, k)
-    hits: Hits = cast(d, centre, scene.road, rlo, rhi, scene.cls, rects, ids, bound, inv=inv)
-    rgb, cls = shade(hits, packed, centre, 1.0 / k.f, scene, lo, hi)
+    lo/hi are the world boxes at this frame's time, native_scene = shading.native_scene(scene)
+    and rays = view_rays(r_world_cam, ...). One call of the compiled core casts (ground,
+    then the culled boxes nearest first) and shades every pixel."""
+    rects, ids, bound = camera_rects(lo - centre, hi - centre, r_world_cam, k)
+    rgb, depth, cls = native().render_view(native_scene, rays, np.asarray(centre, np.float64), *_boxes(lo, hi),
+                                           *_cull(rects, ids, bound), 1.0 / k.f)
     # rays have camera z = 1, so the ray parameter is the depth Z
-    return View(rgb=rgb, depth=hits.t, cls=cls, gain=scene.light["tint"] * np.float32(gain))
+    return View(rgb=rgb, depth=depth, cls=cls, gain=scene.light["tint"] * np.float32(gain))

@@ -1,7 +1,7 @@
 """Simulated 64-beam spinning lidar (HDL-64E-like elevations), written as KITTI velodyne points.
 
-The scan is a grid of 64 beams x N azimuth columns, cast with the same exact ray caster as the
-cameras. The 360 degrees are split into four 90-degree sectors, each treated as a virtual
+The scan is a grid of 64 beams x N azimuth columns, cast with the same exact (compiled) ray
+caster as the cameras. The 360 degrees are split into four 90-degree sectors, each treated as a virtual
 pinhole for the box culling (conservative in azimuth and elevation, hence still exact).
 """
 
@@ -66,17 +66,20 @@ class LidarGrid:
         return rects, box, dist[box].astype(np.float32)
 
 
-def scan(grid: LidarGrid, scene: S.Scene, lo: np.ndarray, hi: np.ndarray, origin: np.ndarray,
+def scan(grid: LidarGrid, scene: S.Scene, native_scene, lo: np.ndarray, hi: np.ndarray, origin: np.ndarray,
          r_world_rig: np.ndarray, max_range: float, noise: float, rng: np.random.Generator) -> np.ndarray:
     """(N, 4) float32 velodyne points (x fwd, y left, z up, reflectance) of one sweep.
 
-    The lidar frame is the rig frame at `origin`; lo/hi are the world boxes at this time."""
+    The lidar frame is the rig frame at `origin`; lo/hi are the world boxes at this time and
+    native_scene = shading.native_scene(scene)."""
     r32 = r_world_rig.astype(np.float32)
     dx, dy, dz = grid.comps
-    d = tuple(dx * r32[c, 0] + dy * r32[c, 1] + dz * r32[c, 2] for c in range(3))
-    rlo, rhi = lo - origin, hi - origin
-    rects, ids, bound = grid.rects(rlo, rhi, r_world_rig, max_range)
-    hits = cast(d, origin, scene.road, rlo, rhi, scene.cls, rects, ids, bound, faces=False)
+    rays = np.empty(dx.shape + (4,), np.float32)  # world directions; unit length
+    for c in range(3):
+        rays[..., c] = dx * r32[c, 0] + dy * r32[c, 1] + dz * r32[c, 2]
+    rays[..., 3] = 1.0
+    rects, ids, bound = grid.rects(lo - origin, hi - origin, r_world_rig, max_range)
+    hits = cast(native_scene, rays, origin, lo, hi, rects, ids, bound)
     keep = np.flatnonzero(hits.t < max_range)  # (inf: no hit)
     t = hits.t.ravel().take(keep)
     if noise > 0:

@@ -17,6 +17,7 @@ from .camera import View, render_view, view_rays
 from .config import SynthConfig
 from .lidar import LidarGrid, scan
 from .rig import T_VELO_TO_CAM, Intrinsics, cam_rotation
+from .shading import native_scene
 
 VELO_ABOVE_CAM = float(-T_VELO_TO_CAM[1])
 _LUT = (np.clip(np.linspace(0.0, 1.0, 4096) * 1.2, 0.0, 1.0) ** (1 / 1.6) * 255.0).astype(np.float32)
@@ -73,7 +74,8 @@ def to_uint8(rgb: np.ndarray, sigma: float, rng: np.random.Generator, gain: np.n
 
 
 class Renderer:
-    """Per-process renderer: rays, lidar grid and a cache of drive scenes."""
+    """Per-process renderer: rays, lidar grid and a cache of drive scenes (with their compiled
+    form for the ray caster and shader)."""
 
     def __init__(self, cfg: SynthConfig):
         self.cfg = cfg
@@ -81,17 +83,23 @@ class Renderer:
         self.rays = self.k.pixel_rays()
         self.ray_len = np.sqrt((self.rays * self.rays).sum(-1)).astype(np.float32)
         self.lidar = LidarGrid(cfg.lidar_step_deg)
-        self.scenes: dict[int, S.Scene] = {}
+        self.scenes: dict[int, tuple[S.Scene, object]] = {}
 
     def scene(self, drive: int) -> S.Scene:
         """The (cached) scene of a drive."""
+        return self._scenes(drive)[0]
+
+    def _scenes(self, drive: int) -> tuple[S.Scene, object]:
+        """The (cached) scene of a drive and its compiled form."""
         if drive not in self.scenes:
-            self.scenes = {drive: S.build_scene(self.cfg, drive)}
+            sc = S.build_scene(self.cfg, drive)
+            self.scenes = {drive: (sc, native_scene(sc))}
         return self.scenes[drive]
 
     def render(self, drive: int, frame: int) -> tuple[View, View, np.ndarray | None, dict]:
         """Left view, right view, velodyne points (None without lidar) and pose info of a frame."""
-        cfg, sc = self.cfg, self.scene(drive)
+        cfg = self.cfg
+        sc, nsc = self._scenes(drive)
         t = frame / cfg.fps
         lo, hi = sc.boxes_at(t)
         r_wr, c_left, ang = sc.traj.rig_pose(t)
@@ -102,13 +110,12 @@ class Renderer:
         gain = float(1.0 + 0.03 * np.sin(lt["gain_w"][0] * t + lt["gain_phase"][0])
                      + 0.015 * np.sin(lt["gain_w"][1] * t + lt["gain_phase"][1]))
         rays = view_rays(r_wc, self.rays, self.ray_len)  # both cameras have the same rotation
-        left = render_view(sc, lo, hi, c_left, r_wc, self.k, self.rays, gain, self.ray_len, rays)
-        right = render_view(sc, lo, hi, c_right, r_wc, self.k, self.rays, gain * float(lt["stereo_gain"]),
-                            self.ray_len, rays)
+        left = render_view(sc, nsc, lo, hi, c_left, r_wc, self.k, gain, rays)
+        right = render_view(sc, nsc, lo, hi, c_right, r_wc, self.k, gain * float(lt["stereo_gain"]), rays)
         rng = np.random.default_rng(np.random.SeedSequence([cfg.seed, drive, frame, 7]))
         velo = None
         if cfg.has_lidar(drive):
-            velo = scan(self.lidar, sc, lo, hi, c_velo, r_wr, cfg.lidar_range, cfg.lidar_noise, rng)
+            velo = scan(self.lidar, sc, nsc, lo, hi, c_velo, r_wr, cfg.lidar_range, cfg.lidar_noise, rng)
         t_wc = np.eye(4)
         t_wc[:3, :3], t_wc[:3, 3] = r_wc, c_left
         info = {"frame": frame, "time": t, "height": float(c_left[2]), "gain": gain, **ang,
