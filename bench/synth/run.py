@@ -15,6 +15,9 @@ Two measurements, both at the given resolution with default scene options:
 
 - `A/B` (with --baseline-rev): the generator of an older git revision and this one, in this
   process, frame by frame interleaved (both see the same load: their CPU ratio is robust).
+  The old revision's `synth` package is imported from `git archive`; one from before the
+  compiled core (numpy only, e.g. a61c06f) runs as it was, a later one uses the compiled
+  core installed now (`planedepth_synth`), so compare only revisions whose core API matches.
 
 The machine may be shared, so CPU-seconds per frame is the number to compare; the projection
 for 2,000 frames on two idle cores is 2,000 x CPU-s/frame / 2. The load average is recorded.
