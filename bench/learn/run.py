@@ -10,6 +10,8 @@ ground masks), and MMP from infer's confidence maps. One table, and JSON.
   .venv/bin/python bench/learn/run.py --work /tmp/learn
   # the paper's ablation tables, each variant with the same (smaller) budget:
   .venv/bin/python bench/learn/run.py --work /tmp/learn --tables planes,loss,rc_npe --steps 300
+  # the self-distillation label table: stage 3 from the main run's checkpoint (--teacher)
+  .venv/bin/python bench/learn/run.py --work /tmp/learn --tables sd --steps 300
 
 Interrupted runs resume (training uses --resume; finished stages are skipped). Writes
 bench/out/learn.json (or --json) and a markdown copy of the tables beside it.
@@ -30,7 +32,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import pictures  # noqa: E402
 import steps  # noqa: E402
 from report import markdown, table  # noqa: E402
-from variants import BASE, TABLES, VARIANTS, variants_of  # noqa: E402
+from variants import BASE, STAGE3_ARGS, TABLES, VARIANTS, variants_of  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -50,6 +52,8 @@ def parse(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--nice", type=int, default=0, help="niceness of the training processes")
     p.add_argument("--train-threads", type=int, default=0,
                    help="torch threads of training (0 = torch default; 1 is faster on a busy machine)")
+    p.add_argument("--teacher", type=Path, default=None,
+                   help="teacher checkpoint of the stage-3 (sd) variants (default: WORK/runs/op_s900/last.ckpt)")
     p.add_argument("--set", nargs="*", default=[], help="extra key=value overrides for every variant")
     p.add_argument("--json", type=Path, default=REPO / "bench" / "out" / "learn.json")
     p.add_argument("--pictures", type=Path, default=None,
@@ -63,12 +67,15 @@ def run_variant(a: argparse.Namespace, name: str, world: Path, split: Path, gts:
     tag = f"{name}_s{a.steps}"
     run, onnx = a.work / "runs" / tag, a.work / "models" / f"{tag}.onnx"
     onnx.parent.mkdir(parents=True, exist_ok=True)
-    t_train = steps.train(world, run, a.steps, BASE + over + a.set, [], a.nice, a.train_threads)
+    extra = [x.replace("{teacher}", str(a.teacher)) for x in STAGE3_ARGS.get(name, [])]
+    if extra and not a.teacher.is_file():
+        raise SystemExit(f"error: {name} needs the teacher checkpoint {a.teacher} (train the main run first)")
+    t_train = steps.train(world, run, a.steps, BASE + over + a.set, extra, a.nice, a.train_threads)
     t_export = steps.export(run, onnx)
     t_infer, stems = steps.infer(world, split, onnx, a.work / "pred" / tag, a.threads)
     depth = steps.link_indexed(stems, "_depth.npy", a.work / "pred" / f"{tag}_depth")
     ground = steps.link_indexed(stems, "_ground.png", a.work / "pred" / f"{tag}_ground")
-    res = {"what": what, "overrides": BASE + over + a.set, "steps": a.steps, "onnx": str(onnx),
+    res = {"what": what, "overrides": BASE + over + a.set, "cli": extra, "steps": a.steps, "onnx": str(onnx),
            "onnx_mb": round(onnx.stat().st_size / 2**20, 2), "frames": len(stems),
            "times_s": {"train": round(t_train, 1), "export": round(t_export, 1), "infer": round(t_infer, 1)},
            "mmp": steps.mmp(stems)}
@@ -91,6 +98,8 @@ def run_variant(a: argparse.Namespace, name: str, world: Path, split: Path, gts:
 def main(argv: list[str] | None = None) -> int:
     a = parse(argv)
     a.work.mkdir(parents=True, exist_ok=True)
+    if a.teacher is None:
+        a.teacher = a.work / "runs" / "op_s900" / "last.ckpt"
     tables = [t for t in a.tables.split(",") if t]
     bad = [t for t in tables if t not in TABLES]
     if bad:

@@ -25,6 +25,18 @@ VARIANTS: dict[str, tuple[list[str], str]] = {
     "no_rc": (["rectify_planes=false"], "no R_C plane rectification"),
     "no_npe": (["use_npe=false"], "no NPE"),
     "no_rc_no_npe": (["rectify_planes=false", "use_npe=false"], "neither R_C nor NPE"),
+    # stage 3 on top of the main run's checkpoint (the teacher, run.py --teacher); the stage-3
+    # preset's LR (the tiny LR / 5) restored over BASE's, 192x64 kept (BASE overrides the preset)
+    "sd_pp": (["lr=4e-5"], "stage 3, label d_pp (plain post-processing)"),
+    "sd_uni": (["lr=4e-5"], "stage 3, unilateral occlusion mask"),
+    "sd_bi": (["lr=4e-5"], "stage 3, bilateral occlusion masks (the method)"),
+}
+
+#: CLI flags of the stage-3 variants ("{teacher}" is replaced by the teacher checkpoint).
+STAGE3_ARGS: dict[str, list[str]] = {
+    "sd_pp": ["--stage", "3", "--teacher", "{teacher}", "--sd-label", "pp"],
+    "sd_uni": ["--stage", "3", "--teacher", "{teacher}", "--sd-label", "unilateral"],
+    "sd_bi": ["--stage", "3", "--teacher", "{teacher}", "--sd-label", "bilateral"],
 }
 
 #: The paper's tables: name -> the variants it compares (first = the method).
@@ -32,6 +44,7 @@ TABLES: dict[str, list[str]] = {
     "planes": ["op", "vp49", "vp63"],
     "loss": ["op", "l1"],
     "rc_npe": ["op", "no_rc", "no_npe", "no_rc_no_npe"],
+    "sd": ["sd_bi", "sd_pp", "sd_uni"],
 }
 
 
