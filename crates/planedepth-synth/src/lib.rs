@@ -5,9 +5,11 @@
 //! and files; this module casts the rays (exact ground planes and box slabs, nearest box
 //! first) and shades camera views (materials, windows, bricks, wheels, lane markings, sky,
 //! Lambert light, footprint-filtered noise), single-threaded per call. The lidar uses the
-//! same caster as the cameras. Bad arrays raise ValueError (shapes) or TypeError (dtypes).
+//! same caster as the cameras. It also encodes the generator's PNGs (`encode_png`). Bad
+//! arrays raise ValueError (shapes) or TypeError (dtypes).
 
 mod arrays;
+mod encode;
 mod lookups;
 mod raycast;
 mod scene;
@@ -365,5 +367,6 @@ fn planedepth_synth(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(lookups::multi_noise, m)?)?;
     m.add_function(wrap_pyfunction!(lookups::stripes, m)?)?;
     m.add_function(wrap_pyfunction!(lookups::pulse, m)?)?;
+    m.add_function(wrap_pyfunction!(encode::encode_png, m)?)?;
     Ok(())
 }

@@ -7,12 +7,11 @@ so an interrupted run never leaves a truncated file under its final name.
 from __future__ import annotations
 
 import os
-import struct
-import zlib
 from pathlib import Path
 
 import numpy as np
 
+from .raycast import native
 from .rig import R_VELO_TO_CAM, T_VELO_TO_CAM, Intrinsics
 
 CALIB_TIME = "01-Jan-2030 00:00:00"
@@ -35,53 +34,28 @@ def write_text(path: Path, text: str) -> None:
     _atomic(path, lambda p: p.write_text(text))
 
 
-def _chunk(kind: bytes, data: bytes) -> bytes:
-    return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(data, zlib.crc32(kind)))
-
-
 def encode_png(arr: np.ndarray, level: int) -> bytes:
-    """PNG bytes of a uint8 (H, W) / (H, W, 3) or uint16 (H, W) array (one IDAT chunk).
+    """PNG bytes of a uint8 (H, W) / (H, W, 3) or uint16 (H, W) array, encoded by the
+    compiled core (``planedepth_synth.encode_png``, the ``png`` crate; Paeth filter).
 
-    Scanlines are filtered in numpy with one fixed filter for the whole image (PNG filter
-    1 "Sub" for RGB, 2 "Up" for single-channel maps), then deflated by zlib. Single-channel
-    maps (depth, masks, class ids; mostly flat) always use normal deflate, at level
-    max(level, 1). RGB: level 0 stores it unfiltered (fastest, 1.4 MB at 1242x375), level 1
-    (the default) uses Huffman-only coding (sensor noise leaves no long matches, so this is
-    about as small as LZ77 and several times faster), levels 2-9 normal deflate."""
-    if arr.dtype not in (np.uint8, np.uint16) or arr.ndim not in (2, 3) or (arr.ndim == 3 and arr.shape[2] != 3):
-        raise TypeError(f"PNG arrays must be uint8/uint16 (H, W) or uint8 (H, W, 3), got {arr.dtype} {arr.shape}")
-    h, w = arr.shape[:2]
-    rgb = arr.ndim == 3
-    if rgb and arr.dtype != np.uint8:
-        raise TypeError("RGB PNG arrays must be uint8")
-    rows = np.ascontiguousarray(arr, arr.dtype.newbyteorder(">")).view(np.uint8).reshape(h, -1)
-    bpp = 3 if rgb else arr.itemsize
-    raw = np.empty((h, rows.shape[1] + 1), np.uint8)
-    if rgb and level == 0:
-        raw[:, 0] = 0
-        raw[:, 1:] = rows
-    elif rgb:
-        raw[:, 0] = 1  # Sub: byte minus the same channel of the pixel to the left
-        raw[:, 1:bpp + 1] = rows[:, :bpp]
-        np.subtract(rows[:, bpp:], rows[:, :-bpp], out=raw[:, bpp + 1:])
-    else:
-        raw[:, 0] = 2  # Up: byte minus the byte above
-        raw[0, 1:] = rows[0]
-        np.subtract(rows[1:], rows[:-1], out=raw[1:, 1:])
-    strategy = zlib.Z_HUFFMAN_ONLY if (rgb and level == 1) else zlib.Z_DEFAULT_STRATEGY
-    comp = zlib.compressobj(level if rgb else max(level, 1), zlib.DEFLATED, 15, 9, strategy)
-    data = comp.compress(raw.data) + comp.flush()
-    depth, colour = (8, 2) if rgb else (8 * arr.itemsize, 0)
-    ihdr = struct.pack(">IIBBBBB", w, h, depth, colour, 0, 0, 0)
-    return b"\x89PNG\r\n\x1a\n" + _chunk(b"IHDR", ihdr) + _chunk(b"IDAT", data) + _chunk(b"IEND", b"")
+    level 0 stores RGB images uncompressed and unfiltered (fastest, 1.4 MB at 1242x375),
+    1 (the default) uses fdeflate's ultra-fast coder, 2-9 deflate at that level (much
+    slower, hardly smaller on noisy images). Single-channel maps (depth, masks, class ids;
+    mostly flat) use level max(level, 1). Any layout or byte order is accepted (copied to
+    a native C-contiguous array if needed); TypeError for another dtype or number of
+    dimensions, ValueError for another shape or level."""
+    arr = np.asarray(arr)
+    if arr.dtype.kind == "u" and arr.itemsize in (1, 2):
+        arr = np.ascontiguousarray(arr, np.uint8 if arr.itemsize == 1 else np.uint16)
+    return native().encode_png(arr, level)
 
 
 def write_png(path: Path, arr: np.ndarray, level: int) -> None:
     """Atomically write a uint8 (H, W) / (H, W, 3) or uint16 (H, W) array as PNG."""
     try:
         data = encode_png(arr, level)
-    except TypeError as e:
-        raise TypeError(f"{path}: {e}") from None
+    except (TypeError, ValueError) as e:
+        raise type(e)(f"{path}: {e}") from None
     _atomic(path, lambda p: p.write_bytes(data))
 
 
