@@ -118,7 +118,7 @@ _HELP = {
     "val_fraction": "fraction of train-drive frames listed in val_files.txt",
     "date": "KITTI date folder name",
     "workers": "worker processes (0 = min(2, cpu count))",
-    "png_level": "PNG compression: 0 RGB stored (fastest, largest), 1 fast (Huffman-only RGB), 2-9 zlib level",
+    "png_level": "PNG compression: 0 RGB stored (fastest, largest), 1 fast (fdeflate, default), 2-9 deflate level",
 }
 
 
