@@ -128,6 +128,7 @@ def main() -> int:
     p.add_argument("--modes", default="stereo,mono,ms")
     p.add_argument("--mono-scale", default="pose_prior", choices=["pose_prior", "ground"])
     p.add_argument("--out", type=Path, default=Path("bench/out/mono.json"))
+    p.add_argument("--set", nargs="*", default=[], help="extra key=value config overrides for every mode")
     p.add_argument("--threads", type=int, default=max(1, min(2, os.cpu_count() or 1)),
                    help="torch threads (1 is faster on a busy machine)")
     args = p.parse_args()
@@ -142,7 +143,7 @@ def main() -> int:
         t0 = time.time()
         rc = train_main(["--config", "tiny", "--data-root", str(args.data), "--train-split", str(train_split),
                          "--out", str(run), "--mode", mode, "--steps", str(args.steps), *MODEL,
-                         f"mono_scale={args.mono_scale}"])
+                         f"mono_scale={args.mono_scale}", *args.set])
         if rc:
             print(f"{mode}: training failed ({rc})", file=sys.stderr)
             continue
@@ -164,7 +165,7 @@ def main() -> int:
               f"{f('t_err_zero_motion_m'):>7} {f('t_err_mean_motion_m'):>9}")
     args.out.parent.mkdir(parents=True, exist_ok=True)
     tmp = args.out.with_suffix(".json.tmp")
-    tmp.write_text(json.dumps({"data": str(args.data), "size": [W, H], "model_overrides": MODEL,
+    tmp.write_text(json.dumps({"data": str(args.data), "size": [W, H], "model_overrides": MODEL + args.set,
                                "results": results}, indent=2) + "\n")
     os.replace(tmp, args.out)
     print(f"wrote {args.out}")

@@ -76,6 +76,7 @@ class Config:
     automask: bool = True  # monodepth2 auto-mask of static pixels
     pose_npe: bool = True  # NPE of the crop grid at the pose decoder input
     lambda_mono: float = 1.0
+    mono_warmup: int = 0  # ms: steps of the stereo objective alone before the temporal term joins
     # --- schedule ---
     stage: int = 1
     batch_size: int = 8  # global batch, mirrored half included
@@ -174,6 +175,8 @@ class Config:
             raise ConfigError("need 0 < scale_min <= scale_max")
         if self.sd_label not in ("pp", "unilateral", "bilateral"):
             raise ConfigError(f"sd_label must be pp, unilateral or bilateral, got {self.sd_label!r}")
+        if self.mono_warmup < 0:
+            raise ConfigError(f"mono_warmup must be >= 0 steps, got {self.mono_warmup}")
         if self.mode not in ("stereo", "mono", "ms") or self.mono_scale not in ("pose_prior", "ground"):
             raise ConfigError(f"mode must be stereo/mono/ms and mono_scale pose_prior/ground, got {self.mode!r}/{self.mono_scale!r}")
         return self

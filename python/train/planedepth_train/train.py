@@ -230,7 +230,7 @@ def run(args: argparse.Namespace) -> int:
         batch = {k: v.to(env.device, non_blocking=True) for k, v in batch.items()}
         if cfg.flip_right:
             batch = append_mirrored(batch) if pose_net is None else append_mirrored_sequence(batch)
-        if pose_net is None:
+        if pose_net is None or step < cfg.mono_warmup:  # (ms warm-up: stereo alone, pose net idle)
             if teacher is not None:
                 outp = distill_objective(model, teacher, batch, cfg, perceptual)
             else:

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import torch
 
-from planedepth_train.config import Config
+from planedepth_train.config import Config, ConfigError
 from planedepth_train.data import DataError, StereoDataset, image_path, load_image, read_split, resize_image
 from planedepth_train.sequence_data import SequenceDataset, append_mirrored_sequence, read_poses, relative_pose
 from planedepth_train.synth.__main__ import main as synth_main
@@ -95,3 +95,18 @@ def test_short_run_end_to_end(world: Path, tmp_path: Path, mode: str) -> None:
     assert state["config"]["mode"] == mode and "pose_net" in state and state["step"] == 2
     rows = (out / "log.csv").read_text().splitlines()
     assert len(rows) == 3 and all(np.isfinite(float(r.split(",")[3])) for r in rows[1:])
+
+
+def test_ms_warmup_trains_stereo_alone_first(world: Path, tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    rc = train_main(["--config", "tiny", "--data-root", str(world), "--train-split",
+                     str(world / "splits" / "train_files.txt"), "--out", str(out), "--mode", "ms",
+                     "--steps", "3", "width=128", "height=64", "n_vertical=9", "n_ground=4",
+                     "batch_size=2", "log_every=1", "mono_warmup=2"])
+    assert rc == 0
+    rows = [r.split(",") for r in (out / "log.csv").read_text().splitlines()]
+    col = rows[0].index("mono_mll")
+    assert [r[col] for r in rows[1:3]] == ["", ""]  # steps 1-2: the stereo objective only
+    assert np.isfinite(float(rows[3][col]))  # step 3: the temporal term has joined
+    with pytest.raises(ConfigError, match="mono_warmup"):
+        cfg("mono_warmup=-1").validate()
