@@ -110,3 +110,13 @@ def test_ms_warmup_trains_stereo_alone_first(world: Path, tmp_path: Path) -> Non
     assert np.isfinite(float(rows[3][col]))  # step 3: the temporal term has joined
     with pytest.raises(ConfigError, match="mono_warmup"):
         cfg("mono_warmup=-1").validate()
+
+
+def test_eigen_zhou_split_parses_with_both_neighbours(splits_dir: Path) -> None:
+    """The monocular split (Zhou et al.) that KITTI MS/mono training reads: every line has a
+    previous frame (frame >= 1; the list holds no first frames), both cameras appear."""
+    train = read_split(splits_dir / "eigen_zhou" / "train_files.txt")
+    val = read_split(splits_dir / "eigen_zhou" / "val_files.txt")
+    assert (len(train), len(val)) == (39810, 4424)
+    assert min(x.frame for x in train + val) >= 1
+    assert {x.side for x in train} == {"l", "r"}
