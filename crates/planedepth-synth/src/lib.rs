@@ -368,5 +368,25 @@ fn planedepth_synth(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(lookups::stripes, m)?)?;
     m.add_function(wrap_pyfunction!(lookups::pulse, m)?)?;
     m.add_function(wrap_pyfunction!(encode::encode_png, m)?)?;
+    // the class and style ids compiled in, so Python can check them against scene.py
+    let ids = [
+        ("SKY", raycast::SKY),
+        ("ROAD", raycast::ROAD),
+        ("LANE", raycast::LANE),
+        ("SIDEWALK", raycast::SIDEWALK),
+        ("KERB", raycast::KERB),
+        ("TERRAIN", raycast::TERRAIN),
+        ("PLASTER", scene::PLASTER),
+        ("BRICK", scene::BRICK),
+        ("CONCRETE", scene::CONCRETE),
+        ("LEAVES", scene::LEAVES),
+        ("BARK", scene::BARK),
+        ("METAL", scene::METAL),
+        ("PAINT", scene::PAINT),
+        ("GLASS", scene::GLASS),
+    ];
+    for (name, value) in ids {
+        m.add(name, value)?;
+    }
     Ok(())
 }

@@ -333,3 +333,12 @@ def test_png_encoder_round_trips_through_pil(seed, level):
         np.testing.assert_array_equal(back.astype(np.int64), a.astype(np.int64))
     with pytest.raises(TypeError):
         encode_png(np.zeros((4, 4), np.float32), 1)
+
+
+def test_compiled_ids_match_scene_py() -> None:
+    """The class and style ids compiled into the core are scene.py's (one definition each side)."""
+    import planedepth_synth as core
+
+    names = ["SKY", "ROAD", "LANE", "SIDEWALK", "KERB", "TERRAIN",
+             "PLASTER", "BRICK", "CONCRETE", "LEAVES", "BARK", "METAL", "PAINT", "GLASS"]
+    assert {n: getattr(core, n) for n in names} == {n: getattr(S, n) for n in names}
