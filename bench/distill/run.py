@@ -6,8 +6,19 @@ mirror; the labels "pp" (plain post-processing), "unilateral" (FAL-Net mask) and
 (paper Eq. disp_pp), plus the teacher's own d and d_ff, are scored against the true depth with
 the eval protocol (disparity bilinearly resized to the GT size, metric depth B f_x W / d,
 1e-3 < gt < 80, Garg crop, prediction clamped to [1e-3, 80], mean of per-image Abs Rel).
-Also: Abs Rel on the occlusion bands (M_RL^L or M_LR^L < 0.9, where the masks move the labels),
+Also: Abs Rel on the mask bands (M_RL^L or M_LR^L < 0.9, where the masks move the labels),
 their share of the pixels (GT size, before the crop), and the share of pixels with each mask < 0.5.
+
+On a synthetic world (dense true depth, synth_config.json) it also splits the pixels by the
+geometrically TRUE occlusion (`distill.true_occlusion` of the true disparity): "hidden R" (left
+pixels the right camera cannot see: where d should have artefacts and M_RL^L should be 0),
+"hidden M" (pixels a camera one baseline to the left cannot see: where d_ff should have
+artefacts and M_LR^L should be 0), each split into the bands beside objects ("obj") and the
+image border the other camera never sees ("bord"), and the rest; it scores the labels rebuilt with the true masks
+(`*_true_masks`: what perfect masks would give with this teacher), and the precision and recall
+of M_RL^L < 0.5 and M_LR^L < 0.5 against the true bands. This separates the two things the
+paper's ordering needs: a teacher whose d and d_ff really fail on opposite sides, and masks
+that find those sides.
 
   # everything (synth world, a few minutes of niced CPU training, scoring):
   .venv/bin/python bench/distill/run.py --work /tmp/sd_bench
@@ -36,6 +47,14 @@ REPO = Path(__file__).resolve().parents[2]
 OUT = REPO / "bench" / "out" / "distill.json"
 #: A pixel is in an occlusion band when M_RL^L or M_LR^L is below this.
 BAND = 0.9
+#: The true-occlusion regions split into the bands beside objects and the image borders, with
+#: their table headings ("hid R": hidden in the right view, d should fail; "hid M": hidden from a
+#: camera one baseline to the left, d_ff should fail).
+SIDES = {"right_objects": "hid R obj", "right_border": "hid R bord", "mirror_objects": "hid M obj",
+         "mirror_border": "hid M bord"}
+#: The labels rebuilt with the geometrically true masks (synthetic world only): what perfect
+#: masks would give with this teacher's d and d_ff.
+ORACLES = ("unilateral_true_masks", "bilateral_true_masks")
 GARG = (0.40810811, 0.99189189, 0.03594771, 0.96405229)
 #: The small plane set and sizes of the bench model (shared 2-core CPU, <= 10 min of training):
 #: stage 1 with the resize-crop at 192x64, then a stage-2 style no-crop full-frame finetune kept at
@@ -84,45 +103,124 @@ def abs_rel(disp: torch.Tensor, gt: torch.Tensor, width: int, baseline: float, w
     return float(((p - t).abs() / t).mean())
 
 
+def true_bands(data: Path, gt: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor] | None:
+    """(hidden in the right view, hidden from the mirror camera, true disparity) [H,W] from the
+    dense true depth.
+
+    Only for a synthetic world (its synth_config.json gives f and the baseline at the GT size and
+    its depth is dense; sky = 0 counts as infinitely far); None on real KITTI (sparse lidar GT).
+    """
+    from planedepth_train.distill import true_occlusion
+
+    conf = data / "synth_config.json"
+    if not conf.is_file():
+        return None
+    c = json.loads(conf.read_text())
+    disp = torch.where(gt > 0, c["baseline"] * c["intrinsics"]["f"] / gt.clamp(min=1e-3), torch.zeros_like(gt))
+    hid_r, hid_m = true_occlusion(disp.double())
+    return hid_r, hid_m, disp
+
+
+def _mean(v: list[float]) -> float | None:
+    return float(np.mean(v)) if v else None
+
+
 @torch.no_grad()
 def score(data: Path, ckpt: Path, split: Path, max_frames: int) -> dict:
     from planedepth_train.checkpoint import model_from_checkpoint
     from planedepth_train.data import gt_path, image_path, load_depth_png, load_image, read_split, resize_image
-    from planedepth_train.distill import SD_LABELS, run_teacher
+    from planedepth_train.distill import SD_LABELS, pseudo_label, run_teacher
     from planedepth_train.rectify import full_grid
 
     model, cfg, meta = model_from_checkpoint(ckpt)
-    names = ["d", "d_ff", *SD_LABELS]
-    full: dict[str, list[float]] = {k: [] for k in names}
-    band: dict[str, list[float]] = {k: [] for k in names}
+    names = ["d", "d_ff", *SD_LABELS, *ORACLES]
+    regions = ("all", "mask_band", "hidden_right", "hidden_mirror", "rest", *SIDES)
+    acc: dict[str, dict[str, list[float]]] = {k: {r: [] for r in regions} for k in names}
     cover: dict[str, list[float]] = {"m_rl": [], "m_lr": [], "m_r": []}
     differ: list[float] = []
+    truth = {"hidden_right": [], "hidden_mirror": []}
+    loc: dict[str, list[tuple[float, float, float]]] = {"m_rl": [], "m_lr": []}  # (|M<.5 & T|, |M<.5|, |T|)
     lines = read_split(split)[:max_frames]
     for line in lines:
         gt = torch.from_numpy(load_depth_png(gt_path(data, line)))
         img = resize_image(load_image(image_path(data, line, line.side))[None], cfg.height, cfg.width)
         t = run_teacher(model, cfg, img, full_grid(1, cfg.height, cfg.width))
+
+        def up(x: torch.Tensor, mode: str = "bilinear") -> torch.Tensor:
+            return F.interpolate(x, size=gt.shape, mode=mode, **({} if mode == "nearest" else {"align_corners": False}))
+
         occ = (t.m_rl < BAND) | (t.m_lr < BAND)  # where the masks move the labels away from pp / d
-        occ = F.interpolate(occ.float(), size=gt.shape, mode="nearest")[0, 0] > 0.5
+        occ = up(occ.float(), "nearest")[0, 0] > 0.5
         differ.append(float(occ.float().mean()))
-        for k in names:
-            disp = {"d": t.disp, "d_ff": t.disp_ff}.get(k)
-            disp = t.label(k) if disp is None else disp
-            full[k].append(abs_rel(disp, gt, cfg.width, cfg.baseline))
-            b = abs_rel(disp, gt, cfg.width, cfg.baseline, occ)
-            if b is not None:
-                band[k].append(b)
+        where: dict[str, torch.Tensor | None] = {"all": None, "mask_band": occ}
+        labels = {"d": t.disp, "d_ff": t.disp_ff, **{k: t.label(k) for k in SD_LABELS}}
+        bands = true_bands(data, gt)
+        if bands is not None:
+            hid_r, hid_m, true_disp = bands
+            where.update(hidden_right=hid_r, hidden_mirror=hid_m, rest=~(hid_r | hid_m))
+            # the image borders the other camera never sees, apart from the bands beside objects
+            x = torch.arange(gt.shape[1], dtype=true_disp.dtype)
+            border_r, border_m = (x - true_disp) < -0.5, (x + true_disp) > gt.shape[1] - 0.5
+            where.update(right_objects=hid_r & ~border_r, right_border=border_r,
+                         mirror_objects=hid_m & ~border_m, mirror_border=border_m)
+            truth["hidden_right"].append(float(hid_r.float().mean()))
+            truth["hidden_mirror"].append(float(hid_m.float().mean()))
+            # the labels with the geometrically true masks, at the GT size (abs_rel's resize is then a no-op)
+            m_rl, m_lr = (~hid_r).double()[None, None], (~hid_m).double()[None, None]
+            d, d_ff = up(t.disp).double(), up(t.disp_ff).double()
+            labels["unilateral_true_masks"] = pseudo_label("unilateral", d, d_ff, m_rl, m_lr)
+            labels["bilateral_true_masks"] = pseudo_label("bilateral", d, d_ff, m_rl, m_lr)
+            for k, hid in (("m_rl", hid_r), ("m_lr", hid_m)):
+                est = up((getattr(t, k) < 0.5).float(), "nearest")[0, 0] > 0.5
+                loc[k].append((float((est & hid).sum()), float(est.sum()), float(hid.sum())))
+        for k, disp in labels.items():
+            for r, mask in where.items():
+                v = abs_rel(disp.float(), gt, cfg.width, cfg.baseline, mask)
+                if v is not None:
+                    acc[k][r].append(v)
         for k in cover:
             cover[k].append(float((getattr(t, k) < 0.5).float().mean()))
-    return {
+    res = {
         "checkpoint": str(ckpt), "stage": meta.get("stage"), "step": meta.get("step"),
         "size": [cfg.width, cfg.height], "planes": cfg.n_planes, "frames": len(lines),
-        "abs_rel": {k: float(np.mean(v)) for k, v in full.items()},
-        "abs_rel_occlusion_band": {k: float(np.mean(v)) if v else None for k, v in band.items()},
-        "frames_with_band": len(band["pp"]),
+        "abs_rel": {k: _mean(v["all"]) for k, v in acc.items() if v["all"]},
+        "abs_rel_occlusion_band": {k: _mean(acc[k]["mask_band"]) for k in names if acc[k]["all"]},
+        "frames_with_band": len(acc["pp"]["mask_band"]),
         "band_fraction": float(np.mean(differ)),
         "mask_fraction_below_half": {k: float(np.mean(v)) for k, v in cover.items()},
     }
+    if truth["hidden_right"]:
+        res["abs_rel_by_true_region"] = {k: {r: _mean(acc[k][r]) for r in regions[2:]} for k in names}
+        res["true_band_fraction"] = {k: float(np.mean(v)) for k, v in truth.items()}
+        res["mask_localisation"] = {
+            k: {"precision": sum(a for a, _, _ in v) / max(1.0, sum(b for _, b, _ in v)),
+                "recall": sum(a for a, _, _ in v) / max(1.0, sum(c for _, _, c in v)),
+                "against": "hidden_right" if k == "m_rl" else "hidden_mirror"}
+            for k, v in loc.items()}
+    return res
+
+
+def report(res: dict) -> None:
+    """Print the tables of a score() result."""
+    print(f"teacher {res['checkpoint']} (stage {res['stage']}, step {res['step']}, {res['size'][0]}x"
+          f"{res['size'][1]}, {res['planes']} planes), {res['frames']} test frames")
+    by_true = res.get("abs_rel_by_true_region")
+    head = f"{'label':<24}{'Abs Rel':>9}{'mask bands':>12}"
+    if by_true:
+        head += "".join(f"{SIDES[r]:>11}" for r in SIDES) + f"{'rest':>9}"
+    print(head + f"   (mask bands: M_RL or M_LR < {BAND}, {res['band_fraction']:.4f} of the pixels)")
+    for k, v in res["abs_rel"].items():
+        b = res["abs_rel_occlusion_band"].get(k)
+        row = f"{k:<24}{v:>9.4f}{(f'{b:.4f}' if b is not None else '-'):>12}"
+        if by_true:
+            row += "".join(f"{by_true[k][r]:>11.4f}" if by_true[k][r] is not None else f"{'-':>11}" for r in SIDES)
+            row += f"{by_true[k]['rest']:>9.4f}"
+        print(row)
+    print("fraction of pixels with mask < 0.5:", {k: round(v, 4) for k, v in res["mask_fraction_below_half"].items()})
+    if by_true:
+        print("true occlusion bands (share of pixels):", {k: round(v, 4) for k, v in res["true_band_fraction"].items()})
+        for k, v in res["mask_localisation"].items():
+            print(f"{k} < 0.5 against {v['against']}: precision {v['precision']:.3f}, recall {v['recall']:.3f}")
 
 
 def main() -> int:
@@ -142,13 +240,7 @@ def main() -> int:
     res = score(args.data, args.ckpt, args.data / "splits" / "test_files.txt", args.max_frames)
     times["score_s"] = time.time() - t0
     res.update({"times": times, "host": platform.node(), "load_avg": os.getloadavg(), "torch": torch.__version__})
-    print(f"teacher {res['checkpoint']} (stage {res['stage']}, step {res['step']}, {res['size'][0]}x"
-          f"{res['size'][1]}, {res['planes']} planes), {res['frames']} test frames")
-    print(f"{'label':<12}{'Abs Rel':>10}{'Abs Rel (bands)':>18}   bands = {res['band_fraction']:.4f} of the pixels")
-    for k, v in res["abs_rel"].items():
-        b = res["abs_rel_occlusion_band"][k]
-        print(f"{k:<12}{v:>10.4f}{(f'{b:.4f}' if b is not None else '-'):>18}")
-    print("fraction of pixels with mask < 0.5:", {k: round(v, 4) for k, v in res["mask_fraction_below_half"].items()})
+    report(res)
     args.json.parent.mkdir(parents=True, exist_ok=True)
     args.json.write_text(json.dumps(res, indent=2) + "\n")
     print(f"wrote {args.json}")

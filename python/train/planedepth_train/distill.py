@@ -77,6 +77,29 @@ def pseudo_label(kind: str, d: torch.Tensor, d_ff: torch.Tensor, m_rl: torch.Ten
     raise ConfigError(f"sd_label must be one of {SD_LABELS}, got {kind!r}")
 
 
+def true_occlusion(disp: torch.Tensor, tol: float = 0.5) -> tuple[torch.Tensor, torch.Tensor]:
+    """The ideal M_RL^L = 0 and M_LR^L = 0 sets from a dense true disparity [..., H, W] (pixels).
+
+    A left pixel x lands at x - D(x) in the right view. It is hidden there when a pixel to its
+    right lands within `tol` px of it or further left (that pixel is nearer: it occludes x), or
+    when it lands more than `tol` px left of the first column. The mirror case (a camera one
+    baseline to the LEFT, x + D(x)) gives the bands right of objects and the right border.
+    Returns (hidden_right, hidden_mirror) as bool tensors; used to score the labels and the
+    masks on a synthetic world with dense depth (bench/distill).
+    """
+    w = disp.shape[-1]
+    x = torch.arange(w, dtype=disp.dtype, device=disp.device)
+    r = x - disp
+    big = torch.full_like(r[..., :1], float("inf"))
+    # min over x' > x of r(x'): a reversed cumulative minimum, shifted by one column
+    suffix = torch.cat([r.flip(-1).cummin(-1).values.flip(-1)[..., 1:], big], dim=-1)
+    hidden_right = (suffix < r + tol) | (r < -tol)
+    m = x + disp
+    prefix = torch.cat([-big, m.cummax(-1).values[..., :-1]], dim=-1)
+    hidden_mirror = (prefix > m - tol) | (m > w - 1 + tol)
+    return hidden_right, hidden_mirror
+
+
 @dataclass
 class TeacherOutputs:
     """Everything stage 3 takes from the teacher, all [B,1,H,W] and detached."""
@@ -169,6 +192,6 @@ def distill_objective(model: nn.Module, teacher: nn.Module, batch: dict[str, tor
 
 
 __all__ = [
-    "SD_LABELS", "TeacherOutputs", "occlusion_mask", "right_view_mask", "pseudo_label", "teacher_from_branches",
+    "SD_LABELS", "TeacherOutputs", "occlusion_mask", "true_occlusion", "right_view_mask", "pseudo_label", "teacher_from_branches",
     "run_teacher", "freeze", "load_teacher", "stage3_config", "distill_objective",
 ]

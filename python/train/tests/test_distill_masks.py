@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import torch
 
-from planedepth_train.distill import pseudo_label, teacher_from_branches
+from planedepth_train.distill import pseudo_label, teacher_from_branches, true_occlusion
 
 W, H, A, B = 40, 3, 16, 24
 DW, DB = 2.0, 6.0
@@ -115,3 +115,31 @@ def test_bilateral_label_removes_both_side_artefacts_of_the_box() -> None:
     pp = pseudo_label("pp", d, d_ff, t.m_rl, t.m_lr)
     err = (pp - truth).abs()[0, 0, 0]
     assert torch.equal(err > 0, expected([range(A - D, A), range(B, B + D)], 0.0) == 0)
+
+
+def test_true_occlusion_of_the_box_equals_the_one_hot_masks() -> None:
+    """The geometric bands from the true disparity (bench/distill's reference) are exactly the
+    zero sets of M_RL^L and M_LR^L of the confident one-hot teacher, borders included."""
+    truth = torch.full((H, W), DW)
+    truth[:, A:B] = DB
+    hid_r, hid_m = true_occlusion(truth)
+    t = teacher(40.0, 20.0)
+    assert torch.equal(hid_r, t.m_rl[0, 0] < 0.5)
+    assert torch.equal(hid_m, t.m_lr[0, 0] < 0.5)
+    assert int(hid_r[0].sum()) == D + int(DW) and int(hid_m[0].sum()) == D + int(DW)
+
+
+def test_true_occlusion_of_slanted_and_stepped_rows() -> None:
+    # a surface receding to the right (disparity falls 0.4 px per column) hides nothing inside
+    slope = 20.0 - 0.4 * torch.arange(W, dtype=torch.float32)
+    hid_r, hid_m = true_occlusion(slope)
+    cols = torch.arange(W)
+    assert torch.equal(hid_r, slope > cols + 0.5)  # only the left border: x - D < -0.5
+    assert torch.equal(hid_m, cols + slope > W - 0.5)  # only the right border: x + D > W - 1 + 0.5
+    assert hid_r.sum() == 14 and hid_m.sum() == 7  # x < 19.5 / 1.4 and x > 19.5 / 0.6
+    # a 10-px step down (near left half, far right half): the right half's first 10 columns
+    # are hidden from the mirror camera, nothing is hidden in the right view except the border
+    step = torch.where(torch.arange(W) < 20, torch.tensor(12.0), torch.tensor(2.0))
+    hid_r, hid_m = true_occlusion(step)
+    assert hid_r.nonzero().flatten().tolist() == list(range(12))
+    assert hid_m.nonzero().flatten().tolist() == list(range(20, 30)) + [W - 2, W - 1]
