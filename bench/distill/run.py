@@ -55,6 +55,8 @@ SIDES = {"right_objects": "hid R obj", "right_border": "hid R bord", "mirror_obj
 #: The labels rebuilt with the geometrically true masks (synthetic world only): what perfect
 #: masks would give with this teacher's d and d_ff.
 ORACLES = ("unilateral_true_masks", "bilateral_true_masks")
+#: Frames (the first ones) on which the receptive-field offset of d and d_ff is measured.
+LOOK_FRAMES = 3
 GARG = (0.40810811, 0.99189189, 0.03594771, 0.96405229)
 #: The small plane set and sizes of the bench model (shared 2-core CPU, <= 10 min of training):
 #: stage 1 with the resize-crop at 192x64, then a stage-2 style no-crop full-frame finetune kept at
@@ -121,6 +123,41 @@ def true_bands(data: Path, gt: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor
     return hid_r, hid_m, disp
 
 
+def look_offset(model: torch.nn.Module, cfg, img: torch.Tensor) -> tuple[float, float]:
+    """Horizontal receptive-field centroid of the teacher's disparity, minus the pixel (network px).
+
+    For pixels on a coarse grid, the |gradient| of the composed disparity with respect to the
+    input image gives where the prediction at x draws its evidence from; its column centroid
+    minus x is averaged. Returned for d and for d_ff, both in the ORIGINAL image's coordinates
+    (the mirror branch's offset negated). Positive: d at x is driven by content to the right of x,
+    so near a depth edge it bleeds the foreground into the band LEFT of objects (the paper's
+    occlusion artefact side); negative: into the band right of them.
+    """
+    from planedepth_train.mixture import compose_official
+    from planedepth_train.planes import plane_maps
+    from planedepth_train.rectify import flip_grid, full_grid
+
+    h, w = cfg.height, cfg.width
+    grid = full_grid(1, h, w)
+    out = []
+    for mirror in (False, True):
+        x_in = (img.flip(-1) if mirror else img).clone().requires_grad_(True)
+        g = flip_grid(grid) if mirror else grid
+        with torch.enable_grad():
+            logits, sigma, residual = model(x_in, g)
+            d_planes, mask = plane_maps(cfg, residual, g, w)
+            disp, _ = compose_official(logits, sigma, d_planes, mask)
+            cols = torch.arange(w, dtype=img.dtype)
+            offs = []
+            for yy in (h * 5 // 16, h // 2, h * 11 // 16):
+                for xx in range(w // 8, w - w // 8 + 1, max(1, w // 16)):
+                    (grad,) = torch.autograd.grad(disp[0, 0, yy, xx], x_in, retain_graph=True)
+                    a = grad.abs().sum(dim=(0, 1)).sum(dim=0)
+                    offs.append(float((a * cols).sum() / a.sum().clamp(min=1e-12)) - xx)
+        out.append(float(np.mean(offs)) * (-1.0 if mirror else 1.0))
+    return out[0], out[1]
+
+
 def _mean(v: list[float]) -> float | None:
     return float(np.mean(v)) if v else None
 
@@ -140,6 +177,7 @@ def score(data: Path, ckpt: Path, split: Path, max_frames: int) -> dict:
     differ: list[float] = []
     truth = {"hidden_right": [], "hidden_mirror": []}
     loc: dict[str, list[tuple[float, float, float]]] = {"m_rl": [], "m_lr": []}  # (|M<.5 & T|, |M<.5|, |T|)
+    looks: list[tuple[float, float]] = []
     lines = read_split(split)[:max_frames]
     for line in lines:
         gt = torch.from_numpy(load_depth_png(gt_path(data, line)))
@@ -180,6 +218,8 @@ def score(data: Path, ckpt: Path, split: Path, max_frames: int) -> dict:
                     acc[k][r].append(v)
         for k in cover:
             cover[k].append(float((getattr(t, k) < 0.5).float().mean()))
+        if len(looks) < LOOK_FRAMES:
+            looks.append(look_offset(model, cfg, img))
     res = {
         "checkpoint": str(ckpt), "stage": meta.get("stage"), "step": meta.get("step"),
         "size": [cfg.width, cfg.height], "planes": cfg.n_planes, "frames": len(lines),
@@ -188,6 +228,8 @@ def score(data: Path, ckpt: Path, split: Path, max_frames: int) -> dict:
         "frames_with_band": len(acc["pp"]["mask_band"]),
         "band_fraction": float(np.mean(differ)),
         "mask_fraction_below_half": {k: float(np.mean(v)) for k, v in cover.items()},
+        "look_offset_px": {"d": float(np.mean([a for a, _ in looks])), "d_ff": float(np.mean([b for _, b in looks])),
+                           "frames": len(looks)},
     }
     if truth["hidden_right"]:
         res["abs_rel_by_true_region"] = {k: {r: _mean(acc[k][r]) for r in regions[2:]} for k in names}
@@ -217,6 +259,9 @@ def report(res: dict) -> None:
             row += f"{by_true[k]['rest']:>9.4f}"
         print(row)
     print("fraction of pixels with mask < 0.5:", {k: round(v, 4) for k, v in res["mask_fraction_below_half"].items()})
+    lo = res["look_offset_px"]
+    print(f"receptive-field centroid minus pixel (network px, + = draws on content to the right; {lo['frames']} frames):"
+          f" d {lo['d']:+.2f}, d_ff {lo['d_ff']:+.2f}")
     if by_true:
         print("true occlusion bands (share of pixels):", {k: round(v, 4) for k, v in res["true_band_fraction"].items()})
         for k, v in res["mask_localisation"].items():

@@ -1,8 +1,10 @@
-"""bench/distill on a tiny synthetic world (issue 7): the true-occlusion split and the labels
-rebuilt with the true masks are wired to the right regions (pixel sets fixed by the formula)."""
+"""bench/distill (issue 7): on a tiny synthetic world the true-occlusion split and the labels
+rebuilt with the true masks are wired to the right regions (pixel sets fixed by the formula);
+the receptive-field offset is exact on a network that looks 3 px to the right."""
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import os
 import subprocess
@@ -10,6 +12,9 @@ import sys
 from pathlib import Path
 
 import pytest
+import torch
+
+from planedepth_train.config import Config
 
 from planedepth_train.synth import SynthConfig, generate
 from planedepth_train.train import main
@@ -46,5 +51,41 @@ def test_bench_distill_true_band_split(tmp_path: Path) -> None:
     # the true regions split into the bands beside objects and the image borders
     for side in ("right", "mirror"):
         assert by["d"][f"{side}_border"] is not None and by["d"][f"{side}_objects"] is not None
+    assert res["look_offset_px"]["frames"] == min(3, n_test)
     for loc in res["mask_localisation"].values():
         assert 0.0 <= loc["precision"] <= 1.0 and 0.0 <= loc["recall"] <= 1.0
+
+
+class LooksRight(torch.nn.Module):
+    """A fake teacher whose logits at column x are a function of the image at column x + K only."""
+
+    K = 3
+
+    def __init__(self, n_planes: int) -> None:
+        super().__init__()
+        self.scale = torch.nn.Parameter(torch.linspace(-2.0, 2.0, n_planes).view(1, -1, 1, 1))
+
+    def forward(self, img: torch.Tensor, grid: torch.Tensor):
+        v = img.mean(dim=1, keepdim=True)
+        shifted = torch.nn.functional.pad(v[..., self.K:], (0, self.K))  # out(x) = v(x + K)
+        logits = self.scale * shifted
+        return logits, torch.full_like(logits, 0.5), torch.zeros(img.shape[0], logits.shape[1])
+
+
+def _bench_module():
+    spec = importlib.util.spec_from_file_location("distill_bench_run", REPO / "bench" / "distill" / "run.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_look_offset_of_a_network_that_looks_right() -> None:
+    """d at x depends on column x + 3 only: offset +3 exactly; the mirror branch, flipped back,
+    depends on x - 3: offset -3."""
+    cfg = Config.preset("tiny")
+    for k, v in {"width": 96, "height": 64, "n_vertical": 5, "n_ground": 0, "planes": "vertical-only"}.items():
+        setattr(cfg, k, v)
+    torch.manual_seed(0)
+    img = torch.rand(1, 3, cfg.height, cfg.width)
+    d, d_ff = _bench_module().look_offset(LooksRight(cfg.n_planes), cfg, img)
+    assert d == pytest.approx(3.0, abs=1e-4) and d_ff == pytest.approx(-3.0, abs=1e-4)
