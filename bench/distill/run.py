@@ -25,7 +25,8 @@ that find those sides.
   # score an existing world and checkpoint only:
   .venv/bin/python bench/distill/run.py --data DIR --ckpt RUN/last.ckpt
 
-Prints a table and writes bench/out/distill.json (or --json PATH).
+Prints a table and writes bench/out/distill.json (or --json PATH); `--picture PNG
+[--picture-frame N]` also draws one test frame (bench/distill/picture.py).
 """
 
 from __future__ import annotations
@@ -242,6 +243,43 @@ def score(data: Path, ckpt: Path, split: Path, max_frames: int) -> dict:
     return res
 
 
+@torch.no_grad()
+def draw(data: Path, ckpt: Path, split: Path, index: int, path: Path) -> Path:
+    """bench/distill/picture.py's panel for test frame `index` (synthetic world only)."""
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    import picture
+    from planedepth_train.checkpoint import model_from_checkpoint
+    from planedepth_train.data import gt_path, image_path, load_depth_png, load_image, read_split, resize_image
+    from planedepth_train.distill import run_teacher
+    from planedepth_train.mixture import disp_to_depth
+    from planedepth_train.rectify import full_grid
+
+    model, cfg, _ = model_from_checkpoint(ckpt)
+    lines = read_split(split)
+    if not 0 <= index < len(lines):
+        raise SystemExit(f"error: --picture-frame {index}: {split} has {len(lines)} lines")
+    line = lines[index]
+    gt = torch.from_numpy(load_depth_png(gt_path(data, line)))
+    bands = true_bands(data, gt)
+    if bands is None:
+        raise SystemExit(f"error: --picture needs a synthetic world with dense depth (no synth_config.json in {data})")
+    hid_r, hid_m, truth = bands
+    full = load_image(image_path(data, line, line.side))[None]
+    t = run_teacher(model, cfg, resize_image(full, cfg.height, cfg.width), full_grid(1, cfg.height, cfg.width))
+
+    def up(x: torch.Tensor) -> torch.Tensor:
+        return F.interpolate(x, size=gt.shape, mode="bilinear", align_corners=False)
+
+    def rel_err(disp: torch.Tensor) -> np.ndarray:
+        pred = disp_to_depth(up(disp), cfg.width, 1.0, cfg.baseline)[0, 0].clamp(1e-3, 80)
+        return torch.where(gt > 0, (pred - gt).abs() / gt.clamp(min=1e-3), torch.zeros_like(gt)).numpy()
+
+    image = (full[0].permute(1, 2, 0).clamp(0, 1).numpy() * 255).astype(np.uint8)
+    arr = picture.panel(image, truth.numpy(), rel_err(t.disp), rel_err(t.disp_ff), up(t.m_rl)[0, 0].numpy(),
+                        up(t.m_lr)[0, 0].numpy(), hid_r.numpy(), hid_m.numpy())
+    return picture.save(path, arr)
+
+
 def report(res: dict) -> None:
     """Print the tables of a score() result."""
     print(f"teacher {res['checkpoint']} (stage {res['stage']}, step {res['step']}, {res['size'][0]}x"
@@ -276,6 +314,9 @@ def main() -> int:
     ap.add_argument("--seed", type=int, default=7)
     ap.add_argument("--max-frames", type=int, default=40)
     ap.add_argument("--json", type=Path, default=OUT)
+    ap.add_argument("--picture", type=Path, default=None,
+                    help="also write bench/distill/picture.py's panel of one test frame to this PNG")
+    ap.add_argument("--picture-frame", type=int, default=0, help="index in the test split of the --picture frame")
     args = ap.parse_args()
     torch.set_num_threads(1)
     times: dict[str, float] = {}
@@ -289,6 +330,8 @@ def main() -> int:
     args.json.parent.mkdir(parents=True, exist_ok=True)
     args.json.write_text(json.dumps(res, indent=2) + "\n")
     print(f"wrote {args.json}")
+    if args.picture is not None:
+        print(f"wrote {draw(args.data, args.ckpt, args.data / 'splits' / 'test_files.txt', args.picture_frame, args.picture)}")
     return 0
 
 

@@ -11,8 +11,10 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 import torch
+from PIL import Image
 
 from planedepth_train.config import Config
 
@@ -33,11 +35,14 @@ def test_bench_distill_true_band_split(tmp_path: Path) -> None:
     out = tmp_path / "distill.json"
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
     run = subprocess.run([sys.executable, str(REPO / "bench" / "distill" / "run.py"), "--data", str(world),
-                          "--ckpt", str(tmp_path / "s1" / "last.ckpt"), "--max-frames", "3", "--json", str(out)],
+                          "--ckpt", str(tmp_path / "s1" / "last.ckpt"), "--max-frames", "3", "--json", str(out),
+                          "--picture", str(tmp_path / "pic.png"), "--picture-frame", "1"],
                          capture_output=True, text=True, env=env, timeout=300)
     assert run.returncode == 0, run.stderr[-2000:]
     assert "hid R obj" in run.stdout and "bilateral_true_masks" in run.stdout
     res = json.loads(out.read_text())
+    with Image.open(tmp_path / "pic.png") as pic:  # 2 x 3 tiles of the 192x64 GT, scaled by 0.5
+        assert pic.size == ((2 * 192 + 4) // 2, (3 * 64 + 8) // 2)
     n_test = len((world / "splits" / "test_files.txt").read_text().split("\n")) - 1
     assert n_test >= 2 and res["frames"] == min(3, n_test)
     frac = res["true_band_fraction"]
@@ -89,3 +94,26 @@ def test_look_offset_of_a_network_that_looks_right() -> None:
     img = torch.rand(1, 3, cfg.height, cfg.width)
     d, d_ff = _bench_module().look_offset(LooksRight(cfg.n_planes), cfg, img)
     assert d == pytest.approx(3.0, abs=1e-4) and d_ff == pytest.approx(-3.0, abs=1e-4)
+
+
+def test_picture_panel_layout_and_band_tints() -> None:
+    pic = _picture_module()
+    h, w = 6, 10
+    hid_r, hid_m = np.zeros((h, w), bool), np.zeros((h, w), bool)
+    hid_r[:, 2], hid_m[:, 7] = True, True
+    ones, zeros = np.ones((h, w)), np.zeros((h, w))
+    img = np.full((h, w, 3), 9, np.uint8)
+    arr = pic.panel(img, ones, zeros, zeros, ones, ones, hid_r, hid_m)
+    assert arr.shape == (3 * h + 8, 2 * w + 4, 3) and arr.dtype == np.uint8
+    assert (arr[:h, :w] == 9).all()  # the image tile is untouched
+    m_rl = arr[2 * h + 8 :, :w]  # bottom-left tile: M_RL = 1 (white), bands tinted
+    assert m_rl[0, 2].tolist() == [243, 158, 158]  # 0.55 * 255 + 0.45 * (230, 40, 40)
+    assert m_rl[0, 7].tolist() == [158, 189, 248]  # 0.55 * 255 + 0.45 * (40, 110, 240)
+    assert m_rl[0, 0].tolist() == [255, 255, 255]
+
+
+def _picture_module():
+    spec = importlib.util.spec_from_file_location("distill_bench_picture", REPO / "bench" / "distill" / "picture.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
