@@ -328,7 +328,9 @@ def main() -> int:
     res.update({"times": times, "host": platform.node(), "load_avg": os.getloadavg(), "torch": torch.__version__})
     report(res)
     args.json.parent.mkdir(parents=True, exist_ok=True)
-    args.json.write_text(json.dumps(res, indent=2) + "\n")
+    tmp = args.json.with_name(args.json.name + ".tmp")
+    tmp.write_text(json.dumps(res, indent=2) + "\n")
+    tmp.replace(args.json)
     print(f"wrote {args.json}")
     if args.picture is not None:
         print(f"wrote {draw(args.data, args.ckpt, args.data / 'splits' / 'test_files.txt', args.picture_frame, args.picture)}")
