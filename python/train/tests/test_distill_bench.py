@@ -17,7 +17,6 @@ import torch
 from PIL import Image
 
 from planedepth_train.config import Config
-
 from planedepth_train.synth import SynthConfig, generate
 from planedepth_train.train import main
 
@@ -77,8 +76,9 @@ class LooksRight(torch.nn.Module):
         return logits, torch.full_like(logits, 0.5), torch.zeros(img.shape[0], logits.shape[1])
 
 
-def _bench_module():
-    spec = importlib.util.spec_from_file_location("distill_bench_run", REPO / "bench" / "distill" / "run.py")
+def _bench(name: str):
+    """Import bench/distill/<name>.py (bench/ is not a package)."""
+    spec = importlib.util.spec_from_file_location(f"distill_bench_{name}", REPO / "bench" / "distill" / f"{name}.py")
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
     return mod
@@ -92,12 +92,12 @@ def test_look_offset_of_a_network_that_looks_right() -> None:
         setattr(cfg, k, v)
     torch.manual_seed(0)
     img = torch.rand(1, 3, cfg.height, cfg.width)
-    d, d_ff = _bench_module().look_offset(LooksRight(cfg.n_planes), cfg, img)
+    d, d_ff = _bench("run").look_offset(LooksRight(cfg.n_planes), cfg, img)
     assert d == pytest.approx(3.0, abs=1e-4) and d_ff == pytest.approx(-3.0, abs=1e-4)
 
 
 def test_picture_panel_layout_and_band_tints() -> None:
-    pic = _picture_module()
+    pic = _bench("picture")
     h, w = 6, 10
     hid_r, hid_m = np.zeros((h, w), bool), np.zeros((h, w), bool)
     hid_r[:, 2], hid_m[:, 7] = True, True
@@ -111,9 +111,3 @@ def test_picture_panel_layout_and_band_tints() -> None:
     assert m_rl[0, 7].tolist() == [158, 189, 248]  # 0.55 * 255 + 0.45 * (40, 110, 240)
     assert m_rl[0, 0].tolist() == [255, 255, 255]
 
-
-def _picture_module():
-    spec = importlib.util.spec_from_file_location("distill_bench_picture", REPO / "bench" / "distill" / "picture.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
