@@ -106,6 +106,12 @@ def abs_rel(disp: torch.Tensor, gt: torch.Tensor, width: int, baseline: float, w
     return float(((p - t).abs() / t).mean())
 
 
+def to_gt(x: torch.Tensor, gt: torch.Tensor, mode: str = "bilinear") -> torch.Tensor:
+    """[B,C,h,w] resized to the GT size (bilinear, align_corners=False, as the eval protocol; or nearest)."""
+    extra = {} if mode == "nearest" else {"align_corners": False}
+    return F.interpolate(x, size=gt.shape, mode=mode, **extra)
+
+
 def true_bands(data: Path, gt: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor] | None:
     """(hidden in the right view, hidden from the mirror camera, true disparity) [H,W] from the
     dense true depth.
@@ -186,7 +192,7 @@ def score(data: Path, ckpt: Path, split: Path, max_frames: int) -> dict:
         t = run_teacher(model, cfg, img, full_grid(1, cfg.height, cfg.width))
 
         def up(x: torch.Tensor, mode: str = "bilinear") -> torch.Tensor:
-            return F.interpolate(x, size=gt.shape, mode=mode, **({} if mode == "nearest" else {"align_corners": False}))
+            return to_gt(x, gt, mode)
 
         occ = (t.m_rl < BAND) | (t.m_lr < BAND)  # where the masks move the labels away from pp / d
         occ = up(occ.float(), "nearest")[0, 0] > 0.5
@@ -268,7 +274,7 @@ def draw(data: Path, ckpt: Path, split: Path, index: int, path: Path) -> Path:
     t = run_teacher(model, cfg, resize_image(full, cfg.height, cfg.width), full_grid(1, cfg.height, cfg.width))
 
     def up(x: torch.Tensor) -> torch.Tensor:
-        return F.interpolate(x, size=gt.shape, mode="bilinear", align_corners=False)
+        return to_gt(x, gt)
 
     def rel_err(disp: torch.Tensor) -> np.ndarray:
         pred = disp_to_depth(up(disp), cfg.width, 1.0, cfg.baseline)[0, 0].clamp(1e-3, 80)
