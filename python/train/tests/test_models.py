@@ -91,3 +91,47 @@ def test_checkpoint_round_trip(tmp_path: Path) -> None:
     (tmp_path / "junk.ckpt").write_bytes(b"not a checkpoint")
     with pytest.raises(ValueError, match="junk.ckpt"):
         load_checkpoint(tmp_path / "junk.ckpt")
+
+
+def test_denseaspp_is_the_official_function() -> None:
+    """The official ASPP_3 applies ReLU(inplace=True) to its input: later blocks and the final
+    1x1 see ReLU(x) concatenated, not x. Pinned against a functional spelling of that graph."""
+    import torch.nn.functional as F
+
+    from planedepth_train.models.denseaspp import DenseASPP
+
+    torch.manual_seed(0)
+    aspp = DenseASPP(channels=16, mid=8, growth=4).eval()
+    for m in aspp.modules():  # non-trivial BatchNorm statistics
+        if isinstance(m, torch.nn.BatchNorm2d):
+            m.running_mean.uniform_(-0.5, 0.5)
+            m.running_var.uniform_(0.5, 2.0)
+            m.weight.data.uniform_(0.5, 1.5)
+            m.bias.data.uniform_(-0.2, 0.2)
+    x = torch.randn(2, 16, 12, 20)  # about half negative
+
+    def bn(t: torch.Tensor, m: torch.nn.BatchNorm2d) -> torch.Tensor:
+        return F.batch_norm(t, m.running_mean, m.running_var, m.weight, m.bias, False, 0.0, m.eps)
+
+    def official(inp: torch.Tensor) -> torch.Tensor:
+        feature = F.relu(inp)  # ASPP_3's relu1 is in place: the input itself is rectified
+        for i, block in enumerate(aspp.blocks):
+            layers = list(block)
+            h = feature if i == 0 else F.relu(bn(feature, layers[0]))
+            conv1, norm2, conv2 = (layers[1], layers[2], layers[4]) if i == 0 else (layers[2], layers[3], layers[5])
+            h = conv2(F.relu(bn(conv1(h), norm2)))
+            feature = torch.cat([h, feature], dim=1)
+        return aspp.project[1](feature)
+
+    with torch.no_grad():
+        got = aspp(x)
+        want = official(x)
+        assert torch.equal(aspp(F.relu(x)), got)
+    assert float((got - want).abs().max()) <= 1e-6 * float(want.abs().max())
+    # the previous behaviour (x concatenated) is measurably different
+    with torch.no_grad():
+        feature = x
+        for block in aspp.blocks:
+            feature = torch.cat([block(feature), feature], dim=1)
+        old = aspp.project(feature)
+    assert float((old - got).abs().max()) > 1e-2

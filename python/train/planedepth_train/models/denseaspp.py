@@ -26,7 +26,10 @@ class _AsppBlock(nn.Sequential):
 
 
 class DenseASPP(nn.Module):
-    """Five densely connected dilated blocks (3, 6, 12, 18, 24); 256 -> 896 -> 256 channels."""
+    """Five densely connected dilated blocks (3, 6, 12, 18, 24); 256 -> 896 -> 256 channels.
+
+    The official function: the concatenated input is ReLU(x) (see `forward`).
+    """
 
     def __init__(
         self,
@@ -44,6 +47,11 @@ class DenseASPP(nn.Module):
         self.project = nn.Sequential(nn.Dropout2d(0.1), nn.Conv2d(total, channels, 1))
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
+        # The official first block (`ASPP_3`, no leading BatchNorm) starts with
+        # `ReLU(inplace=True)` on its input, so the input itself becomes ReLU(x) and every later
+        # concatenation carries ReLU(x), not x. Reproduced here (the block's own ReLU is then a
+        # no-op); without it official weights give a 6-7 % different disparity.
+        x = torch.relu(x)
         for block in self.blocks:
             x = torch.cat([block(x), x], dim=1)  # new feature in front, as in DenseASPP
         return self.project(x)
