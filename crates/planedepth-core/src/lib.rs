@@ -9,6 +9,7 @@
 #![warn(missing_docs)]
 
 pub mod bicubic;
+pub mod bootstrap;
 pub mod camera;
 pub mod error;
 pub mod ground_metrics;
