@@ -2,14 +2,20 @@
 
     python -m planedepth_train.export --checkpoint CKPT --out MODEL.onnx [--width 640 --height 192]
     python -m planedepth_train.export --random-init tiny --out MODEL.onnx   # placeholder / tests
+    python -m planedepth_train.export --official-weights DIR --out MODEL.onnx [--save-checkpoint CKPT]
+
+``--official-weights`` imports a released PlaneDepth model (``DIR/encoder.pth``, ``DIR/depth.pth``,
+optional ``DIR/../opt.json``; see official.py and docs/official-models.md); ``--save-checkpoint``
+also writes it as a checkpoint of this project (for ``init_from`` and a stage-3 ``--teacher``).
 
 The graph has inputs ``image`` [B,3,H,W] (RGB in [0,1]; (x-0.45)/0.225 happens inside) and
 ``grid`` [B,2,H,W] (normalised original-image coordinates, linspace(-1,1)); outputs ``logits``
 [B,N,H,W] (raw, mask not applied), ``sigma`` [B,N,H,W] and ``residual`` [B,N]; the batch axis is
 dynamic. ``metadata_props`` (keys ``planedepth.*``) carry the plane set, input size,
 normalisation, the disparity/baseline convention and provenance; ``planedepth infer`` refuses a
-model without them. The export verifies itself: onnxruntime vs torch on a batch of 2, max abs
-difference printed, failure above ``--tol`` (1e-4). ``planedepth.variant`` names the numeric form
+model without them. The export verifies itself: onnxruntime vs torch on a batch of 2, per output
+``max|diff| / max(1, max|torch|)`` printed, failure above ``--tol`` (1e-5; relative to the output's
+scale, because official-scale logits of 20-30 alone give float differences above 1e-4). ``planedepth.variant`` names the numeric form
 (``fp32``, ``fp32-int8-weights``, ``int8-qdq``).
 
 ``--quantize int8`` writes, instead of the float graph, its int8 static QDQ quantisation calibrated
@@ -46,8 +52,9 @@ INPUTS = ("image", "grid")
 OUTPUTS = ("logits", "sigma", "residual")
 
 
-def metadata(cfg: Config, width: int, height: int, stage: Any, step: Any, source: str) -> dict[str, str]:
-    """The ``planedepth.*`` metadata_props of an export."""
+def metadata(cfg: Config, width: int, height: int, stage: Any, step: Any, source: str,
+             extra: dict[str, str] | None = None) -> dict[str, str]:
+    """The ``planedepth.*`` metadata_props of an export (`extra`: further keys, unprefixed)."""
     props = {
         "format": METADATA_FORMAT,
         "n_vertical": cfg.n_vertical,
@@ -74,6 +81,7 @@ def metadata(cfg: Config, width: int, height: int, stage: Any, step: Any, source
         "step": step,
         "source": source,
         "version": __version__,
+        **(extra or {}),
     }
     return {f"planedepth.{k}": str(v) for k, v in props.items()}
 
@@ -130,7 +138,8 @@ def export_onnx(model: nn.Module, out: Path, width: int, height: int) -> None:
 
 
 def verify(model: nn.Module, path: Path, width: int, height: int, tol: float, seed: int = 0) -> float:
-    """Max abs difference onnxruntime vs torch over the three outputs (batch 2); raises above tol."""
+    """Max over the three outputs (batch 2) of ``max|ort - torch| / max(1, max|torch|)``, the
+    difference relative to the output's scale; raises above tol."""
     import onnxruntime as ort
 
     g = torch.Generator().manual_seed(seed)
@@ -140,19 +149,34 @@ def verify(model: nn.Module, path: Path, width: int, height: int, tol: float, se
         ref = [t.numpy() for t in model(image, grid)]
     sess = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
     got = sess.run(list(OUTPUTS), {"image": image.numpy(), "grid": grid.numpy()})
-    diff = 0.0
+    diff, parts = 0.0, []
     for name, r, o in zip(OUTPUTS, ref, got):
         if r.shape != o.shape:
             raise RuntimeError(f"{path}: output {name} has shape {o.shape}, torch gives {r.shape}")
-        diff = max(diff, float(np.abs(r - o).max()))
-    print(f"verify: onnxruntime vs torch max abs diff {diff:.3g} (tolerance {tol:g})")
+        scale = max(1.0, float(np.abs(r).max()))
+        rel = float(np.abs(r - o).max()) / scale
+        parts.append(f"{name} {rel:.3g} (scale {scale:.3g})")
+        diff = max(diff, rel)
+    print(f"verify: onnxruntime vs torch max|diff|/max(1,max|ref|): {', '.join(parts)} (tolerance {tol:g})")
     if not diff <= tol:
-        raise RuntimeError(f"{path}: onnxruntime differs from torch by {diff:.3g} > {tol:g}")
+        raise RuntimeError(f"{path}: onnxruntime differs from torch by {diff:.3g} of the output scale > {tol:g}")
     return diff
 
 
 def load(args: argparse.Namespace) -> tuple[nn.Module, Config, dict[str, Any], str]:
-    """(model.eval(), cfg, meta, source) from --checkpoint or --random-init."""
+    """(model.eval(), cfg, meta, source) from --checkpoint, --official-weights or --random-init.
+
+    meta may hold "extra": further metadata keys (the official import's provenance)."""
+    if args.official_weights:
+        from .official import official_model
+
+        model, imp = official_model(args.official_weights)
+        folder = imp.folder.resolve()
+        extra = {
+            "official_folder": f"{folder.parent.name}/{folder.name}",
+            "official_opt_json": "read" if imp.opt_json else "absent (official defaults)",
+        }
+        return model, imp.cfg, {"stage": imp.cfg.stage, "step": 0, "extra": extra}, "official"
     if args.checkpoint:
         from .checkpoint import model_from_checkpoint
 
@@ -171,6 +195,10 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     src = p.add_mutually_exclusive_group(required=True)
     src.add_argument("--checkpoint", help="planedepth_train checkpoint (.pt)")
     src.add_argument("--random-init", metavar="PRESET", help="untrained network of a preset (tests, placeholders)")
+    src.add_argument("--official-weights", metavar="DIR",
+                     help="released PlaneDepth folder with encoder.pth and depth.pth (opt.json read from DIR/..)")
+    p.add_argument("--save-checkpoint", metavar="CKPT", default="",
+                   help="with --official-weights: also write the import as a planedepth_train checkpoint")
     p.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE", help="config overrides (with --random-init)")
     p.add_argument("--seed", type=int, default=0, help="seed of --random-init")
     p.add_argument("--out", required=True, help="output .onnx path")
@@ -182,14 +210,22 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--world", default="", help="synthetic world for --quantize (default: generate a small one)")
     p.add_argument("--calib-frames", type=int, default=16, help="--quantize calibration frames")
     p.add_argument("--test-frames", type=int, default=8, help="--quantize accuracy frames")
-    p.add_argument("--tol", type=float, default=1e-4, help="max abs difference allowed onnxruntime vs torch")
+    p.add_argument("--tol", type=float, default=1e-5,
+                   help="max |onnxruntime - torch| allowed, relative to max(1, max|torch|) of each output")
     p.add_argument("--compress-tol", type=float, default=0.1, help="the same for the int8-compressed graph")
     return p.parse_args(argv)
 
 
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
-    model, cfg, meta, source = load(args)
+    if args.save_checkpoint and not args.official_weights:
+        print("error: --save-checkpoint needs --official-weights", file=sys.stderr)
+        return 2
+    try:
+        model, cfg, meta, source = load(args)
+    except ValueError as e:  # OfficialImportError, ConfigError: the message names file and problem
+        print(f"error: {e}", file=sys.stderr)
+        return 2
     width = args.width or cfg.width
     height = args.height or cfg.height
     if width % 32 or height % 32:
@@ -206,7 +242,7 @@ def main(argv: list[str] | None = None) -> int:
             n = compress_onnx_int8(proto)
             print(f"compress: {n} convolution weights stored as int8 (verified below with --compress-tol)")
         del proto.metadata_props[:]
-        props = metadata(cfg, width, height, meta.get("stage"), meta.get("step"), source)
+        props = metadata(cfg, width, height, meta.get("stage"), meta.get("step"), source, meta.get("extra"))
         props["planedepth.variant"] = "fp32-int8-weights" if args.compress == "int8" else "fp32"
         for k, v in props.items():
             proto.metadata_props.append(onnx.StringStringEntryProto(key=k, value=v))
@@ -221,6 +257,12 @@ def main(argv: list[str] | None = None) -> int:
             print_report(quantize_model(final, out, qc))
         else:
             os.replace(final, out)
+    if args.save_checkpoint:
+        from .checkpoint import save_checkpoint
+
+        ckpt = save_checkpoint(args.save_checkpoint, model, cfg, stage=cfg.stage, step=0,
+                               extra={"source": source, **meta.get("extra", {})})
+        print(f"wrote {ckpt} (planedepth_train checkpoint: --init-from / stage-3 --teacher)")
     size = out.stat().st_size / 1e6
     print(f"wrote {out} ({size:.1f} MB, {cfg.name} {width}x{height}, {cfg.n_planes} planes, {source})")
     return 0
