@@ -102,21 +102,34 @@ def resize_image(img: torch.Tensor, height: int, width: int) -> torch.Tensor:
 
 
 def color_augment(imgs: list[torch.Tensor], g: torch.Generator) -> list[torch.Tensor]:
-    """Gamma U(0.8,1.2), brightness U(0.5,2) clipped at 1, per-channel U(0.8,1.2); each p=0.5,
-    with the same draw for all images of an item."""
+    """Official colour augmentation (`pair_transforms`), each step with p=0.5: gamma U(0.8,1.2) and
+    brightness U(0.5,2) clipped at 1, one draw shared by all images of the item; per-channel
+    multipliers U(0.8,1.2) clipped at 1, drawn independently for every image and channel
+    (`RandomColorBrightness`: one decision, then a fresh factor per channel and image).
+
+    The per-image multipliers are drawn for images 0 and n//2 first, then the others in order: the
+    reference pair of a stereo item [l, r] and of a sequence item [l_t, l_-1, l_+1, r_t, r_-1, r_+1]
+    then get the same numbers from the same generator state (the draw order does not change the
+    distribution).
+    """
     def u(lo: float, hi: float, n: int = 1) -> torch.Tensor:
         return lo + (hi - lo) * torch.rand(n, generator=g)
 
+    n = len(imgs)
     do = torch.rand(3, generator=g) < 0.5
-    gamma, bright, chan = u(0.8, 1.2), u(0.5, 2.0), u(0.8, 1.2, 3).view(3, 1, 1)
+    gamma, bright = u(0.8, 1.2), u(0.5, 2.0)
+    order = [0, n // 2] + [k for k in range(n) if k not in (0, n // 2)] if n > 1 else [0]
+    drawn = u(0.8, 1.2, 3 * n).view(n, 3, 1, 1)
+    chan = torch.empty_like(drawn)
+    chan[order] = drawn
     out = []
-    for x in imgs:
+    for x, c in zip(imgs, chan):
         if do[0]:
             x = x.clamp(min=0.0) ** gamma
         if do[1]:
             x = (x * bright).clamp(max=1.0)
         if do[2]:
-            x = (x * chan).clamp(max=1.0)
+            x = (x * c).clamp(max=1.0)
         out.append(x)
     return out
 

@@ -235,3 +235,28 @@ def test_a_network_without_npe_denseaspp_and_residual_shifts_the_indices(tmp_pat
     assert not (imp.cfg.use_npe or imp.cfg.use_denseaspp or imp.cfg.plane_residual)
     assert all(torch.equal(v, got.state_dict()[k]) for k, v in model.state_dict().items())
     shutil.rmtree(tmp_path / "r")
+
+
+def test_colour_multipliers_are_drawn_per_image_as_the_official_pair_transforms() -> None:
+    """RandomColorBrightness: a fresh U(0.8, 1.2) factor per channel AND image (left and right
+    differ); gamma and brightness stay one draw per item."""
+    from planedepth_train.data import color_augment
+
+    x = torch.full((3, 2, 2), 0.5)
+    left, right, both = [], [], 0
+    for seed in range(400):
+        do = torch.rand(3, generator=torch.Generator().manual_seed(seed)) < 0.5
+        a, b = color_augment([x, x], torch.Generator().manual_seed(seed))
+        ra, rb = a[:, 0, 0] / 0.5, b[:, 0, 0] / 0.5
+        if do.tolist() == [False, False, True]:  # only the per-channel step fired
+            assert float(ra.min()) >= 0.8 - 1e-6 and float(ra.max()) <= 1.2 + 1e-6
+            left.append(ra)
+            right.append(rb)
+        elif do.tolist() == [True, True, False]:  # shared gamma and brightness: both images alike
+            assert torch.equal(a, b)
+            both += 1
+    assert len(left) > 30 and both > 30
+    la, rb_ = torch.stack(left).flatten(), torch.stack(right).flatten()
+    assert not torch.allclose(la, rb_)
+    corr = float(torch.corrcoef(torch.stack([la, rb_]))[0, 1])
+    assert abs(corr) < 0.3  # independent draws (a shared draw gives 1.0)
