@@ -20,6 +20,8 @@ pub enum Command {
     ExportGt(crate::cmd::export_gt::ExportGtArgs),
     /// Evaluate predictions against ground truth with the Eigen protocol.
     Eval(crate::cmd::eval::EvalArgs),
+    /// Compare `eval --json` runs: a table of every metric, paired bootstrap intervals.
+    Compare(crate::cmd::compare::CompareArgs),
     /// Run the exported network on images: depth, ground mask, confidence, point clouds.
     Infer(crate::cmd::infer::InferArgs),
     /// Show an exported model's metadata and its plane set.

@@ -8,6 +8,8 @@ pub mod atomic;
 pub mod bev;
 pub mod cmd;
 pub mod colormap;
+pub mod exit;
+pub mod gate;
 pub mod model_meta;
 pub mod ort_runtime;
 pub mod ply;
@@ -19,6 +21,7 @@ pub fn run(cli: args::Cli) -> anyhow::Result<()> {
         args::Command::Planes(a) => cmd::planes::run(a),
         args::Command::ExportGt(a) => cmd::export_gt::run(a),
         args::Command::Eval(a) => cmd::eval::run(a),
+        args::Command::Compare(a) => cmd::compare::run(a),
         args::Command::Infer(a) => cmd::infer::run(a),
         args::Command::Info(a) => cmd::info::run(a),
     }

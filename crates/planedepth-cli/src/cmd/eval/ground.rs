@@ -74,7 +74,7 @@ impl GroundDirs {
 }
 
 /// A mask: `(values, width, height)`.
-type Mask = (Vec<bool>, usize, usize);
+pub type Mask = (Vec<bool>, usize, usize);
 
 /// Reads a mask file: an 8-bit grayscale PNG (non-zero = ground) or a 2-D `.npy` of bool,
 /// uint8, float32 or float64 (`> 0.5` = ground). Errors name the file.
@@ -110,7 +110,7 @@ pub fn evaluate(
     name: &str,
     pred: &[f32],
     pred_size: (usize, usize),
-    (gt_w, gt_h): (usize, usize),
+    gt_size: (usize, usize),
     opts: &EvalOptions,
 ) -> Result<GroundResult> {
     let locate = |dir: &Path| {
@@ -122,14 +122,36 @@ pub fn evaluate(
         })
     };
     let (gt_path, pred_path) = (locate(&dirs.gt)?, locate(&dirs.pred)?);
-    let (gt_mask, mw, mh) = read_mask(&gt_path)?;
+    score(
+        name,
+        &gt_path,
+        || read_mask(&pred_path),
+        pred,
+        pred_size,
+        gt_size,
+        opts,
+    )
+}
+
+/// [`evaluate`] with the true mask's file and the predicted mask given (read by
+/// `pred_mask` after the true mask has been read and checked).
+pub fn score(
+    name: &str,
+    gt_path: &Path,
+    pred_mask: impl FnOnce() -> Result<Mask>,
+    pred: &[f32],
+    pred_size: (usize, usize),
+    (gt_w, gt_h): (usize, usize),
+    opts: &EvalOptions,
+) -> Result<GroundResult> {
+    let (gt_mask, mw, mh) = read_mask(gt_path)?;
     if (mw, mh) != (gt_w, gt_h) {
         bail!(
             "{}: shape mismatch: the true ground mask is {mw}x{mh} but the ground-truth depth of `{name}` is {gt_w}x{gt_h}",
             gt_path.display()
         );
     }
-    let (mut pred_mask, pw, ph) = read_mask(&pred_path)?;
+    let (mut pred_mask, pw, ph) = pred_mask()?;
     if (pw, ph) != (gt_w, gt_h) {
         pred_mask = ground_metrics::resize_mask_nearest(&pred_mask, pw, ph, gt_w, gt_h)?;
     }

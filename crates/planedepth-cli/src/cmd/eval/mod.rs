@@ -11,9 +11,12 @@ use planedepth_core::resize::axis_taps;
 use rayon::prelude::*;
 
 use crate::arrays::ArrayStore;
+use crate::cmd::infer::PostProcess;
+use crate::gate::{self, Doc, Gate};
 
 mod ground;
 mod load;
+mod model;
 mod report;
 use ground::GroundDirs;
 use planedepth_core::ground_metrics::GroundResult;
@@ -38,16 +41,19 @@ pub enum CropArg {
 
 /// Arguments of `planedepth eval`.
 #[derive(Debug, clap::Args)]
+#[command(group(clap::ArgGroup::new("ground_pred").args(["pred_ground", "model"]).multiple(true)))]
 pub struct EvalArgs {
-    /// Ground truth: a directory of 2-D `.npy` (metres, 0 = missing) or an `.npz`.
-    #[arg(long)]
-    pub gt: PathBuf,
+    /// Ground truth: a directory of 2-D `.npy` (metres, 0 = missing) or an `.npz`. With
+    /// --model: optional, named `NNNNNN` by split line (export-gt's output).
+    #[arg(long, required_unless_present = "model")]
+    pub gt: Option<PathBuf>,
     /// Predictions: a directory of 2-D `.npy` or an `.npz`, matched to the GT by name.
-    #[arg(long)]
-    pub pred: PathBuf,
-    /// What the predictions hold.
-    #[arg(long, value_enum, default_value = "depth")]
-    pub pred_kind: PredKindArg,
+    #[arg(long, required_unless_present = "model", conflicts_with = "model")]
+    pub pred: Option<PathBuf>,
+    /// What the predictions hold (default: depth with --pred; disparity with --model, the
+    /// PlaneDepth stereo protocol).
+    #[arg(long, value_enum)]
+    pub pred_kind: Option<PredKindArg>,
     /// Evaluated region.
     #[arg(long, value_enum, default_value = "eigen")]
     pub crop: CropArg,
@@ -78,11 +84,91 @@ pub struct EvalArgs {
     /// Predicted ground masks (with --gt-ground): a directory of `NAME.png` (8-bit, non-zero
     /// = ground) or `NAME.npy` (> 0.5 = ground), NAME the depth file name; `NAME_ground.png`
     /// (infer's output) is found too.
-    #[arg(long, requires = "gt_ground")]
+    #[arg(long, requires = "gt_ground", conflicts_with = "model")]
     pub pred_ground: Option<PathBuf>,
-    /// True ground masks (with --pred-ground), same layout, at the GT depth's size.
-    #[arg(long, requires = "pred_ground")]
+    /// True ground masks (with --pred-ground or --model), same layout, at the GT depth's
+    /// size. With --model also the KITTI layout `DIR/<date>/<drive>/ground_mask/image_0c/`.
+    #[arg(long, requires = "ground_pred")]
     pub gt_ground: Option<PathBuf>,
+
+    /// Run this exported model on the split's frames and score them in one process.
+    #[arg(long, requires_all = ["kitti_root", "split"], help_heading = "One command (--model)")]
+    pub model: Option<PathBuf>,
+    /// KITTI raw root holding the split's frames (`<date>/<drive>/image_02/data/`).
+    #[arg(long, requires = "model", help_heading = "One command (--model)")]
+    pub kitti_root: Option<PathBuf>,
+    /// Split list (`date/drive frame side` per line), e.g. `splits/eigen/test_files.txt`.
+    #[arg(long, requires = "model", help_heading = "One command (--model)")]
+    pub split: Option<PathBuf>,
+    /// Ground truth computed from the KITTI root when --gt is not given.
+    #[arg(
+        long,
+        value_enum,
+        requires = "model",
+        conflicts_with = "gt",
+        help_heading = "One command (--model)"
+    )]
+    pub gt_source: Option<GtSource>,
+    /// Export the ground truth once into DIR/<split>-<source>-<hash>/ and reuse it.
+    #[arg(
+        long,
+        value_name = "DIR",
+        requires = "model",
+        conflicts_with = "gt",
+        help_heading = "One command (--model)"
+    )]
+    pub gt_cache: Option<PathBuf>,
+    /// Root of the improved ground truth (default: the KITTI root).
+    #[arg(long, requires = "model", help_heading = "One command (--model)")]
+    pub improved_root: Option<PathBuf>,
+    /// Improved-GT PNG value per metre: 256 (KITTI devkit); 255 is PlaneDepth's variant.
+    #[arg(long, default_value_t = 256.0, help_heading = "One command (--model)")]
+    pub png_scale: f32,
+    /// Flip post-processing of the network output.
+    #[arg(long, value_enum, default_value_t = PostProcess::None, help_heading = "One command (--model)")]
+    pub post_process: PostProcess,
+    /// Also write each prediction as DIR/NNNNNN.npy (and NNNNNN_ground.png with --gt-ground).
+    #[arg(
+        long,
+        value_name = "DIR",
+        requires = "model",
+        help_heading = "One command (--model)"
+    )]
+    pub save_pred: Option<PathBuf>,
+    /// Images per network call.
+    #[arg(long, default_value_t = 4, help_heading = "One command (--model)")]
+    pub batch: usize,
+    /// Threads for decoding, scoring and ONNX Runtime (default: all cores).
+    #[arg(long, help_heading = "One command (--model)")]
+    pub threads: Option<usize>,
+    /// ONNX Runtime library (default: ORT_DYLIB_PATH, the repository's .venv, python3).
+    #[arg(long, help_heading = "One command (--model)")]
+    pub ort_lib: Option<PathBuf>,
+
+    /// A previous `--json` output to gate against (exit 3 when a metric regresses).
+    #[arg(long, value_name = "BASELINE.json", help_heading = "Regression gate")]
+    pub baseline_metrics: Option<PathBuf>,
+    /// Allowed worsening per metric, e.g. abs_rel=0.002,a1=0.003,ground_iou=0.005 (default:
+    /// every metric both hold, allowance 0).
+    #[arg(
+        long,
+        value_name = "METRIC=ALLOWANCE,...",
+        requires = "baseline_metrics",
+        help_heading = "Regression gate"
+    )]
+    pub max_regress: Option<String>,
+    /// Write a markdown block for a CI job summary (metric row, deltas, pass/fail).
+    #[arg(long, value_name = "FILE", help_heading = "Regression gate")]
+    pub summary_md: Option<PathBuf>,
+}
+
+/// `--gt-source`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum GtSource {
+    /// Project the raw velodyne scans (Eigen raw).
+    Velodyne,
+    /// The KITTI depth annotations (`proj_depth/groundtruth`, Eigen improved).
+    Improved,
 }
 
 /// The `--json` document (keys are a contract).
@@ -118,8 +204,10 @@ fn options(a: &EvalArgs) -> Result<EvalOptions> {
     }
     Ok(EvalOptions {
         pred_kind: match a.pred_kind {
-            PredKindArg::Depth => PredKind::Depth,
-            PredKindArg::Disparity => PredKind::Disparity,
+            Some(PredKindArg::Depth) => PredKind::Depth,
+            Some(PredKindArg::Disparity) => PredKind::Disparity,
+            None if a.model.is_some() => PredKind::Disparity,
+            None => PredKind::Depth,
         },
         crop: match a.crop {
             CropArg::Eigen => Crop::Eigen,
@@ -178,6 +266,44 @@ struct Worker {
 /// One image's depth metrics and, with ground masks, its ground metrics.
 type Scored = (ImageResult, Option<GroundResult>);
 
+/// The GT rows the crop keeps.
+fn crop_rows(opts: &EvalOptions, h: usize, w: usize) -> (usize, usize) {
+    match opts.crop {
+        Crop::Eigen => {
+            let (r0, r1, _, _) = metrics::eigen_crop(h, w);
+            (r0, r1.min(h))
+        }
+        Crop::None => (0, h),
+    }
+}
+
+/// Scores a prediction held in any [`load::Values`] form against a loaded GT.
+fn score_values(
+    g: &load::Values<'_>,
+    (gw, gh): (usize, usize),
+    p: &load::Values<'_>,
+    (pw, ph): (usize, usize),
+    opts: &EvalOptions,
+    what: &str,
+    s: &mut metrics::EvalScratch,
+) -> Result<ImageResult> {
+    use load::Values::{Decoded, Rows};
+    Ok(match (g, p) {
+        (Rows(g), Rows(p)) => {
+            metrics::evaluate_pixels_with((g, gw, gh), (p, pw, ph), opts, what, s)
+        }
+        (Rows(g), Decoded(p)) => {
+            metrics::evaluate_pixels_with((g, gw, gh), (*p, pw, ph), opts, what, s)
+        }
+        (Decoded(g), Rows(p)) => {
+            metrics::evaluate_pixels_with((*g, gw, gh), (p, pw, ph), opts, what, s)
+        }
+        (Decoded(g), Decoded(p)) => {
+            metrics::evaluate_pixels_with((*g, gw, gh), (*p, pw, ph), opts, what, s)
+        }
+    }?)
+}
+
 fn eval_one(
     name: &str,
     w: &mut Worker,
@@ -185,16 +311,10 @@ fn eval_one(
     ground: Option<&GroundDirs>,
 ) -> Result<Scored> {
     // The GT rows the crop keeps, then the prediction rows their resize taps read.
-    let crop_rows = |h: usize, w: usize| match opts.crop {
-        Crop::Eigen => {
-            let (r0, r1, _, _) = metrics::eigen_crop(h, w);
-            (r0, r1.min(h))
-        }
-        Crop::None => (0, h),
-    };
-    let (gh, gw, gwin) =
-        w.gt.load(name, &format!("ground truth `{name}`"), crop_rows)?;
-    let (r0, r1) = crop_rows(gh, gw);
+    let (gh, gw, gwin) = w.gt.load(name, &format!("ground truth `{name}`"), |h, w| {
+        crop_rows(opts, h, w)
+    })?;
+    let (r0, r1) = crop_rows(opts, gh, gw);
     let pred_rows = |h: usize, _w: usize| {
         if ground.is_some() || r0 >= r1 {
             return (0, h);
@@ -206,24 +326,8 @@ fn eval_one(
         .pred
         .load(name, &format!("prediction `{name}`"), pred_rows)?;
     let what = format!("image `{name}`");
-    let s = &mut w.scratch;
     let (g, p) = (w.gt.values((gh, gw), gwin), w.pred.values((ph, pw), pwin));
-    use load::Values::{Decoded, Rows};
-    let r = match (&g, &p) {
-        (Rows(g), Rows(p)) => {
-            metrics::evaluate_pixels_with((g, gw, gh), (p, pw, ph), opts, &what, s)
-        }
-        (Rows(g), Decoded(p)) => {
-            metrics::evaluate_pixels_with((g, gw, gh), (*p, pw, ph), opts, &what, s)
-        }
-        (Decoded(g), Rows(p)) => {
-            metrics::evaluate_pixels_with((*g, gw, gh), (p, pw, ph), opts, &what, s)
-        }
-        (Decoded(g), Decoded(p)) => {
-            metrics::evaluate_pixels_with((*g, gw, gh), (*p, pw, ph), opts, &what, s)
-        }
-    };
-    let r = r?;
+    let r = score_values(&g, (gw, gh), &p, (pw, ph), opts, &what, &mut w.scratch)?;
     let Some(dirs) = ground else {
         return Ok((r, None));
     };
@@ -232,12 +336,64 @@ fn eval_one(
     Ok((r, Some(g)))
 }
 
-/// Runs the command.
-pub fn run(args: EvalArgs) -> Result<()> {
-    let opts = options(&args)?;
-    let gt = ArrayStore::open(&args.gt)?;
-    let pred = ArrayStore::open(&args.pred)?;
+/// The baseline and allowances of the gate, read and checked before any work.
+struct GateInput {
+    base: Doc,
+    allow: Option<Vec<(&'static str, f64)>>,
+}
+
+impl GateInput {
+    fn load(args: &EvalArgs) -> Result<Option<GateInput>> {
+        let allow = args
+            .max_regress
+            .as_deref()
+            .map(gate::parse_allowances)
+            .transpose()?;
+        let Some(p) = &args.baseline_metrics else {
+            return Ok(None);
+        };
+        let base = Doc::load(p, "--baseline-metrics")?;
+        if let Some(a) = &allow {
+            if let Some((m, _)) = a.iter().find(|(m, _)| base.get(m).is_none()) {
+                bail!(
+                    "--max-regress names `{m}`, which the baseline {} does not hold",
+                    base.label
+                );
+            }
+        }
+        Ok(Some(GateInput { base, allow }))
+    }
+
+    /// Fails early when the run will evaluate another number of images.
+    fn check_count(&self, n: usize) -> Result<()> {
+        gate::check_same_set(&self.base, n as u64, None)
+    }
+}
+
+/// What was scored: per image `(name, result)`, the failures (with --keep-going), the
+/// number of images tried, and one line naming the inputs (for --summary-md).
+struct Scoring {
+    ok: Vec<(String, Scored)>,
+    failed: Vec<String>,
+    tried: usize,
+    source: String,
+}
+
+/// The `--pred` path: predictions read from files.
+fn score_files(
+    args: &EvalArgs,
+    opts: &EvalOptions,
+    gate_in: Option<&GateInput>,
+) -> Result<Scoring> {
+    let (Some(gt_path), Some(pred_path)) = (&args.gt, &args.pred) else {
+        return crate::exit::usage("eval needs --gt and --pred, or --model");
+    };
+    let gt = ArrayStore::open(gt_path)?;
+    let pred = ArrayStore::open(pred_path)?;
     let names = matched_names(&gt, &pred)?;
+    if let Some(g) = gate_in {
+        g.check_count(names.len())?;
+    }
     let ground = match (&args.pred_ground, &args.gt_ground) {
         (Some(p), Some(g)) => {
             let d = GroundDirs {
@@ -264,7 +420,7 @@ pub fn run(args: EvalArgs) -> Result<()> {
             },
             |worker, name| {
                 let r = match worker {
-                    Ok(w) => eval_one(name, w, &opts, ground.as_ref()),
+                    Ok(w) => eval_one(name, w, opts, ground.as_ref()),
                     Err(e) => Err(anyhow::anyhow!("{e:#}")),
                 };
                 pb.inc(1);
@@ -273,16 +429,44 @@ pub fn run(args: EvalArgs) -> Result<()> {
         )
         .collect();
     pb.finish_and_clear();
-    let mut ok: Vec<(&String, Scored)> = Vec::new();
+    let mut ok = Vec::new();
     let mut failed = Vec::new();
     for (name, r) in names.iter().zip(results) {
         match r {
-            Ok(r) => ok.push((name, r)),
+            Ok(r) => ok.push((name.clone(), r)),
             Err(e) if args.keep_going => failed.push(format!("{e:#}")),
             Err(e) => return Err(e),
         }
     }
+    Ok(Scoring {
+        ok,
+        failed,
+        tried: names.len(),
+        source: format!("`{}` against `{}`", pred_path.display(), gt_path.display()),
+    })
+}
+
+/// Runs the command.
+pub fn run(args: EvalArgs) -> Result<()> {
+    let opts = options(&args)?;
+    if args.model.is_none() && args.gt_ground.is_some() && args.pred_ground.is_none() {
+        bail!("--pred-ground and --gt-ground must be given together");
+    }
+    let gate_in = GateInput::load(&args)?;
+    let scoring = match &args.model {
+        Some(m) => model::score(&args, m, &opts, gate_in.as_ref())?,
+        None => score_files(&args, &opts, gate_in.as_ref())?,
+    };
+    let Scoring {
+        ok,
+        failed,
+        tried,
+        source,
+    } = scoring;
     if ok.is_empty() {
+        for f in &failed {
+            eprintln!("failed: {f}");
+        }
         bail!("no image could be evaluated");
     }
     let per: Vec<ImageResult> = ok.iter().map(|(_, (r, _))| *r).collect();
@@ -301,24 +485,49 @@ pub fn run(args: EvalArgs) -> Result<()> {
         n_pixels,
         ground: ground_summary.map(ground::GroundJson::from),
     };
+    let value = serde_json::to_value(&summary).context("cannot serialise metrics")?;
+    // Everything that can fail is checked before the first output file is written.
+    let label = args
+        .json
+        .as_ref()
+        .map_or("this run".to_string(), |p| p.display().to_string());
+    let cur = Doc::from_json(&value, &label)?;
+    let gate = match &gate_in {
+        Some(g) => {
+            gate::check_same_set(&g.base, n_images as u64, Some(n_pixels as u64))?;
+            Some(Gate::new(&g.base, &cur, g.allow.as_deref())?)
+        }
+        None => None,
+    };
     if let Some(p) = &args.per_image {
-        report::write_per_image(p, &ok, ground.is_some())?;
+        report::write_per_image(p, &ok, ok.iter().any(|(_, (_, g))| g.is_some()))?;
     }
     if let Some(p) = &args.json {
         let text = serde_json::to_string_pretty(&summary).context("cannot serialise metrics")?;
         crate::atomic::write_atomic(p, format!("{text}\n").as_bytes())?;
     }
+    if let Some(p) = &args.summary_md {
+        let md = gate::eval_markdown(&source, &cur, gate.as_ref());
+        crate::atomic::write_atomic(p, md.as_bytes())
+            .with_context(|| format!("cannot write --summary-md {}", p.display()))?;
+    }
     let scales: Vec<f64> = per.iter().map(|r| r.scale).collect();
     report::print_report(&summary, &opts, &scales, ground_summary.as_ref());
+    if let Some(g) = &gate {
+        println!();
+        print!("{}", g.text());
+    }
     if !failed.is_empty() {
         for f in &failed {
             eprintln!("failed: {f}");
         }
         bail!(
-            "{} of {} images failed; the metrics above cover the other {n_images}",
+            "{} of {tried} images failed; the metrics above cover the other {n_images}",
             failed.len(),
-            names.len()
         );
     }
-    Ok(())
+    match gate {
+        Some(g) => g.verdict(),
+        None => Ok(()),
+    }
 }

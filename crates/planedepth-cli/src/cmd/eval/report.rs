@@ -11,7 +11,7 @@ use planedepth_core::metrics::{self, Crop, EvalOptions};
 use super::{ground, Scored, Summary};
 
 /// Writes the `--per-image` CSV: one row per image, in name order.
-pub(super) fn write_per_image(p: &Path, ok: &[(&String, Scored)], with_ground: bool) -> Result<()> {
+pub(super) fn write_per_image(p: &Path, ok: &[(String, Scored)], with_ground: bool) -> Result<()> {
     crate::atomic::write_atomic_with(p, |w| {
         write!(
             w,

@@ -117,9 +117,10 @@ fn improved_path(root: &Path, e: &SplitEntry) -> Result<PathBuf> {
 
 /// Per-thread buffers, reused across frames (avoids page-faulting fresh megabytes per frame).
 #[derive(Default)]
-struct Scratch {
+pub struct Scratch {
     bytes: Vec<u8>,
-    depth: Vec<f32>,
+    /// The last frame's depth map (row-major, metres, 0 = no measurement).
+    pub depth: Vec<f32>,
     npy: Vec<u8>,
     velo: kitti::VeloScratch,
     sparse: sparse::SparseNpy,
@@ -191,6 +192,52 @@ fn improved_frame(
     let (v, w, h) = arrays::decode_png16(&s.bytes, &p.display().to_string())?;
     s.depth = kitti::improved_depth(&v, w, h, scale)?.data;
     Ok((h, w))
+}
+
+/// Ground truth computed frame by frame in memory, with the same functions (and so the
+/// same values) as the files `export-gt` writes; used by `eval --model` without a cache.
+pub struct GtFrames {
+    source: Source,
+    root: PathBuf,
+    improved_root: PathBuf,
+    png_scale: f32,
+    calibs: BTreeMap<String, (Calib, Calib)>,
+}
+
+impl GtFrames {
+    /// Loads what the frames of `split` need (the calibration files for velodyne GT).
+    pub fn new(
+        source: Source,
+        root: &Path,
+        improved_root: Option<&Path>,
+        png_scale: f32,
+        split: &[SplitEntry],
+    ) -> Result<Self> {
+        if !(png_scale.is_finite() && png_scale > 0.0) {
+            bail!("--png-scale must be positive, got {png_scale}");
+        }
+        let calibs = match source {
+            Source::Velodyne => load_calibs(root, split)?,
+            Source::Improved => BTreeMap::new(),
+        };
+        Ok(GtFrames {
+            source,
+            root: root.to_path_buf(),
+            improved_root: improved_root.unwrap_or(root).to_path_buf(),
+            png_scale,
+            calibs,
+        })
+    }
+
+    /// Fills `s.depth` with the ground truth of split line `i` (0-based) `e`; returns
+    /// `(height, width)`. Errors name the split line and the file.
+    pub fn frame(&self, i: usize, e: &SplitEntry, s: &mut Scratch) -> Result<(usize, usize)> {
+        match self.source {
+            Source::Velodyne => velodyne_frame(&self.root, e, &self.calibs, s),
+            Source::Improved => improved_frame(&self.improved_root, e, self.png_scale, s),
+        }
+        .with_context(|| format!("split line {} ({} {})", i + 1, e.folder, e.frame))
+    }
 }
 
 /// Runs the command.

@@ -111,11 +111,53 @@ fn write_outputs(
     Ok(())
 }
 
+/// What the network stages need: the model's frame geometry, the flip post-processing,
+/// whether the colours are kept and whether failures stop the run.
+#[derive(Clone, Copy)]
+pub struct Stream<'a> {
+    /// The model's plane set, input size and grid.
+    pub frame: &'a FrameModel,
+    /// Flip post-processing (the mirrored batch is run too when not `None`).
+    pub post: PostProcess,
+    /// Keep the input colours in [`Prepared::rgb`].
+    pub needs_rgb: bool,
+    /// Continue after failures.
+    pub keep_going: bool,
+}
+
+/// The last stage of [`run_with`], called in parallel for every frame of a batch: the
+/// prepared frame, the batch's heads, its index in them and, with flip post-processing, the
+/// index of its mirror.
+pub type Sink<'a> =
+    dyn Fn(&Prepared, &Heads, usize, Option<usize>, &StageTimes) -> Result<()> + Sync + 'a;
+
 /// Runs the pipeline over `items` (already sorted, sharded and filtered for existing outputs).
 /// Without `keep_going` the first failure stops the run and is returned as the error.
-pub fn run(items: Vec<InputItem>, mut net: Network, s: &Settings, batch: usize) -> Result<Summary> {
+pub fn run(items: Vec<InputItem>, net: Network, s: &Settings, batch: usize) -> Result<Summary> {
+    let stream = Stream {
+        frame: &s.frame,
+        post: s.post,
+        needs_rgb: s.needs_rgb,
+        keep_going: s.keep_going,
+    };
+    let sink = |p: &Prepared, heads: &Heads, i, flipped, times: &StageTimes| {
+        write_outputs(s, p, heads, i, flipped, times)
+    };
+    run_with(items, net, stream, batch, "infer", &sink)
+}
+
+/// The pipeline with any last stage: decode and resize, the network, then `sink` for every
+/// frame (a frame counts as done when `sink` succeeds). `label` names the progress bar.
+pub fn run_with(
+    items: Vec<InputItem>,
+    mut net: Network,
+    s: Stream<'_>,
+    batch: usize,
+    label: &'static str,
+    sink: &Sink<'_>,
+) -> Result<Summary> {
     let start = Instant::now();
-    let pb = crate::progress::bar(items.len() as u64, "infer");
+    let pb = crate::progress::bar(items.len() as u64, label);
     let shared = Shared {
         stop: AtomicBool::new(false),
         done: AtomicUsize::new(0),
@@ -156,7 +198,7 @@ pub fn run(items: Vec<InputItem>, mut net: Network, s: &Settings, batch: usize) 
                     if shared.stop.load(Ordering::SeqCst) {
                         return;
                     }
-                    match write_outputs(s, p, &heads, i, flip.then_some(n + i), &shared.times) {
+                    match sink(p, &heads, i, flip.then_some(n + i), &shared.times) {
                         Ok(()) => {
                             shared.done.fetch_add(1, Ordering::SeqCst);
                         }

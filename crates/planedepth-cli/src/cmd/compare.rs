@@ -1,0 +1,396 @@
+//! `planedepth compare A.json B.json [C.json …] [--per-image A.csv B.csv …]`: every metric
+//! of `eval --json` runs side by side (plain text or `--markdown`), and with the runs'
+//! `--per-image` CSVs a paired bootstrap interval of the change of Abs Rel and A1 per image
+//! of each run against the first, so a reviewer sees whether a change is outside the noise
+//! of the test set ([`planedepth_core::bootstrap`]).
+
+use std::fmt::Write as _;
+use std::path::PathBuf;
+
+use anyhow::{bail, Context, Result};
+use planedepth_core::bootstrap::{self, PairedInterval};
+
+use crate::exit;
+use crate::gate::{self, Better, Doc, METRICS};
+
+/// The per-image metrics whose paired change is bootstrapped.
+pub const PAIRED: [&str; 2] = ["abs_rel", "a1"];
+
+/// Arguments of `planedepth compare`.
+#[derive(Debug, clap::Args)]
+pub struct CompareArgs {
+    /// `eval --json` outputs; the first is the reference the others are compared with.
+    #[arg(required = true, num_args = 2.., value_name = "RUN.json")]
+    pub runs: Vec<PathBuf>,
+    /// The runs' `eval --per-image` CSVs, one per JSON in the same order: adds the paired
+    /// bootstrap intervals of the change of abs_rel and a1.
+    #[arg(long, num_args = 1.., value_name = "RUN.csv")]
+    pub per_image: Vec<PathBuf>,
+    /// Print the table as markdown.
+    #[arg(long)]
+    pub markdown: bool,
+    /// Also write the markdown block to FILE (for a CI job summary).
+    #[arg(long, value_name = "FILE")]
+    pub summary_md: Option<PathBuf>,
+    /// Bootstrap resamples.
+    #[arg(long, default_value_t = 10_000)]
+    pub resamples: usize,
+    /// Seed of the bootstrap's generator.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Coverage of the intervals.
+    #[arg(long, default_value_t = 0.95)]
+    pub level: f64,
+}
+
+/// One run's per-image values of [`PAIRED`], by image name (file order).
+#[derive(Debug, Clone, PartialEq)]
+pub struct PerImage {
+    /// Image names.
+    pub names: Vec<String>,
+    /// `values[k][i]`: metric `PAIRED[k]` of image `i`.
+    pub values: [Vec<f64>; 2],
+}
+
+/// Parses an `eval --per-image` CSV (`what` names it in errors).
+pub fn parse_per_image(text: &str, what: &str) -> Result<PerImage> {
+    let mut lines = text
+        .lines()
+        .enumerate()
+        .filter(|(_, l)| !l.trim().is_empty());
+    let (_, header) = lines
+        .next()
+        .with_context(|| format!("{what}: empty (expected an eval --per-image CSV)"))?;
+    let cols: Vec<&str> = header.split(',').map(str::trim).collect();
+    let col = |name: &str| {
+        cols.iter()
+            .position(|c| *c == name)
+            .with_context(|| format!("{what}: no `{name}` column (not an eval --per-image CSV?)"))
+    };
+    let name_col = col("name")?;
+    let idx = [col(PAIRED[0])?, col(PAIRED[1])?];
+    let mut out = PerImage {
+        names: Vec::new(),
+        values: [Vec::new(), Vec::new()],
+    };
+    for (n, line) in lines {
+        let cells: Vec<&str> = line.split(',').collect();
+        if cells.len() != cols.len() {
+            bail!(
+                "{what}: line {}: {} cells, the header has {}",
+                n + 1,
+                cells.len(),
+                cols.len()
+            );
+        }
+        out.names.push(cells[name_col].trim().to_string());
+        for (k, &c) in idx.iter().enumerate() {
+            let v: f64 = cells[c].trim().parse().map_err(|_| {
+                anyhow::anyhow!(
+                    "{what}: line {}: `{}` is not a number ({})",
+                    n + 1,
+                    cells[c],
+                    PAIRED[k]
+                )
+            })?;
+            out.values[k].push(v);
+        }
+    }
+    if out.names.is_empty() {
+        bail!("{what}: no image rows");
+    }
+    Ok(out)
+}
+
+/// Reorders `b` to `a`'s image order; the two must hold the same images.
+fn paired(a: &PerImage, b: &PerImage, wa: &str, wb: &str) -> Result<[Vec<f64>; 2]> {
+    let pos: std::collections::HashMap<&str, usize> = b
+        .names
+        .iter()
+        .enumerate()
+        .map(|(i, n)| (n.as_str(), i))
+        .collect();
+    if pos.len() != b.names.len() {
+        bail!("{wb}: an image name appears twice");
+    }
+    if a.names.len() != b.names.len() {
+        bail!(
+            "{wa} and {wb} are not paired: {} and {} images",
+            a.names.len(),
+            b.names.len()
+        );
+    }
+    let mut out = [Vec::new(), Vec::new()];
+    for n in &a.names {
+        let &j = pos
+            .get(n.as_str())
+            .with_context(|| format!("{wa} and {wb} are not paired: `{n}` is only in {wa}"))?;
+        for (o, v) in out.iter_mut().zip(&b.values) {
+            o.push(v[j]);
+        }
+    }
+    Ok(out)
+}
+
+/// One bootstrap result: run index (≥ 1), metric, interval.
+pub type Interval = (usize, &'static str, PairedInterval);
+
+/// Column labels: the file stems, numbered (`stem#k`, from 1) when two stems are equal.
+fn labels(runs: &[PathBuf]) -> Vec<String> {
+    let stems: Vec<String> = runs
+        .iter()
+        .map(|p| {
+            p.file_stem().map_or(p.display().to_string(), |s| {
+                s.to_string_lossy().into_owned()
+            })
+        })
+        .collect();
+    let unique = stems
+        .iter()
+        .collect::<std::collections::BTreeSet<_>>()
+        .len()
+        == stems.len();
+    if unique {
+        stems
+    } else {
+        stems
+            .iter()
+            .enumerate()
+            .map(|(k, s)| format!("{s}#{}", k + 1))
+            .collect()
+    }
+}
+
+fn verdict(iv: &PairedInterval, b: Better) -> &'static str {
+    if iv.contains_zero() {
+        "within noise"
+    } else if (iv.mean_diff > 0.0) == (b == Better::Lower) {
+        "worse, outside noise"
+    } else {
+        "better, outside noise"
+    }
+}
+
+/// The comparison as text (`markdown = false`) or markdown.
+pub fn render(
+    labels: &[String],
+    docs: &[Doc],
+    intervals: &[Interval],
+    resamples: usize,
+    seed: u64,
+    markdown: bool,
+) -> String {
+    let metrics: Vec<(&str, Better)> = METRICS
+        .iter()
+        .copied()
+        .filter(|(m, _)| docs.iter().any(|d| d.get(m).is_some()))
+        .collect();
+    let mut head: Vec<String> = vec!["metric".into()];
+    head.extend(labels.iter().cloned());
+    head.extend(labels[1..].iter().map(|l| format!("Δ {l}")));
+    let mut rows: Vec<Vec<String>> = Vec::new();
+    for (m, b) in &metrics {
+        let mut r = vec![m.to_string()];
+        r.extend(docs.iter().map(|d| gate::fmt_value(d.get(m).flatten())));
+        let first = docs[0].get(m).flatten();
+        for d in &docs[1..] {
+            let delta = d.get(m).flatten().zip(first).map(|(x, y)| x - y);
+            r.push(gate::fmt_delta(delta, *b));
+        }
+        rows.push(r);
+    }
+    let mut counts = vec!["n_images".to_string()];
+    counts.extend(docs.iter().map(|d| d.n_images.to_string()));
+    counts.extend(docs[1..].iter().map(|_| String::new()));
+    rows.push(counts);
+    let mut s = String::new();
+    if markdown {
+        let _ = writeln!(s, "### planedepth compare\n");
+        let _ = writeln!(s, "| {} |", head.join(" | "));
+        let _ = writeln!(s, "|---|{}", "---:|".repeat(head.len() - 1));
+        for r in &rows {
+            let _ = writeln!(s, "| {} |", r.join(" | "));
+        }
+    } else {
+        let width = |c: usize| {
+            rows.iter()
+                .map(|r| r[c].chars().count())
+                .chain([head[c].chars().count()])
+                .max()
+                .unwrap_or(0)
+        };
+        let widths: Vec<usize> = (0..head.len()).map(width).collect();
+        let line = |r: &[String]| {
+            r.iter()
+                .enumerate()
+                .map(|(c, v)| {
+                    let pad = widths[c].saturating_sub(v.chars().count());
+                    if c == 0 {
+                        format!("{v}{}", " ".repeat(pad))
+                    } else {
+                        format!("{}{v}", " ".repeat(pad))
+                    }
+                })
+                .collect::<Vec<_>>()
+                .join("  ")
+        };
+        let _ = writeln!(s, "{}", line(&head));
+        for r in &rows {
+            let _ = writeln!(s, "{}", line(r).trim_end());
+        }
+    }
+    if intervals.is_empty() {
+        return s;
+    }
+    let (n, level) = (intervals[0].2.n, intervals[0].2.level);
+    let pct = format!("{}", level * 100.0);
+    let _ = writeln!(
+        s,
+        "\nPaired bootstrap of the per-image change against {} ({n} images, {resamples} resamples, seed {seed}, {pct} % interval):\n",
+        labels[0]
+    );
+    let head = [
+        "run",
+        "metric",
+        "mean Δ",
+        &format!("{pct} % interval"),
+        "verdict",
+    ];
+    let rows: Vec<[String; 5]> = intervals
+        .iter()
+        .map(|(k, m, iv)| {
+            let b = gate::better(m).unwrap_or(Better::Lower);
+            [
+                labels[*k].clone(),
+                m.to_string(),
+                format!("{:+.5}", iv.mean_diff),
+                format!("[{:+.5}, {:+.5}]", iv.lo, iv.hi),
+                verdict(iv, b).to_string(),
+            ]
+        })
+        .collect();
+    if markdown {
+        let _ = writeln!(s, "| {} |", head.join(" | "));
+        let _ = writeln!(s, "|---|---|---:|---:|---|");
+        for r in &rows {
+            let _ = writeln!(s, "| {} |", r.join(" | "));
+        }
+    } else {
+        for r in std::iter::once(head.map(String::from)).chain(rows) {
+            let _ = writeln!(
+                s,
+                "  {:<14}{:<10}{:>10}  {:<24}  {}",
+                r[0], r[1], r[2], r[3], r[4]
+            );
+        }
+    }
+    s
+}
+
+/// Runs the command.
+pub fn run(args: CompareArgs) -> Result<()> {
+    if !args.per_image.is_empty() && args.per_image.len() != args.runs.len() {
+        return exit::usage(format!(
+            "--per-image: {} CSVs for {} runs (give one per JSON, in the same order)",
+            args.per_image.len(),
+            args.runs.len()
+        ));
+    }
+    if args.resamples == 0 {
+        return exit::usage("--resamples must be at least 1");
+    }
+    if !(args.level > 0.0 && args.level < 1.0) {
+        return exit::usage(format!("--level must be in (0, 1), got {}", args.level));
+    }
+    let docs: Vec<Doc> = args
+        .runs
+        .iter()
+        .map(|p| Doc::load(p, "run"))
+        .collect::<Result<_>>()?;
+    let labels = labels(&args.runs);
+    let mut intervals: Vec<Interval> = Vec::new();
+    if !args.per_image.is_empty() {
+        let per: Vec<PerImage> = args
+            .per_image
+            .iter()
+            .map(|p| {
+                let what = format!("--per-image {}", p.display());
+                let text =
+                    std::fs::read_to_string(p).with_context(|| format!("cannot read {what}"))?;
+                parse_per_image(&text, &what)
+            })
+            .collect::<Result<_>>()?;
+        let what = |k: usize| args.per_image[k].display().to_string();
+        for k in 1..per.len() {
+            let b = paired(&per[0], &per[k], &what(0), &what(k))?;
+            for (j, m) in PAIRED.iter().enumerate() {
+                let iv = bootstrap::paired_mean_diff(
+                    &per[0].values[j],
+                    &b[j],
+                    args.resamples,
+                    args.level,
+                    args.seed,
+                    &format!("{} vs {}: {m}", what(k), what(0)),
+                )?;
+                intervals.push((k, m, iv));
+            }
+        }
+    }
+    let md = render(&labels, &docs, &intervals, args.resamples, args.seed, true);
+    if let Some(p) = &args.summary_md {
+        crate::atomic::write_atomic(p, md.as_bytes())
+            .with_context(|| format!("cannot write --summary-md {}", p.display()))?;
+    }
+    if args.markdown {
+        print!("{md}");
+    } else {
+        print!(
+            "{}",
+            render(&labels, &docs, &intervals, args.resamples, args.seed, false)
+        );
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn per_image_csv_parses_and_pairs_by_name() {
+        let a = parse_per_image(
+            "name,n_pixels,scale,abs_rel,sq_rel,rmse,rmse_log,a1,a2,a3\nx,1,1,0.1,0,0,0,0.9,1,1\ny,1,1,0.2,0,0,0,0.8,1,1\n",
+            "a.csv",
+        )
+        .unwrap();
+        assert_eq!(a.names, ["x", "y"]);
+        assert_eq!(a.values, [vec![0.1, 0.2], vec![0.9, 0.8]]);
+        let b = PerImage {
+            names: vec!["y".into(), "x".into()],
+            values: [vec![0.3, 0.4], vec![0.5, 0.6]],
+        };
+        assert_eq!(
+            paired(&a, &b, "a", "b").unwrap(),
+            [vec![0.4, 0.3], vec![0.6, 0.5]]
+        );
+        let c = PerImage {
+            names: vec!["y".into(), "z".into()],
+            values: [vec![0.3, 0.4], vec![0.5, 0.6]],
+        };
+        assert!(paired(&a, &c, "a", "c")
+            .unwrap_err()
+            .to_string()
+            .contains("`x` is only in a"));
+        for (bad, msg) in [
+            ("", "empty"),
+            ("name,abs_rel\nx,1\n", "no `a1` column"),
+            ("name,abs_rel,a1\nx,1\n", "line 2: 2 cells"),
+            ("name,abs_rel,a1\nx,q,1\n", "not a number"),
+            ("name,abs_rel,a1\n", "no image rows"),
+        ] {
+            let e = parse_per_image(bad, "f.csv").unwrap_err().to_string();
+            assert!(e.contains(msg), "{bad:?}: {e}");
+        }
+    }
+}

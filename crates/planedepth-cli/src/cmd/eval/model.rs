@@ -1,0 +1,485 @@
+//! `planedepth eval --model M.onnx --kitti-root ROOT --split SPLIT`: the network runs on the
+//! split's frames and every frame is scored as its batch comes out, in one process, with no
+//! prediction files. It is the same composition as `infer` (the same pipeline, the same
+//! `FrameModel::finish`, the same default KITTI camera), the same ground truth as
+//! `export-gt` (the same per-frame functions, or its files) and the same metric functions
+//! as `eval --pred`, so its numbers equal the three-step path infer → export-gt → eval bit
+//! for bit (tests/test_eval_model.py).
+
+use std::collections::BTreeSet;
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+
+use anyhow::{anyhow, bail, Context, Result};
+use planedepth_core::kitti::{self, SplitEntry};
+use planedepth_core::metrics::{self, EvalOptions, PredKind};
+
+use super::{
+    crop_rows, ground, load, score_values, EvalArgs, GateInput, GtSource, Scored, Scoring,
+};
+use crate::arrays::ArrayStore;
+use crate::cmd::export_gt::{self, ExportGtArgs, GtFrames, Source};
+use crate::cmd::infer::frame::{FrameModel, Prepared};
+use crate::cmd::infer::inputs::{InputItem, IMAGE_EXTENSIONS};
+use crate::cmd::infer::outputs::{self, OutputKind};
+use crate::cmd::infer::pipeline::{self, Stream};
+use crate::cmd::infer::timings::{Stage, StageTimes};
+use crate::cmd::infer::CameraSpec;
+use crate::model_meta::ModelMeta;
+use crate::ort_runtime::{Heads, Network};
+
+/// Where each frame's ground truth comes from.
+enum Truth {
+    /// Arrays named `NNNNNN` (`--gt`, or the `--gt-cache` directory).
+    Store(ArrayStore),
+    /// Computed per frame (no `--gt`, no cache).
+    Memory(GtFrames),
+}
+
+/// Per-thread buffers, reused across frames.
+struct Worker {
+    gt: Option<load::Side>,
+    export: export_gt::Scratch,
+    scratch: metrics::EvalScratch,
+}
+
+/// The array name of split line `i` (0-based), as `export-gt` writes it.
+fn name_of(i: usize) -> String {
+    format!("{i:06}")
+}
+
+/// The image of split entry `e`: `ROOT/<date>/<drive>/image_0c/data/<frame>.{png,jpg,jpeg}`.
+fn image_path(root: &Path, e: &SplitEntry) -> std::result::Result<PathBuf, PathBuf> {
+    let base = root
+        .join(&e.folder)
+        .join(e.side.image_dir())
+        .join("data")
+        .join(e.frame_name());
+    IMAGE_EXTENSIONS
+        .iter()
+        .map(|x| base.with_extension(x))
+        .find(|p| p.is_file())
+        .ok_or_else(|| base.with_extension("png"))
+}
+
+/// The true ground mask of split line `i`: `DIR/NNNNNN{.png,.npy,_ground.png,_ground.npy}`,
+/// else the KITTI layout `DIR/<date>/<drive>/ground_mask/image_0c/<frame>.png`.
+fn gt_mask_path(dir: &Path, i: usize, e: &SplitEntry) -> Option<PathBuf> {
+    ground::find_mask(dir, &name_of(i)).or_else(|| {
+        let p = dir
+            .join(&e.folder)
+            .join("ground_mask")
+            .join(e.side.image_dir())
+            .join(format!("{}.png", e.frame_name()));
+        p.is_file().then_some(p)
+    })
+}
+
+/// A short stable hash (FNV-1a, 64 bits) for the GT cache key.
+fn fnv1a(parts: &[&[u8]]) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for part in parts {
+        for &b in part.iter().chain(&[0xff]) {
+            h ^= b as u64;
+            h = h.wrapping_mul(0x0100_0000_01b3);
+        }
+    }
+    h
+}
+
+/// The cache directory of a split's GT: `DIR/<split stem>-<source>-<hash>`, the hash over
+/// the split's text, the source, the roots and the PNG scale.
+fn cache_dir(
+    dir: &Path,
+    split: &Path,
+    text: &str,
+    source: Source,
+    roots: (&Path, &Path),
+    png_scale: f32,
+) -> PathBuf {
+    let canon = |p: &Path| {
+        p.canonicalize()
+            .unwrap_or_else(|_| p.to_path_buf())
+            .display()
+            .to_string()
+    };
+    let src = match source {
+        Source::Velodyne => "velodyne",
+        Source::Improved => "improved",
+    };
+    let (root, improved) = (canon(roots.0), canon(roots.1));
+    let scale = png_scale.to_bits().to_le_bytes();
+    let key = match source {
+        Source::Velodyne => fnv1a(&[text.as_bytes(), src.as_bytes(), root.as_bytes()]),
+        Source::Improved => fnv1a(&[text.as_bytes(), src.as_bytes(), improved.as_bytes(), &scale]),
+    };
+    let stem = split
+        .file_stem()
+        .map_or("split".into(), |s| s.to_string_lossy().into_owned());
+    dir.join(format!("{stem}-{src}-{key:016x}"))
+}
+
+/// Checks that `store` holds exactly the arrays `000000 .. n-1`.
+fn check_names(store: &ArrayStore, n: usize, flag: &str) -> Result<()> {
+    let have = store.names()?;
+    let want: BTreeSet<String> = (0..n).map(name_of).collect();
+    if have != want {
+        let missing: Vec<&String> = want.difference(&have).take(3).collect();
+        let extra: Vec<&String> = have.difference(&want).take(3).collect();
+        bail!(
+            "{flag} {}: holds {} arrays but the split has {n} lines (expected 000000 .. {}; missing {missing:?}, unexpected {extra:?})",
+            store.path().display(),
+            have.len(),
+            name_of(n.saturating_sub(1))
+        );
+    }
+    Ok(())
+}
+
+/// The ground truth for the run: `--gt`, the `--gt-cache` directory (exported once with
+/// `export-gt`), or per-frame in memory.
+fn truth(args: &EvalArgs, root: &Path, split_path: &Path, split: &[SplitEntry]) -> Result<Truth> {
+    let source = match args.gt_source.unwrap_or(GtSource::Velodyne) {
+        GtSource::Velodyne => Source::Velodyne,
+        GtSource::Improved => Source::Improved,
+    };
+    if let Some(gt) = &args.gt {
+        let store = ArrayStore::open(gt).with_context(|| format!("--gt {}", gt.display()))?;
+        check_names(&store, split.len(), "--gt")?;
+        return Ok(Truth::Store(store));
+    }
+    let Some(cache) = &args.gt_cache else {
+        let improved = args.improved_root.as_deref();
+        return Ok(Truth::Memory(GtFrames::new(
+            source,
+            root,
+            improved,
+            args.png_scale,
+            split,
+        )?));
+    };
+    let text = std::fs::read_to_string(split_path)
+        .with_context(|| format!("cannot read {}", split_path.display()))?;
+    let improved = args.improved_root.clone().unwrap_or(root.to_path_buf());
+    let dir = cache_dir(
+        cache,
+        split_path,
+        &text,
+        source,
+        (root, &improved),
+        args.png_scale,
+    );
+    let complete = dir.is_dir()
+        && ArrayStore::open(&dir)
+            .and_then(|s| s.names())
+            .is_ok_and(|n| n.len() == split.len());
+    if complete {
+        eprintln!("ground truth from the cache {}", dir.display());
+    } else {
+        std::fs::create_dir_all(cache)
+            .with_context(|| format!("--gt-cache {}: cannot create it", cache.display()))?;
+        export_gt::run(ExportGtArgs {
+            kitti_root: root.to_path_buf(),
+            split: split_path.to_path_buf(),
+            out: dir.clone(),
+            source,
+            improved_root: Some(improved),
+            png_scale: args.png_scale,
+            overwrite: true,
+            keep_going: false,
+        })
+        .context("--gt-cache: exporting the ground truth")?;
+    }
+    let store = ArrayStore::open(&dir)?;
+    check_names(&store, split.len(), "--gt-cache")?;
+    Ok(Truth::Store(store))
+}
+
+/// Everything the per-frame sink needs.
+struct Ctx<'a> {
+    frame: &'a FrameModel,
+    opts: &'a EvalOptions,
+    post: crate::cmd::infer::PostProcess,
+    truth: &'a Truth,
+    split: &'a [SplitEntry],
+    gt_masks: Option<&'a [PathBuf]>,
+    save_pred: Option<&'a Path>,
+    workers: Mutex<Vec<Worker>>,
+    results: Mutex<Vec<Option<Scored>>>,
+}
+
+impl Ctx<'_> {
+    fn worker(&self) -> Result<Worker> {
+        let w = self
+            .workers
+            .lock()
+            .map_err(|_| anyhow!("a worker panicked"))?
+            .pop();
+        match w {
+            Some(w) => Ok(w),
+            None => Ok(Worker {
+                gt: match self.truth {
+                    Truth::Store(s) => Some(load::Side::new(s.reader()?)),
+                    Truth::Memory(_) => None,
+                },
+                export: export_gt::Scratch::default(),
+                scratch: metrics::EvalScratch::default(),
+            }),
+        }
+    }
+
+    /// Composes frame `p` (image `i` of `heads`), scores it and stores its result.
+    fn frame_done(
+        &self,
+        p: &Prepared,
+        heads: &Heads,
+        i: usize,
+        flipped: Option<usize>,
+        times: &StageTimes,
+    ) -> Result<()> {
+        let name = p.item.rel_stem.display().to_string();
+        let idx: usize = name
+            .parse()
+            .with_context(|| format!("internal: frame name {name}"))?;
+        let ground_wanted = self.gt_masks.is_some();
+        let kinds: &[OutputKind] = if ground_wanted {
+            &[OutputKind::DepthNpy, OutputKind::Ground]
+        } else {
+            &[OutputKind::DepthNpy]
+        };
+        // infer's default camera (no --intrinsics / --calib): the KITTI stereo convention.
+        let cam = CameraSpec::Kitti.at(p.width, p.height, self.frame.fx_norm);
+        let fr = times.time(Stage::Compose, || {
+            self.frame
+                .finish(p, heads, i, flipped, self.post, cam, kinds)
+        })?;
+        let pred: &[f32] = match self.opts.pred_kind {
+            PredKind::Depth => &fr.depth,
+            PredKind::Disparity => &fr.disp,
+        };
+        let (pw, ph) = (fr.width, fr.height);
+        if let Some(dir) = self.save_pred {
+            let npy = planedepth_core::npy::encode_f32(&[ph, pw], pred)?;
+            crate::atomic::write_atomic(&dir.join(format!("{name}.npy")), &npy)?;
+            if ground_wanted {
+                let png = outputs::encode(OutputKind::Ground, &fr, "")?;
+                crate::atomic::write_atomic(&dir.join(format!("{name}_ground.png")), &png)?;
+            }
+        }
+        let mut w = self.worker()?;
+        let scored = self.score(idx, &name, pred, (pw, ph), &fr.ground_prob, &mut w);
+        self.workers
+            .lock()
+            .map_err(|_| anyhow!("a worker panicked"))?
+            .push(w);
+        let scored = scored?;
+        let mut results = self
+            .results
+            .lock()
+            .map_err(|_| anyhow!("a worker panicked"))?;
+        if let Some(slot) = results.get_mut(idx) {
+            *slot = Some(scored);
+        }
+        Ok(())
+    }
+
+    fn score(
+        &self,
+        idx: usize,
+        name: &str,
+        pred: &[f32],
+        (pw, ph): (usize, usize),
+        ground_prob: &[f32],
+        w: &mut Worker,
+    ) -> Result<Scored> {
+        let what = format!("image `{name}`");
+        let p = load::Values::Decoded(pred);
+        let (r, (gw, gh)) = match (self.truth, w.gt.as_mut()) {
+            (Truth::Store(_), Some(side)) => {
+                let opts = self.opts;
+                let label = format!("ground truth `{name}`");
+                let (gh, gw, gwin) = side.load(name, &label, |h, w| crop_rows(opts, h, w))?;
+                let g = side.values((gh, gw), gwin);
+                let r = score_values(&g, (gw, gh), &p, (pw, ph), opts, &what, &mut w.scratch)?;
+                (r, (gw, gh))
+            }
+            (Truth::Memory(frames), _) => {
+                let e = self
+                    .split
+                    .get(idx)
+                    .with_context(|| format!("internal: no split line {idx}"))?;
+                let (gh, gw) = frames.frame(idx, e, &mut w.export)?;
+                let g = load::Values::Decoded(&w.export.depth);
+                let r = score_values(&g, (gw, gh), &p, (pw, ph), self.opts, &what, &mut w.scratch)?;
+                (r, (gw, gh))
+            }
+            (Truth::Store(_), None) => bail!("internal: no ground-truth reader"),
+        };
+        let Some(masks) = self.gt_masks else {
+            return Ok((r, None));
+        };
+        let gt_path = masks
+            .get(idx)
+            .with_context(|| format!("internal: no ground mask for {name}"))?;
+        let pred_mask = || Ok((ground_prob.iter().map(|&g| g > 0.5).collect(), pw, ph));
+        let g = ground::score(
+            name,
+            gt_path,
+            pred_mask,
+            pred,
+            (pw, ph),
+            (gw, gh),
+            self.opts,
+        )?;
+        Ok((r, Some(g)))
+    }
+}
+
+/// Runs `--model` on the split and scores every frame.
+pub(super) fn score(
+    args: &EvalArgs,
+    model: &Path,
+    opts: &EvalOptions,
+    gate_in: Option<&GateInput>,
+) -> Result<Scoring> {
+    let (Some(root), Some(split_path)) = (&args.kitti_root, &args.split) else {
+        return crate::exit::usage("--model needs --kitti-root and --split");
+    };
+    if args.batch == 0 {
+        return crate::exit::usage("--batch must be at least 1");
+    }
+    let split_name = split_path.display().to_string();
+    let text = std::fs::read_to_string(split_path)
+        .with_context(|| format!("cannot read --split {split_name}"))?;
+    let split = kitti::parse_split(&text, &split_name)?;
+    if split.is_empty() {
+        bail!("{split_name}: the split list is empty");
+    }
+    if let Some(g) = gate_in {
+        g.check_count(split.len())?;
+    }
+    // Every frame must exist before anything runs.
+    let mut items = Vec::with_capacity(split.len());
+    for (i, e) in split.iter().enumerate() {
+        match image_path(root, e) {
+            Ok(path) => items.push(InputItem {
+                path,
+                rel_stem: PathBuf::from(name_of(i)),
+            }),
+            Err(p) => bail!(
+                "{split_name}: line {} ({} {}): frame not found: {} (nor .jpg/.jpeg)",
+                i + 1,
+                e.folder,
+                e.frame,
+                p.display()
+            ),
+        }
+    }
+    let gt_masks: Option<Vec<PathBuf>> = match &args.gt_ground {
+        None => None,
+        Some(dir) => {
+            if !dir.is_dir() {
+                bail!("--gt-ground {}: not a directory", dir.display());
+            }
+            let found: Vec<Option<PathBuf>> = split
+                .iter()
+                .enumerate()
+                .map(|(i, e)| gt_mask_path(dir, i, e))
+                .collect();
+            let missing: Vec<String> = found
+                .iter()
+                .enumerate()
+                .filter(|(_, p)| p.is_none())
+                .map(|(i, _)| format!("{} {}", split[i].folder, split[i].frame))
+                .collect();
+            if let Some(first) = missing.first() {
+                bail!(
+                    "--gt-ground {}: no ground mask for {} of {} split lines, first `{first}` (looked for NNNNNN.png and <date>/<drive>/ground_mask/image_0c/<frame>.png)",
+                    dir.display(),
+                    missing.len(),
+                    split.len()
+                );
+            }
+            Some(found.into_iter().flatten().collect())
+        }
+    };
+    let truth = truth(args, root, split_path, &split)?;
+
+    let threads = args
+        .threads
+        .unwrap_or_else(|| {
+            std::thread::available_parallelism()
+                .map(|n| n.get())
+                .unwrap_or(1)
+        })
+        .max(1);
+    let _ = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build_global();
+    let network = Network::open(model, threads, args.ort_lib.as_deref())?;
+    let meta = ModelMeta::parse(&network.metadata, &model.display().to_string())?;
+    let frame = FrameModel::new(&meta).with_context(|| format!("--model {}", model.display()))?;
+    if let Some(dir) = &args.save_pred {
+        std::fs::create_dir_all(dir)
+            .with_context(|| format!("--save-pred {}: cannot create it", dir.display()))?;
+    }
+    let ctx = Ctx {
+        frame: &frame,
+        opts,
+        post: args.post_process,
+        truth: &truth,
+        split: &split,
+        gt_masks: gt_masks.as_deref(),
+        save_pred: args.save_pred.as_deref(),
+        workers: Mutex::new(Vec::new()),
+        results: Mutex::new(vec![None; split.len()]),
+    };
+    let stream = Stream {
+        frame: &frame,
+        post: args.post_process,
+        needs_rgb: false,
+        keep_going: args.keep_going,
+    };
+    let sink = |p: &Prepared, heads: &Heads, i, flipped, times: &StageTimes| {
+        ctx.frame_done(p, heads, i, flipped, times)
+    };
+    let summary = pipeline::run_with(items, network, stream, args.batch, "eval", &sink)?;
+    let results = ctx
+        .results
+        .into_inner()
+        .map_err(|_| anyhow!("a worker panicked"))?;
+    let ok: Vec<(String, Scored)> = results
+        .into_iter()
+        .enumerate()
+        .filter_map(|(i, r)| r.map(|r| (name_of(i), r)))
+        .collect();
+    let failed = summary
+        .failed
+        .iter()
+        .map(|(p, m)| format!("{}: {m}", p.display()))
+        .collect();
+    eprintln!(
+        "scored {} frames in {:.1} s ({:.2} frames/s, network {:.0}% of the time)",
+        summary.done,
+        summary.wall_s,
+        summary.done as f64 / summary.wall_s.max(1e-9),
+        100.0 * summary.net_s / summary.wall_s.max(1e-9)
+    );
+    let gt_what = match (&args.gt, args.gt_source) {
+        (Some(g), _) => format!("GT `{}`", g.display()),
+        (None, Some(GtSource::Improved)) => "improved GT".to_string(),
+        (None, _) => "velodyne GT".to_string(),
+    };
+    let model_name = model.file_name().map_or(model.display().to_string(), |n| {
+        n.to_string_lossy().into_owned()
+    });
+    let split_file = split_path
+        .file_name()
+        .map_or(split_name.clone(), |n| n.to_string_lossy().into_owned());
+    Ok(Scoring {
+        ok,
+        failed,
+        tried: split.len(),
+        source: format!("`{model_name}` on `{split_file}`, {gt_what}"),
+    })
+}

@@ -1,0 +1,565 @@
+//! Metric documents (the `planedepth eval --json` output), the regression gate of
+//! `eval --baseline-metrics B.json --max-regress abs_rel=0.002,…`, and the markdown blocks
+//! of `--summary-md` shared by `eval` and `compare` (docs/ci.md).
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+use anyhow::{bail, Context, Result};
+
+use crate::exit;
+
+/// Which way a metric improves.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Better {
+    /// Errors: lower is better.
+    Lower,
+    /// Accuracies and overlaps: higher is better.
+    Higher,
+}
+
+/// Every metric key of `eval --json`, in output order, with its direction.
+pub const METRICS: [(&str, Better); 12] = [
+    ("abs_rel", Better::Lower),
+    ("sq_rel", Better::Lower),
+    ("rmse", Better::Lower),
+    ("rmse_log", Better::Lower),
+    ("a1", Better::Higher),
+    ("a2", Better::Higher),
+    ("a3", Better::Higher),
+    ("ground_iou", Better::Higher),
+    ("ground_precision", Better::Higher),
+    ("ground_recall", Better::Higher),
+    ("ground_roughness", Better::Lower),
+    ("ground_iou_pooled", Better::Higher),
+];
+
+/// The count keys of `eval --json` (they identify the evaluation set).
+pub const COUNTS: [&str; 2] = ["n_images", "n_pixels"];
+
+/// The direction of metric `name`, if it is one.
+pub fn better(name: &str) -> Option<Better> {
+    METRICS.iter().find(|(m, _)| *m == name).map(|(_, b)| *b)
+}
+
+fn known_keys() -> String {
+    METRICS
+        .iter()
+        .map(|(m, _)| *m)
+        .chain(COUNTS)
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// One `eval --json` document.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Doc {
+    /// What names it in reports (a file name).
+    pub label: String,
+    /// The metrics it holds, in [`METRICS`] order; `None` for a JSON `null`.
+    pub values: Vec<(&'static str, Option<f64>)>,
+    /// Number of images evaluated.
+    pub n_images: u64,
+    /// Number of depth pixels evaluated (absent in hand-written baselines).
+    pub n_pixels: Option<u64>,
+}
+
+impl Doc {
+    /// From a parsed JSON object; `what` names it in errors. Every key must be a metric or a
+    /// count, `n_images` is required, values are numbers (metrics may be `null`).
+    pub fn from_json(v: &serde_json::Value, what: &str) -> Result<Doc> {
+        let obj = v.as_object().with_context(|| {
+            format!("{what}: expected a JSON object (the output of planedepth eval --json)")
+        })?;
+        if let Some(k) = obj
+            .keys()
+            .find(|k| better(k).is_none() && !COUNTS.contains(&k.as_str()))
+        {
+            bail!(
+                "{what}: unknown key `{k}` (not a planedepth eval --json document? known keys: {})",
+                known_keys()
+            );
+        }
+        let count = |k: &str| -> Result<Option<u64>> {
+            match obj.get(k) {
+                None => Ok(None),
+                Some(v) => v.as_u64().map(Some).with_context(|| {
+                    format!("{what}: `{k}` must be a non-negative integer, got {v}")
+                }),
+            }
+        };
+        let n_images = count("n_images")?.with_context(|| {
+            format!("{what}: no `n_images` (not a planedepth eval --json document?)")
+        })?;
+        let n_pixels = count("n_pixels")?;
+        let mut values = Vec::new();
+        for (m, _) in METRICS {
+            match obj.get(m) {
+                None => {}
+                Some(serde_json::Value::Null) => values.push((m, None)),
+                Some(v) => {
+                    let x = v
+                        .as_f64()
+                        .with_context(|| format!("{what}: `{m}` must be a number, got {v}"))?;
+                    values.push((m, Some(x)));
+                }
+            }
+        }
+        if values.is_empty() {
+            bail!("{what}: holds no metric (known keys: {})", known_keys());
+        }
+        Ok(Doc {
+            label: what.to_string(),
+            values,
+            n_images,
+            n_pixels,
+        })
+    }
+
+    /// Reads and checks `path`; errors name `flag` and the file.
+    pub fn load(path: &Path, flag: &str) -> Result<Doc> {
+        let what = format!("{flag} {}", path.display());
+        let text = std::fs::read_to_string(path).with_context(|| format!("cannot read {what}"))?;
+        let v: serde_json::Value =
+            serde_json::from_str(&text).with_context(|| format!("{what}: not valid JSON"))?;
+        let mut doc = Doc::from_json(&v, &what)?;
+        doc.label = path.display().to_string();
+        Ok(doc)
+    }
+
+    /// The value of metric `m`: `None` if absent, `Some(None)` if `null`.
+    pub fn get(&self, m: &str) -> Option<Option<f64>> {
+        self.values.iter().find(|(k, _)| *k == m).map(|(_, v)| *v)
+    }
+}
+
+/// Parses `--max-regress METRIC=ALLOWANCE,…` (absolute allowances in the metric's units).
+/// Errors are usage errors (exit 2) naming the flag.
+pub fn parse_allowances(s: &str) -> Result<Vec<(&'static str, f64)>> {
+    let mut out: Vec<(&'static str, f64)> = Vec::new();
+    for item in s.split(',').map(str::trim).filter(|t| !t.is_empty()) {
+        let Some((k, v)) = item.split_once('=') else {
+            return exit::usage(format!(
+                "--max-regress {item:?}: expected METRIC=ALLOWANCE, e.g. abs_rel=0.002"
+            ));
+        };
+        let k = k.trim();
+        let Some(&(name, _)) = METRICS.iter().find(|(m, _)| *m == k) else {
+            let names: Vec<&str> = METRICS.iter().map(|(m, _)| *m).collect();
+            return exit::usage(format!(
+                "--max-regress: unknown metric `{k}` (known: {})",
+                names.join(", ")
+            ));
+        };
+        let x: f64 = match v.trim().parse() {
+            Ok(x) if f64::is_finite(x) && x >= 0.0 => x,
+            _ => {
+                return exit::usage(format!(
+                    "--max-regress {item:?}: the allowance must be a non-negative number"
+                ))
+            }
+        };
+        if out.iter().any(|(m, _)| *m == name) {
+            return exit::usage(format!("--max-regress: `{name}` is given twice"));
+        }
+        out.push((name, x));
+    }
+    if out.is_empty() {
+        return exit::usage("--max-regress is empty (expected METRIC=ALLOWANCE,...)");
+    }
+    Ok(out)
+}
+
+/// Checks that `base` was computed on the same evaluation set as a run of `n_images`
+/// images (and `n_pixels` depth pixels, when both know it).
+pub fn check_same_set(base: &Doc, n_images: u64, n_pixels: Option<u64>) -> Result<()> {
+    if base.n_images != n_images {
+        bail!(
+            "--baseline-metrics {}: baseline from another evaluation set: n_images {} but this run evaluates {n_images}",
+            base.label,
+            base.n_images
+        );
+    }
+    if let (Some(b), Some(n)) = (base.n_pixels, n_pixels) {
+        if b != n {
+            bail!(
+                "--baseline-metrics {}: baseline from another evaluation set or ground truth: n_pixels {b} but this run evaluates {n}",
+                base.label
+            );
+        }
+    }
+    Ok(())
+}
+
+/// One metric of the gate.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Row {
+    /// The metric.
+    pub metric: &'static str,
+    /// Its direction.
+    pub better: Better,
+    /// The baseline's value (`None`: `null` there).
+    pub baseline: Option<f64>,
+    /// This run's value (`None`: `null` or not finite).
+    pub value: Option<f64>,
+    /// The allowance; `None` when the metric is only reported, not gated.
+    pub allowance: Option<f64>,
+    /// Gated and worse than the baseline by more than the allowance.
+    pub regressed: bool,
+}
+
+impl Row {
+    /// `value − baseline`, when both are known.
+    pub fn delta(&self) -> Option<f64> {
+        Some(self.value? - self.baseline?)
+    }
+
+    /// How much worse than the baseline (positive = worse), when both are known.
+    pub fn worse_by(&self) -> Option<f64> {
+        let d = self.delta()?;
+        Some(match self.better {
+            Better::Lower => d,
+            Better::Higher => -d,
+        })
+    }
+}
+
+/// The outcome of the gate: every metric both documents hold.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Gate {
+    /// The baseline's file.
+    pub baseline: String,
+    /// One row per metric, in [`METRICS`] order.
+    pub rows: Vec<Row>,
+}
+
+/// Slack for decimal round trips of the recorded values (a change of exactly the allowance
+/// passes).
+const EPS: f64 = 1e-12;
+
+impl Gate {
+    /// Compares `cur` with `base`. With `allow` only the named metrics are gated (each must
+    /// be in both documents); without it every metric both hold is gated with allowance 0.
+    pub fn new(base: &Doc, cur: &Doc, allow: Option<&[(&'static str, f64)]>) -> Result<Gate> {
+        if let Some(allow) = allow {
+            for (m, _) in allow {
+                if cur.get(m).is_none() {
+                    let hint = if m.starts_with("ground_") {
+                        " (ground metrics need --gt-ground)"
+                    } else {
+                        ""
+                    };
+                    bail!("--max-regress names `{m}`, which this run does not measure{hint}");
+                }
+                if base.get(m).is_none() {
+                    bail!(
+                        "--max-regress names `{m}`, which the baseline {} does not hold",
+                        base.label
+                    );
+                }
+            }
+        }
+        let mut rows = Vec::new();
+        for (m, b) in METRICS {
+            let (Some(bv), Some(cv)) = (base.get(m), cur.get(m)) else {
+                continue;
+            };
+            let allowance = match allow {
+                Some(a) => a.iter().find(|(k, _)| *k == m).map(|(_, x)| *x),
+                None => bv.map(|_| 0.0),
+            };
+            let mut row = Row {
+                metric: m,
+                better: b,
+                baseline: bv,
+                value: cv.filter(|v| v.is_finite()),
+                allowance,
+                regressed: false,
+            };
+            row.regressed = match (row.allowance, row.baseline) {
+                (Some(a), Some(_)) => row.worse_by().is_none_or(|w| w > a + EPS),
+                _ => false,
+            };
+            rows.push(row);
+        }
+        Ok(Gate {
+            baseline: base.label.clone(),
+            rows,
+        })
+    }
+
+    /// The metrics that regressed.
+    pub fn regressed(&self) -> Vec<String> {
+        self.rows
+            .iter()
+            .filter(|r| r.regressed)
+            .map(|r| r.metric.to_string())
+            .collect()
+    }
+
+    /// Number of gated metrics.
+    pub fn gated(&self) -> usize {
+        self.rows
+            .iter()
+            .filter(|r| r.allowance.is_some() && r.baseline.is_some())
+            .count()
+    }
+
+    /// The verdict as an error to return (exit 3) when a metric regressed.
+    pub fn verdict(&self) -> Result<()> {
+        let regressed = self.regressed();
+        if regressed.is_empty() {
+            Ok(())
+        } else {
+            Err(exit::Regressed {
+                regressed,
+                gated: self.gated(),
+            }
+            .into())
+        }
+    }
+
+    /// The plain-text report: each metric, its baseline, its value, the change and the
+    /// allowance, then the verdict.
+    pub fn text(&self) -> String {
+        let mut s = format!("regression gate against {}:\n", self.baseline);
+        let _ = writeln!(
+            s,
+            "  {:<18}{:>12}{:>12}{:>12}{:>12}  result",
+            "metric", "baseline", "value", "delta", "allowance"
+        );
+        for r in &self.rows {
+            let num = |v: Option<f64>| v.map_or("n/a".to_string(), |x| format!("{x:.6}"));
+            let delta = r.delta().map_or("n/a".to_string(), |d| format!("{d:+.6}"));
+            let (allow, result) = match (r.allowance, r.baseline) {
+                (Some(a), Some(_)) => (
+                    format!("{a:.6}"),
+                    if r.regressed { "REGRESSED" } else { "ok" },
+                ),
+                _ => ("-".to_string(), "not gated"),
+            };
+            let _ = writeln!(
+                s,
+                "  {:<18}{:>12}{:>12}{:>12}{:>12}  {result}",
+                r.metric,
+                num(r.baseline),
+                num(r.value),
+                delta,
+                allow
+            );
+        }
+        let regressed = self.regressed();
+        if regressed.is_empty() {
+            let _ = writeln!(
+                s,
+                "gate: PASS ({} gated metrics within their allowance)",
+                self.gated()
+            );
+        } else {
+            let _ = writeln!(
+                s,
+                "gate: FAIL ({} of {} gated metrics regressed: {})",
+                regressed.len(),
+                self.gated(),
+                regressed.join(", ")
+            );
+        }
+        s
+    }
+}
+
+/// A metric value for tables (4 decimals; `n/a` when unknown).
+pub fn fmt_value(v: Option<f64>) -> String {
+    v.map_or("n/a".to_string(), |x| format!("{x:.4}"))
+}
+
+/// A change with its arrow and whether it is better or worse for metric direction `b`:
+/// `▲ +0.0012 (worse)`, `▼ -0.0030 (better)`, `= 0.0000`.
+pub fn fmt_delta(d: Option<f64>, b: Better) -> String {
+    let Some(d) = d else {
+        return "n/a".to_string();
+    };
+    if d == 0.0 {
+        return "= 0.0000".to_string();
+    }
+    let arrow = if d > 0.0 { "▲" } else { "▼" };
+    let worse = match b {
+        Better::Lower => d > 0.0,
+        Better::Higher => d < 0.0,
+    };
+    let verdict = if worse { "worse" } else { "better" };
+    if d.abs() < 5e-5 {
+        // Too small for 4 decimals: still shown, not hidden as 0.
+        format!("{arrow} {d:+.1e} ({verdict})")
+    } else {
+        format!("{arrow} {d:+.4} ({verdict})")
+    }
+}
+
+/// The markdown block of `eval --summary-md`: a heading with the verdict, `source` (one
+/// line saying what was evaluated), the metric row and, with a gate, the baseline row, the
+/// deltas with arrows and the per-metric pass/fail table.
+pub fn eval_markdown(source: &str, cur: &Doc, gate: Option<&Gate>) -> String {
+    let mut s = String::new();
+    let verdict = match gate {
+        None => "evaluated".to_string(),
+        Some(g) if g.regressed().is_empty() => "PASS ✅".to_string(),
+        Some(g) => format!(
+            "FAIL ❌ ({} of {} gated metrics regressed)",
+            g.regressed().len(),
+            g.gated()
+        ),
+    };
+    let _ = writeln!(s, "### planedepth eval: {verdict}\n");
+    let pixels = cur
+        .n_pixels
+        .map_or(String::new(), |p| format!(", {p} pixels"));
+    let _ = writeln!(s, "{source} ({} images{pixels})\n", cur.n_images);
+    let names: Vec<&str> = cur.values.iter().map(|(m, _)| *m).collect();
+    let _ = writeln!(s, "| | {} |", names.join(" | "));
+    let _ = writeln!(s, "|---|{}", "---:|".repeat(names.len()));
+    let row = |f: &dyn Fn(&str) -> String| names.iter().map(|m| f(m)).collect::<Vec<_>>();
+    let _ = writeln!(
+        s,
+        "| this run | {} |",
+        row(&|m| fmt_value(cur.get(m).flatten())).join(" | ")
+    );
+    let Some(g) = gate else {
+        return s;
+    };
+    let find = |m: &str| g.rows.iter().find(|r| r.metric == m);
+    let _ = writeln!(
+        s,
+        "| baseline | {} |",
+        row(&|m| find(m).map_or("n/a".into(), |r| fmt_value(r.baseline))).join(" | ")
+    );
+    let _ = writeln!(
+        s,
+        "| Δ | {} |",
+        row(&|m| find(m).map_or("n/a".into(), |r| fmt_delta(r.delta(), r.better))).join(" | ")
+    );
+    let _ = writeln!(s, "\nGate against `{}`:\n", g.baseline);
+    let _ = writeln!(s, "| metric | baseline | value | Δ | allowance | result |");
+    let _ = writeln!(s, "|---|---:|---:|---:|---:|---|");
+    for r in &g.rows {
+        let (allow, result) = match (r.allowance, r.baseline) {
+            (Some(a), Some(_)) => (
+                format!("{a}"),
+                if r.regressed {
+                    "❌ regressed"
+                } else {
+                    "✅ within"
+                },
+            ),
+            _ => ("–".to_string(), "not gated"),
+        };
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {} | {allow} | {result} |",
+            r.metric,
+            fmt_value(r.baseline),
+            fmt_value(r.value),
+            fmt_delta(r.delta(), r.better)
+        );
+    }
+    s
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod tests {
+    use super::*;
+    use serde_json::json;
+
+    fn doc(v: serde_json::Value) -> Doc {
+        Doc::from_json(&v, "t.json").unwrap()
+    }
+
+    #[test]
+    fn documents_are_checked() {
+        let d = doc(json!({"abs_rel": 0.1, "a1": 0.9, "n_images": 3, "ground_roughness": null}));
+        assert_eq!(d.get("abs_rel"), Some(Some(0.1)));
+        assert_eq!(d.get("ground_roughness"), Some(None));
+        assert_eq!(d.get("rmse"), None);
+        for (bad, msg) in [
+            (json!({"abs_rel": 0.1}), "no `n_images`"),
+            (
+                json!({"abs_rel": 0.1, "n_images": 3, "acc": 1}),
+                "unknown key `acc`",
+            ),
+            (
+                json!({"abs_rel": "x", "n_images": 3}),
+                "`abs_rel` must be a number",
+            ),
+            (json!({"n_images": 3}), "holds no metric"),
+            (json!([1]), "expected a JSON object"),
+        ] {
+            let e = Doc::from_json(&bad, "t.json").unwrap_err().to_string();
+            assert!(e.contains(msg) && e.starts_with("t.json"), "{e}");
+        }
+    }
+
+    #[test]
+    fn allowances_parse_and_reject() {
+        assert_eq!(
+            parse_allowances("abs_rel=0.002, a1=0.003").unwrap(),
+            vec![("abs_rel", 0.002), ("a1", 0.003)]
+        );
+        for bad in [
+            "abs_rel",
+            "foo=1",
+            "abs_rel=-1",
+            "abs_rel=x",
+            "a1=1,a1=2",
+            "",
+        ] {
+            let e = parse_allowances(bad).unwrap_err();
+            assert_eq!(exit::code(&e), exit::USAGE, "{bad}: {e}");
+        }
+    }
+
+    #[test]
+    fn gate_directions_and_allowances() {
+        let base = doc(json!({"abs_rel": 0.100, "a1": 0.900, "rmse": 4.0, "n_images": 2}));
+        let cur = doc(json!({"abs_rel": 0.102, "a1": 0.896, "rmse": 3.0, "n_images": 2}));
+        let allow = parse_allowances("abs_rel=0.002,a1=0.003").unwrap();
+        let g = Gate::new(&base, &cur, Some(&allow)).unwrap();
+        // abs_rel is worse by exactly its allowance (passes), a1 by 0.004 > 0.003.
+        assert_eq!(g.regressed(), vec!["a1"]);
+        assert_eq!(g.gated(), 2);
+        assert!(g.text().contains("REGRESSED") && g.text().contains("not gated"));
+        assert_eq!(exit::code(&g.verdict().unwrap_err()), exit::REGRESSION);
+        // Without allowances every common metric is gated at 0: rmse improved, others worse.
+        let g = Gate::new(&base, &cur, None).unwrap();
+        assert_eq!(g.regressed(), vec!["abs_rel", "a1"]);
+        assert!(Gate::new(&base, &base, None).unwrap().verdict().is_ok());
+        let e = Gate::new(
+            &base,
+            &cur,
+            Some(&parse_allowances("ground_iou=0.1").unwrap()),
+        );
+        assert!(e.unwrap_err().to_string().contains("--gt-ground"));
+    }
+
+    #[test]
+    fn same_set_check() {
+        let base = doc(json!({"abs_rel": 0.1, "n_images": 2, "n_pixels": 100}));
+        assert!(check_same_set(&base, 2, Some(100)).is_ok());
+        assert!(check_same_set(&base, 2, None).is_ok());
+        let e = check_same_set(&base, 3, Some(100)).unwrap_err().to_string();
+        assert!(e.contains("n_images 2") && e.contains("evaluates 3"), "{e}");
+        assert!(check_same_set(&base, 2, Some(99)).is_err());
+    }
+
+    #[test]
+    fn deltas_have_arrows() {
+        assert_eq!(fmt_delta(Some(0.0012), Better::Lower), "▲ +0.0012 (worse)");
+        assert_eq!(
+            fmt_delta(Some(0.0012), Better::Higher),
+            "▲ +0.0012 (better)"
+        );
+        assert_eq!(fmt_delta(Some(-0.5), Better::Higher), "▼ -0.5000 (worse)");
+        assert_eq!(fmt_delta(Some(0.0), Better::Higher), "= 0.0000");
+        assert_eq!(fmt_delta(Some(-2e-7), Better::Lower), "▼ -2.0e-7 (better)");
+    }
+}
