@@ -50,13 +50,14 @@ def conv_macs(model: Path, h: int, w: int) -> float:
                      for n in m.graph.node if n.op_type == "Conv"))
 
 
-def matmul_rates(threads: int, n: int = 2048) -> dict[str, Any]:
-    """torch fp32 and bf16 square matmul GFLOP/s (best of 5) on `threads` threads."""
+def matmul_rates(threads: int, n: int = 2048, bf16: bool = True) -> dict[str, Any]:
+    """torch fp32 and (unless `bf16` is False) bf16 square matmul GFLOP/s (best of 5) on `threads`
+    threads. bf16 is very slow on CPUs without AMX / AVX-512 BF16."""
     import torch
 
     torch.set_num_threads(threads)
-    out = {"n": n, "threads": threads}
-    for name, dt in (("fp32", torch.float32), ("bf16", torch.bfloat16)):
+    out: dict[str, Any] = {"n": n, "threads": threads, "bf16_gflop_per_s": float("nan")}
+    for name, dt in (("fp32", torch.float32), ("bf16", torch.bfloat16))[: 2 if bf16 else 1]:
         a, b = torch.randn(n, n, dtype=dt), torch.randn(n, n, dtype=dt)
         a @ b
         best = min(_timed(lambda: a @ b) for _ in range(5))

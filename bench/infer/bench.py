@@ -14,6 +14,12 @@ GFLOP/s against measured torch matmul rates. The int8 accuracy delta (Abs Rel, g
 fp32 model) is measured with a trained model (default the bundled models/planedepth-tiny-synth.onnx,
 `--accuracy-model`) on a synthetic test drive, through `planedepth infer` + `planedepth eval`.
 Writes bench/out/infer/results.json.
+
+An imported official model (docs/official-models.md) is benchmarked with the config name
+`official` and its own size, e.g. (fp32 paths only, no accuracy world):
+
+    .venv/bin/python bench/infer/bench.py --official-weights DIR --configs official@1280x384:16 \
+        --paths rust-fp32,torch-fp32 --accuracy-frames 0
 """
 
 from __future__ import annotations
@@ -38,6 +44,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from accuracy import accuracy_rows, conv_macs, matmul_rates, synth_world  # noqa: E402
 
 
+PATHS = ("rust-fp32", "torch-fp32", "rust-int8", "torch-bf16", "rust-int8all")
+
+
 def make_inputs(d: Path, n: int) -> None:
     """n KITTI-sized (1242x375) frames from examples/, each with its own brightness."""
     d.mkdir(parents=True, exist_ok=True)
@@ -60,16 +69,29 @@ def run(cmd: list[str], env: dict[str, str]) -> tuple[float, str, str]:
     return wall, r.stdout, r.stderr
 
 
-def models(cfg: str, w: int, h: int, world: Path, env: dict[str, str]) -> dict[str, Path]:
-    """fp32 export and its int8 QDQ quantisation (cached under bench/out/infer)."""
-    fp32 = OUT / f"{cfg}-random-{w}x{h}.onnx"
-    if not fp32.exists():
-        run([PY, "-m", "planedepth_train.export", "--random-init", cfg, "--seed", "0", "--out", str(fp32),
-             "--width", str(w), "--height", str(h)], env)
+def official_ckpt(w: int, h: int) -> Path:
+    """The checkpoint `--official-weights` is also saved as (the PyTorch side loads it)."""
+    return OUT / f"official-{w}x{h}.ckpt"
+
+
+def models(args, cfg: str, w: int, h: int, world: Path | None, env: dict[str, str]) -> dict[str, Path]:
+    """fp32 export and the int8 QDQ quantisations the paths need (cached under bench/out/infer)."""
+    if cfg == "official":  # exported again every run: a cache could not tell two folders apart
+        fp32 = OUT / f"official-{w}x{h}.onnx"
+        run([PY, "-m", "planedepth_train.export", "--official-weights", args.official_weights, "--out", str(fp32),
+             "--width", str(w), "--height", str(h), "--save-checkpoint", str(official_ckpt(w, h))], env)
+    else:
+        fp32 = OUT / f"{cfg}-random-{w}x{h}.onnx"
+        if not fp32.exists():
+            run([PY, "-m", "planedepth_train.export", "--random-init", cfg, "--seed", "0", "--out", str(fp32),
+                 "--width", str(w), "--height", str(h)], env)
     out = {"fp32": fp32}
     for variant, extra in (("int8", []), ("int8all", ["--quantize-heads"])):
-        q = OUT / f"{cfg}-random-{w}x{h}-{variant}.onnx"
-        if not q.exists():
+        if f"rust-{variant}" not in args.paths:
+            continue
+        assert world is not None
+        q = OUT / f"{fp32.stem}-{variant}.onnx"
+        if cfg == "official" or not q.exists():
             run([PY, "-m", "planedepth_train.quantize", "--model", str(fp32), "--out", str(q), "--world", str(world),
                  "--calib-frames", "8", "--test-frames", "2", *extra], env)
         out[variant] = q
@@ -89,7 +111,8 @@ def rust_once(args, inputs: Path, model: Path, out: Path, env) -> dict:
 
 
 def torch_once(args, cfg: str, w: int, h: int, inputs: Path, out: Path, bf16: bool, env) -> dict:
-    _, so, _ = run([PY, str(REPO / "bench" / "infer" / "torch_infer.py"), "--random-init", cfg, "--seed", "0",
+    src = ["--checkpoint", str(official_ckpt(w, h))] if cfg == "official" else ["--random-init", cfg, "--seed", "0"]
+    _, so, _ = run([PY, str(REPO / "bench" / "infer" / "torch_infer.py"), *src,
                     "--inputs", str(inputs), "--out", str(out), "--batch", str(args.batch), "--threads",
                     str(args.threads), "--width", str(w), "--height", str(h), *(["--bf16"] if bf16 else [])], env)
     t = json.loads(so.strip().splitlines()[-1])
@@ -112,12 +135,14 @@ def bench_config(args, spec: str, world: Path, env) -> list[dict]:
     n_img = int(n) if n else args.images
     inputs = OUT / f"inputs-{n_img}"
     make_inputs(inputs, n_img)
-    mods = models(cfg, w, h, world, env)
+    if cfg == "official" and not args.official_weights:
+        sys.exit("config `official` needs --official-weights DIR")
+    mods = models(args, cfg, w, h, world, env)
     gmac = conv_macs(mods["fp32"], h, w)
     best: dict[str, dict] = {}
     tag = f"{cfg}-{w}x{h}"
     for _ in range(args.repeat):  # interleaved; the best run of each side counts
-        for side in ("rust-fp32", "torch-fp32", "rust-int8", "torch-bf16", "rust-int8all"):
+        for side in args.paths:
             out = OUT / f"{side}-{tag}"
             if side.startswith("rust"):
                 t = rust_once(args, inputs, mods[side[5:]], out, env)
@@ -126,7 +151,8 @@ def bench_config(args, spec: str, world: Path, env) -> list[dict]:
             if side not in best or t["images_per_s"] > best[side]["images_per_s"]:
                 best[side] = t
     rows = []
-    base, bf = best["torch-fp32"]["images_per_s"], best["torch-bf16"]["images_per_s"]
+    base = best["torch-fp32"]["images_per_s"]
+    bf = best["torch-bf16"]["images_per_s"] if "torch-bf16" in best else float("nan")
     for side, t in best.items():
         mx, med = (0.0, 0.0) if side == "torch-fp32" else depth_diff(OUT / f"{side}-{tag}", OUT / f"torch-fp32-{tag}")
         net_s = t["network_wall_s"] if side.startswith("rust") else t["net_s"]
@@ -176,14 +202,20 @@ def main() -> None:
     ap.add_argument("--accuracy-model", default=str(REPO / "models" / "planedepth-tiny-synth.onnx"))
     ap.add_argument("--accuracy-frames", type=int, default=16)
     ap.add_argument("--binary", default=str(REPO / "target" / "release" / "planedepth"))
+    ap.add_argument("--official-weights", default="", metavar="DIR",
+                    help="released PlaneDepth folder (encoder.pth, depth.pth) for the config name `official`")
+    ap.add_argument("--paths", default=",".join(PATHS),
+                    help=f"comma-separated subset of {','.join(PATHS)} (torch-fp32 is always run: the baseline)")
     args = ap.parse_args()
+    args.paths = [p for p in PATHS if p in args.paths.split(",") or p == "torch-fp32"]
     env = {**os.environ, "OMP_NUM_THREADS": str(args.threads)}
     OUT.mkdir(parents=True, exist_ok=True)
-    world = synth_world(OUT / "world", args.accuracy_frames, env)
+    needs_world = args.accuracy_frames > 0 or any("int8" in p for p in args.paths)
+    world = synth_world(OUT / "world", max(args.accuracy_frames, 2), env) if needs_world else None
     load0 = os.getloadavg()
-    mm = matmul_rates(args.threads)
+    mm = matmul_rates(args.threads, bf16="torch-bf16" in args.paths)
     rows = [r for spec in args.configs.split(",") for r in bench_config(args, spec, world, env)]
-    acc = accuracy_rows(Path(args.accuracy_model), world, OUT / "accuracy", args, env)
+    acc = accuracy_rows(Path(args.accuracy_model), world, OUT / "accuracy", args, env) if args.accuracy_frames > 0 else []
     load = os.getloadavg()
     print_table(rows, acc, mm)
     print(f"load average (1/5/15 min) at the start {load0}, at the end {load}")
