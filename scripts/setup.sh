@@ -23,6 +23,13 @@ if ! .venv/bin/python -c "import planedepth_synth" 2>/dev/null || [ ! -e .venv/.
   .venv/bin/pip install -q --force-reinstall --no-deps ./crates/planedepth-synth
   touch .venv/.synth-installed
 fi
+# the training kernels (crates/planedepth-kernels: the fused plane-warp likelihood), same rule
+if ! .venv/bin/python -c "import planedepth_kernels" 2>/dev/null || [ ! -e .venv/.kernels-installed ] \
+   || [ -n "$(find crates/planedepth-kernels -newer .venv/.kernels-installed -print -quit)" ]; then
+  echo "== building the training kernels (planedepth_kernels)"
+  .venv/bin/pip install -q --force-reinstall --no-deps ./crates/planedepth-kernels
+  touch .venv/.kernels-installed
+fi
 echo "== building planedepth (release)"
 cargo build --release --workspace --quiet
 echo "== ready: target/release/planedepth"

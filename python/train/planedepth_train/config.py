@@ -70,6 +70,12 @@ class Config:
     lambda_smooth: float = 0.04
     smooth_gamma: float = 2.0
     smooth_border: float = 0.2
+    # --- speed (docs/training.md "Speed"): the same numbers, faster ---
+    kernel: str = "fused"  # "fused" (row-shift warps, fused likelihood) | "reference" (per-plane grid_sample)
+    threads: int = 0  # torch CPU threads; 0 = auto (cores - loader workers - other load, speed.py)
+    autocast: str = "auto"  # bf16 autocast of the network: auto (CUDA, native-bf16 CPUs) | on | off
+    channels_last: str = "auto"  # auto (CUDA) | on | off
+    compile: str = "auto"  # torch.compile of the network: auto (CUDA) | on | off
     # --- monocular / MS training (mono.py, docs/monocular.md) ---
     mode: str = "stereo"  # "stereo" | "mono" | "ms"
     mono_scale: str = "pose_prior"  # pure mono: "pose_prior" (known |t|) | "ground" (ground planes only)
@@ -116,6 +122,7 @@ class Config:
                 milestones=(12, 16),
                 lr=2e-4,
                 ckpt_every=100,
+                num_workers=1,  # decode, resize-crop and colour augmentation beside the step
             )
         raise ConfigError(f"unknown config preset {name!r} (expected 'tiny' or 'paper')")
 
@@ -175,6 +182,13 @@ class Config:
             raise ConfigError("need 0 < scale_min <= scale_max")
         if self.sd_label not in ("pp", "unilateral", "bilateral"):
             raise ConfigError(f"sd_label must be pp, unilateral or bilateral, got {self.sd_label!r}")
+        if self.kernel not in ("fused", "reference"):
+            raise ConfigError(f"kernel must be 'fused' or 'reference', got {self.kernel!r}")
+        for key in ("autocast", "channels_last", "compile"):
+            if getattr(self, key) not in ("auto", "on", "off"):
+                raise ConfigError(f"{key} must be auto, on or off, got {getattr(self, key)!r}")
+        if self.threads < 0 or self.num_workers < 0:
+            raise ConfigError(f"threads and num_workers must be >= 0, got {self.threads}, {self.num_workers}")
         if self.mono_warmup < 0:
             raise ConfigError(f"mono_warmup must be >= 0 steps, got {self.mono_warmup}")
         if self.mode not in ("stereo", "mono", "ms") or self.mono_scale not in ("pose_prior", "ground"):

@@ -18,8 +18,10 @@ from torch import nn
 
 from .config import Config
 from .mixture import compose_official
-from .planes import plane_maps
+from .planes import plane_maps, plane_rows
 from .rectify import full_grid
+from .rowwarp import composite_right, mll_likelihood
+from .speed import autocast, span
 from .warp import photometric_terms
 
 log = logging.getLogger(__name__)
@@ -141,17 +143,29 @@ def stereo_objective(
     is multiplied by it (then averaged over all pixels) and the composite image fed to the
     perceptual / L1 losses becomes M^R·Î_r + (1−M^R)·I_r.
     """
-    logits, sigma, residual = model(batch["aug_l"], batch["grid"])
+    with autocast(cfg.autocast, batch["aug_l"].device):
+        heads = model(batch["aug_l"], batch["grid"])
+    logits, sigma, residual = (t.float() for t in heads)  # the losses in fp32 under bf16 autocast
     width = batch["aug_l"].shape[-1]
-    d_planes, mask = plane_maps(cfg, residual, plane_grid(batch["grid"], cfg), width)
-    disp, _ = compose_official(logits, sigma, d_planes, mask)
     target = batch["color_r"]
     need_rgb = perceptual is not None or cfg.photometric == "l1"
-    lik, rgb = photometric_terms(batch["color_l"], target, logits, sigma, d_planes, mask, need_rgb)
+    fused = cfg.kernel == "fused"
+    with span("planes"):  # row-form planes for the fused path (rowwarp.py): the same numbers
+        planes = plane_rows if fused else plane_maps
+        d_planes, mask = planes(cfg, residual, plane_grid(batch["grid"], cfg), width)
+        disp, _ = compose_official(logits, sigma, d_planes, mask)
+    with span("likelihood"):
+        if fused:
+            lik = mll_likelihood(batch["color_l"], target, logits, sigma, d_planes, mask) \
+                if cfg.photometric == "mll" else None
+            rgb = composite_right(batch["color_l"], logits, sigma, d_planes, mask) if need_rgb else None
+        else:  # the reference: per-plane 2-D grid_sample as the official code has it (warp.py)
+            lik, rgb = photometric_terms(batch["color_l"], target, logits, sigma, d_planes, mask, need_rgb)
     if mask_r is not None and rgb is not None:
         rgb = rgb * mask_r + target * (1.0 - mask_r)
     terms: dict[str, torch.Tensor] = {}
     if cfg.photometric == "mll":
+        assert lik is not None
         nll = -torch.log(lik + MLL_EPS)
         terms["mll"] = (nll * mask_r[:, 0] if mask_r is not None else nll).mean()
         total = terms["mll"]
@@ -163,7 +177,8 @@ def stereo_objective(
         assert rgb is not None
         terms["pc"] = perceptual(rgb, target)
         total = total + cfg.lambda_pc * terms["pc"]
-    terms["smooth"] = smooth_loss(disp, batch["color_l"], cfg.smooth_gamma, cfg.smooth_border)
+    with span("smoothness"):
+        terms["smooth"] = smooth_loss(disp, batch["color_l"], cfg.smooth_gamma, cfg.smooth_border)
     total = total + cfg.lambda_smooth * terms["smooth"]
     terms["total"] = total
     return StereoOutputs(total, terms, disp, rgb)

@@ -33,22 +33,30 @@ def ground_heights(cfg: Config, residual: torch.Tensor) -> torch.Tensor:
     return cfg.h_min + (cfg.h_max - cfg.h_min) * (j + r) / (ng - 1)
 
 
-def plane_maps(
+def plane_rows(
     cfg: Config, residual: torch.Tensor, grid: torch.Tensor, width: int
 ) -> tuple[torch.Tensor, torch.Tensor]:
-    """(disp [B,N,H,W], mask [B,N,H,W]) for residual [B,N] and grid [B,2,H,W] at network width W."""
-    b, _, h, w = grid.shape
-    dv = vertical_disparities(cfg, residual).view(b, -1, 1, 1).expand(b, cfg.n_vertical, h, w)
+    """(disp [B,N,H,1], mask [B,N,H,1]): the plane maps in row form. Every plane's disparity and
+    mask depend on the row only (the grid's y is constant along rows under any resize-crop)."""
+    b, _, h, _ = grid.shape
+    dv = vertical_disparities(cfg, residual).view(b, -1, 1, 1).expand(b, cfg.n_vertical, h, 1)
     mv = torch.ones_like(dv)
     if cfg.n_ground_used == 0:
-        return dv.contiguous(), mv.contiguous()
-    gy = grid[:, 1:2]  # [B,1,H,W]
+        return dv, mv
+    gy = grid[:, 1:2, :, :1]  # [B,1,H,1]
     mask_g = (gy >= GY_EPS).to(grid.dtype)
     gy = gy.clamp(min=GY_EPS)
     fs = crop_scale(grid).view(b, 1, 1, 1)
     hj = ground_heights(cfg, residual).view(b, -1, 1, 1)
     depth = fs * hj * KITTI_FY_NORM / (gy / 2.0)
     dg = cfg.baseline * KITTI_FX_NORM * width / depth
-    disp = torch.cat([dv, dg], dim=1)
-    mask = torch.cat([mv, mask_g.expand_as(dg)], dim=1)
-    return disp, mask
+    return torch.cat([dv, dg], dim=1), torch.cat([mv, mask_g.expand_as(dg)], dim=1)
+
+
+def plane_maps(
+    cfg: Config, residual: torch.Tensor, grid: torch.Tensor, width: int
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """(disp [B,N,H,W], mask [B,N,H,W]) for residual [B,N] and grid [B,2,H,W] at network width W."""
+    disp, mask = plane_rows(cfg, residual, grid, width)
+    shape = (*disp.shape[:3], grid.shape[-1])
+    return disp.expand(shape).contiguous(), mask.expand(shape).contiguous()

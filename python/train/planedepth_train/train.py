@@ -44,6 +44,7 @@ from .rectify import full_grid
 from .mono import mono_objective, scale_report
 from .models.pose import build_pose_net
 from .sequence_data import SequenceDataset, append_mirrored_sequence
+from .speed import auto_threads, prepare_model, span
 
 log = logging.getLogger("planedepth_train")
 
@@ -139,6 +140,44 @@ def setup_optim(model: torch.nn.Module, cfg: Config) -> tuple[torch.optim.Optimi
     return opt, sched
 
 
+def build_loader(dataset: torch.utils.data.Dataset, sampler: StepBatchSampler, cfg: Config) -> DataLoader:
+    """The training loader: `num_workers` processes decode, resize-crop and augment the next
+    batches (2 ahead each) while the step runs; items are seeded per sample, so the batches do
+    not depend on the worker count."""
+    workers = cfg.num_workers
+    return DataLoader(dataset, batch_sampler=sampler, num_workers=workers,
+                      prefetch_factor=2 if workers else None, persistent_workers=workers > 0)
+
+
+def set_threads(cfg: Config, device: torch.device) -> int:
+    """torch CPU threads of this process: `threads`, or the auto rule of speed.py."""
+    n = cfg.threads or auto_threads(cfg.num_workers)
+    if device.type == "cpu":
+        torch.set_num_threads(n)
+    return n
+
+
+def one_step(net: Any, batch: dict[str, torch.Tensor], cfg: Config, opt: torch.optim.Optimizer, step: int,
+             teacher: torch.nn.Module | None = None, pose_net: Any = None,
+             perceptual: torch.nn.Module | None = None) -> Any:
+    """One optimiser step on a loader batch (mirrored half appended here); returns the outputs."""
+    if cfg.flip_right:
+        batch = append_mirrored(batch) if pose_net is None else append_mirrored_sequence(batch)
+    if pose_net is None or step < cfg.mono_warmup:  # (ms warm-up: stereo alone, pose net idle)
+        if teacher is not None:
+            outp = distill_objective(net, teacher, batch, cfg, perceptual)
+        else:
+            outp = stereo_objective(net, batch, cfg, perceptual)
+    else:
+        outp = mono_objective(net, pose_net, batch, cfg, perceptual)
+    opt.zero_grad(set_to_none=True)
+    with span("backward"):
+        outp.total.backward()
+    with span("optimizer"):
+        opt.step()
+    return outp
+
+
 def init_weights_from(model: torch.nn.Module, opt: torch.optim.Optimizer, cfg: Config, path: str) -> None:
     """Start a stage from another run's checkpoint: weights and Adam moments; the LR is the
     CONFIGURED one (the official code silently keeps the saved LR; here the configured LR wins)."""
@@ -206,7 +245,9 @@ def run(args: argparse.Namespace) -> int:
     sampler = StepBatchSampler(len(dataset), loader_batch, 0, 1, cfg.seed, env.rank, env.world)
     total = cfg.steps if cfg.steps > 0 else cfg.epochs * sampler.steps_per_epoch
     sampler = StepBatchSampler(len(dataset), loader_batch, start_step, total, cfg.seed, env.rank, env.world)
-    loader = DataLoader(dataset, batch_sampler=sampler, num_workers=cfg.num_workers)
+    loader = build_loader(dataset, sampler, cfg)
+    threads = set_threads(cfg, env.device)
+    net = prepare_model(model, cfg.channels_last, cfg.compile, env.device)
     if env.is_main:
         out.mkdir(parents=True, exist_ok=True)
         (out / "config.json").write_text(json.dumps(cfg.to_dict(), indent=2) + "\n")
@@ -214,6 +255,8 @@ def run(args: argparse.Namespace) -> int:
                  cfg.name, cfg.stage, cfg.n_planes, cfg.width, cfg.height, cfg.batch_size, env.world,
                  env.device, start_step, total)
         log.info("mode %s; %s", cfg.mode, scale_report(cfg))
+        log.info("speed: kernel %s, %d torch thread(s), %d loader worker(s), autocast %s, channels_last %s, "
+                 "compile %s", cfg.kernel, threads, cfg.num_workers, cfg.autocast, cfg.channels_last, cfg.compile)
     csv = CsvLog(out, start_step if resume_state is not None else None) if env.is_main else None
 
     def checkpoint(step: int) -> None:
@@ -228,18 +271,7 @@ def run(args: argparse.Namespace) -> int:
     bar = tqdm(loader, total=len(sampler), initial=0, disable=not env.is_main, desc=f"stage {cfg.stage}")
     for batch in bar:
         batch = {k: v.to(env.device, non_blocking=True) for k, v in batch.items()}
-        if cfg.flip_right:
-            batch = append_mirrored(batch) if pose_net is None else append_mirrored_sequence(batch)
-        if pose_net is None or step < cfg.mono_warmup:  # (ms warm-up: stereo alone, pose net idle)
-            if teacher is not None:
-                outp = distill_objective(model, teacher, batch, cfg, perceptual)
-            else:
-                outp = stereo_objective(model, batch, cfg, perceptual)
-        else:
-            outp = mono_objective(model, pose_net, batch, cfg, perceptual)
-        opt.zero_grad(set_to_none=True)
-        outp.total.backward()
-        opt.step()
+        outp = one_step(net, batch, cfg, opt, step, teacher, pose_net, perceptual)
         step += 1
         row: dict[str, Any] | None = None
         if step % cfg.log_every == 0 or step == total:

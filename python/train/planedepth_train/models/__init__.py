@@ -6,6 +6,7 @@ import torch
 from torch import nn
 
 from ..config import Config
+from ..speed import span
 from .decoder import PlaneDecoder
 from .encoder import ResnetEncoder
 from .heads import PlaneHeads
@@ -36,9 +37,13 @@ class PlaneDepthNet(nn.Module):
     def forward(
         self, image: torch.Tensor, grid: torch.Tensor
     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        feats = self.encoder(image)
-        npe = self.npe(grid) if self.npe is not None else None
-        return self.heads(self.decoder(feats, npe))
+        with span("encoder"):
+            feats = self.encoder(image)
+        with span("decoder"):
+            npe = self.npe(grid) if self.npe is not None else None
+            x = self.decoder(feats, npe)
+        with span("heads"):
+            return self.heads(x)
 
 
 def build_model(cfg: Config) -> PlaneDepthNet:

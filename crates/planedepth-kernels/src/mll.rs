@@ -1,0 +1,376 @@
+//! The stereo mixture likelihood of PlaneDepth (paper Eq. 7 inside the log), fused per image
+//! row: warp of the left RGB, logit and sigma through every plane, softmax over planes, sigma
+//! clamp, per-plane Laplace terms and their sum, and the exact gradient of that sum.
+//!
+//! Every plane's disparity is constant along an image row, so the official bilinear
+//! `grid_sample` at `x + d` (zeros outside, `align_corners=True`) is, on row `y` of plane `i`,
+//! the shift by `k = floor(d)` and the blend `S[x+k] + a (S[x+k+1] - S[x+k])`, `a = d - k`.
+//! Rows are padded by `P = W + 1` zeros on both sides so that every index is in range.
+//!
+//! Layouts (C order): image, target `[B,3,H,W]`; logits, sigma `[B,N,H,W]`; disp, mask
+//! `[B,N,H]` (one value per plane and row); likelihood `[B,H,W]`; the gradients of logits and
+//! sigma are written as `[B,H,N,W]` and of disp as `[B,H,N]`, so that each row's outputs are
+//! one contiguous block (the caller permutes the views back).
+
+use num_traits::Float;
+
+/// Sigma clamp of the official code (`sigma` in `[0.01, 1]`).
+const SIGMA_MIN: f64 = 0.01;
+const SIGMA_MAX: f64 = 1.0;
+
+/// Tensor sizes: batch B, planes N, height H, width W.
+#[derive(Clone, Copy, Debug)]
+pub struct Dims {
+    pub batch: usize,
+    pub planes: usize,
+    pub height: usize,
+    pub width: usize,
+}
+
+/// The inputs of one likelihood evaluation (see the module doc for the layouts).
+pub struct Problem<'a, F> {
+    pub dims: Dims,
+    pub image: &'a [F],
+    pub target: &'a [F],
+    pub logits: &'a [F],
+    pub sigma: &'a [F],
+    pub disp: &'a [F],
+    pub mask: &'a [F],
+}
+
+impl<F> Problem<'_, F> {
+    /// The first array whose length does not match `dims`, as (name, got, expected).
+    pub fn bad_length(&self) -> Option<(&'static str, usize, usize)> {
+        let Dims {
+            batch: b,
+            planes: n,
+            height: h,
+            width: w,
+        } = self.dims;
+        let want = [
+            ("image", self.image.len(), b * 3 * h * w),
+            ("target", self.target.len(), b * 3 * h * w),
+            ("logits", self.logits.len(), b * n * h * w),
+            ("sigma", self.sigma.len(), b * n * h * w),
+            ("disp", self.disp.len(), b * n * h),
+            ("mask", self.mask.len(), b * n * h),
+        ];
+        want.into_iter().find(|&(_, got, exp)| got != exp)
+    }
+}
+
+/// One plane's shift on one row: offset of `x + k + P` into the padded row, and `a`.
+#[derive(Clone, Copy)]
+struct Shift<F> {
+    base: usize,
+    a: F,
+}
+
+fn shift<F: Float>(d: F, width: usize) -> Shift<F> {
+    let p = width as i64 + 1;
+    let kf = d.floor();
+    let k = kf
+        .to_i64()
+        .unwrap_or(if d > F::zero() { p - 1 } else { -p })
+        .clamp(-p, p - 1);
+    Shift {
+        base: (k + p) as usize,
+        a: d - kf,
+    }
+}
+
+/// The float types of the kernel, with the exponential it uses.
+pub trait Real: Float + Send + Sync {
+    /// e^x: f64 uses the libm function; f32 a branch-free polynomial (relative error below
+    /// 2e-7, 0 below e^-87) that the compiler vectorises.
+    fn exp_k(self) -> Self;
+}
+
+impl Real for f64 {
+    #[inline(always)]
+    fn exp_k(self) -> f64 {
+        self.exp()
+    }
+}
+
+impl Real for f32 {
+    #[inline(always)]
+    fn exp_k(self) -> f32 {
+        const LOG2E: f32 = std::f32::consts::LOG2_E;
+        const LN2_HI: f32 = 0.693_359_4;
+        const LN2_LO: f32 = -2.121_944_4e-4;
+        const ROUND: f32 = 12_582_912.0; // 1.5 * 2^23: adding it rounds to an integer
+        let x = self.clamp(-87.0, 88.0);
+        let n = (x * LOG2E + ROUND) - ROUND;
+        let r = x - n * LN2_HI - n * LN2_LO;
+        let p = (((((1.987_569_2e-4 * r + 1.398_2e-3) * r + 8.333_452e-3) * r + 4.166_579_6e-2)
+            * r
+            + 0.166_666_65)
+            * r
+            + 0.5)
+            * r
+            * r
+            + r
+            + 1.0;
+        let scale = f32::from_bits(((n as i32 + 127) << 23) as u32);
+        if self < -87.0 {
+            0.0
+        } else {
+            p * scale
+        }
+    }
+}
+
+/// Per-thread row buffers: padded rows, and per plane (N x W) pi, clamped sigma, its
+/// in-range flag (1 where the clamp passes the gradient), e and the Laplace term t.
+pub struct Scratch<F> {
+    img: [Vec<F>; 3],
+    src: Vec<F>,
+    src2: Vec<F>,
+    pi: Vec<F>,
+    s: Vec<F>,
+    inr: Vec<F>,
+    e: Vec<F>,
+    t: Vec<F>,
+    mx: Vec<F>,
+    lik: Vec<F>,
+    vr: Vec<F>,
+    grad: Vec<F>,
+}
+
+impl<F: Real> Scratch<F> {
+    /// Buffers for rows of `dims.width` pixels and `dims.planes` planes.
+    pub fn new(dims: Dims) -> Self {
+        let padded = 3 * dims.width + 2;
+        let nw = dims.planes * dims.width;
+        let z = |n: usize| vec![F::zero(); n];
+        Self {
+            img: [z(padded), z(padded), z(padded)],
+            src: z(padded),
+            src2: z(padded),
+            pi: z(nw),
+            s: z(nw),
+            inr: z(nw),
+            e: z(nw),
+            t: z(nw),
+            mx: z(dims.width),
+            lik: z(dims.width),
+            vr: z(dims.width),
+            grad: z(padded),
+        }
+    }
+}
+
+/// Copy `row` into the middle of `padded` (P = W + 1 zeros on each side).
+fn pad_into<F: Float>(padded: &mut [F], row: &[F]) {
+    let p = row.len() + 1;
+    padded.fill(F::zero());
+    padded[p..p + row.len()].copy_from_slice(row);
+}
+
+/// out[x] = m (S[x+k] + a (S[x+k+1] - S[x+k])) from the padded source row.
+#[inline(always)]
+fn sample<F: Float>(padded: &[F], sh: Shift<F>, m: F, out: &mut [F]) {
+    let w = out.len();
+    let s = &padded[sh.base..sh.base + w + 1];
+    for ((o, &s0), &s1) in out.iter_mut().zip(&s[..w]).zip(&s[1..]) {
+        *o = (s0 + sh.a * (s1 - s0)) * m;
+    }
+}
+
+/// torch.sign: -1, 0 or 1.
+#[inline(always)]
+fn sign<F: Float>(v: F) -> F {
+    if v > F::zero() {
+        F::one()
+    } else if v < F::zero() {
+        -F::one()
+    } else {
+        F::zero()
+    }
+}
+
+fn row<F>(a: &[F], index: usize, width: usize) -> &[F] {
+    &a[index * width..(index + 1) * width]
+}
+
+fn consts<F: Real>() -> (F, F, F) {
+    let smin = F::from(SIGMA_MIN).unwrap_or(F::zero());
+    let smax = F::from(SIGMA_MAX).unwrap_or(F::one());
+    (smin, smax, F::one() / (F::one() + F::one() + F::one()))
+}
+
+/// Forward of row (b, y): pi, s, inr, e, t per plane and lik, into the scratch.
+///
+/// pi_i = exp(l_i - max) / sum_j exp(l_j - max) (the softmax of the masked warped logits),
+/// s_i = clamp(sigma_i), t_i = pi_i exp(-e_i / s_i) / (2 s_i), lik = sum_i t_i.
+fn row_forward<F: Real>(p: &Problem<'_, F>, b: usize, y: usize, sc: &mut Scratch<F>) {
+    let Dims {
+        planes: n,
+        height: h,
+        width: w,
+        ..
+    } = p.dims;
+    let (smin, smax, third) = consts::<F>();
+    for (c, img) in sc.img.iter_mut().enumerate() {
+        pad_into(img, row(p.image, (b * 3 + c) * h + y, w));
+    }
+    let tg: [&[F]; 3] = std::array::from_fn(|c| row(p.target, (b * 3 + c) * h + y, w));
+    sc.mx.fill(F::neg_infinity());
+    for i in 0..n {
+        let pr = (b * n + i) * h + y;
+        let sh = shift(p.disp[pr], w);
+        let m = p.mask[pr];
+        let lhat = &mut sc.pi[i * w..(i + 1) * w];
+        pad_into(&mut sc.src, row(p.logits, pr, w));
+        sample(&sc.src, sh, m, lhat);
+        for (mx, &l) in sc.mx.iter_mut().zip(lhat.iter()) {
+            *mx = mx.max(l);
+        }
+        pad_into(&mut sc.src, row(p.sigma, pr, w));
+        sample(&sc.src, sh, m, &mut sc.s[i * w..(i + 1) * w]);
+        let e = &mut sc.e[i * w..(i + 1) * w];
+        e.fill(F::zero());
+        for (img, tgc) in sc.img.iter().zip(tg) {
+            sample(img, sh, m, &mut sc.vr);
+            for ((ex, &v), &t) in e.iter_mut().zip(&sc.vr).zip(tgc) {
+                *ex = *ex + (v - t).abs();
+            }
+        }
+    }
+    sc.lik.fill(F::zero()); // the softmax denominators first
+    for i in 0..n {
+        let el = &mut sc.pi[i * w..(i + 1) * w];
+        for ((v, &mx), acc) in el.iter_mut().zip(&sc.mx).zip(sc.lik.iter_mut()) {
+            *v = (*v - mx).exp_k();
+            *acc = *acc + *v;
+        }
+    }
+    for acc in sc.lik.iter_mut() {
+        *acc = F::one() / *acc;
+    }
+    sc.mx.copy_from_slice(&sc.lik); // 1 / denominator
+    sc.lik.fill(F::zero());
+    let two = F::one() + F::one();
+    for i in 0..n {
+        let r = i * w..(i + 1) * w;
+        let it = sc.pi[r.clone()]
+            .iter_mut()
+            .zip(&mut sc.s[r.clone()])
+            .zip(&mut sc.inr[r.clone()])
+            .zip(&mut sc.e[r.clone()])
+            .zip(&mut sc.t[r.clone()])
+            .zip(sc.lik.iter_mut().zip(&sc.mx));
+        for (((((pi, s), inr), e), t), (lik, &inv)) in it {
+            *pi = *pi * inv;
+            let shat = *s;
+            *inr = if shat >= smin && shat <= smax {
+                F::one()
+            } else {
+                F::zero()
+            };
+            *s = shat.max(smin).min(smax);
+            *e = *e * third;
+            *t = *pi * (-*e / *s).exp_k() / (two * *s);
+            *lik = *lik + *t;
+        }
+    }
+}
+
+/// The likelihood of row (b, y) into `out` (W values).
+pub fn forward_row<F: Real>(
+    p: &Problem<'_, F>,
+    b: usize,
+    y: usize,
+    sc: &mut Scratch<F>,
+    out: &mut [F],
+) {
+    row_forward(p, b, y, sc);
+    out.copy_from_slice(&sc.lik);
+}
+
+/// One row's gradient blocks: logits and sigma [N, W], disp [N].
+pub struct RowGrads<'a, F> {
+    pub logits: &'a mut [F],
+    pub sigma: &'a mut [F],
+    pub disp: &'a mut [F],
+}
+
+/// Gradients of sum(grad * likelihood) on row (b, y), given `grad` (W values), into `out`.
+///
+/// With G = grad: dL/dl_i = G (t_i - pi_i lik) (through the softmax), dL/ds_i =
+/// G t_i (e_i / s_i - 1) / s_i where the clamp passes, dL/de_i = -G t_i / s_i, and the warped
+/// values' derivative in d is the slope S[x0 + 1] - S[x0] of each source.
+pub fn backward_row<F: Real>(
+    p: &Problem<'_, F>,
+    (b, y): (usize, usize),
+    grad: &[F],
+    sc: &mut Scratch<F>,
+    out: RowGrads<'_, F>,
+) {
+    let RowGrads {
+        logits: g_logits,
+        sigma: g_sigma,
+        disp: g_disp,
+    } = out;
+    row_forward(p, b, y, sc);
+    let Dims {
+        planes: n,
+        height: h,
+        width: w,
+        ..
+    } = p.dims;
+    let (_, _, third) = consts::<F>();
+    let tg: [&[F]; 3] = std::array::from_fn(|c| row(p.target, (b * 3 + c) * h + y, w));
+    let mut g_vl = vec![F::zero(); w];
+    let mut g_vs = vec![F::zero(); w];
+    let mut slope = vec![F::zero(); w];
+    for i in 0..n {
+        let pr = (b * n + i) * h + y;
+        let sh = shift(p.disp[pr], w);
+        let m = p.mask[pr];
+        let r = i * w..(i + 1) * w;
+        let (pi, s, inr, e, t) = (
+            &sc.pi[r.clone()],
+            &sc.s[r.clone()],
+            &sc.inr[r.clone()],
+            &sc.e[r.clone()],
+            &sc.t[r],
+        );
+        pad_into(&mut sc.src, row(p.logits, pr, w));
+        pad_into(&mut sc.src2, row(p.sigma, pr, w));
+        for x in 0..w {
+            let g = grad[x];
+            let gt = g * t[x];
+            g_vl[x] = (gt - pi[x] * (g * sc.lik[x])) * m;
+            g_vs[x] = inr[x] * gt * (e[x] / s[x] - F::one()) / s[x] * m;
+            let g_e = -gt / s[x] * m * third;
+            let j = sh.base + x;
+            let (l0, l1) = (sc.src[j], sc.src[j + 1]);
+            let (z0, z1) = (sc.src2[j], sc.src2[j + 1]);
+            slope[x] = g_vl[x] * (l1 - l0) + g_vs[x] * (z1 - z0);
+            for (img, tgc) in sc.img.iter().zip(tg) {
+                let (s0, s1) = (img[j], img[j + 1]);
+                let v = (s0 + sh.a * (s1 - s0)) * m;
+                slope[x] = slope[x] + g_e * sign(v - tgc[x]) * (s1 - s0);
+            }
+        }
+        g_disp[i] = slope.iter().fold(F::zero(), |a, &v| a + v);
+        transpose_shift(&g_vl, sh, &mut sc.grad, &mut g_logits[i * w..(i + 1) * w]);
+        transpose_shift(&g_vs, sh, &mut sc.grad, &mut g_sigma[i * w..(i + 1) * w]);
+    }
+}
+
+/// Adjoint of `sample` (without the mask): out[u] = (1 - a) g[u - k] + a g[u - k - 1].
+fn transpose_shift<F: Real>(g: &[F], sh: Shift<F>, buf: &mut [F], out: &mut [F]) {
+    let w = g.len();
+    pad_into(buf, g);
+    // u - k + P = u + 2P - base, with 2P - base >= 1
+    let off = 2 * (w + 1) - sh.base;
+    let one_a = F::one() - sh.a;
+    let hi = &buf[off..off + w];
+    let lo = &buf[off - 1..off - 1 + w];
+    for ((o, &g0), &g1) in out.iter_mut().zip(hi).zip(lo) {
+        *o = one_a * g0 + sh.a * g1;
+    }
+}

@@ -1,0 +1,281 @@
+"""Plane warps as 1-D shifts along image rows, with hand-written gradients (the fast path).
+
+Every plane's disparity is constant along an image row (vertical planes: constant over the
+image; ground planes: a function of the original-image row, which a resize-crop keeps per row),
+and rectified stereo keeps rows. So the official bilinear ``grid_sample`` at x + d_i(y) (zeros
+outside, align_corners=True) is, for row y of plane i, the shift by k = floor(d) followed by the
+linear blend (1 - a) S[x + k] + a S[x + k + 1], a = d - k, with one (k, a) for the whole row.
+
+Sources are padded by P = W + 1 zeros on both sides, so every index is in range and samples
+outside the image read zeros; the gradient with respect to the source is the transposed shift
+(a gather at u - k), and with respect to d it is the slope S[x0 + 1] - S[x0] summed over the row.
+
+`row_shift` is the differentiable warp of any [B,N,C,H,W] (or shared [B,C,H,W]) source.
+`mll_likelihood` fuses the whole stereo likelihood of paper Eq. 7 (warp of RGB, logit and
+sigma, softmax over planes, sigma clamp, per-plane Laplace terms, their sum) into one forward
+and one backward that recompute what they need instead of storing [B,N,3,H,W] intermediates;
+both are plain tensor code, compiled with ``torch.compile`` when asked (`set_compile`).
+"""
+
+from __future__ import annotations
+
+from typing import Any, Callable
+
+import torch
+import torch.nn.functional as F
+
+from .mixture import SIGMA_MAX, SIGMA_MIN
+
+
+def rows_of(disp: torch.Tensor) -> torch.Tensor:
+    """[B,N,H,1] row form of a per-pixel plane disparity [B,N,H,W] that is constant along rows."""
+    return disp if disp.shape[-1] == 1 else disp[..., :1]
+
+
+def _shift_params(disp_rows: torch.Tensor, width: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """(padded gather index [B,N,H,W] of x + k + P, blend weight a [B,N,H,1])."""
+    pad = width + 1
+    k = torch.floor(disp_rows)
+    a = disp_rows - k
+    k = k.clamp(-pad, pad - 1).to(torch.int64)
+    x = torch.arange(width, device=disp_rows.device).view(1, 1, 1, width)
+    return x + k + pad, a
+
+
+def _padded_with_slope(src: torch.Tensor, width: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """(src padded by P zeros on both sides of W, its forward difference S[j+1] - S[j])."""
+    pad = width + 1
+    p = F.pad(src, (pad, pad))
+    slope = F.pad(p[..., 1:] - p[..., :-1], (0, 1))
+    return p, slope
+
+
+def _gather(src: torch.Tensor, idx: torch.Tensor) -> torch.Tensor:
+    """src [..., Wp] gathered at idx [B,N,H,W] along the last axis; src is [B,N,H,Wp] or a
+    [B,N,C,H,Wp] / broadcast [B,1,C,H,Wp] stack (then the index is shared by all channels)."""
+    if src.dim() == idx.dim():
+        return src.gather(-1, idx)
+    b, n, h, w = idx.shape
+    c = src.shape[2]
+    return src.expand(b, n, c, h, src.shape[-1]).gather(-1, idx.unsqueeze(2).expand(b, n, c, h, w))
+
+
+def _transpose_shift(grad: torch.Tensor, idx: torch.Tensor, a: torch.Tensor, width: int) -> torch.Tensor:
+    """Adjoint of the shift: grad_src[u] = (1 - a) g[u - k] + a g[u - k - 1] (zeros outside)."""
+    pad = width + 1
+    # idx = x + k + P, so u - k + P = u + 2P - (idx - x); build it from k directly
+    x = torch.arange(width, device=idx.device).view(1, 1, 1, width)
+    k = idx[..., :1] - pad  # [B,N,H,1] (the index is x + k + P, and x = 0 in column 0)
+    back = x - k + pad
+    gp = F.pad(grad, (pad, pad))
+    if grad.dim() == idx.dim():
+        g0, g1 = gp.gather(-1, back), gp.gather(-1, back - 1)
+    else:
+        g0, g1 = _gather(gp, back), _gather(gp, back - 1)
+        a = a.unsqueeze(2)
+    return (1.0 - a) * g0 + a * g1
+
+
+class _RowShift(torch.autograd.Function):
+    @staticmethod
+    def forward(ctx: Any, src: torch.Tensor, disp_rows: torch.Tensor) -> torch.Tensor:
+        width = src.shape[-1]
+        idx, a = _shift_params(disp_rows, width)
+        p, slope = _padded_with_slope(src, width)
+        aa = a if src.dim() == 4 else a.unsqueeze(2)
+        out = _gather(p, idx) + aa * _gather(slope, idx)
+        ctx.save_for_backward(src, disp_rows)
+        return out
+
+    @staticmethod
+    def backward(ctx: Any, grad: torch.Tensor) -> tuple[torch.Tensor | None, torch.Tensor | None]:
+        src, disp_rows = ctx.saved_tensors
+        width = src.shape[-1]
+        idx, a = _shift_params(disp_rows, width)
+        g_src = g_disp = None
+        if ctx.needs_input_grad[1]:
+            _, slope = _padded_with_slope(src, width)
+            s = _gather(slope, idx)
+            g_disp = (grad * s).sum(dim=-1, keepdim=True)
+            if g_disp.dim() == 5:
+                g_disp = g_disp.sum(dim=2)
+        if ctx.needs_input_grad[0]:
+            g_src = _transpose_shift(grad, idx, a, width)
+            if g_src.shape != src.shape:
+                g_src = g_src.sum(dim=1, keepdim=True).expand_as(src) if src.shape[1] == 1 else g_src
+        return g_src, g_disp
+
+
+def row_shift(src: torch.Tensor, disp: torch.Tensor, direction: float = 1.0) -> torch.Tensor:
+    """Sample src at x + direction * d per plane and row, zeros outside (= `warp.shift_sample`).
+
+    src: [B,N,H,W] (one map per plane), [B,N,C,H,W], or [B,1,C,H,W] (a shared image, e.g. the
+    left RGB, broadcast to every plane); disp: [B,N,H,W] constant along rows, or [B,N,H,1].
+    """
+    d = rows_of(disp)
+    return _RowShift.apply(src, d if direction == 1.0 else direction * d)
+
+
+# ---------------------------------------------------------------- the fused stereo likelihood
+
+
+def _mll_parts(image_l: torch.Tensor, target: torch.Tensor, logits: torch.Tensor, sigma: torch.Tensor,
+               disp_rows: torch.Tensor, mask_rows: torch.Tensor) -> dict[str, torch.Tensor]:
+    """Every per-plane quantity of the likelihood (recomputed by the backward)."""
+    width = logits.shape[-1]
+    idx, a = _shift_params(disp_rows, width)
+    lp_, ls_ = _padded_with_slope(logits, width)
+    sp_, ss_ = _padded_with_slope(sigma, width)
+    ip_, is_ = _padded_with_slope(image_l.unsqueeze(1), width)
+    vl = lp_.gather(-1, idx) + a * ls_.gather(-1, idx)
+    vs = sp_.gather(-1, idx) + a * ss_.gather(-1, idx)
+    vr = _gather(ip_, idx) + a.unsqueeze(2) * _gather(is_, idx)  # [B,N,3,H,W]
+    m = mask_rows
+    lhat, shat = vl * m, vs * m
+    log_pi = torch.log_softmax(lhat, dim=1)
+    s = shat.clamp(SIGMA_MIN, SIGMA_MAX)
+    diff = vr * m.unsqueeze(2) - target.unsqueeze(1)
+    e = diff.abs().mean(dim=2)
+    t = torch.exp(log_pi - e / s) / (2.0 * s)
+    return {"idx": idx, "a": a, "ls": ls_, "ss": ss_, "is": is_, "m": m, "shat": shat,
+            "log_pi": log_pi, "s": s, "diff": diff, "e": e, "t": t}
+
+
+def _mll_forward(image_l: torch.Tensor, target: torch.Tensor, logits: torch.Tensor, sigma: torch.Tensor,
+                 disp_rows: torch.Tensor, mask_rows: torch.Tensor) -> torch.Tensor:
+    return _mll_parts(image_l, target, logits, sigma, disp_rows, mask_rows)["t"].sum(dim=1)
+
+
+def _mll_backward(grad: torch.Tensor, image_l: torch.Tensor, target: torch.Tensor, logits: torch.Tensor,
+                  sigma: torch.Tensor, disp_rows: torch.Tensor,
+                  mask_rows: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """(d/d logits, d/d sigma, d/d disp_rows) of sum(grad * likelihood)."""
+    q = _mll_parts(image_l, target, logits, sigma, disp_rows, mask_rows)
+    width = logits.shape[-1]
+    g = grad.unsqueeze(1)
+    t, s, m = q["t"], q["s"], q["m"]
+    gt = g * t
+    lik = t.sum(dim=1, keepdim=True)
+    g_lhat = gt - torch.exp(q["log_pi"]) * (g * lik)
+    in_range = ((q["shat"] >= SIGMA_MIN) & (q["shat"] <= SIGMA_MAX)).to(t.dtype)
+    g_s = gt * (q["e"] / s - 1.0) / s * in_range
+    g_e = -gt / s
+    g_vl, g_vs = g_lhat * m, g_s * m
+    g_vr = (g_e * m / 3.0).unsqueeze(2) * torch.sign(q["diff"])  # [B,N,3,H,W]
+    idx = q["idx"]
+    slope = (g_vl * q["ls"].gather(-1, idx) + g_vs * q["ss"].gather(-1, idx)
+             + (g_vr * _gather(q["is"], idx)).sum(dim=2))
+    g_disp = slope.sum(dim=-1, keepdim=True)
+    g_logits = _transpose_shift(g_vl, idx, q["a"], width)
+    g_sigma = _transpose_shift(g_vs, idx, q["a"], width)
+    return g_logits, g_sigma, g_disp
+
+
+_KERNELS: dict[str, Callable[..., Any]] = {"forward": _mll_forward, "backward": _mll_backward}
+_STATE = {"native": True}
+
+
+def set_compile(enabled: bool) -> None:
+    """Run the tensor version of the fused likelihood through ``torch.compile`` (inductor) or
+    eagerly (default). It is the path of CUDA tensors, and of CPU tensors without the kernel."""
+    if enabled:
+        _KERNELS["forward"] = torch.compile(_mll_forward, dynamic=False)
+        _KERNELS["backward"] = torch.compile(_mll_backward, dynamic=False)
+    else:
+        _KERNELS["forward"], _KERNELS["backward"] = _mll_forward, _mll_backward
+
+
+def set_native(enabled: bool) -> None:
+    """Use the compiled CPU kernel (`planedepth_kernels`, default) for CPU tensors, or not."""
+    _STATE["native"] = enabled
+
+
+def native_kernel() -> Any | None:
+    """The `planedepth_kernels` module (built by scripts/setup.sh), or None when absent."""
+    try:
+        import planedepth_kernels
+    except ImportError:
+        return None
+    return planedepth_kernels
+
+
+def _use_native(t: torch.Tensor) -> Any | None:
+    if not _STATE["native"] or t.device.type != "cpu" or t.dtype not in (torch.float32, torch.float64):
+        return None
+    return native_kernel()
+
+
+def _flat(t: torch.Tensor, dtype: torch.dtype) -> Any:
+    return t.detach().to(dtype).contiguous().reshape(-1).numpy()
+
+
+def _native_forward(k: Any, image_l: torch.Tensor, target: torch.Tensor, logits: torch.Tensor,
+                    sigma: torch.Tensor, disp_rows: torch.Tensor, mask_rows: torch.Tensor) -> torch.Tensor:
+    b, n, h, w = logits.shape
+    dt = logits.dtype
+    out = torch.empty(b, h, w, dtype=dt)
+    fn = k.mll_forward_f32 if dt == torch.float32 else k.mll_forward_f64
+    fn(_flat(image_l, dt), _flat(target, dt), _flat(logits, dt), _flat(sigma, dt),
+       _flat(disp_rows.expand(b, n, h, 1), dt), _flat(mask_rows.expand(b, n, h, 1), dt), (b, n, h, w),
+       out.view(-1).numpy(), torch.get_num_threads())
+    return out
+
+
+def _native_backward(k: Any, grad: torch.Tensor, image_l: torch.Tensor, target: torch.Tensor,
+                     logits: torch.Tensor, sigma: torch.Tensor, disp_rows: torch.Tensor,
+                     mask_rows: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    b, n, h, w = logits.shape
+    dt = logits.dtype
+    gl, gs = torch.empty(b, h, n, w, dtype=dt), torch.empty(b, h, n, w, dtype=dt)
+    gd = torch.empty(b, h, n, dtype=dt)
+    fn = k.mll_backward_f32 if dt == torch.float32 else k.mll_backward_f64
+    fn(_flat(grad, dt), _flat(image_l, dt), _flat(target, dt), _flat(logits, dt), _flat(sigma, dt),
+       _flat(disp_rows.expand(b, n, h, 1), dt), _flat(mask_rows.expand(b, n, h, 1), dt), (b, n, h, w),
+       gl.view(-1).numpy(), gs.view(-1).numpy(), gd.view(-1).numpy(), torch.get_num_threads())
+    return gl.permute(0, 2, 1, 3), gs.permute(0, 2, 1, 3), gd.permute(0, 2, 1).unsqueeze(-1)
+
+
+class _MixtureLikelihood(torch.autograd.Function):
+    @staticmethod
+    def forward(ctx: Any, image_l: torch.Tensor, target: torch.Tensor, logits: torch.Tensor, sigma: torch.Tensor,
+                disp_rows: torch.Tensor, mask_rows: torch.Tensor) -> torch.Tensor:
+        ctx.save_for_backward(image_l, target, logits, sigma, disp_rows, mask_rows)
+        k = _use_native(logits)
+        if k is not None:
+            return _native_forward(k, image_l, target, logits, sigma, disp_rows, mask_rows)
+        return _KERNELS["forward"](image_l, target, logits, sigma, disp_rows, mask_rows)
+
+    @staticmethod
+    def backward(ctx: Any, grad: torch.Tensor) -> tuple[Any, ...]:
+        image_l, target, logits, sigma, disp_rows, mask_rows = ctx.saved_tensors
+        k = _use_native(logits)
+        if k is not None:
+            gl, gs, gd = _native_backward(k, grad, image_l, target, logits, sigma, disp_rows, mask_rows)
+        else:
+            gl, gs, gd = _KERNELS["backward"](grad.contiguous(), image_l, target, logits, sigma, disp_rows,
+                                              mask_rows)
+        if gd.shape != disp_rows.shape:  # a [B,N,1,1] (vertical-only) or broadcast disparity
+            gd = gd.sum_to_size(disp_rows.shape)
+        return None, None, gl, gs, gd, None
+
+
+def mll_likelihood(image_l: torch.Tensor, target: torch.Tensor, logits: torch.Tensor, sigma: torch.Tensor,
+                   disp: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+    """sum_i pi_i exp(-e_i / s_i) / (2 s_i) per pixel [B,H,W] (paper Eq. 7 inside the log),
+    the same numbers as `warp.photometric_terms(..., need_rgb=False)`; gradients flow to
+    logits, sigma and the plane disparities (not to the images or the mask)."""
+    return _MixtureLikelihood.apply(image_l.detach(), target.detach(), logits, sigma, rows_of(disp),
+                                    rows_of(mask).detach())
+
+
+def composite_right(image_l: torch.Tensor, logits: torch.Tensor, sigma: torch.Tensor, disp: torch.Tensor,
+                    mask: torch.Tensor) -> torch.Tensor:
+    """The reconstructed right view [B,3,H,W] = sum_i w_i RGB_i with the warped, masked mixture
+    weights w = (pi / sigma) / sum (as `warp.reconstruct_right(...).rgb`), by row shifts."""
+    m = rows_of(mask).unsqueeze(2)
+    ls = row_shift(torch.stack([logits, sigma], dim=2), disp) * m
+    pi = torch.softmax(ls[:, :, 0], dim=1)
+    wts = pi / ls[:, :, 1].clamp(SIGMA_MIN, SIGMA_MAX)
+    wts = wts / wts.sum(dim=1, keepdim=True)
+    rgb = row_shift(image_l.detach().unsqueeze(1), disp) * m
+    return (wts.unsqueeze(2) * rgb).sum(dim=1)

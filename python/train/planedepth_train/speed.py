@@ -1,0 +1,126 @@
+"""Run-time speed settings of training: threads, bf16 autocast, channels_last, torch.compile,
+and optional per-part timing spans (bench/train). None of them changes what is computed, except
+bf16 autocast (a stated tolerance, docs/training.md "Speed").
+
+Rules (`auto`), chosen from measurements on 2-core CPU machines and the usual GPU practice:
+- threads: the cores this process may use, minus the data-loader workers, minus the load that
+  other processes already put on the machine (1-minute load average), at least 1. With other
+  load, more torch threads than free cores make every step wait on preempted threads.
+- autocast bf16: on CUDA, and on CPUs with native bf16 arithmetic (AMX or AVX-512 BF16 in
+  /proc/cpuinfo); fp32 elsewhere (emulated bf16 is slower than fp32).
+- channels_last and torch.compile of the network: on CUDA only. On the AVX2 CPU they were not
+  faster for the ResNet-18/-50 networks here, and compiling costs 1-2 minutes per shape.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import time
+from collections import defaultdict
+from pathlib import Path
+from typing import Iterator
+
+import torch
+from torch import nn
+
+SWITCHES = ("auto", "on", "off")
+
+
+def cpu_flags() -> set[str]:
+    """The flags of the first processor in /proc/cpuinfo (empty where there is none)."""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("flags"):
+                return set(line.split(":", 1)[1].split())
+    except OSError:
+        pass
+    return set()
+
+
+def native_bf16_cpu() -> bool:
+    """True when the CPU computes bf16 natively (AMX-BF16 or AVX-512 BF16)."""
+    flags = cpu_flags()
+    return bool({"amx_bf16", "avx512_bf16"} & flags)
+
+
+def usable_cores() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        return os.cpu_count() or 1
+
+
+def auto_threads(workers: int, load: float | None = None) -> int:
+    """The `threads=0` rule: usable cores - loader workers - other load (rounded), at least 1."""
+    if load is None:
+        try:
+            load = os.getloadavg()[0]
+        except OSError:
+            load = 0.0
+    return max(1, usable_cores() - workers - int(round(load)))
+
+
+def _on(value: str, auto: bool) -> bool:
+    return auto if value == "auto" else value == "on"
+
+
+def use_bf16(value: str, device: torch.device) -> bool:
+    """Whether the network runs under bf16 autocast (`autocast` = auto | on | off)."""
+    return _on(value, device.type == "cuda" or (device.type == "cpu" and native_bf16_cpu()))
+
+
+def autocast(value: str, device: torch.device) -> contextlib.AbstractContextManager:
+    """bf16 autocast of the network forward, or a no-op."""
+    if use_bf16(value, device):
+        return torch.autocast(device_type=device.type, dtype=torch.bfloat16)
+    return contextlib.nullcontext()
+
+
+def prepare_model(model: nn.Module, channels_last: str, compile_net: str, device: torch.device) -> nn.Module:
+    """channels_last memory format and torch.compile (each auto | on | off) of the network.
+    Returns the module to call (the compiled wrapper, or the model itself)."""
+    cuda = device.type == "cuda"
+    if _on(channels_last, cuda):
+        model.to(memory_format=torch.channels_last)
+    if _on(compile_net, cuda):
+        return torch.compile(model)  # type: ignore[return-value]
+    return model
+
+
+class Spans:
+    """Wall time per named part (seconds, summed), with CUDA synchronisation when needed."""
+
+    def __init__(self, device: torch.device | None = None) -> None:
+        self.total: dict[str, float] = defaultdict(float)
+        self.cuda = device is not None and device.type == "cuda"
+
+    @contextlib.contextmanager
+    def __call__(self, name: str) -> Iterator[None]:
+        if self.cuda:
+            torch.cuda.synchronize()
+        t = time.perf_counter()
+        try:
+            yield
+        finally:
+            if self.cuda:
+                torch.cuda.synchronize()
+            self.total[name] += time.perf_counter() - t
+
+
+_ACTIVE: list[Spans] = []
+
+
+@contextlib.contextmanager
+def recording(spans: Spans) -> Iterator[Spans]:
+    """Record the `span(...)` parts of the training code into `spans` while inside."""
+    _ACTIVE.append(spans)
+    try:
+        yield spans
+    finally:
+        _ACTIVE.pop()
+
+
+def span(name: str) -> contextlib.AbstractContextManager:
+    """A timed part when a `recording` is active, else a no-op."""
+    return _ACTIVE[-1](name) if _ACTIVE else contextlib.nullcontext()
