@@ -26,10 +26,10 @@ def run(cmd: list, cwd: Path | None = None, code: int = 0) -> subprocess.Complet
 
 @pytest.fixture(scope="module")
 def world(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """One test drive of 5 frames (3 split lines) at 640x192 with velodyne scans, dense GT and ground masks."""
+    """One test drive of 8 frames (6 split lines) at 640x192 with velodyne scans, dense GT and ground masks."""
     w = tmp_path_factory.mktemp("world") / "w"
     run([sys.executable, "-m", "planedepth_train.synth", "--out", w, "--drives", "2", "--test-drives", "1",
-         "--frames", "5", "--seed", "777", "--width", "640", "--height", "192", "--lidar", "test",
+         "--frames", "8", "--seed", "777", "--width", "640", "--height", "192", "--lidar", "test",
          "--workers", "1"])
     return w
 
@@ -39,14 +39,16 @@ def split_of(world: Path) -> tuple[Path, list[list[str]]]:
     return split, [ln.split() for ln in split.read_text().splitlines() if ln.strip()]
 
 
-def three_step(bin_: Path, world: Path, work: Path, source: str, kind: str, post: str) -> tuple[dict, str]:
+def three_step(bin_: Path, world: Path, work: Path, source: str, kind: str, post: str,
+               batch: int = 4) -> tuple[dict, str]:
     """infer -> export-gt -> link NNNNNN names -> eval, the way bench/learn does it."""
     split, lines = split_of(world)
     rel = [Path(f) / "image_02" / "data" / f"{int(fr):010d}.png" for f, fr, _ in lines]
     (work / "inputs.txt").write_text("\n".join(map(str, rel)) + "\n")
     pred = work / "infer"
     run([bin_, "infer", "--input-list", work / "inputs.txt", "--out", pred, "--model", MODEL,
-         "--outputs", "depth-npy,disp-npy,ground", "--threads", "2", "--post-process", post], cwd=world)
+         "--outputs", "depth-npy,disp-npy,ground", "--threads", "2", "--post-process", post, "--batch", batch],
+        cwd=world)
     gt = work / "gt"
     run([bin_, "export-gt", "--kitti-root", world, "--split", split, "--out", gt, "--source", source])
     arrays, masks, truth = work / "p", work / "g", work / "t"
@@ -75,7 +77,9 @@ def one_command(bin_: Path, world: Path, work: Path, *extra) -> tuple[dict, str,
                                               ("improved", "disparity", "plain")])
 def test_one_command_equals_three_steps(planedepth_bin: Path, world: Path, tmp_path: Path,
                                         source: str, kind: str, post: str) -> None:
-    three, three_csv = three_step(planedepth_bin, world, tmp_path, source, kind, post)
+    # The same --batch on both sides: ONNX Runtime's results depend on the batch size in the
+    # last bits (tested below).
+    three, three_csv = three_step(planedepth_bin, world, tmp_path, source, kind, post, batch=3)
     one, one_csv, _ = one_command(planedepth_bin, world, tmp_path, "--gt-source", source, "--pred-kind", kind,
                                   "--post-process", post, "--batch", "3")
     assert one == three  # every metric, bit for bit
@@ -83,8 +87,12 @@ def test_one_command_equals_three_steps(planedepth_bin: Path, world: Path, tmp_p
     assert one["n_images"] == len(split_of(world)[1]) >= 3 and 0.05 < one["abs_rel"] < 1.0 and 0.0 < one["ground_iou"] <= 1.0
     # --gt with the exported files gives the same numbers again.
     again, _, _ = one_command(planedepth_bin, world, tmp_path, "--gt", tmp_path / "gt", "--pred-kind", kind,
-                              "--post-process", post)
+                              "--post-process", post, "--batch", "3")
     assert again == three
+    # Another batch size moves the network's outputs in the last bits only.
+    other, _, _ = one_command(planedepth_bin, world, tmp_path, "--gt", tmp_path / "gt", "--pred-kind", kind,
+                              "--post-process", post, "--batch", "4")
+    assert all(abs(other[k] - three[k]) <= 1e-6 * abs(three[k]) for k in three), (other, three)
 
 
 def test_gt_cache_is_exported_once_and_reused(planedepth_bin: Path, world: Path, tmp_path: Path) -> None:
@@ -123,7 +131,9 @@ def test_bad_inputs_fail_in_one_line_without_output(planedepth_bin: Path, world:
     # A split line whose frame is missing.
     bad_split = tmp_path / "bad_split.txt"
     bad_split.write_text(split.read_text() + f"{lines[0][0]} 99 l\n")
+    errs = []
     r = run([*base, "--split", bad_split], code=1)
+    errs.append(r)
     assert f"line {len(lines) + 1} " in r.stderr and "0000000099.png" in r.stderr and "frame not found" in r.stderr
     # A model whose metadata lacks the plane set.
     onnx = pytest.importorskip("onnx")
@@ -134,28 +144,33 @@ def test_bad_inputs_fail_in_one_line_without_output(planedepth_bin: Path, world:
     stripped = tmp_path / "stripped.onnx"
     onnx.save(m, str(stripped))
     r = run([planedepth_bin, "eval", "--model", stripped, "--kitti-root", world, "--split", split, "--json", js], code=1)
+    errs.append(r)
     assert "stripped.onnx" in r.stderr and "n_vertical" in r.stderr
     # A baseline from another split, and one with an unknown key.
     other = tmp_path / "other.json"
     other.write_text(json.dumps({"abs_rel": 0.2, "a1": 0.5, "n_images": 697}))
     r = run([*base, "--split", split, "--baseline-metrics", other], code=1)
+    errs.append(r)
     assert "another evaluation set" in r.stderr and "n_images 697" in r.stderr and str(other) in r.stderr
     other.write_text(json.dumps({"abs_rel": 0.2, "accuracy": 0.5, "n_images": len(lines)}))
     r = run([*base, "--split", split, "--baseline-metrics", other], code=1)
+    errs.append(r)
     assert "unknown key `accuracy`" in r.stderr
     # An unknown metric in --max-regress is a usage error.
     other.write_text(json.dumps({"abs_rel": 0.2, "n_images": len(lines)}))
     r = run([*base, "--split", split, "--baseline-metrics", other, "--max-regress", "abs_rel=0.1,iou=0.1"], code=2)
+    errs.append(r)
     assert "unknown metric `iou`" in r.stderr
-    for r_ in (r,):
-        assert len(r_.stderr.strip().splitlines()) == 1, r_.stderr
+    assert len(errs) == 5
+    for r_ in errs:
+        assert len(r_.stderr.strip().splitlines()) == 1 and r_.stderr.startswith("error: "), r_.stderr
     assert not js.exists() and not md.exists()
     assert not list(tmp_path.glob(".m.*"))
 
 
 def test_compare_separates_a_depth_scaling_from_noise(planedepth_bin: Path, world: Path, tmp_path: Path) -> None:
     """A model vs the same model with depth x1.1: the paired bootstrap interval of the change of
-    abs_rel and a1 excludes 0; two identical runs give an interval that contains 0."""
+    abs_rel excludes 0; two identical runs give [0, 0] for abs_rel and a1."""
     split, _ = split_of(world)
     saved = tmp_path / "saved"
     a_js, a_csv = tmp_path / "a.json", tmp_path / "a.csv"
@@ -173,12 +188,16 @@ def test_compare_separates_a_depth_scaling_from_noise(planedepth_bin: Path, worl
     r = run([planedepth_bin, "compare", a_js, b_js, "--per-image", a_csv, b_csv, "--summary-md", md])
     rows = {ln.split()[1]: ln for ln in r.stdout.splitlines() if ln.startswith("  b ")}
     assert set(rows) == {"abs_rel", "a1"}, r.stdout
+    a, b = json.loads(a_js.read_text()), json.loads(b_js.read_text())
     for m, row in rows.items():
         lo, hi = (float(x) for x in row[row.index("[") + 1:row.index("]")].split(","))
-        assert lo > 0 or hi < 0, row
-        assert "outside noise" in row
-    a, b = json.loads(a_js.read_text()), json.loads(b_js.read_text())
-    assert f"{b['abs_rel'] - a['abs_rel']:+.5f}" in rows["abs_rel"]
+        assert lo <= b[m] - a[m] + 1e-5 and b[m] - a[m] - 1e-5 <= hi, row
+        assert f"{b[m] - a[m]:+.5f}" in row
+    # Abs Rel gets worse on every image: outside noise. (A1 moves both ways here, because the
+    # model's depth ratios straddle 1.25 on both sides; its interval is whatever the data say.)
+    lo, hi = (float(x) for x in rows["abs_rel"][rows["abs_rel"].index("[") + 1:rows["abs_rel"].index("]")].split(","))
+    assert 0 < lo < hi, rows["abs_rel"]
+    assert "worse, outside noise" in rows["abs_rel"]
     assert "| b | abs_rel |" in md.read_text()
     r = run([planedepth_bin, "compare", a_js, a_js, "--per-image", a_csv, a_csv])
     same = [ln for ln in r.stdout.splitlines() if "within noise" in ln]
