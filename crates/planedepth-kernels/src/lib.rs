@@ -1,15 +1,23 @@
 //! `planedepth_kernels`: compiled training kernels of `planedepth_train`, a Python extension.
 //!
 //! `mll_forward_*` / `mll_backward_*` evaluate the fused stereo mixture likelihood of
-//! PlaneDepth (paper Eq. 7) and its exact gradient, row-parallel on a rayon pool of the given
-//! size (`planedepth_train.rowwarp` calls them on CPU tensors; the formulas and layouts are in
-//! `mll.rs`). Arrays are flat, C-contiguous numpy views of torch tensors (f32 or f64); a wrong
+//! PlaneDepth (paper Eq. 7) and its exact gradient, `compose_forward_*` / `compose_backward_*`
+//! the official composition of the plane disparities (Eq. 4) and its gradient, row-parallel on
+//! a rayon pool of the given size (`planedepth_train.rowwarp` calls them on CPU tensors; the
+//! formulas and layouts are in `mll.rs` and `compose.rs`). Arrays are flat, C-contiguous numpy views of torch tensors (f32 or f64); a wrong
 //! length raises ValueError naming the array.
 
+// The only unsafe code is the call of the AVX2 copies of the row kernels after run-time
+// detection of the CPU features (isa.rs).
+#![allow(unsafe_code)]
+
+mod compose;
+mod isa;
 mod mll;
 
 use std::sync::{Arc, Mutex};
 
+use compose::{ComposeScratch, Planes};
 use mll::{backward_row, forward_row, Dims, Problem, Real, RowGrads, Scratch};
 use numpy::{Element, PyReadonlyArray1, PyReadwriteArray1};
 use pyo3::exceptions::PyValueError;
@@ -72,6 +80,109 @@ fn check<F>(p: &Problem<'_, F>, outputs: &[(&str, usize, usize)]) -> PyResult<()
     Ok(())
 }
 
+/// Gradient blocks of one call: logits and sigma [B,H,N,W], disp [B,H,N].
+struct Grads<'a, F> {
+    logits: &'a mut [F],
+    sigma: &'a mut [F],
+    disp: &'a mut [F],
+}
+
+fn check_grads<F>(d: Dims, grad: &[F], g: &Grads<'_, F>) -> Vec<(&'static str, usize, usize)> {
+    let rows = d.batch * d.height;
+    vec![
+        ("grad", grad.len(), rows * d.width),
+        ("g_logits", g.logits.len(), rows * d.planes * d.width),
+        ("g_sigma", g.sigma.len(), rows * d.planes * d.width),
+        ("g_disp", g.disp.len(), rows * d.planes),
+    ]
+}
+
+/// Run `f(scratch, row index, grad row, row blocks)` over all B*H rows in parallel.
+fn par_backward<F: Real, S>(
+    d: Dims,
+    grad: &[F],
+    g: Grads<'_, F>,
+    threads: usize,
+    init: impl Fn() -> S + Sync + Send,
+    f: impl Fn(&mut S, (usize, usize), &[F], RowGrads<'_, F>) + Sync + Send,
+) -> PyResult<()> {
+    let (nw, np, w) = ((d.planes * d.width).max(1), d.planes.max(1), d.width.max(1));
+    pool(threads)?.install(|| {
+        g.logits
+            .par_chunks_mut(nw)
+            .zip(g.sigma.par_chunks_mut(np * w))
+            .zip(g.disp.par_chunks_mut(np))
+            .enumerate()
+            .for_each_init(&init, |sc, (r, ((gl, gs), gd))| {
+                let out = RowGrads {
+                    logits: gl,
+                    sigma: gs,
+                    disp: gd,
+                };
+                f(
+                    sc,
+                    (r / d.height, r % d.height),
+                    &grad[r * w..(r + 1) * w],
+                    out,
+                )
+            });
+    });
+    Ok(())
+}
+
+fn compose_fwd<F: Real>(p: &Planes<'_, F>, out: &mut [F], threads: usize) -> PyResult<()> {
+    let d = p.dims;
+    if let Some((name, got, want)) = p.bad_length() {
+        return Err(PyValueError::new_err(format!(
+            "{name} has {got} elements, expected {want} for {d:?}"
+        )));
+    }
+    check_lengths(d, &[("out", out.len(), d.batch * d.height * d.width)])?;
+    pool(threads)?.install(|| {
+        out.par_chunks_mut(d.width.max(1))
+            .enumerate()
+            .for_each_init(
+                || ComposeScratch::new(d),
+                |sc, (r, o)| compose::forward_row(p, r / d.height, r % d.height, sc, o),
+            );
+    });
+    Ok(())
+}
+
+fn compose_bwd<F: Real>(
+    p: &Planes<'_, F>,
+    grad: &[F],
+    g: Grads<'_, F>,
+    threads: usize,
+) -> PyResult<()> {
+    let d = p.dims;
+    if let Some((name, got, want)) = p.bad_length() {
+        return Err(PyValueError::new_err(format!(
+            "{name} has {got} elements, expected {want} for {d:?}"
+        )));
+    }
+    check_lengths(d, &check_grads(d, grad, &g))?;
+    par_backward(
+        d,
+        grad,
+        g,
+        threads,
+        || ComposeScratch::new(d),
+        |sc, by, gr, out| compose::backward_row(p, by, gr, sc, out),
+    )
+}
+
+fn check_lengths(d: Dims, outputs: &[(&str, usize, usize)]) -> PyResult<()> {
+    for &(name, got, want) in outputs {
+        if got != want {
+            return Err(PyValueError::new_err(format!(
+                "{name} has {got} elements, expected {want} for {d:?}"
+            )));
+        }
+    }
+    Ok(())
+}
+
 fn forward<F: Real>(p: &Problem<'_, F>, out: &mut [F], threads: usize) -> PyResult<()> {
     let d = p.dims;
     check(p, &[("out", out.len(), d.batch * d.height * d.width)])?;
@@ -89,43 +200,19 @@ fn forward<F: Real>(p: &Problem<'_, F>, out: &mut [F], threads: usize) -> PyResu
 fn backward<F: Real>(
     p: &Problem<'_, F>,
     grad: &[F],
-    g_logits: &mut [F],
-    g_sigma: &mut [F],
-    g_disp: &mut [F],
+    g: Grads<'_, F>,
     threads: usize,
 ) -> PyResult<()> {
     let d = p.dims;
-    let (nw, rows) = (d.planes * d.width, d.batch * d.height);
-    check(
-        p,
-        &[
-            ("grad", grad.len(), rows * d.width),
-            ("g_logits", g_logits.len(), rows * nw),
-            ("g_sigma", g_sigma.len(), rows * nw),
-            ("g_disp", g_disp.len(), rows * d.planes),
-        ],
-    )?;
-    let (nw, np) = (nw.max(1), d.planes.max(1));
-    pool(threads)?.install(|| {
-        g_logits
-            .par_chunks_mut(nw)
-            .zip(g_sigma.par_chunks_mut(nw))
-            .zip(g_disp.par_chunks_mut(np))
-            .enumerate()
-            .for_each_init(
-                || Scratch::new(d),
-                |sc, (r, ((gl, gs), gd))| {
-                    let g = &grad[r * d.width..(r + 1) * d.width];
-                    let out = RowGrads {
-                        logits: gl,
-                        sigma: gs,
-                        disp: gd,
-                    };
-                    backward_row(p, (r / d.height, r % d.height), g, sc, out)
-                },
-            );
-    });
-    Ok(())
+    check(p, &check_grads(d, grad, &g))?;
+    par_backward(
+        d,
+        grad,
+        g,
+        threads,
+        || Scratch::new(d),
+        |sc, by, gr, out| backward_row(p, by, gr, sc, out),
+    )
 }
 
 macro_rules! kernels {
@@ -199,7 +286,12 @@ macro_rules! kernels {
             let gl = slice_mut(&mut g_logits, "g_logits")?;
             let gs = slice_mut(&mut g_sigma, "g_sigma")?;
             let gd = slice_mut(&mut g_disp, "g_disp")?;
-            py.detach(|| backward(&p, grad, gl, gs, gd, threads))
+            let g = Grads {
+                logits: gl,
+                sigma: gs,
+                disp: gd,
+            };
+            py.detach(|| backward(&p, grad, g, threads))
         }
     };
 }
@@ -207,11 +299,89 @@ macro_rules! kernels {
 kernels!(mll_forward_f32, mll_backward_f32, f32);
 kernels!(mll_forward_f64, mll_backward_f64, f64);
 
+macro_rules! compose_kernels {
+    ($fwd:ident, $bwd:ident, $t:ty) => {
+        /// Composed disparity [B,H,W] into `out` (see `compose.rs` for the layouts).
+        #[pyfunction]
+        #[allow(clippy::too_many_arguments)]
+        fn $fwd(
+            py: Python<'_>,
+            logits: PyReadonlyArray1<'_, $t>,
+            sigma: PyReadonlyArray1<'_, $t>,
+            disp: PyReadonlyArray1<'_, $t>,
+            mask: PyReadonlyArray1<'_, $t>,
+            dims: (usize, usize, usize, usize),
+            mut out: PyReadwriteArray1<'_, $t>,
+            threads: usize,
+        ) -> PyResult<()> {
+            let p = Planes {
+                dims: Dims {
+                    batch: dims.0,
+                    planes: dims.1,
+                    height: dims.2,
+                    width: dims.3,
+                },
+                logits: slice(&logits, "logits")?,
+                sigma: slice(&sigma, "sigma")?,
+                disp: slice(&disp, "disp")?,
+                mask: slice(&mask, "mask")?,
+            };
+            let out = slice_mut(&mut out, "out")?;
+            py.detach(|| compose_fwd(&p, out, threads))
+        }
+
+        /// Gradients of sum(grad * disp): logits and sigma as [B,H,N,W], disp as [B,H,N].
+        #[pyfunction]
+        #[allow(clippy::too_many_arguments)]
+        fn $bwd(
+            py: Python<'_>,
+            grad: PyReadonlyArray1<'_, $t>,
+            logits: PyReadonlyArray1<'_, $t>,
+            sigma: PyReadonlyArray1<'_, $t>,
+            disp: PyReadonlyArray1<'_, $t>,
+            mask: PyReadonlyArray1<'_, $t>,
+            dims: (usize, usize, usize, usize),
+            mut g_logits: PyReadwriteArray1<'_, $t>,
+            mut g_sigma: PyReadwriteArray1<'_, $t>,
+            mut g_disp: PyReadwriteArray1<'_, $t>,
+            threads: usize,
+        ) -> PyResult<()> {
+            let p = Planes {
+                dims: Dims {
+                    batch: dims.0,
+                    planes: dims.1,
+                    height: dims.2,
+                    width: dims.3,
+                },
+                logits: slice(&logits, "logits")?,
+                sigma: slice(&sigma, "sigma")?,
+                disp: slice(&disp, "disp")?,
+                mask: slice(&mask, "mask")?,
+            };
+            let grad = slice(&grad, "grad")?;
+            let g = Grads {
+                logits: slice_mut(&mut g_logits, "g_logits")?,
+                sigma: slice_mut(&mut g_sigma, "g_sigma")?,
+                disp: slice_mut(&mut g_disp, "g_disp")?,
+            };
+            py.detach(|| compose_bwd(&p, grad, g, threads))
+        }
+    };
+}
+
+compose_kernels!(compose_forward_f32, compose_backward_f32, f32);
+compose_kernels!(compose_forward_f64, compose_backward_f64, f64);
+
 #[pymodule]
 fn planedepth_kernels(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add("ISA", isa::name())?;
     m.add_function(wrap_pyfunction!(mll_forward_f32, m)?)?;
     m.add_function(wrap_pyfunction!(mll_backward_f32, m)?)?;
     m.add_function(wrap_pyfunction!(mll_forward_f64, m)?)?;
     m.add_function(wrap_pyfunction!(mll_backward_f64, m)?)?;
+    m.add_function(wrap_pyfunction!(compose_forward_f32, m)?)?;
+    m.add_function(wrap_pyfunction!(compose_backward_f32, m)?)?;
+    m.add_function(wrap_pyfunction!(compose_forward_f64, m)?)?;
+    m.add_function(wrap_pyfunction!(compose_backward_f64, m)?)?;
     Ok(())
 }

@@ -14,6 +14,8 @@
 
 use num_traits::Float;
 
+use crate::isa::dispatch;
+
 /// Sigma clamp of the official code (`sigma` in `[0.01, 1]`).
 const SIGMA_MIN: f64 = 0.01;
 const SIGMA_MAX: f64 = 1.0;
@@ -66,6 +68,7 @@ struct Shift<F> {
     a: F,
 }
 
+#[inline(always)]
 fn shift<F: Float>(d: F, width: usize) -> Shift<F> {
     let p = width as i64 + 1;
     let kf = d.floor();
@@ -162,6 +165,7 @@ impl<F: Real> Scratch<F> {
 }
 
 /// Copy `row` into the middle of `padded` (P = W + 1 zeros on each side).
+#[inline(always)]
 fn pad_into<F: Float>(padded: &mut [F], row: &[F]) {
     let p = row.len() + 1;
     padded.fill(F::zero());
@@ -190,10 +194,12 @@ fn sign<F: Float>(v: F) -> F {
     }
 }
 
+#[inline(always)]
 fn row<F>(a: &[F], index: usize, width: usize) -> &[F] {
     &a[index * width..(index + 1) * width]
 }
 
+#[inline(always)]
 fn consts<F: Real>() -> (F, F, F) {
     let smin = F::from(SIGMA_MIN).unwrap_or(F::zero());
     let smax = F::from(SIGMA_MAX).unwrap_or(F::one());
@@ -204,6 +210,7 @@ fn consts<F: Real>() -> (F, F, F) {
 ///
 /// pi_i = exp(l_i - max) / sum_j exp(l_j - max) (the softmax of the masked warped logits),
 /// s_i = clamp(sigma_i), t_i = pi_i exp(-e_i / s_i) / (2 s_i), lik = sum_i t_i.
+#[inline(always)]
 fn row_forward<F: Real>(p: &Problem<'_, F>, b: usize, y: usize, sc: &mut Scratch<F>) {
     let Dims {
         planes: n,
@@ -278,7 +285,8 @@ fn row_forward<F: Real>(p: &Problem<'_, F>, b: usize, y: usize, sc: &mut Scratch
 }
 
 /// The likelihood of row (b, y) into `out` (W values).
-pub fn forward_row<F: Real>(
+#[inline(always)]
+fn forward_row_impl<F: Real>(
     p: &Problem<'_, F>,
     b: usize,
     y: usize,
@@ -301,7 +309,8 @@ pub struct RowGrads<'a, F> {
 /// With G = grad: dL/dl_i = G (t_i - pi_i lik) (through the softmax), dL/ds_i =
 /// G t_i (e_i / s_i - 1) / s_i where the clamp passes, dL/de_i = -G t_i / s_i, and the warped
 /// values' derivative in d is the slope S[x0 + 1] - S[x0] of each source.
-pub fn backward_row<F: Real>(
+#[inline(always)]
+fn backward_row_impl<F: Real>(
     p: &Problem<'_, F>,
     (b, y): (usize, usize),
     grad: &[F],
@@ -362,6 +371,7 @@ pub fn backward_row<F: Real>(
 }
 
 /// Adjoint of `sample` (without the mask): out[u] = (1 - a) g[u - k] + a g[u - k - 1].
+#[inline(always)]
 fn transpose_shift<F: Real>(g: &[F], sh: Shift<F>, buf: &mut [F], out: &mut [F]) {
     let w = g.len();
     pad_into(buf, g);
@@ -374,3 +384,14 @@ fn transpose_shift<F: Real>(g: &[F], sh: Shift<F>, buf: &mut [F], out: &mut [F])
         *o = one_a * g0 + sh.a * g1;
     }
 }
+
+dispatch!(
+    /// The likelihood of row (b, y) into `out` (W values).
+    forward_row, forward_row_avx2, forward_row_impl,
+    (p: &Problem<'_, F>, b: usize, y: usize, sc: &mut Scratch<F>, out: &mut [F])
+);
+dispatch!(
+    /// Gradients of sum(grad * likelihood) on row (b, y), given `grad` (W values), into `out`.
+    backward_row, backward_row_avx2, backward_row_impl,
+    (p: &Problem<'_, F>, by: (usize, usize), grad: &[F], sc: &mut Scratch<F>, out: RowGrads<'_, F>)
+);

@@ -41,6 +41,7 @@ from .mixture import compose_official
 from .planes import plane_maps, plane_rows
 from .rectify import flip_grid
 from .rowwarp import row_shift
+from .speed import span
 from .warp import shift_sample
 
 #: A per-plane warp: (src [B,N,C,H,W], disp, direction) -> src sampled at x + direction * disp.
@@ -190,7 +191,8 @@ def distill_objective(model: nn.Module, teacher: nn.Module, batch: dict[str, tor
 
     The teacher sees the student's input ("aug_l", as the official code's color_aug).
     """
-    t = run_teacher(teacher, cfg, batch["aug_l"], batch["grid"])
+    with span("teacher"):
+        t = run_teacher(teacher, cfg, batch["aug_l"], batch["grid"])
     out = stereo_objective(model, batch, cfg, perceptual, mask_r=t.m_r)
     terms = out.terms
     terms["sd"] = (out.disp - t.label(cfg.sd_label)).abs().mean()

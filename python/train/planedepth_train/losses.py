@@ -20,7 +20,7 @@ from .config import Config
 from .mixture import compose_official
 from .planes import plane_maps, plane_rows
 from .rectify import full_grid
-from .rowwarp import composite_right, mll_likelihood
+from .rowwarp import composite_right, compose_rows, mll_likelihood
 from .speed import autocast, span
 from .warp import photometric_terms
 
@@ -145,15 +145,19 @@ def stereo_objective(
     """
     with autocast(cfg.autocast, batch["aug_l"].device):
         heads = model(batch["aug_l"], batch["grid"])
-    logits, sigma, residual = (t.float() for t in heads)  # the losses in fp32 under bf16 autocast
+    # the losses in fp32 under bf16 autocast
+    logits, sigma, residual = (t.float() if t.dtype in (torch.bfloat16, torch.float16) else t for t in heads)
     width = batch["aug_l"].shape[-1]
     target = batch["color_r"]
     need_rgb = perceptual is not None or cfg.photometric == "l1"
     fused = cfg.kernel == "fused"
     with span("planes"):  # row-form planes for the fused path (rowwarp.py): the same numbers
-        planes = plane_rows if fused else plane_maps
-        d_planes, mask = planes(cfg, residual, plane_grid(batch["grid"], cfg), width)
-        disp, _ = compose_official(logits, sigma, d_planes, mask)
+        if fused:
+            d_planes, mask = plane_rows(cfg, residual, plane_grid(batch["grid"], cfg), width)
+            disp = compose_rows(logits, sigma, d_planes, mask)
+        else:
+            d_planes, mask = plane_maps(cfg, residual, plane_grid(batch["grid"], cfg), width)
+            disp, _ = compose_official(logits, sigma, d_planes, mask)
     with span("likelihood"):
         if fused:
             lik = mll_likelihood(batch["color_l"], target, logits, sigma, d_planes, mask) \

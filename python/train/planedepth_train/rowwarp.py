@@ -259,6 +259,49 @@ class _MixtureLikelihood(torch.autograd.Function):
         return None, None, gl, gs, gd, None
 
 
+class _Compose(torch.autograd.Function):
+    @staticmethod
+    def forward(ctx: Any, logits: torch.Tensor, sigma: torch.Tensor, disp_rows: torch.Tensor,
+                mask_rows: torch.Tensor) -> torch.Tensor:
+        ctx.save_for_backward(logits, sigma, disp_rows, mask_rows)
+        k = native_kernel()
+        b, n, h, w = logits.shape
+        dt = logits.dtype
+        out = torch.empty(b, h, w, dtype=dt)
+        fn = k.compose_forward_f32 if dt == torch.float32 else k.compose_forward_f64
+        fn(_flat(logits, dt), _flat(sigma, dt), _flat(disp_rows.expand(b, n, h, 1), dt),
+           _flat(mask_rows.expand(b, n, h, 1), dt), (b, n, h, w), out.view(-1).numpy(), torch.get_num_threads())
+        return out.unsqueeze(1)
+
+    @staticmethod
+    def backward(ctx: Any, grad: torch.Tensor) -> tuple[Any, ...]:
+        logits, sigma, disp_rows, mask_rows = ctx.saved_tensors
+        k = native_kernel()
+        b, n, h, w = logits.shape
+        dt = logits.dtype
+        gl, gs = torch.empty(b, h, n, w, dtype=dt), torch.empty(b, h, n, w, dtype=dt)
+        gd = torch.empty(b, h, n, dtype=dt)
+        fn = k.compose_backward_f32 if dt == torch.float32 else k.compose_backward_f64
+        fn(_flat(grad, dt), _flat(logits, dt), _flat(sigma, dt), _flat(disp_rows.expand(b, n, h, 1), dt),
+           _flat(mask_rows.expand(b, n, h, 1), dt), (b, n, h, w), gl.view(-1).numpy(), gs.view(-1).numpy(),
+           gd.view(-1).numpy(), torch.get_num_threads())
+        gd = gd.permute(0, 2, 1).unsqueeze(-1)
+        if gd.shape != disp_rows.shape:
+            gd = gd.sum_to_size(disp_rows.shape)
+        return gl.permute(0, 2, 1, 3), gs.permute(0, 2, 1, 3), gd, None
+
+
+def compose_rows(logits: torch.Tensor, sigma: torch.Tensor, disp: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+    """The official composition disp [B,1,H,W] = sum_i w_i d_i (`mixture.compose_official`) from
+    row-form plane maps, by the compiled kernel on CPU (one pass, no [B,N,H,W] intermediates in
+    autograd), else by `compose_official` itself."""
+    if _use_native(logits) is None:
+        from .mixture import compose_official
+
+        return compose_official(logits, sigma, disp, mask)[0]
+    return _Compose.apply(logits, sigma, rows_of(disp), rows_of(mask).detach())
+
+
 def mll_likelihood(image_l: torch.Tensor, target: torch.Tensor, logits: torch.Tensor, sigma: torch.Tensor,
                    disp: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
     """sum_i pi_i exp(-e_i / s_i) / (2 s_i) per pixel [B,H,W] (paper Eq. 7 inside the log),

@@ -89,14 +89,23 @@ def prepare_model(model: nn.Module, channels_last: str, compile_net: str, device
 
 
 class Spans:
-    """Wall time per named part (seconds, summed), with CUDA synchronisation when needed."""
+    """Wall time per named part (seconds, summed), with CUDA synchronisation when needed.
+    A part opened inside another one counts in the outer part only (e.g. the teacher's network)."""
 
     def __init__(self, device: torch.device | None = None) -> None:
         self.total: dict[str, float] = defaultdict(float)
         self.cuda = device is not None and device.type == "cuda"
+        self.depth = 0
 
     @contextlib.contextmanager
     def __call__(self, name: str) -> Iterator[None]:
+        self.depth += 1
+        if self.depth > 1:
+            try:
+                yield
+            finally:
+                self.depth -= 1
+            return
         if self.cuda:
             torch.cuda.synchronize()
         t = time.perf_counter()
@@ -106,6 +115,7 @@ class Spans:
             if self.cuda:
                 torch.cuda.synchronize()
             self.total[name] += time.perf_counter() - t
+            self.depth -= 1
 
 
 _ACTIVE: list[Spans] = []

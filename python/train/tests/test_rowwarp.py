@@ -17,7 +17,8 @@ from planedepth_train.losses import stereo_objective
 from planedepth_train.models import build_model
 from planedepth_train.planes import plane_maps, plane_rows
 from planedepth_train.rectify import crop_grid, flip_grid, full_grid
-from planedepth_train.rowwarp import composite_right, mll_likelihood, row_shift
+from planedepth_train.mixture import compose_official
+from planedepth_train.rowwarp import composite_right, compose_rows, mll_likelihood, row_shift
 from planedepth_train.warp import photometric_terms, reconstruct_right, shift_sample
 
 B, H, W = 3, 16, 40
@@ -118,6 +119,23 @@ def test_composite_equals_reconstruct_right() -> None:
     assert _rel(composite_right(x["image"], x["logits"], x["sigma"], dr, mr), ref) < 1e-12
 
 
+@pytest.mark.parametrize("dtype", [torch.float64, torch.float32])
+def test_compose_rows_equals_official(backend: str, dtype: torch.dtype) -> None:
+    """The composed disparity and its gradients (logits, sigma, residuals) equal compose_official."""
+    cfg = _cfg()
+    x = _inputs(cfg, dtype, seed=9)
+    outs = []
+    for fast in (False, True):
+        res, lg, sg = (x[k].clone().requires_grad_() for k in ("residual", "logits", "sigma"))
+        d, m = (plane_rows if fast else plane_maps)(cfg, res, x["grid"], W)
+        disp = compose_rows(lg, sg, d, m) if fast else compose_official(lg, sg, d, m)[0]
+        wgt = torch.randn(disp.shape, generator=torch.Generator().manual_seed(2), dtype=dtype)
+        outs.append([disp.detach(), *torch.autograd.grad((disp * wgt).sum(), [lg, sg, res])])
+    tol = 1e-12 if dtype == torch.float64 else 2e-5
+    for a, b in zip(*outs):
+        assert _rel(a, b) < tol
+
+
 @pytest.mark.parametrize("over", [(), ("photometric=l1",)])
 def test_objective_fused_equals_reference(over: tuple[str, ...]) -> None:
     """The whole stage-1 objective (network, planes, likelihood, smoothness) in float64:
@@ -157,3 +175,37 @@ def test_native_kernel_rejects_bad_lengths() -> None:
         k.mll_forward_f32(a, a, planes, planes[:-1], rows, rows, (2, 7, 4, 5), out, 1)
     with pytest.raises(ValueError, match="out has"):
         k.mll_forward_f32(a, a, planes, planes, rows, rows, (2, 7, 4, 5), out[:-1], 1)
+
+
+def test_avx2_and_baseline_kernels_agree_bitwise(tmp_path) -> None:
+    """The AVX2 copy of the kernels (chosen at run time) and the baseline copy give the same bits."""
+    k = rowwarp.native_kernel()
+    if k is None or k.ISA != "avx2+fma":
+        pytest.skip("needs the kernels built and an AVX2 CPU")
+    import os
+    import subprocess
+    import sys
+
+    script = (
+        "import torch, numpy as np\n"
+        "from planedepth_train.rowwarp import mll_likelihood, compose_rows\n"
+        "g = torch.Generator().manual_seed(0)\n"
+        "L = (3 * torch.randn(2, 9, 5, 33, generator=g)).requires_grad_()\n"
+        "S = (0.05 + 0.9 * torch.rand(2, 9, 5, 33, generator=g)).requires_grad_()\n"
+        "D = (40 * torch.rand(2, 9, 5, 1, generator=g) - 5).requires_grad_()\n"
+        "M = (torch.rand(2, 9, 5, 1, generator=g) > 0.2).float()\n"
+        "I, T = torch.rand(2, 3, 5, 33, generator=g), torch.rand(2, 3, 5, 33, generator=g)\n"
+        "lik = mll_likelihood(I, T, L, S, D, M); disp = compose_rows(L, S, D, M)\n"
+        "gr = torch.autograd.grad(lik.sum() + disp.sum(), [L, S, D])\n"
+        f"np.savez('{tmp_path}/' + __import__('os').environ.get('PLANEDEPTH_KERNELS_ISA', 'auto') + '.npz',"
+        " lik=lik.detach().numpy(), disp=disp.detach().numpy(), *[x.numpy() for x in gr])\n"
+    )
+    for isa in ("auto", "baseline"):
+        env = {**os.environ, "PLANEDEPTH_KERNELS_ISA": isa}
+        subprocess.run([sys.executable, "-c", script], check=True, env=env)
+    import numpy as np
+
+    a, b = np.load(tmp_path / "auto.npz"), np.load(tmp_path / "baseline.npz")
+    assert sorted(a.files) == sorted(b.files) and len(a.files) == 5
+    for key in a.files:
+        assert np.array_equal(a[key], b[key]), key

@@ -1,0 +1,171 @@
+//! The official composition of the plane disparities (paper Eq. 4 as the official
+//! `DepthDecoder` computes it) and its gradient, per image row.
+//!
+//! pi = softmax(l * m), w_i = pi_i / clamp(sigma_i, 0.01, 1) * m_i, disp = sum_i w_i d_i / sum_i w_i.
+//! The softmax denominator cancels in the normalised weights, so with
+//! u_i = exp(l_i m_i - max_j l_j m_j) m_i / s_i and U = sum_i u_i: disp = sum_i u_i d_i / U, and
+//! for an upstream gradient G: dL/dl_i = G u_i m_i (d_i - disp) / U,
+//! dL/dsigma_i = -G u_i (d_i - disp) / (U s_i) where the clamp passes, dL/dd_i = G u_i / U.
+//!
+//! Layouts as in `mll.rs`: logits, sigma `[B,N,H,W]`; disp, mask `[B,N,H]`; output `[B,H,W]`;
+//! gradients `[B,H,N,W]` (logits, sigma) and `[B,H,N]` (disp).
+
+use crate::isa::dispatch;
+use crate::mll::{Dims, Real, RowGrads};
+
+/// The inputs of one composition.
+pub struct Planes<'a, F> {
+    pub dims: Dims,
+    pub logits: &'a [F],
+    pub sigma: &'a [F],
+    pub disp: &'a [F],
+    pub mask: &'a [F],
+}
+
+impl<F> Planes<'_, F> {
+    /// The first array whose length does not match `dims`, as (name, got, expected).
+    pub fn bad_length(&self) -> Option<(&'static str, usize, usize)> {
+        let Dims {
+            batch: b,
+            planes: n,
+            height: h,
+            width: w,
+        } = self.dims;
+        [
+            ("logits", self.logits.len(), b * n * h * w),
+            ("sigma", self.sigma.len(), b * n * h * w),
+            ("disp", self.disp.len(), b * n * h),
+            ("mask", self.mask.len(), b * n * h),
+        ]
+        .into_iter()
+        .find(|&(_, got, exp)| got != exp)
+    }
+}
+
+/// Per-thread buffers: u (N x W), U and the composed disparity (W).
+pub struct ComposeScratch<F> {
+    u: Vec<F>,
+    total: Vec<F>,
+    out: Vec<F>,
+}
+
+impl<F: Real> ComposeScratch<F> {
+    pub fn new(dims: Dims) -> Self {
+        Self {
+            u: vec![F::zero(); dims.planes * dims.width],
+            total: vec![F::zero(); dims.width],
+            out: vec![F::zero(); dims.width],
+        }
+    }
+}
+
+#[inline(always)]
+fn clamp_sigma<F: Real>(s: F) -> (F, F) {
+    let smin = F::from(0.01).unwrap_or(F::zero());
+    let one = F::one();
+    let inr = if s >= smin && s <= one {
+        one
+    } else {
+        F::zero()
+    };
+    (s.max(smin).min(one), inr)
+}
+
+#[inline(always)]
+fn row_forward<F: Real>(p: &Planes<'_, F>, b: usize, y: usize, sc: &mut ComposeScratch<F>) {
+    let Dims {
+        planes: n,
+        height: h,
+        width: w,
+        ..
+    } = p.dims;
+    sc.total.fill(F::neg_infinity()); // the running max of l * m first
+    for i in 0..n {
+        let pr = (b * n + i) * h + y;
+        let m = p.mask[pr];
+        let l = &p.logits[pr * w..(pr + 1) * w];
+        for (mx, &li) in sc.total.iter_mut().zip(l) {
+            *mx = mx.max(li * m);
+        }
+    }
+    sc.out.copy_from_slice(&sc.total);
+    sc.total.fill(F::zero());
+    let mut num = vec![F::zero(); w];
+    for i in 0..n {
+        let pr = (b * n + i) * h + y;
+        let (m, d) = (p.mask[pr], p.disp[pr]);
+        let l = &p.logits[pr * w..(pr + 1) * w];
+        let s = &p.sigma[pr * w..(pr + 1) * w];
+        let u = &mut sc.u[i * w..(i + 1) * w];
+        for x in 0..w {
+            let (sc_, _) = clamp_sigma(s[x]);
+            let v = (l[x] * m - sc.out[x]).exp_k() * m / sc_;
+            u[x] = v;
+            sc.total[x] = sc.total[x] + v;
+            num[x] = num[x] + v * d;
+        }
+    }
+    for ((o, &t), &nu) in sc.out.iter_mut().zip(&sc.total).zip(&num) {
+        *o = nu / t;
+    }
+}
+
+/// The composed disparity of row (b, y) into `out` (W values).
+#[inline(always)]
+fn forward_row_impl<F: Real>(
+    p: &Planes<'_, F>,
+    b: usize,
+    y: usize,
+    sc: &mut ComposeScratch<F>,
+    out: &mut [F],
+) {
+    row_forward(p, b, y, sc);
+    out.copy_from_slice(&sc.out);
+}
+
+/// Gradients of sum(grad * disp) on row (b, y) into `g`.
+#[inline(always)]
+fn backward_row_impl<F: Real>(
+    p: &Planes<'_, F>,
+    (b, y): (usize, usize),
+    grad: &[F],
+    sc: &mut ComposeScratch<F>,
+    g: RowGrads<'_, F>,
+) {
+    row_forward(p, b, y, sc);
+    let Dims {
+        planes: n,
+        height: h,
+        width: w,
+        ..
+    } = p.dims;
+    for i in 0..n {
+        let pr = (b * n + i) * h + y;
+        let (m, d) = (p.mask[pr], p.disp[pr]);
+        let s = &p.sigma[pr * w..(pr + 1) * w];
+        let u = &sc.u[i * w..(i + 1) * w];
+        let gl = &mut g.logits[i * w..(i + 1) * w];
+        let gs = &mut g.sigma[i * w..(i + 1) * w];
+        let mut gd = F::zero();
+        for x in 0..w {
+            let (sc_, inr) = clamp_sigma(s[x]);
+            let a = grad[x] * u[x] / sc.total[x];
+            let c = a * (d - sc.out[x]);
+            gl[x] = c * m;
+            gs[x] = -c / sc_ * inr;
+            gd = gd + a;
+        }
+        g.disp[i] = gd;
+    }
+}
+
+dispatch!(
+    /// The composed disparity of row (b, y) into `out` (W values).
+    forward_row, forward_row_avx2, forward_row_impl,
+    (p: &Planes<'_, F>, b: usize, y: usize, sc: &mut ComposeScratch<F>, out: &mut [F])
+);
+dispatch!(
+    /// Gradients of sum(grad * disp) on row (b, y) into `g`.
+    backward_row, backward_row_avx2, backward_row_impl,
+    (p: &Planes<'_, F>, by: (usize, usize), grad: &[F], sc: &mut ComposeScratch<F>, g: RowGrads<'_, F>)
+);
