@@ -255,6 +255,7 @@ def config_for(saved: dict[str, Any], roles: list[str], dec: dict[str, Any], lay
         f"stage={1 if width <= 640 else 2}", f"do_crop={width <= 640}",
     ])
     cfg.pretrained = ""
+    cfg.name = f"official-resnet{layers}"
     return cfg.validate()
 
 

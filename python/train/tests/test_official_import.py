@@ -157,6 +157,7 @@ def test_opt_json_sets_the_plane_set_and_export_records_the_source(small_officia
     assert props["planedepth.source"] == "official"
     assert props["planedepth.official_folder"] == "b/last_models"
     assert props["planedepth.official_opt_json"] == "read"
+    assert props["planedepth.config"] == "official-resnet18"
     assert (props["planedepth.n_vertical"], props["planedepth.n_ground"]) == ("40", "8")
     assert (props["planedepth.width"], props["planedepth.height"]) == (str(W), str(H))
     assert float(props["planedepth.h_min"]) == pytest.approx(1.00008, abs=1e-12)
