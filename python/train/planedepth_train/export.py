@@ -149,15 +149,16 @@ def verify(model: nn.Module, path: Path, width: int, height: int, tol: float, se
         ref = [t.numpy() for t in model(image, grid)]
     sess = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
     got = sess.run(list(OUTPUTS), {"image": image.numpy(), "grid": grid.numpy()})
-    diff, parts = 0.0, []
+    diff, absolute, parts = 0.0, 0.0, []
     for name, r, o in zip(OUTPUTS, ref, got):
         if r.shape != o.shape:
             raise RuntimeError(f"{path}: output {name} has shape {o.shape}, torch gives {r.shape}")
         scale = max(1.0, float(np.abs(r).max()))
-        rel = float(np.abs(r - o).max()) / scale
-        parts.append(f"{name} {rel:.3g} (scale {scale:.3g})")
-        diff = max(diff, rel)
-    print(f"verify: onnxruntime vs torch max|diff|/max(1,max|ref|): {', '.join(parts)} (tolerance {tol:g})")
+        err = float(np.abs(r - o).max())
+        parts.append(f"{name} {err / scale:.3g} (scale {scale:.3g})")
+        diff, absolute = max(diff, err / scale), max(absolute, err)
+    print(f"verify: onnxruntime vs torch max abs diff {absolute:.3g}; relative to max(1, max|ref|): "
+          f"{', '.join(parts)} (tolerance {tol:g})")
     if not diff <= tol:
         raise RuntimeError(f"{path}: onnxruntime differs from torch by {diff:.3g} of the output scale > {tol:g}")
     return diff
