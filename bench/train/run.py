@@ -5,10 +5,11 @@
 
 Per recipe, stage, thread count and path one child process trains on a small synthetic world
 (the real loader, objective, backward and Adam step: `planedepth_train.train.one_step`) and
-reports seconds per step, pairs per second and a per-part table (encoder, decoder, heads, plane
+reports the median seconds per step, pairs per second and a per-part table (means) (encoder, decoder, heads, plane
 maps + composition, warp + likelihood, smoothness, teacher, backward, optimizer, waiting for data).
-In the same child, the network alone (forward, backward of a fixed linear function of its
-outputs, Adam step, same batch) is timed: "plane + loss" = step - network-only.
+After every step the same child times the network alone on the same batch (forward, backward
+of a fixed linear function of its outputs, Adam step), interleaved so that both see the same
+load: "plane + loss" = median step - median network-only.
 
 - reference: the official algorithm as the code has it (`kernel=reference`: per-plane 2-D
   grid_sample of RGB, logit and sigma), data loading on the training thread, eager fp32.
@@ -26,6 +27,7 @@ import argparse
 import json
 import os
 import platform
+import statistics
 import subprocess
 import sys
 import time
@@ -98,46 +100,42 @@ def child(spec: dict) -> dict:
     model = build_model(cfg)
     teacher = freeze(build_model(cfg)) if spec["stage"] == 3 else None
     opt, _ = setup_optim(model, cfg)
-    spans, times, waits = Spans(), [], []
+    spans, times, waits, net_times = Spans(), [], [], []
+    g = torch.Generator().manual_seed(0)
+    weights = None
     it = iter(loader)
-    batch = None
-    for s in range(n):
+    for s in range(n):  # a training step, then the network alone on the same batch (interleaved)
+        timed = s >= spec["warmup"]
         t0 = time.perf_counter()
         batch = next(it)
         t1 = time.perf_counter()
-        if s >= spec["warmup"]:
+        if timed:
             with recording(spans):
                 one_step(model, batch, cfg, opt, s, teacher)
         else:
             one_step(model, batch, cfg, opt, s, teacher)
         t2 = time.perf_counter()
-        if s >= spec["warmup"]:
-            times.append(t2 - t0)
-            waits.append(t1 - t0)
-    # the network alone on the same (mirrored) batch: forward, backward, Adam
-    full = append_mirrored(batch) if cfg.flip_right else batch
-    g = torch.Generator().manual_seed(0)
-    with torch.no_grad():
-        outs = model(full["aug_l"], full["grid"])
-    weights = [torch.randn(o.shape, generator=g) for o in outs]
-    net_times = []
-    for s in range(spec["warmup"] + spec["steps"]):
-        t0 = time.perf_counter()
+        full = append_mirrored(batch) if cfg.flip_right else batch
+        if weights is None:
+            with torch.no_grad():
+                weights = [torch.randn(o.shape, generator=g) for o in model(full["aug_l"], full["grid"])]
+        t3 = time.perf_counter()
         outs = model(full["aug_l"], full["grid"])
         loss = sum((o * w).mean() for o, w in zip(outs, weights))
         opt.zero_grad(set_to_none=True)
         loss.backward()
         opt.step()
-        if s >= spec["warmup"]:
-            net_times.append(time.perf_counter() - t0)
+        if timed:
+            times.append(t2 - t0)
+            waits.append(t1 - t0)
+            net_times.append(time.perf_counter() - t3)
     k = len(times)
     parts = {name: v / k for name, v in spans.total.items()}
     parts["data wait"] = sum(waits) / k
-    step = sum(times) / k
-    net = sum(net_times) / len(net_times)
+    step, net = statistics.median(times), statistics.median(net_times)
     return {**spec, "torch_threads": threads, "workers": cfg.num_workers, "kernel": cfg.kernel,
             "sec_per_step": step, "pairs_per_s": loader_batch / step, "network_only_s": net,
-            "plane_loss_s": step - net, "parts_s": parts, "steps_s": times}
+            "plane_loss_s": step - net, "parts_s": parts, "steps_s": times, "network_steps_s": net_times}
 
 
 def run_child(spec: dict) -> dict:

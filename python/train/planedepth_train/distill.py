@@ -30,7 +30,6 @@ from __future__ import annotations
 
 import copy
 from dataclasses import dataclass
-from typing import Callable
 
 import torch
 from torch import nn
@@ -38,14 +37,10 @@ from torch import nn
 from .config import Config, ConfigError
 from .losses import StereoOutputs, stereo_objective
 from .mixture import compose_official
-from .planes import plane_maps, plane_rows
+from .planes import plane_maps
 from .rectify import flip_grid
-from .rowwarp import row_shift
 from .speed import span
 from .warp import shift_sample
-
-#: A per-plane warp: (src [B,N,C,H,W], disp, direction) -> src sampled at x + direction * disp.
-Shift = Callable[[torch.Tensor, torch.Tensor, float], torch.Tensor]
 
 SD_LABELS = ("pp", "unilateral", "bilateral")
 #: Config fields that must agree between teacher and student (same network and plane set).
@@ -54,20 +49,20 @@ SHARED_FIELDS = ("encoder_layers", "use_denseaspp", "use_npe", "num_ep", "dec_ch
 
 
 def occlusion_mask(logits: torch.Tensor, disp_out: torch.Tensor, disp_back: torch.Tensor,
-                   direction: float, shift: Shift = shift_sample) -> torch.Tensor:
+                   direction: float) -> torch.Tensor:
     """[B,1,H,W] min(sum_i W(softmax_i(W(l_i, direction d_out_i)), -direction d_back_i), 1).
 
     direction = +1 gives M_RL^L (left -> right -> left), -1 gives M_LR^L. logits [B,N,H,W] masked.
     """
-    fwd = shift(logits.unsqueeze(2), disp_out, direction)[:, :, 0]
+    fwd = shift_sample(logits.unsqueeze(2), disp_out, direction)[:, :, 0]
     pi = torch.softmax(fwd, dim=1)
-    back = shift(pi.unsqueeze(2), disp_back, -direction)[:, :, 0]
+    back = shift_sample(pi.unsqueeze(2), disp_back, -direction)[:, :, 0]
     return back.sum(dim=1, keepdim=True).clamp(max=1.0)
 
 
-def right_view_mask(weights: torch.Tensor, disp: torch.Tensor, shift: Shift = shift_sample) -> torch.Tensor:
+def right_view_mask(weights: torch.Tensor, disp: torch.Tensor) -> torch.Tensor:
     """M^R [B,1,H,W] = min(sum_i W(w_i, +d_i), 1): the teacher's weights warped to the right view."""
-    return shift(weights.unsqueeze(2), disp, 1.0)[:, :, 0].sum(dim=1, keepdim=True).clamp(max=1.0)
+    return shift_sample(weights.unsqueeze(2), disp, 1.0)[:, :, 0].sum(dim=1, keepdim=True).clamp(max=1.0)
 
 
 def pseudo_label(kind: str, d: torch.Tensor, d_ff: torch.Tensor, m_rl: torch.Tensor,
@@ -122,16 +117,15 @@ class TeacherOutputs:
 
 
 def teacher_from_branches(logits: torch.Tensor, sigma: torch.Tensor, d_planes: torch.Tensor,
-                          mask: torch.Tensor, b: int, shift: Shift = shift_sample) -> TeacherOutputs:
-    """TeacherOutputs from a [2B] batch: items :B the image, B: the mirror (mirror coordinates).
-    d_planes / mask are per pixel [2B,N,H,W] or in row form [2B,N,H,1] (with `shift=row_shift`)."""
+                          mask: torch.Tensor, b: int) -> TeacherOutputs:
+    """TeacherOutputs from a [2B] batch: items :B the image, B: the mirror (mirror coordinates)."""
     disp, w = compose_official(logits, sigma, d_planes, mask)
     ml = logits * mask  # the official decoder's logits are masked
     lf = ml[b:].flip(-1)  # mirror branch, back in left-view coordinates
     dl, df = d_planes[:b], d_planes[b:].flip(-1)
-    m_rl = occlusion_mask(ml[:b], dl, df, 1.0, shift)
-    m_lr = occlusion_mask(lf, df, dl, -1.0, shift)
-    m_r = right_view_mask(w[:b], dl, shift)
+    m_rl = occlusion_mask(ml[:b], dl, df, 1.0)
+    m_lr = occlusion_mask(lf, df, dl, -1.0)
+    m_r = right_view_mask(w[:b], dl)
     return TeacherOutputs(disp[:b], disp[b:].flip(-1), m_rl, m_lr, m_r)
 
 
@@ -142,9 +136,6 @@ def run_teacher(teacher: nn.Module, cfg: Config, image: torch.Tensor, grid: torc
     imgs = torch.cat([image, image.flip(-1)])
     grids = torch.cat([grid, flip_grid(grid)])
     logits, sigma, residual = teacher(imgs, grids)
-    if cfg.kernel == "fused":  # row-form planes and 1-D row warps (same numbers, rowwarp.py)
-        d_planes, mask = plane_rows(cfg, residual, grids, width)
-        return teacher_from_branches(logits, sigma, d_planes, mask, b, row_shift)
     d_planes, mask = plane_maps(cfg, residual, grids, width)
     return teacher_from_branches(logits, sigma, d_planes, mask, b)
 

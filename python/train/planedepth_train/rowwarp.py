@@ -81,11 +81,11 @@ class _RowShift(torch.autograd.Function):
     def forward(ctx: Any, src: torch.Tensor, disp_rows: torch.Tensor) -> torch.Tensor:
         width = src.shape[-1]
         idx, a = _shift_params(disp_rows, width)
-        p, slope = _padded_with_slope(src, width)
+        p = F.pad(src, (width + 1, width + 1))
+        g0, g1 = _gather(p, idx), _gather(p, idx + 1)
         aa = a if src.dim() == 4 else a.unsqueeze(2)
-        out = _gather(p, idx) + aa * _gather(slope, idx)
         ctx.save_for_backward(src, disp_rows)
-        return out
+        return torch.lerp(g0, g1, aa)
 
     @staticmethod
     def backward(ctx: Any, grad: torch.Tensor) -> tuple[torch.Tensor | None, torch.Tensor | None]:
@@ -94,15 +94,14 @@ class _RowShift(torch.autograd.Function):
         idx, a = _shift_params(disp_rows, width)
         g_src = g_disp = None
         if ctx.needs_input_grad[1]:
-            _, slope = _padded_with_slope(src, width)
-            s = _gather(slope, idx)
-            g_disp = (grad * s).sum(dim=-1, keepdim=True)
+            p = F.pad(src, (width + 1, width + 1))
+            g_disp = (grad * (_gather(p, idx + 1) - _gather(p, idx))).sum(dim=-1, keepdim=True)
             if g_disp.dim() == 5:
                 g_disp = g_disp.sum(dim=2)
         if ctx.needs_input_grad[0]:
             g_src = _transpose_shift(grad, idx, a, width)
-            if g_src.shape != src.shape:
-                g_src = g_src.sum(dim=1, keepdim=True).expand_as(src) if src.shape[1] == 1 else g_src
+            if g_src.shape != src.shape:  # a source shared by all planes
+                g_src = g_src.sum(dim=1, keepdim=True)
         return g_src, g_disp
 
 

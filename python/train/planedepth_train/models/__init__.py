@@ -43,6 +43,9 @@ class PlaneDepthNet(nn.Module):
             npe = self.npe(grid) if self.npe is not None else None
             x = self.decoder(feats, npe)
         with span("heads"):
+            if torch.is_autocast_enabled(x.device.type):  # heads in fp32: logits reach 20-30
+                with torch.autocast(x.device.type, enabled=False):
+                    return self.heads(x.float())
             return self.heads(x)
 
 

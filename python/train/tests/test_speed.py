@@ -1,0 +1,99 @@
+"""Speed switches (speed.py, train.setup_optim): each keeps the numbers, or a stated tolerance."""
+
+from __future__ import annotations
+
+import torch
+
+from planedepth_train import speed
+from planedepth_train.config import Config
+from planedepth_train.losses import stereo_objective
+from planedepth_train.models import build_model
+from planedepth_train.rectify import crop_grid, full_grid
+from planedepth_train.train import setup_optim
+
+
+def _cfg(*over: str) -> Config:
+    return Config.preset("tiny").override(["width=64", "height=64", "d_min=0.6", "d_max=60", *over])
+
+
+def _batch() -> dict[str, torch.Tensor]:
+    g = torch.Generator().manual_seed(1)
+    return {"aug_l": torch.rand(2, 3, 64, 64, generator=g), "color_l": torch.rand(2, 3, 64, 64, generator=g),
+            "color_r": torch.rand(2, 3, 64, 64, generator=g),
+            "grid": torch.stack([crop_grid(100, 200, 30, 20, 64, 64), full_grid(1, 64, 64)[0]])}
+
+
+def test_fused_adam_equals_the_reference_adam() -> None:
+    params = []
+    for kernel in ("reference", "fused"):
+        torch.manual_seed(0)
+        model = build_model(_cfg())
+        opt, _ = setup_optim(model, _cfg(f"kernel={kernel}"))
+        assert bool(opt.defaults.get("fused")) == (kernel == "fused")
+        g = torch.Generator().manual_seed(2)
+        for _ in range(5):
+            for p in model.parameters():
+                p.grad = torch.randn(p.shape, generator=g)
+            opt.step()
+        params.append(torch.cat([p.detach().flatten() for p in model.parameters()]))
+    assert (params[0] - params[1]).abs().max() < 1e-6
+
+
+def test_auto_threads_rule(monkeypatch) -> None:
+    monkeypatch.setattr(speed, "usable_cores", lambda: 2)
+    assert speed.auto_threads(0, load=0.0) == 2
+    assert speed.auto_threads(1, load=0.0) == 1
+    assert speed.auto_threads(0, load=1.2) == 1
+    assert speed.auto_threads(0, load=5.0) == 1  # never below one
+    monkeypatch.setattr(speed, "usable_cores", lambda: 16)
+    assert speed.auto_threads(4, load=3.4) == 9
+
+
+def test_spans_count_the_outer_part_only() -> None:
+    spans = speed.Spans()
+    with speed.recording(spans):
+        with speed.span("teacher"):
+            with speed.span("encoder"):
+                sum(range(1000))
+        with speed.span("encoder"):
+            pass
+    assert set(spans.total) == {"teacher", "encoder"}
+    assert spans.total["teacher"] > 0
+    with speed.span("nothing"):  # no recording: a no-op
+        pass
+    assert "nothing" not in spans.total
+
+
+def test_autocast_rule(monkeypatch) -> None:
+    cpu = torch.device("cpu")
+    monkeypatch.setattr(speed, "native_bf16_cpu", lambda: False)
+    assert not speed.use_bf16("auto", cpu) and speed.use_bf16("on", cpu) and not speed.use_bf16("off", cpu)
+    monkeypatch.setattr(speed, "native_bf16_cpu", lambda: True)
+    assert speed.use_bf16("auto", cpu)
+    assert speed.use_bf16("auto", torch.device("cuda")) and not speed.use_bf16("off", torch.device("cuda"))
+
+
+def test_bf16_autocast_loss_close_to_fp32() -> None:
+    """bf16 autocast (emulated where the CPU lacks it) moves the loss by < 1e-3 relative: the heads
+    run in fp32 and the losses on fp32 outputs (measured 1.4e-5 at 192x64, docs/training.md)."""
+    torch.manual_seed(0)
+    model = build_model(_cfg())
+    losses = {}
+    for ac in ("off", "on"):
+        out = stereo_objective(model, _batch(), _cfg(f"autocast={ac}"))
+        assert out.disp.dtype == torch.float32
+        losses[ac] = float(out.total.detach())
+    assert abs(losses["on"] - losses["off"]) / abs(losses["off"]) < 1e-3
+    assert losses["on"] != losses["off"]  # it did run in bf16
+
+
+def test_channels_last_keeps_the_outputs() -> None:
+    torch.manual_seed(0)
+    model = build_model(_cfg()).eval()
+    b = _batch()
+    with torch.no_grad():
+        ref = model(b["aug_l"], b["grid"])
+        net = speed.prepare_model(model, "on", "off", torch.device("cpu"))
+        out = net(b["aug_l"].contiguous(memory_format=torch.channels_last), b["grid"])
+    for r, o in zip(ref, out):
+        assert torch.allclose(r, o, rtol=1e-4, atol=1e-5)
