@@ -41,6 +41,8 @@ def parse(argv: list[str] | None) -> argparse.Namespace:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--work", type=Path, required=True, help="work directory (world, runs, predictions)")
     p.add_argument("--steps", type=int, default=1500, help="optimiser steps per variant (the budget)")
+    p.add_argument("--budget-min", type=float, default=0.0,
+                   help="wall-clock training budget per variant in minutes (then --steps is the cap)")
     p.add_argument("--tables", default="", help="comma list of ablation tables: " + ",".join(TABLES))
     p.add_argument("--variants", default="", help="comma list of variants (default: op, or the tables')")
     p.add_argument("--drives", type=int, default=10)
@@ -70,7 +72,7 @@ def run_variant(a: argparse.Namespace, name: str, world: Path, split: Path, gts:
     extra = [x.replace("{teacher}", str(a.teacher)) for x in STAGE3_ARGS.get(name, [])]
     if extra and not a.teacher.is_file():
         raise SystemExit(f"error: {name} needs the teacher checkpoint {a.teacher} (train the main run first)")
-    t_train = steps.train(world, run, a.steps, BASE + over + a.set, extra, a.nice, a.train_threads)
+    t_train = steps.train(world, run, a.steps, BASE + over + a.set, extra, a.nice, a.train_threads, a.budget_min)
     t_export = steps.export(run, onnx)
     t_infer, stems = steps.infer(world, split, onnx, a.work / "pred" / tag, a.threads)
     depth = steps.link_indexed(stems, "_depth.npy", a.work / "pred" / f"{tag}_depth")
@@ -78,7 +80,8 @@ def run_variant(a: argparse.Namespace, name: str, world: Path, split: Path, gts:
     res = {"what": what, "overrides": BASE + over + a.set, "cli": extra, "steps": a.steps, "onnx": str(onnx),
            "onnx_mb": round(onnx.stat().st_size / 2**20, 2), "frames": len(stems),
            "times_s": {"train": round(t_train, 1), "export": round(t_export, 1), "infer": round(t_infer, 1)},
-           "mmp": steps.mmp(stems)}
+           "mmp": steps.mmp(stems),
+           "steps_reached": json.loads((run / "done.json").read_text()).get("steps", a.steps)}
     if a.pictures is not None:
         images = [world / r for r in steps.image_rel(split)]
         truth = sorted(gt_ground.iterdir())

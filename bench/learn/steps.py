@@ -73,15 +73,17 @@ def test_subset(world: Path, every: int, out: Path) -> Path:
 
 
 def train(world: Path, run: Path, steps: int, overrides: list[str], extra: list[str], nice: int,
-          threads: int = 0) -> float:
+          threads: int = 0, budget_min: float = 0.0) -> float:
     """Stage-1 training of the tiny config (resumes an interrupted run of the same directory)."""
     if (run / "done.json").is_file():
         return float(json.loads((run / "done.json").read_text())["train_s"])
     cmd = [PY, "-m", "planedepth_train.train", "--config", "tiny", "--data-root", world,
            "--train-split", world / "splits" / "train_files.txt", "--out", run, "--steps", steps,
-           "--resume", *extra, *overrides]
+           "--resume", *extra, *overrides, *(["--max-minutes", budget_min] if budget_min else [])]
     wall = sh(cmd, log=run.parent / "logs" / f"train_{run.name}.log", nice=nice, threads=threads)
-    (run / "done.json").write_text(json.dumps({"train_s": wall, "steps": steps}) + "\n")
+    stopped = run / "stopped.json"
+    reached = int(json.loads(stopped.read_text())["step"]) if stopped.is_file() else steps
+    (run / "done.json").write_text(json.dumps({"train_s": wall, "steps": reached}) + "\n")
     return wall
 
 

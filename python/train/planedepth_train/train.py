@@ -69,6 +69,8 @@ def parse_args(argv: list[str] | None) -> tuple[argparse.Namespace, list[str]]:
     g.add_argument("--steps", type=int, default=None, help="total optimiser steps of this stage")
     g.add_argument("--epochs", type=int, default=None)
     p.add_argument("--resume", action="store_true", help="continue RUN_DIR/last.ckpt exactly")
+    p.add_argument("--max-minutes", type=float, default=0.0,
+                   help="wall-clock budget of this invocation: checkpoint and stop after it (0 = none)")
     p.add_argument("--init-from", default=None, help="start from this checkpoint's weights (stage 2)")
     p.add_argument("--pretrained", default=None, help="torchvision ImageNet ResNet state_dict")
     p.add_argument("--vgg-weights", default=None, help="torchvision VGG19 state_dict (perceptual loss)")
@@ -253,6 +255,7 @@ def run(args: argparse.Namespace) -> int:
     net = prepare_model(model, cfg.channels_last, cfg.compile, env.device)
     if env.is_main:
         out.mkdir(parents=True, exist_ok=True)
+        (out / "stopped.json").unlink(missing_ok=True)
         (out / "config.json").write_text(json.dumps(cfg.to_dict(), indent=2) + "\n")
         log.info("config %s stage %d: %d planes, %dx%d, global batch %d on %d process(es) [%s], steps %d..%d",
                  cfg.name, cfg.stage, cfg.n_planes, cfg.width, cfg.height, cfg.batch_size, env.world,
@@ -303,6 +306,12 @@ def run(args: argparse.Namespace) -> int:
             checkpoint(step)
         if cfg.debug_kill_at and step == cfg.debug_kill_at:
             os.kill(os.getpid(), signal.SIGKILL)
+        if args.max_minutes and time.time() - t0 > 60.0 * args.max_minutes and step < total:
+            checkpoint(step)
+            if env.is_main:
+                (out / "stopped.json").write_text(json.dumps({"step": step, "reason": "max_minutes"}) + "\n")
+            log.info("wall-clock budget of %.1f min reached at step %d", args.max_minutes, step)
+            break
     if step == start_step:
         checkpoint(step)
     if csv is not None:
