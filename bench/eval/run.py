@@ -17,6 +17,10 @@ every round is kept in the JSON.
 Run from the repository root:
   cargo build --release -p planedepth-cli
   .venv/bin/python bench/eval/run.py            # writes bench/out/eval/results.json
+
+The one-command path (`eval --model`: network + scoring in one process) against the three-step
+path and a PyTorch eager evaluation loop is bench/eval/one_command.py (same fake KITTI tree plus
+images).
 """
 
 from __future__ import annotations
