@@ -10,11 +10,16 @@ Sources are padded by P = W + 1 zeros on both sides, so every index is in range 
 outside the image read zeros; the gradient with respect to the source is the transposed shift
 (a gather at u - k), and with respect to d it is the slope S[x0 + 1] - S[x0] summed over the row.
 
-`row_shift` is the differentiable warp of any [B,N,C,H,W] (or shared [B,C,H,W]) source.
+`row_shift` is the differentiable warp of any [B,N,C,H,W] (or shared [B,1,C,H,W]) source.
 `mll_likelihood` fuses the whole stereo likelihood of paper Eq. 7 (warp of RGB, logit and
 sigma, softmax over planes, sigma clamp, per-plane Laplace terms, their sum) into one forward
-and one backward that recompute what they need instead of storing [B,N,3,H,W] intermediates;
-both are plain tensor code, compiled with ``torch.compile`` when asked (`set_compile`).
+and one backward that recompute what they need instead of storing [B,N,3,H,W] intermediates.
+`compose_rows` is the official composition (Eq. 4) with its gradient in one pass.
+
+Two implementations of the same formulas: on CPU tensors the compiled row kernels of
+`planedepth_kernels` (crates/planedepth-kernels, rayon over rows, AVX2 where the CPU has it);
+elsewhere (CUDA) the tensor code below, compiled with ``torch.compile`` when asked
+(`set_compile`). Tests hold both against the grid_sample reference (warp.py) in float64.
 """
 
 from __future__ import annotations

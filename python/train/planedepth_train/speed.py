@@ -8,7 +8,8 @@ Rules (`auto`), chosen from measurements on 2-core CPU machines and the usual GP
   load, more torch threads than free cores make every step wait on preempted threads.
 - autocast bf16: on CUDA, and on CPUs with native bf16 arithmetic (AMX or AVX-512 BF16 in
   /proc/cpuinfo); fp32 elsewhere (emulated bf16 is slower than fp32).
-- channels_last and torch.compile of the network: on CUDA only. On the AVX2 CPU they were not
+- channels_last and torch.compile of the network (and, on CUDA, of the tensor version of the
+  fused likelihood, `rowwarp.set_compile`): on CUDA only. On the AVX2 CPU they were not
   faster for the ResNet-18/-50 networks here, and compiling costs 1-2 minutes per shape.
 """
 
@@ -84,6 +85,10 @@ def prepare_model(model: nn.Module, channels_last: str, compile_net: str, device
     if _on(channels_last, cuda):
         model.to(memory_format=torch.channels_last)
     if _on(compile_net, cuda):
+        from . import rowwarp
+
+        if cuda:  # the tensor version of the fused likelihood is the CUDA path: compile it too
+            rowwarp.set_compile(True)
         return torch.compile(model)  # type: ignore[return-value]
     return model
 
