@@ -7,8 +7,9 @@
 //! formulas and layouts are in `mll.rs` and `compose.rs`). Arrays are flat, C-contiguous numpy views of torch tensors (f32 or f64); a wrong
 //! length raises ValueError naming the array.
 
-// The only unsafe code is the call of the AVX2 copies of the row kernels after run-time
-// detection of the CPU features (isa.rs).
+// Unsafe code: the call of the AVX2 copies of the row kernels after run-time detection of the
+// CPU features (isa.rs), and the row tasks' writes into disjoint rows of one output
+// (`scatter_rows`).
 #![allow(unsafe_code)]
 
 mod compose;
@@ -80,7 +81,7 @@ fn check<F>(p: &Problem<'_, F>, outputs: &[(&str, usize, usize)]) -> PyResult<()
     Ok(())
 }
 
-/// Gradient blocks of one call: logits and sigma [B,H,N,W], disp [B,H,N].
+/// Gradients of one call: logits and sigma [B,N,H,W], disp [B,H,N].
 struct Grads<'a, F> {
     logits: &'a mut [F],
     sigma: &'a mut [F],
@@ -97,7 +98,30 @@ fn check_grads<F>(d: Dims, grad: &[F], g: &Grads<'_, F>) -> Vec<(&'static str, u
     ]
 }
 
-/// Run `f(scratch, row index, grad row, row blocks)` over all B*H rows in parallel.
+/// A [B,N,H,W] output written by the row tasks, each into its own (b, i, y) rows.
+#[derive(Clone, Copy)]
+struct Out<F>(*mut F, usize);
+
+// SAFETY: the pointer is only used by `scatter_rows`, whose tasks write disjoint regions.
+unsafe impl<F: Send> Send for Out<F> {}
+// SAFETY: as above: no two tasks touch the same element, and nothing reads it meanwhile.
+unsafe impl<F: Send> Sync for Out<F> {}
+
+/// Copy row (b, y)'s [N, W] block into the [B,N,H,W] output.
+fn scatter_rows<F: Copy>(dst: Out<F>, d: Dims, (b, y): (usize, usize), src: &[F]) {
+    for (i, block) in src.chunks_exact(d.width).enumerate() {
+        let off = ((b * d.planes + i) * d.height + y) * d.width;
+        assert!(off + d.width <= dst.1, "row block outside the output");
+        // SAFETY: off..off+W lies inside the output (asserted), which the caller holds mutably
+        // for the whole parallel loop, and only the task of row (b, y) writes the W values of
+        // (b, i, y), so no two tasks write the same element.
+        let out = unsafe { std::slice::from_raw_parts_mut(dst.0.add(off), d.width) };
+        out.copy_from_slice(block);
+    }
+}
+
+/// Run `f(scratch, row index, grad row, row blocks)` over all B*H rows in parallel; the
+/// logits and sigma gradients are written in their tensors' own [B,N,H,W] layout.
 fn par_backward<F: Real, S>(
     d: Dims,
     grad: &[F],
@@ -107,25 +131,24 @@ fn par_backward<F: Real, S>(
     f: impl Fn(&mut S, (usize, usize), &[F], RowGrads<'_, F>) + Sync + Send,
 ) -> PyResult<()> {
     let (nw, np, w) = ((d.planes * d.width).max(1), d.planes.max(1), d.width.max(1));
+    let gl = Out(g.logits.as_mut_ptr(), g.logits.len());
+    let gs = Out(g.sigma.as_mut_ptr(), g.sigma.len());
+    let disp = g.disp;
     pool(threads)?.install(|| {
-        g.logits
-            .par_chunks_mut(nw)
-            .zip(g.sigma.par_chunks_mut(np * w))
-            .zip(g.disp.par_chunks_mut(np))
-            .enumerate()
-            .for_each_init(&init, |sc, (r, ((gl, gs), gd))| {
+        disp.par_chunks_mut(np).enumerate().for_each_init(
+            || (init(), vec![F::zero(); nw], vec![F::zero(); nw]),
+            |(sc, bl, bs), (r, gd)| {
+                let by = (r / d.height, r % d.height);
                 let out = RowGrads {
-                    logits: gl,
-                    sigma: gs,
+                    logits: bl,
+                    sigma: bs,
                     disp: gd,
                 };
-                f(
-                    sc,
-                    (r / d.height, r % d.height),
-                    &grad[r * w..(r + 1) * w],
-                    out,
-                )
-            });
+                f(sc, by, &grad[r * w..(r + 1) * w], out);
+                scatter_rows(gl, d, by, bl);
+                scatter_rows(gs, d, by, bs);
+            },
+        );
     });
     Ok(())
 }
@@ -250,7 +273,7 @@ macro_rules! kernels {
             py.detach(|| forward(&p, out, threads))
         }
 
-        /// Gradients of sum(grad * likelihood): logits and sigma as [B,H,N,W], disp as [B,H,N].
+        /// Gradients of sum(grad * likelihood): logits and sigma as [B,N,H,W], disp as [B,H,N].
         #[pyfunction]
         #[allow(clippy::too_many_arguments)]
         fn $bwd(
@@ -330,7 +353,7 @@ macro_rules! compose_kernels {
             py.detach(|| compose_fwd(&p, out, threads))
         }
 
-        /// Gradients of sum(grad * disp): logits and sigma as [B,H,N,W], disp as [B,H,N].
+        /// Gradients of sum(grad * disp): logits and sigma as [B,N,H,W], disp as [B,H,N].
         #[pyfunction]
         #[allow(clippy::too_many_arguments)]
         fn $bwd(

@@ -9,7 +9,7 @@
 //!
 //! Layouts (C order): image, target `[B,3,H,W]`; logits, sigma `[B,N,H,W]`; disp, mask
 //! `[B,N,H]` (one value per plane and row); likelihood `[B,H,W]`; the gradients of logits and
-//! sigma are written as `[B,H,N,W]` and of disp as `[B,H,N]`, so that each row's outputs are
+//! sigma are computed per row as `[N,W]` blocks (written out as `[B,N,H,W]`) and of disp as `[B,H,N]`, so that each row's outputs are
 //! one contiguous block (the caller permutes the views back).
 
 use num_traits::Float;

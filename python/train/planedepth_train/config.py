@@ -72,7 +72,7 @@ class Config:
     smooth_border: float = 0.2
     # --- speed (docs/training.md "Speed"): the same numbers, faster ---
     kernel: str = "fused"  # "fused" (row-shift warps, fused likelihood) | "reference" (per-plane grid_sample)
-    threads: int = 0  # torch CPU threads; 0 = auto (cores - loader workers - other load, speed.py)
+    threads: int = 0  # torch CPU threads; 0 = auto (cores - other load, speed.py)
     autocast: str = "auto"  # bf16 autocast of the network: auto (CUDA, native-bf16 CPUs) | on | off
     channels_last: str = "auto"  # auto (CUDA) | on | off
     compile: str = "auto"  # torch.compile of the network: auto (CUDA) | on | off

@@ -230,13 +230,13 @@ def _native_backward(k: Any, grad: torch.Tensor, image_l: torch.Tensor, target: 
                      mask_rows: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     b, n, h, w = logits.shape
     dt = logits.dtype
-    gl, gs = torch.empty(b, h, n, w, dtype=dt), torch.empty(b, h, n, w, dtype=dt)
+    gl, gs = torch.empty(b, n, h, w, dtype=dt), torch.empty(b, n, h, w, dtype=dt)
     gd = torch.empty(b, h, n, dtype=dt)
     fn = k.mll_backward_f32 if dt == torch.float32 else k.mll_backward_f64
     fn(_flat(grad, dt), _flat(image_l, dt), _flat(target, dt), _flat(logits, dt), _flat(sigma, dt),
        _flat(disp_rows.expand(b, n, h, 1), dt), _flat(mask_rows.expand(b, n, h, 1), dt), (b, n, h, w),
        gl.view(-1).numpy(), gs.view(-1).numpy(), gd.view(-1).numpy(), torch.get_num_threads())
-    return gl.permute(0, 2, 1, 3), gs.permute(0, 2, 1, 3), gd.permute(0, 2, 1).unsqueeze(-1)
+    return gl, gs, gd.permute(0, 2, 1).unsqueeze(-1)
 
 
 class _MixtureLikelihood(torch.autograd.Function):
@@ -283,7 +283,7 @@ class _Compose(torch.autograd.Function):
         k = native_kernel()
         b, n, h, w = logits.shape
         dt = logits.dtype
-        gl, gs = torch.empty(b, h, n, w, dtype=dt), torch.empty(b, h, n, w, dtype=dt)
+        gl, gs = torch.empty(b, n, h, w, dtype=dt), torch.empty(b, n, h, w, dtype=dt)
         gd = torch.empty(b, h, n, dtype=dt)
         fn = k.compose_backward_f32 if dt == torch.float32 else k.compose_backward_f64
         fn(_flat(grad, dt), _flat(logits, dt), _flat(sigma, dt), _flat(disp_rows.expand(b, n, h, 1), dt),
@@ -292,7 +292,7 @@ class _Compose(torch.autograd.Function):
         gd = gd.permute(0, 2, 1).unsqueeze(-1)
         if gd.shape != disp_rows.shape:
             gd = gd.sum_to_size(disp_rows.shape)
-        return gl.permute(0, 2, 1, 3), gs.permute(0, 2, 1, 3), gd, None
+        return gl, gs, gd, None
 
 
 def compose_rows(logits: torch.Tensor, sigma: torch.Tensor, disp: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:

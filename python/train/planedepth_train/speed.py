@@ -3,9 +3,12 @@ and optional per-part timing spans (bench/train). None of them changes what is c
 bf16 autocast (a stated tolerance, docs/training.md "Speed").
 
 Rules (`auto`), chosen from measurements on 2-core CPU machines and the usual GPU practice:
-- threads: the cores this process may use, minus the data-loader workers, minus the load that
-  other processes already put on the machine (1-minute load average), at least 1. With other
-  load, more torch threads than free cores make every step wait on preempted threads.
+- threads: the cores this process may use minus the load that other processes already put on
+  the machine (1-minute load average at start), at least 1. With other load, more torch threads
+  than free cores make every step wait on preempted threads (bench/train, tiny@192x64 at load
+  4-5: 7.0 s/step with 2 threads, 1.05 s with 1). The loader workers are not counted: they
+  sleep most of the step (quiet 2-core machine, one worker: 0.47 s/step with 2 threads, 0.64
+  s with 1).
 - autocast bf16: on CUDA, and on CPUs with native bf16 arithmetic (AMX or AVX-512 BF16 in
   /proc/cpuinfo); fp32 elsewhere (emulated bf16 is slower than fp32).
 - channels_last and torch.compile of the network (and, on CUDA, of the tensor version of the
@@ -52,14 +55,14 @@ def usable_cores() -> int:
         return os.cpu_count() or 1
 
 
-def auto_threads(workers: int, load: float | None = None) -> int:
-    """The `threads=0` rule: usable cores - loader workers - other load (rounded), at least 1."""
+def auto_threads(load: float | None = None) -> int:
+    """The `threads=0` rule: usable cores - other load (rounded), at least 1."""
     if load is None:
         try:
             load = os.getloadavg()[0]
         except OSError:
             load = 0.0
-    return max(1, usable_cores() - workers - int(round(load)))
+    return max(1, usable_cores() - int(round(load)))
 
 
 def _on(value: str, auto: bool) -> bool:

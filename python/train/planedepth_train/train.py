@@ -156,7 +156,7 @@ def build_loader(dataset: torch.utils.data.Dataset, sampler: StepBatchSampler, c
 
 def set_threads(cfg: Config, device: torch.device) -> int:
     """torch CPU threads of this process: `threads`, or the auto rule of speed.py."""
-    n = cfg.threads or auto_threads(cfg.num_workers)
+    n = cfg.threads or auto_threads()
     if device.type == "cpu":
         torch.set_num_threads(n)
     return n

@@ -41,12 +41,11 @@ def test_fused_adam_equals_the_reference_adam() -> None:
 
 def test_auto_threads_rule(monkeypatch) -> None:
     monkeypatch.setattr(speed, "usable_cores", lambda: 2)
-    assert speed.auto_threads(0, load=0.0) == 2
-    assert speed.auto_threads(1, load=0.0) == 1
-    assert speed.auto_threads(0, load=1.2) == 1
-    assert speed.auto_threads(0, load=5.0) == 1  # never below one
+    assert speed.auto_threads(load=0.0) == 2
+    assert speed.auto_threads(load=0.6) == 1
+    assert speed.auto_threads(load=5.0) == 1  # never below one
     monkeypatch.setattr(speed, "usable_cores", lambda: 16)
-    assert speed.auto_threads(4, load=3.4) == 9
+    assert speed.auto_threads(load=3.4) == 13
 
 
 def test_spans_count_the_outer_part_only() -> None:
