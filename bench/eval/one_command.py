@@ -154,6 +154,7 @@ def main() -> None:
     p.add_argument("--work", type=Path, default=REPO / "bench" / "out" / "eval_one_command")
     p.add_argument("--binary", type=Path, default=REPO / "target" / "release" / "planedepth")
     p.add_argument("--keep-data", action="store_true")
+    p.add_argument("--skip-torch", action="store_true", help="time the Rust paths only (no PyTorch loop)")
     a = p.parse_args()
     fake_kitti, _ = _reference()
     b, t = str(a.binary), str(a.threads)
@@ -203,6 +204,12 @@ def main() -> None:
         r["eval"] = timed([b, "eval", "--gt", gt, "--pred", links, "--pred-kind", "disparity", "--json", three_js])
         r["one_raw"] = timed([*common, "--json", one_raw])
         # PyTorch eager loop.
+        torch_res = {"net_s": float("nan"), "metrics": {}}
+        if a.skip_torch:
+            r["load_start"], r["load_end"] = load0, os.getloadavg()[0]
+            rounds.append(r)
+            print(f"round {rnd + 1}: " + ", ".join(f"{k} {v:.2f}" for k, v in r.items()), flush=True)
+            continue
         spec = {"threads": a.threads, "width": 640, "height": 192, "batch": a.batch, "gt": str(gt),
                 "images": [str(root / q) for q in rel]}
         tt = time.perf_counter()
@@ -227,7 +234,10 @@ def main() -> None:
     raw = json.loads((a.work / "one_raw.json").read_text())
     tm = torch_res["metrics"]
     equal = one == three == raw
-    torch_rel = max(abs(one[k] - tm[k]) / max(abs(tm[k]), 1e-300) for k in ("abs_rel", "sq_rel", "rmse", "a1"))
+    torch_rel = max((abs(one[k] - tm[k]) / max(abs(tm[k]), 1e-300) for k in ("abs_rel", "sq_rel", "rmse", "a1")
+                     if k in tm), default=float("nan"))
+    if a.skip_torch:
+        best["torch_loop"] = float("nan")
     load, load_mean = max(loads), sum(loads) / len(loads)
     n = a.frames
     rows = [
