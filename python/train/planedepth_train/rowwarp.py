@@ -213,30 +213,29 @@ def _flat(t: torch.Tensor, dtype: torch.dtype) -> Any:
     return t.detach().to(dtype).contiguous().reshape(-1).numpy()
 
 
-def _native_forward(k: Any, image_l: torch.Tensor, target: torch.Tensor, logits: torch.Tensor,
-                    sigma: torch.Tensor, disp_rows: torch.Tensor, mask_rows: torch.Tensor) -> torch.Tensor:
+def _native(kernel: str, tensors: list[torch.Tensor], logits: torch.Tensor, disp_rows: torch.Tensor,
+            mask_rows: torch.Tensor, grad: torch.Tensor | None = None) -> Any:
+    """Call `planedepth_kernels.<kernel>_forward_*` (grad None: returns [B,H,W]) or
+    `<kernel>_backward_*` (returns the gradients of logits, sigma [B,N,H,W] and disp, shaped as
+    disp_rows). `tensors` are the kernel's leading inputs (they end with logits and sigma)."""
+    k = native_kernel()
     b, n, h, w = logits.shape
     dt = logits.dtype
-    out = torch.empty(b, h, w, dtype=dt)
-    fn = k.mll_forward_f32 if dt == torch.float32 else k.mll_forward_f64
-    fn(_flat(image_l, dt), _flat(target, dt), _flat(logits, dt), _flat(sigma, dt),
-       _flat(disp_rows.expand(b, n, h, 1), dt), _flat(mask_rows.expand(b, n, h, 1), dt), (b, n, h, w),
-       out.view(-1).numpy(), torch.get_num_threads())
-    return out
-
-
-def _native_backward(k: Any, grad: torch.Tensor, image_l: torch.Tensor, target: torch.Tensor,
-                     logits: torch.Tensor, sigma: torch.Tensor, disp_rows: torch.Tensor,
-                     mask_rows: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-    b, n, h, w = logits.shape
-    dt = logits.dtype
+    suffix = "f32" if dt == torch.float32 else "f64"
+    args = [_flat(t, dt) for t in ([] if grad is None else [grad]) + tensors]
+    args += [_flat(disp_rows.expand(b, n, h, 1), dt), _flat(mask_rows.expand(b, n, h, 1), dt), (b, n, h, w)]
+    if grad is None:
+        out = torch.empty(b, h, w, dtype=dt)
+        getattr(k, f"{kernel}_forward_{suffix}")(*args, out.view(-1).numpy(), torch.get_num_threads())
+        return out
     gl, gs = torch.empty(b, n, h, w, dtype=dt), torch.empty(b, n, h, w, dtype=dt)
     gd = torch.empty(b, h, n, dtype=dt)
-    fn = k.mll_backward_f32 if dt == torch.float32 else k.mll_backward_f64
-    fn(_flat(grad, dt), _flat(image_l, dt), _flat(target, dt), _flat(logits, dt), _flat(sigma, dt),
-       _flat(disp_rows.expand(b, n, h, 1), dt), _flat(mask_rows.expand(b, n, h, 1), dt), (b, n, h, w),
-       gl.view(-1).numpy(), gs.view(-1).numpy(), gd.view(-1).numpy(), torch.get_num_threads())
-    return gl, gs, gd.permute(0, 2, 1).unsqueeze(-1)
+    getattr(k, f"{kernel}_backward_{suffix}")(*args, gl.view(-1).numpy(), gs.view(-1).numpy(), gd.view(-1).numpy(),
+                                               torch.get_num_threads())
+    gd = gd.permute(0, 2, 1).unsqueeze(-1)
+    if gd.shape != disp_rows.shape:  # a [B,N,1,1] (vertical-only) or broadcast disparity
+        gd = gd.sum_to_size(disp_rows.shape)
+    return gl, gs, gd
 
 
 class _MixtureLikelihood(torch.autograd.Function):
@@ -244,17 +243,15 @@ class _MixtureLikelihood(torch.autograd.Function):
     def forward(ctx: Any, image_l: torch.Tensor, target: torch.Tensor, logits: torch.Tensor, sigma: torch.Tensor,
                 disp_rows: torch.Tensor, mask_rows: torch.Tensor) -> torch.Tensor:
         ctx.save_for_backward(image_l, target, logits, sigma, disp_rows, mask_rows)
-        k = _use_native(logits)
-        if k is not None:
-            return _native_forward(k, image_l, target, logits, sigma, disp_rows, mask_rows)
+        if _use_native(logits) is not None:
+            return _native("mll", [image_l, target, logits, sigma], logits, disp_rows, mask_rows)
         return _KERNELS["forward"](image_l, target, logits, sigma, disp_rows, mask_rows)
 
     @staticmethod
     def backward(ctx: Any, grad: torch.Tensor) -> tuple[Any, ...]:
         image_l, target, logits, sigma, disp_rows, mask_rows = ctx.saved_tensors
-        k = _use_native(logits)
-        if k is not None:
-            gl, gs, gd = _native_backward(k, grad, image_l, target, logits, sigma, disp_rows, mask_rows)
+        if _use_native(logits) is not None:
+            gl, gs, gd = _native("mll", [image_l, target, logits, sigma], logits, disp_rows, mask_rows, grad)
         else:
             gl, gs, gd = _KERNELS["backward"](grad.contiguous(), image_l, target, logits, sigma, disp_rows,
                                               mask_rows)
@@ -268,31 +265,12 @@ class _Compose(torch.autograd.Function):
     def forward(ctx: Any, logits: torch.Tensor, sigma: torch.Tensor, disp_rows: torch.Tensor,
                 mask_rows: torch.Tensor) -> torch.Tensor:
         ctx.save_for_backward(logits, sigma, disp_rows, mask_rows)
-        k = native_kernel()
-        b, n, h, w = logits.shape
-        dt = logits.dtype
-        out = torch.empty(b, h, w, dtype=dt)
-        fn = k.compose_forward_f32 if dt == torch.float32 else k.compose_forward_f64
-        fn(_flat(logits, dt), _flat(sigma, dt), _flat(disp_rows.expand(b, n, h, 1), dt),
-           _flat(mask_rows.expand(b, n, h, 1), dt), (b, n, h, w), out.view(-1).numpy(), torch.get_num_threads())
-        return out.unsqueeze(1)
+        return _native("compose", [logits, sigma], logits, disp_rows, mask_rows).unsqueeze(1)
 
     @staticmethod
     def backward(ctx: Any, grad: torch.Tensor) -> tuple[Any, ...]:
         logits, sigma, disp_rows, mask_rows = ctx.saved_tensors
-        k = native_kernel()
-        b, n, h, w = logits.shape
-        dt = logits.dtype
-        gl, gs = torch.empty(b, n, h, w, dtype=dt), torch.empty(b, n, h, w, dtype=dt)
-        gd = torch.empty(b, h, n, dtype=dt)
-        fn = k.compose_backward_f32 if dt == torch.float32 else k.compose_backward_f64
-        fn(_flat(grad, dt), _flat(logits, dt), _flat(sigma, dt), _flat(disp_rows.expand(b, n, h, 1), dt),
-           _flat(mask_rows.expand(b, n, h, 1), dt), (b, n, h, w), gl.view(-1).numpy(), gs.view(-1).numpy(),
-           gd.view(-1).numpy(), torch.get_num_threads())
-        gd = gd.permute(0, 2, 1).unsqueeze(-1)
-        if gd.shape != disp_rows.shape:
-            gd = gd.sum_to_size(disp_rows.shape)
-        return gl, gs, gd, None
+        return (*_native("compose", [logits, sigma], logits, disp_rows, mask_rows, grad), None)
 
 
 def compose_rows(logits: torch.Tensor, sigma: torch.Tensor, disp: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:

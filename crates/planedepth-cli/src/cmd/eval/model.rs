@@ -405,17 +405,7 @@ pub(super) fn score(
     };
     let truth = truth(args, root, split_path, &split)?;
 
-    let threads = args
-        .threads
-        .unwrap_or_else(|| {
-            std::thread::available_parallelism()
-                .map(|n| n.get())
-                .unwrap_or(1)
-        })
-        .max(1);
-    let _ = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build_global();
+    let threads = crate::ort_runtime::init_threads(args.threads);
     let network = Network::open(model, threads, args.ort_lib.as_deref())?;
     let meta = ModelMeta::parse(&network.metadata, &model.display().to_string())?;
     let frame = FrameModel::new(&meta).with_context(|| format!("--model {}", model.display()))?;

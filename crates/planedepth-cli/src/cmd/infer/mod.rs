@@ -168,18 +168,7 @@ pub fn run(args: InferArgs) -> Result<()> {
         (None, Some(c)) => parse_calib(c)?,
         (None, None) => CameraSpec::Kitti,
     };
-    let threads = args
-        .threads
-        .unwrap_or_else(|| {
-            std::thread::available_parallelism()
-                .map(|n| n.get())
-                .unwrap_or(1)
-        })
-        .max(1);
-    // Only the first call in a process configures the global pool; later calls keep it.
-    let _ = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build_global();
+    let threads = crate::ort_runtime::init_threads(args.threads);
 
     let (items, total) = inputs::collect(&args.inputs, args.input_list.as_deref(), args.shard)?;
     let model_path = match &args.model {
