@@ -15,21 +15,23 @@ SHARED = REPO.parent / "shared"
 GOLDEN = REPO / "tests" / "golden"
 
 
-def _register_eval_reference() -> None:
-    """Imports tests/reference as the package `planedepth_eval_reference` (a unique name, so it
-    cannot clash with other helpers called `reference`); test modules import it by that name."""
-    name = "planedepth_eval_reference"
+def _register(name: str, path: Path, package: bool = False) -> None:
+    """Imports a test helper under a unique name (so it cannot clash with other helpers of the
+    same file name); test modules import it by that name."""
     if name in sys.modules:
         return
-    here = REPO / "tests" / "reference"
-    spec = importlib.util.spec_from_file_location(name, here / "__init__.py", submodule_search_locations=[str(here)])
+    where = {"submodule_search_locations": [str(path.parent)]} if package else {}
+    spec = importlib.util.spec_from_file_location(name, path, **where)
     assert spec is not None and spec.loader is not None
     module = importlib.util.module_from_spec(spec)
     sys.modules[name] = module
     spec.loader.exec_module(module)
 
 
-_register_eval_reference()
+#: tests/reference: the numpy reference of the evaluation protocol.
+_register("planedepth_eval_reference", REPO / "tests" / "reference" / "__init__.py", package=True)
+#: the tiny stereo set of the package tests.
+_register("planedepth_toy_stereo", REPO / "python" / "train" / "tests" / "toy_stereo.py")
 
 
 def _binary() -> Path:

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass, fields
+from enum import Enum, StrEnum
 from typing import Any, Iterable
 
 #: KITTI stereo baseline in metres (official STEREO_SCALE_FACTOR 5.4 x 0.1).
@@ -25,13 +26,79 @@ KITTI_FX_NORM = 0.58
 KITTI_FY_NORM = 1.92
 
 
+#: Keys that configs written by earlier versions hold and this one ignores.
+RETIRED_KEYS = frozenset({"debug_kill_at"})
+
+
 class ConfigError(ValueError):
     """A bad preset name, override key or override value."""
 
 
+class Photometric(StrEnum):
+    """Photometric term: the paper's mixture likelihood, or the composite-image L1 baseline."""
+
+    MLL = "mll"
+    L1 = "l1"
+
+
+class PlaneSet(StrEnum):
+    """Plane set: vertical and ground planes, or the vertical-only ablation."""
+
+    ORTHOGONAL = "orthogonal"
+    VERTICAL_ONLY = "vertical-only"
+
+
+class Kernel(StrEnum):
+    """Training kernels: row-shift warps and the fused likelihood, or per-plane grid_sample."""
+
+    FUSED = "fused"
+    REFERENCE = "reference"
+
+
+class Switch(StrEnum):
+    """A speed switch: on where it helps (`auto`), always, or never."""
+
+    AUTO = "auto"
+    ON = "on"
+    OFF = "off"
+
+
+class Mode(StrEnum):
+    """Training signal: stereo pairs, monocular sequences, or both."""
+
+    STEREO = "stereo"
+    MONO = "mono"
+    MS = "ms"
+
+
+class MonoScale(StrEnum):
+    """Scale of pure monocular training: the known |t| of the poses, or the ground planes."""
+
+    POSE_PRIOR = "pose_prior"
+    GROUND = "ground"
+
+
+class SdLabel(StrEnum):
+    """Stage-3 distillation label (docs/distillation.md)."""
+
+    PP = "pp"
+    UNILATERAL = "unilateral"
+    BILATERAL = "bilateral"
+
+
+def _enum_value(kind: type[Enum], raw: Any, key: str) -> Enum:
+    """`raw` as a member of `kind`, or a ConfigError naming the choices."""
+    try:
+        return kind(raw)
+    except ValueError:
+        choices = ", ".join(str(m.value) for m in kind)  # type: ignore[attr-defined]
+        raise ConfigError(f"{key} must be one of {choices}, got {raw!r}") from None
+
+
 @dataclass
 class Config:
-    """Everything that defines a PlaneDepth run. Field names are a contract (CONTRACTS.md)."""
+    """Everything that defines a PlaneDepth run. Field names are stable: they are the keys of
+    `key=value` overrides, of config.json and of the config stored in checkpoints and exports."""
 
     name: str = "paper"
     # --- network (official `ResnetEncoder`, `DepthDecoder`) ---
@@ -62,8 +129,8 @@ class Config:
     flip_right: bool = True  # half of every batch is the mirrored pair
     num_workers: int = 0
     # --- losses ---
-    photometric: str = "mll"  # "mll" (paper) | "l1" (composite-image L1 baseline)
-    planes: str = "orthogonal"  # "orthogonal" | "vertical-only"
+    photometric: Photometric = Photometric.MLL
+    planes: PlaneSet = PlaneSet.ORTHOGONAL
     rectify_planes: bool = True  # R_C ablation: False = ground planes built from the crop as if uncropped
     vgg_weights: str = ""  # path of a torchvision VGG19 state_dict ("" = perceptual loss off)
     lambda_pc: float = 0.1
@@ -71,14 +138,14 @@ class Config:
     smooth_gamma: float = 2.0
     smooth_border: float = 0.2
     # --- speed (docs/training.md "Speed"): the same numbers, faster ---
-    kernel: str = "fused"  # "fused" (row-shift warps, fused likelihood) | "reference" (per-plane grid_sample)
+    kernel: Kernel = Kernel.FUSED
     threads: int = 0  # torch CPU threads; 0 = auto (cores - other load, speed.py)
-    autocast: str = "auto"  # bf16 autocast of the network: auto (CUDA, native-bf16 CPUs) | on | off
-    channels_last: str = "auto"  # auto (CUDA) | on | off
-    compile: str = "auto"  # torch.compile of the network: auto (CUDA) | on | off
+    autocast: Switch = Switch.AUTO  # bf16 autocast of the network; auto: CUDA, native-bf16 CPUs
+    channels_last: Switch = Switch.AUTO  # auto: CUDA
+    compile: Switch = Switch.AUTO  # torch.compile of the network; auto: CUDA
     # --- monocular / MS training (mono.py, docs/monocular.md) ---
-    mode: str = "stereo"  # "stereo" | "mono" | "ms"
-    mono_scale: str = "pose_prior"  # pure mono: "pose_prior" (known |t|) | "ground" (ground planes only)
+    mode: Mode = Mode.STEREO
+    mono_scale: MonoScale = MonoScale.POSE_PRIOR
     automask: bool = True  # monodepth2 auto-mask of static pixels
     pose_npe: bool = True  # NPE of the crop grid at the pose decoder input
     lambda_mono: float = 1.0
@@ -100,11 +167,17 @@ class Config:
     val_every: int = 0  # steps between validations (0 = at every epoch end only)
     val_max: int = 200  # validate on at most this many lines of the val split
     init_from: str = ""  # checkpoint whose weights start this stage (e.g. stage 1 -> stage 2)
-    debug_kill_at: int = 0  # tests only: SIGKILL this process right after this step
     # --- stage 3: augmented self-distillation (distill.py, docs/distillation.md) ---
     teacher: str = ""  # frozen teacher checkpoint (the stage-2 model)
-    sd_label: str = "bilateral"  # "pp" | "unilateral" | "bilateral" (paper Eq. disp_pp)
+    sd_label: SdLabel = SdLabel.BILATERAL  # paper Eq. disp_pp
     lambda_sd: float = 1.0  # lambda_3 of L_distill
+
+    def __post_init__(self) -> None:
+        """String modes (config.json, `key=value`, `dataclasses.replace`) become their Enum."""
+        for f in fields(self):
+            kind = type(f.default)
+            if isinstance(f.default, Enum) and not isinstance(getattr(self, f.name), kind):
+                setattr(self, f.name, _enum_value(kind, getattr(self, f.name), f.name))
 
     # ------------------------------------------------------------------ presets
     @staticmethod
@@ -161,17 +234,15 @@ class Config:
         return 0 if self.planes == "vertical-only" else self.n_ground
 
     def validate(self) -> "Config":
-        """Raise ConfigError on inconsistent values; return self."""
+        """Raise ConfigError on inconsistent values; return self. (Mode fields are checked, and
+        made Enums, wherever they are set: construction, `override`, `from_dict`.)"""
+        self.__post_init__()
         if self.encoder_layers not in (18, 34, 50, 101, 152):
             raise ConfigError(f"encoder_layers must be 18/34/50/101/152, got {self.encoder_layers}")
         if self.width % 32 or self.height % 32 or self.width < 64 or self.height < 64:
             raise ConfigError(
                 f"width/height must be multiples of 32 and >= 64, got {self.width}x{self.height}"
             )
-        if self.photometric not in ("mll", "l1"):
-            raise ConfigError(f"photometric must be 'mll' or 'l1', got {self.photometric!r}")
-        if self.planes not in ("orthogonal", "vertical-only"):
-            raise ConfigError(f"planes must be 'orthogonal' or 'vertical-only', got {self.planes!r}")
         if self.n_vertical < 2 or not 0 < self.d_min < self.d_max:
             raise ConfigError("need n_vertical >= 2 and 0 < d_min < d_max")
         if self.n_ground_used == 1 or (self.n_ground_used and not 0 < self.h_min < self.h_max):
@@ -180,31 +251,24 @@ class Config:
             raise ConfigError(f"batch_size must be >= 1 (even with flip_right), got {self.batch_size}")
         if not 0 < self.scale_min <= self.scale_max:
             raise ConfigError("need 0 < scale_min <= scale_max")
-        if self.sd_label not in ("pp", "unilateral", "bilateral"):
-            raise ConfigError(f"sd_label must be pp, unilateral or bilateral, got {self.sd_label!r}")
-        if self.kernel not in ("fused", "reference"):
-            raise ConfigError(f"kernel must be 'fused' or 'reference', got {self.kernel!r}")
-        for key in ("autocast", "channels_last", "compile"):
-            if getattr(self, key) not in ("auto", "on", "off"):
-                raise ConfigError(f"{key} must be auto, on or off, got {getattr(self, key)!r}")
         if self.threads < 0 or self.num_workers < 0:
             raise ConfigError(f"threads and num_workers must be >= 0, got {self.threads}, {self.num_workers}")
         if self.mono_warmup < 0:
             raise ConfigError(f"mono_warmup must be >= 0 steps, got {self.mono_warmup}")
-        if self.mode not in ("stereo", "mono", "ms") or self.mono_scale not in ("pose_prior", "ground"):
-            raise ConfigError(f"mode must be stereo/mono/ms and mono_scale pose_prior/ground, got {self.mode!r}/{self.mono_scale!r}")
         return self
 
     # --------------------------------------------------------- (de)serialise
     def to_dict(self) -> dict[str, Any]:
-        """Plain JSON-able dict (tuples become lists)."""
+        """Plain JSON-able dict (tuples become lists, Enums their strings)."""
         d = dataclasses.asdict(self)
-        return {k: list(v) if isinstance(v, tuple) else v for k, v in d.items()}
+        plain = lambda v: list(v) if isinstance(v, tuple) else str(v.value) if isinstance(v, Enum) else v  # noqa: E731
+        return {k: plain(v) for k, v in d.items()}
 
     @staticmethod
     def from_dict(d: dict[str, Any]) -> "Config":
         """Inverse of `to_dict`; unknown keys are an error, missing keys take defaults."""
         known = {f.name: f for f in fields(Config)}
+        d = {k: v for k, v in d.items() if k not in RETIRED_KEYS}
         unknown = sorted(set(d) - set(known))
         if unknown:
             raise ConfigError(f"unknown config keys {unknown}")
@@ -227,6 +291,8 @@ class Config:
 
 
 def _parse(raw: str, current: Any, key: str) -> Any:
+    if isinstance(current, Enum):
+        return _enum_value(type(current), raw, key)
     try:
         if isinstance(current, bool):
             low = raw.lower()

@@ -1,4 +1,4 @@
-"""Training entry point (a contract):
+"""Training entry point:
 
     python -m planedepth_train.train --config tiny|paper --data-root DIR --train-split FILE
         --val-split FILE --out RUN_DIR [--stage 1|2|3] [--teacher CKPT] [--steps N | --epochs N] [--resume] [key=value ...]
@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+from dataclasses import dataclass
 import json
 import logging
 import os
@@ -23,7 +24,6 @@ from typing import Any
 
 import numpy as np
 import torch
-import torch.nn.functional as F
 from torch.utils.data import DataLoader
 from tqdm import tqdm
 
@@ -31,16 +31,14 @@ from .checkpoint import load_checkpoint, rng_state, save_checkpoint, set_rng_sta
 from .config import Config, ConfigError
 from .distill import SD_LABELS, distill_objective, load_teacher, stage3_config
 from .data import DataError, StepBatchSampler, StereoDataset, append_mirrored, gt_path, image_path
-from .data import load_depth_png, load_image, read_split, resize_image
+from .data import load_depth_png, load_image, read_split
 from .distributed import barrier, cleanup, gather_objects, init_distributed, mean_over_processes
 from .distributed import wrap_model
 from .logging_utils import CsvLog
 from .losses import build_perceptual, stereo_objective
-from .mixture import compose_official, disp_to_depth
 from .models import build_model
-from .planes import plane_maps
 from .plots import plot_curves
-from .rectify import full_grid
+from .predict import abs_rel, mean_score, predict
 from .mono import mono_objective, scale_report
 from .models.pose import build_pose_net
 from .sequence_data import SequenceDataset, append_mirrored_sequence
@@ -48,12 +46,11 @@ from .speed import auto_threads, prepare_model, span
 
 log = logging.getLogger("planedepth_train")
 
-#: Garg/Eigen crop as fractions of the GT size (rows, then columns), and the depth range.
-GARG_CROP = (0.40810811, 0.99189189, 0.03594771, 0.96405229)
-MIN_DEPTH, MAX_DEPTH = 1e-3, 80.0
+#: Test hook: with this environment variable set to N, the training process SIGKILLs itself
+#: right after step N (the resume tests interrupt a run at a known step with it).
+KILL_AT_STEP_ENV = "PLANEDEPTH_TEST_KILL_AT_STEP"
 
-
-def parse_args(argv: list[str] | None) -> tuple[argparse.Namespace, list[str]]:
+def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p = argparse.ArgumentParser(prog="python -m planedepth_train.train", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--config", default="tiny", help="preset: tiny | paper")
@@ -80,21 +77,35 @@ def parse_args(argv: list[str] | None) -> tuple[argparse.Namespace, list[str]]:
     p.add_argument("--mode", choices=["stereo", "mono", "ms"], default=None,
                    help="stereo (default) | mono | ms: temporal neighbours (docs/monocular.md)")
     p.add_argument("overrides", nargs="*", help="key=value config overrides")
-    return p.parse_intermixed_args(argv), []
+    return p.parse_intermixed_args(argv)
+
+
+def flag_values(args: argparse.Namespace) -> dict[str, Any]:
+    """The config fields that the given command-line flags set (flags left out are absent)."""
+    flags = {"init_from": args.init_from, "pretrained": args.pretrained, "vgg_weights": args.vgg_weights,
+             "photometric": args.photometric, "planes": args.planes, "steps": args.steps, "epochs": args.epochs,
+             "mode": args.mode, "teacher": args.teacher, "sd_label": args.sd_label}
+    return {k: v for k, v in flags.items() if v is not None}
 
 
 def build_config(args: argparse.Namespace) -> Config:
-    cfg = Config.preset(args.config).with_stage(args.stage)
-    cfg = cfg.override(args.overrides)
-    flags = {"init_from": args.init_from, "pretrained": args.pretrained, "vgg_weights": args.vgg_weights,
-             "photometric": args.photometric, "planes": args.planes, "steps": args.steps, "epochs": args.epochs,
-             "mode": getattr(args, "mode", None)}
-    cfg = cfg.override(f"{k}={v}" for k, v in flags.items() if v is not None)
-    sd = {"teacher": args.teacher, "sd_label": args.sd_label}
-    cfg = cfg.override(f"{k}={v}" for k, v in sd.items() if v is not None)
+    """Preset, stage preset, `key=value` overrides, then the flags."""
+    cfg = Config.preset(args.config).with_stage(args.stage).override(args.overrides)
+    cfg = dataclasses.replace(cfg, **flag_values(args))
     if args.epochs is not None:
         cfg.steps = 0
     return stage3_config(cfg.validate())
+
+
+def resumed_config(args: argparse.Namespace, saved: dict[str, Any]) -> Config:
+    """The saved config of a resumed run, plus what this command line says."""
+    cfg = Config.from_dict(saved)
+    if args.overrides:
+        log.warning("resume with overrides %s: the run is no longer an exact continuation", args.overrides)
+    cfg = cfg.override(args.overrides)
+    if args.steps is not None or args.epochs is not None:
+        cfg = dataclasses.replace(cfg, steps=args.steps or 0, epochs=args.epochs or cfg.epochs)
+    return cfg.validate()
 
 
 def seed_all(seed: int) -> None:
@@ -105,35 +116,21 @@ def seed_all(seed: int) -> None:
     torch.manual_seed(seed)
 
 
-@torch.no_grad()
 def validate(model: torch.nn.Module, cfg: Config, root: Path, split: Path, device: torch.device) -> float | None:
-    """Mean per-image Abs Rel with the `planedepth eval` protocol against dense GT PNGs, or None."""
+    """Mean per-image Abs Rel with the `planedepth eval` protocol against dense GT PNGs (frames
+    without GT or without an evaluated pixel are left out), or None."""
     net = unwrap(model)
     was_training = net.training
     net.eval()
-    errors: list[float] = []
+    scores: list[float | None] = []
     for line in read_split(split, allow_empty=True)[: cfg.val_max]:
         gp = gt_path(root, line)
-        if not gp.is_file():
-            continue
-        gt = torch.from_numpy(load_depth_png(gp))
-        img = resize_image(load_image(image_path(root, line, line.side))[None], cfg.height, cfg.width)
-        grid = full_grid(1, cfg.height, cfg.width)
-        logits, sigma, residual = net(img.to(device), grid.to(device))
-        dp, mask = plane_maps(cfg, residual, grid.to(device), cfg.width)
-        disp, _ = compose_official(logits, sigma, dp, mask)
-        disp = F.interpolate(disp, size=gt.shape, mode="bilinear", align_corners=False)
-        pred = disp_to_depth(disp, cfg.width, 1.0, cfg.baseline)[0, 0].cpu()
-        h, w = gt.shape
-        crop = torch.zeros_like(gt, dtype=torch.bool)
-        crop[int(GARG_CROP[0] * h) : int(GARG_CROP[1] * h), int(GARG_CROP[2] * w) : int(GARG_CROP[3] * w)] = True
-        valid = (gt > MIN_DEPTH) & (gt < MAX_DEPTH) & crop
-        if valid.sum() == 0:
-            continue
-        p, t = pred[valid].clamp(MIN_DEPTH, MAX_DEPTH), gt[valid]
-        errors.append(float(((p - t).abs() / t).mean()))
+        if gp.is_file():
+            gt = load_depth_png(gp)
+            pred = predict(net, cfg, load_image(image_path(root, line, line.side)), gt.shape)
+            scores.append(abs_rel(gt, pred.depth))
     net.train(was_training)
-    return float(np.mean(errors)) if errors else None
+    return mean_score(scores)
 
 
 def setup_optim(model: torch.nn.Module, cfg: Config) -> tuple[torch.optim.Optimizer, Any]:
@@ -198,131 +195,208 @@ def init_weights_from(model: torch.nn.Module, opt: torch.optim.Optimizer, cfg: C
         group["initial_lr"] = cfg.lr
 
 
-def run(args: argparse.Namespace) -> int:
-    env = init_distributed(args.device)
-    logging.basicConfig(level=logging.INFO if env.is_main else logging.WARNING, format="%(message)s")
-    out: Path = args.out
-    ckpt = out / "last.ckpt"
-    resume_state = load_checkpoint(ckpt) if args.resume and ckpt.is_file() else None
-    if args.resume and resume_state is None:
-        log.info("no %s yet: starting fresh", ckpt)
-    if resume_state is not None:  # the saved config, plus what this command line says
-        cfg = dataclasses.replace(Config.from_dict(resume_state["config"]), debug_kill_at=0)
-        if args.overrides:
-            log.warning("resume with overrides %s: the run is no longer an exact continuation", args.overrides)
-        cfg = cfg.override(args.overrides)
-        if args.steps is not None or args.epochs is not None:
-            cfg = cfg.override([f"steps={args.steps or 0}", f"epochs={args.epochs or cfg.epochs}"])
-        cfg.validate()
-    else:
-        cfg = build_config(args)
-    seed_all(cfg.seed + env.rank)
-    dataset = StereoDataset(args.data_root, args.train_split, cfg) if cfg.mode == "stereo" else \
-        SequenceDataset(args.data_root, args.train_split, cfg, need_poses=cfg.mode == "mono" and cfg.mono_scale == "pose_prior")
-    if args.val_split is not None and not read_split(args.val_split, allow_empty=True):
-        log.info("validation split %s is empty: no validation", args.val_split)
-        args.val_split = None
-    loader_batch = cfg.batch_size // 2 if cfg.flip_right else cfg.batch_size
-    model = build_model(cfg)
-    pose_net = build_pose_net(cfg.num_ep, cfg.pose_npe) if cfg.mode != "stereo" else None
-    opt, sched = setup_optim(model if pose_net is None else torch.nn.ModuleList([model, pose_net]), cfg)
-    start_step, epoch, best = 0, 0, float("inf")
-    if resume_state is not None:
-        model.load_state_dict(resume_state["model"])
-        if pose_net is not None:
-            pose_net.load_state_dict(resume_state["pose_net"])
-        opt.load_state_dict(resume_state["optimizer"])
-        sched.load_state_dict(resume_state["scheduler"])
-        start_step, epoch = int(resume_state["step"]), int(resume_state["epoch"])
-        best = float(resume_state.get("best", best))
-        rngs = resume_state["rng"]
-        set_rng_state(rngs[env.rank] if isinstance(rngs, list) and env.rank < len(rngs) else rngs)
-    elif cfg.init_from:
-        init_weights_from(model, opt, cfg, cfg.init_from)
-    elif cfg.stage > 1:
-        log.warning("stage %d without --init-from: starting from random weights", cfg.stage)
-    model = wrap_model(model, env)
-    teacher = load_teacher(cfg, env.device) if cfg.stage == 3 else None
-    pose_net = wrap_model(pose_net, env) if pose_net is not None else None
-    perceptual = build_perceptual(cfg)
-    if perceptual is not None:
-        perceptual = perceptual.to(env.device)
-    sampler = StepBatchSampler(len(dataset), loader_batch, 0, 1, cfg.seed, env.rank, env.world)
-    total = cfg.steps if cfg.steps > 0 else cfg.epochs * sampler.steps_per_epoch
-    sampler = StepBatchSampler(len(dataset), loader_batch, start_step, total, cfg.seed, env.rank, env.world)
-    loader = build_loader(dataset, sampler, cfg)
-    threads = set_threads(cfg, env.device)
-    net = prepare_model(model, cfg.channels_last, cfg.compile, env.device)
-    if env.is_main:
-        out.mkdir(parents=True, exist_ok=True)
-        (out / "stopped.json").unlink(missing_ok=True)
-        (out / "config.json").write_text(json.dumps(cfg.to_dict(), indent=2) + "\n")
+def build_dataset(args: argparse.Namespace, cfg: Config) -> torch.utils.data.Dataset:
+    """Stereo pairs, or temporal sequences for `mode` mono / ms."""
+    if cfg.mode == "stereo":
+        return StereoDataset(args.data_root, args.train_split, cfg)
+    need_poses = cfg.mode == "mono" and cfg.mono_scale == "pose_prior"
+    return SequenceDataset(args.data_root, args.train_split, cfg, need_poses=need_poses)
+
+
+@dataclass
+class Progress:
+    """Where a run stands: the step, the epoch, and the best validation Abs Rel so far."""
+
+    step: int = 0
+    epoch: int = 0
+    best: float = float("inf")
+
+
+def restore(state: dict[str, Any], model: torch.nn.Module, pose_net: torch.nn.Module | None,
+            opt: torch.optim.Optimizer, sched: Any, rank: int) -> Progress:
+    """Loads a `last.ckpt` into the run's objects and RNGs; returns where it stopped."""
+    model.load_state_dict(state["model"])
+    if pose_net is not None:
+        pose_net.load_state_dict(state["pose_net"])
+    opt.load_state_dict(state["optimizer"])
+    sched.load_state_dict(state["scheduler"])
+    rngs = state["rng"]
+    set_rng_state(rngs[rank] if isinstance(rngs, list) and rank < len(rngs) else rngs)
+    return Progress(int(state["step"]), int(state["epoch"]), float(state.get("best", float("inf"))))
+
+
+@dataclass
+class Run:
+    """One training invocation's objects, built by `Run.start`."""
+
+    args: argparse.Namespace
+    env: Any
+    cfg: Config
+    model: torch.nn.Module
+    pose_net: Any
+    opt: torch.optim.Optimizer
+    sched: Any
+    dataset: torch.utils.data.Dataset
+    sampler: StepBatchSampler
+    teacher: torch.nn.Module | None
+    perceptual: torch.nn.Module | None
+    progress: Progress
+    start_step: int
+    resumed: bool
+
+    @property
+    def out(self) -> Path:
+        return self.args.out
+
+    @property
+    def total(self) -> int:
+        return self.sampler.total
+
+    @staticmethod
+    def start(args: argparse.Namespace, env: Any) -> "Run":
+        ckpt = args.out / "last.ckpt"
+        state = load_checkpoint(ckpt) if args.resume and ckpt.is_file() else None
+        if args.resume and state is None:
+            log.info("no %s yet: starting fresh", ckpt)
+        cfg = resumed_config(args, state["config"]) if state is not None else build_config(args)
+        seed_all(cfg.seed + env.rank)
+        dataset = build_dataset(args, cfg)
+        if args.val_split is not None and not read_split(args.val_split, allow_empty=True):
+            log.info("validation split %s is empty: no validation", args.val_split)
+            args.val_split = None
+        model = build_model(cfg)
+        pose_net = build_pose_net(cfg.num_ep, cfg.pose_npe) if cfg.mode != "stereo" else None
+        opt, sched = setup_optim(model if pose_net is None else torch.nn.ModuleList([model, pose_net]), cfg)
+        progress = Progress()
+        if state is not None:
+            progress = restore(state, model, pose_net, opt, sched, env.rank)
+        elif cfg.init_from:
+            init_weights_from(model, opt, cfg, cfg.init_from)
+        elif cfg.stage > 1:
+            log.warning("stage %d without --init-from: starting from random weights", cfg.stage)
+        model = wrap_model(model, env)
+        teacher = load_teacher(cfg, env.device) if cfg.stage == 3 else None
+        pose_net = wrap_model(pose_net, env) if pose_net is not None else None
+        perceptual = build_perceptual(cfg)
+        perceptual = perceptual.to(env.device) if perceptual is not None else None
+        loader_batch = cfg.batch_size // 2 if cfg.flip_right else cfg.batch_size
+        per_epoch = StepBatchSampler(len(dataset), loader_batch, 0, 1, cfg.seed, env.rank, env.world).steps_per_epoch
+        total = cfg.steps if cfg.steps > 0 else cfg.epochs * per_epoch
+        sampler = StepBatchSampler(len(dataset), loader_batch, progress.step, total, cfg.seed, env.rank, env.world)
+        return Run(args, env, cfg, model, pose_net, opt, sched, dataset, sampler, teacher, perceptual, progress,
+                   progress.step, state is not None)
+
+    def announce(self, threads: int) -> None:
+        """Writes config.json and logs the run's shape (main process)."""
+        cfg, env = self.cfg, self.env
+        self.out.mkdir(parents=True, exist_ok=True)
+        (self.out / "stopped.json").unlink(missing_ok=True)
+        (self.out / "config.json").write_text(json.dumps(cfg.to_dict(), indent=2) + "\n")
         log.info("config %s stage %d: %d planes, %dx%d, global batch %d on %d process(es) [%s], steps %d..%d",
                  cfg.name, cfg.stage, cfg.n_planes, cfg.width, cfg.height, cfg.batch_size, env.world,
-                 env.device, start_step, total)
+                 env.device, self.start_step, self.total)
         log.info("mode %s; %s", cfg.mode, scale_report(cfg))
         log.info("speed: kernel %s, %d torch thread(s), %d loader worker(s), autocast %s, channels_last %s, "
                  "compile %s", cfg.kernel, threads, cfg.num_workers, cfg.autocast, cfg.channels_last, cfg.compile)
-    csv = CsvLog(out, start_step if resume_state is not None else None) if env.is_main else None
 
-    def checkpoint(step: int) -> None:
-        rngs = gather_objects(rng_state(), env)
-        if env.is_main:
-            save_checkpoint(ckpt, model, cfg, step=step, epoch=epoch, optimizer=opt, scheduler=sched,
-                            rng=rngs, extra={"best": best, **({"pose_net": unwrap(pose_net).state_dict()} if pose_net is not None else {})})
-            plot_curves(out)
+    def checkpoint(self) -> None:
+        """Atomic last.ckpt (every process's RNG state) and the curves."""
+        rngs = gather_objects(rng_state(), self.env)
+        if self.env.is_main:
+            p = self.progress
+            extra: dict[str, Any] = {"best": p.best}
+            if self.pose_net is not None:
+                extra["pose_net"] = unwrap(self.pose_net).state_dict()
+            save_checkpoint(self.out / "last.ckpt", self.model, self.cfg, step=p.step, epoch=p.epoch,
+                            optimizer=self.opt, scheduler=self.sched, rng=rngs, extra=extra)
+            plot_curves(self.out)
 
-    step, t0 = start_step, time.time()
-    model.train()
-    bar = tqdm(loader, total=len(sampler), initial=0, disable=not env.is_main, desc=f"stage {cfg.stage}")
+    def validate(self, row: dict[str, Any] | None) -> dict[str, Any] | None:
+        """Validation Abs Rel into the log row, best.ckpt when it improves (main process)."""
+        p = self.progress
+        if self.env.is_main and self.args.val_split is not None:
+            abs_rel = validate(self.model, self.cfg, self.args.data_root, self.args.val_split, self.env.device)
+            if abs_rel is not None:
+                row = row or {"step": p.step, "epoch": p.epoch, "lr": self.opt.param_groups[0]["lr"]}
+                row["val_abs_rel"] = abs_rel
+                if abs_rel < p.best:
+                    p.best = abs_rel
+                    save_checkpoint(self.out / "best.ckpt", self.model, self.cfg, step=p.step, epoch=p.epoch,
+                                    extra={"val_abs_rel": abs_rel})
+        barrier(self.env)
+        return row
+
+    def stop_for_budget(self, t0: float) -> bool:
+        """After the --max-minutes budget: checkpoint, write stopped.json and say so."""
+        minutes = self.args.max_minutes
+        if not minutes or time.time() - t0 <= 60.0 * minutes or self.progress.step >= self.total:
+            return False
+        self.checkpoint()
+        if self.env.is_main:
+            (self.out / "stopped.json").write_text(json.dumps({"step": self.progress.step, "reason": "max_minutes"}) + "\n")
+        log.info("wall-clock budget of %.1f min reached at step %d", minutes, self.progress.step)
+        return True
+
+
+def kill_at_step() -> int:
+    """The test hook's step (`KILL_AT_STEP_ENV`), 0 when unset."""
+    return int(os.environ.get(KILL_AT_STEP_ENV, "0") or 0)
+
+
+def train_loop(r: Run, net: Any, loader: DataLoader, csv: CsvLog | None) -> None:
+    """The optimiser steps, logging, validation, checkpoints and the budget stop."""
+    cfg, env, p = r.cfg, r.env, r.progress
+    kill_at, t0 = kill_at_step(), time.time()
+    r.model.train()
+    bar = tqdm(loader, total=len(r.sampler), initial=0, disable=not env.is_main, desc=f"stage {cfg.stage}")
     for batch in bar:
         batch = {k: v.to(env.device, non_blocking=True) for k, v in batch.items()}
-        outp = one_step(net, batch, cfg, opt, step, teacher, pose_net, perceptual)
-        step += 1
+        outp = one_step(net, batch, cfg, r.opt, p.step, r.teacher, r.pose_net, r.perceptual)
+        p.step += 1
         row: dict[str, Any] | None = None
-        if step % cfg.log_every == 0 or step == total:
+        if p.step % cfg.log_every == 0 or p.step == r.total:
             vals = mean_over_processes({k: float(v.detach()) for k, v in outp.terms.items()}, env)
-            row = {"step": step, "epoch": epoch, "lr": opt.param_groups[0]["lr"],
-                   "sec_per_step": (time.time() - t0) / max(1, step - start_step), **vals}
+            row = {"step": p.step, "epoch": p.epoch, "lr": r.opt.param_groups[0]["lr"],
+                   "sec_per_step": (time.time() - t0) / max(1, p.step - r.start_step), **vals}
             bar.set_postfix(loss=f"{vals['total']:.4f}")
-        end_of_epoch = step % sampler.steps_per_epoch == 0
+        end_of_epoch = p.step % r.sampler.steps_per_epoch == 0
         if end_of_epoch:
-            epoch += 1
-            sched.step()
-        if (end_of_epoch and cfg.val_every == 0) or (cfg.val_every and step % cfg.val_every == 0):
-            if env.is_main and args.val_split is not None:
-                abs_rel = validate(model, cfg, args.data_root, args.val_split, env.device)
-                if abs_rel is not None:
-                    row = row or {"step": step, "epoch": epoch, "lr": opt.param_groups[0]["lr"]}
-                    row["val_abs_rel"] = abs_rel
-                    if abs_rel < best:
-                        best = abs_rel
-                        save_checkpoint(out / "best.ckpt", model, cfg, step=step, epoch=epoch,
-                                        extra={"val_abs_rel": abs_rel})
-            barrier(env)
+            p.epoch += 1
+            r.sched.step()
+        if (end_of_epoch and cfg.val_every == 0) or (cfg.val_every and p.step % cfg.val_every == 0):
+            row = r.validate(row)
         if csv is not None and row is not None:
             csv.write(row)
-        if step % cfg.ckpt_every == 0 or end_of_epoch or step == total:
-            checkpoint(step)
-        if cfg.debug_kill_at and step == cfg.debug_kill_at:
+        if p.step % cfg.ckpt_every == 0 or end_of_epoch or p.step == r.total:
+            r.checkpoint()
+        if kill_at and p.step == kill_at:
             os.kill(os.getpid(), signal.SIGKILL)
-        if args.max_minutes and time.time() - t0 > 60.0 * args.max_minutes and step < total:
-            checkpoint(step)
-            if env.is_main:
-                (out / "stopped.json").write_text(json.dumps({"step": step, "reason": "max_minutes"}) + "\n")
-            log.info("wall-clock budget of %.1f min reached at step %d", args.max_minutes, step)
+        if r.stop_for_budget(t0):
             break
-    if step == start_step:
-        checkpoint(step)
+
+
+def run(args: argparse.Namespace) -> int:
+    env = init_distributed(args.device)
+    logging.basicConfig(level=logging.INFO if env.is_main else logging.WARNING, format="%(message)s")
+    r = Run.start(args, env)
+    loader = build_loader(r.dataset, r.sampler, r.cfg)
+    threads = set_threads(r.cfg, env.device)
+    net = prepare_model(r.model, r.cfg.channels_last, r.cfg.compile, env.device)
+    if env.is_main:
+        r.announce(threads)
+    csv = CsvLog(r.out, r.start_step if r.resumed else None) if env.is_main else None
+    train_loop(r, net, loader, csv)
+    if r.progress.step == r.start_step:
+        r.checkpoint()
     if csv is not None:
         csv.close()
-        log.info("done: step %d, checkpoint %s", step, ckpt)
+        log.info("done: step %d, checkpoint %s", r.progress.step, r.out / "last.ckpt")
     cleanup(env)
     return 0
 
 
 def main(argv: list[str] | None = None) -> int:
-    args, _ = parse_args(argv)
+    args = parse_args(argv)
     try:
         return run(args)
     except (ConfigError, DataError, FileNotFoundError, ValueError) as e:

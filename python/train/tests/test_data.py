@@ -20,8 +20,8 @@ from planedepth_train.data import (
     load_image,
     read_split,
     resize_image,
-    write_toy_stereo,
 )
+from planedepth_toy_stereo import write_toy_stereo
 from planedepth_train.rectify import crop_centre, crop_scale, flip_grid
 
 torch.set_num_threads(1)

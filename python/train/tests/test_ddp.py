@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 import torch
 
-from planedepth_train.data import write_toy_stereo
+from planedepth_toy_stereo import write_toy_stereo
 from planedepth_train.logging_utils import read_csv
 from planedepth_train.train import main
 

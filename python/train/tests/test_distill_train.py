@@ -13,11 +13,11 @@ import torch
 
 from planedepth_train.checkpoint import load_checkpoint, model_from_checkpoint
 from planedepth_train.config import Config
-from planedepth_train.data import write_toy_stereo
+from planedepth_toy_stereo import write_toy_stereo
 from planedepth_train.distill import distill_objective, freeze, run_teacher
 from planedepth_train.logging_utils import read_csv
 from planedepth_train.rectify import full_grid
-from planedepth_train.train import main
+from planedepth_train.train import KILL_AT_STEP_ENV, main
 
 SMALL = ["width=128", "height=64", "batch_size=2", "n_vertical=9", "n_ground=4", "log_every=1"]
 
@@ -33,8 +33,10 @@ def stage3_args(data: Path, split: Path, out: Path, teacher: Path, *extra: str) 
     return args
 
 
-def run_sub(args: list[str]) -> subprocess.CompletedProcess[str]:
+def run_sub(args: list[str], kill_at: int = 0) -> subprocess.CompletedProcess[str]:
     env = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+    if kill_at:
+        env[KILL_AT_STEP_ENV] = str(kill_at)
     return subprocess.run([sys.executable, "-m", "planedepth_train.train", *args], capture_output=True,
                           text=True, env=env, timeout=300)
 
@@ -53,7 +55,7 @@ def test_stage3_runs_resumes_exactly_and_keeps_the_teacher_frozen(tmp_path: Path
     assert main([*common(data, split, tmp_path / "s1"), "--steps", "2", *SMALL, "ckpt_every=2"]) == 0
     teacher = tmp_path / "s1" / "last.ckpt"
 
-    killed = run_sub(stage3_args(data, split, tmp_path / "a", teacher, "debug_kill_at=3"))
+    killed = run_sub(stage3_args(data, split, tmp_path / "a", teacher), kill_at=3)
     assert killed.returncode == -signal.SIGKILL, killed.stderr[-2000:]
     assert load_checkpoint(tmp_path / "a" / "last.ckpt")["step"] == 2
     resumed = run_sub(stage3_args(data, split, tmp_path / "a", teacher, "--resume"))

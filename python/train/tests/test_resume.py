@@ -11,9 +11,9 @@ from pathlib import Path
 import torch
 
 from planedepth_train.checkpoint import load_checkpoint
-from planedepth_train.data import write_toy_stereo
+from planedepth_toy_stereo import write_toy_stereo
 from planedepth_train.logging_utils import read_csv
-from planedepth_train.train import main
+from planedepth_train.train import KILL_AT_STEP_ENV, main
 
 
 def train_args(data: Path, split: Path, out: Path, *extra: str) -> list[str]:
@@ -24,16 +24,18 @@ def train_args(data: Path, split: Path, out: Path, *extra: str) -> list[str]:
     return args
 
 
-def train(data: Path, split: Path, out: Path, *extra: str) -> subprocess.CompletedProcess[str]:
+def train(data: Path, split: Path, out: Path, *extra: str, kill_at: int = 0) -> subprocess.CompletedProcess[str]:
     cmd = [sys.executable, "-m", "planedepth_train.train", *train_args(data, split, out, *extra)]
     env = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+    if kill_at:
+        env[KILL_AT_STEP_ENV] = str(kill_at)
     return subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=300)
 
 
 def test_resume_after_sigkill_is_exact(tmp_path: Path) -> None:
     split = write_toy_stereo(tmp_path / "data", n_frames=4, height=48, width=120, disparity=3)
     data = tmp_path / "data"
-    killed = train(data, split, tmp_path / "a", "debug_kill_at=3")
+    killed = train(data, split, tmp_path / "a", kill_at=3)
     assert killed.returncode == -signal.SIGKILL, killed.stderr[-2000:]
     assert load_checkpoint(tmp_path / "a" / "last.ckpt")["step"] == 2  # step 3 was lost
     resumed = train(data, split, tmp_path / "a", "--resume")

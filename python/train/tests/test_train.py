@@ -8,7 +8,8 @@ import pytest
 import torch
 
 from planedepth_train.config import Config
-from planedepth_train.data import StereoDataset, write_toy_stereo
+from planedepth_train.data import StereoDataset
+from planedepth_toy_stereo import write_toy_stereo
 from planedepth_train.losses import stereo_objective
 from planedepth_train.models import build_model
 from planedepth_train.train import main, validate
