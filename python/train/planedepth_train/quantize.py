@@ -13,10 +13,11 @@ with its accuracy measured against the float model it came from.
    QDQ format, uint8 activations, per-output-channel int8 weights (the U8S8 form ONNX Runtime's
    CPU kernels run with AVX-512 VNNI / AMX). The three heads' last convolutions (logits, sigma,
    residual) stay float unless ``--quantize-heads``;
-3. both models run on the world's test split; the official composition (planedepth_train.mixture)
-   gives depth and ground probability; Abs Rel (Garg crop, depth clipped to [1e-3, 80] m, exact
-   synthetic GT) and ground IoU (probability > 0.5 vs GT road/sidewalk/terrain, pooled over the
-   frames) of each, and their differences, go into the model's ``planedepth.*`` metadata
+3. both models run on the world's test split through `planedepth_train.predict` (official
+   composition, depth from the exported config's baseline); Abs Rel (the `planedepth eval`
+   protocol against the exact synthetic GT) and ground IoU (probability > 0.5 vs GT
+   road/sidewalk/terrain, pooled over the frames) of each, and their differences, go into the
+   model's ``planedepth.*`` metadata
    (``variant``, ``accuracy_json``, ``abs_rel_delta``, ``ground_iou_delta``).
 
 Without ``--world`` a small world is generated with ``planedepth_train.synth`` in a temporary
@@ -36,20 +37,13 @@ from typing import Any, Iterator
 
 import numpy as np
 import onnx
-import torch
-import torch.nn.functional as F
 from onnx import numpy_helper
+from PIL import Image
 
 from .config import Config
 from .data import SIDES, image_path, load_depth_png, load_image, read_split, resize_image
-from .mixture import compose_official, ground_probability
-from .planes import plane_maps
+from .predict import abs_rel, ground_counts, mean_score, predict, session_config
 from .rectify import full_grid
-
-#: Garg/Eigen crop (fractions of the GT height and width), as `planedepth eval --crop eigen`.
-GARG_CROP = (0.40810811, 0.99189189, 0.03594771, 0.96405229)
-MIN_DEPTH, MAX_DEPTH = 1e-3, 80.0
-
 
 @dataclass
 class QuantizeConfig:
@@ -152,54 +146,36 @@ def net_input(frame: Frame, width: int, height: int) -> dict[str, np.ndarray]:
     return {"image": img.numpy(), "grid": full_grid(1, height, width).numpy()}
 
 
-def predict(sess: Any, cfg: Config, feeds: dict[str, np.ndarray], width: int) -> tuple[np.ndarray, np.ndarray]:
-    """(disparity at network width, ground probability), both [H,W] at the network size."""
-    logits, sigma, residual = (torch.from_numpy(a) for a in sess.run(["logits", "sigma", "residual"], feeds))
-    disp_p, mask = plane_maps(cfg, residual, torch.from_numpy(feeds["grid"]), width)
-    disp, w = compose_official(logits, sigma, disp_p, mask)
-    return disp[0, 0].numpy(), ground_probability(w, cfg.n_vertical)[0, 0].numpy()
-
-
-def frame_scores(disp: np.ndarray, ground: np.ndarray, frame: Frame, width: int) -> tuple[float, int, int]:
-    """(Abs Rel, ground intersection, ground union) of one prediction against the exact GT."""
+def frame_scores(sess: Any, cfg: Config, frame: Frame) -> tuple[float | None, int, int]:
+    """(Abs Rel or None, ground intersection, ground union) of one frame against the exact GT."""
     gt = load_depth_png(frame.depth)
-    gh, gw = gt.shape
-    up = lambda a: F.interpolate(torch.from_numpy(a)[None, None], size=(gh, gw), mode="bilinear",  # noqa: E731
-                                 align_corners=False)[0, 0].numpy()
-    depth = np.clip(0.54 * 0.58 * width / np.maximum(up(disp), 1e-6), MIN_DEPTH, MAX_DEPTH)
-    crop = np.zeros_like(gt, dtype=bool)
-    t, b, l, r = GARG_CROP
-    crop[int(t * gh):int(b * gh), int(l * gw):int(r * gw)] = True
-    valid = crop & (gt > MIN_DEPTH) & (gt < MAX_DEPTH)
-    abs_rel = float(np.mean(np.abs(depth[valid] - gt[valid]) / gt[valid])) if valid.any() else 0.0
-    from PIL import Image
-
+    pred = predict(sess, cfg, load_image(frame.image), gt.shape)
     with Image.open(frame.ground) as im:
         gt_ground = np.asarray(im) > 0
-    pred_ground = up(ground) > 0.5
-    return abs_rel, int((gt_ground & pred_ground).sum()), int((gt_ground | pred_ground).sum())
+    return (abs_rel(gt, pred.depth), *ground_counts(pred.ground, gt_ground))
 
 
 def accuracy(models: dict[str, Path], frames: list[Frame], threads: int = 0) -> dict[str, dict[str, float]]:
-    """Abs Rel and ground IoU of each model on `frames`, with the official composition."""
+    """Abs Rel and ground IoU of each model on `frames` (`predict.predict`, official composition)."""
     import onnxruntime as ort
 
-    result = {}
+    result: dict[str, dict[str, float]] = {}
     for name, path in models.items():
         opts = ort.SessionOptions()
         if threads:
             opts.intra_op_num_threads = threads
         sess = ort.InferenceSession(str(path), opts, providers=["CPUExecutionProvider"])
-        meta = sess.get_modelmeta().custom_metadata_map
-        cfg = Config.from_dict(json.loads(meta["planedepth.config_json"]))
-        w, h = int(meta["planedepth.width"]), int(meta["planedepth.height"])
-        rel, inter, union = [], 0, 0
+        cfg = session_config(sess)
+        rel: list[float | None] = []
+        inter = union = 0
         for fr in frames:
-            disp, ground = predict(sess, cfg, net_input(fr, w, h), w)
-            a, i, u = frame_scores(disp, ground, fr, w)
+            a, i, u = frame_scores(sess, cfg, fr)
             rel.append(a)
             inter, union = inter + i, union + u
-        result[name] = {"abs_rel": float(np.mean(rel)), "ground_iou": inter / union if union else 1.0}
+        mean = mean_score(rel)
+        if mean is None:
+            raise ValueError("no test frame has a ground-truth pixel inside the evaluation mask")
+        result[name] = {"abs_rel": mean, "ground_iou": inter / union if union else 1.0}
     return result
 
 

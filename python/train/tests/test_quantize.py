@@ -71,17 +71,6 @@ def test_float_weights_undoes_weight_compression() -> None:
     assert np.abs(onnx.numpy_helper.to_array(init) - w).max() <= s.max() / 2 + 1e-7
 
 
-def test_scores_of_an_exact_prediction(tmp_path: Path) -> None:
-    world = write_world(tmp_path / "w", n=1)
-    (fr,) = quantize.world_frames(world, "test", 1)
-    disp = np.full((24, 32), 0.54 * 0.58 * 32 / 10.0, np.float32)  # 10 m at network width 32
-    ground = np.where(np.arange(24)[:, None] >= 12, 0.9, 0.1).repeat(32, 1).astype(np.float32)
-    rel, inter, union = quantize.frame_scores(disp, ground, fr, 32)
-    assert rel == pytest.approx(0.0, abs=1e-5) and inter == union == 48 * 96 // 2
-    rel2, inter2, _ = quantize.frame_scores(disp * 2, 1 - ground, fr, 32)  # 5 m: Abs Rel 0.5, no overlap
-    assert rel2 == pytest.approx(0.5, abs=1e-4) and inter2 == 0
-
-
 def test_quantised_export_metadata_and_graph(models) -> None:
     flt, q, _ = models
     fm = {p.key: p.value for p in onnx.load(str(flt)).metadata_props}
