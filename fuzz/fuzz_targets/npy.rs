@@ -2,7 +2,7 @@
 #![no_main]
 
 use libfuzzer_sys::fuzz_target;
-use planedepth_core::npy::{decode_f32, encode_f32};
+use planedepth_io::npy::{decode_f32, encode_f32};
 
 fuzz_target!(|data: &[u8]| {
     if let Ok(a) = decode_f32(data, "fuzz") {

@@ -4,9 +4,9 @@
 use libfuzzer_sys::fuzz_target;
 
 fuzz_target!(|data: &[u8]| {
-    if let Ok(entries) = planedepth_cli::arrays::decode_npz(data, "fuzz") {
+    if let Ok(entries) = planedepth_io::store::decode_npz(data, "fuzz") {
         for (_, a) in entries {
-            let _ = planedepth_cli::arrays::as_2d(a, "fuzz");
+            let _ = planedepth_io::image::as_2d(a, "fuzz");
         }
     }
 });

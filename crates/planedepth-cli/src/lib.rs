@@ -3,7 +3,6 @@
 //! live here; the geometry lives in `planedepth-core`.
 
 pub mod args;
-pub mod arrays;
 pub mod atomic;
 pub mod bev;
 pub mod cmd;

@@ -6,7 +6,7 @@ use std::fs;
 use std::path::Path;
 
 use assert_cmd::Command;
-use planedepth_core::npy::encode_f32;
+use planedepth_io::npy::encode_f32;
 use predicates::str::contains;
 
 const H: usize = 20;
@@ -204,7 +204,7 @@ fn corrupt_npy_and_npz_are_errors() {
 #[test]
 fn npz_with_lying_entry_size_is_cheap() {
     let bytes = include_bytes!("../../../tests/fixtures/fuzz/npz_declared_size_2gib.npz");
-    let r = planedepth_cli::arrays::decode_npz(bytes, "fuzz.npz");
+    let r = planedepth_io::store::decode_npz(bytes, "fuzz.npz");
     if let Err(e) = r {
         assert!(format!("{e:#}").starts_with("fuzz.npz"), "{e:#}");
     }

@@ -8,7 +8,7 @@ use std::fs;
 use std::path::{Path, PathBuf};
 
 use assert_cmd::Command;
-use planedepth_core::npy::encode_f32;
+use planedepth_io::npy::encode_f32;
 use predicates::str::contains;
 
 const H: usize = 20;

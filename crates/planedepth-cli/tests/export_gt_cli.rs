@@ -6,7 +6,7 @@ use std::fs;
 use std::path::Path;
 
 use assert_cmd::Command;
-use planedepth_core::npy::decode_f32;
+use planedepth_io::npy::decode_f32;
 use predicates::str::contains;
 
 const CAM: &str = "calib_time: 09-Jan-2012 13:57:47\n\
@@ -96,7 +96,7 @@ fn writes_directory_and_npz() {
         .success();
     let npz = d.path().join("gt.npz");
     export(d.path(), &split, &npz).assert().success();
-    let entries = planedepth_cli::arrays::decode_npz(&fs::read(&npz).unwrap(), "gt.npz").unwrap();
+    let entries = planedepth_io::store::decode_npz(&fs::read(&npz).unwrap(), "gt.npz").unwrap();
     assert_eq!(entries.len(), 2);
     assert_eq!(entries[0].0, "000000");
     assert_eq!(entries[0].1, a);
@@ -191,7 +191,7 @@ fn improved_ground_truth_png() {
         .join("val/2011_09_26_drive_0001_sync/proj_depth/groundtruth/image_02");
     fs::create_dir_all(&dir).unwrap();
     let vals: Vec<u16> = (0..12).map(|i| i * 300).collect();
-    let png = planedepth_cli::arrays::encode_png16(&vals, 4, 3).unwrap();
+    let png = planedepth_io::image::encode_png16(&vals, 4, 3).unwrap();
     fs::write(dir.join("0000000003.png"), &png).unwrap();
     let out = d.path().join("imp");
     // Frame 7 has no PNG: an error naming the places searched, and no output.

@@ -8,16 +8,13 @@
 //! Per-pixel plane tensors are contiguous `[plane][row][col]` `f32` buffers.
 #![warn(missing_docs)]
 
-pub mod bicubic;
 pub mod bootstrap;
 pub mod camera;
 pub mod error;
-pub mod ground_metrics;
 pub mod homography;
 pub mod kitti;
 pub mod metrics;
 pub mod mixture;
-pub mod npy;
 pub mod planes;
 pub mod postprocess;
 pub mod rectify;

@@ -140,24 +140,43 @@ pub fn velodyne_depth_map_into(
     velodyne_depth_map_with(proj, points, &mut VeloScratch::default(), data);
 }
 
-/// Per-thread scratch of [`velodyne_depth_map_with`] and [`velodyne_depth_le_with`]: the
-/// points in front of the sensor, the pixel index and depth of those that land in the
-/// image, and (for [`velodyne_depth_le_with`]) a bit per pixel, all zero between calls,
-/// reused across frames.
+/// Per-thread scratch of the velodyne projection: the points in front of the sensor and
+/// the pixel index and depth of those that land in the image, reused across frames.
 #[derive(Debug, Default)]
 pub struct VeloScratch {
     front: Vec<[f32; 3]>,
     hits: Vec<(u32, f32)>,
     n_hits: usize,
-    seen: Vec<u64>,
 }
 
 impl VeloScratch {
-    /// The pixel indices (row-major, possibly repeated) that the last
-    /// [`velodyne_depth_le_with`] call wrote; every other pixel of its map is 0.
-    pub fn touched(&self) -> impl Iterator<Item = usize> + '_ {
-        self.hits[..self.n_hits].iter().map(|&(i, _)| i as usize)
+    /// The `(pixel index, depth x)` of the points that the last projection with this
+    /// scratch put inside the image (row-major index, possibly repeated, in point order).
+    pub fn hits(&self) -> &[(u32, f32)] {
+        &self.hits[..self.n_hits]
     }
+
+    /// The pixel indices of [`VeloScratch::hits`].
+    pub fn touched(&self) -> impl Iterator<Item = usize> + '_ {
+        self.hits().iter().map(|&(i, _)| i as usize)
+    }
+
+    /// Forgets the last projection's hits ([`VeloScratch::hits`] becomes empty).
+    pub fn forget_hits(&mut self) {
+        self.n_hits = 0;
+    }
+}
+
+/// The pixels that `points` land on, before the per-pixel minimum: projects them with
+/// monodepth2's rule (see [`velodyne_depth_map`]) and returns the `(pixel index, x)` of
+/// those inside the image, in point order (also kept as [`VeloScratch::hits`]).
+pub fn velodyne_hits<'s>(
+    proj: &VeloProjection,
+    points: impl IntoIterator<Item = [f32; 4]>,
+    scratch: &'s mut VeloScratch,
+) -> &'s [(u32, f32)] {
+    scratch.n_hits = project_hits(proj, points, scratch);
+    scratch.hits()
 }
 
 /// Passes 0 and 1 of [`velodyne_depth_map_with`]: leaves the `(pixel, x)` of the points that
@@ -253,76 +272,10 @@ pub fn velodyne_depth_map_with(
 ) {
     data.clear();
     data.resize(proj.width * proj.height, f32::INFINITY);
-    let k = project_hits(proj, points, scratch);
-    scatter_min(&scratch.hits[..k], data);
+    scatter_min(velodyne_hits(proj, points, scratch), data);
     for d in data.iter_mut() {
         *d = finish(*d);
     }
-}
-
-/// [`velodyne_depth_map_with`] written as little-endian `f32` bytes into `body` (the data
-/// of an `.npy` file: `4·width·height` bytes), which must be **all zero on entry**; only the
-/// pixels that points land on are written (same bytes as encoding the map, bit for bit),
-/// so no pass over the whole map is needed. Call [`velodyne_clear_le`] with the same
-/// scratch to make `body` all zero again for the next frame, before the scratch is used for
-/// any other projection. A `body` of the wrong size is a shape error (nothing written).
-pub fn velodyne_depth_le_with(
-    proj: &VeloProjection,
-    points: impl IntoIterator<Item = [f32; 4]>,
-    scratch: &mut VeloScratch,
-    body: &mut [u8],
-) -> Result<()> {
-    let n = proj.width * proj.height;
-    if body.len() != 4 * n {
-        return Err(Error::Shape(format!(
-            "{} bytes for a {}x{} float32 depth map",
-            body.len(),
-            proj.width,
-            proj.height
-        )));
-    }
-    let k = project_hits(proj, points, scratch);
-    scratch.n_hits = k;
-    // `seen` (one bit per pixel, all zero between calls) marks the pixels written so far,
-    // so the minimum is kept in `body` itself. Every hit has x ≥ 0 or x = −0 (pass 0), so
-    // the map's final `finish` only turns +inf into 0: hits with x = +inf are skipped
-    // (a pixel hit only by those stays 0) and the others are written as they are.
-    let (hits, seen) = (&scratch.hits[..k], &mut scratch.seen);
-    if seen.len() != n.div_ceil(64) {
-        seen.clear();
-        seen.resize(n.div_ceil(64), 0);
-    }
-    for &(idx, x) in hits {
-        let i = idx as usize;
-        let (Some(b), Some(word)) = (body.get_mut(4 * i..4 * i + 4), seen.get_mut(i / 64)) else {
-            continue;
-        };
-        if x == f32::INFINITY {
-            continue;
-        }
-        let bit = 1u64 << (i % 64);
-        let cur = f32::from_le_bytes([b[0], b[1], b[2], b[3]]);
-        if *word & bit == 0 || x < cur {
-            b.copy_from_slice(&x.to_le_bytes());
-        }
-        *word |= bit;
-    }
-    Ok(())
-}
-
-/// Zeroes the pixels of `body` that the last [`velodyne_depth_le_with`] call with `scratch`
-/// wrote, so `body` is all zero again (and forgets them).
-pub fn velodyne_clear_le(scratch: &mut VeloScratch, body: &mut [u8]) {
-    for &(idx, _) in &scratch.hits[..scratch.n_hits] {
-        let i = idx as usize;
-        if let Some(b) = body.get_mut(4 * i..4 * i + 4) {
-            b.fill(0);
-        }
-        if let Some(word) = scratch.seen.get_mut(i / 64) {
-            *word = 0;
-        }
-    }
-    scratch.n_hits = 0;
 }
 
 /// Converts a decoded 16-bit KITTI depth PNG (`proj_depth/groundtruth/image_0c/*.png`) to

@@ -20,8 +20,9 @@ use serde::{Deserialize, Serialize};
 use crate::resize::{axis_taps, sample_bilinear};
 use crate::{Error, Result};
 
+pub mod ground;
 mod pixels;
-pub use pixels::{valid_bits, LeF32, LeF32Rows, Pixels, ValidBits};
+pub use pixels::{push_set_bits, valid_bits, Pixels, ValidBits};
 
 /// Which region of the ground truth is evaluated.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -1,10 +1,11 @@
-//! Storage-independent pixel access for [`super::evaluate_pixels_with`]: decoded `f32`
-//! slices, or the little-endian bytes of an `.npy` body read in place ([`LeF32`]), possibly
-//! only a window of its rows; and the branch-free selection of the ground-truth pixels
-//! inside `min < gt < max` ([`ValidBits`]).
+//! Storage-independent pixel access for [`super::evaluate_pixels_with`]: the [`Pixels`]
+//! trait (implemented here for decoded `f32` slices; planedepth-io implements it for the
+//! little-endian bytes of an `.npy` body read in place), and the branch-free selection of
+//! the ground-truth pixels inside `min < gt < max` ([`ValidBits`], [`ValidBits::mask`],
+//! [`push_set_bits`]).
 
 /// Read access to the values of a row-major image, so the evaluation can run on decoded
-/// `f32` slices or straight on the little-endian bytes of an `.npy` body ([`LeF32`]).
+/// `f32` slices or straight on the bytes of a file (planedepth-io's `LeF32`).
 pub trait Pixels {
     /// Number of values.
     fn count(&self) -> usize;
@@ -79,83 +80,6 @@ impl Pixels for [f32] {
     }
 }
 
-/// Little-endian `f32` values read in place from bytes (an `.npy` `'<f4'` body), which
-/// saves decoding the whole array when only the mask pixels are needed.
-#[derive(Debug, Clone, Copy)]
-pub struct LeF32<'a>(pub &'a [u8]);
-
-impl Pixels for LeF32<'_> {
-    #[inline]
-    fn count(&self) -> usize {
-        self.0.len() / 4
-    }
-    #[inline]
-    fn at(&self, i: usize) -> f32 {
-        let c = &self.0[4 * i..4 * i + 4];
-        f32::from_le_bytes([c[0], c[1], c[2], c[3]])
-    }
-    fn select(
-        &self,
-        start: usize,
-        end: usize,
-        keep: impl Fn(f32) -> bool,
-        out: &mut [usize],
-    ) -> usize {
-        let mut k = 0;
-        for (i, c) in (start..).zip(self.0[4 * start..4 * end].chunks_exact(4)) {
-            out[k] = i;
-            k += usize::from(keep(f32::from_le_bytes([c[0], c[1], c[2], c[3]])));
-        }
-        k
-    }
-    fn select_valid(
-        &self,
-        start: usize,
-        end: usize,
-        valid: &ValidBits,
-        out: &mut [usize],
-    ) -> usize {
-        select_le(&self.0[4 * start..4 * end], start, valid, out)
-    }
-}
-
-/// A window of rows of a row-major image stored as little-endian `f32` bytes: `bytes`
-/// holds the values with indices `first..first + bytes.len()/4` of an image of `count`
-/// values (an `.npy` file read only at the rows an evaluation needs). Accessing a value
-/// outside the window is a bug of the caller and panics.
-#[derive(Debug, Clone, Copy)]
-pub struct LeF32Rows<'a> {
-    /// The bytes of the window.
-    pub bytes: &'a [u8],
-    /// Index of the first value in the window.
-    pub first: usize,
-    /// Number of values of the whole image.
-    pub count: usize,
-}
-
-impl Pixels for LeF32Rows<'_> {
-    #[inline]
-    fn count(&self) -> usize {
-        self.count
-    }
-    #[inline]
-    fn at(&self, i: usize) -> f32 {
-        let j = 4 * (i - self.first);
-        let c = &self.bytes[j..j + 4];
-        f32::from_le_bytes([c[0], c[1], c[2], c[3]])
-    }
-    fn select_valid(
-        &self,
-        start: usize,
-        end: usize,
-        valid: &ValidBits,
-        out: &mut [usize],
-    ) -> usize {
-        let (a, b) = (4 * (start - self.first), 4 * (end - self.first));
-        select_le(&self.bytes[a..b], start, valid, out)
-    }
-}
-
 /// The `f32` values `v` with `min < (v as f64) < max`, as a range of bit patterns: for
 /// `0 ≤ min`, these are exactly the `v` whose bits `b` (as `u32`) satisfy
 /// `lo ≤ b ≤ lo + span` (non-negative floats are ordered like their bits; negative values,
@@ -211,13 +135,30 @@ impl ValidBits {
     pub fn contains(&self, v: f32) -> bool {
         self.contains_bits(v.to_bits())
     }
+
+    /// True when no value is inside the range.
+    #[inline]
+    pub fn is_empty(&self) -> bool {
+        self.empty
+    }
+
+    /// The bit mask of up to 32 values given by their bits: bit `j` is set when value `j`
+    /// is inside the range (ignoring [`ValidBits::is_empty`], which the caller checks once).
+    #[inline]
+    pub fn mask(&self, bits: impl IntoIterator<Item = u32>) -> u32 {
+        let mut m = 0u32;
+        for (j, b) in bits.into_iter().enumerate() {
+            m |= u32::from(b.wrapping_sub(self.lo) <= self.span) << j;
+        }
+        m
+    }
 }
 
 /// Appends `i + j` to `out[*k..]` for each set bit `j` of `m` (in order). The first two are
 /// written without branching (a 16-value block of sparse ground truth rarely has more), so
 /// `out` needs two slots past the last index kept.
 #[inline]
-fn emit(mut m: u32, i: usize, out: &mut [usize], k: &mut usize) {
+pub fn push_set_bits(mut m: u32, i: usize, out: &mut [usize], k: &mut usize) {
     for _ in 0..2 {
         out[*k] = i + m.trailing_zeros() as usize;
         *k += usize::from(m != 0);
@@ -243,16 +184,11 @@ fn select_bits(
     if valid.empty {
         return 0;
     }
-    let (lo, span) = (valid.lo, valid.span);
     let (mut k, mut i) = (0usize, base);
     let mut block = [0u32; 16];
     let mut fill = 0usize;
     let mut flush = |block: &[u32], i: usize, k: &mut usize| {
-        let mut m = 0u32;
-        for (j, &b) in block.iter().enumerate() {
-            m |= u32::from(b.wrapping_sub(lo) <= span) << j;
-        }
-        emit(m, i, out, k);
+        push_set_bits(valid.mask(block.iter().copied()), i, out, k);
     };
     for b in bits {
         block[fill] = b;
@@ -264,31 +200,5 @@ fn select_bits(
         }
     }
     flush(&block[..fill], i, &mut k);
-    k
-}
-
-/// [`select_bits`] over little-endian `f32` bytes, 64 bytes (16 values) at a time.
-#[inline]
-fn select_le(bytes: &[u8], base: usize, valid: &ValidBits, out: &mut [usize]) -> usize {
-    if valid.empty {
-        return 0;
-    }
-    let (lo, span) = (valid.lo, valid.span);
-    let (mut k, mut i) = (0usize, base);
-    let mut chunks = bytes.chunks_exact(64);
-    for c in &mut chunks {
-        let mut m = 0u32;
-        for (j, v) in c.chunks_exact(4).enumerate() {
-            let b = u32::from_le_bytes([v[0], v[1], v[2], v[3]]);
-            m |= u32::from(b.wrapping_sub(lo) <= span) << j;
-        }
-        emit(m, i, out, &mut k);
-        i += 16;
-    }
-    for v in chunks.remainder().chunks_exact(4) {
-        out[k] = i;
-        k += usize::from(valid.contains_bits(u32::from_le_bytes([v[0], v[1], v[2], v[3]])));
-        i += 1;
-    }
     k
 }

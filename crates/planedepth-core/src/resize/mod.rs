@@ -12,6 +12,8 @@
 //! (the unused neighbour then does not contribute at all). Each output is
 //! `(1−β)·((1−α)·a + α·b) + β·((1−α)·c + α·d)` in `f32` (horizontal pass, then vertical).
 
+pub mod bicubic;
+
 use rayon::prelude::*;
 
 use crate::{Error, Result};

@@ -1,12 +1,11 @@
-//! Ground metrics (`planedepth_core::ground_metrics`) and `.npy` masks: analytic cases.
+//! Ground metrics (`planedepth_core::metrics::ground`) and `.npy` masks: analytic cases.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
-use planedepth_core::ground_metrics::{
+use planedepth_core::metrics::ground::{
     ground_roughness, nearest_index, pred_disparity_px, resize_mask_nearest, summarize,
     GroundResult, MaskCounts,
 };
 use planedepth_core::metrics::{EvalOptions, PredKind};
-use planedepth_core::npy;
 
 fn mask(rows: &[&str]) -> Vec<bool> {
     rows.iter()
@@ -184,46 +183,4 @@ fn summary_means_and_pooled_iou() {
     // Pooled: inter 1 + 4, union 2 + 4.
     assert_eq!(s.iou_pooled, 5.0 / 6.0);
     assert!(summarize(&[]).is_none());
-}
-
-/// An `.npy` file with the given dtype, shape and raw data bytes (version 1.0).
-fn npy_bytes(descr: &str, shape: &str, body: &[u8]) -> Vec<u8> {
-    let mut header = format!("{{'descr': '{descr}', 'fortran_order': False, 'shape': {shape}, }}");
-    while (10 + header.len() + 1) % 64 != 0 {
-        header.push(' ');
-    }
-    header.push('\n');
-    let mut out = b"\x93NUMPY\x01\x00".to_vec();
-    out.extend((header.len() as u16).to_le_bytes());
-    out.extend(header.as_bytes());
-    out.extend(body);
-    out
-}
-
-#[test]
-fn npy_masks_of_each_dtype() {
-    let want = vec![false, true, true, false];
-    let (s, m) = npy::decode_mask(&npy_bytes("|b1", "(2, 2)", &[0, 1, 1, 0]), "m").unwrap();
-    assert_eq!((s, m), (vec![2, 2], want.clone()));
-    let (_, m) = npy::decode_mask(&npy_bytes("|u1", "(2, 2)", &[0, 255, 1, 0]), "m").unwrap();
-    assert_eq!(m, want);
-    let f4: Vec<u8> = [0.5f32, 0.51, 1.0, f32::NAN]
-        .iter()
-        .flat_map(|v| v.to_le_bytes())
-        .collect();
-    let (_, m) = npy::decode_mask(&npy_bytes("<f4", "(2, 2)", &f4), "m").unwrap();
-    assert_eq!(m, want);
-    let f8: Vec<u8> = [-1.0f64, 0.75, 2.0, 0.5]
-        .iter()
-        .flat_map(|v| v.to_le_bytes())
-        .collect();
-    let (_, m) = npy::decode_mask(&npy_bytes("<f8", "(2, 2)", &f8), "m").unwrap();
-    assert_eq!(m, want);
-    let e = npy::decode_mask(&npy_bytes("<i4", "(1,)", &[0; 4]), "masks/x.npy").unwrap_err();
-    assert!(e.to_string().contains("masks/x.npy"), "{e}");
-    assert!(
-        e.to_string().contains("unsupported mask dtype '<i4'"),
-        "{e}"
-    );
-    assert!(npy::decode_mask(&npy_bytes("|u1", "(2, 2)", &[0, 1, 1]), "m").is_err());
 }

@@ -3,8 +3,8 @@
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 use planedepth_core::metrics::{
-    compute_errors, eigen_crop, evaluate_image, evaluate_pixels_with, mean_errors, median, Crop,
-    EvalOptions, EvalScratch, ImageRef, LeF32, PredKind,
+    compute_errors, eigen_crop, evaluate_image, mean_errors, median, Crop, EvalOptions, ImageRef,
+    PredKind,
 };
 
 fn img(data: &[f32], width: usize, height: usize) -> ImageRef<'_> {
@@ -137,29 +137,4 @@ fn mean_over_images() {
     let (m, n, px) = mean_errors(&[a, b]);
     assert_eq!((n, px), (2, 3));
     assert!((m.abs_rel - 0.1).abs() < 1e-7);
-}
-
-#[test]
-fn byte_view_matches_decoded_values() {
-    // A sparse 6x9 GT (every third pixel valid) and a 4x7 disparity: evaluating straight
-    // on little-endian bytes gives exactly the slice result, for both crops.
-    let gt: Vec<f32> = (0..54)
-        .map(|i| if i % 3 == 0 { 2.0 + i as f32 } else { 0.0 })
-        .collect();
-    let pred: Vec<f32> = (0..28).map(|i| 1.0 + 0.25 * i as f32).collect();
-    let bytes = |v: &[f32]| v.iter().flat_map(|x| x.to_le_bytes()).collect::<Vec<u8>>();
-    let (gb, pb) = (bytes(&gt), bytes(&pred));
-    for crop in [Crop::Eigen, Crop::None] {
-        let o = EvalOptions {
-            crop,
-            pred_kind: PredKind::Disparity,
-            ..EvalOptions::default()
-        };
-        let a = evaluate_image(img(&gt, 9, 6), img(&pred, 7, 4), &o, "x").unwrap();
-        let mut s = EvalScratch::default();
-        let b = evaluate_pixels_with((&LeF32(&gb), 9, 6), (&LeF32(&pb), 7, 4), &o, "x", &mut s)
-            .unwrap();
-        assert_eq!(a, b);
-        assert!(a.n_pixels > 0);
-    }
 }

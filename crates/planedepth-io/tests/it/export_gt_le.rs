@@ -1,11 +1,11 @@
 //! `export-gt`'s fast path: projecting velodyne points straight into `.npy` bytes
-//! (`kitti::gt::velodyne_depth_le_with` + `velodyne_clear_le`) gives exactly the bytes of
+//! (`le::velodyne_depth_le_with` + `velodyne_clear_le`) gives exactly the bytes of
 //! encoding `velodyne_depth_map_with`'s map, frame after frame with reused buffers.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
-use planedepth_core::kitti::gt::{velodyne_clear_le, velodyne_depth_le_with};
 use planedepth_core::kitti::{velodyne_depth_map_with, VeloProjection, VeloScratch};
-use planedepth_core::npy::{encode_f32, f32_header};
+use planedepth_io::le::{velodyne_clear_le, velodyne_depth_le_with, LeDepthScratch};
+use planedepth_io::npy::{encode_f32, f32_header};
 
 /// A pinhole looking along the velodyne x axis: u = cx − fx·y/x, v = cy − fy·z/x.
 fn proj(w: usize, h: usize) -> VeloProjection {
@@ -62,7 +62,7 @@ fn points(seed: u64, n: usize) -> Vec<[f32; 4]> {
 
 #[test]
 fn le_bytes_equal_the_encoded_map_across_frames() {
-    let (mut fast, mut plain) = (VeloScratch::default(), VeloScratch::default());
+    let (mut fast, mut plain) = (LeDepthScratch::default(), VeloScratch::default());
     let mut npy: Vec<u8> = Vec::new();
     let mut map = Vec::new();
     let frames = [

@@ -4,8 +4,9 @@
 
 use planedepth_core::metrics::{
     eigen_crop, evaluate_image, evaluate_pixels_with, valid_bits, Crop, EvalOptions, EvalScratch,
-    ImageRef, LeF32, LeF32Rows, Pixels, PredKind,
+    ImageRef, Pixels, PredKind,
 };
+use planedepth_io::le::{LeF32, LeF32Rows};
 
 /// xorshift64*: deterministic test bits.
 struct Rng(u64);
@@ -187,4 +188,37 @@ fn row_windows_give_the_full_results() {
     let win = evaluate_pixels_with((&g, gw, gh), (&p, pw, ph), &o, "x", &mut s).unwrap();
     assert_eq!(full, win);
     assert!(full.n_pixels > 100);
+}
+
+fn img(data: &[f32], width: usize, height: usize) -> ImageRef<'_> {
+    ImageRef {
+        data,
+        width,
+        height,
+    }
+}
+
+#[test]
+fn byte_view_matches_decoded_values() {
+    // A sparse 6x9 GT (every third pixel valid) and a 4x7 disparity: evaluating straight
+    // on little-endian bytes gives exactly the slice result, for both crops.
+    let gt: Vec<f32> = (0..54)
+        .map(|i| if i % 3 == 0 { 2.0 + i as f32 } else { 0.0 })
+        .collect();
+    let pred: Vec<f32> = (0..28).map(|i| 1.0 + 0.25 * i as f32).collect();
+    let bytes = |v: &[f32]| v.iter().flat_map(|x| x.to_le_bytes()).collect::<Vec<u8>>();
+    let (gb, pb) = (bytes(&gt), bytes(&pred));
+    for crop in [Crop::Eigen, Crop::None] {
+        let o = EvalOptions {
+            crop,
+            pred_kind: PredKind::Disparity,
+            ..EvalOptions::default()
+        };
+        let a = evaluate_image(img(&gt, 9, 6), img(&pred, 7, 4), &o, "x").unwrap();
+        let mut s = EvalScratch::default();
+        let b = evaluate_pixels_with((&LeF32(&gb), 9, 6), (&LeF32(&pb), 7, 4), &o, "x", &mut s)
+            .unwrap();
+        assert_eq!(a, b);
+        assert!(a.n_pixels > 0);
+    }
 }

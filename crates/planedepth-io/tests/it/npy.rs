@@ -1,7 +1,7 @@
 //! `.npy` encoding/decoding: byte-exact agreement with `np.save` (numpy 2.4) and round trips.
 
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
-use planedepth_core::npy::{decode_f32, encode_f32, NpyArray};
+use planedepth_io::npy::{decode_f32, encode_f32, NpyArray};
 
 /// Header `np.save` writes for a (2, 3) float32 array, padded to 128 bytes in total.
 fn numpy_header(descr: &str, shape: &str) -> Vec<u8> {

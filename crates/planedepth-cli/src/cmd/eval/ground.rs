@@ -1,16 +1,15 @@
 //! `planedepth eval --pred-ground DIR --gt-ground DIR`: the ground metrics of
-//! [`planedepth_core::ground_metrics`] (IoU, precision, recall, roughness) per image, with
+//! [`planedepth_core::metrics::ground`] (IoU, precision, recall, roughness) per image, with
 //! the masks found by the depth files' names.
 
 use std::fs;
 use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context, Result};
-use planedepth_core::ground_metrics::{self, GroundResult, GroundSummary};
+use planedepth_core::metrics::ground::{self as ground_metrics, GroundResult, GroundSummary};
 use planedepth_core::metrics::EvalOptions;
-use planedepth_core::npy;
-
-use crate::arrays;
+use planedepth_io::image::{decode_mask_npy, decode_mask_png};
+use planedepth_io::Grid;
 
 /// The two mask directories.
 #[derive(Debug, Clone)]
@@ -73,8 +72,8 @@ impl GroundDirs {
     }
 }
 
-/// A mask: `(values, width, height)`.
-pub type Mask = (Vec<bool>, usize, usize);
+/// A ground mask (`true` = ground).
+pub type Mask = Grid<bool>;
 
 /// Reads a mask file: an 8-bit grayscale PNG (non-zero = ground) or a 2-D `.npy` of bool,
 /// uint8, float32 or float64 (`> 0.5` = ground). Errors name the file.
@@ -84,22 +83,11 @@ pub fn read_mask(path: &Path) -> Result<Mask> {
     let is_npy = path
         .extension()
         .is_some_and(|e| e.eq_ignore_ascii_case("npy"));
-    if is_npy {
-        let (shape, data) = npy::decode_mask(&bytes, &what)?;
-        let (h, w) = arrays::shape_2d(&shape, &what)?;
-        return Ok((data, w, h));
-    }
-    let img = arrays::decode_png(&bytes, &what)?;
-    let (w, h) = (img.width() as usize, img.height() as usize);
-    match img {
-        image::DynamicImage::ImageLuma8(buf) => {
-            Ok((buf.into_raw().iter().map(|&v| v != 0).collect(), w, h))
-        }
-        other => bail!(
-            "{what}: expected an 8-bit grayscale PNG ground mask, found {:?}",
-            other.color()
-        ),
-    }
+    Ok(if is_npy {
+        decode_mask_npy(&bytes, &what)?
+    } else {
+        decode_mask_png(&bytes, &what)?
+    })
 }
 
 /// The ground metrics of image `name`: `pred` is its decoded prediction (`pred_w × pred_h`),
@@ -144,14 +132,22 @@ pub fn score(
     (gt_w, gt_h): (usize, usize),
     opts: &EvalOptions,
 ) -> Result<GroundResult> {
-    let (gt_mask, mw, mh) = read_mask(gt_path)?;
+    let Grid {
+        data: gt_mask,
+        width: mw,
+        height: mh,
+    } = read_mask(gt_path)?;
     if (mw, mh) != (gt_w, gt_h) {
         bail!(
             "{}: shape mismatch: the true ground mask is {mw}x{mh} but the ground-truth depth of `{name}` is {gt_w}x{gt_h}",
             gt_path.display()
         );
     }
-    let (mut pred_mask, pw, ph) = pred_mask()?;
+    let Grid {
+        data: mut pred_mask,
+        width: pw,
+        height: ph,
+    } = pred_mask()?;
     if (pw, ph) != (gt_w, gt_h) {
         pred_mask = ground_metrics::resize_mask_nearest(&pred_mask, pw, ph, gt_w, gt_h)?;
     }

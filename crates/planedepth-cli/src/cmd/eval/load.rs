@@ -10,10 +10,10 @@ use std::os::unix::fs::FileExt;
 use std::path::Path;
 
 use anyhow::{Context, Result};
-use planedepth_core::metrics::LeF32Rows;
-use planedepth_core::npy;
-
-use crate::arrays::{self, ArrayReader};
+use planedepth_io::image::shape_2d;
+use planedepth_io::le::LeF32Rows;
+use planedepth_io::npy;
+use planedepth_io::store::ArrayReader;
 
 /// Bytes read first to find the header (numpy writes 64- or 128-byte headers).
 const PREFIX: usize = 4096;
@@ -76,7 +76,7 @@ impl Side {
         }
         self.what = self.reader.read_bytes(name, &mut self.bytes)?;
         let shape = npy::decode_f32_into(&self.bytes, &self.what, &mut self.data)?;
-        let (h, w) = arrays::shape_2d(&shape, label)?;
+        let (w, h) = shape_2d(&shape, label)?;
         Ok((h, w, None))
     }
 
@@ -105,7 +105,7 @@ impl Side {
             return Ok(None);
         }
         npy::check_data_len(&layout, 4, len, what)?;
-        let (h, w) = arrays::shape_2d(&layout.shape, label)?;
+        let (w, h) = shape_2d(&layout.shape, label)?;
         let (r0, r1) = rows(h, w);
         let (r0, r1) = (r0.min(h), r1.min(h).max(r0.min(h)));
         let offset = layout.data_offset + 4 * r0 * w;

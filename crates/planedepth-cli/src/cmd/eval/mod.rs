@@ -10,16 +10,16 @@ use planedepth_core::metrics::{self, Crop, EvalOptions, ImageResult, PredKind};
 use planedepth_core::resize::axis_taps;
 use rayon::prelude::*;
 
-use crate::arrays::ArrayStore;
 use crate::cmd::infer::PostProcess;
 use crate::gate::{self, Doc, Gate};
+use planedepth_io::store::ArrayStore;
 
 mod ground;
 mod load;
 mod model;
 mod report;
 use ground::GroundDirs;
-use planedepth_core::ground_metrics::GroundResult;
+use planedepth_core::metrics::ground::GroundResult;
 
 /// `--pred-kind`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -471,7 +471,7 @@ pub fn run(args: EvalArgs) -> Result<()> {
     }
     let per: Vec<ImageResult> = ok.iter().map(|(_, (r, _))| *r).collect();
     let per_ground: Vec<GroundResult> = ok.iter().filter_map(|(_, (_, g))| *g).collect();
-    let ground_summary = planedepth_core::ground_metrics::summarize(&per_ground);
+    let ground_summary = planedepth_core::metrics::ground::summarize(&per_ground);
     let (m, n_images, n_pixels) = metrics::mean_errors(&per);
     let summary = Summary {
         abs_rel: m.abs_rel,

@@ -17,7 +17,6 @@ use planedepth_core::metrics::{self, EvalOptions, PredKind};
 use super::{
     crop_rows, ground, load, score_values, EvalArgs, GateInput, GtSource, Scored, Scoring,
 };
-use crate::arrays::ArrayStore;
 use crate::cmd::export_gt::{self, ExportGtArgs, GtFrames, Source};
 use crate::cmd::infer::frame::{FrameModel, Prepared};
 use crate::cmd::infer::inputs::{InputItem, IMAGE_EXTENSIONS};
@@ -27,6 +26,7 @@ use crate::cmd::infer::timings::{Stage, StageTimes};
 use crate::cmd::infer::CameraSpec;
 use crate::model_meta::ModelMeta;
 use crate::ort_runtime::{Heads, Network};
+use planedepth_io::store::ArrayStore;
 
 /// Where each frame's ground truth comes from.
 enum Truth {
@@ -259,7 +259,7 @@ impl Ctx<'_> {
         };
         let (pw, ph) = (fr.width, fr.height);
         if let Some(dir) = self.save_pred {
-            let npy = planedepth_core::npy::encode_f32(&[ph, pw], pred)?;
+            let npy = planedepth_io::npy::encode_f32(&[ph, pw], pred)?;
             crate::atomic::write_atomic(&dir.join(format!("{name}.npy")), &npy)?;
             if ground_wanted {
                 let png = outputs::encode(OutputKind::Ground, &fr, "")?;
@@ -321,7 +321,13 @@ impl Ctx<'_> {
         let gt_path = masks
             .get(idx)
             .with_context(|| format!("internal: no ground mask for {name}"))?;
-        let pred_mask = || Ok((ground_prob.iter().map(|&g| g > 0.5).collect(), pw, ph));
+        let pred_mask = || {
+            Ok(planedepth_io::Grid {
+                width: pw,
+                height: ph,
+                data: ground_prob.iter().map(|&g| g > 0.5).collect(),
+            })
+        };
         let g = ground::score(
             name,
             gt_path,

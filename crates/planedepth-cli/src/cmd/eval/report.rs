@@ -5,7 +5,7 @@ use std::io::Write;
 use std::path::Path;
 
 use anyhow::Result;
-use planedepth_core::ground_metrics::GroundSummary;
+use planedepth_core::metrics::ground::GroundSummary;
 use planedepth_core::metrics::{self, Crop, EvalOptions};
 
 use super::{ground, Scored, Summary};

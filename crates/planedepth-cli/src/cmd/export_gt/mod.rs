@@ -12,13 +12,14 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use anyhow::{bail, Context, Result};
 use clap::ValueEnum;
 use planedepth_core::kitti::{self, Calib, SplitEntry, VeloProjection};
-use planedepth_core::npy::encode_f32_into;
+use planedepth_io::npy::encode_f32_into;
 use rayon::prelude::*;
 
 mod output_dir;
 mod sparse;
-use crate::arrays;
 use output_dir::OutDir;
+use planedepth_io::image::decode_png16;
+use planedepth_io::store::{is_npz, NpzWriter};
 
 /// Where the ground truth comes from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -189,9 +190,9 @@ fn improved_frame(
 ) -> Result<(usize, usize)> {
     let p = improved_path(root, e)?;
     read_into(&p, &mut s.bytes)?;
-    let (v, w, h) = arrays::decode_png16(&s.bytes, &p.display().to_string())?;
-    s.depth = kitti::improved_depth(&v, w, h, scale)?.data;
-    Ok((h, w))
+    let png = decode_png16(&s.bytes, &p.display().to_string())?;
+    s.depth = kitti::improved_depth(&png.data, png.width, png.height, scale)?.data;
+    Ok((png.height, png.width))
 }
 
 /// Ground truth computed frame by frame in memory, with the same functions (and so the
@@ -293,12 +294,12 @@ pub fn run(args: ExportGtArgs) -> Result<()> {
             Err(e) => Err(e),
         }
     };
-    if arrays::is_npz(&args.out) {
+    if is_npz(&args.out) {
         output_dir::check_replaceable_file(&args.out, args.overwrite)?;
         // Frames are computed in parallel chunks and streamed into the archive in order.
         let indexed: Vec<(usize, &SplitEntry)> = split.iter().enumerate().collect();
         crate::atomic::write_atomic_with(&args.out, |w| {
-            let mut npz = arrays::NpzWriter::new(w);
+            let mut npz = NpzWriter::new(w);
             for chunk in indexed.chunks(32) {
                 let done: Vec<(Option<Result<String>>, Vec<u8>)> = chunk
                     .par_iter()

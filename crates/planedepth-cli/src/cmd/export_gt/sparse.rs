@@ -10,8 +10,9 @@ use std::os::unix::fs::FileExt;
 use std::path::Path;
 
 use anyhow::{Context, Result};
-use planedepth_core::kitti::{self, gt, VeloProjection};
-use planedepth_core::npy;
+use planedepth_core::kitti::VeloProjection;
+use planedepth_io::le::{velodyne_clear_le, velodyne_depth_le_with, LeDepthScratch};
+use planedepth_io::npy;
 
 /// Granularity of the skipped zero ranges (the usual file-system block and page size).
 const PAGE: usize = 4096;
@@ -21,7 +22,7 @@ const PAGE: usize = 4096;
 pub struct SparseNpy {
     npy: Vec<u8>,
     header_len: usize,
-    velo: kitti::VeloScratch,
+    velo: LeDepthScratch,
     pages: Vec<bool>,
 }
 
@@ -40,7 +41,7 @@ impl SparseNpy {
             self.npy.resize(total, 0);
         }
         self.header_len = header.len();
-        gt::velodyne_depth_le_with(proj, points, &mut self.velo, &mut self.npy[header.len()..])?;
+        velodyne_depth_le_with(proj, points, &mut self.velo, &mut self.npy[header.len()..])?;
         Ok(())
     }
 
@@ -48,7 +49,7 @@ impl SparseNpy {
     /// pixels again, also when writing fails.
     pub fn write_and_clear(&mut self, path: &Path) -> Result<()> {
         let r = self.write(path);
-        gt::velodyne_clear_le(&mut self.velo, &mut self.npy[self.header_len..]);
+        velodyne_clear_le(&mut self.velo, &mut self.npy[self.header_len..]);
         r.with_context(|| format!("cannot write {}", path.display()))
     }
 

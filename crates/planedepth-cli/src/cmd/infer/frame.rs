@@ -7,7 +7,8 @@
 use anyhow::{bail, Context, Result};
 use planedepth_core::planes::{plane_rows, PlaneSet};
 use planedepth_core::rectify::CropGrid;
-use planedepth_core::{bicubic, mixture, postprocess, resize};
+use planedepth_core::resize::bicubic;
+use planedepth_core::{mixture, postprocess, resize};
 
 use super::inputs::InputItem;
 use super::outputs::{FrameResult, OutputKind};

@@ -185,8 +185,8 @@ pub fn kitti_depth_u16(d: f32) -> u16 {
 pub fn encode(kind: OutputKind, r: &FrameResult, comment: &str) -> Result<Vec<u8>> {
     let (w, h) = (r.width, r.height);
     match kind {
-        OutputKind::DepthNpy => Ok(planedepth_core::npy::encode_f32(&[h, w], &r.depth)?),
-        OutputKind::DispNpy => Ok(planedepth_core::npy::encode_f32(&[h, w], &r.disp)?),
+        OutputKind::DepthNpy => Ok(planedepth_io::npy::encode_f32(&[h, w], &r.depth)?),
+        OutputKind::DispNpy => Ok(planedepth_io::npy::encode_f32(&[h, w], &r.disp)?),
         OutputKind::DepthPng => {
             let data: Vec<u16> = r.depth.iter().map(|&d| kitti_depth_u16(d)).collect();
             let img: ImageBuffer<Luma<u16>, Vec<u16>> =
