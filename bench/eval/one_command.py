@@ -110,9 +110,8 @@ spec.loader.exec_module(mod)
 from planedepth_eval_reference import protocol
 from planedepth_train.config import Config
 from planedepth_train.data import resize_image
-from planedepth_train.mixture import compose_official
 from planedepth_train.models import build_model
-from planedepth_train.planes import plane_maps
+from planedepth_train.predict import composed_disparity, network_heads
 from planedepth_train.rectify import full_grid
 args = json.loads(sys.argv[2])
 torch.set_num_threads(args["threads"])
@@ -120,6 +119,7 @@ torch.manual_seed(0)
 cfg = Config.preset("tiny")
 model = build_model(cfg).eval()
 w, h, b = args["width"], args["height"], args["batch"]
+cfg.width, cfg.height = w, h
 paths, gt_dir = [Path(p) for p in args["images"]], Path(args["gt"])
 o = protocol.Options(pred_kind="disparity")
 t0 = time.perf_counter()
@@ -131,10 +131,9 @@ with torch.inference_mode():
         x = torch.cat([resize_image(torch.from_numpy(a).permute(2, 0, 1)[None], h, w) for a in imgs])
         grid = full_grid(len(chunk), h, w)
         t1 = time.perf_counter()
-        logits, sigma, residual = model(x, grid)
+        heads = network_heads(model, x, grid)
         net_s += time.perf_counter() - t1
-        disp_planes, mask = plane_maps(cfg, residual, grid, w)
-        disp, _ = compose_official(logits, sigma, disp_planes, mask)
+        disp, _ = composed_disparity(cfg, heads, grid)
         for k, d in enumerate(disp[:, 0].numpy()):
             gt = np.load(gt_dir / f"{i + k:06d}.npy")
             per.append(protocol.evaluate_image(gt, d.astype(np.float32), o, f"{i + k:06d}"))

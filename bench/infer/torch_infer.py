@@ -1,6 +1,7 @@
 """The PyTorch-eager baseline of `planedepth infer --outputs depth-npy`: the same job on the
-same model and images (read, training-loader resize, forward, official composition, metric
-depth, bilinear resize back to the input size, write <stem>_depth.npy).
+same model and images (read, training-loader resize, forward, then `planedepth_train.predict`'s
+official composition, bilinear resize back to the input size and metric depth from the config's
+baseline; write <stem>_depth.npy).
 
     python bench/infer/torch_infer.py --checkpoint CKPT | --random-init PRESET --seed S
         --inputs DIR --out DIR [--width 640 --height 192] [--batch 4] [--threads 2] [--bf16]
@@ -15,19 +16,18 @@ Prints one JSON line: {"images": n, "wall_s": t, "net_s": t_forward}.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import time
 from pathlib import Path
 
 import numpy as np
 import torch
-import torch.nn.functional as F
 from PIL import Image
 
 from planedepth_train.config import Config
 from planedepth_train.data import resize_image
-from planedepth_train.mixture import compose_official
-from planedepth_train.planes import plane_maps
+from planedepth_train.predict import depth_maps, network_heads
 from planedepth_train.rectify import full_grid
 
 
@@ -63,7 +63,7 @@ def main() -> None:
     fmt = torch.channels_last if args.bf16 else torch.contiguous_format
     model = model.to(memory_format=fmt)
     autocast = torch.autocast("cpu", dtype=torch.bfloat16, enabled=args.bf16)
-    w, h = args.width, args.height
+    cfg = dataclasses.replace(cfg, width=args.width, height=args.height)
     paths = sorted(Path(args.inputs).glob("*.png"))
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -73,18 +73,13 @@ def main() -> None:
         for i in range(0, len(paths), args.batch):
             chunk = paths[i : i + args.batch]
             imgs = [np.asarray(Image.open(q).convert("RGB"), dtype=np.float32) / 255.0 for q in chunk]
-            x = torch.cat([resize_image(torch.from_numpy(a).permute(2, 0, 1)[None], h, w) for a in imgs])
-            grid = full_grid(len(chunk), h, w)
+            x = torch.cat([resize_image(torch.from_numpy(a).permute(2, 0, 1)[None], cfg.height, cfg.width) for a in imgs])
+            grid = full_grid(len(chunk), cfg.height, cfg.width)
             t1 = time.perf_counter()
             with autocast:
-                heads = model(x.contiguous(memory_format=fmt), grid.contiguous(memory_format=fmt))
-            logits, sigma, residual = (t.float() for t in heads)
+                heads = network_heads(model, x.contiguous(memory_format=fmt), grid.contiguous(memory_format=fmt))
             net_s += time.perf_counter() - t1
-            disp_planes, mask = plane_maps(cfg, residual, grid, w)
-            disp, _ = compose_official(logits, sigma, disp_planes, mask)
-            for q, a, d in zip(chunk, imgs, disp):
-                d = F.interpolate(d[None], size=a.shape[:2], mode="bilinear", align_corners=False)[0, 0]
-                depth = (0.54 * 0.58 * w / d).numpy().astype(np.float32)
+            for q, depth in zip(chunk, depth_maps(cfg, heads, grid, imgs[0].shape[:2])):
                 np.save(out / f"{q.stem}_depth.npy", depth)
     print(json.dumps({"images": len(paths), "wall_s": time.perf_counter() - t0, "net_s": net_s}))
 

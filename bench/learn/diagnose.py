@@ -17,28 +17,13 @@ from pathlib import Path
 
 import numpy as np
 import torch
-import torch.nn.functional as F
 from PIL import Image
 
 from planedepth_train.checkpoint import model_from_checkpoint
-from planedepth_train.config import KITTI_FX_NORM
-from planedepth_train.data import gt_path, image_path, load_depth_png, load_image, read_split, resize_image
-from planedepth_train.mixture import compose_official
-from planedepth_train.planes import plane_maps
-from planedepth_train.rectify import full_grid
+from planedepth_train.data import SIDES, gt_path, image_path, load_depth_png, load_image, read_split
+from planedepth_train.predict import MAX_DEPTH, MIN_DEPTH, abs_rel, predict, valid_mask
 
-GARG = (0.40810811, 0.99189189, 0.03594771, 0.96405229)
 BINS = [0.0, 5.0, 10.0, 20.0, 40.0, 80.0]
-
-
-@torch.no_grad()
-def predict(model: torch.nn.Module, cfg, img: torch.Tensor, size: tuple[int, int]) -> np.ndarray:
-    g = full_grid(1, cfg.height, cfg.width)
-    logits, sigma, residual = model(resize_image(img[None], cfg.height, cfg.width), g)
-    dp, mask = plane_maps(cfg, residual, g, cfg.width)
-    disp, _ = compose_official(logits, sigma, dp, mask)
-    disp = F.interpolate(disp, size=size, mode="bilinear", align_corners=False)[0, 0].numpy()
-    return np.clip(cfg.baseline * KITTI_FX_NORM * cfg.width / np.maximum(disp, 1e-9), 1e-3, 80.0)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -55,21 +40,19 @@ def main(argv: list[str] | None = None) -> int:
     for line in read_split(a.world / "splits" / "test_files.txt")[:: a.every]:
         gt = load_depth_png(gt_path(a.world, line))
         h, w = gt.shape
-        pred = predict(model, cfg, load_image(image_path(a.world, line, line.side)), (h, w))
-        cam = "image_02" if line.side == "l" else "image_03"
+        depth = predict(model, cfg, load_image(image_path(a.world, line, line.side)), (h, w)).depth
+        pred = np.clip(depth, MIN_DEPTH, MAX_DEPTH)
+        cam = SIDES[line.side]
         ground = np.asarray(Image.open(a.world / line.folder / "ground_mask" / cam / f"{line.frame:010d}.png")) > 0
-        crop = np.zeros((h, w), bool)
-        crop[int(GARG[0] * h) : int(GARG[1] * h), int(GARG[2] * w) : int(GARG[3] * w)] = True
-        valid = (gt > 1e-3) & (gt < 80) & crop
-        err = np.abs(pred - gt) / np.maximum(gt, 1e-3)
-        per["all"].append(err[valid].mean())
-        per["ground"].append(err[valid & ground].mean() if (valid & ground).any() else np.nan)
-        per["other"].append(err[valid & ~ground].mean() if (valid & ~ground).any() else np.nan)
-        oracle = np.zeros_like(gt)
+        valid = valid_mask(gt)
+        for k, where in (("all", None), ("ground", ground), ("other", ~ground)):
+            v = abs_rel(gt, depth, where)
+            per[k].append(np.nan if v is None else v)
+        oracle = np.full_like(gt, MIN_DEPTH)
         for r in range(h):
             if valid[r].any():
                 oracle[r] = np.median(gt[r][valid[r]])
-        per["row_oracle"].append((np.abs(oracle - gt) / np.maximum(gt, 1e-3))[valid].mean())
+        per["row_oracle"].append(abs_rel(gt, oracle))
         pooled_pred.append(pred[valid & ~ground])
         pooled_gt.append(gt[valid & ~ground])
     pp, pg = np.concatenate(pooled_pred), np.concatenate(pooled_gt)

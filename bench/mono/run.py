@@ -29,17 +29,14 @@ from pathlib import Path
 
 import numpy as np
 import torch
-import torch.nn.functional as F
 
 from planedepth_train.checkpoint import load_checkpoint, model_from_checkpoint
 from planedepth_train.data import gt_path, image_path, load_depth_png, load_image, read_split, resize_image
-from planedepth_train.mixture import compose_official, disp_to_depth
 from planedepth_train.models.pose import build_pose_net, rotation_from_axisangle
-from planedepth_train.planes import plane_maps
+from planedepth_train.predict import abs_rel, mean_score, predict
 from planedepth_train.rectify import full_grid
 from planedepth_train.sequence_data import SplitLine, read_poses, relative_pose
 from planedepth_train.synth.__main__ import main as synth_main
-from planedepth_train.train import GARG_CROP, MAX_DEPTH, MIN_DEPTH
 from planedepth_train.train import main as train_main
 
 W, H = 192, 64
@@ -56,28 +53,16 @@ def ensure_world(root: Path) -> None:
         sys.exit(f"synthetic world generation failed ({rc})")
 
 
-@torch.no_grad()
-def depth_errors(ckpt: Path, root: Path, lines: list[SplitLine]) -> dict[str, float]:
+def depth_errors(ckpt: Path, root: Path, lines: list[SplitLine]) -> dict[str, float | None]:
+    """Mean Abs Rel on the test lines, raw metric and median-scaled (`planedepth eval` protocol)."""
     model, cfg, _ = model_from_checkpoint(ckpt)
     raw, med = [], []
     for line in lines:
-        gt = torch.from_numpy(load_depth_png(gt_path(root, line)))
-        img = resize_image(load_image(image_path(root, line, "l"))[None], cfg.height, cfg.width)
-        grid = full_grid(1, cfg.height, cfg.width)
-        logits, sigma, residual = model(img, grid)
-        dp, mask = plane_maps(cfg, residual, grid, cfg.width)
-        disp, _ = compose_official(logits, sigma, dp, mask)
-        disp = F.interpolate(disp, size=gt.shape, mode="bilinear", align_corners=False)
-        pred = disp_to_depth(disp, cfg.width, 1.0, cfg.baseline)[0, 0]
-        h, w = gt.shape
-        crop = torch.zeros_like(gt, dtype=torch.bool)
-        crop[int(GARG_CROP[0] * h):int(GARG_CROP[1] * h), int(GARG_CROP[2] * w):int(GARG_CROP[3] * w)] = True
-        valid = (gt > MIN_DEPTH) & (gt < MAX_DEPTH) & crop
-        p, t = pred[valid], gt[valid]
-        raw.append(float(((p.clamp(MIN_DEPTH, MAX_DEPTH) - t).abs() / t).mean()))
-        ps = (p * (t.median() / p.median())).clamp(MIN_DEPTH, MAX_DEPTH)
-        med.append(float(((ps - t).abs() / t).mean()))
-    return {"abs_rel": float(np.mean(raw)), "abs_rel_median_scaled": float(np.mean(med))}
+        gt = load_depth_png(gt_path(root, line))
+        depth = predict(model, cfg, load_image(image_path(root, line, "l")), gt.shape).depth
+        raw.append(abs_rel(gt, depth))
+        med.append(abs_rel(gt, depth, median_scaling=True))
+    return {"abs_rel": mean_score(raw), "abs_rel_median_scaled": mean_score(med)}
 
 
 def rot_deg(r: np.ndarray) -> float:

@@ -80,19 +80,38 @@ def _resize(x: torch.Tensor, size: tuple[int, int]) -> torch.Tensor:
     return F.interpolate(x, size=size, mode="bilinear", align_corners=False)
 
 
-def compose(cfg: Config, heads: Heads, grid: torch.Tensor, size: tuple[int, int]) -> list[Prediction]:
-    """The maps of each batch item from the network's heads, resized to `size` (h, w)."""
+def _np(t: torch.Tensor) -> list[np.ndarray]:
+    """[B,1,H,W] -> B float32 arrays [H,W]."""
+    return list(t[:, 0].detach().float().cpu().numpy())
+
+
+def composed_disparity(cfg: Config, heads: Heads, grid: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """(disparity [B,1,h,w] in pixels at the network width, plane weights [B,N,h,w])."""
     logits, sigma, residual = heads
     d_planes, mask = plane_maps(cfg, residual, grid, cfg.width)
-    disp, weights = compose_official(logits, sigma, d_planes, mask)
+    return compose_official(logits, sigma, d_planes, mask)
+
+
+def metric_depth(cfg: Config, disp: torch.Tensor) -> torch.Tensor:
+    """Depth in metres of a network-width pixel disparity (any size): B fx_norm W / disp."""
+    return cfg.baseline * KITTI_FX_NORM * cfg.width / disp
+
+
+def depth_maps(cfg: Config, heads: Heads, grid: torch.Tensor, size: tuple[int, int]) -> list[np.ndarray]:
+    """Only the depth of each batch item at `size` (what `planedepth infer --outputs depth-npy`
+    computes; the timing baselines use it)."""
+    disp, _ = composed_disparity(cfg, heads, grid)
+    return _np(metric_depth(cfg, _resize(disp, size)))
+
+
+def compose(cfg: Config, heads: Heads, grid: torch.Tensor, size: tuple[int, int]) -> list[Prediction]:
+    """Every map of each batch item from the network's heads, resized to `size` (h, w)."""
+    disp, weights = composed_disparity(cfg, heads, grid)
     disp = _resize(disp, size)
-    depth = cfg.baseline * KITTI_FX_NORM * cfg.width / disp
-    ground = _resize(ground_probability(weights, cfg.n_vertical), size)
-    conf = _resize(max_mixture_probability(weights), size)
-    disp_out = disp * (size[1] / cfg.width)
-    as_np = lambda t, b: t[b, 0].detach().float().cpu().numpy()  # noqa: E731
-    return [Prediction(as_np(disp_out, b), as_np(depth, b), as_np(ground, b), as_np(conf, b))
-            for b in range(disp.shape[0])]
+    maps = zip(_np(disp * (size[1] / cfg.width)), _np(metric_depth(cfg, disp)),
+               _np(_resize(ground_probability(weights, cfg.n_vertical), size)),
+               _np(_resize(max_mixture_probability(weights), size)))
+    return [Prediction(*m) for m in maps]
 
 
 @torch.no_grad()

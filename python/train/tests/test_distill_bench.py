@@ -1,10 +1,10 @@
-"""bench/distill (issue 7): on a tiny synthetic world the true-occlusion split and the labels
-rebuilt with the true masks are wired to the right regions (pixel sets fixed by the formula);
-the receptive-field offset is exact on a network that looks 3 px to the right."""
+"""Label scoring (planedepth_train.distill_eval, driven by bench/distill/run.py): on a tiny
+synthetic world the true-occlusion split and the labels rebuilt with the true masks are wired to
+the right regions (pixel sets fixed by the formula); the receptive-field offset is exact on a
+network that looks 3 px to the right; the picture panel's layout and tints."""
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import os
 import subprocess
@@ -17,6 +17,8 @@ import torch
 from PIL import Image
 
 from planedepth_train.config import Config
+from planedepth_train.distill_eval import look_offset
+from planedepth_train.distill_picture import panel
 from planedepth_train.synth import SynthConfig, generate
 from planedepth_train.train import main
 
@@ -76,14 +78,6 @@ class LooksRight(torch.nn.Module):
         return logits, torch.full_like(logits, 0.5), torch.zeros(img.shape[0], logits.shape[1])
 
 
-def _bench(name: str):
-    """Import bench/distill/<name>.py (bench/ is not a package)."""
-    spec = importlib.util.spec_from_file_location(f"distill_bench_{name}", REPO / "bench" / "distill" / f"{name}.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
-
-
 def test_look_offset_of_a_network_that_looks_right() -> None:
     """d at x depends on column x + 3 only: offset +3 exactly; the mirror branch, flipped back,
     depends on x - 3: offset -3."""
@@ -92,18 +86,17 @@ def test_look_offset_of_a_network_that_looks_right() -> None:
         setattr(cfg, k, v)
     torch.manual_seed(0)
     img = torch.rand(1, 3, cfg.height, cfg.width)
-    d, d_ff = _bench("run").look_offset(LooksRight(cfg.n_planes), cfg, img)
+    d, d_ff = look_offset(LooksRight(cfg.n_planes), cfg, img)
     assert d == pytest.approx(3.0, abs=1e-4) and d_ff == pytest.approx(-3.0, abs=1e-4)
 
 
 def test_picture_panel_layout_and_band_tints() -> None:
-    pic = _bench("picture")
     h, w = 6, 10
     hid_r, hid_m = np.zeros((h, w), bool), np.zeros((h, w), bool)
     hid_r[:, 2], hid_m[:, 7] = True, True
     ones, zeros = np.ones((h, w)), np.zeros((h, w))
     img = np.full((h, w, 3), 9, np.uint8)
-    arr = pic.panel(img, ones, zeros, zeros, ones, ones, hid_r, hid_m)
+    arr = panel(img, ones, zeros, zeros, ones, ones, hid_r, hid_m)
     assert arr.shape == (3 * h + 8, 2 * w + 4, 3) and arr.dtype == np.uint8
     assert (arr[:h, :w] == 9).all()  # the image tile is untouched
     m_rl = arr[2 * h + 8 :, :w]  # bottom-left tile: M_RL = 1 (white), bands tinted

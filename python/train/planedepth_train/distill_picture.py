@@ -1,4 +1,5 @@
-"""One frame of bench/distill as a picture: where each branch fails against the true occlusion.
+"""One frame of the label scoring (`distill_eval`) as a picture: where each branch fails against
+the true occlusion.
 
 Panel (2 x 3 tiles at the GT size): image | true disparity; relative depth error of d | of d_ff
 (black = 0, bright = 50 % and more); M_RL^L | M_LR^L in grey. In every tile but the first two,
@@ -12,7 +13,15 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import torch
 from PIL import Image
+
+from .checkpoint import model_from_checkpoint
+from .data import gt_path, image_path, load_depth_png, load_image, read_split, resize_image
+from .distill import run_teacher
+from .distill_eval import to_gt, true_bands
+from .predict import MAX_DEPTH, MIN_DEPTH, metric_depth
+from .rectify import full_grid
 
 RED, BLUE = np.array([230.0, 40.0, 40.0]), np.array([40.0, 110.0, 240.0])
 
@@ -57,3 +66,29 @@ def save(path: Path, array: np.ndarray, scale: float = 0.5) -> Path:
     im.save(tmp, optimize=True)
     tmp.replace(path)
     return path
+
+
+@torch.no_grad()
+def draw(data: Path, ckpt: Path, split: Path, index: int, path: Path) -> Path:
+    """The panel of test frame `index` of a synthetic world, written to `path`."""
+    model, cfg, _ = model_from_checkpoint(ckpt)
+    lines = read_split(split)
+    if not 0 <= index < len(lines):
+        raise ValueError(f"frame {index}: {split} has {len(lines)} lines")
+    line = lines[index]
+    gt = torch.from_numpy(load_depth_png(gt_path(data, line)))
+    bands = true_bands(data, gt)
+    if bands is None:
+        raise ValueError(f"the picture needs a synthetic world with dense depth (no synth_config.json in {data})")
+    hid_r, hid_m, truth = bands
+    full = load_image(image_path(data, line, line.side))[None]
+    t = run_teacher(model, cfg, resize_image(full, cfg.height, cfg.width), full_grid(1, cfg.height, cfg.width))
+
+    def rel_err(disp: torch.Tensor) -> np.ndarray:
+        pred = metric_depth(cfg, to_gt(disp, gt))[0, 0].clamp(MIN_DEPTH, MAX_DEPTH)
+        return torch.where(gt > 0, (pred - gt).abs() / gt.clamp(min=MIN_DEPTH), torch.zeros_like(gt)).numpy()
+
+    image = (full[0].permute(1, 2, 0).clamp(0, 1).numpy() * 255).astype(np.uint8)
+    arr = panel(image, truth.numpy(), rel_err(t.disp), rel_err(t.disp_ff), to_gt(t.m_rl, gt)[0, 0].numpy(),
+                to_gt(t.m_lr, gt)[0, 0].numpy(), hid_r.numpy(), hid_m.numpy())
+    return save(path, arr)
