@@ -1,4 +1,4 @@
-"""CI evaluation of the bundled model (learning-benchmark issue, issue #18): on a fixed synthetic
+"""CI evaluation of the bundled model: on a fixed synthetic
 test set, `planedepth eval --model --baseline-metrics` must find no metric worse than recorded in
 `models/<name>.metrics.json` by more than the recorded tolerance (exit 0; 3 = regression)."""
 

@@ -1,4 +1,4 @@
-"""`planedepth eval --model` (issue #18): the one-command numbers equal the three-step path
+"""`planedepth eval --model`: the one-command numbers equal the three-step path
 infer -> export-gt -> eval exactly, on a synthetic KITTI-layout world, for velodyne and improved
 GT, depth and disparity predictions, with and without flip post-processing; the GT cache is
 reused; --save-pred writes infer's arrays; bad inputs fail with one clear line and no output;

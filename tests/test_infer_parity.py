@@ -69,7 +69,8 @@ def cv2_bilinear(src: np.ndarray, dw: int, dh: int) -> np.ndarray:
 
 
 def reference(net: torch.nn.Module, cfg: Config, path: Path) -> tuple[np.ndarray, np.ndarray]:
-    """(depth [h,w] metres, ground prob [h,w]) at the input's size, as the issue defines them."""
+    """(depth [h,w] metres, ground prob [h,w]) at the input's size: the network on the
+    loader-resized image, official composition, bilinear resize, depth 0.54 * 0.58 * W / disp."""
     rgb = np.asarray(Image.open(path).convert("RGB"), dtype=np.float32) / 255.0
     h, w = rgb.shape[:2]
     img = resize_image(torch.from_numpy(rgb).permute(2, 0, 1)[None], H, W)

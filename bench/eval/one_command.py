@@ -1,4 +1,4 @@
-"""bench/eval one-command path (issue #18): `planedepth eval --model` against the three-step path
+"""bench/eval one-command path: `planedepth eval --model` against the three-step path
 (infer -> export-gt -> eval, with the name-linking step between them) and a PyTorch eager
 evaluation loop doing the same job, same model, same frames, same threads, in one run.
 

@@ -1,7 +1,7 @@
 """Independent numpy reference for PlaneDepth's geometry; writes tests/golden/*.json.
 
-Implemented from the equations (paper Sec. 3 + supplement, official DepthDecoder as described
-in shared/reference/official-implementation.md §0-§3), not from the Rust or PyTorch code.
+Implemented from the equations (paper Sec. 3 + supplement, and the plane maps and composition
+of the official `DepthDecoder`), not from the Rust or PyTorch code.
 All maths in float64. Schema: tests/golden/README.md. Run from the repository root:
 
     .venv/bin/python tests/golden/reference.py

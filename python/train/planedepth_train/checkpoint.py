@@ -1,4 +1,5 @@
-"""Atomic checkpoints (CONTRACTS.md): one torch.save dict per file, written temp + rename."""
+"""Atomic checkpoints: one torch.save dict per file (model, config, step, epoch, optimiser,
+scheduler, RNG states), written to a temporary file and renamed."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Analytic occlusion masks and pseudo labels (issue 7): a fronto-parallel box in front of a wall.
+"""Analytic occlusion masks and pseudo labels: a fronto-parallel box in front of a wall.
 
 Scene (left view, every row alike): wall at disparity dw = 2 px, box at db = 6 px over columns
 [a, b) = [16, 24); the difference is D = 4 px. With integer disparities the warps are exact.

@@ -1,4 +1,4 @@
-"""Stage 3 end to end (issue 7): a short self-distillation run from a stage-1 checkpoint on tiny
+"""Stage 3 end to end: a short self-distillation run from a stage-1 checkpoint on tiny
 images, SIGKILLed and resumed, ends bit-identical to an uninterrupted run; the teacher stays frozen."""
 
 from __future__ import annotations
