@@ -121,7 +121,7 @@ def predict_batch(net: Any, cfg: Config, images: torch.Tensor, size: tuple[int, 
     out_size = size or (int(images.shape[-2]), int(images.shape[-1]))
     x = resize_image(images, cfg.height, cfg.width)
     grid = full_grid(images.shape[0], cfg.height, cfg.width)
-    device = next(net.parameters()).device if isinstance(net, torch.nn.Module) else torch.device("cpu")
+    device = next(net.parameters(), torch.empty(0)).device if isinstance(net, torch.nn.Module) else torch.device("cpu")
     heads = network_heads(net, x.to(device), grid.to(device))
     return compose(cfg, tuple(h.cpu() for h in heads), grid, out_size)  # type: ignore[arg-type]
 
