@@ -158,7 +158,7 @@ def test_runtime_and_flag_errors(model: Path, planedepth_bin: Path, tmp_path: Pa
     r = infer(planedepth_bin, model, str(src), "--out", str(tmp_path / "o"), "--ort-lib", str(src))
     assert r.returncode == 1 and "cannot load ONNX Runtime from" in r.stderr and "panicked" not in r.stderr
     r = infer(planedepth_bin, model, str(src), "--out", str(tmp_path / "o"), outputs="depth,ply")
-    assert r.returncode == 1 and 'unknown output "depth"' in r.stderr
+    assert r.returncode == 2 and "invalid value 'depth' for '--outputs" in r.stderr
     r = infer(planedepth_bin, tmp_path / "none.onnx", str(src), "--out", str(tmp_path / "o"))
     assert r.returncode == 1 and "none.onnx does not exist" in r.stderr
     assert files(tmp_path / "o") == []

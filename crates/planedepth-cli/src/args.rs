@@ -27,3 +27,71 @@ pub enum Command {
     /// Show an exported model's metadata and its plane set.
     Info(crate::cmd::info::InfoArgs),
 }
+
+/// clap value parsers for the flags whose values have rules: a bad value is a clap usage
+/// error (exit 2) naming the flag, like an unknown flag or an unknown choice.
+pub mod parse {
+    use planedepth_core::camera::Intrinsics;
+
+    /// A count of at least 1 (`--batch`, `--threads`).
+    pub fn at_least_one(s: &str) -> Result<usize, String> {
+        match s.trim().parse::<usize>() {
+            Ok(n) if n >= 1 => Ok(n),
+            Ok(_) => Err("must be at least 1".into()),
+            Err(_) => Err(format!("{s:?} is not a whole number")),
+        }
+    }
+
+    fn finite(s: &str) -> Result<f64, String> {
+        match s.trim().parse::<f64>() {
+            Ok(v) if v.is_finite() => Ok(v),
+            _ => Err(format!("{s:?} is not a finite number")),
+        }
+    }
+
+    /// A finite number above 0 (`--baseline`, `--fx-norm`, `--max-depth`).
+    pub fn positive(s: &str) -> Result<f64, String> {
+        let v = finite(s)?;
+        if v > 0.0 {
+            Ok(v)
+        } else {
+            Err(format!("must be positive, got {v}"))
+        }
+    }
+
+    /// [`positive`] as `f32` (`--png-scale`).
+    pub fn positive_f32(s: &str) -> Result<f32, String> {
+        let v = positive(s)? as f32;
+        if v.is_finite() && v > 0.0 {
+            Ok(v)
+        } else {
+            Err(format!("{s:?} is out of range"))
+        }
+    }
+
+    /// A finite number of at least 0 (`--min-depth`).
+    pub fn non_negative(s: &str) -> Result<f64, String> {
+        let v = finite(s)?;
+        if v >= 0.0 {
+            Ok(v)
+        } else {
+            Err(format!("must be at least 0, got {v}"))
+        }
+    }
+
+    /// Pinhole intrinsics in pixels, `fx,fy,cx,cy` (`--intrinsics`).
+    pub fn intrinsics(s: &str) -> Result<Intrinsics, String> {
+        let v: Vec<f64> = s
+            .split(',')
+            .map(|x| x.trim().parse::<f64>())
+            .collect::<Result<_, _>>()
+            .map_err(|_| "expected four numbers fx,fy,cx,cy".to_string())?;
+        if v.len() != 4 {
+            return Err(format!(
+                "expected four numbers fx,fy,cx,cy, got {}",
+                v.len()
+            ));
+        }
+        Intrinsics::new(v[0], v[1], v[2], v[3]).map_err(|e| e.to_string())
+    }
+}

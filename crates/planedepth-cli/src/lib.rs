@@ -8,6 +8,7 @@ pub mod bev;
 pub mod cmd;
 pub mod colormap;
 pub mod exit;
+pub mod failures;
 pub mod gate;
 pub mod model_meta;
 pub mod ort_runtime;

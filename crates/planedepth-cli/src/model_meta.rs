@@ -25,6 +25,42 @@ pub const REQUIRED: [&str; 11] = [
     "fx_norm",
 ];
 
+/// The numeric form of the network (`planedepth.variant`; absent means fp32).
+#[derive(Debug, Clone, PartialEq, Eq, Default)]
+pub enum Variant {
+    /// Float32 weights and activations (`fp32`).
+    #[default]
+    Fp32,
+    /// Float32 activations, int8-compressed weights (`fp32-int8-weights`).
+    Fp32Int8Weights,
+    /// Static int8 quantize-dequantize (`int8-qdq`, `planedepth_train.quantize`).
+    Int8Qdq,
+    /// A form this build does not know, kept by name.
+    Other(String),
+}
+
+impl Variant {
+    /// From the metadata value.
+    pub fn parse(s: &str) -> Self {
+        match s.trim() {
+            "fp32" => Variant::Fp32,
+            "fp32-int8-weights" => Variant::Fp32Int8Weights,
+            "int8-qdq" => Variant::Int8Qdq,
+            other => Variant::Other(other.to_string()),
+        }
+    }
+
+    /// The metadata value.
+    pub fn as_str(&self) -> &str {
+        match self {
+            Variant::Fp32 => "fp32",
+            Variant::Fp32Int8Weights => "fp32-int8-weights",
+            Variant::Int8Qdq => "int8-qdq",
+            Variant::Other(s) => s,
+        }
+    }
+}
+
 /// Parsed model metadata.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ModelMeta {
@@ -48,6 +84,8 @@ pub struct ModelMeta {
     pub baseline_m: f32,
     /// Normalised horizontal focal length of the convention (KITTI 0.58).
     pub fx_norm: f32,
+    /// The network's numeric form.
+    pub variant: Variant,
     /// Every `planedepth.*` key, for `planedepth info` (prefix stripped), sorted.
     pub all: Vec<(String, String)>,
 }
@@ -127,6 +165,7 @@ impl ModelMeta {
             height: u("height")?,
             baseline_m: f("baseline_m")?,
             fx_norm: f("fx_norm")?,
+            variant: get("variant").map_or(Variant::Fp32, |v| Variant::parse(v)),
             all,
         };
         if meta.n_vertical < 2 || meta.width < 2 || meta.height < 2 {
@@ -182,6 +221,11 @@ mod tests {
         let m = ModelMeta::parse(&props(), "m.onnx").unwrap();
         assert_eq!((m.n_planes(), m.width, m.height), (63, 640, 192));
         assert_eq!(m.value("config"), Some("paper"));
+        assert_eq!(m.variant, Variant::Fp32);
+        let mut p = props();
+        p.insert("planedepth.variant".into(), "int8-qdq".into());
+        assert_eq!(ModelMeta::parse(&p, "m").unwrap().variant, Variant::Int8Qdq);
+        assert_eq!(Variant::parse("int4").as_str(), "int4");
         let err = ModelMeta::parse(&HashMap::new(), "bare.onnx")
             .unwrap_err()
             .to_string();

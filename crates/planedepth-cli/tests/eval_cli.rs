@@ -225,3 +225,30 @@ fn truncated_npy_is_an_error() {
     }
     eval(&gt, &pred).assert().success();
 }
+
+#[test]
+fn bad_flag_values_are_usage_errors() {
+    // Every flag value error exits 2 (clap's usage code), before any file is read.
+    let d = tempfile::tempdir().unwrap();
+    let (gt, pred) = (d.path().join("gt"), d.path().join("pred"));
+    let cases: [(&[&str], &str); 5] = [
+        (&["--baseline", "0"], "--baseline"),
+        (&["--fx-norm", "nan"], "--fx-norm"),
+        (
+            &["--min-depth", "5", "--max-depth", "2"],
+            "--min-depth < --max-depth",
+        ),
+        (&["--batch", "0"], "--batch"),
+        (
+            &["--post-process", "mean"],
+            "possible values: none, plain, edge",
+        ),
+    ];
+    for (args, msg) in cases {
+        eval(&gt, &pred)
+            .args(args)
+            .assert()
+            .code(2)
+            .stderr(contains(msg));
+    }
+}

@@ -35,27 +35,39 @@ fn flag_errors_are_clear_and_write_nothing() {
     let img = tiny_png(d.path());
     let img = img.to_str().unwrap();
     let o = out.to_str().unwrap();
-    let cases: [(&[&str], &str, i32); 6] = [
+    // Every flag error is a usage error (exit 2) naming the flag; a run-time error is 1.
+    let cases: [(&[&str], &str, i32); 9] = [
         (&["infer", "--out", o], "no input images", 1),
         (
             &["infer", img, "--out", o, "--outputs", "depth-npy,mesh"],
-            "unknown output \"mesh\"",
-            1,
+            "invalid value 'mesh' for '--outputs",
+            2,
         ),
+        (&["infer", img, "--out", o, "--outputs", ""], "--outputs", 2),
         (
             &["infer", img, "--out", o, "--batch", "0"],
-            "--batch must be at least 1",
-            1,
+            "invalid value '0' for '--batch <BATCH>': must be at least 1",
+            2,
+        ),
+        (
+            &["infer", img, "--out", o, "--threads", "0"],
+            "--threads",
+            2,
         ),
         (
             &["infer", img, "--out", o, "--intrinsics", "1,2,3"],
             "expected four numbers",
-            1,
+            2,
         ),
         (
             &["infer", img, "--out", o, "--intrinsics", "0,2,3,4"],
             "positive focal lengths",
-            1,
+            2,
+        ),
+        (
+            &["infer", img, "--out", o, "--post-process", "mean"],
+            "[possible values: none, plain, edge]",
+            2,
         ),
         (
             &["infer", img, "--out", o, "--shard", "4/4"],

@@ -123,8 +123,8 @@ fn table_output_and_bad_input() {
         .unwrap()
         .args(["planes", "--width", "0", "--height", "192"])
         .assert()
-        .failure()
-        .stderr(contains("positive"));
+        .code(2)
+        .stderr(contains("--width <WIDTH>': must be at least 1"));
     Command::cargo_bin("planedepth")
         .unwrap()
         .args([

@@ -6,28 +6,46 @@
 
 use crate::{Error, Result};
 
-/// Which blend to use.
+/// Flip post-processing: none, or how the prediction of the image is blended with the
+/// flipped-back prediction of the flipped image. With the `clap` feature it is a command-line
+/// value (`none`, `plain`, `edge`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
 #[serde(rename_all = "lowercase")]
 pub enum PostProcess {
-    /// `½(d + flip(d_f))`: the official PlaneDepth rule (the edge mask is commented out there).
+    /// One forward pass, no flipped prediction.
     #[default]
-    Mean,
+    None,
+    /// `½(d + flip(d_f))`: the official PlaneDepth rule (the edge mask is commented out there).
+    Plain,
     /// monodepth2's blend: the mean in the middle, and near each side border the prediction
     /// that has no occlusion artefact there (a 5 %-of-width linear ramp).
     Edge,
+}
+
+impl PostProcess {
+    /// Whether this rule needs the prediction of the flipped image.
+    pub fn flips(self) -> bool {
+        self != PostProcess::None
+    }
 }
 
 /// Mirrors an `H·W` map left-right.
 pub fn flip_horizontal(data: &[f32], height: usize, width: usize) -> Result<Vec<f32>> {
     check(data, height, width, "map")?;
     let mut out = data.to_vec();
+    flip_rows(&mut out, width);
+    Ok(out)
+}
+
+/// Mirrors every row of `width` values of `data` in place (a trailing partial row too);
+/// with several channels stacked (`[C][H][W]`) it mirrors each image.
+pub fn flip_rows(data: &mut [f32], width: usize) {
     if width > 0 {
-        for row in out.chunks_mut(width) {
+        for row in data.chunks_mut(width) {
             row.reverse();
         }
     }
-    Ok(out)
 }
 
 fn check(data: &[f32], height: usize, width: usize, what: &str) -> Result<()> {
@@ -51,7 +69,8 @@ fn left_ramp(c: usize, width: usize) -> f32 {
     (1.0 - (20.0 * (l - 0.05)).clamp(0.0, 1.0)) as f32
 }
 
-/// Blends a prediction with the flipped-back prediction of the flipped image.
+/// Blends a prediction with the flipped-back prediction of the flipped image
+/// ([`PostProcess::None`] returns `disp` as it is).
 pub fn post_process(
     rule: PostProcess,
     disp: &[f32],
@@ -78,7 +97,8 @@ pub fn post_process(
             let r = f[width - 1 - c];
             let m = 0.5 * (l + r);
             o[c] = match rule {
-                PostProcess::Mean => m,
+                PostProcess::None => l,
+                PostProcess::Plain => m,
                 PostProcess::Edge => {
                     let (lm, rm) = ramps[c];
                     rm * l + lm * r + (1.0 - lm - rm) * m

@@ -15,10 +15,10 @@ use serde::Serialize;
 #[derive(Debug, clap::Args)]
 pub struct PlanesArgs {
     /// Network input width W in pixels (disparities are pixels at this width).
-    #[arg(long)]
+    #[arg(long, value_parser = crate::args::parse::at_least_one)]
     pub width: usize,
     /// Network input height H in pixels.
-    #[arg(long)]
+    #[arg(long, value_parser = crate::args::parse::at_least_one)]
     pub height: usize,
     /// Fraction FS of the original image width the crop covers (1 = the whole image).
     #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]

@@ -333,7 +333,7 @@ fn homographies() {
 fn post_processing() {
     let g = load("postprocess.json");
     let (d, f) = (data_f32(&g["disp"]), data_f32(&g["disp_flipped"]));
-    let mean = post_process(PostProcess::Mean, &d, &f, 4, 25).unwrap();
+    let mean = post_process(PostProcess::Plain, &d, &f, 4, 25).unwrap();
     close("pp mean", &mean, &data(&g["mean"]), 1e-6, 0.0);
     let edge = post_process(PostProcess::Edge, &d, &f, 4, 25).unwrap();
     close("pp edge", &edge, &data(&g["edge"]), 1e-6, 0.0);

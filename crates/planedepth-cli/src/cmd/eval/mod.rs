@@ -10,8 +10,10 @@ use planedepth_core::metrics::{self, Crop, EvalOptions, ImageResult, PredKind};
 use planedepth_core::resize::axis_taps;
 use rayon::prelude::*;
 
-use crate::cmd::infer::PostProcess;
+use crate::args::parse;
+use crate::failures::Failures;
 use crate::gate::{self, Doc, Gate};
+use planedepth_core::postprocess::PostProcess;
 use planedepth_io::store::ArrayStore;
 
 mod ground;
@@ -58,19 +60,19 @@ pub struct EvalArgs {
     #[arg(long, value_enum, default_value = "eigen")]
     pub crop: CropArg,
     /// Minimum depth (metres): GT must exceed it; predictions are clipped to it.
-    #[arg(long, default_value_t = 1e-3)]
+    #[arg(long, default_value_t = 1e-3, value_parser = parse::non_negative)]
     pub min_depth: f64,
     /// Maximum depth (metres): GT must be below it; predictions are clipped to it.
-    #[arg(long, default_value_t = 80.0)]
+    #[arg(long, default_value_t = 80.0, value_parser = parse::positive)]
     pub max_depth: f64,
     /// Scale each prediction by median(gt)/median(pred) over the mask (monocular protocol).
     #[arg(long)]
     pub median_scaling: bool,
     /// Stereo baseline in metres (disparity predictions).
-    #[arg(long, default_value_t = 0.54)]
+    #[arg(long, default_value_t = 0.54, value_parser = parse::positive)]
     pub baseline: f64,
     /// Focal length divided by image width (disparity predictions).
-    #[arg(long, default_value_t = 0.58)]
+    #[arg(long, default_value_t = 0.58, value_parser = parse::positive)]
     pub fx_norm: f64,
     /// Write the mean metrics as JSON.
     #[arg(long)]
@@ -122,7 +124,7 @@ pub struct EvalArgs {
     #[arg(long, requires = "model", help_heading = "One command (--model)")]
     pub improved_root: Option<PathBuf>,
     /// Improved-GT PNG value per metre: 256 (KITTI devkit); 255 is PlaneDepth's variant.
-    #[arg(long, default_value_t = 256.0, help_heading = "One command (--model)")]
+    #[arg(long, default_value_t = 256.0, value_parser = parse::positive_f32, help_heading = "One command (--model)")]
     pub png_scale: f32,
     /// Flip post-processing of the network output.
     #[arg(long, value_enum, default_value_t = PostProcess::None, help_heading = "One command (--model)")]
@@ -136,10 +138,10 @@ pub struct EvalArgs {
     )]
     pub save_pred: Option<PathBuf>,
     /// Images per network call.
-    #[arg(long, default_value_t = 4, help_heading = "One command (--model)")]
+    #[arg(long, default_value_t = 4, value_parser = parse::at_least_one, help_heading = "One command (--model)")]
     pub batch: usize,
     /// Threads for decoding, scoring and ONNX Runtime (default: all cores).
-    #[arg(long, help_heading = "One command (--model)")]
+    #[arg(long, value_parser = parse::at_least_one, help_heading = "One command (--model)")]
     pub threads: Option<usize>,
     /// ONNX Runtime library (default: ORT_DYLIB_PATH, the repository's .venv, python3).
     #[arg(long, help_heading = "One command (--model)")]
@@ -188,19 +190,11 @@ struct Summary {
 }
 
 fn options(a: &EvalArgs) -> Result<EvalOptions> {
-    if !(a.min_depth.is_finite()
-        && a.max_depth.is_finite()
-        && 0.0 <= a.min_depth
-        && a.min_depth < a.max_depth)
-    {
-        bail!(
+    if a.min_depth >= a.max_depth {
+        return crate::exit::usage(format!(
             "need 0 <= --min-depth < --max-depth, got {} and {}",
-            a.min_depth,
-            a.max_depth
-        );
-    }
-    if !(a.baseline > 0.0 && a.fx_norm > 0.0 && a.baseline.is_finite() && a.fx_norm.is_finite()) {
-        bail!("--baseline and --fx-norm must be positive");
+            a.min_depth, a.max_depth
+        ));
     }
     Ok(EvalOptions {
         pred_kind: match a.pred_kind {
@@ -374,7 +368,7 @@ impl GateInput {
 /// number of images tried, and one line naming the inputs (for --summary-md).
 struct Scoring {
     ok: Vec<(String, Scored)>,
-    failed: Vec<String>,
+    failed: Failures,
     tried: usize,
     source: String,
 }
@@ -404,7 +398,7 @@ fn score_files(
             Some(d)
         }
         (None, None) => None,
-        _ => bail!("--pred-ground and --gt-ground must be given together"),
+        _ => return crate::exit::usage("--pred-ground and --gt-ground must be given together"),
     };
     let pb = crate::progress::bar(names.len() as u64, "eval");
     let results: Vec<Result<Scored>> = names
@@ -430,12 +424,10 @@ fn score_files(
         .collect();
     pb.finish_and_clear();
     let mut ok = Vec::new();
-    let mut failed = Vec::new();
+    let mut failed = Failures::new(args.keep_going);
     for (name, r) in names.iter().zip(results) {
-        match r {
-            Ok(r) => ok.push((name.clone(), r)),
-            Err(e) if args.keep_going => failed.push(format!("{e:#}")),
-            Err(e) => return Err(e),
+        if let Some(r) = failed.note(r)? {
+            ok.push((name.clone(), r));
         }
     }
     Ok(Scoring {
@@ -450,7 +442,7 @@ fn score_files(
 pub fn run(args: EvalArgs) -> Result<()> {
     let opts = options(&args)?;
     if args.model.is_none() && args.gt_ground.is_some() && args.pred_ground.is_none() {
-        bail!("--pred-ground and --gt-ground must be given together");
+        return crate::exit::usage("--pred-ground and --gt-ground must be given together");
     }
     let gate_in = GateInput::load(&args)?;
     let scoring = match &args.model {
@@ -464,9 +456,7 @@ pub fn run(args: EvalArgs) -> Result<()> {
         source,
     } = scoring;
     if ok.is_empty() {
-        for f in &failed {
-            eprintln!("failed: {f}");
-        }
+        failed.print();
         bail!("no image could be evaluated");
     }
     let per: Vec<ImageResult> = ok.iter().map(|(_, (r, _))| *r).collect();
@@ -517,15 +507,9 @@ pub fn run(args: EvalArgs) -> Result<()> {
         println!();
         print!("{}", g.text());
     }
-    if !failed.is_empty() {
-        for f in &failed {
-            eprintln!("failed: {f}");
-        }
-        bail!(
-            "{} of {tried} images failed; the metrics above cover the other {n_images}",
-            failed.len(),
-        );
-    }
+    failed.finish(|n| {
+        format!("{n} of {tried} images failed; the metrics above cover the other {n_images}")
+    })?;
     match gate {
         Some(g) => g.verdict(),
         None => Ok(()),

@@ -18,11 +18,11 @@ use super::{
     crop_rows, ground, load, score_values, EvalArgs, GateInput, GtSource, Scored, Scoring,
 };
 use crate::cmd::export_gt::{self, ExportGtArgs, GtFrames, Source};
-use crate::cmd::infer::frame::{FrameModel, Prepared};
+use crate::cmd::infer::frame::{FrameModel, HeadsAt, Prepared};
 use crate::cmd::infer::inputs::{InputItem, IMAGE_EXTENSIONS};
 use crate::cmd::infer::outputs::{self, OutputKind};
 use crate::cmd::infer::pipeline::{self, Stream};
-use crate::cmd::infer::timings::{Stage, StageTimes};
+use crate::cmd::infer::timings::StageTimes;
 use crate::cmd::infer::CameraSpec;
 use crate::model_meta::ModelMeta;
 use crate::ort_runtime::{Heads, Network};
@@ -199,7 +199,7 @@ fn truth(args: &EvalArgs, root: &Path, split_path: &Path, split: &[SplitEntry]) 
 struct Ctx<'a> {
     frame: &'a FrameModel,
     opts: &'a EvalOptions,
-    post: crate::cmd::infer::PostProcess,
+    post: planedepth_core::postprocess::PostProcess,
     truth: &'a Truth,
     split: &'a [SplitEntry],
     gt_masks: Option<&'a [PathBuf]>,
@@ -248,11 +248,10 @@ impl Ctx<'_> {
             &[OutputKind::DepthNpy]
         };
         // infer's default camera (no --intrinsics / --calib): the KITTI stereo convention.
-        let cam = CameraSpec::Kitti.at(p.width, p.height, self.frame.fx_norm);
-        let fr = times.time(Stage::Compose, || {
-            self.frame
-                .finish(p, heads, i, flipped, self.post, cam, kinds)
-        })?;
+        let at = HeadsAt { heads, i, flipped };
+        let fr = self
+            .frame
+            .finish_timed(p, at, self.post, &CameraSpec::Kitti, kinds, times)?;
         let pred: &[f32] = match self.opts.pred_kind {
             PredKind::Depth => &fr.depth,
             PredKind::Disparity => &fr.disp,
@@ -351,9 +350,6 @@ pub(super) fn score(
     let (Some(root), Some(split_path)) = (&args.kitti_root, &args.split) else {
         return crate::exit::usage("--model needs --kitti-root and --split");
     };
-    if args.batch == 0 {
-        return crate::exit::usage("--batch must be at least 1");
-    }
     let split_name = split_path.display().to_string();
     let text = std::fs::read_to_string(split_path)
         .with_context(|| format!("cannot read --split {split_name}"))?;
@@ -364,50 +360,10 @@ pub(super) fn score(
     if let Some(g) = gate_in {
         g.check_count(split.len())?;
     }
-    // Every frame must exist before anything runs.
-    let mut items = Vec::with_capacity(split.len());
-    for (i, e) in split.iter().enumerate() {
-        match image_path(root, e) {
-            Ok(path) => items.push(InputItem {
-                path,
-                rel_stem: PathBuf::from(name_of(i)),
-            }),
-            Err(p) => bail!(
-                "{split_name}: line {} ({} {}): frame not found: {} (nor .jpg/.jpeg)",
-                i + 1,
-                e.folder,
-                e.frame,
-                p.display()
-            ),
-        }
-    }
-    let gt_masks: Option<Vec<PathBuf>> = match &args.gt_ground {
+    let items = split_items(root, &split, &split_name)?;
+    let gt_masks = match &args.gt_ground {
         None => None,
-        Some(dir) => {
-            if !dir.is_dir() {
-                bail!("--gt-ground {}: not a directory", dir.display());
-            }
-            let found: Vec<Option<PathBuf>> = split
-                .iter()
-                .enumerate()
-                .map(|(i, e)| gt_mask_path(dir, i, e))
-                .collect();
-            let missing: Vec<String> = found
-                .iter()
-                .enumerate()
-                .filter(|(_, p)| p.is_none())
-                .map(|(i, _)| format!("{} {}", split[i].folder, split[i].frame))
-                .collect();
-            if let Some(first) = missing.first() {
-                bail!(
-                    "--gt-ground {}: no ground mask for {} of {} split lines, first `{first}` (looked for NNNNNN.png and <date>/<drive>/ground_mask/image_0c/<frame>.png)",
-                    dir.display(),
-                    missing.len(),
-                    split.len()
-                );
-            }
-            Some(found.into_iter().flatten().collect())
-        }
+        Some(dir) => Some(gt_mask_paths(dir, &split)?),
     };
     let truth = truth(args, root, split_path, &split)?;
 
@@ -449,11 +405,6 @@ pub(super) fn score(
         .enumerate()
         .filter_map(|(i, r)| r.map(|r| (name_of(i), r)))
         .collect();
-    let failed = summary
-        .failed
-        .iter()
-        .map(|(p, m)| format!("{}: {m}", p.display()))
-        .collect();
     eprintln!(
         "scored {} frames in {:.1} s ({:.2} frames/s, network {:.0}% of the time)",
         summary.done,
@@ -461,21 +412,77 @@ pub(super) fn score(
         summary.done as f64 / summary.wall_s.max(1e-9),
         100.0 * summary.net_s / summary.wall_s.max(1e-9)
     );
+    Ok(Scoring {
+        ok,
+        failed: summary.failed,
+        tried: split.len(),
+        source: describe(args, model, split_path),
+    })
+}
+
+/// The network inputs of the split's frames; every frame must exist before anything runs.
+fn split_items(root: &Path, split: &[SplitEntry], split_name: &str) -> Result<Vec<InputItem>> {
+    let mut items = Vec::with_capacity(split.len());
+    for (i, e) in split.iter().enumerate() {
+        match image_path(root, e) {
+            Ok(path) => items.push(InputItem {
+                path,
+                rel_stem: PathBuf::from(name_of(i)),
+            }),
+            Err(p) => bail!(
+                "{split_name}: line {} ({} {}): frame not found: {} (nor .jpg/.jpeg)",
+                i + 1,
+                e.folder,
+                e.frame,
+                p.display()
+            ),
+        }
+    }
+    Ok(items)
+}
+
+/// The true ground mask of every split line under `--gt-ground DIR` (all must exist).
+fn gt_mask_paths(dir: &Path, split: &[SplitEntry]) -> Result<Vec<PathBuf>> {
+    if !dir.is_dir() {
+        bail!("--gt-ground {}: not a directory", dir.display());
+    }
+    let found: Vec<Option<PathBuf>> = split
+        .iter()
+        .enumerate()
+        .map(|(i, e)| gt_mask_path(dir, i, e))
+        .collect();
+    let missing: Vec<String> = found
+        .iter()
+        .enumerate()
+        .filter(|(_, p)| p.is_none())
+        .map(|(i, _)| format!("{} {}", split[i].folder, split[i].frame))
+        .collect();
+    if let Some(first) = missing.first() {
+        bail!(
+            "--gt-ground {}: no ground mask for {} of {} split lines, first `{first}` (looked for NNNNNN.png and <date>/<drive>/ground_mask/image_0c/<frame>.png)",
+            dir.display(),
+            missing.len(),
+            split.len()
+        );
+    }
+    Ok(found.into_iter().flatten().collect())
+}
+
+/// One line naming what `--model` scored (for `--summary-md`).
+fn describe(args: &EvalArgs, model: &Path, split_path: &Path) -> String {
     let gt_what = match (&args.gt, args.gt_source) {
         (Some(g), _) => format!("GT `{}`", g.display()),
         (None, Some(GtSource::Improved)) => "improved GT".to_string(),
         (None, _) => "velodyne GT".to_string(),
     };
-    let model_name = model.file_name().map_or(model.display().to_string(), |n| {
-        n.to_string_lossy().into_owned()
-    });
-    let split_file = split_path
-        .file_name()
-        .map_or(split_name.clone(), |n| n.to_string_lossy().into_owned());
-    Ok(Scoring {
-        ok,
-        failed,
-        tried: split.len(),
-        source: format!("`{model_name}` on `{split_file}`, {gt_what}"),
-    })
+    let file_name = |p: &Path| {
+        p.file_name().map_or(p.display().to_string(), |n| {
+            n.to_string_lossy().into_owned()
+        })
+    };
+    format!(
+        "`{}` on `{}`, {gt_what}",
+        file_name(model),
+        file_name(split_path)
+    )
 }

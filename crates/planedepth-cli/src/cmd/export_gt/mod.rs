@@ -17,6 +17,7 @@ use rayon::prelude::*;
 
 mod output_dir;
 mod sparse;
+use crate::failures::Failures;
 use output_dir::OutDir;
 use planedepth_io::image::decode_png16;
 use planedepth_io::store::{is_npz, NpzWriter};
@@ -50,7 +51,7 @@ pub struct ExportGtArgs {
     #[arg(long)]
     pub improved_root: Option<PathBuf>,
     /// PNG value per metre: 256 (KITTI devkit); 255 reproduces PlaneDepth's variant.
-    #[arg(long, default_value_t = 256.0)]
+    #[arg(long, default_value_t = 256.0, value_parser = crate::args::parse::positive_f32)]
     pub png_scale: f32,
     /// Replace an existing output (a directory must hold only `.npy` files).
     #[arg(long)]
@@ -214,9 +215,6 @@ impl GtFrames {
         png_scale: f32,
         split: &[SplitEntry],
     ) -> Result<Self> {
-        if !(png_scale.is_finite() && png_scale > 0.0) {
-            bail!("--png-scale must be positive, got {png_scale}");
-        }
         let calibs = match source {
             Source::Velodyne => load_calibs(root, split)?,
             Source::Improved => BTreeMap::new(),
@@ -247,9 +245,6 @@ pub fn run(args: ExportGtArgs) -> Result<()> {
     let split = kitti::parse_split(&read_text(&args.split)?, &split_name)?;
     if split.is_empty() {
         bail!("{split_name}: the split list is empty");
-    }
-    if !(args.png_scale.is_finite() && args.png_scale > 0.0) {
-        bail!("--png-scale must be positive, got {}", args.png_scale);
     }
     let calibs = match args.source {
         Source::Velodyne => load_calibs(&args.kitti_root, &split)?,
@@ -283,17 +278,7 @@ pub fn run(args: ExportGtArgs) -> Result<()> {
         pb.inc(1);
         Some(r)
     };
-    let mut failures: Vec<String> = Vec::new();
-    let mut note = |r: Result<String>| -> Result<bool> {
-        match r {
-            Ok(_) => Ok(true),
-            Err(e) if args.keep_going => {
-                failures.push(format!("{e:#}"));
-                Ok(false)
-            }
-            Err(e) => Err(e),
-        }
-    };
+    let mut failures = Failures::new(args.keep_going);
     if is_npz(&args.out) {
         output_dir::check_replaceable_file(&args.out, args.overwrite)?;
         // Frames are computed in parallel chunks and streamed into the archive in order.
@@ -313,7 +298,7 @@ pub fn run(args: ExportGtArgs) -> Result<()> {
                     if let Ok(name) = &r {
                         npz.add(name, &bytes)?;
                     }
-                    note(r)?;
+                    failures.note(r)?;
                 }
                 if stop.load(Ordering::Relaxed) {
                     break;
@@ -348,23 +333,19 @@ pub fn run(args: ExportGtArgs) -> Result<()> {
             .collect();
         for r in results {
             // On error `out` is dropped, which removes the temporary directory.
-            note(r)?;
+            failures.note(r)?;
         }
         out.commit()?;
     }
     pb.finish_and_clear();
     let written = split.len() - failures.len();
-    if !failures.is_empty() {
-        for f in &failures {
-            eprintln!("failed: {f}");
-        }
-        bail!(
-            "{} of {} frames failed; wrote the other {written} to {}",
-            failures.len(),
+    failures.finish(|n| {
+        format!(
+            "{n} of {} frames failed; wrote the other {written} to {}",
             split.len(),
             args.out.display()
-        );
-    }
+        )
+    })?;
     eprintln!(
         "wrote {written} ground-truth depth maps to {}",
         args.out.display()

@@ -6,16 +6,29 @@
 
 use anyhow::{bail, Context, Result};
 use planedepth_core::planes::{plane_rows, PlaneSet};
+use planedepth_core::postprocess::{self, PostProcess};
 use planedepth_core::rectify::CropGrid;
 use planedepth_core::resize::bicubic;
-use planedepth_core::{mixture, postprocess, resize};
+use planedepth_core::{mixture, resize};
 
 use super::inputs::InputItem;
 use super::outputs::{FrameResult, OutputKind};
 use super::timings::{Stage, StageTimes};
-use super::PostProcess;
+use super::CameraSpec;
 use crate::model_meta::ModelMeta;
 use crate::ort_runtime::Heads;
+
+/// Where one frame's prediction sits in a network call: image `i` of `heads`, and with
+/// flip post-processing its mirror at `flipped`.
+#[derive(Clone, Copy)]
+pub struct HeadsAt<'a> {
+    /// The network's outputs for the batch.
+    pub heads: &'a Heads,
+    /// The frame's image index.
+    pub i: usize,
+    /// The index of its mirrored image.
+    pub flipped: Option<usize>,
+}
 
 /// A decoded frame, resized for the network.
 #[derive(Debug)]
@@ -138,12 +151,10 @@ impl FrameModel {
         })
     }
 
-    /// The network input of the mirrored image.
+    /// The network input (`[3][H][W]`) of the mirrored image.
     pub fn mirrored(&self, net_input: &[f32]) -> Vec<f32> {
         let mut out = net_input.to_vec();
-        for row in out.chunks_mut(self.width) {
-            row.reverse();
-        }
+        postprocess::flip_rows(&mut out, self.width);
         out
     }
 
@@ -174,6 +185,23 @@ impl FrameModel {
         )?)
     }
 
+    /// [`FrameModel::finish`] with the intrinsics of `camera` at the frame's size, timed as
+    /// the compose stage.
+    pub fn finish_timed(
+        &self,
+        p: &Prepared,
+        at: HeadsAt<'_>,
+        post: PostProcess,
+        camera: &CameraSpec,
+        outputs: &[OutputKind],
+        times: &StageTimes,
+    ) -> Result<FrameResult> {
+        let cam = camera.at(p.width, p.height, self.fx_norm);
+        times.time(Stage::Compose, || {
+            self.finish(p, at.heads, at.i, at.flipped, post, cam, outputs)
+        })
+    }
+
     /// Composes image `i` of `heads` (and its mirror at `flipped`), resizes to the input's
     /// size and converts to metres with the camera `cam` (`[fx, fy, cx, cy]`, input pixels).
     /// The ground and confidence maps are resized only when one of `outputs` uses them.
@@ -190,15 +218,10 @@ impl FrameModel {
     ) -> Result<FrameResult> {
         let (w, h) = (self.width, self.height);
         let comp = self.compose(heads, i, &self.crop)?;
-        let disp = match (flipped, post) {
-            (Some(j), PostProcess::Plain | PostProcess::Edge) => {
+        let disp = match flipped {
+            Some(j) if post.flips() => {
                 let comp_f = self.compose(heads, j, &self.crop.flipped())?;
-                let rule = if post == PostProcess::Edge {
-                    postprocess::PostProcess::Edge
-                } else {
-                    postprocess::PostProcess::Mean
-                };
-                postprocess::post_process(rule, &comp.disp, &comp_f.disp, h, w)?
+                postprocess::post_process(post, &comp.disp, &comp_f.disp, h, w)?
             }
             _ => comp.disp,
         };

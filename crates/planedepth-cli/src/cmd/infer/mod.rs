@@ -13,26 +13,18 @@ pub mod timings;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use anyhow::{bail, Context, Result};
+use anyhow::{Context, Result};
 use planedepth_core::camera::Intrinsics;
+use planedepth_core::postprocess::PostProcess;
 
+use crate::args::parse;
 use crate::model_meta::ModelMeta;
 use crate::ort_runtime::Network;
 use inputs::Shard;
+use outputs::OutputKind;
 
 /// File name of the bundled default model under `models/`.
 pub const DEFAULT_MODEL: &str = "planedepth-tiny-synth.onnx";
-
-/// Flip post-processing (official `--post_process`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum PostProcess {
-    /// One forward pass.
-    None,
-    /// Mean of the prediction and the flipped prediction of the flipped image (official).
-    Plain,
-    /// monodepth2's edge-ramp blend of the two.
-    Edge,
-}
 
 /// Arguments of `planedepth infer`.
 #[derive(Debug, clap::Args)]
@@ -52,20 +44,25 @@ pub struct InferArgs {
     #[arg(long, value_name = "K/N")]
     pub shard: Option<Shard>,
     /// Images per network call.
-    #[arg(long, default_value_t = 4)]
+    #[arg(long, default_value_t = 4, value_parser = parse::at_least_one)]
     pub batch: usize,
     /// Threads for decoding/encoding and for ONNX Runtime (default: all cores).
-    #[arg(long)]
+    #[arg(long, value_parser = parse::at_least_one)]
     pub threads: Option<usize>,
-    /// Outputs: depth-npy, depth-png, disp-npy, color, ground, confidence, ply, bev.
-    #[arg(long, default_value = "depth-npy,depth-png,color,ground")]
-    pub outputs: String,
-    /// Flip post-processing.
+    /// Outputs, comma-separated or repeated (each is written once).
+    #[arg(
+        long,
+        value_enum,
+        value_delimiter = ',',
+        default_value = "depth-npy,depth-png,color,ground"
+    )]
+    pub outputs: Vec<OutputKind>,
+    /// Flip post-processing (official `--post_process`).
     #[arg(long, value_enum, default_value_t = PostProcess::None)]
     pub post_process: PostProcess,
     /// Camera intrinsics in pixels of the input images: fx,fy,cx,cy.
-    #[arg(long, value_name = "FX,FY,CX,CY", conflicts_with = "calib")]
-    pub intrinsics: Option<String>,
+    #[arg(long, value_name = "FX,FY,CX,CY", conflicts_with = "calib", value_parser = parse::intrinsics)]
+    pub intrinsics: Option<Intrinsics>,
     /// KITTI calib_cam_to_cam.txt: P_rect_02 (scaled by S_rect_02 to the input size).
     #[arg(long)]
     pub calib: Option<PathBuf>,
@@ -111,21 +108,6 @@ impl CameraSpec {
     }
 }
 
-fn parse_intrinsics(s: &str) -> Result<Intrinsics> {
-    let v: Vec<f64> = s
-        .split(',')
-        .map(|x| x.trim().parse::<f64>())
-        .collect::<std::result::Result<_, _>>()
-        .with_context(|| format!("--intrinsics {s:?}: expected four numbers fx,fy,cx,cy"))?;
-    if v.len() != 4 {
-        bail!(
-            "--intrinsics {s:?}: expected four numbers fx,fy,cx,cy, got {}",
-            v.len()
-        );
-    }
-    Intrinsics::new(v[0], v[1], v[2], v[3]).context("--intrinsics")
-}
-
 fn parse_calib(path: &Path) -> Result<CameraSpec> {
     let bytes = std::fs::read(path)
         .with_context(|| format!("cannot read calibration {}", path.display()))?;
@@ -159,12 +141,9 @@ pub fn default_model() -> Result<PathBuf> {
 /// Runs the command.
 pub fn run(args: InferArgs) -> Result<()> {
     let start = Instant::now();
-    let outputs = outputs::parse_outputs(&args.outputs)?;
-    if args.batch == 0 {
-        bail!("--batch must be at least 1");
-    }
+    let outputs = outputs::normalise(&args.outputs);
     let camera = match (&args.intrinsics, &args.calib) {
-        (Some(s), _) => CameraSpec::Fixed(parse_intrinsics(s)?),
+        (Some(k), _) => CameraSpec::Fixed(*k),
         (None, Some(c)) => parse_calib(c)?,
         (None, None) => CameraSpec::Kitti,
     };
@@ -213,11 +192,7 @@ pub fn run(args: InferArgs) -> Result<()> {
             .times
             .to_json(summary.done, summary.wall_s, args.batch, threads);
         json["model"] = serde_json::json!(model_path.display().to_string());
-        json["variant"] = serde_json::json!(meta
-            .all
-            .iter()
-            .find(|(k, _)| k == "variant")
-            .map_or("fp32", |(_, v)| v.as_str()));
+        json["variant"] = serde_json::json!(meta.variant.as_str());
         let text = serde_json::to_string_pretty(&json)? + "\n";
         crate::atomic::write_atomic(path, text.as_bytes())
             .with_context(|| format!("cannot write --timings {}", path.display()))?;
@@ -238,15 +213,8 @@ pub fn run(args: InferArgs) -> Result<()> {
         100.0 * summary.net_s / summary.wall_s.max(1e-9)
     );
     eprintln!("outputs under {}", args.out.display());
-    if !summary.failed.is_empty() {
-        for (path, msg) in &summary.failed {
-            eprintln!("failed: {}: {msg}", path.display());
-        }
-        bail!(
-            "{} of {} inputs failed",
-            summary.failed.len(),
-            summary.failed.len() + summary.done
-        );
-    }
-    Ok(())
+    let done = summary.done;
+    summary
+        .failed
+        .finish(|n| format!("{n} of {} inputs failed", n + done))
 }

@@ -4,13 +4,13 @@
 use std::io::Cursor;
 use std::path::{Path, PathBuf};
 
-use anyhow::{bail, Context, Result};
+use anyhow::{Context, Result};
 use image::{ImageBuffer, ImageFormat, Luma, Rgb};
 
 use crate::ply::Point;
 
-/// One output format.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+/// One output format (`--outputs` names: the kebab-case variant names).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, clap::ValueEnum)]
 pub enum OutputKind {
     /// `<stem>_depth.npy`: float32 metres, H×W of the input (0 = invalid).
     DepthNpy,
@@ -31,18 +31,6 @@ pub enum OutputKind {
 }
 
 impl OutputKind {
-    /// Every kind with its `--outputs` name.
-    pub const ALL: [(OutputKind, &'static str); 8] = [
-        (OutputKind::DepthNpy, "depth-npy"),
-        (OutputKind::DepthPng, "depth-png"),
-        (OutputKind::DispNpy, "disp-npy"),
-        (OutputKind::Color, "color"),
-        (OutputKind::Ground, "ground"),
-        (OutputKind::Confidence, "confidence"),
-        (OutputKind::Ply, "ply"),
-        (OutputKind::Bev, "bev"),
-    ];
-
     /// The file-name suffix appended to the stem.
     pub fn suffix(self) -> &'static str {
         match self {
@@ -73,27 +61,12 @@ impl OutputKind {
     }
 }
 
-/// Parses an `--outputs` list (comma-separated names), sorted and de-duplicated.
-pub fn parse_outputs(list: &str) -> Result<Vec<OutputKind>> {
-    let mut out = Vec::new();
-    for name in list.split(',').map(str::trim).filter(|s| !s.is_empty()) {
-        match OutputKind::ALL.iter().find(|(_, n)| *n == name) {
-            Some((k, _)) => out.push(*k),
-            None => {
-                let names: Vec<&str> = OutputKind::ALL.iter().map(|(_, n)| *n).collect();
-                bail!(
-                    "unknown output {name:?} in --outputs (choose from {})",
-                    names.join(",")
-                );
-            }
-        }
-    }
-    if out.is_empty() {
-        bail!("--outputs is empty");
-    }
+/// The `--outputs` kinds in their fixed order, each once.
+pub fn normalise(kinds: &[OutputKind]) -> Vec<OutputKind> {
+    let mut out = kinds.to_vec();
     out.sort();
     out.dedup();
-    Ok(out)
+    out
 }
 
 /// The path of output `kind` for the relative stem `rel_stem` under `out_dir`.
@@ -234,14 +207,18 @@ mod tests {
 
     #[test]
     fn names_paths_and_depth_codes() {
+        use OutputKind::{DepthNpy, Ground};
         assert_eq!(
-            parse_outputs("ground,depth-npy,ground").unwrap(),
-            vec![OutputKind::DepthNpy, OutputKind::Ground]
+            normalise(&[Ground, DepthNpy, Ground]),
+            vec![DepthNpy, Ground]
         );
-        assert!(parse_outputs("depth,color")
-            .unwrap_err()
-            .to_string()
-            .contains("unknown output \"depth\""));
+        let names: Vec<String> = <OutputKind as clap::ValueEnum>::value_variants()
+            .iter()
+            .filter_map(clap::ValueEnum::to_possible_value)
+            .map(|v| v.get_name().to_string())
+            .collect();
+        let want = "depth-npy depth-png disp-npy color ground confidence ply bev";
+        assert_eq!(names.join(" "), want);
         let p = output_path(Path::new("out"), Path::new("a/b/0001"), OutputKind::Ply);
         assert_eq!(p, PathBuf::from("out/a/b/0001.ply"));
         let p = output_path(Path::new("out"), Path::new("x"), OutputKind::DepthPng);

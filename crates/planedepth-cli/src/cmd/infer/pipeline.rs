@@ -9,19 +9,21 @@
 
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
-use std::sync::mpsc::sync_channel;
+use std::sync::mpsc::{sync_channel, Receiver, SyncSender};
 use std::sync::Mutex;
 use std::time::Instant;
 
 use anyhow::{anyhow, Result};
 use rayon::prelude::*;
 
-use super::frame::{FrameModel, Prepared};
+use super::frame::{FrameModel, HeadsAt, Prepared};
 use super::inputs::InputItem;
 use super::outputs::{self, OutputKind};
 use super::timings::{Stage, StageTimes};
-use super::{CameraSpec, PostProcess};
+use super::CameraSpec;
+use crate::failures::Failures;
 use crate::ort_runtime::{Heads, Network};
+use planedepth_core::postprocess::PostProcess;
 
 /// What the pipeline needs besides the inputs and the network.
 pub struct Settings {
@@ -48,8 +50,8 @@ pub struct Settings {
 pub struct Summary {
     /// Inputs fully written.
     pub done: usize,
-    /// Inputs that failed, with the message.
-    pub failed: Vec<(PathBuf, String)>,
+    /// Inputs that failed (with `--keep-going`), as `PATH: MESSAGE`, sorted by path.
+    pub failed: Failures,
     /// Wall time of the pipeline, seconds.
     pub wall_s: f64,
     /// Time inside the network, seconds.
@@ -86,11 +88,10 @@ fn write_outputs(
     flipped: Option<usize>,
     times: &StageTimes,
 ) -> Result<()> {
-    let cam = s.camera.at(p.width, p.height, s.frame.fx_norm);
-    let result = times.time(Stage::Compose, || {
-        s.frame
-            .finish(p, heads, i, flipped, s.post, cam, &s.outputs)
-    })?;
+    let at = HeadsAt { heads, i, flipped };
+    let result = s
+        .frame
+        .finish_timed(p, at, s.post, &s.camera, &s.outputs, times)?;
     // Encode everything first, so a failure leaves no output of this frame at all.
     let encoded: Vec<(PathBuf, Vec<u8>)> = times.time(Stage::Encode, || {
         s.outputs
@@ -146,6 +147,112 @@ pub fn run(items: Vec<InputItem>, net: Network, s: &Settings, batch: usize) -> R
     run_with(items, net, stream, batch, "infer", &sink)
 }
 
+type Decoded = Vec<std::result::Result<Prepared, Failure>>;
+
+/// Decoder thread: reads, decodes and resizes `items` a batch at a time (in parallel).
+fn decode_batches(
+    items: &[InputItem],
+    batch: usize,
+    s: Stream<'_>,
+    shared: &Shared,
+    tx: SyncSender<Decoded>,
+) {
+    for chunk in items.chunks(batch) {
+        if shared.stop.load(Ordering::SeqCst) {
+            break;
+        }
+        let prepared: Vec<_> = chunk
+            .par_iter()
+            .map(|it| {
+                s.frame
+                    .prepare(it, s.needs_rgb, &shared.times)
+                    .map_err(|e| (it.path.clone(), format!("{e:#}")))
+            })
+            .collect();
+        if tx.send(prepared).is_err() {
+            break;
+        }
+    }
+}
+
+/// Sink thread: runs `sink` on every frame of every batch the network gives (in parallel).
+fn sink_batches(
+    rx: Receiver<(Vec<Prepared>, Heads)>,
+    s: Stream<'_>,
+    flip: bool,
+    shared: &Shared,
+    pb: &indicatif::ProgressBar,
+    sink: &Sink<'_>,
+) {
+    for (preps, heads) in rx {
+        let n = preps.len();
+        preps.par_iter().enumerate().for_each(|(i, p)| {
+            if shared.stop.load(Ordering::SeqCst) {
+                return;
+            }
+            match sink(p, &heads, i, flip.then_some(n + i), &shared.times) {
+                Ok(()) => {
+                    shared.done.fetch_add(1, Ordering::SeqCst);
+                }
+                Err(e) => shared.fail(s.keep_going, (p.item.path.clone(), format!("{e:#}"))),
+            }
+            pb.inc(1);
+        });
+    }
+}
+
+/// The network's image and grid inputs for a batch: the frames, then (with `flip`) their
+/// mirrors.
+fn network_inputs(ok: &[Prepared], frame: &FrameModel, flip: bool) -> (Vec<f32>, Vec<f32>) {
+    let (w, h, n) = (frame.width, frame.height, ok.len());
+    let copies = if flip { 2 } else { 1 };
+    let mut image = Vec::with_capacity(copies * n * 3 * w * h);
+    for p in ok {
+        image.extend_from_slice(&p.net_input);
+    }
+    if flip {
+        for p in ok {
+            image.extend(frame.mirrored(&p.net_input));
+        }
+    }
+    let mut grid = Vec::with_capacity(copies * n * 2 * w * h);
+    for c in 0..copies * n {
+        grid.extend_from_slice(if c < n {
+            &frame.grid
+        } else {
+            &frame.grid_flipped
+        });
+    }
+    (image, grid)
+}
+
+/// The run's outcome from what the threads left in `shared`: without `keep_going` the first
+/// failure (by path) is the error.
+fn summarise(shared: Shared, keep_going: bool, wall_s: f64, net_s: f64) -> Result<Summary> {
+    let mut failed = shared
+        .failed
+        .into_inner()
+        .map_err(|_| anyhow!("a worker thread panicked"))?;
+    failed.sort();
+    if let (false, Some((path, msg))) = (keep_going, failed.first()) {
+        return Err(anyhow!(
+            "{}: {msg} (use --keep-going to continue past bad inputs)",
+            path.display()
+        ));
+    }
+    let mut failures = Failures::new(true);
+    for (path, msg) in failed {
+        failures.push(format!("{}: {msg}", path.display()));
+    }
+    Ok(Summary {
+        done: shared.done.load(Ordering::SeqCst),
+        failed: failures,
+        wall_s,
+        net_s,
+        times: shared.times,
+    })
+}
+
 /// The pipeline with any last stage: decode and resize, the network, then `sink` for every
 /// frame (a frame counts as done when `sink` succeeds). `label` names the progress bar.
 pub fn run_with(
@@ -165,51 +272,15 @@ pub fn run_with(
         times: StageTimes::default(),
     };
     let (w, h) = (s.frame.width, s.frame.height);
-    let flip = s.post != PostProcess::None;
+    let flip = s.post.flips();
     let mut net_s = 0.0;
     let mut net_err: Option<anyhow::Error> = None;
     std::thread::scope(|scope| {
-        let (tx_in, rx_in) = sync_channel::<Vec<std::result::Result<Prepared, Failure>>>(1);
+        let (tx_in, rx_in) = sync_channel::<Decoded>(1);
         let (tx_out, rx_out) = sync_channel::<(Vec<Prepared>, Heads)>(1);
-        let shared = &shared;
-        let pb = &pb;
-        scope.spawn(move || {
-            for chunk in items.chunks(batch) {
-                if shared.stop.load(Ordering::SeqCst) {
-                    break;
-                }
-                let prepared: Vec<_> = chunk
-                    .par_iter()
-                    .map(|it| {
-                        s.frame
-                            .prepare(it, s.needs_rgb, &shared.times)
-                            .map_err(|e| (it.path.clone(), format!("{e:#}")))
-                    })
-                    .collect();
-                if tx_in.send(prepared).is_err() {
-                    break;
-                }
-            }
-        });
-        scope.spawn(move || {
-            for (preps, heads) in rx_out {
-                let n = preps.len();
-                preps.par_iter().enumerate().for_each(|(i, p)| {
-                    if shared.stop.load(Ordering::SeqCst) {
-                        return;
-                    }
-                    match sink(p, &heads, i, flip.then_some(n + i), &shared.times) {
-                        Ok(()) => {
-                            shared.done.fetch_add(1, Ordering::SeqCst);
-                        }
-                        Err(e) => {
-                            shared.fail(s.keep_going, (p.item.path.clone(), format!("{e:#}")))
-                        }
-                    }
-                    pb.inc(1);
-                });
-            }
-        });
+        let (shared, pb, items) = (&shared, &pb, &items);
+        scope.spawn(move || decode_batches(items, batch, s, shared, tx_in));
+        scope.spawn(move || sink_batches(rx_out, s, flip, shared, pb, sink));
         for prepared in rx_in {
             let mut ok = Vec::with_capacity(prepared.len());
             for r in prepared {
@@ -228,28 +299,11 @@ pub fn run_with(
                 continue;
             }
             let t_batch = Instant::now();
-            let n = ok.len();
-            let copies = if flip { 2 } else { 1 };
-            let mut image = Vec::with_capacity(copies * n * 3 * w * h);
-            for p in &ok {
-                image.extend_from_slice(&p.net_input);
-            }
-            if flip {
-                for p in &ok {
-                    image.extend(s.frame.mirrored(&p.net_input));
-                }
-            }
-            let mut grid = Vec::with_capacity(copies * n * 2 * w * h);
-            for c in 0..copies * n {
-                grid.extend_from_slice(if c < n {
-                    &s.frame.grid
-                } else {
-                    &s.frame.grid_flipped
-                });
-            }
+            let (image, grid) = network_inputs(&ok, s.frame, flip);
             shared.times.add(Stage::Batch, t_batch.elapsed());
             let t0 = Instant::now();
-            let heads = match net.run(copies * n, h, w, image, grid) {
+            let copies = if flip { 2 } else { 1 };
+            let heads = match net.run(copies * ok.len(), h, w, image, grid) {
                 Ok(heads) => heads,
                 Err(e) => {
                     shared.stop.store(true, Ordering::SeqCst);
@@ -270,24 +324,5 @@ pub fn run_with(
     if let Some(e) = net_err {
         return Err(e);
     }
-    let mut failed = shared
-        .failed
-        .into_inner()
-        .map_err(|_| anyhow!("a worker thread panicked"))?;
-    if !s.keep_going && !failed.is_empty() {
-        failed.sort();
-        let (path, msg) = &failed[0];
-        return Err(anyhow!(
-            "{}: {msg} (use --keep-going to continue past bad inputs)",
-            path.display()
-        ));
-    }
-    failed.sort();
-    Ok(Summary {
-        done: shared.done.load(Ordering::SeqCst),
-        failed,
-        wall_s: start.elapsed().as_secs_f64(),
-        net_s,
-        times: shared.times,
-    })
+    summarise(shared, s.keep_going, start.elapsed().as_secs_f64(), net_s)
 }

@@ -1,0 +1,88 @@
+//! `--keep-going`: the one way `infer`, `export-gt` and `eval` treat a failed input. Without
+//! it the first error is the command's error; with it each error is kept, the run goes on,
+//! and at the end every failure is printed as `failed: MESSAGE` and the command fails with a
+//! count.
+
+use anyhow::{bail, Result};
+
+/// Failures collected over one run.
+#[derive(Debug, Default)]
+pub struct Failures {
+    keep_going: bool,
+    messages: Vec<String>,
+}
+
+impl Failures {
+    /// An empty collection for a run with or without `--keep-going`.
+    pub fn new(keep_going: bool) -> Self {
+        Failures {
+            keep_going,
+            messages: Vec::new(),
+        }
+    }
+
+    /// The value of `r`; an error is kept (`Ok(None)`) with `--keep-going` and returned
+    /// otherwise.
+    pub fn note<T>(&mut self, r: Result<T>) -> Result<Option<T>> {
+        match r {
+            Ok(v) => Ok(Some(v)),
+            Err(e) if self.keep_going => {
+                self.messages.push(format!("{e:#}"));
+                Ok(None)
+            }
+            Err(e) => Err(e),
+        }
+    }
+
+    /// Keeps a failure that is already a message.
+    pub fn push(&mut self, message: String) {
+        self.messages.push(message);
+    }
+
+    /// Number of failures.
+    pub fn len(&self) -> usize {
+        self.messages.len()
+    }
+
+    /// True when nothing failed.
+    pub fn is_empty(&self) -> bool {
+        self.messages.is_empty()
+    }
+
+    /// Prints every failure to stderr as `failed: MESSAGE`.
+    pub fn print(&self) {
+        for m in &self.messages {
+            eprintln!("failed: {m}");
+        }
+    }
+
+    /// `Ok` when nothing failed; otherwise prints the failures and fails with
+    /// `summary(count)`.
+    pub fn finish(&self, summary: impl FnOnce(usize) -> String) -> Result<()> {
+        if self.is_empty() {
+            return Ok(());
+        }
+        self.print();
+        bail!("{}", summary(self.len()))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn keeps_or_returns_errors() {
+        let mut f = Failures::new(true);
+        assert_eq!(f.note(Ok::<_, anyhow::Error>(3)).ok().flatten(), Some(3));
+        assert!(f
+            .note::<u8>(Err(anyhow::anyhow!("bad")))
+            .is_ok_and(|v| v.is_none()));
+        assert_eq!(f.len(), 1);
+        let e = f.finish(|n| format!("{n} failed")).unwrap_err();
+        assert_eq!(e.to_string(), "1 failed");
+        let mut f = Failures::new(false);
+        assert!(f.note::<u8>(Err(anyhow::anyhow!("bad"))).is_err());
+        assert!(f.is_empty() && f.finish(|_| String::new()).is_ok());
+    }
+}
