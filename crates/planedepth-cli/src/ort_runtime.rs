@@ -26,9 +26,10 @@ pub struct OrtLibrary {
     pub source: &'static str,
 }
 
-/// Candidate repository roots: the current directory and its parents, the directory two
+/// Candidate repository roots, searched in order for `.venv/` (ONNX Runtime) and `models/`
+/// (the bundled model): the current directory and its parents, the directories up to four
 /// levels above the executable (`target/release/planedepth`), and the build-time workspace.
-fn repo_roots() -> Vec<PathBuf> {
+pub fn repo_roots() -> Vec<PathBuf> {
     let mut roots = Vec::new();
     if let Ok(cwd) = std::env::current_dir() {
         roots.extend(cwd.ancestors().map(Path::to_path_buf));
@@ -327,4 +328,17 @@ pub fn init_threads(requested: Option<usize>) -> usize {
         .num_threads(threads)
         .build_global();
     threads
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn repo_roots_start_at_the_current_directory_and_walk_up() {
+        let roots = super::repo_roots();
+        let cwd = std::env::current_dir().unwrap_or_default();
+        assert_eq!(roots.first(), Some(&cwd));
+        if let Some(parent) = cwd.parent() {
+            assert!(roots.iter().any(|r| r == parent));
+        }
+    }
 }

@@ -11,7 +11,7 @@
 //! gradients `[B,H,N,W]` (logits, sigma) and `[B,H,N]` (disp).
 
 use crate::isa::dispatch;
-use crate::mll::{Dims, Real, RowGrads};
+use crate::mll::{lane_sum, Dims, Real, RowGrads};
 
 /// The inputs of one composition.
 pub struct Planes<'a, F> {
@@ -47,6 +47,7 @@ pub struct ComposeScratch<F> {
     u: Vec<F>,
     total: Vec<F>,
     out: Vec<F>,
+    a: Vec<F>,
 }
 
 impl<F: Real> ComposeScratch<F> {
@@ -55,6 +56,7 @@ impl<F: Real> ComposeScratch<F> {
             u: vec![F::zero(); dims.planes * dims.width],
             total: vec![F::zero(); dims.width],
             out: vec![F::zero(); dims.width],
+            a: vec![F::zero(); dims.width],
         }
     }
 }
@@ -146,16 +148,17 @@ fn backward_row_impl<F: Real>(
         let u = &sc.u[i * w..(i + 1) * w];
         let gl = &mut g.logits[i * w..(i + 1) * w];
         let gs = &mut g.sigma[i * w..(i + 1) * w];
-        let mut gd = F::zero();
+        let (grad, u, total, out) = (&grad[..w], &u[..w], &sc.total[..w], &sc.out[..w]);
+        let (gl, gs, ga) = (&mut gl[..w], &mut gs[..w], &mut sc.a[..w]);
         for x in 0..w {
             let (sc_, inr) = clamp_sigma(s[x]);
-            let a = grad[x] * u[x] / sc.total[x];
-            let c = a * (d - sc.out[x]);
+            let a = grad[x] * u[x] / total[x];
+            let c = a * (d - out[x]);
             gl[x] = c * m;
             gs[x] = -c / sc_ * inr;
-            gd = gd + a;
+            ga[x] = a;
         }
-        g.disp[i] = gd;
+        g.disp[i] = lane_sum(ga);
     }
 }
 

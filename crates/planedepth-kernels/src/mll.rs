@@ -104,7 +104,8 @@ impl Real for f32 {
         const LN2_LO: f32 = -2.121_944_4e-4;
         const ROUND: f32 = 12_582_912.0; // 1.5 * 2^23: adding it rounds to an integer
         let x = self.clamp(-87.0, 88.0);
-        let n = (x * LOG2E + ROUND) - ROUND;
+        let shifted = x * LOG2E + ROUND;
+        let n = shifted - ROUND;
         let r = x - n * LN2_HI - n * LN2_LO;
         let p = (((((1.987_569_2e-4 * r + 1.398_2e-3) * r + 8.333_452e-3) * r + 4.166_579_6e-2)
             * r
@@ -115,7 +116,10 @@ impl Real for f32 {
             * r
             + r
             + 1.0;
-        let scale = f32::from_bits(((n as i32 + 127) << 23) as u32);
+        // n as an integer, read from the mantissa of `shifted` (|n| <= 127 shares its exponent
+        // with ROUND): integer operations that vectorise, where `n as i32` would not.
+        let ni = shifted.to_bits() as i32 - ROUND.to_bits() as i32;
+        let scale = f32::from_bits(((ni + 127) << 23) as u32);
         if self < -87.0 {
             0.0
         } else {
@@ -167,8 +171,8 @@ impl<F: Real> Scratch<F> {
 /// Copy `row` into the middle of `padded` (P = W + 1 zeros on each side).
 #[inline(always)]
 fn pad_into<F: Float>(padded: &mut [F], row: &[F]) {
+    // The borders are zero from allocation and never written.
     let p = row.len() + 1;
-    padded.fill(F::zero());
     padded[p..p + row.len()].copy_from_slice(row);
 }
 
@@ -192,6 +196,25 @@ fn sign<F: Float>(v: F) -> F {
     } else {
         F::zero()
     }
+}
+
+
+/// Sum of `v` in a fixed order: eight interleaved partial sums, then those in order (so that
+/// the compiler can vectorise the reduction and every ISA copy adds in the same order).
+#[inline(always)]
+pub(crate) fn lane_sum<F: Float>(v: &[F]) -> F {
+    let mut acc = [F::zero(); 8];
+    let chunks = v.chunks_exact(8);
+    let rest = chunks.remainder();
+    for c in chunks {
+        for (a, &x) in acc.iter_mut().zip(c) {
+            *a = *a + x;
+        }
+    }
+    for (a, &x) in acc.iter_mut().zip(rest) {
+        *a = *a + x;
+    }
+    acc.iter().fold(F::zero(), |a, &x| a + x)
 }
 
 #[inline(always)]
@@ -348,23 +371,30 @@ fn backward_row_impl<F: Real>(
         );
         pad_into(&mut sc.src, row(p.logits, pr, w));
         pad_into(&mut sc.src2, row(p.sigma, pr, w));
+        let span = sh.base..sh.base + w + 1;
+        let (ls, zs) = (&sc.src[span.clone()], &sc.src2[span.clone()]);
+        let im: [&[F]; 3] = std::array::from_fn(|c| &sc.img[c][span.clone()]);
+        let (grad, lik) = (&grad[..w], &sc.lik[..w]);
+        let (pi, s, inr, e, t) = (&pi[..w], &s[..w], &inr[..w], &e[..w], &t[..w]);
+        let (g_vl, g_vs, slope) = (&mut g_vl[..w], &mut g_vs[..w], &mut slope[..w]);
         for x in 0..w {
             let g = grad[x];
             let gt = g * t[x];
-            g_vl[x] = (gt - pi[x] * (g * sc.lik[x])) * m;
-            g_vs[x] = inr[x] * gt * (e[x] / s[x] - F::one()) / s[x] * m;
-            let g_e = -gt / s[x] * m * third;
-            let j = sh.base + x;
-            let (l0, l1) = (sc.src[j], sc.src[j + 1]);
-            let (z0, z1) = (sc.src2[j], sc.src2[j + 1]);
-            slope[x] = g_vl[x] * (l1 - l0) + g_vs[x] * (z1 - z0);
-            for (img, tgc) in sc.img.iter().zip(tg) {
-                let (s0, s1) = (img[j], img[j + 1]);
+            let vl = (gt - pi[x] * (g * lik[x])) * m;
+            let inv = F::one() / s[x];
+            let vs = inr[x] * gt * (e[x] * inv - F::one()) * inv * m;
+            let g_e = -gt * inv * m * third;
+            let mut sl = vl * (ls[x + 1] - ls[x]) + vs * (zs[x + 1] - zs[x]);
+            for (img, tgc) in im.iter().zip(tg) {
+                let (s0, s1) = (img[x], img[x + 1]);
                 let v = (s0 + sh.a * (s1 - s0)) * m;
-                slope[x] = slope[x] + g_e * sign(v - tgc[x]) * (s1 - s0);
+                sl = sl + g_e * sign(v - tgc[x]) * (s1 - s0);
             }
+            g_vl[x] = vl;
+            g_vs[x] = vs;
+            slope[x] = sl;
         }
-        g_disp[i] = slope.iter().fold(F::zero(), |a, &v| a + v);
+        g_disp[i] = lane_sum(slope);
         transpose_shift(&g_vl, sh, &mut sc.grad, &mut g_logits[i * w..(i + 1) * w]);
         transpose_shift(&g_vs, sh, &mut sc.grad, &mut g_sigma[i * w..(i + 1) * w]);
     }

@@ -280,7 +280,7 @@ pub fn velodyne_depth_map_with(
 
 /// Converts a decoded 16-bit KITTI depth PNG (`proj_depth/groundtruth/image_0c/*.png`) to
 /// metres: `depth = value / scale`, 0 = invalid. KITTI's devkit uses `scale = 256`;
-/// PlaneDepth's `prepare_groundtruth.py` divides by 255 (official-implementation.md §9).
+/// PlaneDepth's `prepare_groundtruth.py` divides by 255.
 pub fn improved_depth(values: &[u16], width: usize, height: usize, scale: f32) -> Result<DepthMap> {
     if !(scale.is_finite() && scale > 0.0) {
         return Err(Error::InvalidArgument(format!(

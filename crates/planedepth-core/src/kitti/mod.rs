@@ -1,7 +1,7 @@
 //! KITTI raw-data readers and ground-truth generation, as pure functions over bytes and text
 //! (the CLI walks the files). They follow monodepth2's `kitti_utils.py` and
 //! `export_gt_depth.py`, which PlaneDepth's `splits/eigen_raw/export_gt_depth.py` reuses
-//! (official-implementation.md §9).
+//! unchanged.
 //!
 //! - [`calib`]: `calib_cam_to_cam.txt` / `calib_velo_to_cam.txt` (`read_calib_file`).
 //! - [`velodyne`]: `velodyne_points/data/*.bin` (`load_velodyne_points`).

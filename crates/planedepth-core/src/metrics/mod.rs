@@ -1,5 +1,5 @@
 //! The Eigen depth-evaluation protocol of monodepth2's `evaluate_depth.py` and PlaneDepth's
-//! `evaluate_depth_HR.py` (official-implementation.md §9), per image:
+//! `evaluate_depth_HR.py`, per image:
 //!
 //! 1. the prediction's disparity (its inverse, for depth predictions) is resized to the
 //!    ground-truth size with `cv2.resize` `INTER_LINEAR` semantics

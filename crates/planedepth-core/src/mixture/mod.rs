@@ -27,17 +27,6 @@ pub const SIGMA_MIN: f32 = 0.01;
 /// Upper clamp of σ.
 pub const SIGMA_MAX: f32 = 1.0;
 
-/// Which composition rule to apply.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Rule {
-    /// The official peak-height rule `w_i ∝ mask_i·π_i/σ_i` (default).
-    #[default]
-    Official,
-    /// The paper's mixture density `p_i` (Eq. pred_depth), pruned.
-    Density,
-}
-
 /// Per-pixel results of a composition, each `H·W` values in row-major order.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Composition {
@@ -58,27 +47,13 @@ pub struct Composition {
 
 impl Composition {
     /// The mean of `confidence` over all pixels: the supplement's MMP metric when the
-    /// composition used [`Rule::Density`].
+    /// composition is [`compose_density`].
     pub fn mean_confidence(&self) -> f32 {
         if self.confidence.is_empty() {
             return 0.0;
         }
         (self.confidence.iter().map(|&c| c as f64).sum::<f64>() / self.confidence.len() as f64)
             as f32
-    }
-}
-
-/// Composes with the chosen rule (see [`compose_official`] and [`compose_density`]).
-pub fn compose(
-    rule: Rule,
-    logits: &[f32],
-    sigma: &[f32],
-    maps: &PlaneMaps,
-    n_vertical: usize,
-) -> Result<Composition> {
-    match rule {
-        Rule::Official => compose_official(logits, sigma, maps, n_vertical),
-        Rule::Density => compose_density(logits, sigma, maps, n_vertical),
     }
 }
 

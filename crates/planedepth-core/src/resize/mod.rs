@@ -1,7 +1,7 @@
 //! Bilinear resizing of `f32` images with OpenCV's `cv2.resize(..., INTER_LINEAR)`
 //! convention, which the evaluation scripts of monodepth2 (`evaluate_depth.py`) and PlaneDepth
 //! (`evaluate_depth_HR.py`) use to bring the predicted disparity to the ground-truth size
-//! (official-implementation.md §9, step 1).
+//! (the first step of their evaluation).
 //!
 //! Pixel centres are aligned (`align_corners=False`): destination pixel `d` samples source
 //! coordinate `s = (d + 0.5)·scale − 0.5` with `scale = 1/(dst/src)`, computed in `f64`,

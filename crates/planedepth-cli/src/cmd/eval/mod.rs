@@ -1,5 +1,5 @@
 //! `planedepth eval`: the Eigen protocol of monodepth2's `evaluate_depth.py` and PlaneDepth's
-//! `evaluate_depth_HR.py` (official-implementation.md §9) over a directory or `.npz` of
+//! `evaluate_depth_HR.py` over a directory or `.npz` of
 //! predictions, matched by name to a directory or `.npz` of ground truth.
 
 use std::path::PathBuf;

@@ -120,18 +120,14 @@ fn parse_calib(path: &Path) -> Result<CameraSpec> {
     Ok(CameraSpec::Calib(k, size))
 }
 
-/// The model used when `--model` is not given: `$PLANEDEPTH_MODEL`, then `models/` in the
-/// current directory, beside the executable's repository, or in the build-time workspace.
+/// The model used when `--model` is not given: `$PLANEDEPTH_MODEL`, then `models/` under the
+/// first of [`crate::ort_runtime::repo_roots`] that has it (the same roots as the ONNX Runtime
+/// search, so the model is also found from a sub-directory of the repository).
 pub fn default_model() -> Result<PathBuf> {
     if let Some(p) = std::env::var_os("PLANEDEPTH_MODEL").filter(|v| !v.is_empty()) {
         return Ok(PathBuf::from(p));
     }
-    let mut roots = vec![PathBuf::from(".")];
-    if let Ok(exe) = std::env::current_exe() {
-        roots.extend(exe.ancestors().skip(1).take(4).map(Path::to_path_buf));
-    }
-    roots.push(Path::new(env!("CARGO_MANIFEST_DIR")).join("../.."));
-    roots
+    crate::ort_runtime::repo_roots()
         .iter()
         .map(|r| r.join("models").join(DEFAULT_MODEL))
         .find(|p| p.is_file())
