@@ -11,7 +11,7 @@
 //! gradients `[B,H,N,W]` (logits, sigma) and `[B,H,N]` (disp).
 
 use crate::isa::dispatch;
-use crate::mll::{lane_sum, Dims, Real, RowGrads};
+use crate::mll::{bad_length, lane_sum, Dims, Real, RowGrads};
 
 /// The inputs of one composition.
 pub struct Planes<'a, F> {
@@ -25,20 +25,13 @@ pub struct Planes<'a, F> {
 impl<F> Planes<'_, F> {
     /// The first array whose length does not match `dims`, as (name, got, expected).
     pub fn bad_length(&self) -> Option<(&'static str, usize, usize)> {
-        let Dims {
-            batch: b,
-            planes: n,
-            height: h,
-            width: w,
-        } = self.dims;
-        [
-            ("logits", self.logits.len(), b * n * h * w),
-            ("sigma", self.sigma.len(), b * n * h * w),
-            ("disp", self.disp.len(), b * n * h),
-            ("mask", self.mask.len(), b * n * h),
-        ]
-        .into_iter()
-        .find(|&(_, got, exp)| got != exp)
+        let (maps, rows) = (self.dims.plane_maps(), self.dims.plane_rows());
+        bad_length(&[
+            ("logits", self.logits.len(), maps),
+            ("sigma", self.sigma.len(), maps),
+            ("disp", self.disp.len(), rows),
+            ("mask", self.mask.len(), rows),
+        ])
     }
 }
 

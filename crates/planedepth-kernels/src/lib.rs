@@ -63,22 +63,19 @@ fn slice_mut<'a, T: Element>(
         .map_err(|_| PyValueError::new_err(format!("{name} must be C-contiguous")))
 }
 
-fn check<F>(p: &Problem<'_, F>, outputs: &[(&str, usize, usize)]) -> PyResult<()> {
-    if let Some((name, got, want)) = p.bad_length() {
-        return Err(PyValueError::new_err(format!(
-            "{name} has {got} elements, expected {want} for {:?}",
-            p.dims
-        )));
+/// A ValueError naming the first array, of `inputs` (already checked) and then `outputs`,
+/// whose length does not match `d`.
+fn check_lengths(
+    d: Dims,
+    inputs: Option<(&str, usize, usize)>,
+    outputs: &[(&'static str, usize, usize)],
+) -> PyResult<()> {
+    match inputs.or_else(|| mll::bad_length(outputs)) {
+        Some((name, got, want)) => Err(PyValueError::new_err(format!(
+            "{name} has {got} elements, expected {want} for {d:?}"
+        ))),
+        None => Ok(()),
     }
-    for &(name, got, want) in outputs {
-        if got != want {
-            return Err(PyValueError::new_err(format!(
-                "{name} has {got} elements, expected {want} for {:?}",
-                p.dims
-            )));
-        }
-    }
-    Ok(())
 }
 
 /// Gradients of one call: logits and sigma [B,N,H,W], disp [B,H,N].
@@ -89,12 +86,11 @@ struct Grads<'a, F> {
 }
 
 fn check_grads<F>(d: Dims, grad: &[F], g: &Grads<'_, F>) -> Vec<(&'static str, usize, usize)> {
-    let rows = d.batch * d.height;
     vec![
-        ("grad", grad.len(), rows * d.width),
-        ("g_logits", g.logits.len(), rows * d.planes * d.width),
-        ("g_sigma", g.sigma.len(), rows * d.planes * d.width),
-        ("g_disp", g.disp.len(), rows * d.planes),
+        ("grad", grad.len(), d.pixels()),
+        ("g_logits", g.logits.len(), d.plane_maps()),
+        ("g_sigma", g.sigma.len(), d.plane_maps()),
+        ("g_disp", g.disp.len(), d.plane_rows()),
     ]
 }
 
@@ -153,247 +149,166 @@ fn par_backward<F: Real, S>(
     Ok(())
 }
 
-fn compose_fwd<F: Real>(p: &Planes<'_, F>, out: &mut [F], threads: usize) -> PyResult<()> {
-    let d = p.dims;
-    if let Some((name, got, want)) = p.bad_length() {
-        return Err(PyValueError::new_err(format!(
-            "{name} has {got} elements, expected {want} for {d:?}"
-        )));
-    }
-    check_lengths(d, &[("out", out.len(), d.batch * d.height * d.width)])?;
+/// Run `f(scratch, (b, y), output row)` over all B*H rows of the [B,H,W] `out` in parallel.
+fn par_forward<F: Real, S>(
+    d: Dims,
+    out: &mut [F],
+    threads: usize,
+    init: impl Fn() -> S + Sync + Send,
+    f: impl Fn(&mut S, (usize, usize), &mut [F]) + Sync + Send,
+) -> PyResult<()> {
     pool(threads)?.install(|| {
         out.par_chunks_mut(d.width.max(1))
             .enumerate()
-            .for_each_init(
-                || ComposeScratch::new(d),
-                |sc, (r, o)| compose::forward_row(p, r / d.height, r % d.height, sc, o),
-            );
+            .for_each_init(init, |sc, (r, o)| f(sc, (r / d.height, r % d.height), o));
     });
     Ok(())
 }
 
-fn compose_bwd<F: Real>(
-    p: &Planes<'_, F>,
-    grad: &[F],
-    g: Grads<'_, F>,
+/// The likelihood of `mll_forward_*`: inputs image, target, logits, sigma, disp, mask.
+fn mll_forward<F: Real>(
+    d: Dims,
+    [image, target, logits, sigma, disp, mask]: [&[F]; 6],
+    [out]: [&mut [F]; 1],
     threads: usize,
 ) -> PyResult<()> {
-    let d = p.dims;
-    if let Some((name, got, want)) = p.bad_length() {
-        return Err(PyValueError::new_err(format!(
-            "{name} has {got} elements, expected {want} for {d:?}"
-        )));
-    }
-    check_lengths(d, &check_grads(d, grad, &g))?;
-    par_backward(
-        d,
-        grad,
-        g,
-        threads,
-        || ComposeScratch::new(d),
-        |sc, by, gr, out| compose::backward_row(p, by, gr, sc, out),
-    )
+    let p = Problem {
+        dims: d,
+        image,
+        target,
+        logits,
+        sigma,
+        disp,
+        mask,
+    };
+    check_lengths(d, p.bad_length(), &[("out", out.len(), d.pixels())])?;
+    let row = |sc: &mut Scratch<F>, (b, y), o: &mut [F]| forward_row(&p, b, y, sc, o);
+    par_forward(d, out, threads, || Scratch::new(d), row)
 }
 
-fn check_lengths(d: Dims, outputs: &[(&str, usize, usize)]) -> PyResult<()> {
-    for &(name, got, want) in outputs {
-        if got != want {
-            return Err(PyValueError::new_err(format!(
-                "{name} has {got} elements, expected {want} for {d:?}"
-            )));
+/// The gradients of `mll_backward_*`: inputs grad and those of [`mll_forward`].
+fn mll_backward<F: Real>(
+    d: Dims,
+    [grad, image, target, logits, sigma, disp, mask]: [&[F]; 7],
+    [g_logits, g_sigma, g_disp]: [&mut [F]; 3],
+    threads: usize,
+) -> PyResult<()> {
+    let p = Problem {
+        dims: d,
+        image,
+        target,
+        logits,
+        sigma,
+        disp,
+        mask,
+    };
+    let g = Grads {
+        logits: g_logits,
+        sigma: g_sigma,
+        disp: g_disp,
+    };
+    check_lengths(d, p.bad_length(), &check_grads(d, grad, &g))?;
+    let row =
+        |sc: &mut Scratch<F>, by, gr: &[F], out: RowGrads<'_, F>| backward_row(&p, by, gr, sc, out);
+    par_backward(d, grad, g, threads, || Scratch::new(d), row)
+}
+
+/// The composition of `compose_forward_*`: inputs logits, sigma, disp, mask.
+fn compose_forward<F: Real>(
+    dims: Dims,
+    [logits, sigma, disp, mask]: [&[F]; 4],
+    [out]: [&mut [F]; 1],
+    threads: usize,
+) -> PyResult<()> {
+    let p = Planes {
+        dims,
+        logits,
+        sigma,
+        disp,
+        mask,
+    };
+    check_lengths(dims, p.bad_length(), &[("out", out.len(), dims.pixels())])?;
+    let row =
+        |sc: &mut ComposeScratch<F>, (b, y), o: &mut [F]| compose::forward_row(&p, b, y, sc, o);
+    par_forward(dims, out, threads, || ComposeScratch::new(dims), row)
+}
+
+/// The gradients of `compose_backward_*`: inputs grad and those of [`compose_forward`].
+fn compose_backward<F: Real>(
+    dims: Dims,
+    [grad, logits, sigma, disp, mask]: [&[F]; 5],
+    [g_logits, g_sigma, g_disp]: [&mut [F]; 3],
+    threads: usize,
+) -> PyResult<()> {
+    let p = Planes {
+        dims,
+        logits,
+        sigma,
+        disp,
+        mask,
+    };
+    let g = Grads {
+        logits: g_logits,
+        sigma: g_sigma,
+        disp: g_disp,
+    };
+    check_lengths(dims, p.bad_length(), &check_grads(dims, grad, &g))?;
+    let row = |sc: &mut ComposeScratch<F>, by, gr: &[F], out: RowGrads<'_, F>| {
+        compose::backward_row(&p, by, gr, sc, out)
+    };
+    par_backward(dims, grad, g, threads, || ComposeScratch::new(dims), row)
+}
+
+/// One Python entry point: the named input arrays, then `dims` (B, N, H, W), then the named
+/// output arrays, then the thread count; it takes the arrays as slices (C-contiguous, else
+/// ValueError) and runs `$run` on them with the GIL released.
+macro_rules! kernel {
+    ($(#[$doc:meta])* $name:ident<$t:ty>($($input:ident),+; $($output:ident),+) => $run:ident) => {
+        $(#[$doc])*
+        #[pyfunction]
+        #[allow(clippy::too_many_arguments)]
+        fn $name(
+            py: Python<'_>,
+            $($input: PyReadonlyArray1<'_, $t>,)+
+            dims: (usize, usize, usize, usize),
+            $(mut $output: PyReadwriteArray1<'_, $t>,)+
+            threads: usize,
+        ) -> PyResult<()> {
+            let (batch, planes, height, width) = dims;
+            let dims = Dims { batch, planes, height, width };
+            let inputs = [$(slice(&$input, stringify!($input))?),+];
+            let outputs = [$(slice_mut(&mut $output, stringify!($output))?),+];
+            py.detach(|| $run(dims, inputs, outputs, threads))
         }
-    }
-    Ok(())
+    };
 }
 
-fn forward<F: Real>(p: &Problem<'_, F>, out: &mut [F], threads: usize) -> PyResult<()> {
-    let d = p.dims;
-    check(p, &[("out", out.len(), d.batch * d.height * d.width)])?;
-    pool(threads)?.install(|| {
-        out.par_chunks_mut(d.width.max(1))
-            .enumerate()
-            .for_each_init(
-                || Scratch::new(d),
-                |sc, (r, o)| forward_row(p, r / d.height, r % d.height, sc, o),
-            );
-    });
-    Ok(())
-}
-
-fn backward<F: Real>(
-    p: &Problem<'_, F>,
-    grad: &[F],
-    g: Grads<'_, F>,
-    threads: usize,
-) -> PyResult<()> {
-    let d = p.dims;
-    check(p, &check_grads(d, grad, &g))?;
-    par_backward(
-        d,
-        grad,
-        g,
-        threads,
-        || Scratch::new(d),
-        |sc, by, gr, out| backward_row(p, by, gr, sc, out),
-    )
-}
-
+/// The four entry points of one element type.
 macro_rules! kernels {
-    ($fwd:ident, $bwd:ident, $t:ty) => {
-        /// Likelihood [B,H,W] into `out` (see the module doc of `mll.rs` for the layouts).
-        #[pyfunction]
-        #[allow(clippy::too_many_arguments)]
-        fn $fwd(
-            py: Python<'_>,
-            image: PyReadonlyArray1<'_, $t>,
-            target: PyReadonlyArray1<'_, $t>,
-            logits: PyReadonlyArray1<'_, $t>,
-            sigma: PyReadonlyArray1<'_, $t>,
-            disp: PyReadonlyArray1<'_, $t>,
-            mask: PyReadonlyArray1<'_, $t>,
-            dims: (usize, usize, usize, usize),
-            mut out: PyReadwriteArray1<'_, $t>,
-            threads: usize,
-        ) -> PyResult<()> {
-            let p = Problem {
-                dims: Dims {
-                    batch: dims.0,
-                    planes: dims.1,
-                    height: dims.2,
-                    width: dims.3,
-                },
-                image: slice(&image, "image")?,
-                target: slice(&target, "target")?,
-                logits: slice(&logits, "logits")?,
-                sigma: slice(&sigma, "sigma")?,
-                disp: slice(&disp, "disp")?,
-                mask: slice(&mask, "mask")?,
-            };
-            let out = slice_mut(&mut out, "out")?;
-            py.detach(|| forward(&p, out, threads))
+    ($t:ty: $mll_fwd:ident, $mll_bwd:ident, $compose_fwd:ident, $compose_bwd:ident) => {
+        kernel! {
+            /// Likelihood [B,H,W] into `out` (see the module doc of `mll.rs` for the layouts).
+            $mll_fwd<$t>(image, target, logits, sigma, disp, mask; out) => mll_forward
         }
-
-        /// Gradients of sum(grad * likelihood): logits and sigma as [B,N,H,W], disp as [B,H,N].
-        #[pyfunction]
-        #[allow(clippy::too_many_arguments)]
-        fn $bwd(
-            py: Python<'_>,
-            grad: PyReadonlyArray1<'_, $t>,
-            image: PyReadonlyArray1<'_, $t>,
-            target: PyReadonlyArray1<'_, $t>,
-            logits: PyReadonlyArray1<'_, $t>,
-            sigma: PyReadonlyArray1<'_, $t>,
-            disp: PyReadonlyArray1<'_, $t>,
-            mask: PyReadonlyArray1<'_, $t>,
-            dims: (usize, usize, usize, usize),
-            mut g_logits: PyReadwriteArray1<'_, $t>,
-            mut g_sigma: PyReadwriteArray1<'_, $t>,
-            mut g_disp: PyReadwriteArray1<'_, $t>,
-            threads: usize,
-        ) -> PyResult<()> {
-            let p = Problem {
-                dims: Dims {
-                    batch: dims.0,
-                    planes: dims.1,
-                    height: dims.2,
-                    width: dims.3,
-                },
-                image: slice(&image, "image")?,
-                target: slice(&target, "target")?,
-                logits: slice(&logits, "logits")?,
-                sigma: slice(&sigma, "sigma")?,
-                disp: slice(&disp, "disp")?,
-                mask: slice(&mask, "mask")?,
-            };
-            let grad = slice(&grad, "grad")?;
-            let gl = slice_mut(&mut g_logits, "g_logits")?;
-            let gs = slice_mut(&mut g_sigma, "g_sigma")?;
-            let gd = slice_mut(&mut g_disp, "g_disp")?;
-            let g = Grads {
-                logits: gl,
-                sigma: gs,
-                disp: gd,
-            };
-            py.detach(|| backward(&p, grad, g, threads))
+        kernel! {
+            /// Gradients of sum(grad * likelihood): logits and sigma as [B,N,H,W], disp as [B,H,N].
+            $mll_bwd<$t>(grad, image, target, logits, sigma, disp, mask; g_logits, g_sigma, g_disp)
+                => mll_backward
+        }
+        kernel! {
+            /// Composed disparity [B,H,W] into `out` (see `compose.rs` for the layouts).
+            $compose_fwd<$t>(logits, sigma, disp, mask; out) => compose_forward
+        }
+        kernel! {
+            /// Gradients of sum(grad * disp): logits and sigma as [B,N,H,W], disp as [B,H,N].
+            $compose_bwd<$t>(grad, logits, sigma, disp, mask; g_logits, g_sigma, g_disp)
+                => compose_backward
         }
     };
 }
 
-kernels!(mll_forward_f32, mll_backward_f32, f32);
-kernels!(mll_forward_f64, mll_backward_f64, f64);
-
-macro_rules! compose_kernels {
-    ($fwd:ident, $bwd:ident, $t:ty) => {
-        /// Composed disparity [B,H,W] into `out` (see `compose.rs` for the layouts).
-        #[pyfunction]
-        #[allow(clippy::too_many_arguments)]
-        fn $fwd(
-            py: Python<'_>,
-            logits: PyReadonlyArray1<'_, $t>,
-            sigma: PyReadonlyArray1<'_, $t>,
-            disp: PyReadonlyArray1<'_, $t>,
-            mask: PyReadonlyArray1<'_, $t>,
-            dims: (usize, usize, usize, usize),
-            mut out: PyReadwriteArray1<'_, $t>,
-            threads: usize,
-        ) -> PyResult<()> {
-            let p = Planes {
-                dims: Dims {
-                    batch: dims.0,
-                    planes: dims.1,
-                    height: dims.2,
-                    width: dims.3,
-                },
-                logits: slice(&logits, "logits")?,
-                sigma: slice(&sigma, "sigma")?,
-                disp: slice(&disp, "disp")?,
-                mask: slice(&mask, "mask")?,
-            };
-            let out = slice_mut(&mut out, "out")?;
-            py.detach(|| compose_fwd(&p, out, threads))
-        }
-
-        /// Gradients of sum(grad * disp): logits and sigma as [B,N,H,W], disp as [B,H,N].
-        #[pyfunction]
-        #[allow(clippy::too_many_arguments)]
-        fn $bwd(
-            py: Python<'_>,
-            grad: PyReadonlyArray1<'_, $t>,
-            logits: PyReadonlyArray1<'_, $t>,
-            sigma: PyReadonlyArray1<'_, $t>,
-            disp: PyReadonlyArray1<'_, $t>,
-            mask: PyReadonlyArray1<'_, $t>,
-            dims: (usize, usize, usize, usize),
-            mut g_logits: PyReadwriteArray1<'_, $t>,
-            mut g_sigma: PyReadwriteArray1<'_, $t>,
-            mut g_disp: PyReadwriteArray1<'_, $t>,
-            threads: usize,
-        ) -> PyResult<()> {
-            let p = Planes {
-                dims: Dims {
-                    batch: dims.0,
-                    planes: dims.1,
-                    height: dims.2,
-                    width: dims.3,
-                },
-                logits: slice(&logits, "logits")?,
-                sigma: slice(&sigma, "sigma")?,
-                disp: slice(&disp, "disp")?,
-                mask: slice(&mask, "mask")?,
-            };
-            let grad = slice(&grad, "grad")?;
-            let g = Grads {
-                logits: slice_mut(&mut g_logits, "g_logits")?,
-                sigma: slice_mut(&mut g_sigma, "g_sigma")?,
-                disp: slice_mut(&mut g_disp, "g_disp")?,
-            };
-            py.detach(|| compose_bwd(&p, grad, g, threads))
-        }
-    };
-}
-
-compose_kernels!(compose_forward_f32, compose_backward_f32, f32);
-compose_kernels!(compose_forward_f64, compose_backward_f64, f64);
+kernels!(f32: mll_forward_f32, mll_backward_f32, compose_forward_f32, compose_backward_f32);
+kernels!(f64: mll_forward_f64, mll_backward_f64, compose_forward_f64, compose_backward_f64);
 
 #[pymodule]
 fn planedepth_kernels(m: &Bound<'_, PyModule>) -> PyResult<()> {

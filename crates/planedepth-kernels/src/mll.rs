@@ -14,6 +14,7 @@
 
 use num_traits::Float;
 
+use crate::compose::Planes;
 use crate::isa::dispatch;
 
 /// Sigma clamp of the official code (`sigma` in `[0.01, 1]`).
@@ -40,24 +41,53 @@ pub struct Problem<'a, F> {
     pub mask: &'a [F],
 }
 
-impl<F> Problem<'_, F> {
+impl Dims {
+    /// Elements of a per-pixel plane tensor `[B,N,H,W]`.
+    pub fn plane_maps(self) -> usize {
+        self.batch * self.planes * self.height * self.width
+    }
+
+    /// Elements of a per-row plane tensor `[B,N,H]`.
+    pub fn plane_rows(self) -> usize {
+        self.batch * self.planes * self.height
+    }
+
+    /// Elements of an RGB image `[B,3,H,W]`.
+    pub fn images(self) -> usize {
+        self.batch * 3 * self.height * self.width
+    }
+
+    /// Elements of a per-pixel map `[B,H,W]` (a likelihood or a composed disparity).
+    pub fn pixels(self) -> usize {
+        self.batch * self.height * self.width
+    }
+}
+
+/// The first of `arrays` (name, got, expected) whose length is not the expected one.
+pub fn bad_length(arrays: &[(&'static str, usize, usize)]) -> Option<(&'static str, usize, usize)> {
+    arrays.iter().copied().find(|&(_, got, want)| got != want)
+}
+
+impl<'a, F> Problem<'a, F> {
+    /// The plane arrays of the problem, as the composition takes them.
+    pub fn planes(&self) -> Planes<'a, F> {
+        Planes {
+            dims: self.dims,
+            logits: self.logits,
+            sigma: self.sigma,
+            disp: self.disp,
+            mask: self.mask,
+        }
+    }
+
     /// The first array whose length does not match `dims`, as (name, got, expected).
     pub fn bad_length(&self) -> Option<(&'static str, usize, usize)> {
-        let Dims {
-            batch: b,
-            planes: n,
-            height: h,
-            width: w,
-        } = self.dims;
-        let want = [
-            ("image", self.image.len(), b * 3 * h * w),
-            ("target", self.target.len(), b * 3 * h * w),
-            ("logits", self.logits.len(), b * n * h * w),
-            ("sigma", self.sigma.len(), b * n * h * w),
-            ("disp", self.disp.len(), b * n * h),
-            ("mask", self.mask.len(), b * n * h),
-        ];
-        want.into_iter().find(|&(_, got, exp)| got != exp)
+        let n = self.dims.images();
+        bad_length(&[
+            ("image", self.image.len(), n),
+            ("target", self.target.len(), n),
+        ])
+        .or_else(|| self.planes().bad_length())
     }
 }
 
@@ -197,7 +227,6 @@ fn sign<F: Float>(v: F) -> F {
         F::zero()
     }
 }
-
 
 /// Sum of `v` in a fixed order: eight interleaved partial sums, then those in order (so that
 /// the compiler can vectorise the reduction and every ISA copy adds in the same order).
@@ -395,8 +424,8 @@ fn backward_row_impl<F: Real>(
             slope[x] = sl;
         }
         g_disp[i] = lane_sum(slope);
-        transpose_shift(&g_vl, sh, &mut sc.grad, &mut g_logits[i * w..(i + 1) * w]);
-        transpose_shift(&g_vs, sh, &mut sc.grad, &mut g_sigma[i * w..(i + 1) * w]);
+        transpose_shift(g_vl, sh, &mut sc.grad, &mut g_logits[i * w..(i + 1) * w]);
+        transpose_shift(g_vs, sh, &mut sc.grad, &mut g_sigma[i * w..(i + 1) * w]);
     }
 }
 
