@@ -45,6 +45,14 @@ def set_rng_state(state: dict[str, Any]) -> None:
         torch.cuda.set_rng_state_all(state["cuda"])
 
 
+def file_mode() -> int:
+    """The mode a plain new file gets under this process's umask (0644 under the usual 022);
+    mkstemp's temporary files are 0600, so the checkpoint is set to this before the rename."""
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return 0o666 & ~mask
+
+
 def save_checkpoint(
     path: str | os.PathLike[str],
     model: nn.Module,
@@ -58,7 +66,8 @@ def save_checkpoint(
     rng: dict[str, Any] | None = None,
     extra: dict[str, Any] | None = None,
 ) -> Path:
-    """Write the checkpoint dict to `path` atomically (a crash leaves the old file intact)."""
+    """Write the checkpoint dict to `path` atomically (a crash leaves the old file intact), with
+    the mode of a plain new file (`file_mode`, 0644 under umask 022)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     state = {
@@ -80,6 +89,7 @@ def save_checkpoint(
             torch.save(state, f)
             f.flush()
             os.fsync(f.fileno())
+        os.chmod(tmp, file_mode())
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
@@ -102,13 +112,20 @@ def load_checkpoint(path: str | os.PathLike[str], map_location: str = "cpu") -> 
 
 
 def model_from_checkpoint(path: str | os.PathLike[str]) -> tuple[nn.Module, Config, dict[str, Any]]:
-    """`(model.eval(), cfg, meta)`; meta holds stage, step, epoch and version."""
+    """`(model.eval(), cfg, meta)`; meta holds stage, step, epoch and version. A `.safetensors`
+    path is read as a weights-only file (`weights.py`)."""
     from .models import build_model
 
-    state = load_checkpoint(path)
-    cfg = Config.from_dict(state["config"])
+    if Path(path).suffix == ".safetensors":
+        from .weights import load_weights
+
+        weights, cfg, meta = load_weights(path)
+    else:
+        state = load_checkpoint(path)
+        cfg = Config.from_dict(state["config"])
+        weights = state["model"]
+        meta = {k: state.get(k) for k in ("stage", "step", "epoch", "version")}
     cfg.pretrained = ""  # the weights come from the checkpoint
     model = build_model(cfg)
-    model.load_state_dict(state["model"])
-    meta = {k: state.get(k) for k in ("stage", "step", "epoch", "version")}
+    model.load_state_dict(weights)
     return model.eval(), cfg, meta

@@ -26,6 +26,9 @@ KITTI_FX_NORM = 0.58
 KITTI_FY_NORM = 1.92
 
 
+#: Stage-3 self-distillation labels (distill.py; here so that the command line needs no torch).
+SD_LABELS = ("pp", "unilateral", "bilateral")
+
 #: Keys that configs written by earlier versions hold and this one ignores.
 RETIRED_KEYS = frozenset({"debug_kill_at"})
 

@@ -34,7 +34,7 @@ from dataclasses import dataclass
 import torch
 from torch import nn
 
-from .config import Config, ConfigError
+from .config import SD_LABELS, Config, ConfigError
 from .losses import StereoOutputs, stereo_objective
 from .mixture import compose_official
 from .planes import plane_maps
@@ -42,7 +42,6 @@ from .rectify import flip_grid
 from .speed import span
 from .warp import shift_sample
 
-SD_LABELS = ("pp", "unilateral", "bilateral")
 #: Config fields that must agree between teacher and student (same network and plane set).
 SHARED_FIELDS = ("encoder_layers", "use_denseaspp", "use_npe", "num_ep", "dec_channels", "plane_residual",
                  "n_vertical", "d_min", "d_max", "n_ground", "h_min", "h_max", "baseline", "planes")

@@ -29,10 +29,13 @@ verified at ``--tol`` first; the compressed one is then checked against torch at
 from __future__ import annotations
 
 import argparse
+import contextlib
+import io
 import json
 import os
 import sys
 import tempfile
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -124,17 +127,21 @@ def export_onnx(model: nn.Module, out: Path, width: int, height: int) -> None:
     image = torch.rand(2, 3, height, width)
     grid = full_grid(2, height, width)
     batch = torch.export.Dim("batch", min=1, max=1024)
-    torch.onnx.export(
-        model,
-        (image, grid),
-        str(out),
-        input_names=list(INPUTS),
-        output_names=list(OUTPUTS),
-        dynamic_shapes={"image": {0: batch}, "grid": {0: batch}},
-        dynamo=True,
-        optimize=True,
-        verbose=False,
-    )
+    with warnings.catch_warnings(), contextlib.redirect_stdout(io.StringIO()):
+        # torch.onnx's progress lines and its UserWarning about the (shared) batch axis name
+        # say nothing to the user; the result is checked by `verify` instead
+        warnings.simplefilter("ignore", UserWarning)
+        torch.onnx.export(
+            model,
+            (image, grid),
+            str(out),
+            input_names=list(INPUTS),
+            output_names=list(OUTPUTS),
+            dynamic_shapes={"image": {0: batch}, "grid": {0: batch}},
+            dynamo=True,
+            optimize=True,
+            verbose=False,
+        )
 
 
 def verify(model: nn.Module, path: Path, width: int, height: int, tol: float, seed: int = 0) -> float:
@@ -202,7 +209,10 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                    help="with --official-weights: also write the import as a planedepth_train checkpoint")
     p.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE", help="config overrides (with --random-init)")
     p.add_argument("--seed", type=int, default=0, help="seed of --random-init")
-    p.add_argument("--out", required=True, help="output .onnx path")
+    p.add_argument("--out", required=True, help="output .onnx path (.safetensors with --weights-only)")
+    p.add_argument("--weights-only", action="store_true",
+                   help="write the weights and config as a safetensors file instead of ONNX (loadable "
+                        "without pickles; --checkpoint and training's --init-from/--teacher accept it)")
     p.add_argument("--width", type=int, default=None, help="network input width (default: the config's)")
     p.add_argument("--height", type=int, default=None, help="network input height (default: the config's)")
     p.add_argument("--compress", choices=["none", "int8"], default="none", help="int8 conv weights (~4x smaller)")
@@ -227,6 +237,13 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError as e:  # OfficialImportError, ConfigError: the message names file and problem
         print(f"error: {e}", file=sys.stderr)
         return 2
+    if args.weights_only:
+        from .weights import save_weights
+
+        path = save_weights(args.out, model, cfg, meta.get("stage"), meta.get("step"))
+        size = path.stat().st_size / 1e6
+        print(f"wrote {path} ({size:.1f} MB safetensors, {cfg.name}, {cfg.n_planes} planes, {source})")
+        return 0
     width = args.width or cfg.width
     height = args.height or cfg.height
     if width % 32 or height % 32:
@@ -237,7 +254,8 @@ def main(argv: list[str] | None = None) -> int:
     with tempfile.TemporaryDirectory(dir=out.parent, prefix=f".{out.name}.") as tmpdir:
         raw = Path(tmpdir) / "raw.onnx"
         export_onnx(model, raw, width, height)
-        verify(model, raw, width, height, args.tol)
+        if args.compress == "int8":  # the fp32 graph before its weights are compressed
+            verify(model, raw, width, height, args.tol)
         proto = onnx.load(str(raw), load_external_data=True)
         if args.compress == "int8":
             n = compress_onnx_int8(proto)
