@@ -96,3 +96,29 @@ def test_channels_last_keeps_the_outputs() -> None:
         out = net(b["aug_l"].contiguous(memory_format=torch.channels_last), b["grid"])
     for r, o in zip(ref, out):
         assert torch.allclose(r, o, rtol=1e-4, atol=1e-5)
+
+
+def test_fast_heads_equal_official_heads():
+    """The fast heads (pool before the residual head's first 1x1 conv, clamp_min for sigma) give
+    the official heads' outputs and gradients to float rounding while training, and exactly the
+    official graph in evaluation."""
+    from planedepth_train.models.heads import PlaneHeads
+
+    torch.manual_seed(0)
+    ref, fast = PlaneHeads(16, 9, True, fast=False), PlaneHeads(16, 9, True, fast=True)
+    fast.load_state_dict(ref.state_dict())
+    x = torch.randn(2, 16, 8, 12) * 4  # large enough that some sigmas clamp at 0.01
+    weights = [torch.randn(2, 9, 8, 12), torch.randn(2, 9, 8, 12), torch.randn(2, 9)]
+    results = []
+    for heads in (ref, fast):
+        xi = x.clone().requires_grad_()
+        outs = heads(xi)
+        sum((o * w).sum() for o, w in zip(outs, weights)).backward()
+        results.append([o.detach() for o in outs] + [xi.grad] + [p.grad for p in heads.parameters()])
+    assert (results[0][1] == 0.01).any()
+    for a, b in zip(*results):
+        assert torch.allclose(a, b, rtol=1e-5, atol=1e-6 * float(b.abs().max()))
+    ref.eval(), fast.eval()
+    with torch.no_grad():
+        for a, b in zip(ref(x), fast(x)):
+            assert torch.equal(a, b)

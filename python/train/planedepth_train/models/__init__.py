@@ -16,7 +16,7 @@ __all__ = ["PlaneDepthNet", "build_model"]
 
 
 class PlaneDepthNet(nn.Module):
-    """`model(image, grid) -> (logits, sigma, residual)` (CONTRACTS.md).
+    """`model(image, grid) -> (logits, sigma, residual)` (the exported graph's outputs too).
 
     image [B,3,H,W] in [0,1]; grid [B,2,H,W] (original-image coordinates of each pixel);
     logits [B,N,H,W] raw (mask not applied); sigma [B,N,H,W] in [0.01, 1]; residual [B,N].
@@ -32,7 +32,8 @@ class PlaneDepthNet(nn.Module):
             cfg.num_ep if cfg.use_npe else 0,
             cfg.use_denseaspp,
         )
-        self.heads = PlaneHeads(self.decoder.out_channels, cfg.n_planes, cfg.plane_residual)
+        fast = cfg.kernel == "fused"  # the training fast path (heads.PlaneHeads `fast`)
+        self.heads = PlaneHeads(self.decoder.out_channels, cfg.n_planes, cfg.plane_residual, fast)
 
     def forward(
         self, image: torch.Tensor, grid: torch.Tensor

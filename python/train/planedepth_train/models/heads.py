@@ -35,11 +35,18 @@ class PlaneHeads(nn.Module):
 
     The residual head is Conv1x1 -> global average pool -> Conv1x1 -> sigmoid - 0.5: one offset
     per plane and image, in (-0.5, 0.5), added to the plane index (paper Eq. 2-3, r_i).
+
+    `fast` (the training fast path): while training, the residual head pools before its first
+    1x1 convolution (the mean of a 1x1 convolution is the 1x1 convolution of the mean, so
+    only the order of float sums changes) and sigma's clamp is `clamp_min(0.01)` (a sigmoid
+    never exceeds 1, so values and gradients are the same as `clamp(0.01, 1)`). Evaluation
+    and export always use the official order.
     """
 
-    def __init__(self, in_ch: int, n_planes: int, residual: bool = True) -> None:
+    def __init__(self, in_ch: int, n_planes: int, residual: bool = True, fast: bool = False) -> None:
         super().__init__()
         self.n_planes = n_planes
+        self.fast = fast
         self.dispconv = Conv3x3(in_ch, n_planes)
         self.sigmaconv = Conv3x3(in_ch, n_planes)
         self.residual = residual
@@ -50,8 +57,13 @@ class PlaneHeads(nn.Module):
 
     def forward(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         logits = self.dispconv(x)
-        sigma = torch.sigmoid(self.sigmaconv(x)).clamp(0.01, 1.0)
-        if self.residual:
+        fast = self.fast and self.training
+        s = torch.sigmoid(self.sigmaconv(x))
+        sigma = s.clamp_min(0.01) if fast else s.clamp(0.01, 1.0)
+        if self.residual and fast:
+            conv0, _, conv1 = self.residualconv
+            residual = torch.sigmoid(conv1(conv0(x.mean((2, 3), keepdim=True)))).flatten(1) - 0.5
+        elif self.residual:
             residual = torch.sigmoid(self.residualconv(x)).flatten(1) - 0.5
         else:
             residual = x.new_zeros(x.shape[0], self.n_planes)
