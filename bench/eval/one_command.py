@@ -8,7 +8,9 @@ frame (the bundled examples/ frames, resized, each with its own brightness). The
 randomly initialised `tiny` network exported at 640x192 (speed does not depend on the weights;
 the PyTorch loop builds the same network from the same seed).
 
-Timed, interleaved `--repeat` times (best of the rounds is reported):
+Timed, interleaved `--repeat` times (best of the rounds is reported); before each round every
+input file is read once (page cache warm for all paths), and every second round runs the paths
+in reverse order, so that neither a cold cache nor always running first favours a path:
 
   one (gt given)   planedepth eval --model M --kitti-root R --split S --gt GT_DIR
   one (from raw)   planedepth eval --model M --kitti-root R --split S     (velodyne GT in memory)
@@ -84,6 +86,18 @@ def timed(cmd: list, env: dict | None = None) -> float:
     if r.returncode != 0:
         sys.exit(f"{' '.join(map(str, cmd))} failed:\n{r.stderr[-3000:]}")
     return dt
+
+
+def warm_cache(dirs: list[Path]) -> float:
+    """Read every file under `dirs` once (into the page cache); the seconds it took."""
+    t = time.perf_counter()
+    for d in dirs:
+        for f in sorted(d.rglob("*")):
+            if f.is_file():
+                with f.open("rb") as fh:
+                    while fh.read(1 << 20):
+                        pass
+    return time.perf_counter() - t
 
 
 def write_images(root: Path, lines: list[list[str]]) -> None:
@@ -186,22 +200,35 @@ def main() -> None:
         one_gt, one_raw = a.work / "one_gt.json", a.work / "one_raw.json"
         common = [b, "eval", "--model", model, "--kitti-root", root, "--split", split, "--threads", t,
                   "--batch", str(a.batch)]
-        r["one_gt"] = timed([*common, "--gt", gt, "--json", one_gt])
-        # Three-step.
+
+        def one_gt_run() -> None:
+            r["one_gt"] = timed([*common, "--gt", gt, "--json", one_gt])
+
+        def three_step_run() -> None:
+            for d in (pred, links, gt2):
+                if d.exists():
+                    shutil.rmtree(d)
+            r["infer"] = timed([b, "infer", "--input-list", inputs, "--out", pred, "--model", model, "--outputs",
+                                "disp-npy", "--threads", t, "--batch", str(a.batch)])
+            r["export_gt"] = timed([b, "export-gt", "--kitti-root", root, "--split", split, "--out", gt2])
+            tl = time.perf_counter()
+            links.mkdir()
+            for i, q in enumerate(rel):  # infer keeps the last path component only for list files
+                (links / f"{i:06d}.npy").symlink_to(pred / f"{q.stem}_disp.npy")
+            r["link"] = time.perf_counter() - tl
+            r["eval"] = timed([b, "eval", "--gt", gt, "--pred", links, "--pred-kind", "disparity", "--json",
+                               three_js])
+
+        def one_raw_run() -> None:
+            r["one_raw"] = timed([*common, "--json", one_raw])
+
         pred, links, three_js, gt2 = a.work / "infer", a.work / "links", a.work / "three.json", a.work / "gt2"
-        for d in (pred, links, gt2):
-            if d.exists():
-                shutil.rmtree(d)
-        r["infer"] = timed([b, "infer", "--input-list", inputs, "--out", pred, "--model", model, "--outputs",
-                            "disp-npy", "--threads", t, "--batch", str(a.batch)])
-        r["export_gt"] = timed([b, "export-gt", "--kitti-root", root, "--split", split, "--out", gt2])
-        tl = time.perf_counter()
-        links.mkdir()
-        for i, q in enumerate(rel):  # infer keeps the last path component only for list files
-            (links / f"{i:06d}.npy").symlink_to(pred / f"{q.stem}_disp.npy")
-        r["link"] = time.perf_counter() - tl
-        r["eval"] = timed([b, "eval", "--gt", gt, "--pred", links, "--pred-kind", "disparity", "--json", three_js])
-        r["one_raw"] = timed([*common, "--json", one_raw])
+        # Every input in the page cache before the round, and the order of the paths reversed
+        # in every second round, so that no path pays for a cold cache or always runs first.
+        r["warm"] = warm_cache([root, gt])
+        order = [one_gt_run, three_step_run, one_raw_run]
+        for run_path in order if rnd % 2 == 0 else order[::-1]:
+            run_path()
         # PyTorch eager loop.
         torch_res = {"net_s": float("nan"), "metrics": {}}
         if a.skip_torch:
@@ -225,7 +252,7 @@ def main() -> None:
 
     sampler.stop.set()
     loads = sampler.samples or [os.getloadavg()[0]]
-    best = {k: min(r[k] for r in rounds) for k in rounds[0] if not k.startswith("load")}
+    best = {k: min(r[k] for r in rounds) for k in rounds[0] if not k.startswith("load") and k != "warm"}
     three_gt = best["infer"] + best["link"] + best["eval"]
     three_raw = three_gt + best["export_gt"]
     one = json.loads((a.work / "one_gt.json").read_text())

@@ -158,7 +158,12 @@ def table(rows: list[dict]) -> str:
     for r in rows:
         b = ref.get((r["recipe"], r["stage"], r["threads"]))
         sx = f"{b['sec_per_step'] / r['sec_per_step']:.2f}" if b else "–"
-        px = f"{b['plane_loss_s'] / max(r['plane_loss_s'], 1e-9):.2f}" if b else "–"
+        if not b:
+            px = "–"
+        elif r["plane_loss_s"] <= 0.02 * r["sec_per_step"]:  # within the step's noise: no ratio
+            px = f"> {b['plane_loss_s'] / (0.02 * r['sec_per_step']):.0f} (below noise)"
+        else:
+            px = f"{b['plane_loss_s'] / r['plane_loss_s']:.2f}"
         lines.append(f"| {r['recipe']} | {r['stage']} | {r['threads']} | {r['path']} | {r['sec_per_step']:.3f} | "
                      f"{r['pairs_per_s']:.2f} | {r['network_only_s']:.3f} | {r['plane_loss_s']:.3f} | {sx} | {px} |")
     lines += ["", "Per part (seconds per step; forward parts, then backward of everything, Adam, data):", "",

@@ -17,6 +17,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::camera::{KITTI_BASELINE_M, KITTI_FX_NORM};
 use crate::resize::{axis_taps, sample_bilinear};
 use crate::{Error, Result};
 
@@ -50,9 +51,9 @@ pub struct EvalOptions {
     pub pred_kind: PredKind,
     /// Evaluated region.
     pub crop: Crop,
-    /// `MIN_DEPTH` (1e-3).
+    /// Smallest scored depth in metres ([`MIN_DEPTH`]).
     pub min_depth: f64,
-    /// `MAX_DEPTH` (80).
+    /// Largest scored depth in metres ([`MAX_DEPTH`]); predictions are clipped to it.
     pub max_depth: f64,
     /// Per-image median scaling (monodepth2's monocular evaluation; off for stereo).
     pub median_scaling: bool,
@@ -62,16 +63,21 @@ pub struct EvalOptions {
     pub fx_norm: f64,
 }
 
+/// Smallest depth scored by the Eigen protocol, metres (monodepth2 and official `MIN_DEPTH`).
+pub const MIN_DEPTH: f64 = 1e-3;
+/// Largest depth scored by the Eigen protocol, metres (monodepth2 and official `MAX_DEPTH`).
+pub const MAX_DEPTH: f64 = 80.0;
+
 impl Default for EvalOptions {
     fn default() -> Self {
         EvalOptions {
             pred_kind: PredKind::Depth,
             crop: Crop::Eigen,
-            min_depth: 1e-3,
-            max_depth: 80.0,
+            min_depth: MIN_DEPTH,
+            max_depth: MAX_DEPTH,
             median_scaling: false,
-            baseline: 0.54,
-            fx_norm: 0.58,
+            baseline: KITTI_BASELINE_M,
+            fx_norm: KITTI_FX_NORM,
         }
     }
 }
