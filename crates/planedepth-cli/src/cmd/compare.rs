@@ -171,7 +171,8 @@ fn verdict(iv: &PairedInterval, b: Better) -> &'static str {
     }
 }
 
-/// The comparison as text (`markdown = false`) or markdown.
+/// The comparison as text (`markdown = false`) or markdown: the metric table, then (with
+/// per-image files) the paired-bootstrap intervals.
 pub fn render(
     labels: &[String],
     docs: &[Doc],
@@ -180,16 +181,37 @@ pub fn render(
     seed: u64,
     markdown: bool,
 ) -> String {
-    let metrics: Vec<(&str, Better)> = METRICS
-        .iter()
-        .copied()
-        .filter(|(m, _)| docs.iter().any(|d| d.get(m).is_some()))
-        .collect();
+    let (head, rows) = metric_table(labels, docs);
+    let mut s = String::new();
+    if markdown {
+        let _ = writeln!(s, "### planedepth compare\n");
+        let _ = writeln!(s, "| {} |", head.join(" | "));
+        let _ = writeln!(s, "|---|{}", "---:|".repeat(head.len() - 1));
+        for r in &rows {
+            let _ = writeln!(s, "| {} |", r.join(" | "));
+        }
+    } else {
+        s.push_str(&aligned(&head, &rows));
+    }
+    if !intervals.is_empty() {
+        s.push_str(&interval_table(
+            labels, intervals, resamples, seed, markdown,
+        ));
+    }
+    s
+}
+
+/// The header and rows of the metric table: each metric every run, the change of each run
+/// against the first, and the image counts.
+fn metric_table(labels: &[String], docs: &[Doc]) -> (Vec<String>, Vec<Vec<String>>) {
     let mut head: Vec<String> = vec!["metric".into()];
     head.extend(labels.iter().cloned());
     head.extend(labels[1..].iter().map(|l| format!("Δ {l}")));
     let mut rows: Vec<Vec<String>> = Vec::new();
-    for (m, b) in &metrics {
+    let shown = METRICS
+        .iter()
+        .filter(|(m, _)| docs.iter().any(|d| d.get(m).is_some()));
+    for (m, b) in shown {
         let mut r = vec![m.to_string()];
         r.extend(docs.iter().map(|d| gate::fmt_value(d.get(m).flatten())));
         let first = docs[0].get(m).flatten();
@@ -203,47 +225,53 @@ pub fn render(
     counts.extend(docs.iter().map(|d| d.n_images.to_string()));
     counts.extend(docs[1..].iter().map(|_| String::new()));
     rows.push(counts);
+    (head, rows)
+}
+
+/// Plain-text columns: the first left-aligned, the others right-aligned, two spaces apart.
+fn aligned(head: &[String], rows: &[Vec<String>]) -> String {
+    let width = |c: usize| {
+        rows.iter()
+            .map(|r| r[c].chars().count())
+            .chain([head[c].chars().count()])
+            .max()
+            .unwrap_or(0)
+    };
+    let widths: Vec<usize> = (0..head.len()).map(width).collect();
+    let line = |r: &[String]| {
+        r.iter()
+            .enumerate()
+            .map(|(c, v)| {
+                let pad = " ".repeat(widths[c].saturating_sub(v.chars().count()));
+                if c == 0 {
+                    format!("{v}{pad}")
+                } else {
+                    format!("{pad}{v}")
+                }
+            })
+            .collect::<Vec<_>>()
+            .join("  ")
+    };
     let mut s = String::new();
-    if markdown {
-        let _ = writeln!(s, "### planedepth compare\n");
-        let _ = writeln!(s, "| {} |", head.join(" | "));
-        let _ = writeln!(s, "|---|{}", "---:|".repeat(head.len() - 1));
-        for r in &rows {
-            let _ = writeln!(s, "| {} |", r.join(" | "));
-        }
-    } else {
-        let width = |c: usize| {
-            rows.iter()
-                .map(|r| r[c].chars().count())
-                .chain([head[c].chars().count()])
-                .max()
-                .unwrap_or(0)
-        };
-        let widths: Vec<usize> = (0..head.len()).map(width).collect();
-        let line = |r: &[String]| {
-            r.iter()
-                .enumerate()
-                .map(|(c, v)| {
-                    let pad = widths[c].saturating_sub(v.chars().count());
-                    if c == 0 {
-                        format!("{v}{}", " ".repeat(pad))
-                    } else {
-                        format!("{}{v}", " ".repeat(pad))
-                    }
-                })
-                .collect::<Vec<_>>()
-                .join("  ")
-        };
-        let _ = writeln!(s, "{}", line(&head));
-        for r in &rows {
-            let _ = writeln!(s, "{}", line(r).trim_end());
-        }
+    let _ = writeln!(s, "{}", line(head));
+    for r in rows {
+        let _ = writeln!(s, "{}", line(r).trim_end());
     }
-    if intervals.is_empty() {
-        return s;
-    }
+    s
+}
+
+/// The paired-bootstrap section: per run and metric the mean change, its interval and the
+/// verdict.
+fn interval_table(
+    labels: &[String],
+    intervals: &[Interval],
+    resamples: usize,
+    seed: u64,
+    markdown: bool,
+) -> String {
     let (n, level) = (intervals[0].2.n, intervals[0].2.level);
     let pct = format!("{}", level * 100.0);
+    let mut s = String::new();
     let _ = writeln!(
         s,
         "\nPaired bootstrap of the per-image change against {} ({n} images, {resamples} resamples, seed {seed}, {pct} % interval):\n",
