@@ -47,6 +47,7 @@ log = logging.getLogger("planedepth_train")
 #: right after step N (the resume tests interrupt a run at a known step with it).
 KILL_AT_STEP_ENV = "PLANEDEPTH_TEST_KILL_AT_STEP"
 
+
 def flag_values(args: argparse.Namespace) -> dict[str, Any]:
     """The config fields that the given command-line flags set (flags left out are absent)."""
     flags = {"init_from": args.init_from, "pretrained": args.pretrained, "vgg_weights": args.vgg_weights,
