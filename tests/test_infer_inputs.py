@@ -41,8 +41,11 @@ def infer(binary: Path, model: Path, *args: str, outputs: str = "depth-npy,groun
     return subprocess.run(cmd, capture_output=True, text=True, cwd=REPO)
 
 
+RECORD = ".planedepth-infer.json"  # what made the outputs (resume checks it)
+
+
 def files(d: Path) -> list[str]:
-    return sorted(str(p.relative_to(d)) for p in d.rglob("*") if p.is_file()) if d.exists() else []
+    return sorted(str(p.relative_to(d)) for p in d.rglob("*") if p.is_file() and p.name != RECORD) if d.exists() else []
 
 
 def bad_inputs(d: Path) -> dict[str, tuple[Path, str]]:
@@ -114,7 +117,7 @@ def test_skip_existing_and_overwrite(model: Path, planedepth_bin: Path, tmp_path
     assert "done 1, skipped 0" in r.stderr and (out / "a_ground.png").exists()
     r = infer(planedepth_bin, model, str(src), "--out", str(out), "--overwrite")
     assert "done 1, skipped 0" in r.stderr and target.stat().st_mtime > 1
-    assert not any(p.name.startswith(".") for p in out.iterdir())
+    assert not any(p.name.startswith(".") and p.name != RECORD for p in out.iterdir())
 
 
 def test_directories_globs_lists_and_shards(model: Path, planedepth_bin: Path, tmp_path: Path) -> None:

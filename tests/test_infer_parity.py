@@ -25,7 +25,7 @@ from planedepth_train.rectify import full_grid
 
 REPO = Path(__file__).resolve().parents[1]
 W, H = 128, 64
-ALL = "depth-npy,depth-png,disp-npy,color,ground,confidence,ply,bev"
+ALL = "depth-npy,depth-png,disp-npy,color,ground,confidence,ply,bev,panel"
 
 
 @pytest.fixture(scope="module")
@@ -153,8 +153,9 @@ def test_every_output_reread(model, planedepth_bin: Path, tmp_path: Path) -> Non
     png = Image.open(out / "wide_depth.png")
     assert png.mode in ("I;16", "I") and png.size == (w, h)
     np.testing.assert_array_equal(np.asarray(png).astype(np.int64), np.clip(np.round(depth * 256), 1, 65535))
-    color = np.asarray(Image.open(out / "wide_color.png"))
-    assert color.shape == (h, w, 3) and color.dtype == np.uint8
+    legend = np.asarray(Image.open(out / "wide_color.png"))
+    assert legend.shape == (h + 40, w, 3) and legend.dtype == np.uint8  # the map, then its legend
+    color = legend[:h]
     from matplotlib import colormaps  # monodepth2's recipe
     vmax = np.percentile(disp, 95)
     x = (disp - disp.min()) / (vmax - disp.min())
@@ -163,8 +164,9 @@ def test_every_output_reread(model, planedepth_bin: Path, tmp_path: Path) -> Non
     ground = np.asarray(Image.open(out / "wide_ground.png"))
     assert ground.dtype == np.uint8 and set(np.unique(ground)) <= {0, 255}
     conf = Image.open(out / "wide_confidence.png")
-    assert conf.mode == "L" and conf.size == (w, h)
-    assert 0 < np.asarray(conf).min() and np.asarray(conf).max() <= 255
+    assert conf.mode == "L" and conf.size == (w, h + 40)
+    conf = np.asarray(conf)[:h]
+    assert 0 < conf.min() and conf.max() <= 255
     pts = read_ply(out / "wide.ply")
     assert len(pts) == h * w
     v, u = np.mgrid[0:h, 0:w]
@@ -176,6 +178,8 @@ def test_every_output_reread(model, planedepth_bin: Path, tmp_path: Path) -> Non
     np.testing.assert_array_equal(np.stack([pts["red"], pts["green"], pts["blue"]], -1), rgb)
     bev = Image.open(out / "wide_bev.png")
     assert bev.mode == "RGB" and bev.size == (400, 400)
+    panel = Image.open(out / "wide_panel.png")  # 4 tiles of 300 px, 3 gaps of 4, captions 11, legend 40
+    assert panel.mode == "RGB" and panel.size == (4 * w + 12, 11 + h + 40)
     # --intrinsics: depth scales with fx (the focal-length assumption of docs/infer.md)
     r = run(planedepth_bin, "infer", str(src), "--out", str(tmp_path / "k"), "--model", str(onnx_path),
             "--outputs", "depth-npy", "--intrinsics", f"{2 * 0.58 * w},{1.92 * h},{w / 2},{h / 2}")

@@ -6,6 +6,9 @@ use clap::{Parser, Subcommand};
 #[derive(Debug, Parser)]
 #[command(name = "planedepth", version, about, long_about = None)]
 pub struct Cli {
+    /// No warnings and no progress on stderr (errors and the final summary remain).
+    #[arg(long, short = 'q', global = true)]
+    pub quiet: bool,
     /// The subcommand to run.
     #[command(subcommand)]
     pub command: Command,
@@ -26,6 +29,10 @@ pub enum Command {
     Infer(crate::cmd::infer::InferArgs),
     /// Show an exported model's metadata and its plane set.
     Info(crate::cmd::info::InfoArgs),
+    /// Print a shell completion script (bash, zsh, fish, elvish, powershell) to stdout.
+    Completions(crate::cmd::shell::CompletionsArgs),
+    /// Print the man page planedepth(1) (roff) to stdout: `planedepth man > planedepth.1`.
+    Man,
 }
 
 /// clap value parsers for the flags whose values have rules: a bad value is a clap usage
@@ -77,6 +84,22 @@ pub mod parse {
         } else {
             Err(format!("must be at least 0, got {v}"))
         }
+    }
+
+    /// A depth scale in metres, `MIN,MAX` with `0 < MIN < MAX` (`--depth-range`).
+    pub fn depth_range(s: &str) -> Result<crate::picture::DepthRange, String> {
+        let v: Vec<&str> = s.split(',').collect();
+        if v.len() != 2 {
+            return Err("expected two depths in metres, MIN,MAX".into());
+        }
+        let (min, max) = (positive(v[0])?, positive(v[1])?);
+        if min >= max {
+            return Err(format!("MIN must be below MAX, got {min},{max}"));
+        }
+        Ok(crate::picture::DepthRange {
+            min_m: min as f32,
+            max_m: max as f32,
+        })
     }
 
     /// Pinhole intrinsics in pixels, `fx,fy,cx,cy` (`--intrinsics`).

@@ -283,29 +283,42 @@ pub fn percentile(values: &[f32], q: f64) -> Option<f32> {
     Some((a as f64 + (b as f64 - a as f64) * t) as f32)
 }
 
-/// Colours a disparity map (row-major, any size) into interleaved RGB bytes:
-/// `vmin = min(disp)`, `vmax = percentile(disp, 95)` (monodepth2), magma LUT indexing as
-/// matplotlib (`floor(x * 256)`, clipped; non-finite values black).
-pub fn colorize_disparity(disp: &[f32]) -> Vec<u8> {
+/// The colour range monodepth2 uses for one frame: `(min(disp), percentile(disp, 95))` of
+/// the finite values.
+pub fn frame_range(disp: &[f32]) -> (f32, f32) {
     let vmin = disp
         .iter()
         .copied()
         .filter(|x| x.is_finite())
         .fold(f32::INFINITY, f32::min);
-    let vmax = percentile(disp, 95.0).unwrap_or(vmin);
+    (vmin, percentile(disp, 95.0).unwrap_or(vmin))
+}
+
+/// The magma colour of `d` on the scale `vmin..vmax` (matplotlib's LUT indexing,
+/// `floor(x * 256)` clipped; non-finite values black).
+pub fn magma_at(d: f32, vmin: f32, vmax: f32) -> [u8; 3] {
+    if !d.is_finite() {
+        return [0, 0, 0];
+    }
     let range = vmax - vmin;
+    let x = if range > 0.0 { (d - vmin) / range } else { 0.0 };
+    MAGMA[(x * 256.0).clamp(0.0, 255.0) as usize]
+}
+
+/// Colours a disparity map (row-major, any size) on the scale `vmin..vmax` into interleaved
+/// RGB bytes ([`magma_at`]).
+pub fn colorize_range(disp: &[f32], vmin: f32, vmax: f32) -> Vec<u8> {
     let mut out = Vec::with_capacity(disp.len() * 3);
     for &d in disp {
-        let rgb = if !d.is_finite() {
-            [0, 0, 0]
-        } else {
-            let x = if range > 0.0 { (d - vmin) / range } else { 0.0 };
-            let idx = (x * 256.0).clamp(0.0, 255.0) as usize;
-            MAGMA[idx]
-        };
-        out.extend_from_slice(&rgb);
+        out.extend_from_slice(&magma_at(d, vmin, vmax));
     }
     out
+}
+
+/// Colours a disparity map as monodepth2 does: [`colorize_range`] on [`frame_range`].
+pub fn colorize_disparity(disp: &[f32]) -> Vec<u8> {
+    let (vmin, vmax) = frame_range(disp);
+    colorize_range(disp, vmin, vmax)
 }
 
 #[cfg(test)]

@@ -12,11 +12,14 @@ pub mod failures;
 pub mod gate;
 pub mod model_meta;
 pub mod ort_runtime;
+pub mod picture;
 pub mod ply;
 pub mod progress;
+pub mod warn;
 
 /// Runs one parsed command line.
 pub fn run(cli: args::Cli) -> anyhow::Result<()> {
+    warn::set_quiet(cli.quiet);
     match cli.command {
         args::Command::Planes(a) => cmd::planes::run(a),
         args::Command::ExportGt(a) => cmd::export_gt::run(a),
@@ -24,5 +27,7 @@ pub fn run(cli: args::Cli) -> anyhow::Result<()> {
         args::Command::Compare(a) => cmd::compare::run(a),
         args::Command::Infer(a) => cmd::infer::run(a),
         args::Command::Info(a) => cmd::info::run(a),
+        args::Command::Completions(a) => cmd::shell::completions(a),
+        args::Command::Man => cmd::shell::man(),
     }
 }

@@ -2,10 +2,29 @@
 
 use std::process::ExitCode;
 
-use clap::Parser;
+use clap::{CommandFactory, FromArgMatches};
+
+/// The text after `planedepth ` for `--version`: the crate version, then the ONNX Runtime in
+/// use (or why none can be loaded), one line.
+fn long_version() -> String {
+    format!(
+        "{}, {}",
+        env!("CARGO_PKG_VERSION"),
+        planedepth_cli::ort_runtime::describe_runtime(None)
+    )
+}
 
 fn main() -> ExitCode {
-    let cli = planedepth_cli::args::Cli::parse();
+    let mut command = planedepth_cli::args::Cli::command();
+    // Only `--version` loads ONNX Runtime here; every other command line parses as usual.
+    let first = std::env::args_os().nth(1);
+    if first.is_some_and(|a| a == "--version" || a == "-V") {
+        // clap keeps `&'static str` versions; this string lives until the process exits.
+        let version: &'static str = Box::leak(long_version().into_boxed_str());
+        command = command.version(version);
+    }
+    let cli = planedepth_cli::args::Cli::from_arg_matches(&command.get_matches())
+        .unwrap_or_else(|e| e.exit());
     match planedepth_cli::run(cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(err) => {

@@ -146,6 +146,51 @@ pub fn environment(flag: Option<&Path>) -> Result<&'static ort::environment::Env
     Ok(ENV.get_or_init(|| env))
 }
 
+/// The ONNX Runtime release in `ort::info()`'s build string (`git-branch=rel-1.32.0, ...`),
+/// if it names one.
+pub fn version_from_build_info(info: &str) -> Option<String> {
+    info.split(',')
+        .find_map(|part| part.trim().split("git-branch=rel-").nth(1))
+        .map(|v| v.trim().to_string())
+}
+
+/// The version in a library's file name: `libonnxruntime.so.1.32.0`,
+/// `libonnxruntime.1.32.0.dylib` (after following symlinks).
+pub fn version_from_file_name(path: &Path) -> Option<String> {
+    let real = std::fs::canonicalize(path).unwrap_or_else(|_| path.to_path_buf());
+    let name = real.file_name()?.to_string_lossy().into_owned();
+    let rest = name.strip_prefix("libonnxruntime.")?;
+    let rest = rest.strip_prefix("so.").unwrap_or(rest);
+    let rest = rest.strip_suffix(".dylib").unwrap_or(rest);
+    let ok = !rest.is_empty()
+        && rest
+            .split('.')
+            .all(|p| !p.is_empty() && p.chars().all(|c| c.is_ascii_digit()));
+    ok.then(|| rest.to_string())
+}
+
+/// One line for `planedepth --version`: the ONNX Runtime version in use and where it was
+/// found, or why it cannot be loaded (never an error: `--version` always answers).
+pub fn describe_runtime(flag: Option<&Path>) -> String {
+    let lib = match resolve_library(flag) {
+        Ok(lib) => lib,
+        Err(e) => return format!("ONNX Runtime: not found ({e:#})"),
+    };
+    match environment(flag) {
+        Ok(_) => {
+            let version = version_from_build_info(ort::info())
+                .or_else(|| version_from_file_name(&lib.path))
+                .unwrap_or_else(|| "of unknown version".into());
+            format!(
+                "ONNX Runtime {version} ({}, found via {})",
+                lib.path.display(),
+                lib.source
+            )
+        }
+        Err(e) => format!("ONNX Runtime: cannot be loaded ({e:#})"),
+    }
+}
+
 /// The three heads of one batch, C-ordered. `logits` and `sigma` stay in the tensors ONNX
 /// Runtime wrote (its arena), shared by reference count: no copy of the 2 x B x N x H x W floats
 /// per batch, and the arena's pages are reused from batch to batch.
@@ -332,6 +377,26 @@ pub fn init_threads(requested: Option<usize>) -> usize {
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn runtime_version_from_the_build_string() {
+        let info = "ORT Build Info: git-branch=rel-1.32.0, git-commit-id=abc, build type=Release";
+        assert_eq!(
+            super::version_from_build_info(info).as_deref(),
+            Some("1.32.0")
+        );
+        assert_eq!(super::version_from_build_info("git-branch=HEAD"), None);
+        let name = |n: &str| super::version_from_file_name(std::path::Path::new(n));
+        assert_eq!(
+            name("/x/libonnxruntime.so.1.32.0").as_deref(),
+            Some("1.32.0")
+        );
+        assert_eq!(
+            name("libonnxruntime.1.22.1.dylib").as_deref(),
+            Some("1.22.1")
+        );
+        assert_eq!(name("/x/libonnxruntime.so"), None);
+    }
+
     #[test]
     fn repo_roots_start_at_the_current_directory_and_walk_up() {
         let roots = super::repo_roots();

@@ -7,6 +7,7 @@ use std::path::Path;
 
 use assert_cmd::Command;
 use planedepth_io::npy::encode_f32;
+use predicates::prelude::*;
 use predicates::str::contains;
 
 const H: usize = 20;
@@ -251,4 +252,96 @@ fn bad_flag_values_are_usage_errors() {
             .code(2)
             .stderr(contains(msg));
     }
+}
+
+#[test]
+fn json_dash_writes_the_document_to_stdout() {
+    let d = tempfile::tempdir().unwrap();
+    let (gt, pred) = fixture(d.path());
+    let out = eval(&gt, &pred)
+        .current_dir(d.path())
+        .args(["--json", "-"])
+        .assert()
+        .success()
+        .get_output()
+        .stdout
+        .clone();
+    let v: serde_json::Value = serde_json::from_slice(&out).unwrap();
+    assert!((v["abs_rel"].as_f64().unwrap() - 0.05).abs() < 1e-6);
+    assert_eq!(v["n_images"], 2);
+    assert!(!d.path().join("-").exists(), "no file named -");
+}
+
+#[test]
+fn infer_output_names_are_matched() {
+    let d = tempfile::tempdir().unwrap();
+    let (gt, _) = fixture(d.path());
+    // infer writes NAME_depth.npy (metres) and NAME_disp.npy (pixels of its width) side by side.
+    let infer_out = d.path().join("infer");
+    let disp = (0.54 * 0.58 * 15.0 / 10.0) as f32;
+    for n in ["a", "b"] {
+        save(
+            &infer_out,
+            &format!("{n}_depth"),
+            &[H / 2, W / 2],
+            &vec![10.0; H * W / 4],
+        );
+        save(
+            &infer_out,
+            &format!("{n}_disp"),
+            &[H / 2, W / 2],
+            &vec![disp; H * W / 4],
+        );
+    }
+    let perfect = "&   0.000  &   0.000  &   0.000  &   0.000  &   1.000  &";
+    eval(&gt, &infer_out)
+        .assert()
+        .success()
+        .stdout(contains("evaluated 2 images").and(contains(perfect)));
+    // Only the disparities: scored as disparities without --pred-kind.
+    for n in ["a", "b"] {
+        fs::remove_file(infer_out.join(format!("{n}_depth.npy"))).unwrap();
+    }
+    eval(&gt, &infer_out)
+        .assert()
+        .success()
+        .stdout(contains(perfect));
+    // A Fortran-order array (transposed layout on disk) is read in C order: a prediction that
+    // is 10 m in one column block and 11 m elsewhere scores as written.
+    let (ph, pw) = (H / 2, W / 2);
+    let c_order: Vec<f32> = (0..ph * pw)
+        .map(|i| if i % pw < pw / 2 { 10.0 } else { 11.0 })
+        .collect();
+    let fortran: Vec<f32> = (0..ph * pw)
+        .map(|k| c_order[(k % ph) * pw + k / ph])
+        .collect();
+    let (cdir, fdir) = (d.path().join("c"), d.path().join("f"));
+    for n in ["a", "b"] {
+        save(&cdir, n, &[ph, pw], &c_order);
+        let bytes = encode_f32(&[ph, pw], &fortran).unwrap();
+        let header_end = bytes.len() - 4 * ph * pw;
+        let text = String::from_utf8_lossy(&bytes[10..header_end])
+            .replace("'fortran_order': False", "'fortran_order': True ");
+        let mut f = bytes[..10].to_vec();
+        f.extend_from_slice(text.as_bytes());
+        f.extend_from_slice(&bytes[header_end..]);
+        fs::create_dir_all(&fdir).unwrap();
+        fs::write(fdir.join(format!("{n}.npy")), f).unwrap();
+    }
+    let c_out = eval(&gt, &cdir)
+        .assert()
+        .success()
+        .get_output()
+        .stdout
+        .clone();
+    let f_out = eval(&gt, &fdir)
+        .assert()
+        .success()
+        .get_output()
+        .stdout
+        .clone();
+    assert_eq!(
+        String::from_utf8_lossy(&c_out),
+        String::from_utf8_lossy(&f_out)
+    );
 }

@@ -161,7 +161,16 @@ fn bundled_model_runs_on_the_examples() {
         })
         .count();
     assert!(n_examples >= 3);
-    let written = std::fs::read_dir(&out).unwrap().count();
+    let written = std::fs::read_dir(&out)
+        .unwrap()
+        .filter(|e| {
+            !e.as_ref()
+                .unwrap()
+                .file_name()
+                .to_string_lossy()
+                .starts_with('.')
+        })
+        .count();
     assert_eq!(written, 3 * n_examples);
     let depth = image::open(
         std::fs::read_dir(&out)

@@ -235,7 +235,7 @@ pub fn decode_f32(bytes: &[u8], what: &str) -> Result<NpyArray> {
 pub struct NpyLayout {
     /// The dtype string (`descr`), e.g. `<f4`.
     pub descr: String,
-    /// The array shape (C order; Fortran order is rejected).
+    /// The array shape (in-place readers reject Fortran order, see [`parse_layout`]).
     pub shape: Vec<usize>,
     /// Byte offset of the first data value.
     pub data_offset: usize,
@@ -245,6 +245,18 @@ pub struct NpyLayout {
 /// up to the end of the header). Rejects a bad magic, unsupported versions, malformed headers
 /// and Fortran order, naming `what`; does not check the dtype or the data size.
 pub fn parse_layout(prefix: &[u8], what: &str) -> Result<NpyLayout> {
+    let (layout, fortran_order) = parse_layout_any_order(prefix, what)?;
+    if fortran_order {
+        return Err(Error::FortranOrder {
+            what: what.to_string(),
+        });
+    }
+    Ok(layout)
+}
+
+/// [`parse_layout`] that also accepts Fortran order: the layout and whether the data is in
+/// Fortran (column-major) order.
+pub fn parse_layout_any_order(prefix: &[u8], what: &str) -> Result<(NpyLayout, bool)> {
     let bytes = prefix;
     if bytes.len() < 10 || &bytes[..6] != MAGIC {
         return Err(Error::NpyMagic {
@@ -274,16 +286,39 @@ pub fn parse_layout(prefix: &[u8], what: &str) -> Result<NpyLayout> {
         .filter(|&e| e <= bytes.len())
         .ok_or_else(truncated)?;
     let header = parse_header(&bytes[start..end], what)?;
-    if header.fortran_order {
-        return Err(Error::FortranOrder {
-            what: what.to_string(),
-        });
-    }
-    Ok(NpyLayout {
+    let layout = NpyLayout {
         descr: header.descr,
         shape: header.shape,
         data_offset: end,
-    })
+    };
+    Ok((layout, header.fortran_order))
+}
+
+/// Reorders `data` of `shape` from Fortran (column-major) to C (row-major) order.
+pub fn fortran_to_c<T: Copy>(data: &[T], shape: &[usize]) -> Vec<T> {
+    let n = data.len();
+    // Fortran strides: the first axis varies fastest.
+    let mut strides = vec![1usize; shape.len()];
+    for k in 1..shape.len() {
+        strides[k] = strides[k - 1] * shape[k - 1];
+    }
+    let mut out = Vec::with_capacity(n);
+    let mut index = vec![0usize; shape.len()];
+    for _ in 0..n {
+        let offset: usize = index.iter().zip(&strides).map(|(i, s)| i * s).sum();
+        if let Some(&v) = data.get(offset) {
+            out.push(v);
+        }
+        // Next C-order multi-index: the last axis varies fastest.
+        for k in (0..shape.len()).rev() {
+            index[k] += 1;
+            if index[k] < shape[k] {
+                break;
+            }
+            index[k] = 0;
+        }
+    }
+    out
 }
 
 /// Checks that a file of `file_len` bytes with layout `l` holds exactly the data its shape
@@ -326,11 +361,14 @@ pub fn float_itemsize(descr: &str, what: &str) -> Result<usize> {
 
 /// Parses and checks an `.npy` file like [`decode_f32`]; returns the shape, the item size
 /// (4 or 8) and the data bytes.
-fn parse_f32_or_f64<'a>(bytes: &'a [u8], what: &str) -> Result<(Vec<usize>, usize, &'a [u8])> {
-    let l = parse_layout(bytes, what)?;
+fn parse_f32_or_f64<'a>(
+    bytes: &'a [u8],
+    what: &str,
+) -> Result<(Vec<usize>, usize, &'a [u8], bool)> {
+    let (l, fortran) = parse_layout_any_order(bytes, what)?;
     let itemsize = float_itemsize(&l.descr, what)?;
     check_data_len(&l, itemsize, bytes.len(), what)?;
-    Ok((l.shape, itemsize, &bytes[l.data_offset..]))
+    Ok((l.shape, itemsize, &bytes[l.data_offset..], fortran))
 }
 
 /// Decodes a 2-D-or-more `.npy` mask: dtype bool (`'|b1'`), uint8 (`'|u1'`), float32 or
@@ -371,13 +409,19 @@ pub fn decode_mask(bytes: &[u8], what: &str) -> Result<(Vec<usize>, Vec<bool>)> 
 /// like [`decode_f32`] but not decoded (readers can pick values with `f32::from_le_bytes`);
 /// `None` for a valid float64 file, which needs [`decode_f32_into`].
 pub fn f32_le_body<'a>(bytes: &'a [u8], what: &str) -> Result<Option<(Vec<usize>, &'a [u8])>> {
-    let (shape, itemsize, body) = parse_f32_or_f64(bytes, what)?;
+    let (shape, itemsize, body, fortran) = parse_f32_or_f64(bytes, what)?;
+    if fortran {
+        return Err(Error::FortranOrder {
+            what: what.to_string(),
+        });
+    }
     Ok((itemsize == 4).then_some((shape, body)))
 }
 
-/// [`decode_f32`] into a caller-owned buffer (cleared first); returns the shape.
+/// [`decode_f32`] into a caller-owned buffer (cleared first); returns the shape. A
+/// Fortran-order array (`np.asfortranarray`, MATLAB exports) is returned in C order.
 pub fn decode_f32_into(bytes: &[u8], what: &str, data: &mut Vec<f32>) -> Result<Vec<usize>> {
-    let (shape, itemsize, body) = parse_f32_or_f64(bytes, what)?;
+    let (shape, itemsize, body, fortran) = parse_f32_or_f64(bytes, what)?;
     let n = body.len() / itemsize;
     data.clear();
     data.reserve(n);
@@ -392,6 +436,9 @@ pub fn decode_f32_into(bytes: &[u8], what: &str, data: &mut Vec<f32>) -> Result<
                 f64::from_le_bytes([c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7]]) as f32
             }),
         );
+    }
+    if fortran {
+        *data = fortran_to_c(data, &shape);
     }
     Ok(shape)
 }

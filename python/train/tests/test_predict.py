@@ -138,7 +138,7 @@ def test_predict_matches_planedepth_infer(model, world: Path, planedepth_bin: Pa
     paths = [image_path(world, line, "l") for line in lines]
     out = tmp_path / "out"
     r = subprocess.run([str(planedepth_bin), "infer", *map(str, paths), "--out", str(out), "--model",
-                        str(onnx_path), "--outputs", "depth-npy,disp-npy,ground,confidence", "--threads", "1"],
+                        str(onnx_path), "--outputs", "depth-npy,disp-npy,ground,confidence", "--no-legend", "--threads", "1"],
                        capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
     sess = ort.InferenceSession(str(onnx_path), providers=["CPUExecutionProvider"])

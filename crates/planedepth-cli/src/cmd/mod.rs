@@ -6,3 +6,4 @@ pub mod export_gt;
 pub mod infer;
 pub mod info;
 pub mod planes;
+pub mod shell;

@@ -76,6 +76,23 @@ fn decode_accepts_version_2_and_reordered_keys() {
     assert_eq!(decode_f32(&b, "v2").unwrap().data, vec![2.0, -3.0]);
 }
 
+#[test]
+fn fortran_order_is_returned_in_c_order() {
+    // (2, 3) in Fortran order stores column after column: element (i, j) at i + 2 j.
+    let c = encode_f32(&[2, 3], &[0.0, 1.0, 2.0, 3.0, 4.0, 5.0]).unwrap();
+    let header_end = c.len() - 6 * 4;
+    let text = String::from_utf8_lossy(&c[10..header_end]).replace("False", "True ");
+    let mut f = c[..10].to_vec();
+    f.extend_from_slice(text.as_bytes());
+    f.extend_from_slice(&c[header_end..]);
+    let back = decode_f32(&f, "f.npy").unwrap();
+    assert_eq!(back.shape, vec![2, 3]);
+    assert_eq!(back.data, vec![0.0, 2.0, 4.0, 1.0, 3.0, 5.0]);
+    // In-place readers still refuse it (they would read it transposed).
+    let e = planedepth_io::npy::parse_layout(&f, "f.npy").unwrap_err();
+    assert!(e.to_string().contains("f.npy: Fortran-order"), "{e}");
+}
+
 fn err(bytes: &[u8]) -> String {
     decode_f32(bytes, "bad.npy").unwrap_err().to_string()
 }
@@ -97,7 +114,6 @@ fn decode_errors_name_the_input_and_problem() {
     };
     assert!(err(&swap("<f4", "<i4")).contains("unsupported dtype '<i4'"));
     assert!(err(&swap("<f4", ">f4")).contains("unsupported dtype '>f4'"));
-    assert!(err(&swap("False", "True ")).contains("Fortran-order"));
     assert!(err(&swap("(2, 2)", "(2, x)")).contains("malformed .npy header"));
     assert!(err(&swap("(2, 2)", "(99999999999999999999, 2)")).contains("malformed"));
     let huge = swap("(2, 2)", "(4294967296, 4294967296)");

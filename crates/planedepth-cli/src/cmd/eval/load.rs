@@ -98,6 +98,8 @@ impl Side {
             .with_context(|| format!("cannot read {what}"))?;
         let layout = match npy::parse_layout(&self.prefix, what) {
             Ok(l) => l,
+            // Fortran order is decoded whole (and reordered) by the caller.
+            Err(planedepth_io::Error::FortranOrder { .. }) => return Ok(None),
             Err(_) if len > PREFIX => return Ok(None),
             Err(e) => return Err(e.into()),
         };

@@ -74,7 +74,7 @@ pub struct EvalArgs {
     /// Focal length divided by image width (disparity predictions).
     #[arg(long, default_value_t = 0.58, value_parser = parse::positive)]
     pub fx_norm: f64,
-    /// Write the mean metrics as JSON.
+    /// Write the mean metrics as JSON (`-`: to stdout, instead of the human report).
     #[arg(long)]
     pub json: Option<PathBuf>,
     /// Write one CSV row per image.
@@ -215,9 +215,37 @@ fn options(a: &EvalArgs) -> Result<EvalOptions> {
     })
 }
 
-/// Matches GT and prediction names; any name present on one side only is an error.
-fn matched_names(gt: &ArrayStore, pred: &ArrayStore) -> Result<Vec<String>> {
+/// The suffixes `infer` gives its arrays (`NAME_depth.npy`, `NAME_disp.npy`), tried in this
+/// order when the prediction names do not match the ground truth's as they are.
+pub const INFER_SUFFIXES: [&str; 2] = ["_depth", "_disp"];
+
+/// The suffix to append to a GT name to get its prediction's name: `""` when the names match
+/// as they are, else the first of [`INFER_SUFFIXES`] that makes them match.
+pub fn pred_suffix(
+    g: &std::collections::BTreeSet<String>,
+    p: &std::collections::BTreeSet<String>,
+) -> &'static str {
+    if g.is_subset(p) {
+        return "";
+    }
+    INFER_SUFFIXES
+        .into_iter()
+        .find(|suffix| g.iter().all(|n| p.contains(&format!("{n}{suffix}"))))
+        .unwrap_or("")
+}
+
+/// Matches GT and prediction names; any name present on one side only is an error. The
+/// predictions may carry infer's suffix ([`pred_suffix`]); it is returned beside the names.
+fn matched_names(gt: &ArrayStore, pred: &ArrayStore) -> Result<(Vec<String>, &'static str)> {
     let (g, p) = (gt.names()?, pred.names()?);
+    let suffix = pred_suffix(&g, &p);
+    let p: std::collections::BTreeSet<String> = if suffix.is_empty() {
+        p
+    } else {
+        p.iter()
+            .filter_map(|n| n.strip_suffix(suffix).map(str::to_string))
+            .collect()
+    };
     let only = |a: &std::collections::BTreeSet<String>, b: &std::collections::BTreeSet<String>| {
         a.difference(b).cloned().collect::<Vec<_>>()
     };
@@ -247,13 +275,15 @@ fn matched_names(gt: &ArrayStore, pred: &ArrayStore) -> Result<Vec<String>> {
         }
         bail!(msg);
     }
-    Ok(g.into_iter().collect())
+    Ok((g.into_iter().collect(), suffix))
 }
 
 /// Per-thread readers and buffers, reused across images.
 struct Worker {
     gt: load::Side,
     pred: load::Side,
+    /// Appended to a GT name to get the prediction's (`_depth`/`_disp` for infer's arrays).
+    pred_suffix: &'static str,
     scratch: metrics::EvalScratch,
 }
 
@@ -316,16 +346,17 @@ fn eval_one(
         let yt = axis_taps(h, gh);
         (yt[r0].0, yt[r1 - 1].1 + 1)
     };
+    let pred_name = format!("{name}{}", w.pred_suffix);
     let (ph, pw, pwin) = w
         .pred
-        .load(name, &format!("prediction `{name}`"), pred_rows)?;
+        .load(&pred_name, &format!("prediction `{name}`"), pred_rows)?;
     let what = format!("image `{name}`");
     let (g, p) = (w.gt.values((gh, gw), gwin), w.pred.values((ph, pw), pwin));
     let r = score_values(&g, (gw, gh), &p, (pw, ph), opts, &what, &mut w.scratch)?;
     let Some(dirs) = ground else {
         return Ok((r, None));
     };
-    let pred = w.pred.decoded(name, ph, pwin)?;
+    let pred = w.pred.decoded(&pred_name, ph, pwin)?;
     let g = ground::evaluate(dirs, name, pred, (pw, ph), (gw, gh), opts)?;
     Ok((r, Some(g)))
 }
@@ -384,7 +415,18 @@ fn score_files(
     };
     let gt = ArrayStore::open(gt_path)?;
     let pred = ArrayStore::open(pred_path)?;
-    let names = matched_names(&gt, &pred)?;
+    let (names, pred_suffix) = matched_names(&gt, &pred)?;
+    // infer's NAME_disp.npy holds disparities in input pixels: score them as such unless told.
+    let disp_opts;
+    let opts = if pred_suffix == "_disp" && args.pred_kind.is_none() {
+        disp_opts = EvalOptions {
+            pred_kind: PredKind::Disparity,
+            ..*opts
+        };
+        &disp_opts
+    } else {
+        opts
+    };
     if let Some(g) = gate_in {
         g.check_count(names.len())?;
     }
@@ -409,6 +451,7 @@ fn score_files(
                 Ok(Worker {
                     gt: load::Side::new(gt.reader()?),
                     pred: load::Side::new(pred.reader()?),
+                    pred_suffix,
                     scratch: metrics::EvalScratch::default(),
                 })
             },
@@ -492,7 +535,8 @@ pub fn run(args: EvalArgs) -> Result<()> {
     if let Some(p) = &args.per_image {
         report::write_per_image(p, &ok, ok.iter().any(|(_, (_, g))| g.is_some()))?;
     }
-    if let Some(p) = &args.json {
+    let json_to_stdout = args.json.as_deref() == Some(std::path::Path::new("-"));
+    if let Some(p) = args.json.as_ref().filter(|_| !json_to_stdout) {
         let text = serde_json::to_string_pretty(&summary).context("cannot serialise metrics")?;
         crate::atomic::write_atomic(p, format!("{text}\n").as_bytes())?;
     }
@@ -501,11 +545,20 @@ pub fn run(args: EvalArgs) -> Result<()> {
         crate::atomic::write_atomic(p, md.as_bytes())
             .with_context(|| format!("cannot write --summary-md {}", p.display()))?;
     }
-    let scales: Vec<f64> = per.iter().map(|r| r.scale).collect();
-    report::print_report(&summary, &opts, &scales, ground_summary.as_ref());
-    if let Some(g) = &gate {
-        println!();
-        print!("{}", g.text());
+    if json_to_stdout {
+        // stdout holds only the JSON document; the gate's table goes to stderr.
+        let text = serde_json::to_string_pretty(&summary).context("cannot serialise metrics")?;
+        println!("{text}");
+        if let Some(g) = &gate {
+            eprint!("{}", g.text());
+        }
+    } else {
+        let scales: Vec<f64> = per.iter().map(|r| r.scale).collect();
+        report::print_report(&summary, &opts, &scales, ground_summary.as_ref());
+        if let Some(g) = &gate {
+            println!();
+            print!("{}", g.text());
+        }
     }
     failed.finish(|n| {
         format!("{n} of {tried} images failed; the metrics above cover the other {n_images}")

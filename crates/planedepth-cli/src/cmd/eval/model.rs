@@ -261,7 +261,7 @@ impl Ctx<'_> {
             let npy = planedepth_io::npy::encode_f32(&[ph, pw], pred)?;
             crate::atomic::write_atomic(&dir.join(format!("{name}.npy")), &npy)?;
             if ground_wanted {
-                let png = outputs::encode(OutputKind::Ground, &fr, "")?;
+                let png = outputs::encode(OutputKind::Ground, &fr, "", &Default::default())?;
                 crate::atomic::write_atomic(&dir.join(format!("{name}_ground.png")), &png)?;
             }
         }

@@ -66,6 +66,22 @@ pub struct FrameModel {
     pub fx_norm: f32,
 }
 
+/// Decodes an image and turns it upright by its EXIF orientation (JPEG, WebP, TIFF): a phone
+/// photo tagged "rotate 90°" is processed, and its outputs written, as it is seen.
+pub fn decode_upright(bytes: &[u8]) -> image::ImageResult<image::DynamicImage> {
+    use image::ImageDecoder;
+    let mut decoder = image::ImageReader::new(std::io::Cursor::new(bytes))
+        .with_guessed_format()
+        .map_err(image::ImageError::IoError)?
+        .into_decoder()?;
+    let orientation = decoder
+        .orientation()
+        .unwrap_or(image::metadata::Orientation::NoTransforms);
+    let mut img = image::DynamicImage::from_decoder(decoder)?;
+    img.apply_orientation(orientation);
+    Ok(img)
+}
+
 /// Hard cap on decoded input size (pixels), far above any camera frame.
 const MAX_PIXELS: u64 = 100_000_000;
 
@@ -117,7 +133,7 @@ impl FrameModel {
             .with_guessed_format()
             .context("cannot read the file")?;
         if reader.format().is_none() {
-            bail!("is not a PNG or JPEG image (unrecognised content)");
+            bail!("is not a PNG or JPEG image, nor WebP, BMP or TIFF (unrecognised content)");
         }
         let (w, h) = reader
             .into_dimensions()
@@ -128,12 +144,13 @@ impl FrameModel {
         if w as u64 * h as u64 > MAX_PIXELS {
             bail!("is too large ({w}x{h} pixels)");
         }
-        let img = image::load_from_memory(&bytes)
-            .context("is not a valid image (truncated or corrupt data)")?;
+        let img =
+            decode_upright(&bytes).context("is not a valid image (truncated or corrupt data)")?;
         let rgb = img.to_rgb8();
         times.add(Stage::Decode, t0.elapsed());
         let t1 = std::time::Instant::now();
-        let (w, h) = (w as usize, h as usize);
+        let (w, h) = (rgb.width() as usize, rgb.height() as usize);
+        super::warnings::aspect(&item.path, w, h, self.width, self.height);
         let mut planar = vec![0f32; 3 * w * h];
         for (i, px) in rgb.as_raw().chunks_exact(3).enumerate() {
             for c in 0..3 {
@@ -196,6 +213,7 @@ impl FrameModel {
         outputs: &[OutputKind],
         times: &StageTimes,
     ) -> Result<FrameResult> {
+        super::warnings::kitti_focal(camera, p.width, p.height);
         let cam = camera.at(p.width, p.height, self.fx_norm);
         times.time(Stage::Compose, || {
             self.finish(p, at.heads, at.i, at.flipped, post, cam, outputs)

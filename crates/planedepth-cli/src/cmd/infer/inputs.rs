@@ -11,7 +11,35 @@ use std::path::{Component, Path, PathBuf};
 use anyhow::{bail, Context, Result};
 
 /// Image extensions picked up when walking directories and globs (case-insensitive).
-pub const IMAGE_EXTENSIONS: [&str; 3] = ["png", "jpg", "jpeg"];
+pub const IMAGE_EXTENSIONS: [&str; 7] = ["png", "jpg", "jpeg", "webp", "bmp", "tif", "tiff"];
+
+/// What a directory without a single image holds at its top level, for the warning that says
+/// what was skipped: `"2 files skipped (1 .gif, 1 .txt): not PNG, JPEG, WebP, BMP or TIFF"`.
+pub fn skipped_summary(dir: &Path) -> String {
+    let mut by_ext: BTreeMap<String, usize> = BTreeMap::new();
+    for e in std::fs::read_dir(dir).into_iter().flatten().flatten() {
+        let p = e.path();
+        let hidden = e.file_name().to_string_lossy().starts_with('.');
+        if hidden || !p.is_file() {
+            continue;
+        }
+        let ext = p
+            .extension()
+            .map(|x| format!(".{}", x.to_string_lossy().to_lowercase()))
+            .unwrap_or_else(|| "no extension".into());
+        *by_ext.entry(ext).or_default() += 1;
+    }
+    let n: usize = by_ext.values().sum();
+    if n == 0 {
+        return "it holds no files".into();
+    }
+    let kinds: Vec<String> = by_ext.iter().map(|(e, k)| format!("{k} {e}")).collect();
+    format!(
+        "{n} file{} skipped ({}): not PNG, JPEG, WebP, BMP or TIFF by extension",
+        if n == 1 { "" } else { "s" },
+        kinds.join(", ")
+    )
+}
 
 /// One frame to process.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -125,6 +153,16 @@ fn add_path(arg: &str, list_entry: bool, items: &mut Vec<InputItem>) -> Result<(
     if p.is_dir() {
         let mut files = Vec::new();
         walk(&p, &mut files)?;
+        if files.is_empty() {
+            let key = format!("empty directory {}", p.display());
+            crate::warn::once(&key, || {
+                format!(
+                    "directory {} has no image: {}",
+                    p.display(),
+                    skipped_summary(&p)
+                )
+            });
+        }
         for f in files {
             let rel = f.strip_prefix(&p).unwrap_or(&f).to_path_buf();
             let rel_stem = clean_relative(&rel).unwrap_or_else(|| stem_of(&f));
@@ -150,7 +188,7 @@ fn add_path(arg: &str, list_entry: bool, items: &mut Vec<InputItem>) -> Result<(
             }
         }
         if n == 0 {
-            bail!("glob {arg:?} matches no PNG or JPEG file");
+            bail!("glob {arg:?} matches no PNG, JPEG, WebP, BMP or TIFF file");
         }
         return Ok(());
     }

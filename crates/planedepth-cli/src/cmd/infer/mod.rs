@@ -8,7 +8,9 @@ pub mod frame;
 pub mod inputs;
 pub mod outputs;
 pub mod pipeline;
+pub mod provenance;
 pub mod timings;
+pub mod warnings;
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -75,6 +77,18 @@ pub struct InferArgs {
     /// ONNX Runtime library (default: ORT_DYLIB_PATH, the repository's .venv, python3).
     #[arg(long)]
     pub ort_lib: Option<PathBuf>,
+    /// Draw no legends: `_color.png` and `_confidence.png` are then the bare maps at the
+    /// input size (default: a colour bar in metres / the confidence meaning below them).
+    #[arg(long)]
+    pub no_legend: bool,
+    /// A fixed depth scale for `_color.png` and the panel, metres (near,far): frames of one
+    /// sequence get comparable colours (default: each frame's own scale).
+    #[arg(long, value_name = "MIN,MAX", value_parser = parse::depth_range)]
+    pub depth_range: Option<crate::picture::DepthRange>,
+    /// Print a JSON summary of the run on stdout (done, skipped, failed, seconds, images/s,
+    /// out, model, outputs).
+    #[arg(long)]
+    pub json: bool,
     /// Write per-stage timings (decode, resize, network, compose, encode, write) as JSON.
     #[arg(long, value_name = "FILE")]
     pub timings: Option<PathBuf>,
@@ -134,6 +148,33 @@ pub fn default_model() -> Result<PathBuf> {
         .context("no --model given and the bundled models/planedepth-tiny-synth.onnx was not found")
 }
 
+/// The flags that change what is written, by name, for the record in the output directory
+/// ([`provenance`]): the picture flags only when a picture they change is requested.
+fn output_settings(
+    args: &InferArgs,
+    camera: &CameraSpec,
+    outputs: &[OutputKind],
+) -> Vec<(&'static str, String)> {
+    let mut v = vec![
+        ("post-process", format!("{:?}", args.post_process)),
+        ("intrinsics", format!("{:?}", args.intrinsics)),
+    ];
+    if let Some(c) = &args.calib {
+        v.push(("calib", format!("{} {camera:?}", c.display())));
+    }
+    let pictures = [OutputKind::Color, OutputKind::Confidence, OutputKind::Panel];
+    if outputs.iter().any(|k| pictures.contains(k)) {
+        v.push(("no-legend", args.no_legend.to_string()));
+    }
+    if outputs
+        .iter()
+        .any(|k| [OutputKind::Color, OutputKind::Panel].contains(k))
+    {
+        v.push(("depth-range", format!("{:?}", args.depth_range)));
+    }
+    v
+}
+
 /// Runs the command.
 pub fn run(args: InferArgs) -> Result<()> {
     let start = Instant::now();
@@ -152,6 +193,7 @@ pub fn run(args: InferArgs) -> Result<()> {
     };
     let network = Network::open(&model_path, threads, args.ort_lib.as_deref())?;
     let meta = ModelMeta::parse(&network.metadata, &model_path.display().to_string())?;
+    warnings::synthetic(&meta, &model_path);
 
     let (todo, skipped): (Vec<_>, Vec<_>) = items.into_iter().partition(|it| {
         args.overwrite
@@ -159,7 +201,13 @@ pub fn run(args: InferArgs) -> Result<()> {
                 .iter()
                 .any(|&k| !outputs::output_path(&args.out, &it.rel_stem, k).exists())
     });
-    if let Some(s) = args.shard {
+    let record =
+        provenance::Provenance::new(&model_path, &output_settings(&args, &camera, &outputs))?;
+    provenance::check(&args.out, &record, skipped.len(), args.overwrite)?;
+    if !todo.is_empty() {
+        provenance::write(&args.out, &record)?;
+    }
+    if let (Some(s), false) = (args.shard, crate::warn::quiet()) {
         eprintln!(
             "shard {}/{}: {} of {} inputs",
             s.k,
@@ -181,6 +229,10 @@ pub fn run(args: InferArgs) -> Result<()> {
             env!("CARGO_PKG_VERSION"),
             model_path.file_name().unwrap_or_default().to_string_lossy()
         ),
+        pictures: crate::picture::PictureOptions {
+            legend: !args.no_legend,
+            depth_range: args.depth_range,
+        },
     };
     let summary = pipeline::run(todo, network, &settings, args.batch)?;
     if let Some(path) = &args.timings {
@@ -209,6 +261,25 @@ pub fn run(args: InferArgs) -> Result<()> {
         100.0 * summary.net_s / summary.wall_s.max(1e-9)
     );
     eprintln!("outputs under {}", args.out.display());
+    if args.json {
+        let names: Vec<String> = settings
+            .outputs
+            .iter()
+            .filter_map(clap::ValueEnum::to_possible_value)
+            .map(|v| v.get_name().to_string())
+            .collect();
+        let doc = serde_json::json!({
+            "done": summary.done,
+            "skipped": skipped.len(),
+            "failed": summary.failed.len(),
+            "seconds": secs,
+            "images_per_s": rate,
+            "out": args.out.display().to_string(),
+            "model": model_path.display().to_string(),
+            "outputs": names,
+        });
+        println!("{}", serde_json::to_string_pretty(&doc)?);
+    }
     let done = summary.done;
     summary
         .failed

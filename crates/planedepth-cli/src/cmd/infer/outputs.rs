@@ -7,6 +7,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result};
 use image::{ImageBuffer, ImageFormat, Luma, Rgb};
 
+use crate::picture::PictureOptions;
 use crate::ply::Point;
 
 /// One output format (`--outputs` names: the kebab-case variant names).
@@ -18,16 +19,20 @@ pub enum OutputKind {
     DepthPng,
     /// `<stem>_disp.npy`: float32 disparity in pixels of the input image width.
     DispNpy,
-    /// `<stem>_color.png`: magma-coloured disparity (monodepth2: max = 95th percentile).
+    /// `<stem>_color.png`: magma-coloured disparity (monodepth2: max = 95th percentile, or
+    /// `--depth-range`), a colour bar in metres below it unless `--no-legend`.
     Color,
     /// `<stem>_ground.png`: uint8 0/255, ground probability > 0.5.
     Ground,
-    /// `<stem>_confidence.png`: uint8, confidence × 255.
+    /// `<stem>_confidence.png`: uint8, confidence × 255, a legend below it unless `--no-legend`.
     Confidence,
     /// `<stem>.ply`: coloured point cloud in metres, camera frame.
     Ply,
-    /// `<stem>_bev.png`: bird's-eye view, 0–40 m ahead, ±20 m sideways, ground tinted.
+    /// `<stem>_bev.png`: bird's-eye view, 0–40 m ahead, ±20 m sideways, ground tinted violet,
+    /// range rings every 10 m.
     Bev,
+    /// `<stem>_panel.png`: input | depth | ground | confidence side by side, with captions.
+    Panel,
 }
 
 impl OutputKind {
@@ -42,22 +47,26 @@ impl OutputKind {
             OutputKind::Confidence => "_confidence.png",
             OutputKind::Ply => ".ply",
             OutputKind::Bev => "_bev.png",
+            OutputKind::Panel => "_panel.png",
         }
     }
 
     /// Whether this output needs the input image's colours.
     pub fn needs_rgb(self) -> bool {
-        matches!(self, OutputKind::Ply | OutputKind::Bev)
+        matches!(self, OutputKind::Ply | OutputKind::Bev | OutputKind::Panel)
     }
 
     /// Whether this output needs the ground probability map.
     pub fn needs_ground(self) -> bool {
-        matches!(self, OutputKind::Ground | OutputKind::Bev)
+        matches!(
+            self,
+            OutputKind::Ground | OutputKind::Bev | OutputKind::Panel
+        )
     }
 
     /// Whether this output needs the confidence map.
     pub fn needs_confidence(self) -> bool {
-        matches!(self, OutputKind::Confidence)
+        matches!(self, OutputKind::Confidence | OutputKind::Panel)
     }
 }
 
@@ -154,8 +163,14 @@ pub fn kitti_depth_u16(d: f32) -> u16 {
     }
 }
 
-/// Encodes one output of a frame into the bytes of its file.
-pub fn encode(kind: OutputKind, r: &FrameResult, comment: &str) -> Result<Vec<u8>> {
+/// Encodes one output of a frame into the bytes of its file (`pics`: how the pictures are
+/// drawn; `comment`: the PLY header comment).
+pub fn encode(
+    kind: OutputKind,
+    r: &FrameResult,
+    comment: &str,
+    pics: &PictureOptions,
+) -> Result<Vec<u8>> {
     let (w, h) = (r.width, r.height);
     match kind {
         OutputKind::DepthNpy => Ok(planedepth_io::npy::encode_f32(&[h, w], &r.depth)?),
@@ -170,7 +185,10 @@ pub fn encode(kind: OutputKind, r: &FrameResult, comment: &str) -> Result<Vec<u8
                 .context("PNG encoding failed")?;
             Ok(buf.into_inner())
         }
-        OutputKind::Color => png_rgb8(w, h, crate::colormap::colorize_disparity(&r.disp)),
+        OutputKind::Color => {
+            let c = crate::picture::color_picture(r, pics);
+            png_rgb8(c.width, c.height, c.data)
+        }
         OutputKind::Ground => png_gray8(
             w,
             h,
@@ -179,14 +197,10 @@ pub fn encode(kind: OutputKind, r: &FrameResult, comment: &str) -> Result<Vec<u8
                 .map(|&p| if p > 0.5 { 255 } else { 0 })
                 .collect(),
         ),
-        OutputKind::Confidence => png_gray8(
-            w,
-            h,
-            r.confidence
-                .iter()
-                .map(|&c| (c.clamp(0.0, 1.0) * 255.0).round() as u8)
-                .collect(),
-        ),
+        OutputKind::Confidence => {
+            let (pw, ph, grey) = crate::picture::confidence_picture(r, pics);
+            png_gray8(pw, ph, grey)
+        }
         OutputKind::Ply => {
             let (pts, _) = r.points();
             let mut v = Vec::with_capacity(pts.len() * 15 + 300);
@@ -197,6 +211,10 @@ pub fn encode(kind: OutputKind, r: &FrameResult, comment: &str) -> Result<Vec<u8
             let (pts, ground) = r.points();
             let (bw, bh) = crate::bev::size();
             png_rgb8(bw, bh, crate::bev::render(&pts, &ground))
+        }
+        OutputKind::Panel => {
+            let c = crate::picture::panel::render(r, pics);
+            png_rgb8(c.width, c.height, c.data)
         }
     }
 }
@@ -217,7 +235,7 @@ mod tests {
             .filter_map(clap::ValueEnum::to_possible_value)
             .map(|v| v.get_name().to_string())
             .collect();
-        let want = "depth-npy depth-png disp-npy color ground confidence ply bev";
+        let want = "depth-npy depth-png disp-npy color ground confidence ply bev panel";
         assert_eq!(names.join(" "), want);
         let p = output_path(Path::new("out"), Path::new("a/b/0001"), OutputKind::Ply);
         assert_eq!(p, PathBuf::from("out/a/b/0001.ply"));

@@ -43,6 +43,8 @@ pub struct Settings {
     pub keep_going: bool,
     /// Comment for PLY headers.
     pub comment: String,
+    /// How the pictures are drawn (legends, fixed depth scale).
+    pub pictures: crate::picture::PictureOptions,
 }
 
 /// The outcome of a run.
@@ -99,7 +101,7 @@ fn write_outputs(
             .map(|&k| {
                 Ok((
                     outputs::output_path(&s.out_dir, &p.item.rel_stem, k),
-                    outputs::encode(k, &result, &s.comment)?,
+                    outputs::encode(k, &result, &s.comment, &s.pictures)?,
                 ))
             })
             .collect::<Result<_>>()

@@ -1,0 +1,95 @@
+//! The warnings of `infer` about inputs the model was not made for, each printed once per run
+//! (see [`crate::warn`]): an aspect ratio far from the model's, metric scale resting on the
+//! KITTI focal-length default, a model trained on synthetic frames only.
+
+use std::path::Path;
+
+use super::CameraSpec;
+use crate::model_meta::ModelMeta;
+
+/// Largest ratio between the input's and the model's aspect ratios taken without a word.
+pub const ASPECT_TOLERANCE: f64 = 1.2;
+/// Aspect ratio of a KITTI raw frame (1242 × 375).
+pub const KITTI_ASPECT: f64 = 1242.0 / 375.0;
+/// Largest ratio to [`KITTI_ASPECT`] still taken for a KITTI-shaped frame.
+pub const KITTI_ASPECT_TOLERANCE: f64 = 1.05;
+
+fn ratio_apart(a: f64, b: f64) -> f64 {
+    a.max(b) / a.min(b).max(1e-12)
+}
+
+/// Whether a `w × h` input is squashed by more than 20 % to the model's `mw × mh`.
+pub fn aspect_differs(w: usize, h: usize, mw: usize, mh: usize) -> bool {
+    let r_in = w as f64 / h.max(1) as f64;
+    let r_model = mw as f64 / mh.max(1) as f64;
+    ratio_apart(r_in, r_model) > ASPECT_TOLERANCE
+}
+
+/// Warns (once) when an input's aspect ratio is more than 20 % from the model's.
+pub fn aspect(path: &Path, w: usize, h: usize, mw: usize, mh: usize) {
+    if aspect_differs(w, h, mw, mh) {
+        crate::warn::once("aspect", || {
+            format!(
+                "{} is {w}x{h} (aspect {:.2}) but the model takes {mw}x{mh} ({:.2}): frames are \
+                 squashed to it, which distorts depth (crop your frames to about {:.2} for better results)",
+                path.display(),
+                w as f64 / h.max(1) as f64,
+                mw as f64 / mh.max(1) as f64,
+                mw as f64 / mh.max(1) as f64,
+            )
+        });
+    }
+}
+
+/// Warns (once) when metres rest on the KITTI focal-length default for a frame that is not
+/// KITTI-shaped.
+pub fn kitti_focal(camera: &CameraSpec, w: usize, h: usize) {
+    let kitti_shaped =
+        ratio_apart(w as f64 / h.max(1) as f64, KITTI_ASPECT) <= KITTI_ASPECT_TOLERANCE;
+    if matches!(camera, CameraSpec::Kitti) && !kitti_shaped {
+        crate::warn::once("kitti-focal", || {
+            format!(
+                "metric scale rests on the KITTI focal-length default (fx = 0.58 x width) for \
+                 {w}x{h} frames, which are not KITTI-shaped: pass --intrinsics fx,fy,cx,cy or \
+                 --calib for depths in metres you can trust"
+            )
+        });
+    }
+}
+
+/// Whether the model says it was trained on synthetic frames only: metadata
+/// `planedepth.training_data` = `synthetic`, or, for models without that key, a file name
+/// with `synth` in it (the bundled `planedepth-tiny-synth.onnx`).
+pub fn synthetic_only(meta: &ModelMeta, model: &Path) -> bool {
+    match meta.value("training_data") {
+        Some(v) => v.trim().eq_ignore_ascii_case("synthetic"),
+        None => model
+            .file_name()
+            .is_some_and(|n| n.to_string_lossy().to_lowercase().contains("synth")),
+    }
+}
+
+/// Warns (once) when the model was trained on synthetic frames only.
+pub fn synthetic(meta: &ModelMeta, model: &Path) {
+    if synthetic_only(meta, model) {
+        crate::warn::once("synthetic", || {
+            format!(
+                "{} was trained on synthetic frames only: expect rough depth on real photos",
+                model.display()
+            )
+        });
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn aspect_rule() {
+        assert!(!aspect_differs(621, 188, 192, 64)); // 3.30 vs 3.00
+        assert!(aspect_differs(4000, 3000, 192, 64)); // 1.33 vs 3.00
+        assert!(aspect_differs(192, 64, 640, 640));
+        assert!(!aspect_differs(1242, 375, 1280, 384));
+    }
+}

@@ -1,0 +1,37 @@
+//! `planedepth completions SHELL` and `planedepth man`: shell completions and a roff man page
+//! generated from the clap definitions, so they always list the flags this build has.
+
+use std::io::Write;
+
+use anyhow::{Context, Result};
+use clap::CommandFactory;
+
+/// Arguments of `planedepth completions`.
+#[derive(Debug, clap::Args)]
+pub struct CompletionsArgs {
+    /// The shell to write a completion script for.
+    #[arg(value_enum)]
+    pub shell: clap_complete::Shell,
+}
+
+/// Writes the completion script for `args.shell` to stdout.
+pub fn completions(args: CompletionsArgs) -> Result<()> {
+    let mut cmd = crate::args::Cli::command();
+    let mut out = Vec::new();
+    clap_complete::generate(args.shell, &mut cmd, "planedepth", &mut out);
+    std::io::stdout()
+        .write_all(&out)
+        .context("cannot write the completion script to stdout")
+}
+
+/// Writes the man page `planedepth(1)` (roff) to stdout.
+pub fn man() -> Result<()> {
+    let cmd = crate::args::Cli::command();
+    let mut out = Vec::new();
+    clap_mangen::Man::new(cmd)
+        .render(&mut out)
+        .context("cannot render the man page")?;
+    std::io::stdout()
+        .write_all(&out)
+        .context("cannot write the man page to stdout")
+}

@@ -1,0 +1,182 @@
+//! The pictures `infer` writes for people (`_color.png`, `_confidence.png`, `_panel.png`;
+//! the bird's-eye view is in [`crate::bev`]): the map itself at the input's size in the
+//! top-left corner, pixel for pixel what it was without a legend, and a legend strip below.
+
+pub mod canvas;
+pub mod font;
+pub mod legend;
+pub mod panel;
+
+use crate::cmd::infer::outputs::FrameResult;
+use crate::colormap;
+use canvas::Canvas;
+use legend::{Align, Tick};
+
+/// Narrowest picture a legend is drawn on: narrower maps are padded on the right.
+pub const MIN_LEGEND_W: usize = 240;
+
+/// A fixed depth scale for `_color.png` (`--depth-range MIN,MAX`, metres).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DepthRange {
+    /// Nearest depth of the scale (brightest colour), metres.
+    pub min_m: f32,
+    /// Farthest depth of the scale (darkest colour), metres.
+    pub max_m: f32,
+}
+
+/// How the pictures are drawn.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct PictureOptions {
+    /// Draw legends (colour bar with metres, confidence meaning).
+    pub legend: bool,
+    /// A fixed depth scale instead of each frame's own.
+    pub depth_range: Option<DepthRange>,
+}
+
+/// The disparity scale of a frame's depth colours: `vmin..vmax` in input pixels, and the
+/// metric factor `bf = depth × disparity` (baseline × fx) that turns it into metres.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DepthScale {
+    /// Disparity of the darkest colour.
+    pub vmin: f32,
+    /// Disparity of the brightest colour.
+    pub vmax: f32,
+    /// Baseline × focal length (metre·pixels), when the frame has a valid pixel.
+    pub bf: Option<f32>,
+    /// Whether the scale is `--depth-range` rather than the frame's own.
+    pub fixed: bool,
+}
+
+/// `depth × disparity` at the first pixel valid in both: constant over a frame.
+pub fn metric_factor(r: &FrameResult) -> Option<f32> {
+    r.depth
+        .iter()
+        .zip(&r.disp)
+        .find(|(z, d)| **z > 0.0 && **d > 0.0 && z.is_finite() && d.is_finite())
+        .map(|(z, d)| z * d)
+}
+
+/// The scale of `r`'s colours: `--depth-range` when given (and the frame has a valid
+/// pixel), else monodepth2's per-frame minimum to 95th percentile of the disparity.
+pub fn depth_scale(r: &FrameResult, opts: &PictureOptions) -> DepthScale {
+    let bf = metric_factor(r);
+    if let (Some(range), Some(bf)) = (opts.depth_range, bf) {
+        return DepthScale {
+            vmin: bf / range.max_m,
+            vmax: bf / range.min_m,
+            bf: Some(bf),
+            fixed: true,
+        };
+    }
+    let (vmin, vmax) = colormap::frame_range(&r.disp);
+    DepthScale {
+        vmin,
+        vmax,
+        bf,
+        fixed: false,
+    }
+}
+
+/// The picture size for a `w × h` map: with a legend, at least [`MIN_LEGEND_W`] wide and a
+/// strip taller.
+pub fn legend_size(w: usize, h: usize, legend: bool) -> (usize, usize) {
+    if legend {
+        let width = w.max(MIN_LEGEND_W);
+        (width, h + legend::strip_height(canvas::scale_for(width)))
+    } else {
+        (w, h)
+    }
+}
+
+/// Draws the depth legend for `scale` `width` wide at `(x0, y0)`.
+pub fn draw_depth_legend(c: &mut Canvas, x0: usize, y0: usize, width: usize, scale: &DepthScale) {
+    let s = canvas::scale_for(width);
+    let bar_w = width.saturating_sub(2 * legend::margin(s)).max(1);
+    let ticks = scale
+        .bf
+        .map(|bf| legend::depth_ticks(scale.vmin, scale.vmax, bf, bar_w, s))
+        .unwrap_or_default();
+    let caption = if scale.fixed {
+        "DEPTH M, FIXED SCALE"
+    } else {
+        "DEPTH M, THIS FRAME"
+    };
+    let (vmin, vmax) = (scale.vmin, scale.vmax);
+    legend::draw_strip(
+        c,
+        x0,
+        y0,
+        width,
+        s,
+        caption,
+        |t| colormap::magma_at(vmin + t * (vmax - vmin), vmin, vmax),
+        &ticks,
+    );
+}
+
+/// `_color.png`: the frame's disparity in magma on [`depth_scale`], with the depth legend
+/// (metres under the colour bar) below when `opts.legend`.
+pub fn color_picture(r: &FrameResult, opts: &PictureOptions) -> Canvas {
+    let scale = depth_scale(r, opts);
+    let colours = colormap::colorize_range(&r.disp, scale.vmin, scale.vmax);
+    let (w, h) = (r.width, r.height);
+    let (pw, ph) = legend_size(w, h, opts.legend);
+    let mut c = Canvas::new(pw, ph, legend::BG);
+    c.blit(0, 0, w, h, &colours);
+    if opts.legend {
+        draw_depth_legend(&mut c, 0, h, pw, &scale);
+    }
+    c
+}
+
+/// Draws the confidence legend `width` wide at `(x0, y0)`: a grey bar from 0 (black) to 1
+/// (white) and what the ends mean.
+pub fn draw_confidence_legend(c: &mut Canvas, x0: usize, y0: usize, width: usize) {
+    let s = canvas::scale_for(width);
+    let ticks = [
+        Tick {
+            at: 0.0,
+            text: "0 UNSURE".into(),
+            align: Align::Left,
+        },
+        Tick {
+            at: 1.0,
+            text: "1 SURE".into(),
+            align: Align::Right,
+        },
+    ];
+    legend::draw_strip(
+        c,
+        x0,
+        y0,
+        width,
+        s,
+        "SHARE OF THE LIKELIEST PLANE",
+        |t| {
+            let v = (t * 255.0).round() as u8;
+            [v, v, v]
+        },
+        &ticks,
+    );
+}
+
+/// The grey value of a confidence (`confidence × 255`, clamped).
+pub fn confidence_byte(c: f32) -> u8 {
+    (c.clamp(0.0, 1.0) * 255.0).round() as u8
+}
+
+/// `_confidence.png` as grey bytes with its size: the map (`confidence × 255`), and the
+/// legend below when `opts.legend`.
+pub fn confidence_picture(r: &FrameResult, opts: &PictureOptions) -> (usize, usize, Vec<u8>) {
+    let (w, h) = (r.width, r.height);
+    let grey: Vec<u8> = r.confidence.iter().map(|&c| confidence_byte(c)).collect();
+    if !opts.legend {
+        return (w, h, grey);
+    }
+    let (pw, ph) = legend_size(w, h, true);
+    let mut c = Canvas::new(pw, ph, legend::BG);
+    let rgb: Vec<u8> = grey.iter().flat_map(|&v| [v, v, v]).collect();
+    c.blit(0, 0, w, h, &rgb);
+    draw_confidence_legend(&mut c, 0, h, pw);
+    (pw, ph, c.to_gray())
+}
