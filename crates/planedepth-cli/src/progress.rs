@@ -69,9 +69,20 @@ pub fn bar(len: u64, what: &str) -> ProgressBar {
         return pb;
     }
     let pb = ProgressBar::new(len);
+    // The rate is the run's average (items so far / time so far), as the final summary
+    // reports it, not indicatif's smoothed estimate.
     let style = ProgressStyle::with_template(
-        "{msg:>10} [{elapsed_precise}] {wide_bar} {pos}/{len} ({per_sec}, eta {eta})",
+        "{msg:>10} [{elapsed_precise}] {wide_bar} {pos}/{len} ({mean_rate}, eta {eta})",
     )
+    .map(|st| {
+        st.with_key(
+            "mean_rate",
+            |state: &indicatif::ProgressState, w: &mut dyn std::fmt::Write| {
+                let rate = state.pos() as f64 / state.elapsed().as_secs_f64().max(1e-9);
+                let _ = write!(w, "{rate:.2}/s");
+            },
+        )
+    })
     .unwrap_or_else(|_| ProgressStyle::default_bar());
     pb.set_style(style);
     pb.set_message(what.to_string());

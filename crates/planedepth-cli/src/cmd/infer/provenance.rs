@@ -52,7 +52,7 @@ impl Provenance {
     }
 
     /// The differences from an earlier record, as `name: old -> new` (the model compared by
-    /// hash, the path only named).
+    /// hash, the path only named; settings only one of the records has are not compared).
     pub fn differences(&self, old: &Value) -> Vec<String> {
         let mut diffs = Vec::new();
         let text = |v: &Value, k: &str| match v.get(k) {
@@ -81,15 +81,16 @@ impl Provenance {
             old.get("settings").unwrap_or(&empty),
             self.value.get("settings").unwrap_or(&empty),
         );
-        let mut keys: Vec<&String> = new_s
+        // Only the settings both runs recorded: a run without pictures records no picture
+        // flags, and does not make the pictures of an earlier run stale.
+        let keys: Vec<&String> = new_s
             .as_object()
-            .map(|m| m.keys().collect())
+            .map(|m| {
+                m.keys()
+                    .filter(|k| old_s.get(k.as_str()).is_some())
+                    .collect()
+            })
             .unwrap_or_default();
-        if let Some(m) = old_s.as_object() {
-            keys.extend(m.keys());
-        }
-        keys.sort();
-        keys.dedup();
         for k in keys {
             if text(old_s, k) != text(new_s, k) {
                 diffs.push(format!("--{k}: {} -> {}", text(old_s, k), text(new_s, k)));
