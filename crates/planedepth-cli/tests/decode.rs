@@ -69,6 +69,24 @@ fn jpeg_tagged_orientation_6_is_decoded_upright() {
         "{:?}",
         img.get_pixel(10, 35)
     );
+    // infer processes it upright: its depth map is 20 wide and 40 tall.
+    let d = tempfile::tempdir().unwrap();
+    let photo = d.path().join("phone.jpg");
+    std::fs::write(&photo, &tagged).unwrap();
+    Command::cargo_bin("planedepth")
+        .unwrap()
+        .current_dir(std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../.."))
+        .env_remove("ORT_DYLIB_PATH")
+        .arg("infer")
+        .arg(&photo)
+        .arg("--out")
+        .arg(d.path().join("out"))
+        .args(["--outputs", "depth-npy", "--threads", "1", "-q"])
+        .assert()
+        .success();
+    let npy = std::fs::read(d.path().join("out/phone_depth.npy")).unwrap();
+    let depth = planedepth_io::npy::decode_f32(&npy, "phone_depth.npy").unwrap();
+    assert_eq!(depth.shape, vec![40, 20]);
     // Untagged, the same data stays as stored.
     let plain = decode_upright(&jpeg).unwrap().to_rgb8();
     assert_eq!(plain.dimensions(), (40, 20));
