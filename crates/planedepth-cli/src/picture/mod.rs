@@ -145,13 +145,15 @@ pub fn draw_confidence_legend(c: &mut Canvas, x0: usize, y0: usize, width: usize
             align: Align::Right,
         },
     ];
+    let long = "SHARE OF THE LIKELIEST PLANE";
+    let fits = font::text_width(long, s) + 2 * legend::margin(s) <= width;
     legend::draw_strip(
         c,
         x0,
         y0,
         width,
         s,
-        "SHARE OF THE LIKELIEST PLANE",
+        if fits { long } else { "CONFIDENCE" },
         |t| {
             let v = (t * 255.0).round() as u8;
             [v, v, v]
