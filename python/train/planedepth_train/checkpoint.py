@@ -124,7 +124,7 @@ def model_from_checkpoint(path: str | os.PathLike[str]) -> tuple[nn.Module, Conf
         state = load_checkpoint(path)
         cfg = Config.from_dict(state["config"])
         weights = state["model"]
-        meta = {k: state.get(k) for k in ("stage", "step", "epoch", "version")}
+        meta = {k: state.get(k) for k in ("stage", "step", "epoch", "version", "training_data")}
     cfg.pretrained = ""  # the weights come from the checkpoint
     model = build_model(cfg)
     model.load_state_dict(weights)

@@ -198,6 +198,17 @@ def load(args: argparse.Namespace) -> tuple[nn.Module, Config, dict[str, Any], s
     return build_model(cfg).eval(), cfg, {"stage": 0, "step": 0}, f"random init (seed {args.seed})"
 
 
+def training_data(args: argparse.Namespace, meta: dict[str, Any]) -> str:
+    """`planedepth.training_data`: "synthetic", "kitti" (the released official models),
+    "none" (random init) or "unknown" (a checkpoint that does not say); `planedepth infer`
+    warns on "synthetic"."""
+    if args.official_weights:
+        return "kitti"
+    if args.random_init:
+        return "none"
+    return str(meta.get("training_data") or "unknown")
+
+
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p = argparse.ArgumentParser(prog="python -m planedepth_train.export", description=__doc__.split("\n")[0])
     src = p.add_mutually_exclusive_group(required=True)
@@ -263,6 +274,7 @@ def main(argv: list[str] | None = None) -> int:
         del proto.metadata_props[:]
         props = metadata(cfg, width, height, meta.get("stage"), meta.get("step"), source, meta.get("extra"))
         props["planedepth.variant"] = "fp32-int8-weights" if args.compress == "int8" else "fp32"
+        props["planedepth.training_data"] = training_data(args, meta)
         for k, v in props.items():
             proto.metadata_props.append(onnx.StringStringEntryProto(key=k, value=v))
         onnx.checker.check_model(proto)

@@ -48,6 +48,13 @@ log = logging.getLogger("planedepth_train")
 KILL_AT_STEP_ENV = "PLANEDEPTH_TEST_KILL_AT_STEP"
 
 
+def training_data(root: Path) -> str:
+    """What the run trains on, for the exported model's `planedepth.training_data`:
+    "synthetic" for a world written by planedepth_train.synth (its synth_config.json), else
+    "unknown" (KITTI or another dataset in the KITTI layout)."""
+    return "synthetic" if (Path(root) / "synth_config.json").is_file() else "unknown"
+
+
 def flag_values(args: argparse.Namespace) -> dict[str, Any]:
     """The config fields that the given command-line flags set (flags left out are absent)."""
     flags = {"init_from": args.init_from, "pretrained": args.pretrained, "vgg_weights": args.vgg_weights,
@@ -282,7 +289,7 @@ class Run:
         rngs = gather_objects(rng_state(), self.env)
         if self.env.is_main:
             p = self.progress
-            extra: dict[str, Any] = {"best": p.best}
+            extra: dict[str, Any] = {"best": p.best, "training_data": training_data(self.args.data_root)}
             if self.pose_net is not None:
                 extra["pose_net"] = unwrap(self.pose_net).state_dict()
             save_checkpoint(self.out / "last.ckpt", self.model, self.cfg, step=p.step, epoch=p.epoch,
@@ -305,7 +312,8 @@ class Run:
                 if abs_rel < p.best:
                     p.best = abs_rel
                     save_checkpoint(self.out / "best.ckpt", self.model, self.cfg, step=p.step, epoch=p.epoch,
-                                    extra={"val_abs_rel": abs_rel})
+                                    extra={"val_abs_rel": abs_rel,
+                                           "training_data": training_data(self.args.data_root)})
         barrier(self.env)
         return row
 

@@ -136,6 +136,23 @@ def test_export_verifies_once_and_prints_no_library_noise(tmp_path: Path) -> Non
     assert text.count("verify:") == 1, text
     for noise in ("UserWarning", "Matplotlib", "font cache", "Warning:"):
         assert noise not in text, text
+    import onnx
+
+    meta = {p.key: p.value for p in onnx.load(str(out), load_external_data=False).metadata_props}
+    assert meta["planedepth.training_data"] == "none"  # random init
+
+
+def test_training_data_is_recorded_for_the_export(tmp_path: Path) -> None:
+    from planedepth_train.trainer import training_data
+
+    assert training_data(tmp_path) == "unknown"
+    (tmp_path / "synth_config.json").write_text("{}")
+    assert training_data(tmp_path) == "synthetic"
+    args = export.parse_args(["--checkpoint", "c.ckpt", "--out", "m.onnx"])
+    assert export.training_data(args, {"training_data": "synthetic"}) == "synthetic"
+    assert export.training_data(args, {}) == "unknown"
+    official = export.parse_args(["--official-weights", "dir", "--out", "m.onnx"])
+    assert export.training_data(official, {}) == "kitti"
 
 
 def test_curves_mark_few_points_and_say_no_validation() -> None:
