@@ -64,14 +64,14 @@ def bad_inputs(d: Path) -> dict[str, tuple[Path, str]]:
         "truncated": (trunc, "is not a valid image"),
         "zero-bytes": (empty, "is empty (0 bytes)"),
         "zero-size": (zero, "Invalid image dimensions"),
-        "missing": (d / "missing.png", "cannot read the file (missing or unreadable)"),
+        "missing": (d / "missing.png", "cannot read the file: No such file or directory"),
     }
     if os.geteuid() == 0:  # root reads anything chmod forbids; /proc/self/mem fails to read
         cases["unreadable"] = (Path("/proc/self/mem"), "cannot read the file")
     else:
         locked = png(d / "locked.png")
         locked.chmod(0)
-        cases["unreadable"] = (locked, "cannot read the file")
+        cases["unreadable"] = (locked, "cannot read the file: Permission denied")
     good.unlink()
     return cases
 
@@ -160,5 +160,5 @@ def test_runtime_and_flag_errors(model: Path, planedepth_bin: Path, tmp_path: Pa
     r = infer(planedepth_bin, model, str(src), "--out", str(tmp_path / "o"), outputs="depth,ply")
     assert r.returncode == 2 and "invalid value 'depth' for '--outputs" in r.stderr
     r = infer(planedepth_bin, tmp_path / "none.onnx", str(src), "--out", str(tmp_path / "o"))
-    assert r.returncode == 1 and "none.onnx does not exist" in r.stderr
+    assert r.returncode == 1 and "none.onnx: No such file or directory" in r.stderr
     assert files(tmp_path / "o") == []

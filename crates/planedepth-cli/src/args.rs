@@ -42,6 +42,59 @@ pub mod parse {
         }
     }
 
+    /// Most worker threads accepted by `--threads`.
+    pub const MAX_THREADS: usize = 256;
+
+    /// A thread count in `1..=MAX_THREADS` (`--threads`).
+    pub fn threads(s: &str) -> Result<usize, String> {
+        let n = at_least_one(s)?;
+        if n > MAX_THREADS {
+            return Err(format!("must be at most {MAX_THREADS}, got {n}"));
+        }
+        Ok(n)
+    }
+
+    /// A finite number in `[lo, hi]`.
+    fn within(s: &str, lo: f64, hi: f64) -> Result<f64, String> {
+        let v = finite(s)?;
+        if (lo..=hi).contains(&v) {
+            Ok(v)
+        } else {
+            Err(format!("must be in [{lo:?}, {hi:?}], got {v:?}"))
+        }
+    }
+
+    /// A crop scale in `[1e-3, 1e3]` (`planes --crop-scale`).
+    pub fn crop_scale(s: &str) -> Result<f64, String> {
+        within(s, 1e-3, 1e3)
+    }
+
+    /// A crop centre coordinate in `[-1e3, 1e3]` (`planes --crop-x`, `--crop-y`).
+    pub fn crop_centre(s: &str) -> Result<f64, String> {
+        within(s, -1e3, 1e3)
+    }
+
+    /// Largest focal length or principal-point coordinate accepted, pixels.
+    pub const MAX_PIXELS_COORD: f64 = 1e7;
+    /// Smallest focal length accepted, pixels.
+    pub const MIN_FOCAL: f64 = 1e-3;
+
+    /// Intrinsics within physical ranges: `fx`, `fy` in `[MIN_FOCAL, MAX_PIXELS_COORD]`,
+    /// `cx`, `cy` in `[-MAX_PIXELS_COORD, MAX_PIXELS_COORD]` (so they stay finite and non-zero
+    /// as `f32`); an error names the field.
+    pub fn checked_intrinsics(v: [f64; 4]) -> Result<Intrinsics, String> {
+        for (i, name) in ["fx", "fy", "cx", "cy"].iter().enumerate() {
+            let lo = if i < 2 { MIN_FOCAL } else { -MAX_PIXELS_COORD };
+            if !(lo..=MAX_PIXELS_COORD).contains(&v[i]) {
+                return Err(format!(
+                    "{name} = {:?} is not in [{lo:?}, {MAX_PIXELS_COORD:?}] pixels",
+                    v[i]
+                ));
+            }
+        }
+        Intrinsics::new(v[0], v[1], v[2], v[3]).map_err(|e| e.to_string())
+    }
+
     fn finite(s: &str) -> Result<f64, String> {
         match s.trim().parse::<f64>() {
             Ok(v) if v.is_finite() => Ok(v),
@@ -92,6 +145,6 @@ pub mod parse {
                 v.len()
             ));
         }
-        Intrinsics::new(v[0], v[1], v[2], v[3]).map_err(|e| e.to_string())
+        checked_intrinsics([v[0], v[1], v[2], v[3]])
     }
 }

@@ -1,20 +1,26 @@
 //! Atomic file output: write to a temporary file beside the target, then rename, so a
 //! reader never sees a partial file and an interrupted run leaves no corrupted output.
+//!
+//! Temporary names are `.pdtmp.<pid>.<n>` (at most 35 bytes, whatever the target's name):
+//! they fit any file-name limit, and [`crate::stale`] recognises and removes those left by a
+//! killed run.
 
 use std::fs;
 use std::io::Write;
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU64, Ordering};
 
 use anyhow::{Context, Result};
 
-/// The temporary path used while `path` is being written (same directory, so the final
-/// rename stays on one file system).
+/// The prefix of every temporary file and folder this tool writes.
+pub const TEMP_PREFIX: &str = ".pdtmp.";
+
+/// A fresh temporary path beside `path` (same directory, so the final rename stays on one
+/// file system), unique within this process.
 pub fn temp_path(path: &Path) -> PathBuf {
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    path.with_file_name(format!(".{name}.tmp{}", std::process::id()))
+    static NEXT: AtomicU64 = AtomicU64::new(0);
+    let n = NEXT.fetch_add(1, Ordering::Relaxed);
+    path.with_file_name(format!("{TEMP_PREFIX}{}.{n}", std::process::id()))
 }
 
 /// Writes `bytes` to `path` atomically, creating parent directories.
@@ -35,17 +41,15 @@ where
     }
     let tmp = temp_path(path);
     let result = (|| -> Result<()> {
-        let file =
-            fs::File::create(&tmp).with_context(|| format!("cannot create {}", tmp.display()))?;
+        let file = fs::File::create(&tmp).context("cannot create a temporary file")?;
         let mut w = std::io::BufWriter::new(file);
         fill(&mut w)?;
-        w.flush()
-            .with_context(|| format!("cannot write {}", tmp.display()))?;
+        w.flush().context("cannot write")?;
         Ok(())
     })();
     if let Err(e) = result {
         let _ = fs::remove_file(&tmp);
-        return Err(e.context(format!("writing {}", path.display())));
+        return Err(e.context(format!("writing {}", crate::failures::name(path))));
     }
     fs::rename(&tmp, path).with_context(|| {
         let _ = fs::remove_file(&tmp);
@@ -63,7 +67,16 @@ mod tests {
         let p = dir.path().join("sub/a.bin");
         write_atomic(&p, b"hello").unwrap();
         assert_eq!(fs::read(&p).unwrap(), b"hello");
-        assert!(!temp_path(&p).exists());
+        assert_eq!(fs::read_dir(dir.path().join("sub")).unwrap().count(), 1);
+    }
+
+    #[test]
+    fn temp_names_fit_for_long_names() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join(format!("{}.png", "s".repeat(251)));
+        write_atomic(&p, b"x").unwrap();
+        assert_eq!(fs::read(&p).unwrap(), b"x");
+        assert!(temp_path(&p).file_name().unwrap().len() <= 35);
     }
 
     #[test]
@@ -76,6 +89,6 @@ mod tests {
         });
         assert!(r.is_err());
         assert!(!p.exists());
-        assert!(!temp_path(&p).exists());
+        assert_eq!(fs::read_dir(dir.path()).unwrap().count(), 0);
     }
 }

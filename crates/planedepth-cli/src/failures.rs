@@ -3,7 +3,22 @@
 //! and at the end every failure is printed as `failed: MESSAGE` and the command fails with a
 //! count.
 
+use std::path::Path;
+
 use anyhow::{bail, Result};
+
+/// `p` as it appears in a message: as is when it is printable UTF-8, otherwise quoted with
+/// escapes (a newline in a name cannot split a `failed:` line, and a non-UTF-8 byte shows as
+/// `\xNN` rather than being replaced).
+pub fn name(p: &Path) -> String {
+    match p.to_str() {
+        Some(s) if !s.chars().any(char::is_control) => s.to_string(),
+        _ => {
+            let bytes = std::os::unix::ffi::OsStrExt::as_bytes(p.as_os_str());
+            format!("\"{}\"", bytes.escape_ascii())
+        }
+    }
+}
 
 /// Failures collected over one run.
 #[derive(Debug, Default)]
@@ -70,6 +85,15 @@ impl Failures {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::os::unix::ffi::OsStrExt;
+
+    #[test]
+    fn names_are_quoted_only_when_needed() {
+        assert_eq!(name(Path::new("a/b c.png")), "a/b c.png");
+        assert_eq!(name(Path::new("a\nb.png")), "\"a\\nb.png\"");
+        let raw = std::ffi::OsStr::from_bytes(b"x\xffy.png");
+        assert_eq!(name(Path::new(raw)), "\"x\\xffy.png\"");
+    }
 
     #[test]
     fn keeps_or_returns_errors() {

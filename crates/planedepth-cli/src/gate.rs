@@ -119,7 +119,8 @@ impl Doc {
     /// Reads and checks `path`; errors name `flag` and the file.
     pub fn load(path: &Path, flag: &str) -> Result<Doc> {
         let what = format!("{flag} {}", path.display());
-        let text = std::fs::read_to_string(path).with_context(|| format!("cannot read {what}"))?;
+        let text = planedepth_io::regular::read_text(path)
+            .with_context(|| format!("cannot read {what}"))?;
         let v: serde_json::Value =
             serde_json::from_str(&text).with_context(|| format!("{what}: not valid JSON"))?;
         let mut doc = Doc::from_json(&v, &what)?;

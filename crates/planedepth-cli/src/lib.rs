@@ -14,6 +14,7 @@ pub mod model_meta;
 pub mod ort_runtime;
 pub mod ply;
 pub mod progress;
+pub mod stale;
 
 /// Runs one parsed command line.
 pub fn run(cli: args::Cli) -> anyhow::Result<()> {

@@ -25,6 +25,15 @@ pub const REQUIRED: [&str; 11] = [
     "fx_norm",
 ];
 
+/// Largest network input side accepted from metadata (`width`, `height`; docs/limits.md).
+pub const MAX_SIDE: usize = 8192;
+/// Largest network input area accepted from metadata, pixels.
+pub const MAX_PIXELS: usize = 1 << 24;
+/// Most planes of each kind accepted from metadata (`n_vertical`, `n_ground`).
+pub const MAX_PLANES: usize = 1024;
+/// Most values of one per-plane output (`planes × width × height`) accepted from metadata.
+pub const MAX_VALUES: usize = 1 << 28;
+
 /// The numeric form of the network (`planedepth.variant`; absent means fp32).
 #[derive(Debug, Clone, PartialEq, Eq, Default)]
 pub enum Variant {
@@ -135,13 +144,17 @@ impl ModelMeta {
             }
             Ok(v)
         };
-        let u = |k: &str| -> Result<usize> {
-            text(k).parse().with_context(|| {
+        let u = |k: &str, limit: usize| -> Result<usize> {
+            let n: usize = text(k).parse().with_context(|| {
                 format!(
                     "{what}: metadata `{PREFIX}{k}` = {:?} is not a count",
                     text(k)
                 )
-            })
+            })?;
+            if n > limit {
+                bail!("{what}: metadata `{PREFIX}{k}` = {n} is over the limit of {limit}");
+            }
+            Ok(n)
         };
         if text("format") != "1" {
             bail!(
@@ -155,14 +168,14 @@ impl ModelMeta {
             .collect();
         all.sort();
         let meta = ModelMeta {
-            n_vertical: u("n_vertical")?,
-            n_ground: u("n_ground")?,
+            n_vertical: u("n_vertical", MAX_PLANES)?,
+            n_ground: u("n_ground", MAX_PLANES)?,
             d_min: f("d_min")?,
             d_max: f("d_max")?,
             h_min: f("h_min")?,
             h_max: f("h_max")?,
-            width: u("width")?,
-            height: u("height")?,
+            width: u("width", MAX_SIDE)?,
+            height: u("height", MAX_SIDE)?,
             baseline_m: f("baseline_m")?,
             fx_norm: f("fx_norm")?,
             variant: get("variant").map_or(Variant::Fp32, |v| Variant::parse(v)),
@@ -170,6 +183,22 @@ impl ModelMeta {
         };
         if meta.n_vertical < 2 || meta.width < 2 || meta.height < 2 {
             bail!("{what}: metadata gives an unusable plane set or input size ({meta:?})");
+        }
+        let pixels = meta.width * meta.height;
+        if pixels > MAX_PIXELS {
+            bail!(
+                "{what}: metadata input size {}x{} is over the limit of {MAX_PIXELS} pixels",
+                meta.width,
+                meta.height
+            );
+        }
+        if meta.n_planes() * pixels > MAX_VALUES {
+            bail!(
+                "{what}: metadata gives {} planes at {}x{}: over the limit of {MAX_VALUES} values per output",
+                meta.n_planes(),
+                meta.width,
+                meta.height
+            );
         }
         if !(meta.d_min > 0.0 && meta.d_max > meta.d_min) {
             bail!("{what}: metadata needs 0 < d_min < d_max");
@@ -181,6 +210,45 @@ impl ModelMeta {
             bail!("{what}: metadata needs a positive baseline_m and fx_norm");
         }
         Ok(meta)
+    }
+
+    /// Checks the metadata against the shapes the graph declares (`-1` = dynamic, accepted):
+    /// `image` `[B, 3, height, width]`, `logits` `[B, N, height, width]` and `residual`
+    /// `[B, N]` with `N` = [`ModelMeta::n_planes`]. Errors name the model `what`.
+    pub fn check_graph(
+        &self,
+        image: &[i64],
+        logits: &[i64],
+        residual: &[i64],
+        what: &str,
+    ) -> Result<()> {
+        let fits =
+            |dim: Option<&i64>, want: usize| dim.is_none_or(|&d| d < 0 || d as u64 == want as u64);
+        if !fits(image.get(2), self.height) || !fits(image.get(3), self.width) {
+            bail!(
+                "{what}: metadata says input width {} and height {}, but the graph's `image` input has shape {image:?}",
+                self.width,
+                self.height
+            );
+        }
+        let n = self.n_planes();
+        for (name, shape) in [("logits", logits), ("residual", residual)] {
+            if !fits(shape.get(1), n) {
+                bail!(
+                    "{what}: metadata says {n} planes (n_vertical {} + n_ground {}), but the graph's `{name}` output has shape {shape:?}",
+                    self.n_vertical,
+                    self.n_ground
+                );
+            }
+        }
+        if !fits(logits.get(2), self.height) || !fits(logits.get(3), self.width) {
+            bail!(
+                "{what}: metadata says input width {} and height {}, but the graph's `logits` output has shape {logits:?}",
+                self.width,
+                self.height
+            );
+        }
+        Ok(())
     }
 
     /// A metadata value by key (prefix stripped), for display.
@@ -242,5 +310,48 @@ mod tests {
         let mut p = props();
         p.insert("planedepth.d_min".into(), "abc".into());
         assert!(ModelMeta::parse(&p, "m").is_err());
+    }
+
+    #[test]
+    fn sizes_are_bounded_and_checked_against_the_graph() {
+        for (k, v, msg) in [
+            (
+                "width",
+                "100000",
+                "`planedepth.width` = 100000 is over the limit of 8192",
+            ),
+            ("n_vertical", "100000000", "is over the limit of 1024"),
+        ] {
+            let mut p = props();
+            p.insert(format!("{PREFIX}{k}"), v.into());
+            let e = ModelMeta::parse(&p, "m.onnx").unwrap_err().to_string();
+            assert!(e.starts_with("m.onnx: ") && e.contains(msg), "{e}");
+        }
+        let mut p = props();
+        p.insert(format!("{PREFIX}width"), "8192".into());
+        p.insert(format!("{PREFIX}height"), "8192".into());
+        let e = ModelMeta::parse(&p, "m").unwrap_err().to_string();
+        assert!(e.contains("over the limit of 16777216 pixels"), "{e}");
+        let m = ModelMeta::parse(&props(), "m.onnx").unwrap();
+        let (img, lg, res) = ([-1, 3, 192, 640], [-1, 63, 192, 640], [-1, 63]);
+        m.check_graph(&img, &lg, &res, "m.onnx").unwrap();
+        m.check_graph(&[-1, 3, -1, -1], &[-1, -1, -1, -1], &[-1, -1], "m")
+            .unwrap();
+        let e = m
+            .check_graph(&img, &[-1, 40, 192, 640], &res, "m.onnx")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("m.onnx: metadata says 63 planes") && e.contains("`logits`"),
+            "{e}"
+        );
+        let e = m
+            .check_graph(&[-1, 3, 64, 192], &lg, &res, "m.onnx")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("input width 640 and height 192") && e.contains("[-1, 3, 64, 192]"),
+            "{e}"
+        );
     }
 }

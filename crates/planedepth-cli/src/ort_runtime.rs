@@ -15,6 +15,8 @@ use ort::session::builder::GraphOptimizationLevel;
 use ort::session::Session;
 use ort::value::{DynValue, Tensor};
 
+use crate::model_meta::ModelMeta;
+
 static ENV: OnceLock<ort::environment::Environment> = OnceLock::new();
 
 /// Where the ONNX Runtime library was found, and how.
@@ -218,9 +220,8 @@ impl Network {
     /// thread (the graph is a chain: nothing to run in parallel), memory pattern and arena on.
     pub fn open_tuned(model: &Path, tuning: SessionTuning, ort_lib: Option<&Path>) -> Result<Self> {
         let threads = tuning.threads;
-        if !model.is_file() {
-            bail!("model {} does not exist or is not a file", model.display());
-        }
+        planedepth_io::regular::open(model, planedepth_io::regular::MAX_MODEL_BYTES)
+            .context("cannot open model")?;
         let env = environment(ort_lib)?;
         let what = format!("cannot open model {}", model.display());
         let mut b = Session::builder(env).map_err(ort_err(what.clone()))?;
@@ -251,6 +252,31 @@ impl Network {
         net.check_io()
             .with_context(|| format!("model {}", model.display()))?;
         Ok(net)
+    }
+
+    /// The shape the graph declares for the input or output `name` (`-1` for a dynamic
+    /// dimension; empty when there is no such tensor).
+    pub fn declared_shape(&self, name: &str) -> Vec<i64> {
+        let inputs = self.session.inputs().iter();
+        inputs
+            .chain(self.session.outputs().iter())
+            .find(|o| o.name() == name)
+            .and_then(|o| o.dtype().tensor_shape())
+            .map(|s| s.to_vec())
+            .unwrap_or_default()
+    }
+
+    /// The model's PlaneDepth metadata, bounded and checked against the graph's declared
+    /// shapes ([`ModelMeta::check_graph`]); errors name the model `what`.
+    pub fn meta(&self, what: &str) -> Result<ModelMeta> {
+        let meta = ModelMeta::parse(&self.metadata, what)?;
+        meta.check_graph(
+            &self.declared_shape("image"),
+            &self.declared_shape("logits"),
+            &self.declared_shape("residual"),
+            what,
+        )?;
+        Ok(meta)
     }
 
     fn check_io(&self) -> Result<()> {

@@ -120,7 +120,7 @@ fn assert_fails_without_output(mut c: Command, root: &Path, msg: &str) {
     assert!(!js.exists() && !csv.exists());
     for e in fs::read_dir(root).unwrap() {
         let n = e.unwrap().file_name().to_string_lossy().into_owned();
-        assert!(!n.contains(".tmp"), "leftover {n}");
+        assert!(!n.starts_with('.'), "leftover {n}");
     }
 }
 

@@ -36,7 +36,7 @@ fn flag_errors_are_clear_and_write_nothing() {
     let img = img.to_str().unwrap();
     let o = out.to_str().unwrap();
     // Every flag error is a usage error (exit 2) naming the flag; a run-time error is 1.
-    let cases: [(&[&str], &str, i32); 9] = [
+    let cases: [(&[&str], &str, i32); 12] = [
         (&["infer", "--out", o], "no input images", 1),
         (
             &["infer", img, "--out", o, "--outputs", "depth-npy,mesh"],
@@ -61,7 +61,22 @@ fn flag_errors_are_clear_and_write_nothing() {
         ),
         (
             &["infer", img, "--out", o, "--intrinsics", "0,2,3,4"],
-            "positive focal lengths",
+            "fx = 0.0 is not in [0.001, 10000000.0] pixels",
+            2,
+        ),
+        (
+            &["infer", img, "--out", o, "--intrinsics", "1,1e-300,3,4"],
+            "fy = 1e-300 is not in",
+            2,
+        ),
+        (
+            &["infer", img, "--out", o, "--intrinsics", "1,2,3,-1e300"],
+            "cy = -1e300 is not in",
+            2,
+        ),
+        (
+            &["infer", img, "--out", o, "--threads", "257"],
+            "must be at most 256, got 257",
             2,
         ),
         (
@@ -101,7 +116,7 @@ fn missing_runtime_or_model_is_an_error_not_a_panic() {
         .arg(d.path().join("absent.onnx"))
         .assert()
         .code(1)
-        .stderr(contains("absent.onnx does not exist"));
+        .stderr(contains("absent.onnx: No such file or directory"));
     cmd()
         .arg("infer")
         .arg(&img)

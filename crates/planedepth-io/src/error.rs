@@ -23,6 +23,31 @@ pub enum Error {
         #[source]
         source: std::io::Error,
     },
+    /// A path that is not a regular file once symlinks are followed (a FIFO, a device, a
+    /// directory): reading it could block forever or never end.
+    #[error("{}: is {kind}, not a regular file", path.display())]
+    NotRegular {
+        /// The path.
+        path: PathBuf,
+        /// What it is, in words.
+        kind: &'static str,
+    },
+    /// A file larger than the limit for its kind (docs/limits.md).
+    #[error("{}: {size} bytes is over the limit of {limit} bytes for this kind of file", path.display())]
+    FileTooLarge {
+        /// The path.
+        path: PathBuf,
+        /// Its size in bytes.
+        size: u64,
+        /// The limit in bytes.
+        limit: u64,
+    },
+    /// A text file that is not UTF-8.
+    #[error("{}: is not UTF-8 text", path.display())]
+    NotUtf8 {
+        /// The path.
+        path: PathBuf,
+    },
     /// The bytes do not start with the `.npy` magic string.
     #[error("{what}: not a .npy file (bad magic)")]
     NpyMagic {
@@ -208,4 +233,19 @@ pub enum Error {
         /// What the image is.
         kind: &'static str,
     },
+}
+
+impl Error {
+    /// The problem in words without the path, for a caller that names the file itself.
+    pub fn problem(&self) -> String {
+        match self {
+            Error::Io { action, source, .. } => format!("cannot {action} the file: {source}"),
+            Error::NotRegular { kind, .. } => format!("is {kind}, not a regular file"),
+            Error::FileTooLarge { size, limit, .. } => {
+                format!("{size} bytes is over the limit of {limit} bytes for this kind of file")
+            }
+            Error::NotUtf8 { .. } => "is not UTF-8 text".to_string(),
+            other => other.to_string(),
+        }
+    }
 }

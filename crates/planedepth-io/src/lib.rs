@@ -7,6 +7,8 @@
 //!   name;
 //! - [`image`]: 16-bit KITTI depth PNGs, 8-bit ground-mask PNGs and the 2-D shape rules
 //!   ([`Grid`]: every size is width, then height);
+//! - [`regular`]: the one way every file is opened: regular files only (after following
+//!   symlinks, so a FIFO or `/dev/zero` cannot hang or flood a reader), within a size limit;
 //! - [`le`]: little-endian byte views that read or write depth maps in place inside an
 //!   `.npy` body (the evaluation's and `export-gt`'s fast paths).
 //!
@@ -17,6 +19,7 @@ pub mod error;
 pub mod image;
 pub mod le;
 pub mod npy;
+pub mod regular;
 pub mod store;
 
 pub use error::{Error, Result};

@@ -9,8 +9,12 @@ use std::path::{Path, PathBuf};
 use crate::npy::{decode_f32, decode_f32_into, NpyArray};
 use crate::{Error, Result};
 
-/// Largest `.npy` entry read from an `.npz` (guards against zip bombs).
-const MAX_ENTRY_BYTES: u64 = 1 << 31;
+/// Largest `.npy` entry read from an `.npz` (guards against zip bombs); an entry that
+/// declares more is refused before anything is inflated.
+const MAX_ENTRY_BYTES: u64 = crate::regular::MAX_ARRAY_BYTES;
+
+/// Largest `.npz` archive opened (its entries are read one at a time).
+pub const MAX_ARCHIVE_BYTES: u64 = 1 << 40;
 
 /// Most bytes reserved ahead of decompressing an `.npz` entry.
 const RESERVE_LIMIT: u64 = 64 << 20;
@@ -105,7 +109,7 @@ impl ArrayStore {
 }
 
 fn open_zip(p: &Path) -> Result<zip::ZipArchive<BufReader<fs::File>>> {
-    let f = fs::File::open(p).map_err(io_err("open", p))?;
+    let (f, _) = crate::regular::open(p, MAX_ARCHIVE_BYTES)?;
     zip::ZipArchive::new(BufReader::new(f)).map_err(|source| Error::NotZip {
         what: p.display().to_string(),
         source,
@@ -147,9 +151,7 @@ impl ArrayReader {
         match self {
             ArrayReader::Dir(d) => {
                 let p = d.join(format!("{name}.npy"));
-                fs::File::open(&p)
-                    .and_then(|mut f| f.read_to_end(bytes))
-                    .map_err(io_err("read", &p))?;
+                crate::regular::read_into(&p, crate::regular::MAX_ARRAY_BYTES, bytes)?;
                 Ok(p.display().to_string())
             }
             ArrayReader::Npz(zip, p) => {
@@ -174,17 +176,25 @@ fn read_npz_entry<R: Read + Seek>(
             source,
         })?;
     bytes.clear();
-    // The declared size comes from the archive and may be a lie (found by fuzzing: a
-    // 100-byte file declaring 2 GiB), so only a modest amount is reserved up front.
-    bytes.reserve(entry.size().min(RESERVE_LIMIT) as usize);
+    // The declared size is checked before inflating anything. It may also be a lie (found
+    // by fuzzing: a 100-byte file declaring 2 GiB), so only a modest amount is reserved up
+    // front, and no more than the declared size is ever inflated.
+    let declared = entry.size();
+    if declared > MAX_ENTRY_BYTES {
+        return Err(Error::EntryTooLarge {
+            what: what.to_string(),
+            limit: MAX_ENTRY_BYTES,
+        });
+    }
+    bytes.reserve(declared.min(RESERVE_LIMIT) as usize);
     entry
-        .take(MAX_ENTRY_BYTES + 1)
+        .take(declared + 1)
         .read_to_end(bytes)
         .map_err(|source| Error::Decompress {
             what: what.to_string(),
             source,
         })?;
-    if bytes.len() as u64 > MAX_ENTRY_BYTES {
+    if bytes.len() as u64 > declared {
         return Err(Error::EntryTooLarge {
             what: what.to_string(),
             limit: MAX_ENTRY_BYTES,
@@ -215,15 +225,96 @@ pub fn decode_npz(bytes: &[u8], what: &str) -> Result<Vec<(String, NpyArray)>> {
 }
 
 /// Writes `.npz` archives entry by entry (deflate level 1, readable by `np.load`).
+///
+/// An archive dropped before [`NpzWriter::finish`] (after an error) is abandoned as it is,
+/// and once a write has failed (a full disk) nothing more is written: the zip writer's own
+/// attempt to finalise the archive on drop would fail again and print a second message.
 pub struct NpzWriter<W: Write + Seek> {
-    zip: zip::ZipWriter<W>,
+    /// Always `Some` until `finish` or `drop` takes it.
+    zip: Option<zip::ZipWriter<Latch<W>>>,
+}
+
+/// A writer that stops at its first failure (of a write, a flush or a seek, which flushes a
+/// buffered writer): that error is returned, and later writes and seeks only move a
+/// virtual position.
+struct Latch<W> {
+    inner: W,
+    /// The position (real until a failure, virtual after).
+    pos: u64,
+    failed: bool,
+}
+
+impl<W> Latch<W> {
+    /// Records `r`'s failure, if any.
+    fn watch<T>(&mut self, r: std::io::Result<T>) -> std::io::Result<T> {
+        self.failed |= r.is_err();
+        r
+    }
+}
+
+impl<W: Write + Seek> Write for Latch<W> {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        if self.failed {
+            self.pos += buf.len() as u64;
+            return Ok(buf.len());
+        }
+        let n = self.inner.write(buf);
+        let n = self.watch(n)?;
+        self.pos += n as u64;
+        Ok(n)
+    }
+
+    fn flush(&mut self) -> std::io::Result<()> {
+        if self.failed {
+            return Ok(());
+        }
+        let r = self.inner.flush();
+        self.watch(r)
+    }
+}
+
+impl<W: Write + Seek> Seek for Latch<W> {
+    fn seek(&mut self, to: std::io::SeekFrom) -> std::io::Result<u64> {
+        if !self.failed {
+            let r = self.inner.seek(to);
+            self.pos = self.watch(r)?;
+            return Ok(self.pos);
+        }
+        self.pos = match to {
+            std::io::SeekFrom::Start(n) => n,
+            std::io::SeekFrom::Current(d) | std::io::SeekFrom::End(d) => {
+                self.pos.saturating_add_signed(d)
+            }
+        };
+        Ok(self.pos)
+    }
+}
+
+impl<W: Write + Seek> Drop for NpzWriter<W> {
+    fn drop(&mut self) {
+        // An abandoned archive is left as it is (the zip writer's drop would finalise it).
+        if let Some(zip) = self.zip.take() {
+            std::mem::forget(zip);
+        }
+    }
+}
+
+fn finished() -> Error {
+    Error::ZipWrite(zip::result::ZipError::Io(std::io::Error::other(
+        "the archive is already finished",
+    )))
 }
 
 impl<W: Write + Seek> NpzWriter<W> {
     /// Starts an archive on `w`.
     pub fn new(w: W) -> Self {
+        let latch = Latch {
+            inner: w,
+            pos: 0,
+            failed: false,
+        };
         NpzWriter {
-            zip: zip::ZipWriter::new(w),
+            zip: Some(zip::ZipWriter::new(latch)),
         }
     }
 
@@ -233,16 +324,22 @@ impl<W: Write + Seek> NpzWriter<W> {
             .compression_method(zip::CompressionMethod::Deflated)
             .compression_level(Some(1))
             .large_file(npy.len() as u64 >= u32::MAX as u64);
-        self.zip.start_file(format!("{name}.npy"), opts)?;
-        self.zip
-            .write_all(npy)
-            .map_err(|e| Error::ZipWrite(e.into()))?;
+        let zip = self.zip.as_mut().ok_or_else(finished)?;
+        zip.start_file(format!("{name}.npy"), opts)?;
+        zip.write_all(npy).map_err(|e| Error::ZipWrite(e.into()))?;
         Ok(())
     }
 
     /// Writes the central directory and returns the writer.
-    pub fn finish(self) -> Result<W> {
-        Ok(self.zip.finish()?)
+    pub fn finish(mut self) -> Result<W> {
+        let zip = self.zip.take().ok_or_else(finished)?;
+        let latch = zip.finish()?;
+        if latch.failed {
+            return Err(Error::ZipWrite(zip::result::ZipError::Io(
+                std::io::Error::other("an earlier write failed"),
+            )));
+        }
+        Ok(latch.inner)
     }
 }
 

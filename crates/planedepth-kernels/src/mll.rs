@@ -198,7 +198,6 @@ fn sign<F: Float>(v: F) -> F {
     }
 }
 
-
 /// Sum of `v` in a fixed order: eight interleaved partial sums, then those in order (so that
 /// the compiler can vectorise the reduction and every ISA copy adds in the same order).
 #[inline(always)]

@@ -315,8 +315,8 @@ pub fn run(args: CompareArgs) -> Result<()> {
             .iter()
             .map(|p| {
                 let what = format!("--per-image {}", p.display());
-                let text =
-                    std::fs::read_to_string(p).with_context(|| format!("cannot read {what}"))?;
+                let text = planedepth_io::regular::read_text(p)
+                    .with_context(|| format!("cannot read {what}"))?;
                 parse_per_image(&text, &what)
             })
             .collect::<Result<_>>()?;

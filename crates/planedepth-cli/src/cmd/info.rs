@@ -71,7 +71,7 @@ pub fn run(args: InfoArgs) -> Result<()> {
     };
     let net = Network::open(&path, 1, args.ort_lib.as_deref())?;
     let name = path.display().to_string();
-    let meta = ModelMeta::parse(&net.metadata, &name)?;
+    let meta = net.meta(&name)?;
     print!("{}", report(&meta, &name)?);
     Ok(())
 }

@@ -21,13 +21,16 @@ pub struct PlanesArgs {
     #[arg(long, value_parser = crate::args::parse::at_least_one)]
     pub height: usize,
     /// Fraction FS of the original image width the crop covers (1 = the whole image).
-    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
+    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true,
+          value_parser = crate::args::parse::crop_scale)]
     pub crop_scale: f64,
     /// Crop centre, x, in normalised original coordinates [-1, 1].
-    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true,
+          value_parser = crate::args::parse::crop_centre)]
     pub crop_x: f64,
     /// Crop centre, y, in normalised original coordinates [-1, 1].
-    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true,
+          value_parser = crate::args::parse::crop_centre)]
     pub crop_y: f64,
     /// JSON file with the network's per-image plane residuals: an array of N numbers in
     /// [-0.5, 0.5], or an object with a "residual" array.
@@ -67,7 +70,7 @@ pub struct PlanesReport {
 
 /// Reads a residual file (errors name the file).
 pub fn read_residual(path: &Path, n_planes: usize) -> Result<Vec<f32>> {
-    let text = std::fs::read_to_string(path)
+    let text = planedepth_io::regular::read_text(path)
         .with_context(|| format!("cannot read residual file {}", path.display()))?;
     let value: serde_json::Value = serde_json::from_str(&text)
         .with_context(|| format!("{}: not valid JSON", path.display()))?;

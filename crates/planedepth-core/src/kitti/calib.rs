@@ -80,8 +80,9 @@ impl Calib {
             .map(|(_, v)| v)
     }
 
-    /// The numbers stored under `key`, which must hold exactly `len` of them. A missing key
-    /// is [`Error::MissingKey`]; text or a wrong count is [`Error::Parse`]; both name the file.
+    /// The numbers stored under `key`, which must hold exactly `len` finite numbers. A missing
+    /// key is [`Error::MissingKey`]; text, a wrong count or a non-finite number (`1e999`) is
+    /// [`Error::Parse`]; both name the file.
     pub fn numbers(&self, key: &str, len: usize) -> Result<&[f64]> {
         match self.get(key) {
             None => Err(Error::MissingKey {
@@ -95,6 +96,10 @@ impl Calib {
             Some(CalibValue::Numbers(v)) if v.len() != len => Err(Error::Parse {
                 what: self.what.clone(),
                 msg: format!("`{key}` has {} numbers, expected {len}", v.len()),
+            }),
+            Some(CalibValue::Numbers(v)) if v.iter().any(|x| !x.is_finite()) => Err(Error::Parse {
+                what: self.what.clone(),
+                msg: format!("`{key}` holds a number that is not finite"),
             }),
             Some(CalibValue::Numbers(v)) => Ok(v),
         }

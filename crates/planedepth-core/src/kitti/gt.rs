@@ -30,8 +30,36 @@ pub struct VeloProjection {
     pub height: usize,
 }
 
-/// Largest accepted `S_rect` side, so a corrupt calibration cannot request a huge buffer.
-const MAX_SIDE: f64 = 65_535.0;
+/// Largest accepted `S_rect` side, so a corrupt calibration cannot request a huge buffer
+/// (docs/limits.md).
+pub const MAX_SIDE: usize = 16_384;
+/// Largest accepted `S_rect` area in pixels (2^26: a 256 MiB `f32` depth map).
+pub const MAX_PIXELS: usize = 1 << 26;
+
+/// The image size `(width, height)` stored under `key` (`S_rect_0c`) of a
+/// `calib_cam_to_cam.txt`, truncated to integers as `astype(np.int32)`: each side must be in
+/// `[1, MAX_SIDE]` and the area at most [`MAX_PIXELS`]; an error names the file and the key.
+pub fn rect_size(cam_to_cam: &Calib, key: &str) -> Result<(usize, usize)> {
+    let s = cam_to_cam.numbers(key, 2)?;
+    let bad = |msg: String| Error::Parse {
+        what: cam_to_cam.what.clone(),
+        msg: format!("`{key}` {msg}"),
+    };
+    let side = |v: f64| -> Result<usize> {
+        if (1.0..=MAX_SIDE as f64).contains(&v) {
+            Ok(v as usize)
+        } else {
+            Err(bad(format!("image size {v} is not in [1, {MAX_SIDE}]")))
+        }
+    };
+    let (w, h) = (side(s[0])?, side(s[1])?);
+    if w * h > MAX_PIXELS {
+        return Err(bad(format!(
+            "image size {w}x{h} is over the limit of {MAX_PIXELS} pixels"
+        )));
+    }
+    Ok((w, h))
+}
 
 fn matmul(a: &[[f64; 4]], b: &[[f64; 4]; 4]) -> Vec<[f64; 4]> {
     a.iter()
@@ -56,19 +84,7 @@ impl VeloProjection {
         let t = velo_to_cam.numbers("T", 3)?;
         let r_rect = cam_to_cam.numbers("R_rect_00", 9)?;
         let p_rect = cam_to_cam.numbers(&format!("P_rect_0{c}"), 12)?;
-        let s_key = format!("S_rect_0{c}");
-        let s = cam_to_cam.numbers(&s_key, 2)?;
-        let side_len = |v: f64| -> Result<usize> {
-            if (1.0..=MAX_SIDE).contains(&v) {
-                Ok(v as usize)
-            } else {
-                Err(Error::Parse {
-                    what: cam_to_cam.what.clone(),
-                    msg: format!("`{s_key}` image size {v} is not in [1, {MAX_SIDE}]"),
-                })
-            }
-        };
-        let (width, height) = (side_len(s[0])?, side_len(s[1])?);
+        let (width, height) = rect_size(cam_to_cam, &format!("S_rect_0{c}"))?;
         let mut velo2cam = [[0.0; 4]; 4];
         let mut cam2rect = [[0.0; 4]; 4];
         for i in 0..3 {

@@ -16,8 +16,8 @@ pub mod velodyne;
 
 pub use calib::{Calib, CalibValue};
 pub use gt::{
-    improved_depth, velodyne_depth_map, velodyne_depth_map_into, velodyne_depth_map_with,
-    velodyne_hits, DepthMap, VeloProjection, VeloScratch,
+    improved_depth, rect_size, velodyne_depth_map, velodyne_depth_map_into,
+    velodyne_depth_map_with, velodyne_hits, DepthMap, VeloProjection, VeloScratch,
 };
 pub use split::{parse_split, Side, SplitEntry};
 pub use velodyne::{decode_points, iter_points};

@@ -78,6 +78,40 @@ fn missing_p_rect_02_names_file_and_key() {
 }
 
 #[test]
+fn absurd_sizes_and_non_finite_numbers_name_the_key() {
+    let v = Calib::parse(VELO, "v").unwrap();
+    let err = |cam: String| {
+        let c = Calib::parse(&cam, "cam.txt").unwrap();
+        VeloProjection::from_calib(&c, &v, Side::Left)
+            .unwrap_err()
+            .to_string()
+    };
+    let s = "S_rect_02: 1.242000e+03 3.750000e+02";
+    let e = err(CAM.replace(s, "S_rect_02: 65535 65535"));
+    assert!(
+        e.starts_with("cam.txt: `S_rect_02` image size 65535 "),
+        "{e}"
+    );
+    let e = err(CAM.replace(s, "S_rect_02: 16384 16384"));
+    assert!(
+        e.contains("16384x16384 is over the limit of 67108864 pixels"),
+        "{e}"
+    );
+    for bad in ["0 0", "-1242 375"] {
+        let e = err(CAM.replace(s, &format!("S_rect_02: {bad}")));
+        assert!(
+            e.contains("`S_rect_02` image size") && e.contains("not in [1, 16384]"),
+            "{e}"
+        );
+    }
+    let e = err(CAM.replace("P_rect_02: 700", "P_rect_02: 1e999"));
+    assert_eq!(e, "cam.txt: `P_rect_02` holds a number that is not finite");
+    let ok = Calib::parse(&CAM.replace(s, "S_rect_02: 16384 4096"), "c").unwrap();
+    let p = VeloProjection::from_calib(&ok, &v, Side::Left).unwrap();
+    assert_eq!((p.width, p.height), (16384, 4096));
+}
+
+#[test]
 fn depth_map_rounding_ranges_and_duplicates() {
     let p = proj(Side::Left);
     // A point at x=10 m straight ahead: u = 600, v = 180 -> pixel (599, 179).

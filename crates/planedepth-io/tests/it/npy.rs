@@ -107,3 +107,71 @@ fn decode_errors_name_the_input_and_problem() {
     short_hdr.truncate(100);
     assert!(err(&short_hdr).contains("truncated .npy header"));
 }
+
+/// A writer that fails every write after `room` bytes and counts the writes tried after its
+/// first failure.
+struct Full {
+    inner: std::io::Cursor<Vec<u8>>,
+    room: usize,
+    failed: bool,
+    after_failure: std::rc::Rc<std::cell::Cell<usize>>,
+}
+
+impl std::io::Write for Full {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        if self.failed {
+            self.after_failure.set(self.after_failure.get() + 1);
+        }
+        if self.inner.get_ref().len() + buf.len() > self.room {
+            self.failed = true;
+            return Err(std::io::Error::other("disk full"));
+        }
+        self.inner.write(buf)
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        Ok(())
+    }
+}
+
+impl std::io::Seek for Full {
+    fn seek(&mut self, pos: std::io::SeekFrom) -> std::io::Result<u64> {
+        self.inner.seek(pos)
+    }
+}
+
+#[test]
+fn an_npz_is_not_written_again_after_a_failed_write() {
+    let data: Vec<f32> = (0..128 * 128).map(|i| (i as f32 * 0.731).sin()).collect();
+    let npy = encode_f32(&[128, 128], &data).unwrap();
+    // Directly, and behind a buffer (whose seeks flush, so a seek fails too).
+    for (room, buffered) in [(200, false), (200, true), (60_000, true)] {
+        let after_failure = std::rc::Rc::new(std::cell::Cell::new(0));
+        let full = Full {
+            inner: std::io::Cursor::new(Vec::new()),
+            room,
+            failed: false,
+            after_failure: after_failure.clone(),
+        };
+        let w: Box<dyn WriteSeek> = if buffered {
+            Box::new(std::io::BufWriter::new(full))
+        } else {
+            Box::new(full)
+        };
+        let mut npz = planedepth_io::store::NpzWriter::new(w);
+        let e = match npz.add("a", &npy).and_then(|()| npz.add("b", &npy)) {
+            Err(e) => {
+                drop(npz);
+                e
+            }
+            Ok(()) => npz.finish().map(|_| ()).unwrap_err(),
+        };
+        assert!(
+            e.to_string().contains("cannot write the .npz archive"),
+            "{e}"
+        );
+        assert_eq!(after_failure.get(), 0, "room {room}, buffered {buffered}");
+    }
+}
+
+trait WriteSeek: std::io::Write + std::io::Seek {}
+impl<T: std::io::Write + std::io::Seek> WriteSeek for T {}

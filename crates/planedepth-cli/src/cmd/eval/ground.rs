@@ -2,7 +2,6 @@
 //! [`planedepth_core::metrics::ground`] (IoU, precision, recall, roughness) per image, with
 //! the masks found by the depth files' names.
 
-use std::fs;
 use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context, Result};
@@ -79,7 +78,7 @@ pub type Mask = Grid<bool>;
 /// uint8, float32 or float64 (`> 0.5` = ground). Errors name the file.
 pub fn read_mask(path: &Path) -> Result<Mask> {
     let what = path.display().to_string();
-    let bytes = fs::read(path).with_context(|| format!("cannot read {what}"))?;
+    let bytes = planedepth_io::regular::read(path, planedepth_io::regular::MAX_ARRAY_BYTES)?;
     let is_npy = path
         .extension()
         .is_some_and(|e| e.eq_ignore_ascii_case("npy"));

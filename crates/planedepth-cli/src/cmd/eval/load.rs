@@ -89,11 +89,8 @@ impl Side {
         rows: &impl Fn(usize, usize) -> (usize, usize),
     ) -> Result<Option<Loaded>> {
         let what = &self.what;
-        let f = fs::File::open(p).with_context(|| format!("cannot read {what}"))?;
-        let len = f
-            .metadata()
-            .with_context(|| format!("cannot read {what}"))?
-            .len() as usize;
+        let (f, len) = planedepth_io::regular::open(p, planedepth_io::regular::MAX_ARRAY_BYTES)?;
+        let len = len as usize;
         read_at(&f, 0, len.min(PREFIX), &mut self.prefix)
             .with_context(|| format!("cannot read {what}"))?;
         let layout = match npy::parse_layout(&self.prefix, what) {

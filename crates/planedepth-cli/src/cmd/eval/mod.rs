@@ -141,7 +141,7 @@ pub struct EvalArgs {
     #[arg(long, default_value_t = 4, value_parser = parse::at_least_one, help_heading = "One command (--model)")]
     pub batch: usize,
     /// Threads for decoding, scoring and ONNX Runtime (default: all cores).
-    #[arg(long, value_parser = parse::at_least_one, help_heading = "One command (--model)")]
+    #[arg(long, value_parser = parse::threads, help_heading = "One command (--model)")]
     pub threads: Option<usize>,
     /// ONNX Runtime library (default: ORT_DYLIB_PATH, the repository's .venv, python3).
     #[arg(long, help_heading = "One command (--model)")]

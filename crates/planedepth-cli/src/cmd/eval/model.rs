@@ -24,7 +24,6 @@ use crate::cmd::infer::outputs::{self, OutputKind};
 use crate::cmd::infer::pipeline::{self, Stream};
 use crate::cmd::infer::timings::StageTimes;
 use crate::cmd::infer::CameraSpec;
-use crate::model_meta::ModelMeta;
 use crate::ort_runtime::{Heads, Network};
 use planedepth_io::store::ArrayStore;
 
@@ -158,7 +157,7 @@ fn truth(args: &EvalArgs, root: &Path, split_path: &Path, split: &[SplitEntry]) 
             split,
         )?));
     };
-    let text = std::fs::read_to_string(split_path)
+    let text = planedepth_io::regular::read_text(split_path)
         .with_context(|| format!("cannot read {}", split_path.display()))?;
     let improved = args.improved_root.clone().unwrap_or(root.to_path_buf());
     let dir = cache_dir(
@@ -351,7 +350,7 @@ pub(super) fn score(
         return crate::exit::usage("--model needs --kitti-root and --split");
     };
     let split_name = split_path.display().to_string();
-    let text = std::fs::read_to_string(split_path)
+    let text = planedepth_io::regular::read_text(split_path)
         .with_context(|| format!("cannot read --split {split_name}"))?;
     let split = kitti::parse_split(&text, &split_name)?;
     if split.is_empty() {
@@ -369,7 +368,7 @@ pub(super) fn score(
 
     let threads = crate::ort_runtime::init_threads(args.threads);
     let network = Network::open(model, threads, args.ort_lib.as_deref())?;
-    let meta = ModelMeta::parse(&network.metadata, &model.display().to_string())?;
+    let meta = network.meta(&model.display().to_string())?;
     let frame = FrameModel::new(&meta).with_context(|| format!("--model {}", model.display()))?;
     if let Some(dir) = &args.save_pred {
         std::fs::create_dir_all(dir)
@@ -428,6 +427,7 @@ fn split_items(root: &Path, split: &[SplitEntry], split_name: &str) -> Result<Ve
             Ok(path) => items.push(InputItem {
                 path,
                 rel_stem: PathBuf::from(name_of(i)),
+                problem: None,
             }),
             Err(p) => bail!(
                 "{split_name}: line {} ({} {}): frame not found: {} (nor .jpg/.jpeg)",

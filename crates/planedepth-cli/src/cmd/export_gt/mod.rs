@@ -5,7 +5,6 @@
 
 use std::collections::BTreeMap;
 use std::fs;
-use std::io::Read;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 
@@ -62,7 +61,7 @@ pub struct ExportGtArgs {
 }
 
 fn read_text(p: &Path) -> Result<String> {
-    fs::read_to_string(p).with_context(|| format!("cannot read {}", p.display()))
+    planedepth_io::regular::read_text(p).with_context(|| format!("cannot read {}", p.display()))
 }
 
 /// Loads both calibration files of every date folder the split uses.
@@ -129,10 +128,7 @@ pub struct Scratch {
 }
 
 fn read_into(p: &Path, buf: &mut Vec<u8>) -> Result<()> {
-    buf.clear();
-    fs::File::open(p)
-        .and_then(|mut f| f.read_to_end(buf))
-        .with_context(|| format!("cannot read {}", p.display()))?;
+    planedepth_io::regular::read_into(p, planedepth_io::regular::MAX_ARRAY_BYTES, buf)?;
     Ok(())
 }
 
@@ -152,6 +148,12 @@ fn velodyne_input(
         .join("velodyne_points/data")
         .join(format!("{}.bin", e.frame_name()));
     read_into(&p, bytes)?;
+    if bytes.is_empty() {
+        eprintln!(
+            "warning: {}: the velodyne scan is empty (0 bytes): its ground truth has no points",
+            crate::failures::name(&p)
+        );
+    }
     Ok((proj, p.display().to_string()))
 }
 
@@ -281,6 +283,9 @@ pub fn run(args: ExportGtArgs) -> Result<()> {
     let mut failures = Failures::new(args.keep_going);
     if is_npz(&args.out) {
         output_dir::check_replaceable_file(&args.out, args.overwrite)?;
+        if let Some(parent) = args.out.parent() {
+            crate::stale::clean(parent, false);
+        }
         // Frames are computed in parallel chunks and streamed into the archive in order.
         let indexed: Vec<(usize, &SplitEntry)> = split.iter().enumerate().collect();
         crate::atomic::write_atomic_with(&args.out, |w| {

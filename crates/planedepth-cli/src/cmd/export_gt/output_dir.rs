@@ -66,6 +66,9 @@ impl OutDir {
     /// Prepares a fresh temporary directory for `target`.
     pub fn create(target: &Path, overwrite: bool) -> Result<Self> {
         check_replaceable_dir(target, overwrite)?;
+        if let Some(parent) = target.parent() {
+            crate::stale::clean(parent, false);
+        }
         let tmp = crate::atomic::temp_path(target);
         if tmp.exists() {
             fs::remove_dir_all(&tmp)

@@ -66,6 +66,17 @@ pub struct FrameModel {
     pub fx_norm: f32,
 }
 
+/// Whether a JPEG stream is complete: an end-of-image marker (`FF D9`) follows its last
+/// start-of-scan marker (`FF DA`). The decoder fills a cut-off scan with grey instead of
+/// failing; entropy-coded data cannot hold either marker (an `FF` byte there is stuffed).
+pub fn jpeg_complete(bytes: &[u8]) -> bool {
+    let last = |m: [u8; 2]| bytes.windows(2).rposition(|w| w == m);
+    match (last([0xFF, 0xDA]), last([0xFF, 0xD9])) {
+        (Some(sos), Some(eoi)) => eoi > sos,
+        _ => false,
+    }
+}
+
 /// Hard cap on decoded input size (pixels), far above any camera frame.
 const MAX_PIXELS: u64 = 100_000_000;
 
@@ -104,20 +115,24 @@ impl FrameModel {
         times: &StageTimes,
     ) -> Result<Prepared> {
         let t0 = std::time::Instant::now();
-        let meta = std::fs::metadata(&item.path)
-            .context("cannot read the file (missing or unreadable)")?;
-        if meta.is_dir() {
-            bail!("is a directory, not an image");
+        if let Some(problem) = &item.problem {
+            bail!("{problem}");
         }
-        let bytes = std::fs::read(&item.path).context("cannot read the file")?;
+        let bytes =
+            planedepth_io::regular::read(&item.path, planedepth_io::regular::MAX_IMAGE_BYTES)
+                .map_err(|e| anyhow::anyhow!("{}", e.problem()))?;
         if bytes.is_empty() {
             bail!("is empty (0 bytes), not an image");
         }
         let reader = image::ImageReader::new(std::io::Cursor::new(&bytes))
             .with_guessed_format()
             .context("cannot read the file")?;
-        if reader.format().is_none() {
-            bail!("is not a PNG or JPEG image (unrecognised content)");
+        match reader.format() {
+            None => bail!("is not a PNG or JPEG image (unrecognised content)"),
+            Some(image::ImageFormat::Jpeg) if !jpeg_complete(&bytes) => {
+                bail!("is not a valid image (truncated JPEG: no end-of-image marker after its last scan)")
+            }
+            Some(_) => {}
         }
         let (w, h) = reader
             .into_dimensions()
@@ -268,5 +283,23 @@ impl FrameModel {
             rgb: p.rgb.clone(),
             intrinsics: cam,
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::jpeg_complete;
+
+    #[test]
+    fn a_jpeg_cut_inside_its_scan_is_incomplete() {
+        // SOI, a thumbnail-like inner image (SOS..EOI), then the main scan.
+        let mut full = vec![0xFF, 0xD8, 0xFF, 0xDA, 1, 2, 0xFF, 0xD9, 0xFF, 0xDA];
+        full.extend_from_slice(&[7, 0xFF, 0x00, 9, 0xFF, 0xD9]);
+        assert!(jpeg_complete(&full));
+        assert!(!jpeg_complete(&full[..full.len() - 3]));
+        assert!(!jpeg_complete(&full[..4]));
+        let mut trailer = full.clone();
+        trailer.extend_from_slice(b"appended data");
+        assert!(jpeg_complete(&trailer));
     }
 }

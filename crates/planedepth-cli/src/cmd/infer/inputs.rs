@@ -5,7 +5,8 @@
 //! found under a directory (or under a glob's literal prefix) keeps its sub-folders relative
 //! to it; a relative path in a list file keeps its relative folders.
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, HashSet};
+use std::os::unix::fs::MetadataExt;
 use std::path::{Component, Path, PathBuf};
 
 use anyhow::{bail, Context, Result};
@@ -20,6 +21,9 @@ pub struct InputItem {
     pub path: PathBuf,
     /// Output stem relative to `--out`, without extension (e.g. `drive/0000000001`).
     pub rel_stem: PathBuf,
+    /// Why this input already failed while the inputs were collected (a folder that cannot
+    /// be listed): it is reported as one failure among the others.
+    pub problem: Option<String>,
 }
 
 /// A `--shard K/N` selection: the K-th (0-based) of N contiguous slices.
@@ -53,9 +57,11 @@ impl std::str::FromStr for Shard {
 }
 
 impl Shard {
-    /// The index range of this shard in a list of `len` items: `[len*k/n, len*(k+1)/n)`.
+    /// The index range of this shard in a list of `len` items: `[len*k/n, len*(k+1)/n)`,
+    /// computed in 128 bits so that no `K`, `N` or length can overflow.
     pub fn range(&self, len: usize) -> std::ops::Range<usize> {
-        (len * self.k / self.n)..(len * (self.k + 1) / self.n)
+        let at = |k: usize| (len as u128 * k as u128 / self.n as u128) as usize;
+        at(self.k)..at(self.k + 1)
     }
 }
 
@@ -85,23 +91,65 @@ fn clean_relative(rel: &Path) -> Option<PathBuf> {
     Some(parent.join(stem_of(rel)))
 }
 
-fn walk(dir: &Path, out: &mut Vec<PathBuf>) -> Result<()> {
-    let entries = std::fs::read_dir(dir)
-        .with_context(|| format!("cannot read directory {}", dir.display()))?;
-    for e in entries {
-        let e = e.with_context(|| format!("cannot read directory {}", dir.display()))?;
-        let p = e.path();
-        let name = e.file_name();
-        if name.to_string_lossy().starts_with('.') {
-            continue; // hidden files, including our own in-flight temporaries
+/// A folder's identity (device, inode), after following symlinks.
+fn identity(p: &Path) -> Option<(u64, u64)> {
+    std::fs::metadata(p).ok().map(|m| (m.dev(), m.ino()))
+}
+
+/// What a directory walk finds.
+struct Walk {
+    /// Folders already entered (a symlink loop ends at the second visit).
+    seen: HashSet<(u64, u64)>,
+    /// A folder never entered (the output directory).
+    skip: Option<(u64, u64)>,
+    /// Image files, and folders that could not be listed with the reason.
+    found: Vec<(PathBuf, Option<String>)>,
+}
+
+impl Walk {
+    /// Adds the images under `dir`: every folder is entered once (by identity, so symlink
+    /// loops end), symlinks to files are followed, hidden names and the skipped folder are
+    /// left out; a folder that cannot be listed is kept as a failed entry.
+    fn dir(&mut self, dir: &Path) {
+        let Some(id) = identity(dir) else { return };
+        if Some(id) == self.skip || !self.seen.insert(id) {
+            return;
         }
-        if p.is_dir() {
-            walk(&p, out)?;
-        } else if is_image(&p) {
-            out.push(p);
+        let entries = match std::fs::read_dir(dir) {
+            Ok(e) => e,
+            Err(e) => {
+                self.found.push((
+                    dir.to_path_buf(),
+                    Some(format!("cannot list the folder: {e}")),
+                ));
+                return;
+            }
+        };
+        let mut subdirs = Vec::new();
+        for e in entries {
+            let e = match e {
+                Ok(e) => e,
+                Err(e) => {
+                    let msg = format!("cannot list the folder: {e}");
+                    self.found.push((dir.to_path_buf(), Some(msg)));
+                    return;
+                }
+            };
+            if e.file_name().to_string_lossy().starts_with('.') {
+                continue; // hidden files, including our own in-flight temporaries
+            }
+            let p = e.path();
+            if p.is_dir() {
+                subdirs.push(p);
+            } else if is_image(&p) {
+                self.found.push((p, None));
+            }
+        }
+        subdirs.sort();
+        for d in subdirs {
+            self.dir(&d);
         }
     }
-    Ok(())
 }
 
 fn has_glob_chars(s: &str) -> bool {
@@ -120,15 +168,28 @@ fn glob_base(pattern: &str) -> PathBuf {
     base
 }
 
-fn add_path(arg: &str, list_entry: bool, items: &mut Vec<InputItem>) -> Result<()> {
+fn add_path(
+    arg: &str,
+    list_entry: bool,
+    skip: Option<(u64, u64)>,
+    items: &mut Vec<InputItem>,
+) -> Result<()> {
     let p = PathBuf::from(arg);
     if p.is_dir() {
-        let mut files = Vec::new();
-        walk(&p, &mut files)?;
-        for f in files {
+        let mut walk = Walk {
+            seen: HashSet::new(),
+            skip,
+            found: Vec::new(),
+        };
+        walk.dir(&p);
+        for (f, problem) in walk.found {
             let rel = f.strip_prefix(&p).unwrap_or(&f).to_path_buf();
             let rel_stem = clean_relative(&rel).unwrap_or_else(|| stem_of(&f));
-            items.push(InputItem { path: f, rel_stem });
+            items.push(InputItem {
+                path: f,
+                rel_stem,
+                problem,
+            });
         }
         return Ok(());
     }
@@ -145,7 +206,11 @@ fn add_path(arg: &str, list_entry: bool, items: &mut Vec<InputItem>) -> Result<(
             if f.is_file() && is_image(&f) && !hidden {
                 let rel = f.strip_prefix(&base).unwrap_or(&f).to_path_buf();
                 let rel_stem = clean_relative(&rel).unwrap_or_else(|| stem_of(&f));
-                items.push(InputItem { path: f, rel_stem });
+                items.push(InputItem {
+                    path: f,
+                    rel_stem,
+                    problem: None,
+                });
                 n += 1;
             }
         }
@@ -161,7 +226,11 @@ fn add_path(arg: &str, list_entry: bool, items: &mut Vec<InputItem>) -> Result<(
     } else {
         stem_of(&p)
     };
-    items.push(InputItem { path: p, rel_stem });
+    items.push(InputItem {
+        path: p,
+        rel_stem,
+        problem: None,
+    });
     Ok(())
 }
 
@@ -169,7 +238,7 @@ fn add_path(arg: &str, list_entry: bool, items: &mut Vec<InputItem>) -> Result<(
 /// and lines starting with `#` ignored. Only the first whitespace-separated field is used,
 /// so KITTI-style `folder frame side` lines are rejected with a clear message instead.
 fn read_list(list: &Path) -> Result<Vec<String>> {
-    let text = std::fs::read_to_string(list)
+    let text = planedepth_io::regular::read_text(list)
         .with_context(|| format!("cannot read input list {}", list.display()))?;
     Ok(text
         .lines()
@@ -179,20 +248,23 @@ fn read_list(list: &Path) -> Result<Vec<String>> {
         .collect())
 }
 
-/// Collects, sorts (by path) and de-duplicates all inputs, then applies the shard. Errors when
-/// nothing is given, or when two inputs would write the same outputs.
+/// Collects, sorts (by path) and de-duplicates all inputs, then applies the shard. A walked
+/// directory never enters `skip` (the output directory, when it lies inside an input).
+/// Errors when nothing is given, or when two inputs would write the same outputs.
 pub fn collect(
     args: &[String],
     list: Option<&Path>,
     shard: Option<Shard>,
+    skip: Option<&Path>,
 ) -> Result<(Vec<InputItem>, usize)> {
+    let skip = skip.and_then(identity);
     let mut items = Vec::new();
     for a in args {
-        add_path(a, false, &mut items)?;
+        add_path(a, false, skip, &mut items)?;
     }
     if let Some(list) = list {
         for line in read_list(list)? {
-            add_path(&line, true, &mut items)?;
+            add_path(&line, true, skip, &mut items)?;
         }
     }
     if items.is_empty() {
@@ -201,7 +273,7 @@ pub fn collect(
     items.sort_by(|a, b| a.path.cmp(&b.path));
     items.dedup_by(|a, b| a.path == b.path);
     let mut seen: BTreeMap<&Path, &Path> = BTreeMap::new();
-    for it in &items {
+    for it in items.iter().filter(|it| it.problem.is_none()) {
         if let Some(other) = seen.insert(&it.rel_stem, &it.path) {
             bail!(
                 "inputs {} and {} would write the same outputs ({}_*): pass their common directory instead",
@@ -238,6 +310,40 @@ mod tests {
     }
 
     #[test]
+    fn huge_shards_do_not_overflow() {
+        let n = 4_611_686_018_427_387_904;
+        assert_eq!(Shard { k: n - 1, n }.range(1), 0..1);
+        assert_eq!(Shard { k: 0, n }.range(1), 0..0);
+        assert_eq!(
+            Shard {
+                k: usize::MAX - 1,
+                n: usize::MAX
+            }
+            .range(usize::MAX),
+            usize::MAX - 1..usize::MAX
+        );
+    }
+
+    #[test]
+    fn walks_end_on_symlink_loops_and_skip_the_output() {
+        let d = tempfile::tempdir().unwrap();
+        let root = d.path().join("in");
+        std::fs::create_dir_all(root.join("sub/out")).unwrap();
+        for f in ["a.png", "sub/b.png", "sub/out/a_depth.png"] {
+            std::fs::write(root.join(f), b"x").unwrap();
+        }
+        std::os::unix::fs::symlink(&root, root.join("sub/loop")).unwrap();
+        std::os::unix::fs::symlink(root.join("a.png"), root.join("link.png")).unwrap();
+        let arg = [root.to_string_lossy().into_owned()];
+        let out = root.join("sub/out");
+        let (items, total) = collect(&arg, None, None, Some(&out)).unwrap();
+        let stems: Vec<_> = items.iter().map(|i| i.rel_stem.clone()).collect();
+        assert_eq!(total, 3);
+        assert_eq!(stems, ["a", "link", "sub/b"].map(PathBuf::from));
+        assert!(items.iter().all(|i| i.problem.is_none()));
+    }
+
+    #[test]
     fn directories_keep_subfolders_and_globs_their_base() {
         let d = tempfile::tempdir().unwrap();
         let root = d.path();
@@ -252,17 +358,17 @@ mod tests {
             std::fs::write(root.join(f), b"x").unwrap();
         }
         let dir = root.join("a").to_string_lossy().into_owned();
-        let (items, total) = collect(&[dir], None, None).unwrap();
+        let (items, total) = collect(&[dir], None, None, None).unwrap();
         assert_eq!(total, 2);
         let stems: Vec<_> = items.iter().map(|i| i.rel_stem.clone()).collect();
         assert_eq!(stems, vec![PathBuf::from("1"), PathBuf::from("b/2")]);
         let pat = format!("{}/**/*.png", root.display());
-        let (items, _) = collect(&[pat], None, Some(Shard { k: 1, n: 2 })).unwrap();
+        let (items, _) = collect(&[pat], None, Some(Shard { k: 1, n: 2 }), None).unwrap();
         assert_eq!(items.len(), 1);
         assert_eq!(items[0].rel_stem, PathBuf::from("z"));
         let clash = [root.join("z.png"), root.join("a/b/../../z.png")]
             .map(|p| p.to_string_lossy().into_owned());
-        assert!(collect(&clash, None, None)
+        assert!(collect(&clash, None, None, None)
             .unwrap_err()
             .to_string()
             .contains("same outputs"));

@@ -18,7 +18,6 @@ use planedepth_core::camera::Intrinsics;
 use planedepth_core::postprocess::PostProcess;
 
 use crate::args::parse;
-use crate::model_meta::ModelMeta;
 use crate::ort_runtime::Network;
 use inputs::Shard;
 use outputs::OutputKind;
@@ -47,7 +46,7 @@ pub struct InferArgs {
     #[arg(long, default_value_t = 4, value_parser = parse::at_least_one)]
     pub batch: usize,
     /// Threads for decoding/encoding and for ONNX Runtime (default: all cores).
-    #[arg(long, value_parser = parse::at_least_one)]
+    #[arg(long, value_parser = parse::threads)]
     pub threads: Option<usize>,
     /// Outputs, comma-separated or repeated (each is written once).
     #[arg(
@@ -109,14 +108,20 @@ impl CameraSpec {
 }
 
 fn parse_calib(path: &Path) -> Result<CameraSpec> {
-    let bytes = std::fs::read(path)
-        .with_context(|| format!("cannot read calibration {}", path.display()))?;
+    let bytes = planedepth_io::regular::read(path, planedepth_io::regular::MAX_TEXT_BYTES)
+        .context("cannot read --calib")?;
     let what = path.display().to_string();
     let calib = planedepth_core::kitti::calib::Calib::parse_bytes(&bytes, &what)?;
     let p = calib.numbers("P_rect_02", 12)?;
-    let k =
-        Intrinsics::new(p[0], p[5], p[2], p[6]).with_context(|| format!("{what}: P_rect_02"))?;
-    let size = calib.numbers("S_rect_02", 2).ok().map(|s| (s[0], s[1]));
+    let k = crate::args::parse::checked_intrinsics([p[0], p[5], p[2], p[6]])
+        .map_err(|e| anyhow::anyhow!("{what}: `P_rect_02`: {e}"))?;
+    let size = match calib.get("S_rect_02") {
+        None => None,
+        Some(_) => {
+            let (w, h) = planedepth_core::kitti::rect_size(&calib, "S_rect_02")?;
+            Some((w as f64, h as f64))
+        }
+    };
     Ok(CameraSpec::Calib(k, size))
 }
 
@@ -144,14 +149,21 @@ pub fn run(args: InferArgs) -> Result<()> {
         (None, None) => CameraSpec::Kitti,
     };
     let threads = crate::ort_runtime::init_threads(args.threads);
+    // Temporaries a killed earlier run left under the output directory.
+    crate::stale::clean(&args.out, true);
 
-    let (items, total) = inputs::collect(&args.inputs, args.input_list.as_deref(), args.shard)?;
+    let (items, total) = inputs::collect(
+        &args.inputs,
+        args.input_list.as_deref(),
+        args.shard,
+        Some(&args.out),
+    )?;
     let model_path = match &args.model {
         Some(m) => m.clone(),
         None => default_model()?,
     };
     let network = Network::open(&model_path, threads, args.ort_lib.as_deref())?;
-    let meta = ModelMeta::parse(&network.metadata, &model_path.display().to_string())?;
+    let meta = network.meta(&model_path.display().to_string())?;
 
     let (todo, skipped): (Vec<_>, Vec<_>) = items.into_iter().partition(|it| {
         args.overwrite

@@ -237,12 +237,12 @@ fn summarise(shared: Shared, keep_going: bool, wall_s: f64, net_s: f64) -> Resul
     if let (false, Some((path, msg))) = (keep_going, failed.first()) {
         return Err(anyhow!(
             "{}: {msg} (use --keep-going to continue past bad inputs)",
-            path.display()
+            crate::failures::name(path)
         ));
     }
     let mut failures = Failures::new(true);
     for (path, msg) in failed {
-        failures.push(format!("{}: {msg}", path.display()));
+        failures.push(format!("{}: {msg}", crate::failures::name(&path)));
     }
     Ok(Summary {
         done: shared.done.load(Ordering::SeqCst),
