@@ -30,6 +30,8 @@ def _register(name: str, path: Path, package: bool = False) -> None:
 
 #: tests/reference: the numpy reference of the evaluation protocol.
 _register("planedepth_eval_reference", REPO / "tests" / "reference" / "__init__.py", package=True)
+#: tests/hardening: the bad-input harness's helpers.
+_register("planedepth_hardening", REPO / "tests" / "hardening" / "harness.py")
 #: the tiny stereo set of the package tests.
 _register("planedepth_toy_stereo", REPO / "python" / "train" / "tests" / "toy_stereo.py")
 
