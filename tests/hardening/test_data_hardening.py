@@ -132,3 +132,14 @@ def test_planes_refuses_absurd_crops(run, flag: str, value: str) -> None:
     r = run("planes", "--width", "64", "--height", "32", flag, value)
     assert_clean_failure(r, flag, code=2)
     assert r.stdout == ""
+
+
+def test_eval_names_a_non_utf8_prediction(run, tmp_path: Path) -> None:
+    gt, pred = tmp_path / "gt", tmp_path / "pred"
+    gt.mkdir()
+    pred.mkdir()
+    np.save(gt / "a.npy", np.full((4, 6), 10, np.float32))
+    np.save(pred / "a.npy", np.full((4, 6), 10, np.float32))
+    (pred / os.fsdecode(b"b\xff.npy")).write_bytes((pred / "a.npy").read_bytes())
+    r = run("eval", "--gt", gt, "--pred", pred, "--crop", "none")
+    assert_clean_failure(r, "the file name is not UTF-8")

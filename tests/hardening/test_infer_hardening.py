@@ -195,3 +195,14 @@ def test_killed_run_then_rerun_and_concurrent_shards(planedepth_bin: Path, model
         assert s.returncode == 0, err
     want = sorted(f"{i:03}_{kind}" for i in range(24) for kind in ("depth.npy", "ground.png"))
     assert outputs(out) == want and leftovers(out) == []
+
+
+def test_non_utf8_names_are_os_paths(run, model: Path, tmp_path: Path) -> None:
+    import os as _os
+
+    raw = tmp_path / _os.fsdecode(b"caf\xe9.png")
+    png(raw)
+    out = tmp_path / "out"
+    r = infer(run, model, out, raw)
+    assert r.code == 0, r.stderr
+    assert [p.name for p in out.iterdir()] == [_os.fsdecode(b"caf\xe9_depth.npy")]

@@ -42,6 +42,12 @@ pub enum Error {
         /// The limit in bytes.
         limit: u64,
     },
+    /// An array file whose name is not UTF-8: arrays are matched by name across stores.
+    #[error("{}: the file name is not UTF-8; rename it to match it by name", path.display())]
+    NonUtf8Name {
+        /// The path.
+        path: PathBuf,
+    },
     /// A text file that is not UTF-8.
     #[error("{}: is not UTF-8 text", path.display())]
     NotUtf8 {

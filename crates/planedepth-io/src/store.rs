@@ -74,7 +74,13 @@ impl ArrayStore {
             ArrayStore::Dir(dir) => {
                 for entry in fs::read_dir(dir).map_err(io_err("list", dir))? {
                     let entry = entry.map_err(io_err("list", dir))?;
-                    let name = entry.file_name().to_string_lossy().into_owned();
+                    let raw = entry.file_name();
+                    let Some(name) = raw.to_str() else {
+                        if raw.as_encoded_bytes().ends_with(b".npy") {
+                            return Err(Error::NonUtf8Name { path: entry.path() });
+                        }
+                        continue;
+                    };
                     if let Some(stem) = name.strip_suffix(".npy") {
                         if !stem.is_empty() && !stem.starts_with('.') {
                             names.insert(stem.to_string());

@@ -168,22 +168,24 @@ fn glob_base(pattern: &str) -> PathBuf {
     base
 }
 
+/// Adds one command-line or list entry: a directory (walked), a glob pattern (only when the
+/// path does not exist and is UTF-8 with glob characters) or a single file. Any OS path works,
+/// UTF-8 or not.
 fn add_path(
-    arg: &str,
+    p: &Path,
     list_entry: bool,
     skip: Option<(u64, u64)>,
     items: &mut Vec<InputItem>,
 ) -> Result<()> {
-    let p = PathBuf::from(arg);
     if p.is_dir() {
         let mut walk = Walk {
             seen: HashSet::new(),
             skip,
             found: Vec::new(),
         };
-        walk.dir(&p);
+        walk.dir(p);
         for (f, problem) in walk.found {
-            let rel = f.strip_prefix(&p).unwrap_or(&f).to_path_buf();
+            let rel = f.strip_prefix(p).unwrap_or(&f).to_path_buf();
             let rel_stem = clean_relative(&rel).unwrap_or_else(|| stem_of(&f));
             items.push(InputItem {
                 path: f,
@@ -193,7 +195,8 @@ fn add_path(
         }
         return Ok(());
     }
-    if !p.exists() && has_glob_chars(arg) {
+    let pattern = p.to_str().filter(|s| !p.exists() && has_glob_chars(s));
+    if let Some(arg) = pattern {
         let base = glob_base(arg);
         let paths = glob::glob(arg).with_context(|| format!("bad glob pattern {arg:?}"))?;
         let mut n = 0;
@@ -222,12 +225,12 @@ fn add_path(
     // A single file; a missing or unreadable one fails later, per item, so that
     // `--keep-going` can report it beside the others.
     let rel_stem = if list_entry && p.is_relative() {
-        clean_relative(&p).unwrap_or_else(|| stem_of(&p))
+        clean_relative(p).unwrap_or_else(|| stem_of(p))
     } else {
-        stem_of(&p)
+        stem_of(p)
     };
     items.push(InputItem {
-        path: p,
+        path: p.to_path_buf(),
         rel_stem,
         problem: None,
     });
@@ -252,7 +255,7 @@ fn read_list(list: &Path) -> Result<Vec<String>> {
 /// directory never enters `skip` (the output directory, when it lies inside an input).
 /// Errors when nothing is given, or when two inputs would write the same outputs.
 pub fn collect(
-    args: &[String],
+    args: &[PathBuf],
     list: Option<&Path>,
     shard: Option<Shard>,
     skip: Option<&Path>,
@@ -264,7 +267,7 @@ pub fn collect(
     }
     if let Some(list) = list {
         for line in read_list(list)? {
-            add_path(&line, true, skip, &mut items)?;
+            add_path(Path::new(&line), true, skip, &mut items)?;
         }
     }
     if items.is_empty() {
@@ -334,7 +337,7 @@ mod tests {
         }
         std::os::unix::fs::symlink(&root, root.join("sub/loop")).unwrap();
         std::os::unix::fs::symlink(root.join("a.png"), root.join("link.png")).unwrap();
-        let arg = [root.to_string_lossy().into_owned()];
+        let arg = [root.clone()];
         let out = root.join("sub/out");
         let (items, total) = collect(&arg, None, None, Some(&out)).unwrap();
         let stems: Vec<_> = items.iter().map(|i| i.rel_stem.clone()).collect();
@@ -357,17 +360,16 @@ mod tests {
         ] {
             std::fs::write(root.join(f), b"x").unwrap();
         }
-        let dir = root.join("a").to_string_lossy().into_owned();
+        let dir = root.join("a");
         let (items, total) = collect(&[dir], None, None, None).unwrap();
         assert_eq!(total, 2);
         let stems: Vec<_> = items.iter().map(|i| i.rel_stem.clone()).collect();
         assert_eq!(stems, vec![PathBuf::from("1"), PathBuf::from("b/2")]);
-        let pat = format!("{}/**/*.png", root.display());
+        let pat = PathBuf::from(format!("{}/**/*.png", root.display()));
         let (items, _) = collect(&[pat], None, Some(Shard { k: 1, n: 2 }), None).unwrap();
         assert_eq!(items.len(), 1);
         assert_eq!(items[0].rel_stem, PathBuf::from("z"));
-        let clash = [root.join("z.png"), root.join("a/b/../../z.png")]
-            .map(|p| p.to_string_lossy().into_owned());
+        let clash = [root.join("z.png"), root.join("a/b/../../z.png")];
         assert!(collect(&clash, None, None, None)
             .unwrap_err()
             .to_string()

@@ -29,7 +29,7 @@ pub const DEFAULT_MODEL: &str = "planedepth-tiny-synth.onnx";
 #[derive(Debug, clap::Args)]
 pub struct InferArgs {
     /// Images (PNG, JPEG), directories (searched recursively) or glob patterns.
-    pub inputs: Vec<String>,
+    pub inputs: Vec<PathBuf>,
     /// Output directory (sub-folders of directory inputs are kept under it).
     #[arg(long)]
     pub out: PathBuf,
