@@ -206,3 +206,18 @@ def test_non_utf8_names_are_os_paths(run, model: Path, tmp_path: Path) -> None:
     r = infer(run, model, out, raw)
     assert r.code == 0, r.stderr
     assert [p.name for p in out.iterdir()] == [_os.fsdecode(b"caf\xe9_depth.npy")]
+
+
+def test_an_image_over_the_pixel_cap_is_refused_from_its_header(run, model: Path, tmp_path: Path) -> None:
+    import struct
+    import zlib
+
+    def chunk(kind: bytes, data: bytes) -> bytes:
+        return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
+
+    big = tmp_path / "big.png"  # 8000 x 6000 = 48 MP declared, 40 bytes of data
+    ihdr = struct.pack(">IIBBBBB", 8000, 6000, 8, 2, 0, 0, 0)
+    big.write_bytes(b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", ihdr) + chunk(b"IDAT", zlib.compress(bytes(40)))
+                    + chunk(b"IEND", b""))
+    r = infer(run, model, tmp_path / "out", big)
+    assert_clean_failure(r, str(big), "is too large (8000x6000 pixels; the limit is 40000000)")

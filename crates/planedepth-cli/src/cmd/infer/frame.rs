@@ -77,8 +77,10 @@ pub fn jpeg_complete(bytes: &[u8]) -> bool {
     }
 }
 
-/// Hard cap on decoded input size (pixels), far above any camera frame.
-const MAX_PIXELS: u64 = 100_000_000;
+/// Hard cap on decoded input size (pixels): 40 megapixels, above common camera frames. With
+/// every output a frame needs about 86 bytes per pixel, so this bounds one frame near 3.4 GB
+/// (docs/limits.md); the header's size is checked before anything is decoded.
+const MAX_PIXELS: u64 = 40_000_000;
 
 impl FrameModel {
     /// From a model's metadata.
@@ -141,7 +143,7 @@ impl FrameModel {
             bail!("has zero size ({w}x{h})");
         }
         if w as u64 * h as u64 > MAX_PIXELS {
-            bail!("is too large ({w}x{h} pixels)");
+            bail!("is too large ({w}x{h} pixels; the limit is {MAX_PIXELS})");
         }
         let img = image::load_from_memory(&bytes)
             .context("is not a valid image (truncated or corrupt data)")?;
