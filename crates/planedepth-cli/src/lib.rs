@@ -15,6 +15,7 @@ pub mod ort_runtime;
 pub mod picture;
 pub mod ply;
 pub mod progress;
+pub mod stale;
 pub mod warn;
 
 /// Runs one parsed command line.
