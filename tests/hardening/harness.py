@@ -66,16 +66,22 @@ def assert_clean_failure(r: Run, *fragments: str, code: int = 1) -> None:
         assert f in r.stderr, (f, r.stderr)
 
 
+#: infer's record of what made the outputs of an --out directory (resume checks it).
+RECORD = ".planedepth-infer.json"
+
+
 def leftovers(d: Path) -> list[str]:
-    """Hidden files and folders under `d` (where temporaries would be)."""
+    """Hidden files and folders under `d` (where temporaries would be), but infer's RECORD."""
     if not d.exists():
         return []
-    return sorted(str(p.relative_to(d)) for p in d.rglob(".*"))
+    return sorted(str(p.relative_to(d)) for p in d.rglob(".*") if p.relative_to(d) != Path(RECORD))
 
 
 def outputs(d: Path) -> list[str]:
-    """Every file under `d`, relative."""
-    return sorted(str(p.relative_to(d)) for p in d.rglob("*") if p.is_file()) if d.exists() else []
+    """Every file under `d`, relative, but infer's RECORD beside the outputs."""
+    if not d.exists():
+        return []
+    return sorted(str(p.relative_to(d)) for p in d.rglob("*") if p.is_file() and p.relative_to(d) != Path(RECORD))
 
 
 def png(path: Path, w: int = 40, h: int = 24, seed: int = 0) -> Path:

@@ -7,7 +7,7 @@ import os
 from pathlib import Path
 
 import pytest
-from planedepth_hardening import assert_clean_failure, jpeg, leftovers, outputs, png
+from planedepth_hardening import RECORD, assert_clean_failure, jpeg, leftovers, outputs, png
 
 
 def infer(run, model: Path, out: Path, *args: str | Path, **kw):
@@ -25,6 +25,7 @@ def test_non_regular_files_are_refused_without_hanging(run, model: Path, tmp_pat
         r = infer(run, model, out, path, timeout=30)
         assert_clean_failure(r, str(path), kind)
         assert outputs(out) == []
+        assert not (out / RECORD).exists()  # a run that wrote nothing leaves no record
 
 
 def test_truncated_jpeg_is_an_error(run, model: Path, tmp_path: Path) -> None:
@@ -205,7 +206,7 @@ def test_non_utf8_names_are_os_paths(run, model: Path, tmp_path: Path) -> None:
     out = tmp_path / "out"
     r = infer(run, model, out, raw)
     assert r.code == 0, r.stderr
-    assert [p.name for p in out.iterdir()] == [_os.fsdecode(b"caf\xe9_depth.npy")]
+    assert outputs(out) == [_os.fsdecode(b"caf\xe9_depth.npy")]
 
 
 def test_an_image_over_the_pixel_cap_is_refused_from_its_header(run, model: Path, tmp_path: Path) -> None:

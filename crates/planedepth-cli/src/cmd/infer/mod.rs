@@ -246,7 +246,12 @@ pub fn run(args: InferArgs) -> Result<()> {
             depth_range: args.depth_range,
         },
     };
-    let summary = pipeline::run(todo, network, &settings, args.batch)?;
+    let result = pipeline::run(todo, network, &settings, args.batch);
+    if skipped.is_empty() && result.as_ref().map_or(true, |s| s.done == 0) {
+        // Nothing was there and nothing was written: leave no record behind either.
+        let _ = std::fs::remove_file(provenance::record_path(&args.out));
+    }
+    let summary = result?;
     if let Some(path) = &args.timings {
         let mut json = summary
             .times
