@@ -95,3 +95,18 @@ def test_stage2_from_stage1_uses_the_configured_lr_and_integer_milestones(tmp_pa
     assert [float(r["lr"]) for r in rows] == pytest.approx([lr2, lr2, lr2 / 2])
     s2 = load_checkpoint(tmp_path / "s2" / "last.ckpt")
     assert s2["stage"] == 2 and s2["config"]["do_crop"] is False
+
+
+def test_empty_validation_split_is_said_and_the_curves_say_no_validation(tmp_path: Path, caplog) -> None:
+    split = write_toy_stereo(tmp_path / "data", n_frames=2, height=48, width=120, disparity=3)
+    empty = tmp_path / "empty_val.txt"
+    empty.write_text("\n")
+    with caplog.at_level("WARNING", logger="planedepth_train"):
+        rc = main(["--config", "tiny", "--data-root", str(tmp_path / "data"), "--train-split", str(split),
+                   "--val-split", str(empty), "--out", str(tmp_path / "run"), "--steps", "1",
+                   "width=128", "height=64", "batch_size=2", "log_every=1"])
+    assert rc == 0
+    said = [r.getMessage() for r in caplog.records if "no validation" in r.getMessage()]
+    assert said and str(empty) in said[0] and "empty" in said[0], caplog.text
+    assert not (tmp_path / "run" / "best.ckpt").exists()
+    assert (tmp_path / "run" / "curves.png").is_file()
