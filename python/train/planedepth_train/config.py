@@ -26,8 +26,6 @@ KITTI_FX_NORM = 0.58
 KITTI_FY_NORM = 1.92
 
 
-#: Stage-3 self-distillation labels (distill.py; here so that the command line needs no torch).
-SD_LABELS = ("pp", "unilateral", "bilateral")
 
 #: Keys that configs written by earlier versions hold and this one ignores.
 RETIRED_KEYS = frozenset({"debug_kill_at"})
@@ -87,6 +85,10 @@ class SdLabel(StrEnum):
     PP = "pp"
     UNILATERAL = "unilateral"
     BILATERAL = "bilateral"
+
+
+#: The stage-3 label names, for choices (distill.py and the torch-free command line).
+SD_LABELS = tuple(label.value for label in SdLabel)
 
 
 def _enum_value(kind: type[Enum], raw: Any, key: str) -> Enum:
