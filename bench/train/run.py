@@ -73,72 +73,99 @@ def world(work: Path) -> Path:
     return root
 
 
-def child(spec: dict) -> dict:
-    """One timed run (in a fresh process, so thread settings do not leak between runs)."""
-    import torch
+class _Runner:
+    """One path's model, optimiser, loader and timings inside the child process."""
 
-    from planedepth_train.config import Config
-    from planedepth_train.data import StepBatchSampler, StereoDataset, append_mirrored
-    from planedepth_train.distill import freeze
-    from planedepth_train.models import build_model
-    from planedepth_train.speed import Spans, recording
-    from planedepth_train.train import build_loader, one_step, set_threads, setup_optim
+    def __init__(self, spec: dict, path: str) -> None:
+        import torch
 
-    preset, over = RECIPES[spec["recipe"]]
-    cfg = Config.preset(preset).override(over + PATHS[spec["path"]] + [f"threads={spec['threads']}"])
-    if spec["stage"] == 3:  # stage-3 losses and batch at the recipe's size
-        cfg = cfg.override(["stage=3", "flip_right=false", "do_crop=false", f"batch_size={max(1, cfg.batch_size // 2)}"])
-    cfg.validate()
-    device = torch.device("cpu")
-    threads = set_threads(cfg, device)
-    torch.manual_seed(0)
-    root = Path(spec["world"])
-    dataset = StereoDataset(root, root / "splits" / "train_files.txt", cfg)
-    loader_batch = cfg.batch_size // 2 if cfg.flip_right else cfg.batch_size
-    n = spec["warmup"] + spec["steps"]
-    loader = build_loader(dataset, StepBatchSampler(len(dataset), loader_batch, 0, n, cfg.seed), cfg)
-    model = build_model(cfg)
-    teacher = freeze(build_model(cfg)) if spec["stage"] == 3 else None
-    opt, _ = setup_optim(model, cfg)
-    spans, times, waits, net_times = Spans(), [], [], []
-    g = torch.Generator().manual_seed(0)
-    weights = None
-    it = iter(loader)
-    for s in range(n):  # a training step, then the network alone on the same batch (interleaved)
-        timed = s >= spec["warmup"]
+        from planedepth_train.config import Config
+        from planedepth_train.data import StepBatchSampler, StereoDataset
+        from planedepth_train.distill import freeze
+        from planedepth_train.models import build_model
+        from planedepth_train.speed import Spans
+        from planedepth_train.train import build_loader, set_threads, setup_optim
+
+        preset, over = RECIPES[spec["recipe"]]
+        cfg = Config.preset(preset).override(over + PATHS[path] + [f"threads={spec['threads']}"])
+        if spec["stage"] == 3:  # stage-3 losses and batch at the recipe's size
+            cfg = cfg.override(["stage=3", "flip_right=false", "do_crop=false",
+                                f"batch_size={max(1, cfg.batch_size // 2)}"])
+        self.cfg = cfg.validate()
+        self.path = path
+        self.threads = set_threads(cfg, torch.device("cpu"))
+        torch.manual_seed(0)
+        root = Path(spec["world"])
+        dataset = StereoDataset(root, root / "splits" / "train_files.txt", cfg)
+        self.loader_batch = cfg.batch_size // 2 if cfg.flip_right else cfg.batch_size
+        n = spec["warmup"] + spec["steps"]
+        sampler = StepBatchSampler(len(dataset), self.loader_batch, 0, n, cfg.seed)
+        self.it = iter(build_loader(dataset, sampler, cfg))
+        self.model = build_model(cfg)
+        self.teacher = freeze(build_model(cfg)) if spec["stage"] == 3 else None
+        self.opt, _ = setup_optim(self.model, cfg)
+        self.spans, self.times, self.waits, self.net_times = Spans(), [], [], []
+        self.weights: list | None = None
+
+    def step(self, s: int, timed: bool) -> None:
+        """A training step, then the network alone on the same batch (forward, backward of a
+        fixed linear function of its outputs, Adam)."""
+        import torch
+
+        from planedepth_train.data import append_mirrored
+        from planedepth_train.speed import recording
+        from planedepth_train.train import one_step
+
         t0 = time.perf_counter()
-        batch = next(it)
+        batch = next(self.it)
         t1 = time.perf_counter()
         if timed:
-            with recording(spans):
-                one_step(model, batch, cfg, opt, s, teacher)
+            with recording(self.spans):
+                one_step(self.model, batch, self.cfg, self.opt, s, self.teacher)
         else:
-            one_step(model, batch, cfg, opt, s, teacher)
+            one_step(self.model, batch, self.cfg, self.opt, s, self.teacher)
         t2 = time.perf_counter()
-        full = append_mirrored(batch) if cfg.flip_right else batch
-        if weights is None:
+        full = append_mirrored(batch) if self.cfg.flip_right else batch
+        if self.weights is None:
+            g = torch.Generator().manual_seed(0)
             with torch.no_grad():
-                weights = [torch.randn(o.shape, generator=g) for o in model(full["aug_l"], full["grid"])]
+                self.weights = [torch.randn(o.shape, generator=g) for o in self.model(full["aug_l"], full["grid"])]
         t3 = time.perf_counter()
-        outs = model(full["aug_l"], full["grid"])
-        loss = sum((o * w).mean() for o, w in zip(outs, weights))
-        opt.zero_grad(set_to_none=True)
+        outs = self.model(full["aug_l"], full["grid"])
+        loss = sum((o * w).mean() for o, w in zip(outs, self.weights))
+        self.opt.zero_grad(set_to_none=True)
         loss.backward()
-        opt.step()
+        self.opt.step()
         if timed:
-            times.append(t2 - t0)
-            waits.append(t1 - t0)
-            net_times.append(time.perf_counter() - t3)
-    k = len(times)
-    parts = {name: v / k for name, v in spans.total.items()}
-    parts["data wait"] = sum(waits) / k
-    step, net = statistics.median(times), statistics.median(net_times)
-    return {**spec, "torch_threads": threads, "workers": cfg.num_workers, "kernel": cfg.kernel,
-            "sec_per_step": step, "pairs_per_s": loader_batch / step, "network_only_s": net,
-            "plane_loss_s": step - net, "parts_s": parts, "steps_s": times, "network_steps_s": net_times}
+            self.times.append(t2 - t0)
+            self.waits.append(t1 - t0)
+            self.net_times.append(time.perf_counter() - t3)
+
+    def result(self, spec: dict) -> dict:
+        k = len(self.times)
+        parts = {name: v / k for name, v in self.spans.total.items()}
+        parts["data wait"] = sum(self.waits) / k
+        step, net = statistics.median(self.times), statistics.median(self.net_times)
+        return {**{x: v for x, v in spec.items() if x != "paths"}, "path": self.path,
+                "torch_threads": self.threads, "workers": self.cfg.num_workers, "kernel": self.cfg.kernel,
+                "sec_per_step": step, "pairs_per_s": self.loader_batch / step, "network_only_s": net,
+                "plane_loss_s": step - net, "parts_s": parts, "steps_s": self.times,
+                "network_steps_s": self.net_times}
 
 
-def run_child(spec: dict) -> dict:
+def child(spec: dict) -> list[dict]:
+    """Timed runs of every path in one fresh process (thread settings do not leak between
+    recipes), their steps interleaved (path A step s, path B step s, A step s+1, ...) so that
+    every path sees the same machine: on a shared host the speed of one core drifts by tens of
+    percent within a minute, which separate runs would read as a difference of the paths."""
+    runners = [_Runner(spec, path) for path in spec["paths"]]
+    for s in range(spec["warmup"] + spec["steps"]):
+        for r in (runners if s % 2 == 0 else runners[::-1]):  # alternate who goes first
+            r.step(s, s >= spec["warmup"])
+    return [r.result(spec) for r in runners]
+
+
+def run_child(spec: dict) -> list[dict]:
     env = {**os.environ, "OMP_NUM_THREADS": str(spec["threads"])}
     r = subprocess.run([PY, __file__, "--child", json.dumps(spec)], capture_output=True, text=True, cwd=REPO, env=env)
     if r.returncode != 0:
@@ -190,11 +217,10 @@ def main(argv: list[str] | None = None) -> int:
     for recipe in recipes:
         for stage in (int(s) for s in a.stages.split(",")):
             for threads in (int(t) for t in a.threads.split(",")):
-                for path in a.paths.split(","):
-                    spec = {"recipe": recipe, "stage": stage, "threads": threads, "path": path,
-                            "steps": a.steps, "warmup": a.warmup, "world": str(root)}
-                    r = run_child(spec)
-                    print(f"{recipe} stage {stage} threads {threads} {path}: {r['sec_per_step']:.3f} s/step "
+                spec = {"recipe": recipe, "stage": stage, "threads": threads, "paths": a.paths.split(","),
+                        "steps": a.steps, "warmup": a.warmup, "world": str(root)}
+                for r in run_child(spec):
+                    print(f"{recipe} stage {stage} threads {threads} {r['path']}: {r['sec_per_step']:.3f} s/step "
                           f"(network {r['network_only_s']:.3f})", flush=True)
                     rows.append(r)
     text = table(rows)

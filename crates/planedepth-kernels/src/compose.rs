@@ -35,23 +35,27 @@ impl<F> Planes<'_, F> {
     }
 }
 
-/// Per-thread buffers: u (N x W), U and the composed disparity (W).
+/// Per-thread buffers: the weighted disparity sum and the disp gradient terms (W each).
 pub struct ComposeScratch<F> {
-    u: Vec<F>,
-    total: Vec<F>,
-    out: Vec<F>,
+    num: Vec<F>,
     a: Vec<F>,
 }
 
 impl<F: Real> ComposeScratch<F> {
     pub fn new(dims: Dims) -> Self {
         Self {
-            u: vec![F::zero(); dims.planes * dims.width],
-            total: vec![F::zero(); dims.width],
-            out: vec![F::zero(); dims.width],
+            num: vec![F::zero(); dims.width],
             a: vec![F::zero(); dims.width],
         }
     }
+}
+
+/// What the forward of one row keeps for the backward: the composed disparity and U (W values
+/// each) and u ([N, W]).
+pub struct ComposeSaved<'a, F> {
+    pub out: &'a [F],
+    pub u: &'a [F],
+    pub total: &'a [F],
 }
 
 #[inline(always)]
@@ -66,68 +70,69 @@ fn clamp_sigma<F: Real>(s: F) -> (F, F) {
     (s.max(smin).min(one), inr)
 }
 
+/// The composed disparity of row (b, y) into `out` (W values), u and U into the saved blocks.
 #[inline(always)]
-fn row_forward<F: Real>(p: &Planes<'_, F>, b: usize, y: usize, sc: &mut ComposeScratch<F>) {
+fn forward_row_impl<F: Real>(
+    p: &Planes<'_, F>,
+    (b, y): (usize, usize),
+    sc: &mut ComposeScratch<F>,
+    out: &mut [F],
+    [u_out, total]: [&mut [F]; 2],
+) {
     let Dims {
         planes: n,
         height: h,
         width: w,
         ..
     } = p.dims;
-    sc.total.fill(F::neg_infinity()); // the running max of l * m first
+    out.fill(F::neg_infinity()); // the running max of l * m first
     for i in 0..n {
         let pr = (b * n + i) * h + y;
         let m = p.mask[pr];
         let l = &p.logits[pr * w..(pr + 1) * w];
-        for (mx, &li) in sc.total.iter_mut().zip(l) {
+        for (mx, &li) in out.iter_mut().zip(l) {
             *mx = mx.max(li * m);
         }
     }
-    sc.out.copy_from_slice(&sc.total);
-    sc.total.fill(F::zero());
-    let mut num = vec![F::zero(); w];
+    total.fill(F::zero());
+    sc.num.fill(F::zero());
     for i in 0..n {
         let pr = (b * n + i) * h + y;
         let (m, d) = (p.mask[pr], p.disp[pr]);
         let l = &p.logits[pr * w..(pr + 1) * w];
         let s = &p.sigma[pr * w..(pr + 1) * w];
-        let u = &mut sc.u[i * w..(i + 1) * w];
+        let u = &mut u_out[i * w..(i + 1) * w];
+        let (l, s, u, total, num, mx) = (
+            &l[..w],
+            &s[..w],
+            &mut u[..w],
+            &mut total[..w],
+            &mut sc.num[..w],
+            &out[..w],
+        );
         for x in 0..w {
             let (sc_, _) = clamp_sigma(s[x]);
-            let v = (l[x] * m - sc.out[x]).exp_k() * m / sc_;
+            let v = (l[x] * m - mx[x]).exp_k() * m / sc_;
             u[x] = v;
-            sc.total[x] = sc.total[x] + v;
+            total[x] = total[x] + v;
             num[x] = num[x] + v * d;
         }
     }
-    for ((o, &t), &nu) in sc.out.iter_mut().zip(&sc.total).zip(&num) {
+    for ((o, &t), &nu) in out.iter_mut().zip(total.iter()).zip(&sc.num) {
         *o = nu / t;
     }
 }
 
-/// The composed disparity of row (b, y) into `out` (W values).
-#[inline(always)]
-fn forward_row_impl<F: Real>(
-    p: &Planes<'_, F>,
-    b: usize,
-    y: usize,
-    sc: &mut ComposeScratch<F>,
-    out: &mut [F],
-) {
-    row_forward(p, b, y, sc);
-    out.copy_from_slice(&sc.out);
-}
-
-/// Gradients of sum(grad * disp) on row (b, y) into `g`.
+/// Gradients of sum(grad * disp) on row (b, y) into `g`, from the row's saved forward values.
 #[inline(always)]
 fn backward_row_impl<F: Real>(
     p: &Planes<'_, F>,
     (b, y): (usize, usize),
     grad: &[F],
     sc: &mut ComposeScratch<F>,
+    saved: ComposeSaved<'_, F>,
     g: RowGrads<'_, F>,
 ) {
-    row_forward(p, b, y, sc);
     let Dims {
         planes: n,
         height: h,
@@ -138,11 +143,11 @@ fn backward_row_impl<F: Real>(
         let pr = (b * n + i) * h + y;
         let (m, d) = (p.mask[pr], p.disp[pr]);
         let s = &p.sigma[pr * w..(pr + 1) * w];
-        let u = &sc.u[i * w..(i + 1) * w];
+        let u = &saved.u[i * w..(i + 1) * w];
         let gl = &mut g.logits[i * w..(i + 1) * w];
         let gs = &mut g.sigma[i * w..(i + 1) * w];
-        let (grad, u, total, out) = (&grad[..w], &u[..w], &sc.total[..w], &sc.out[..w]);
-        let (gl, gs, ga) = (&mut gl[..w], &mut gs[..w], &mut sc.a[..w]);
+        let (grad, u, total, out) = (&grad[..w], &u[..w], &saved.total[..w], &saved.out[..w]);
+        let (s, gl, gs, ga) = (&s[..w], &mut gl[..w], &mut gs[..w], &mut sc.a[..w]);
         for x in 0..w {
             let (sc_, inr) = clamp_sigma(s[x]);
             let a = grad[x] * u[x] / total[x];
@@ -156,12 +161,13 @@ fn backward_row_impl<F: Real>(
 }
 
 dispatch!(
-    /// The composed disparity of row (b, y) into `out` (W values).
+    /// The composed disparity of row (b, y) into `out` (W values), u and U into `saved`.
     forward_row, forward_row_avx2, forward_row_impl,
-    (p: &Planes<'_, F>, b: usize, y: usize, sc: &mut ComposeScratch<F>, out: &mut [F])
+    (p: &Planes<'_, F>, by: (usize, usize), sc: &mut ComposeScratch<F>, out: &mut [F], saved: [&mut [F]; 2])
 );
 dispatch!(
     /// Gradients of sum(grad * disp) on row (b, y) into `g`.
     backward_row, backward_row_avx2, backward_row_impl,
-    (p: &Planes<'_, F>, by: (usize, usize), grad: &[F], sc: &mut ComposeScratch<F>, g: RowGrads<'_, F>)
+    (p: &Planes<'_, F>, by: (usize, usize), grad: &[F], sc: &mut ComposeScratch<F>, saved: ComposeSaved<'_, F>,
+     g: RowGrads<'_, F>)
 );

@@ -18,8 +18,8 @@ mod mll;
 
 use std::sync::{Arc, Mutex};
 
-use compose::{ComposeScratch, Planes};
-use mll::{backward_row, forward_row, Dims, Problem, Real, RowGrads, Scratch};
+use compose::{ComposeSaved, ComposeScratch, Planes};
+use mll::{backward_row, forward_row, Dims, Problem, Real, RowGrads, RowSaved, Scratch};
 use numpy::{Element, PyReadonlyArray1, PyReadwriteArray1};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
@@ -116,17 +116,25 @@ fn scatter_rows<F: Copy>(dst: Out<F>, d: Dims, (b, y): (usize, usize), src: &[F]
     }
 }
 
-/// Run `f(scratch, row index, grad row, row blocks)` over all B*H rows in parallel; the
-/// logits and sigma gradients are written in their tensors' own [B,N,H,W] layout.
+/// Row `r` of `a`, which holds `rows` equal rows (a [B,H,W] map or a [B,H,N,W] saved block).
+fn row_of<F>(a: &[F], r: usize, rows: usize) -> &[F] {
+    let len = a.len() / rows.max(1);
+    &a[r * len..(r + 1) * len]
+}
+
+/// Run `f(scratch, (b, y), grad row, saved rows, row blocks)` over all B*H rows in parallel;
+/// the logits and sigma gradients are written in their tensors' own [B,N,H,W] layout.
 fn par_backward<F: Real, S>(
     d: Dims,
     grad: &[F],
+    saved: [&[F]; 3],
     g: Grads<'_, F>,
     threads: usize,
     init: impl Fn() -> S + Sync + Send,
-    f: impl Fn(&mut S, (usize, usize), &[F], RowGrads<'_, F>) + Sync + Send,
+    f: impl Fn(&mut S, (usize, usize), &[F], [&[F]; 3], RowGrads<'_, F>) + Sync + Send,
 ) -> PyResult<()> {
     let (nw, np, w) = ((d.planes * d.width).max(1), d.planes.max(1), d.width.max(1));
+    let rows = d.batch * d.height;
     let gl = Out(g.logits.as_mut_ptr(), g.logits.len());
     let gs = Out(g.sigma.as_mut_ptr(), g.sigma.len());
     let disp = g.disp;
@@ -140,7 +148,8 @@ fn par_backward<F: Real, S>(
                     sigma: bs,
                     disp: gd,
                 };
-                f(sc, by, &grad[r * w..(r + 1) * w], out);
+                let kept = saved.map(|a| row_of(a, r, rows));
+                f(sc, by, &grad[r * w..(r + 1) * w], kept, out);
                 scatter_rows(gl, d, by, bl);
                 scatter_rows(gs, d, by, bs);
             },
@@ -149,27 +158,36 @@ fn par_backward<F: Real, S>(
     Ok(())
 }
 
-/// Run `f(scratch, (b, y), output row)` over all B*H rows of the [B,H,W] `out` in parallel.
+/// Run `f(scratch, (b, y), output row, saved rows)` over all B*H rows of the [B,H,W] `out`
+/// in parallel; `saved` are the row-major blocks the forward keeps for the backward.
 fn par_forward<F: Real, S>(
     d: Dims,
     out: &mut [F],
+    [s0, s1]: [&mut [F]; 2],
     threads: usize,
     init: impl Fn() -> S + Sync + Send,
-    f: impl Fn(&mut S, (usize, usize), &mut [F]) + Sync + Send,
+    f: impl Fn(&mut S, (usize, usize), &mut [F], [&mut [F]; 2]) + Sync + Send,
 ) -> PyResult<()> {
+    let rows = (d.batch * d.height).max(1);
+    let (c0, c1) = ((s0.len() / rows).max(1), (s1.len() / rows).max(1));
     pool(threads)?.install(|| {
         out.par_chunks_mut(d.width.max(1))
+            .zip(s0.par_chunks_mut(c0))
+            .zip(s1.par_chunks_mut(c1))
             .enumerate()
-            .for_each_init(init, |sc, (r, o)| f(sc, (r / d.height, r % d.height), o));
+            .for_each_init(init, |sc, (r, ((o, a), b))| {
+                f(sc, (r / d.height, r % d.height), o, [a, b])
+            });
     });
     Ok(())
 }
 
-/// The likelihood of `mll_forward_*`: inputs image, target, logits, sigma, disp, mask.
+/// The likelihood of `mll_forward_*`: inputs image, target, logits, sigma, disp, mask;
+/// outputs the likelihood [B,H,W] and the saved pi, t [B,H,N,W].
 fn mll_forward<F: Real>(
     d: Dims,
     [image, target, logits, sigma, disp, mask]: [&[F]; 6],
-    [out]: [&mut [F]; 1],
+    [out, pi, t]: [&mut [F]; 3],
     threads: usize,
 ) -> PyResult<()> {
     let p = Problem {
@@ -181,15 +199,23 @@ fn mll_forward<F: Real>(
         disp,
         mask,
     };
-    check_lengths(d, p.bad_length(), &[("out", out.len(), d.pixels())])?;
-    let row = |sc: &mut Scratch<F>, (b, y), o: &mut [F]| forward_row(&p, b, y, sc, o);
-    par_forward(d, out, threads, || Scratch::new(d), row)
+    let lens = [
+        ("out", out.len(), d.pixels()),
+        ("pi", pi.len(), d.plane_maps()),
+        ("t", t.len(), d.plane_maps()),
+    ];
+    check_lengths(d, p.bad_length(), &lens)?;
+    let row = |sc: &mut Scratch<F>, by, o: &mut [F], kept: [&mut [F]; 2]| {
+        forward_row(&p, by, sc, o, kept)
+    };
+    par_forward(d, out, [pi, t], threads, || Scratch::new(d), row)
 }
 
-/// The gradients of `mll_backward_*`: inputs grad and those of [`mll_forward`].
+/// The gradients of `mll_backward_*`: inputs grad, those of [`mll_forward`] and its outputs
+/// (likelihood, pi, t).
 fn mll_backward<F: Real>(
     d: Dims,
-    [grad, image, target, logits, sigma, disp, mask]: [&[F]; 7],
+    [grad, image, target, logits, sigma, disp, mask, lik, pi, t]: [&[F]; 10],
     [g_logits, g_sigma, g_disp]: [&mut [F]; 3],
     threads: usize,
 ) -> PyResult<()> {
@@ -207,17 +233,25 @@ fn mll_backward<F: Real>(
         sigma: g_sigma,
         disp: g_disp,
     };
-    check_lengths(d, p.bad_length(), &check_grads(d, grad, &g))?;
-    let row =
-        |sc: &mut Scratch<F>, by, gr: &[F], out: RowGrads<'_, F>| backward_row(&p, by, gr, sc, out);
-    par_backward(d, grad, g, threads, || Scratch::new(d), row)
+    let mut lens = check_grads(d, grad, &g);
+    lens.extend([
+        ("lik", lik.len(), d.pixels()),
+        ("pi", pi.len(), d.plane_maps()),
+        ("t", t.len(), d.plane_maps()),
+    ]);
+    check_lengths(d, p.bad_length(), &lens)?;
+    let row = |sc: &mut Scratch<F>, by, gr: &[F], [lik, pi, t]: [&[F]; 3], out: RowGrads<'_, F>| {
+        backward_row(&p, by, gr, sc, RowSaved { lik, pi, t }, out)
+    };
+    par_backward(d, grad, [lik, pi, t], g, threads, || Scratch::new(d), row)
 }
 
-/// The composition of `compose_forward_*`: inputs logits, sigma, disp, mask.
+/// The composition of `compose_forward_*`: inputs logits, sigma, disp, mask; outputs the
+/// composed disparity [B,H,W] and the saved u [B,H,N,W] and U [B,H,W].
 fn compose_forward<F: Real>(
     dims: Dims,
     [logits, sigma, disp, mask]: [&[F]; 4],
-    [out]: [&mut [F]; 1],
+    [out, u, total]: [&mut [F]; 3],
     threads: usize,
 ) -> PyResult<()> {
     let p = Planes {
@@ -227,16 +261,30 @@ fn compose_forward<F: Real>(
         disp,
         mask,
     };
-    check_lengths(dims, p.bad_length(), &[("out", out.len(), dims.pixels())])?;
-    let row =
-        |sc: &mut ComposeScratch<F>, (b, y), o: &mut [F]| compose::forward_row(&p, b, y, sc, o);
-    par_forward(dims, out, threads, || ComposeScratch::new(dims), row)
+    let lens = [
+        ("out", out.len(), dims.pixels()),
+        ("u", u.len(), dims.plane_maps()),
+        ("total", total.len(), dims.pixels()),
+    ];
+    check_lengths(dims, p.bad_length(), &lens)?;
+    let row = |sc: &mut ComposeScratch<F>, by, o: &mut [F], kept: [&mut [F]; 2]| {
+        compose::forward_row(&p, by, sc, o, kept)
+    };
+    par_forward(
+        dims,
+        out,
+        [u, total],
+        threads,
+        || ComposeScratch::new(dims),
+        row,
+    )
 }
 
-/// The gradients of `compose_backward_*`: inputs grad and those of [`compose_forward`].
+/// The gradients of `compose_backward_*`: inputs grad, those of [`compose_forward`] and its
+/// outputs (disparity, u, U).
 fn compose_backward<F: Real>(
     dims: Dims,
-    [grad, logits, sigma, disp, mask]: [&[F]; 5],
+    [grad, logits, sigma, disp, mask, out, u, total]: [&[F]; 8],
     [g_logits, g_sigma, g_disp]: [&mut [F]; 3],
     threads: usize,
 ) -> PyResult<()> {
@@ -252,11 +300,29 @@ fn compose_backward<F: Real>(
         sigma: g_sigma,
         disp: g_disp,
     };
-    check_lengths(dims, p.bad_length(), &check_grads(dims, grad, &g))?;
-    let row = |sc: &mut ComposeScratch<F>, by, gr: &[F], out: RowGrads<'_, F>| {
-        compose::backward_row(&p, by, gr, sc, out)
+    let mut lens = check_grads(dims, grad, &g);
+    lens.extend([
+        ("out", out.len(), dims.pixels()),
+        ("u", u.len(), dims.plane_maps()),
+        ("total", total.len(), dims.pixels()),
+    ]);
+    check_lengths(dims, p.bad_length(), &lens)?;
+    let row = |sc: &mut ComposeScratch<F>,
+               by,
+               gr: &[F],
+               [out, u, total]: [&[F]; 3],
+               g: RowGrads<'_, F>| {
+        compose::backward_row(&p, by, gr, sc, ComposeSaved { out, u, total }, g)
     };
-    par_backward(dims, grad, g, threads, || ComposeScratch::new(dims), row)
+    par_backward(
+        dims,
+        grad,
+        [out, u, total],
+        g,
+        threads,
+        || ComposeScratch::new(dims),
+        row,
+    )
 }
 
 /// One Python entry point: the named input arrays, then `dims` (B, N, H, W), then the named
@@ -288,20 +354,21 @@ macro_rules! kernels {
     ($t:ty: $mll_fwd:ident, $mll_bwd:ident, $compose_fwd:ident, $compose_bwd:ident) => {
         kernel! {
             /// Likelihood [B,H,W] into `out` (see the module doc of `mll.rs` for the layouts).
-            $mll_fwd<$t>(image, target, logits, sigma, disp, mask; out) => mll_forward
+            $mll_fwd<$t>(image, target, logits, sigma, disp, mask; out, pi, t) => mll_forward
         }
         kernel! {
             /// Gradients of sum(grad * likelihood): logits and sigma as [B,N,H,W], disp as [B,H,N].
-            $mll_bwd<$t>(grad, image, target, logits, sigma, disp, mask; g_logits, g_sigma, g_disp)
+            $mll_bwd<$t>(grad, image, target, logits, sigma, disp, mask, lik, pi, t;
+                g_logits, g_sigma, g_disp)
                 => mll_backward
         }
         kernel! {
             /// Composed disparity [B,H,W] into `out` (see `compose.rs` for the layouts).
-            $compose_fwd<$t>(logits, sigma, disp, mask; out) => compose_forward
+            $compose_fwd<$t>(logits, sigma, disp, mask; out, u, total) => compose_forward
         }
         kernel! {
             /// Gradients of sum(grad * disp): logits and sigma as [B,N,H,W], disp as [B,H,N].
-            $compose_bwd<$t>(grad, logits, sigma, disp, mask; g_logits, g_sigma, g_disp)
+            $compose_bwd<$t>(grad, logits, sigma, disp, mask, out, u, total; g_logits, g_sigma, g_disp)
                 => compose_backward
         }
     };

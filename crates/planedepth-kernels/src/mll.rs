@@ -15,7 +15,7 @@
 use num_traits::Float;
 
 use crate::compose::Planes;
-use crate::isa::dispatch;
+use crate::isa::{dispatch, prefetch_next_row};
 
 /// Sigma clamp of the official code (`sigma` in `[0.01, 1]`).
 const SIGMA_MIN: f64 = 0.01;
@@ -158,21 +158,19 @@ impl Real for f32 {
     }
 }
 
-/// Per-thread row buffers: padded rows, and per plane (N x W) pi, clamped sigma, its
-/// in-range flag (1 where the clamp passes the gradient), e and the Laplace term t.
+/// Per-thread row buffers: padded rows, and per plane (N x W) the clamped sigma and e.
 pub struct Scratch<F> {
     img: [Vec<F>; 3],
     src: Vec<F>,
     src2: Vec<F>,
-    pi: Vec<F>,
     s: Vec<F>,
-    inr: Vec<F>,
     e: Vec<F>,
-    t: Vec<F>,
     mx: Vec<F>,
-    lik: Vec<F>,
     vr: Vec<F>,
     grad: Vec<F>,
+    g_vl: Vec<F>,
+    g_vs: Vec<F>,
+    slope: Vec<F>,
 }
 
 impl<F: Real> Scratch<F> {
@@ -185,17 +183,24 @@ impl<F: Real> Scratch<F> {
             img: [z(padded), z(padded), z(padded)],
             src: z(padded),
             src2: z(padded),
-            pi: z(nw),
             s: z(nw),
-            inr: z(nw),
             e: z(nw),
-            t: z(nw),
             mx: z(dims.width),
-            lik: z(dims.width),
             vr: z(dims.width),
             grad: z(padded),
+            g_vl: z(dims.width),
+            g_vs: z(dims.width),
+            slope: z(dims.width),
         }
     }
+}
+
+/// What the forward of one row keeps for the backward: pi and t as [N, W] blocks and the
+/// likelihood (W values), so that the backward computes no exponential.
+pub struct RowSaved<'a, F> {
+    pub lik: &'a [F],
+    pub pi: &'a [F],
+    pub t: &'a [F],
 }
 
 /// Copy `row` into the middle of `padded` (P = W + 1 zeros on each side).
@@ -258,12 +263,18 @@ fn consts<F: Real>() -> (F, F, F) {
     (smin, smax, F::one() / (F::one() + F::one() + F::one()))
 }
 
-/// Forward of row (b, y): pi, s, inr, e, t per plane and lik, into the scratch.
+/// Forward of row (b, y) into `lik` (W values), with pi and t per plane ([N, W] blocks).
 ///
 /// pi_i = exp(l_i - max) / sum_j exp(l_j - max) (the softmax of the masked warped logits),
 /// s_i = clamp(sigma_i), t_i = pi_i exp(-e_i / s_i) / (2 s_i), lik = sum_i t_i.
 #[inline(always)]
-fn row_forward<F: Real>(p: &Problem<'_, F>, b: usize, y: usize, sc: &mut Scratch<F>) {
+fn forward_row_impl<F: Real>(
+    p: &Problem<'_, F>,
+    (b, y): (usize, usize),
+    sc: &mut Scratch<F>,
+    lik: &mut [F],
+    [pi_out, t_out]: [&mut [F]; 2],
+) {
     let Dims {
         planes: n,
         height: h,
@@ -271,6 +282,8 @@ fn row_forward<F: Real>(p: &Problem<'_, F>, b: usize, y: usize, sc: &mut Scratch
         ..
     } = p.dims;
     let (smin, smax, third) = consts::<F>();
+    prefetch_next_row(p.logits, p.dims, b, y);
+    prefetch_next_row(p.sigma, p.dims, b, y);
     for (c, img) in sc.img.iter_mut().enumerate() {
         pad_into(img, row(p.image, (b * 3 + c) * h + y, w));
     }
@@ -280,7 +293,7 @@ fn row_forward<F: Real>(p: &Problem<'_, F>, b: usize, y: usize, sc: &mut Scratch
         let pr = (b * n + i) * h + y;
         let sh = shift(p.disp[pr], w);
         let m = p.mask[pr];
-        let lhat = &mut sc.pi[i * w..(i + 1) * w];
+        let lhat = &mut pi_out[i * w..(i + 1) * w];
         pad_into(&mut sc.src, row(p.logits, pr, w));
         sample(&sc.src, sh, m, lhat);
         for (mx, &l) in sc.mx.iter_mut().zip(lhat.iter()) {
@@ -297,56 +310,35 @@ fn row_forward<F: Real>(p: &Problem<'_, F>, b: usize, y: usize, sc: &mut Scratch
             }
         }
     }
-    sc.lik.fill(F::zero()); // the softmax denominators first
+    lik.fill(F::zero()); // the softmax denominators first
     for i in 0..n {
-        let el = &mut sc.pi[i * w..(i + 1) * w];
-        for ((v, &mx), acc) in el.iter_mut().zip(&sc.mx).zip(sc.lik.iter_mut()) {
+        let el = &mut pi_out[i * w..(i + 1) * w];
+        for ((v, &mx), acc) in el.iter_mut().zip(&sc.mx).zip(lik.iter_mut()) {
             *v = (*v - mx).exp_k();
             *acc = *acc + *v;
         }
     }
-    for acc in sc.lik.iter_mut() {
-        *acc = F::one() / *acc;
+    for (inv, &acc) in sc.mx.iter_mut().zip(lik.iter()) {
+        *inv = F::one() / acc;
     }
-    sc.mx.copy_from_slice(&sc.lik); // 1 / denominator
-    sc.lik.fill(F::zero());
+    lik.fill(F::zero());
     let two = F::one() + F::one();
     for i in 0..n {
         let r = i * w..(i + 1) * w;
-        let it = sc.pi[r.clone()]
+        let it = pi_out[r.clone()]
             .iter_mut()
             .zip(&mut sc.s[r.clone()])
-            .zip(&mut sc.inr[r.clone()])
             .zip(&mut sc.e[r.clone()])
-            .zip(&mut sc.t[r.clone()])
-            .zip(sc.lik.iter_mut().zip(&sc.mx));
-        for (((((pi, s), inr), e), t), (lik, &inv)) in it {
+            .zip(&mut t_out[r.clone()])
+            .zip(lik.iter_mut().zip(&sc.mx));
+        for ((((pi, s), e), t), (lik, &inv)) in it {
             *pi = *pi * inv;
-            let shat = *s;
-            *inr = if shat >= smin && shat <= smax {
-                F::one()
-            } else {
-                F::zero()
-            };
-            *s = shat.max(smin).min(smax);
+            *s = s.max(smin).min(smax);
             *e = *e * third;
             *t = *pi * (-*e / *s).exp_k() / (two * *s);
             *lik = *lik + *t;
         }
     }
-}
-
-/// The likelihood of row (b, y) into `out` (W values).
-#[inline(always)]
-fn forward_row_impl<F: Real>(
-    p: &Problem<'_, F>,
-    b: usize,
-    y: usize,
-    sc: &mut Scratch<F>,
-    out: &mut [F],
-) {
-    row_forward(p, b, y, sc);
-    out.copy_from_slice(&sc.lik);
 }
 
 /// One row's gradient blocks: logits and sigma [N, W], disp [N].
@@ -356,17 +348,20 @@ pub struct RowGrads<'a, F> {
     pub disp: &'a mut [F],
 }
 
-/// Gradients of sum(grad * likelihood) on row (b, y), given `grad` (W values), into `out`.
+/// Gradients of sum(grad * likelihood) on row (b, y), given `grad` (W values) and the row's
+/// saved forward values, into `out`.
 ///
 /// With G = grad: dL/dl_i = G (t_i - pi_i lik) (through the softmax), dL/ds_i =
 /// G t_i (e_i / s_i - 1) / s_i where the clamp passes, dL/de_i = -G t_i / s_i, and the warped
-/// values' derivative in d is the slope S[x0 + 1] - S[x0] of each source.
+/// values' derivative in d is the slope S[x0 + 1] - S[x0] of each source. The clamped sigma
+/// and e are recomputed here (the same operations as the forward, so the same values).
 #[inline(always)]
 fn backward_row_impl<F: Real>(
     p: &Problem<'_, F>,
     (b, y): (usize, usize),
     grad: &[F],
     sc: &mut Scratch<F>,
+    saved: RowSaved<'_, F>,
     out: RowGrads<'_, F>,
 ) {
     let RowGrads {
@@ -374,50 +369,60 @@ fn backward_row_impl<F: Real>(
         sigma: g_sigma,
         disp: g_disp,
     } = out;
-    row_forward(p, b, y, sc);
     let Dims {
         planes: n,
         height: h,
         width: w,
         ..
     } = p.dims;
-    let (_, _, third) = consts::<F>();
-    let tg: [&[F]; 3] = std::array::from_fn(|c| row(p.target, (b * 3 + c) * h + y, w));
-    let mut g_vl = vec![F::zero(); w];
-    let mut g_vs = vec![F::zero(); w];
-    let mut slope = vec![F::zero(); w];
+    let (smin, smax, third) = consts::<F>();
+    prefetch_next_row(p.logits, p.dims, b, y);
+    prefetch_next_row(p.sigma, p.dims, b, y);
+    for (c, img) in sc.img.iter_mut().enumerate() {
+        pad_into(img, row(p.image, (b * 3 + c) * h + y, w));
+    }
+    let tg: [&[F]; 3] = std::array::from_fn(|c| &row(p.target, (b * 3 + c) * h + y, w)[..w]);
     for i in 0..n {
         let pr = (b * n + i) * h + y;
         let sh = shift(p.disp[pr], w);
         let m = p.mask[pr];
         let r = i * w..(i + 1) * w;
-        let (pi, s, inr, e, t) = (
-            &sc.pi[r.clone()],
-            &sc.s[r.clone()],
-            &sc.inr[r.clone()],
-            &sc.e[r.clone()],
-            &sc.t[r],
-        );
+        let (pi, t) = (&saved.pi[r.clone()], &saved.t[r]);
         pad_into(&mut sc.src, row(p.logits, pr, w));
         pad_into(&mut sc.src2, row(p.sigma, pr, w));
         let span = sh.base..sh.base + w + 1;
         let (ls, zs) = (&sc.src[span.clone()], &sc.src2[span.clone()]);
         let im: [&[F]; 3] = std::array::from_fn(|c| &sc.img[c][span.clone()]);
-        let (grad, lik) = (&grad[..w], &sc.lik[..w]);
-        let (pi, s, inr, e, t) = (&pi[..w], &s[..w], &inr[..w], &e[..w], &t[..w]);
-        let (g_vl, g_vs, slope) = (&mut g_vl[..w], &mut g_vs[..w], &mut slope[..w]);
+        let (grad, lik, pi, t) = (&grad[..w], &saved.lik[..w], &pi[..w], &t[..w]);
+        let (g_vl, g_vs, slope) = (&mut sc.g_vl[..w], &mut sc.g_vs[..w], &mut sc.slope[..w]);
         for x in 0..w {
+            let shat = (zs[x] + sh.a * (zs[x + 1] - zs[x])) * m;
+            let inr = if shat >= smin && shat <= smax {
+                F::one()
+            } else {
+                F::zero()
+            };
+            let s = shat.max(smin).min(smax);
+            let mut e = F::zero();
+            let mut dv = [F::zero(); 3];
+            let mut ds = [F::zero(); 3];
+            for c in 0..3 {
+                let (s0, s1) = (im[c][x], im[c][x + 1]);
+                let v = (s0 + sh.a * (s1 - s0)) * m;
+                e = e + (v - tg[c][x]).abs();
+                dv[c] = v - tg[c][x];
+                ds[c] = s1 - s0;
+            }
+            let e = e * third;
             let g = grad[x];
             let gt = g * t[x];
             let vl = (gt - pi[x] * (g * lik[x])) * m;
-            let inv = F::one() / s[x];
-            let vs = inr[x] * gt * (e[x] * inv - F::one()) * inv * m;
+            let inv = F::one() / s;
+            let vs = inr * gt * (e * inv - F::one()) * inv * m;
             let g_e = -gt * inv * m * third;
             let mut sl = vl * (ls[x + 1] - ls[x]) + vs * (zs[x + 1] - zs[x]);
-            for (img, tgc) in im.iter().zip(tg) {
-                let (s0, s1) = (img[x], img[x + 1]);
-                let v = (s0 + sh.a * (s1 - s0)) * m;
-                sl = sl + g_e * sign(v - tgc[x]) * (s1 - s0);
+            for c in 0..3 {
+                sl = sl + g_e * sign(dv[c]) * ds[c];
             }
             g_vl[x] = vl;
             g_vs[x] = vs;
@@ -445,12 +450,13 @@ fn transpose_shift<F: Real>(g: &[F], sh: Shift<F>, buf: &mut [F], out: &mut [F])
 }
 
 dispatch!(
-    /// The likelihood of row (b, y) into `out` (W values).
+    /// The likelihood of row (b, y) into `lik` (W values), pi and t into the saved blocks.
     forward_row, forward_row_avx2, forward_row_impl,
-    (p: &Problem<'_, F>, b: usize, y: usize, sc: &mut Scratch<F>, out: &mut [F])
+    (p: &Problem<'_, F>, by: (usize, usize), sc: &mut Scratch<F>, lik: &mut [F], saved: [&mut [F]; 2])
 );
 dispatch!(
     /// Gradients of sum(grad * likelihood) on row (b, y), given `grad` (W values), into `out`.
     backward_row, backward_row_avx2, backward_row_impl,
-    (p: &Problem<'_, F>, by: (usize, usize), grad: &[F], sc: &mut Scratch<F>, out: RowGrads<'_, F>)
+    (p: &Problem<'_, F>, by: (usize, usize), grad: &[F], sc: &mut Scratch<F>, saved: RowSaved<'_, F>,
+     out: RowGrads<'_, F>)
 );

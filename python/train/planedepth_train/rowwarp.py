@@ -213,25 +213,46 @@ def _flat(t: torch.Tensor, dtype: torch.dtype) -> Any:
     return t.detach().to(dtype).contiguous().reshape(-1).numpy()
 
 
-def _native(kernel: str, tensors: list[torch.Tensor], logits: torch.Tensor, disp_rows: torch.Tensor,
-            mask_rows: torch.Tensor, grad: torch.Tensor | None = None) -> Any:
-    """Call `planedepth_kernels.<kernel>_forward_*` (grad None: returns [B,H,W]) or
-    `<kernel>_backward_*` (returns the gradients of logits, sigma [B,N,H,W] and disp, shaped as
-    disp_rows). `tensors` are the kernel's leading inputs (they end with logits and sigma)."""
+def _native_forward(kernel: str, tensors: list[torch.Tensor], logits: torch.Tensor, disp_rows: torch.Tensor,
+                   mask_rows: torch.Tensor) -> tuple[torch.Tensor, list[torch.Tensor]]:
+    """`planedepth_kernels.<kernel>_forward_*`: the [B,H,W] result and what the backward needs
+    of the forward (mll: pi, t as [B,H,N,W]; compose: u [B,H,N,W], U [B,H,W]), so that the
+    backward computes no exponential. `tensors` are the kernel's leading inputs (they end with
+    logits and sigma)."""
     k = native_kernel()
     b, n, h, w = logits.shape
     dt = logits.dtype
     suffix = "f32" if dt == torch.float32 else "f64"
-    args = [_flat(t, dt) for t in ([] if grad is None else [grad]) + tensors]
-    args += [_flat(disp_rows.expand(b, n, h, 1), dt), _flat(mask_rows.expand(b, n, h, 1), dt), (b, n, h, w)]
-    if grad is None:
-        out = torch.empty(b, h, w, dtype=dt)
-        getattr(k, f"{kernel}_forward_{suffix}")(*args, out.view(-1).numpy(), torch.get_num_threads())
-        return out
+    out = torch.empty(b, h, w, dtype=dt)
+    saved = [torch.empty(b, h, n, w, dtype=dt),
+             torch.empty(b, h, n, w, dtype=dt) if kernel == "mll" else torch.empty(b, h, w, dtype=dt)]
+    args = [_flat(t, dt) for t in tensors] + _rows_args(disp_rows, mask_rows, logits)
+    getattr(k, f"{kernel}_forward_{suffix}")(*args, (b, n, h, w), out.view(-1).numpy(),
+                                              *(t.view(-1).numpy() for t in saved), torch.get_num_threads())
+    return out, saved
+
+
+def _rows_args(disp_rows: torch.Tensor, mask_rows: torch.Tensor, logits: torch.Tensor) -> list[Any]:
+    """The per-row plane disparities and masks as the kernels take them, [B,N,H] each."""
+    b, n, h, _ = logits.shape
+    return [_flat(disp_rows.expand(b, n, h, 1), logits.dtype), _flat(mask_rows.expand(b, n, h, 1), logits.dtype)]
+
+
+def _native_backward(kernel: str, grad: torch.Tensor, tensors: list[torch.Tensor], logits: torch.Tensor,
+                     disp_rows: torch.Tensor, mask_rows: torch.Tensor,
+                     kept: list[torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """`planedepth_kernels.<kernel>_backward_*`: the gradients of logits, sigma [B,N,H,W] and
+    disp (shaped as disp_rows), given the forward's inputs and its outputs `kept` (result first)."""
+    k = native_kernel()
+    b, n, h, w = logits.shape
+    dt = logits.dtype
+    suffix = "f32" if dt == torch.float32 else "f64"
+    args = ([_flat(t, dt) for t in [grad, *tensors]] + _rows_args(disp_rows, mask_rows, logits)
+            + [_flat(t, dt) for t in kept])
     gl, gs = torch.empty(b, n, h, w, dtype=dt), torch.empty(b, n, h, w, dtype=dt)
     gd = torch.empty(b, h, n, dtype=dt)
-    getattr(k, f"{kernel}_backward_{suffix}")(*args, gl.view(-1).numpy(), gs.view(-1).numpy(), gd.view(-1).numpy(),
-                                               torch.get_num_threads())
+    getattr(k, f"{kernel}_backward_{suffix}")(*args, (b, n, h, w), gl.view(-1).numpy(), gs.view(-1).numpy(),
+                                               gd.view(-1).numpy(), torch.get_num_threads())
     gd = gd.permute(0, 2, 1).unsqueeze(-1)
     if gd.shape != disp_rows.shape:  # a [B,N,1,1] (vertical-only) or broadcast disparity
         gd = gd.sum_to_size(disp_rows.shape)
@@ -242,16 +263,20 @@ class _MixtureLikelihood(torch.autograd.Function):
     @staticmethod
     def forward(ctx: Any, image_l: torch.Tensor, target: torch.Tensor, logits: torch.Tensor, sigma: torch.Tensor,
                 disp_rows: torch.Tensor, mask_rows: torch.Tensor) -> torch.Tensor:
+        ctx.native = _use_native(logits) is not None
+        if ctx.native:
+            lik, saved = _native_forward("mll", [image_l, target, logits, sigma], logits, disp_rows, mask_rows)
+            ctx.save_for_backward(image_l, target, logits, sigma, disp_rows, mask_rows, lik, *saved)
+            return lik
         ctx.save_for_backward(image_l, target, logits, sigma, disp_rows, mask_rows)
-        if _use_native(logits) is not None:
-            return _native("mll", [image_l, target, logits, sigma], logits, disp_rows, mask_rows)
         return _KERNELS["forward"](image_l, target, logits, sigma, disp_rows, mask_rows)
 
     @staticmethod
     def backward(ctx: Any, grad: torch.Tensor) -> tuple[Any, ...]:
-        image_l, target, logits, sigma, disp_rows, mask_rows = ctx.saved_tensors
-        if _use_native(logits) is not None:
-            gl, gs, gd = _native("mll", [image_l, target, logits, sigma], logits, disp_rows, mask_rows, grad)
+        image_l, target, logits, sigma, disp_rows, mask_rows, *kept = ctx.saved_tensors
+        if ctx.native:
+            gl, gs, gd = _native_backward("mll", grad, [image_l, target, logits, sigma], logits, disp_rows,
+                                          mask_rows, kept)
         else:
             gl, gs, gd = _KERNELS["backward"](grad.contiguous(), image_l, target, logits, sigma, disp_rows,
                                               mask_rows)
@@ -264,13 +289,14 @@ class _Compose(torch.autograd.Function):
     @staticmethod
     def forward(ctx: Any, logits: torch.Tensor, sigma: torch.Tensor, disp_rows: torch.Tensor,
                 mask_rows: torch.Tensor) -> torch.Tensor:
-        ctx.save_for_backward(logits, sigma, disp_rows, mask_rows)
-        return _native("compose", [logits, sigma], logits, disp_rows, mask_rows).unsqueeze(1)
+        out, saved = _native_forward("compose", [logits, sigma], logits, disp_rows, mask_rows)
+        ctx.save_for_backward(logits, sigma, disp_rows, mask_rows, out, *saved)
+        return out.unsqueeze(1)
 
     @staticmethod
     def backward(ctx: Any, grad: torch.Tensor) -> tuple[Any, ...]:
-        logits, sigma, disp_rows, mask_rows = ctx.saved_tensors
-        return (*_native("compose", [logits, sigma], logits, disp_rows, mask_rows, grad), None)
+        logits, sigma, disp_rows, mask_rows, *kept = ctx.saved_tensors
+        return (*_native_backward("compose", grad, [logits, sigma], logits, disp_rows, mask_rows, kept), None)
 
 
 def compose_rows(logits: torch.Tensor, sigma: torch.Tensor, disp: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:

@@ -170,11 +170,20 @@ def test_native_kernel_rejects_bad_lengths() -> None:
     planes = np.zeros(2 * 7 * 4 * 5, dtype=np.float32)
     rows = np.zeros(2 * 7 * 4, dtype=np.float32)
     out = np.zeros(2 * 4 * 5, dtype=np.float32)
-    k.mll_forward_f32(a, a, planes, planes, rows, rows, (2, 7, 4, 5), out, 1)  # the right sizes pass
+    pi, t = np.zeros_like(planes), np.zeros_like(planes)
+    k.mll_forward_f32(a, a, planes, planes, rows, rows, (2, 7, 4, 5), out, pi, t, 1)  # the right sizes pass
     with pytest.raises(ValueError, match="sigma has 279 elements, expected 280"):
-        k.mll_forward_f32(a, a, planes, planes[:-1], rows, rows, (2, 7, 4, 5), out, 1)
+        k.mll_forward_f32(a, a, planes, planes[:-1], rows, rows, (2, 7, 4, 5), out, pi, t, 1)
     with pytest.raises(ValueError, match="out has"):
-        k.mll_forward_f32(a, a, planes, planes, rows, rows, (2, 7, 4, 5), out[:-1], 1)
+        k.mll_forward_f32(a, a, planes, planes, rows, rows, (2, 7, 4, 5), out[:-1], pi, t, 1)
+    with pytest.raises(ValueError, match="t has 279 elements"):
+        k.mll_forward_f32(a, a, planes, planes, rows, rows, (2, 7, 4, 5), out, pi, t[:-1], 1)
+    g = np.zeros_like(planes)
+    with pytest.raises(ValueError, match="pi has 279 elements"):  # the backward checks the saved arrays
+        k.mll_backward_f32(out, a, a, planes, planes, rows, rows, out, pi[:-1], t, (2, 7, 4, 5), g, g.copy(),
+                           np.zeros_like(rows), 1)
+    with pytest.raises(ValueError, match="total has 39 elements"):
+        k.compose_forward_f32(planes, planes, rows, rows, (2, 7, 4, 5), out, pi, out[:-1].copy(), 1)
 
 
 def test_avx2_and_baseline_kernels_agree_bitwise(tmp_path) -> None:
