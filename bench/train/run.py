@@ -3,13 +3,16 @@
     .venv/bin/python bench/train/run.py [--recipes tiny@192x64,tiny@640x192,paper@640x192]
         [--stages 1,3] [--threads 1,2] [--paths reference,fast] [--steps 8] [--warmup 2]
 
-Per recipe, stage, thread count and path one child process trains on a small synthetic world
-(the real loader, objective, backward and Adam step: `planedepth_train.train.one_step`) and
-reports the median seconds per step, pairs per second and a per-part table (means) (encoder, decoder, heads, plane
-maps + composition, warp + likelihood, smoothness, teacher, backward, optimizer, waiting for data).
-After every step the same child times the network alone on the same batch (forward, backward
-of a fixed linear function of its outputs, Adam step), interleaved so that both see the same
-load: "plane + loss" = median step - median network-only.
+Per recipe, stage and thread count one child process trains every path on a small synthetic
+world (the real loader, objective, backward and Adam step: `planedepth_train.train.one_step`),
+the paths' steps interleaved (round s: path A's step s, then B's; the next round B first), and
+reports the median seconds per step, pairs per second and a per-part table (means) (encoder,
+decoder, heads, plane maps + composition, warp + likelihood, smoothness, teacher, backward,
+optimizer, waiting for data). After every step the same child times the network alone on the
+same batch (forward, backward of a fixed linear function of its outputs, Adam step):
+"plane + loss" = median step - median network-only. "step ×" is the ratio of the median steps,
+"paired step ×" the median over rounds of the reference's step over the path's step in the
+same round (on a shared host one core's speed drifts by tens of percent within a minute).
 
 - reference: the official algorithm as the code has it (`kernel=reference`: per-plane 2-D
   grid_sample of RGB, logit and sigma), data loading on the training thread, eager fp32.
@@ -177,14 +180,21 @@ PART_ORDER = ("encoder", "decoder", "heads", "planes", "likelihood", "smoothness
               "optimizer", "data wait")
 
 
+def paired(ref: dict, r: dict) -> float:
+    """Median over rounds of reference step / this path's step (the two ran back to back in
+    each round, so the drift of the machine's speed cancels)."""
+    return statistics.median(a / b for a, b in zip(ref["steps_s"], r["steps_s"]))
+
+
 def table(rows: list[dict]) -> str:
     head = ("| recipe | stage | threads | path | s/step | pairs/s | network-only s | plane+loss s | "
-            "step × | plane+loss × |\n|---|---|---|---|---|---|---|---|---|---|")
+            "step × | paired step × | plane+loss × |\n|---|---|---|---|---|---|---|---|---|---|---|")
     lines = [head]
     ref = {(r["recipe"], r["stage"], r["threads"]): r for r in rows if r["path"] == "reference"}
     for r in rows:
         b = ref.get((r["recipe"], r["stage"], r["threads"]))
         sx = f"{b['sec_per_step'] / r['sec_per_step']:.2f}" if b else "–"
+        qx = f"{paired(b, r):.2f}" if b else "–"
         if not b:
             px = "–"
         elif r["plane_loss_s"] <= 0.02 * r["sec_per_step"]:  # within the step's noise: no ratio
@@ -192,7 +202,8 @@ def table(rows: list[dict]) -> str:
         else:
             px = f"{b['plane_loss_s'] / r['plane_loss_s']:.2f}"
         lines.append(f"| {r['recipe']} | {r['stage']} | {r['threads']} | {r['path']} | {r['sec_per_step']:.3f} | "
-                     f"{r['pairs_per_s']:.2f} | {r['network_only_s']:.3f} | {r['plane_loss_s']:.3f} | {sx} | {px} |")
+                     f"{r['pairs_per_s']:.2f} | {r['network_only_s']:.3f} | {r['plane_loss_s']:.3f} | {sx} | {qx} | "
+                     f"{px} |")
     lines += ["", "Per part (seconds per step; forward parts, then backward of everything, Adam, data):", "",
               "| recipe | stage | threads | path | " + " | ".join(PART_ORDER) + " |",
               "|---" * (4 + len(PART_ORDER)) + "|"]

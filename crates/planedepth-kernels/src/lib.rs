@@ -103,8 +103,15 @@ unsafe impl<F: Send> Send for Out<F> {}
 // SAFETY: as above: no two tasks touch the same element, and nothing reads it meanwhile.
 unsafe impl<F: Send> Sync for Out<F> {}
 
-/// Copy row (b, y)'s [N, W] block into the [B,N,H,W] output.
-fn scatter_rows<F: Copy>(dst: Out<F>, d: Dims, (b, y): (usize, usize), src: &[F]) {
+/// Copy row (b, y)'s [N, W] block into the [B,N,H,W] output (add it to what is there when
+/// `accumulate`).
+fn scatter_rows<F: Real>(
+    dst: Out<F>,
+    d: Dims,
+    (b, y): (usize, usize),
+    src: &[F],
+    accumulate: bool,
+) {
     for (i, block) in src.chunks_exact(d.width).enumerate() {
         let off = ((b * d.planes + i) * d.height + y) * d.width;
         assert!(off + d.width <= dst.1, "row block outside the output");
@@ -112,7 +119,18 @@ fn scatter_rows<F: Copy>(dst: Out<F>, d: Dims, (b, y): (usize, usize), src: &[F]
         // for the whole parallel loop, and only the task of row (b, y) writes the W values of
         // (b, i, y), so no two tasks write the same element.
         let out = unsafe { std::slice::from_raw_parts_mut(dst.0.add(off), d.width) };
-        out.copy_from_slice(block);
+        store(out, block, accumulate);
+    }
+}
+
+/// out = src, or out += src when `accumulate`.
+fn store<F: Real>(out: &mut [F], src: &[F], accumulate: bool) {
+    if accumulate {
+        for (o, &v) in out.iter_mut().zip(src) {
+            *o = *o + v;
+        }
+    } else {
+        out.copy_from_slice(src);
     }
 }
 
@@ -123,13 +141,16 @@ fn row_of<F>(a: &[F], r: usize, rows: usize) -> &[F] {
 }
 
 /// Run `f(scratch, (b, y), grad row, saved rows, row blocks)` over all B*H rows in parallel;
-/// the logits and sigma gradients are written in their tensors' own [B,N,H,W] layout.
+/// the logits and sigma gradients are written in their tensors' own [B,N,H,W] layout, all three
+/// gradients added to the arrays' contents when `accumulate` (the sum of two terms' gradients,
+/// bit for bit what autograd's sum of two separate outputs gives).
+#[allow(clippy::too_many_arguments)]
 fn par_backward<F: Real, S>(
     d: Dims,
     grad: &[F],
     saved: [&[F]; 3],
     g: Grads<'_, F>,
-    threads: usize,
+    (threads, accumulate): (usize, bool),
     init: impl Fn() -> S + Sync + Send,
     f: impl Fn(&mut S, (usize, usize), &[F], [&[F]; 3], RowGrads<'_, F>) + Sync + Send,
 ) -> PyResult<()> {
@@ -140,18 +161,26 @@ fn par_backward<F: Real, S>(
     let disp = g.disp;
     pool(threads)?.install(|| {
         disp.par_chunks_mut(np).enumerate().for_each_init(
-            || (init(), vec![F::zero(); nw], vec![F::zero(); nw]),
-            |(sc, bl, bs), (r, gd)| {
+            || {
+                (
+                    init(),
+                    vec![F::zero(); nw],
+                    vec![F::zero(); nw],
+                    vec![F::zero(); np],
+                )
+            },
+            |(sc, bl, bs, bd), (r, gd)| {
                 let by = (r / d.height, r % d.height);
                 let out = RowGrads {
                     logits: bl,
                     sigma: bs,
-                    disp: gd,
+                    disp: bd,
                 };
                 let kept = saved.map(|a| row_of(a, r, rows));
                 f(sc, by, &grad[r * w..(r + 1) * w], kept, out);
-                scatter_rows(gl, d, by, bl);
-                scatter_rows(gs, d, by, bs);
+                scatter_rows(gl, d, by, bl, accumulate);
+                scatter_rows(gs, d, by, bs, accumulate);
+                store(gd, bd, accumulate);
             },
         );
     });
@@ -217,6 +246,7 @@ fn mll_backward<F: Real>(
     d: Dims,
     [grad, image, target, logits, sigma, disp, mask, lik, pi, t]: [&[F]; 10],
     [g_logits, g_sigma, g_disp]: [&mut [F]; 3],
+    accumulate: bool,
     threads: usize,
 ) -> PyResult<()> {
     let p = Problem {
@@ -243,7 +273,8 @@ fn mll_backward<F: Real>(
     let row = |sc: &mut Scratch<F>, by, gr: &[F], [lik, pi, t]: [&[F]; 3], out: RowGrads<'_, F>| {
         backward_row(&p, by, gr, sc, RowSaved { lik, pi, t }, out)
     };
-    par_backward(d, grad, [lik, pi, t], g, threads, || Scratch::new(d), row)
+    let run = (threads, accumulate);
+    par_backward(d, grad, [lik, pi, t], g, run, || Scratch::new(d), row)
 }
 
 /// The composition of `compose_forward_*`: inputs logits, sigma, disp, mask; outputs the
@@ -286,6 +317,7 @@ fn compose_backward<F: Real>(
     dims: Dims,
     [grad, logits, sigma, disp, mask, out, u, total]: [&[F]; 8],
     [g_logits, g_sigma, g_disp]: [&mut [F]; 3],
+    accumulate: bool,
     threads: usize,
 ) -> PyResult<()> {
     let p = Planes {
@@ -319,7 +351,7 @@ fn compose_backward<F: Real>(
         grad,
         [out, u, total],
         g,
-        threads,
+        (threads, accumulate),
         || ComposeScratch::new(dims),
         row,
     )
@@ -329,7 +361,8 @@ fn compose_backward<F: Real>(
 /// output arrays, then the thread count; it takes the arrays as slices (C-contiguous, else
 /// ValueError) and runs `$run` on them with the GIL released.
 macro_rules! kernel {
-    ($(#[$doc:meta])* $name:ident<$t:ty>($($input:ident),+; $($output:ident),+) => $run:ident) => {
+    ($(#[$doc:meta])* $name:ident<$t:ty>($($input:ident),+; $($output:ident),+ $(; $flag:ident)?)
+        => $run:ident) => {
         $(#[$doc])*
         #[pyfunction]
         #[allow(clippy::too_many_arguments)]
@@ -338,13 +371,14 @@ macro_rules! kernel {
             $($input: PyReadonlyArray1<'_, $t>,)+
             dims: (usize, usize, usize, usize),
             $(mut $output: PyReadwriteArray1<'_, $t>,)+
+            $($flag: bool,)?
             threads: usize,
         ) -> PyResult<()> {
             let (batch, planes, height, width) = dims;
             let dims = Dims { batch, planes, height, width };
             let inputs = [$(slice(&$input, stringify!($input))?),+];
             let outputs = [$(slice_mut(&mut $output, stringify!($output))?),+];
-            py.detach(|| $run(dims, inputs, outputs, threads))
+            py.detach(|| $run(dims, inputs, outputs, $($flag,)? threads))
         }
     };
 }
@@ -357,9 +391,10 @@ macro_rules! kernels {
             $mll_fwd<$t>(image, target, logits, sigma, disp, mask; out, pi, t) => mll_forward
         }
         kernel! {
-            /// Gradients of sum(grad * likelihood): logits and sigma as [B,N,H,W], disp as [B,H,N].
+            /// Gradients of sum(grad * likelihood): logits and sigma as [B,N,H,W], disp as [B,H,N]
+            /// (added to the arrays' contents when `accumulate`).
             $mll_bwd<$t>(grad, image, target, logits, sigma, disp, mask, lik, pi, t;
-                g_logits, g_sigma, g_disp)
+                g_logits, g_sigma, g_disp; accumulate)
                 => mll_backward
         }
         kernel! {
@@ -367,8 +402,10 @@ macro_rules! kernels {
             $compose_fwd<$t>(logits, sigma, disp, mask; out, u, total) => compose_forward
         }
         kernel! {
-            /// Gradients of sum(grad * disp): logits and sigma as [B,N,H,W], disp as [B,H,N].
-            $compose_bwd<$t>(grad, logits, sigma, disp, mask, out, u, total; g_logits, g_sigma, g_disp)
+            /// Gradients of sum(grad * disp): logits and sigma as [B,N,H,W], disp as [B,H,N]
+            /// (added to the arrays' contents when `accumulate`).
+            $compose_bwd<$t>(grad, logits, sigma, disp, mask, out, u, total; g_logits, g_sigma, g_disp;
+                accumulate)
                 => compose_backward
         }
     };

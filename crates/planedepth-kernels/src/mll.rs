@@ -221,6 +221,47 @@ fn sample<F: Float>(padded: &[F], sh: Shift<F>, m: F, out: &mut [F]) {
     }
 }
 
+/// `sample` straight from an unpadded row (W values; zeros outside), without copying it into
+/// a padded buffer first: the same operations on the same values, so the same bits. Columns
+/// whose two source indices are both outside the row get the value of two zeros.
+#[inline(always)]
+fn sample_row<F: Float>(src: &[F], sh: Shift<F>, m: F, out: &mut [F]) {
+    let w = out.len();
+    let (wi, k) = (w as i64, sh.base as i64 - w as i64 - 1);
+    let at = |j: i64| {
+        if (0..wi).contains(&j) {
+            src[j as usize]
+        } else {
+            F::zero()
+        }
+    };
+    let one = |x: i64| {
+        let (s0, s1) = (at(x + k), at(x + k + 1));
+        (s0 + sh.a * (s1 - s0)) * m
+    };
+    let zero = (F::zero() + sh.a * (F::zero() - F::zero())) * m;
+    // columns [lo, hi) read two indices inside the row
+    let lo = (-k).clamp(0, wi);
+    let hi = (wi - 1 - k).clamp(lo, wi);
+    let (lo_u, hi_u) = (lo as usize, hi as usize);
+    if lo_u >= 1 {
+        out[..lo_u - 1].fill(zero);
+        out[lo_u - 1] = one(lo - 1);
+    }
+    let n = hi_u - lo_u;
+    if n > 0 {
+        let first = (lo + k) as usize;
+        let s = &src[first..first + n + 1];
+        for ((o, &s0), &s1) in out[lo_u..hi_u].iter_mut().zip(&s[..n]).zip(&s[1..]) {
+            *o = (s0 + sh.a * (s1 - s0)) * m;
+        }
+    }
+    if hi_u < w {
+        out[hi_u] = one(hi);
+        out[hi_u + 1..].fill(zero);
+    }
+}
+
 /// torch.sign: -1, 0 or 1.
 #[inline(always)]
 fn sign<F: Float>(v: F) -> F {
@@ -294,13 +335,11 @@ fn forward_row_impl<F: Real>(
         let sh = shift(p.disp[pr], w);
         let m = p.mask[pr];
         let lhat = &mut pi_out[i * w..(i + 1) * w];
-        pad_into(&mut sc.src, row(p.logits, pr, w));
-        sample(&sc.src, sh, m, lhat);
+        sample_row(row(p.logits, pr, w), sh, m, lhat);
         for (mx, &l) in sc.mx.iter_mut().zip(lhat.iter()) {
             *mx = mx.max(l);
         }
-        pad_into(&mut sc.src, row(p.sigma, pr, w));
-        sample(&sc.src, sh, m, &mut sc.s[i * w..(i + 1) * w]);
+        sample_row(row(p.sigma, pr, w), sh, m, &mut sc.s[i * w..(i + 1) * w]);
         let e = &mut sc.e[i * w..(i + 1) * w];
         e.fill(F::zero());
         for (img, tgc) in sc.img.iter().zip(tg) {

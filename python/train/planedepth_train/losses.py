@@ -20,7 +20,7 @@ from .config import Config
 from .mixture import compose_official
 from .planes import plane_maps, plane_rows
 from .rectify import full_grid
-from .rowwarp import composite_right, compose_rows, mll_likelihood
+from .rowwarp import composite_right, compose_rows, stereo_terms
 from .speed import autocast, span
 from .warp import photometric_terms
 
@@ -154,14 +154,15 @@ def stereo_objective(
     with span("planes"):  # row-form planes for the fused path (rowwarp.py): the same numbers
         if fused:
             d_planes, mask = plane_rows(cfg, residual, plane_grid(batch["grid"], cfg), width)
-            disp = compose_rows(logits, sigma, d_planes, mask)
+            disp = compose_rows(logits, sigma, d_planes, mask) if cfg.photometric != "mll" else None
         else:
             d_planes, mask = plane_maps(cfg, residual, plane_grid(batch["grid"], cfg), width)
             disp, _ = compose_official(logits, sigma, d_planes, mask)
     with span("likelihood"):
         if fused:
-            lik = mll_likelihood(batch["color_l"], target, logits, sigma, d_planes, mask) \
-                if cfg.photometric == "mll" else None
+            lik = None
+            if disp is None:  # likelihood and composition in one autograd node
+                lik, disp = stereo_terms(batch["color_l"], target, logits, sigma, d_planes, mask)
             rgb = composite_right(batch["color_l"], logits, sigma, d_planes, mask) if need_rgb else None
         else:  # the reference: per-plane 2-D grid_sample as the official code has it (warp.py)
             lik, rgb = photometric_terms(batch["color_l"], target, logits, sigma, d_planes, mask, need_rgb)

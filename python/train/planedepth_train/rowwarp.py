@@ -239,24 +239,31 @@ def _rows_args(disp_rows: torch.Tensor, mask_rows: torch.Tensor, logits: torch.T
 
 
 def _native_backward(kernel: str, grad: torch.Tensor, tensors: list[torch.Tensor], logits: torch.Tensor,
-                     disp_rows: torch.Tensor, mask_rows: torch.Tensor,
-                     kept: list[torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-    """`planedepth_kernels.<kernel>_backward_*`: the gradients of logits, sigma [B,N,H,W] and
-    disp (shaped as disp_rows), given the forward's inputs and its outputs `kept` (result first)."""
+                     disp_rows: torch.Tensor, mask_rows: torch.Tensor, kept: list[torch.Tensor],
+                     into: tuple[torch.Tensor, ...] | None = None) -> tuple[torch.Tensor, ...]:
+    """`planedepth_kernels.<kernel>_backward_*`: the gradients of logits, sigma [B,N,H,W] and of
+    the row disparities as the kernel lays them out ([B,H,N]; `_disp_grad` shapes them), given
+    the forward's inputs and its outputs `kept` (result first). With `into` (an earlier call's
+    three gradients) this call's gradients are added to those arrays, which it returns."""
     k = native_kernel()
     b, n, h, w = logits.shape
     dt = logits.dtype
     suffix = "f32" if dt == torch.float32 else "f64"
     args = ([_flat(t, dt) for t in [grad, *tensors]] + _rows_args(disp_rows, mask_rows, logits)
             + [_flat(t, dt) for t in kept])
-    gl, gs = torch.empty(b, n, h, w, dtype=dt), torch.empty(b, n, h, w, dtype=dt)
-    gd = torch.empty(b, h, n, dtype=dt)
-    getattr(k, f"{kernel}_backward_{suffix}")(*args, (b, n, h, w), gl.view(-1).numpy(), gs.view(-1).numpy(),
-                                               gd.view(-1).numpy(), torch.get_num_threads())
+    accumulate = into is not None
+    if into is None:
+        into = (torch.empty(b, n, h, w, dtype=dt), torch.empty(b, n, h, w, dtype=dt), torch.empty(b, h, n, dtype=dt))
+    getattr(k, f"{kernel}_backward_{suffix}")(*args, (b, n, h, w), *(t.view(-1).numpy() for t in into),
+                                               accumulate, torch.get_num_threads())
+    return into
+
+
+def _disp_grad(gd: torch.Tensor, disp_rows: torch.Tensor) -> torch.Tensor:
+    """The kernels' [B,H,N] disparity gradient shaped as disp_rows ([B,N,H,1], or a broadcast
+    [B,N,1,1] for vertical-only planes, then summed over rows)."""
     gd = gd.permute(0, 2, 1).unsqueeze(-1)
-    if gd.shape != disp_rows.shape:  # a [B,N,1,1] (vertical-only) or broadcast disparity
-        gd = gd.sum_to_size(disp_rows.shape)
-    return gl, gs, gd
+    return gd.sum_to_size(disp_rows.shape) if gd.shape != disp_rows.shape else gd
 
 
 class _MixtureLikelihood(torch.autograd.Function):
@@ -277,9 +284,8 @@ class _MixtureLikelihood(torch.autograd.Function):
         if ctx.native:
             gl, gs, gd = _native_backward("mll", grad, [image_l, target, logits, sigma], logits, disp_rows,
                                           mask_rows, kept)
-        else:
-            gl, gs, gd = _KERNELS["backward"](grad.contiguous(), image_l, target, logits, sigma, disp_rows,
-                                              mask_rows)
+            return None, None, gl, gs, _disp_grad(gd, disp_rows), None
+        gl, gs, gd = _KERNELS["backward"](grad.contiguous(), image_l, target, logits, sigma, disp_rows, mask_rows)
         if gd.shape != disp_rows.shape:  # a [B,N,1,1] (vertical-only) or broadcast disparity
             gd = gd.sum_to_size(disp_rows.shape)
         return None, None, gl, gs, gd, None
@@ -296,7 +302,42 @@ class _Compose(torch.autograd.Function):
     @staticmethod
     def backward(ctx: Any, grad: torch.Tensor) -> tuple[Any, ...]:
         logits, sigma, disp_rows, mask_rows, *kept = ctx.saved_tensors
-        return (*_native_backward("compose", grad, [logits, sigma], logits, disp_rows, mask_rows, kept), None)
+        gl, gs, gd = _native_backward("compose", grad, [logits, sigma], logits, disp_rows, mask_rows, kept)
+        return gl, gs, _disp_grad(gd, disp_rows), None
+
+
+class _StereoTerms(torch.autograd.Function):
+    """The likelihood and the composition of the same plane maps in one autograd node: the
+    backward adds the composition's gradients into the likelihood's arrays inside the kernel,
+    instead of autograd allocating and summing two [B,N,H,W] gradients per input."""
+
+    @staticmethod
+    def forward(ctx: Any, image_l: torch.Tensor, target: torch.Tensor, logits: torch.Tensor, sigma: torch.Tensor,
+                disp_rows: torch.Tensor, mask_rows: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        lik, kept_l = _native_forward("mll", [image_l, target, logits, sigma], logits, disp_rows, mask_rows)
+        disp, kept_c = _native_forward("compose", [logits, sigma], logits, disp_rows, mask_rows)
+        ctx.save_for_backward(image_l, target, logits, sigma, disp_rows, mask_rows, lik, *kept_l, disp, *kept_c)
+        return lik, disp.unsqueeze(1)
+
+    @staticmethod
+    def backward(ctx: Any, g_lik: torch.Tensor, g_disp: torch.Tensor) -> tuple[Any, ...]:
+        image_l, target, logits, sigma, disp_rows, mask_rows, lik, pi, t, disp, u, total = ctx.saved_tensors
+        g = _native_backward("mll", g_lik, [image_l, target, logits, sigma], logits, disp_rows, mask_rows,
+                             [lik, pi, t])
+        gl, gs, gd = _native_backward("compose", g_disp, [logits, sigma], logits, disp_rows, mask_rows,
+                                      [disp, u, total], into=g)
+        return None, None, gl, gs, _disp_grad(gd, disp_rows), None
+
+
+def stereo_terms(image_l: torch.Tensor, target: torch.Tensor, logits: torch.Tensor, sigma: torch.Tensor,
+                 disp: torch.Tensor, mask: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """(`mll_likelihood(...)`, `compose_rows(...)`) of the same plane maps: one autograd node
+    with the compiled kernels on CPU, the two functions elsewhere. Same values and gradients."""
+    if _use_native(logits) is None:
+        return (mll_likelihood(image_l, target, logits, sigma, disp, mask),
+                compose_rows(logits, sigma, disp, mask))
+    return _StereoTerms.apply(image_l.detach(), target.detach(), logits, sigma, rows_of(disp),
+                              rows_of(mask).detach())
 
 
 def compose_rows(logits: torch.Tensor, sigma: torch.Tensor, disp: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:

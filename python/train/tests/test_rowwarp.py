@@ -136,6 +136,28 @@ def test_compose_rows_equals_official(backend: str, dtype: torch.dtype) -> None:
         assert _rel(a, b) < tol
 
 
+@pytest.mark.parametrize("dtype", [torch.float64, torch.float32])
+def test_stereo_terms_equal_the_separate_functions(dtype: torch.dtype) -> None:
+    """One autograd node for likelihood + composition (the kernel adds the two gradients)
+    gives the bits of mll_likelihood and compose_rows with autograd summing their gradients."""
+    cfg = _cfg()
+    x = _inputs(cfg, dtype, seed=4)
+    g = torch.Generator().manual_seed(3)
+    w_lik, w_disp = torch.randn(B, H, W, generator=g, dtype=dtype), torch.randn(B, 1, H, W, generator=g, dtype=dtype)
+    outs = []
+    for joint in (False, True):
+        res, lg, sg = (x[k].clone().requires_grad_() for k in ("residual", "logits", "sigma"))
+        d, m = plane_rows(cfg, res, x["grid"], W)
+        if joint:
+            lik, disp = rowwarp.stereo_terms(x["image"], x["target"], lg, sg, d, m)
+        else:
+            lik, disp = mll_likelihood(x["image"], x["target"], lg, sg, d, m), compose_rows(lg, sg, d, m)
+        loss = (lik * w_lik).sum() + (disp * w_disp).sum()
+        outs.append([lik.detach(), disp.detach(), *torch.autograd.grad(loss, [lg, sg, res])])
+    for a, b in zip(*outs):
+        assert torch.equal(a, b)
+
+
 @pytest.mark.parametrize("over", [(), ("photometric=l1",)])
 def test_objective_fused_equals_reference(over: tuple[str, ...]) -> None:
     """The whole stage-1 objective (network, planes, likelihood, smoothness) in float64:
@@ -181,7 +203,7 @@ def test_native_kernel_rejects_bad_lengths() -> None:
     g = np.zeros_like(planes)
     with pytest.raises(ValueError, match="pi has 279 elements"):  # the backward checks the saved arrays
         k.mll_backward_f32(out, a, a, planes, planes, rows, rows, out, pi[:-1], t, (2, 7, 4, 5), g, g.copy(),
-                           np.zeros_like(rows), 1)
+                           np.zeros_like(rows), False, 1)
     with pytest.raises(ValueError, match="total has 39 elements"):
         k.compose_forward_f32(planes, planes, rows, rows, (2, 7, 4, 5), out, pi, out[:-1].copy(), 1)
 

@@ -36,9 +36,10 @@ class PlaneHeads(nn.Module):
     The residual head is Conv1x1 -> global average pool -> Conv1x1 -> sigmoid - 0.5: one offset
     per plane and image, in (-0.5, 0.5), added to the plane index (paper Eq. 2-3, r_i).
 
-    `fast` (the training fast path): while training, the residual head pools before its first
-    1x1 convolution (the mean of a 1x1 convolution is the 1x1 convolution of the mean, so
-    only the order of float sums changes) and sigma's clamp is `clamp_min(0.01)` (a sigmoid
+    `fast` (the training fast path): while training, the two 3x3 heads share one reflection pad
+    of their input, the residual head pools before its first 1x1 convolution (the mean of a
+    1x1 convolution is the 1x1 convolution of the mean, so only the order of float sums
+    changes) and sigma's clamp is `clamp_min(0.01)` (a sigmoid
     never exceeds 1, so values and gradients are the same as `clamp(0.01, 1)`). Evaluation
     and export always use the official order.
     """
@@ -56,9 +57,12 @@ class PlaneHeads(nn.Module):
             )
 
     def forward(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        logits = self.dispconv(x)
         fast = self.fast and self.training
-        s = torch.sigmoid(self.sigmaconv(x))
+        if fast:  # one reflection pad for both 3x3 heads (the same padded values)
+            xp = self.dispconv.pad(x)
+            logits, s = self.dispconv.conv(xp), torch.sigmoid(self.sigmaconv.conv(xp))
+        else:
+            logits, s = self.dispconv(x), torch.sigmoid(self.sigmaconv(x))
         sigma = s.clamp_min(0.01) if fast else s.clamp(0.01, 1.0)
         if self.residual and fast:
             conv0, _, conv1 = self.residualconv
