@@ -48,35 +48,3 @@ macro_rules! dispatch {
 }
 pub(crate) use dispatch;
 
-/// Ask the CPU to bring `a[start..start + len]` into its caches ahead of use (a hint: no
-/// value changes, nothing happens off x86-64). The row kernels read one row of every plane,
-/// rows W values long and H*W apart, which the hardware prefetcher does not follow.
-#[inline(always)]
-pub fn prefetch<F>(a: &[F], start: usize, len: usize) {
-    #[cfg(target_arch = "x86_64")]
-    if let Some(s) = a.get(start..start + len) {
-        use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
-        let bytes = std::mem::size_of_val(s);
-        let p = s.as_ptr().cast::<i8>();
-        for off in (0..bytes).step_by(64) {
-            // SAFETY: p + off lies inside `s` (off < its size in bytes); a prefetch only hints.
-            unsafe { _mm_prefetch::<_MM_HINT_T0>(p.add(off)) };
-        }
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    let _ = (a, start, len);
-}
-
-/// Prefetch row y + 1 (when there is one) of every plane of image b in the [B,N,H,W] `maps`.
-#[inline(always)]
-pub fn prefetch_next_row<F>(maps: &[F], d: crate::mll::Dims, b: usize, y: usize) {
-    if y + 1 < d.height {
-        for i in 0..d.planes {
-            prefetch(
-                maps,
-                ((b * d.planes + i) * d.height + y + 1) * d.width,
-                d.width,
-            );
-        }
-    }
-}

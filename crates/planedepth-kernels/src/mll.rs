@@ -15,7 +15,7 @@
 use num_traits::Float;
 
 use crate::compose::Planes;
-use crate::isa::{dispatch, prefetch_next_row};
+use crate::isa::dispatch;
 
 /// Sigma clamp of the official code (`sigma` in `[0.01, 1]`).
 const SIGMA_MIN: f64 = 0.01;
@@ -323,8 +323,6 @@ fn forward_row_impl<F: Real>(
         ..
     } = p.dims;
     let (smin, smax, third) = consts::<F>();
-    prefetch_next_row(p.logits, p.dims, b, y);
-    prefetch_next_row(p.sigma, p.dims, b, y);
     for (c, img) in sc.img.iter_mut().enumerate() {
         pad_into(img, row(p.image, (b * 3 + c) * h + y, w));
     }
@@ -415,8 +413,6 @@ fn backward_row_impl<F: Real>(
         ..
     } = p.dims;
     let (smin, smax, third) = consts::<F>();
-    prefetch_next_row(p.logits, p.dims, b, y);
-    prefetch_next_row(p.sigma, p.dims, b, y);
     for (c, img) in sc.img.iter_mut().enumerate() {
         pad_into(img, row(p.image, (b * 3 + c) * h + y, w));
     }
