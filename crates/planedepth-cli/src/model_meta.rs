@@ -107,59 +107,12 @@ impl ModelMeta {
 
     /// Parses the metadata of the model `what` (a file name, for messages).
     pub fn parse(props: &HashMap<String, String>, what: &str) -> Result<Self> {
-        let get = |k: &str| props.get(&format!("{PREFIX}{k}"));
-        let missing: Vec<&str> = REQUIRED
-            .iter()
-            .copied()
-            .filter(|k| get(k).is_none())
-            .collect();
-        if missing.len() == REQUIRED.len() {
-            bail!(
-                "{what} has no PlaneDepth metadata (metadata_props `{PREFIX}*`): export it with \
-                 `python -m planedepth_train.export`"
-            );
-        }
-        if !missing.is_empty() {
-            bail!(
-                "{what}: PlaneDepth metadata is missing {}",
-                missing.join(", ")
-            );
-        }
-        let text = |k: &str| {
-            get(k)
-                .map(String::as_str)
-                .unwrap_or_default()
-                .trim()
-                .to_string()
-        };
-        let f = |k: &str| -> Result<f32> {
-            let v: f32 = text(k).parse().with_context(|| {
-                format!(
-                    "{what}: metadata `{PREFIX}{k}` = {:?} is not a number",
-                    text(k)
-                )
-            })?;
-            if !v.is_finite() {
-                bail!("{what}: metadata `{PREFIX}{k}` is not finite");
-            }
-            Ok(v)
-        };
-        let u = |k: &str, limit: usize| -> Result<usize> {
-            let n: usize = text(k).parse().with_context(|| {
-                format!(
-                    "{what}: metadata `{PREFIX}{k}` = {:?} is not a count",
-                    text(k)
-                )
-            })?;
-            if n > limit {
-                bail!("{what}: metadata `{PREFIX}{k}` = {n} is over the limit of {limit}");
-            }
-            Ok(n)
-        };
-        if text("format") != "1" {
+        let r = Props { props, what };
+        r.check_present()?;
+        if r.text("format") != "1" {
             bail!(
                 "{what}: unsupported PlaneDepth metadata format {:?} (this build reads 1)",
-                text("format")
+                r.text("format")
             );
         }
         let mut all: Vec<(String, String)> = props
@@ -168,48 +121,56 @@ impl ModelMeta {
             .collect();
         all.sort();
         let meta = ModelMeta {
-            n_vertical: u("n_vertical", MAX_PLANES)?,
-            n_ground: u("n_ground", MAX_PLANES)?,
-            d_min: f("d_min")?,
-            d_max: f("d_max")?,
-            h_min: f("h_min")?,
-            h_max: f("h_max")?,
-            width: u("width", MAX_SIDE)?,
-            height: u("height", MAX_SIDE)?,
-            baseline_m: f("baseline_m")?,
-            fx_norm: f("fx_norm")?,
-            variant: get("variant").map_or(Variant::Fp32, |v| Variant::parse(v)),
+            n_vertical: r.count("n_vertical", MAX_PLANES)?,
+            n_ground: r.count("n_ground", MAX_PLANES)?,
+            d_min: r.number("d_min")?,
+            d_max: r.number("d_max")?,
+            h_min: r.number("h_min")?,
+            h_max: r.number("h_max")?,
+            width: r.count("width", MAX_SIDE)?,
+            height: r.count("height", MAX_SIDE)?,
+            baseline_m: r.number("baseline_m")?,
+            fx_norm: r.number("fx_norm")?,
+            variant: r
+                .get("variant")
+                .map_or(Variant::Fp32, |v| Variant::parse(v)),
             all,
         };
-        if meta.n_vertical < 2 || meta.width < 2 || meta.height < 2 {
-            bail!("{what}: metadata gives an unusable plane set or input size ({meta:?})");
+        meta.validate(what)?;
+        Ok(meta)
+    }
+
+    /// The checks of values that parsed: sizes within the limits, a usable plane set.
+    fn validate(&self, what: &str) -> Result<()> {
+        if self.n_vertical < 2 || self.width < 2 || self.height < 2 {
+            bail!("{what}: metadata gives an unusable plane set or input size ({self:?})");
         }
-        let pixels = meta.width * meta.height;
+        let pixels = self.width * self.height;
         if pixels > MAX_PIXELS {
             bail!(
                 "{what}: metadata input size {}x{} is over the limit of {MAX_PIXELS} pixels",
-                meta.width,
-                meta.height
+                self.width,
+                self.height
             );
         }
-        if meta.n_planes() * pixels > MAX_VALUES {
+        if self.n_planes() * pixels > MAX_VALUES {
             bail!(
                 "{what}: metadata gives {} planes at {}x{}: over the limit of {MAX_VALUES} values per output",
-                meta.n_planes(),
-                meta.width,
-                meta.height
+                self.n_planes(),
+                self.width,
+                self.height
             );
         }
-        if !(meta.d_min > 0.0 && meta.d_max > meta.d_min) {
+        if !(self.d_min > 0.0 && self.d_max > self.d_min) {
             bail!("{what}: metadata needs 0 < d_min < d_max");
         }
-        if meta.n_ground > 0 && !(meta.h_min > 0.0 && meta.h_max >= meta.h_min) {
+        if self.n_ground > 0 && !(self.h_min > 0.0 && self.h_max >= self.h_min) {
             bail!("{what}: metadata needs 0 < h_min <= h_max");
         }
-        if meta.baseline_m <= 0.0 || meta.fx_norm <= 0.0 {
+        if self.baseline_m <= 0.0 || self.fx_norm <= 0.0 {
             bail!("{what}: metadata needs a positive baseline_m and fx_norm");
         }
-        Ok(meta)
+        Ok(())
     }
 
     /// Checks the metadata against the shapes the graph declares (`-1` = dynamic, accepted):
@@ -257,6 +218,79 @@ impl ModelMeta {
             .iter()
             .find(|(k, _)| k == key)
             .map(|(_, v)| v.as_str())
+    }
+}
+
+/// The `planedepth.*` metadata of one model, read key by key with errors naming the model.
+struct Props<'a> {
+    props: &'a HashMap<String, String>,
+    what: &'a str,
+}
+
+impl Props<'_> {
+    fn get(&self, k: &str) -> Option<&String> {
+        self.props.get(&format!("{PREFIX}{k}"))
+    }
+
+    /// An error unless every required key is there (a model with none: not exported by us).
+    fn check_present(&self) -> Result<()> {
+        let what = self.what;
+        let missing: Vec<&str> = REQUIRED
+            .iter()
+            .copied()
+            .filter(|k| self.get(k).is_none())
+            .collect();
+        if missing.len() == REQUIRED.len() {
+            bail!(
+                "{what} has no PlaneDepth metadata (metadata_props `{PREFIX}*`): export it with \
+                 `python -m planedepth_train.export`"
+            );
+        }
+        if !missing.is_empty() {
+            bail!(
+                "{what}: PlaneDepth metadata is missing {}",
+                missing.join(", ")
+            );
+        }
+        Ok(())
+    }
+
+    fn text(&self, k: &str) -> String {
+        self.get(k)
+            .map(String::as_str)
+            .unwrap_or_default()
+            .trim()
+            .to_string()
+    }
+
+    /// A finite number.
+    fn number(&self, k: &str) -> Result<f32> {
+        let what = self.what;
+        let v: f32 = self.text(k).parse().with_context(|| {
+            format!(
+                "{what}: metadata `{PREFIX}{k}` = {:?} is not a number",
+                self.text(k)
+            )
+        })?;
+        if !v.is_finite() {
+            bail!("{what}: metadata `{PREFIX}{k}` is not finite");
+        }
+        Ok(v)
+    }
+
+    /// A count of at most `limit`.
+    fn count(&self, k: &str, limit: usize) -> Result<usize> {
+        let what = self.what;
+        let n: usize = self.text(k).parse().with_context(|| {
+            format!(
+                "{what}: metadata `{PREFIX}{k}` = {:?} is not a count",
+                self.text(k)
+            )
+        })?;
+        if n > limit {
+            bail!("{what}: metadata `{PREFIX}{k}` = {n} is over the limit of {limit}");
+        }
+        Ok(n)
     }
 }
 

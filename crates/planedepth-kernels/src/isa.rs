@@ -47,4 +47,3 @@ macro_rules! dispatch {
     };
 }
 pub(crate) use dispatch;
-

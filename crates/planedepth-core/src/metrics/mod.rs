@@ -188,6 +188,17 @@ pub struct ImageRef<'a> {
     pub height: usize,
 }
 
+impl<'a> ImageRef<'a> {
+    /// The image of `width * height` row-major `data`.
+    pub const fn new(data: &'a [f32], width: usize, height: usize) -> Self {
+        ImageRef {
+            data,
+            width,
+            height,
+        }
+    }
+}
+
 /// Evaluates one prediction (`pred_h × pred_w`) against one ground truth (`gt_h × gt_w`,
 /// metres, 0 = missing) with the protocol in the module doc. `what` names the image in
 /// errors: a NaN, infinite or non-positive predicted depth inside the mask, or a mask with

@@ -7,14 +7,6 @@ use planedepth_core::metrics::{
     PredKind,
 };
 
-fn img(data: &[f32], width: usize, height: usize) -> ImageRef<'_> {
-    ImageRef {
-        data,
-        width,
-        height,
-    }
-}
-
 #[test]
 fn compute_errors_analytic() {
     let gt = [10.0, 20.0];
@@ -51,7 +43,13 @@ fn mask_clip_and_scaling() {
         crop: Crop::None,
         ..Default::default()
     };
-    let r = evaluate_image(img(&gt, 3, 2), img(&pred, 3, 2), &o, "x").unwrap();
+    let r = evaluate_image(
+        ImageRef::new(&gt, 3, 2),
+        ImageRef::new(&pred, 3, 2),
+        &o,
+        "x",
+    )
+    .unwrap();
     assert_eq!(r.n_pixels, 4);
     let want = compute_errors(&[10.0, 20.0, 40.0, 5.0], &[20.0; 4]);
     assert!((r.errors.abs_rel - want.abs_rel).abs() < 1e-12);
@@ -60,11 +58,17 @@ fn mask_clip_and_scaling() {
         median_scaling: true,
         ..o
     };
-    let r = evaluate_image(img(&gt, 3, 2), img(&pred, 3, 2), &o2, "x").unwrap();
+    let r = evaluate_image(
+        ImageRef::new(&gt, 3, 2),
+        ImageRef::new(&pred, 3, 2),
+        &o2,
+        "x",
+    )
+    .unwrap();
     assert!((r.scale - 0.75).abs() < 1e-12);
     // Clipping: a 500 m prediction counts as 80 m.
     let far = [500.0f32; 6];
-    let r = evaluate_image(img(&gt, 3, 2), img(&far, 3, 2), &o, "x").unwrap();
+    let r = evaluate_image(ImageRef::new(&gt, 3, 2), ImageRef::new(&far, 3, 2), &o, "x").unwrap();
     let want = compute_errors(&[10.0, 20.0, 40.0, 5.0], &[80.0; 4]);
     assert!((r.errors.rmse - want.rmse).abs() < 1e-9);
 }
@@ -79,7 +83,13 @@ fn disparity_conversion_uses_prediction_width() {
         pred_kind: PredKind::Disparity,
         ..Default::default()
     };
-    let r = evaluate_image(img(&gt, 4, 2), img(&[d; 4], 4, 1), &o, "x").unwrap();
+    let r = evaluate_image(
+        ImageRef::new(&gt, 4, 2),
+        ImageRef::new(&[d; 4], 4, 1),
+        &o,
+        "x",
+    )
+    .unwrap();
     assert!(r.errors.abs_rel < 1e-6, "{:?}", r.errors);
     assert_eq!(r.errors.a1, 1.0);
 }
@@ -89,8 +99,8 @@ fn eigen_crop_limits_the_mask() {
     let (h, w) = (375, 1242);
     let gt = vec![10.0f32; h * w];
     let r = evaluate_image(
-        img(&gt, w, h),
-        img(&[10.0; 12], 4, 3),
+        ImageRef::new(&gt, w, h),
+        ImageRef::new(&[10.0; 12], 4, 3),
         &EvalOptions::default(),
         "x",
     )
@@ -106,15 +116,25 @@ fn bad_predictions_are_errors_naming_the_image() {
         ..Default::default()
     };
     for bad in [f32::NAN, f32::INFINITY, 0.0, -3.0] {
-        let e = evaluate_image(img(&gt, 2, 2), img(&[bad; 4], 2, 2), &o, "image `000007`")
-            .unwrap_err()
-            .to_string();
+        let e = evaluate_image(
+            ImageRef::new(&gt, 2, 2),
+            ImageRef::new(&[bad; 4], 2, 2),
+            &o,
+            "image `000007`",
+        )
+        .unwrap_err()
+        .to_string();
         assert!(e.starts_with("image `000007`: predicted depth"), "{e}");
         assert!(e.contains("not finite and positive"), "{e}");
     }
-    let e = evaluate_image(img(&[0.0; 4], 2, 2), img(&[1.0; 4], 2, 2), &o, "im")
-        .unwrap_err()
-        .to_string();
+    let e = evaluate_image(
+        ImageRef::new(&[0.0; 4], 2, 2),
+        ImageRef::new(&[1.0; 4], 2, 2),
+        &o,
+        "im",
+    )
+    .unwrap_err()
+    .to_string();
     assert!(e.contains("no ground-truth pixel"), "{e}");
     // NaN outside the mask (GT 0 there) is not an error.
     let pred = [f32::NAN, 10.0, 10.0, 10.0];
@@ -123,7 +143,13 @@ fn bad_predictions_are_errors_naming_the_image() {
         crop: Crop::None,
         ..Default::default()
     };
-    assert!(evaluate_image(img(&gt2, 2, 2), img(&pred, 2, 2), &o1, "im").is_ok());
+    assert!(evaluate_image(
+        ImageRef::new(&gt2, 2, 2),
+        ImageRef::new(&pred, 2, 2),
+        &o1,
+        "im"
+    )
+    .is_ok());
 }
 
 #[test]
@@ -132,8 +158,20 @@ fn mean_over_images() {
         crop: Crop::None,
         ..Default::default()
     };
-    let a = evaluate_image(img(&[10.0], 1, 1), img(&[12.0], 1, 1), &o, "a").unwrap();
-    let b = evaluate_image(img(&[10.0; 2], 2, 1), img(&[10.0; 2], 2, 1), &o, "b").unwrap();
+    let a = evaluate_image(
+        ImageRef::new(&[10.0], 1, 1),
+        ImageRef::new(&[12.0], 1, 1),
+        &o,
+        "a",
+    )
+    .unwrap();
+    let b = evaluate_image(
+        ImageRef::new(&[10.0; 2], 2, 1),
+        ImageRef::new(&[10.0; 2], 2, 1),
+        &o,
+        "b",
+    )
+    .unwrap();
     let (m, n, px) = mean_errors(&[a, b]);
     assert_eq!((n, px), (2, 3));
     assert!((m.abs_rel - 0.1).abs() < 1e-7);

@@ -1,21 +1,8 @@
 //! `.npy` ground masks of every accepted dtype, and the error for the others.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
+use super::npy_bytes;
 use planedepth_io::npy;
-
-/// An `.npy` file with the given dtype, shape and raw data bytes (version 1.0).
-fn npy_bytes(descr: &str, shape: &str, body: &[u8]) -> Vec<u8> {
-    let mut header = format!("{{'descr': '{descr}', 'fortran_order': False, 'shape': {shape}, }}");
-    while (10 + header.len() + 1) % 64 != 0 {
-        header.push(' ');
-    }
-    header.push('\n');
-    let mut out = b"\x93NUMPY\x01\x00".to_vec();
-    out.extend((header.len() as u16).to_le_bytes());
-    out.extend(header.as_bytes());
-    out.extend(body);
-    out
-}
 
 #[test]
 fn npy_masks_of_each_dtype() {

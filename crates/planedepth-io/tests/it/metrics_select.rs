@@ -190,14 +190,6 @@ fn row_windows_give_the_full_results() {
     assert!(full.n_pixels > 100);
 }
 
-fn img(data: &[f32], width: usize, height: usize) -> ImageRef<'_> {
-    ImageRef {
-        data,
-        width,
-        height,
-    }
-}
-
 #[test]
 fn byte_view_matches_decoded_values() {
     // A sparse 6x9 GT (every third pixel valid) and a 4x7 disparity: evaluating straight
@@ -214,7 +206,13 @@ fn byte_view_matches_decoded_values() {
             pred_kind: PredKind::Disparity,
             ..EvalOptions::default()
         };
-        let a = evaluate_image(img(&gt, 9, 6), img(&pred, 7, 4), &o, "x").unwrap();
+        let a = evaluate_image(
+            ImageRef::new(&gt, 9, 6),
+            ImageRef::new(&pred, 7, 4),
+            &o,
+            "x",
+        )
+        .unwrap();
         let mut s = EvalScratch::default();
         let b = evaluate_pixels_with((&LeF32(&gb), 9, 6), (&LeF32(&pb), 7, 4), &o, "x", &mut s)
             .unwrap();

@@ -3,17 +3,9 @@
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 use planedepth_io::npy::{decode_f32, encode_f32, NpyArray};
 
-/// Header `np.save` writes for a (2, 3) float32 array, padded to 128 bytes in total.
+/// Header `np.save` writes (for a (2, 3) float32 array: padded to 128 bytes in total).
 fn numpy_header(descr: &str, shape: &str) -> Vec<u8> {
-    let mut h = format!("{{'descr': '{descr}', 'fortran_order': False, 'shape': {shape}, }}");
-    while (10 + h.len() + 1) % 64 != 0 {
-        h.push(' ');
-    }
-    h.push('\n');
-    let mut out = b"\x93NUMPY\x01\x00".to_vec();
-    out.extend_from_slice(&(h.len() as u16).to_le_bytes());
-    out.extend_from_slice(h.as_bytes());
-    out
+    super::npy_bytes(descr, shape, &[])
 }
 
 #[test]

@@ -239,6 +239,118 @@ impl GtFrames {
         }
         .with_context(|| format!("split line {} ({} {})", i + 1, e.folder, e.frame))
     }
+
+    /// Encodes frame `i` as `.npy` bytes into `s.npy`; returns its array name `NNNNNN`.
+    fn encode(&self, i: usize, e: &SplitEntry, s: &mut Scratch) -> Result<String> {
+        let (h, w) = self.frame(i, e, s)?;
+        encode_f32_into(&[h, w], &s.depth, &mut s.npy)?;
+        Ok(format!("{i:06}"))
+    }
+
+    /// Writes frame `i` as `dir/NNNNNN.npy` (velodyne frames streamed straight into the
+    /// file); returns its name.
+    fn write_file(&self, i: usize, e: &SplitEntry, s: &mut Scratch, dir: &Path) -> Result<String> {
+        let name = format!("{i:06}");
+        let p = dir.join(format!("{name}.npy"));
+        if self.source == Source::Velodyne {
+            velodyne_frame_to_file(&self.root, e, &self.calibs, s, &p)
+                .with_context(|| format!("split line {} ({} {})", i + 1, e.folder, e.frame))?;
+            return Ok(name);
+        }
+        self.encode(i, e, s)?;
+        fs::write(&p, &s.npy).with_context(|| format!("cannot write {}", p.display()))?;
+        Ok(name)
+    }
+}
+
+/// Runs frames in parallel until one fails (unless --keep-going), counting them on the bar.
+struct Guard {
+    stop: AtomicBool,
+    keep_going: bool,
+    pb: indicatif::ProgressBar,
+}
+
+impl Guard {
+    /// `f()`, or None when an earlier frame failed and the run stops.
+    fn run<T>(&self, f: impl FnOnce() -> Result<T>) -> Option<Result<T>> {
+        if self.stopped() {
+            return None;
+        }
+        let r = f();
+        if r.is_err() && !self.keep_going {
+            self.stop.store(true, Ordering::Relaxed);
+        }
+        self.pb.inc(1);
+        Some(r)
+    }
+
+    fn stopped(&self) -> bool {
+        self.stop.load(Ordering::Relaxed)
+    }
+}
+
+/// The frames as keys of one `.npz`: computed in parallel chunks, streamed in order.
+fn write_npz(
+    args: &ExportGtArgs,
+    split: &[SplitEntry],
+    gt: &GtFrames,
+    guard: &Guard,
+    failures: &mut Failures,
+) -> Result<()> {
+    output_dir::check_replaceable_file(&args.out, args.overwrite)?;
+    if let Some(parent) = args.out.parent() {
+        crate::stale::clean(parent, false);
+    }
+    let indexed: Vec<(usize, &SplitEntry)> = split.iter().enumerate().collect();
+    crate::atomic::write_atomic_with(&args.out, |w| {
+        let mut npz = NpzWriter::new(w);
+        for chunk in indexed.chunks(32) {
+            let done: Vec<(Option<Result<String>>, Vec<u8>)> = chunk
+                .par_iter()
+                .map_init(Scratch::default, |s, &(i, e)| {
+                    let r = guard.run(|| gt.encode(i, e, s));
+                    (r, std::mem::take(&mut s.npy))
+                })
+                .collect();
+            for (r, bytes) in done {
+                let Some(r) = r else { continue };
+                if let Ok(name) = &r {
+                    npz.add(name, &bytes)?;
+                }
+                failures.note(r)?;
+            }
+            if guard.stopped() {
+                break;
+            }
+        }
+        npz.finish()?;
+        Ok(())
+    })
+}
+
+/// The frames as `NNNNNN.npy` files of a directory, which appears whole or not at all.
+fn write_dir(
+    args: &ExportGtArgs,
+    split: &[SplitEntry],
+    gt: &GtFrames,
+    guard: &Guard,
+    failures: &mut Failures,
+) -> Result<()> {
+    let out = OutDir::create(&args.out, args.overwrite)?;
+    let results: Vec<Result<String>> = split
+        .par_iter()
+        .enumerate()
+        .with_min_len(8)
+        .map_init(Scratch::default, |s, (i, e)| {
+            guard.run(|| gt.write_file(i, e, s, &out.tmp))
+        })
+        .flatten()
+        .collect();
+    for r in results {
+        // On error `out` is dropped, which removes the temporary directory.
+        failures.note(r)?;
+    }
+    out.commit()
 }
 
 /// Runs the command.
@@ -248,101 +360,26 @@ pub fn run(args: ExportGtArgs) -> Result<()> {
     if split.is_empty() {
         bail!("{split_name}: the split list is empty");
     }
-    let calibs = match args.source {
-        Source::Velodyne => load_calibs(&args.kitti_root, &split)?,
-        Source::Improved => BTreeMap::new(),
-    };
-    let improved_root = args
-        .improved_root
-        .clone()
-        .unwrap_or(args.kitti_root.clone());
-    // Encodes frame `i` into `s.npy`; returns its array name.
-    let encode = |i: usize, e: &SplitEntry, s: &mut Scratch| -> Result<String> {
-        let (h, w) = match args.source {
-            Source::Velodyne => velodyne_frame(&args.kitti_root, e, &calibs, s),
-            Source::Improved => improved_frame(&improved_root, e, args.png_scale, s),
-        }
-        .with_context(|| format!("split line {} ({} {})", i + 1, e.folder, e.frame))?;
-        encode_f32_into(&[h, w], &s.depth, &mut s.npy)?;
-        Ok(format!("{i:06}"))
-    };
-    let pb = crate::progress::bar(split.len() as u64, "export-gt");
-    let stop = AtomicBool::new(false);
-    // Runs `f` unless an earlier frame failed (without --keep-going).
-    let guarded = |f: &mut dyn FnMut() -> Result<String>| -> Option<Result<String>> {
-        if stop.load(Ordering::Relaxed) {
-            return None;
-        }
-        let r = f();
-        if r.is_err() && !args.keep_going {
-            stop.store(true, Ordering::Relaxed);
-        }
-        pb.inc(1);
-        Some(r)
+    let improved = args.improved_root.as_deref();
+    let gt = GtFrames::new(
+        args.source,
+        &args.kitti_root,
+        improved,
+        args.png_scale,
+        &split,
+    )?;
+    let guard = Guard {
+        stop: AtomicBool::new(false),
+        keep_going: args.keep_going,
+        pb: crate::progress::bar(split.len() as u64, "export-gt"),
     };
     let mut failures = Failures::new(args.keep_going);
     if is_npz(&args.out) {
-        output_dir::check_replaceable_file(&args.out, args.overwrite)?;
-        if let Some(parent) = args.out.parent() {
-            crate::stale::clean(parent, false);
-        }
-        // Frames are computed in parallel chunks and streamed into the archive in order.
-        let indexed: Vec<(usize, &SplitEntry)> = split.iter().enumerate().collect();
-        crate::atomic::write_atomic_with(&args.out, |w| {
-            let mut npz = NpzWriter::new(w);
-            for chunk in indexed.chunks(32) {
-                let done: Vec<(Option<Result<String>>, Vec<u8>)> = chunk
-                    .par_iter()
-                    .map_init(Scratch::default, |s, &(i, e)| {
-                        let r = guarded(&mut || encode(i, e, s));
-                        (r, std::mem::take(&mut s.npy))
-                    })
-                    .collect();
-                for (r, bytes) in done {
-                    let Some(r) = r else { continue };
-                    if let Ok(name) = &r {
-                        npz.add(name, &bytes)?;
-                    }
-                    failures.note(r)?;
-                }
-                if stop.load(Ordering::Relaxed) {
-                    break;
-                }
-            }
-            npz.finish()?;
-            Ok(())
-        })?;
+        write_npz(&args, &split, &gt, &guard, &mut failures)?;
     } else {
-        let out = OutDir::create(&args.out, args.overwrite)?;
-        let results: Vec<Result<String>> = split
-            .par_iter()
-            .enumerate()
-            .with_min_len(8)
-            .map_init(Scratch::default, |s, (i, e)| {
-                guarded(&mut || {
-                    let name = format!("{i:06}");
-                    let p = out.tmp.join(format!("{name}.npy"));
-                    if args.source == Source::Velodyne {
-                        velodyne_frame_to_file(&args.kitti_root, e, &calibs, s, &p).with_context(
-                            || format!("split line {} ({} {})", i + 1, e.folder, e.frame),
-                        )?;
-                        return Ok(name);
-                    }
-                    let name = encode(i, e, s)?;
-                    fs::write(&p, &s.npy)
-                        .with_context(|| format!("cannot write {}", p.display()))?;
-                    Ok(name)
-                })
-            })
-            .flatten()
-            .collect();
-        for r in results {
-            // On error `out` is dropped, which removes the temporary directory.
-            failures.note(r)?;
-        }
-        out.commit()?;
+        write_dir(&args, &split, &gt, &guard, &mut failures)?;
     }
-    pb.finish_and_clear();
+    guard.pb.finish_and_clear();
     let written = split.len() - failures.len();
     failures.finish(|n| {
         format!(

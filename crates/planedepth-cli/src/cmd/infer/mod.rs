@@ -180,15 +180,113 @@ fn output_settings(
     v
 }
 
+/// The camera model of the run: `--intrinsics`, else `--calib`, else the KITTI default.
+fn camera_of(args: &InferArgs) -> Result<CameraSpec> {
+    Ok(match (&args.intrinsics, &args.calib) {
+        (Some(k), _) => CameraSpec::Fixed(*k),
+        (None, Some(c)) => parse_calib(c)?,
+        (None, None) => CameraSpec::Kitti,
+    })
+}
+
+/// The pipeline settings of the run.
+fn settings_of(
+    args: &InferArgs,
+    outputs: Vec<OutputKind>,
+    camera: CameraSpec,
+    meta: &crate::model_meta::ModelMeta,
+    model_path: &Path,
+) -> Result<pipeline::Settings> {
+    Ok(pipeline::Settings {
+        out_dir: args.out.clone(),
+        needs_rgb: outputs.iter().any(|k| k.needs_rgb()),
+        outputs,
+        post: args.post_process,
+        camera,
+        frame: frame::FrameModel::new(meta)?,
+        keep_going: args.keep_going,
+        comment: format!(
+            "planedepth {} model {} metres camera-frame x-right y-down z-forward",
+            env!("CARGO_PKG_VERSION"),
+            model_path.file_name().unwrap_or_default().to_string_lossy()
+        ),
+        pictures: crate::picture::PictureOptions {
+            legend: !args.no_legend,
+            depth_range: args.depth_range,
+        },
+    })
+}
+
+/// What the run did, for its closing report.
+struct Report<'a> {
+    summary: &'a pipeline::Summary,
+    skipped: usize,
+    secs: f64,
+    threads: usize,
+    model_path: &'a Path,
+    variant: &'a str,
+    outputs: &'a [OutputKind],
+}
+
+/// `--timings FILE`: the pipeline's per-stage times as JSON.
+fn write_timings(path: &Path, args: &InferArgs, r: &Report<'_>) -> Result<()> {
+    let mut json = r
+        .summary
+        .times
+        .to_json(r.summary.done, r.summary.wall_s, args.batch, r.threads);
+    json["model"] = serde_json::json!(r.model_path.display().to_string());
+    json["variant"] = serde_json::json!(r.variant);
+    let text = serde_json::to_string_pretty(&json)? + "\n";
+    crate::atomic::write_atomic(path, text.as_bytes())
+        .with_context(|| format!("cannot write --timings {}", path.display()))
+}
+
+/// The summary line on stderr, and the `--json` document on stdout.
+fn report(args: &InferArgs, r: &Report<'_>) -> Result<()> {
+    let summary = r.summary;
+    let rate = summary.done as f64 / summary.wall_s.max(1e-9);
+    let hint = if r.skipped == 0 {
+        ""
+    } else {
+        " (outputs exist; --overwrite to redo)"
+    };
+    eprintln!(
+        "done {}, skipped {}{hint}, failed {} in {:.1} s: {rate:.2} images/s \
+         (network {:.1}% of the pipeline time)",
+        summary.done,
+        r.skipped,
+        summary.failed.len(),
+        r.secs,
+        100.0 * summary.net_s / summary.wall_s.max(1e-9)
+    );
+    eprintln!("outputs under {}", args.out.display());
+    if args.json {
+        let names: Vec<String> = r
+            .outputs
+            .iter()
+            .filter_map(clap::ValueEnum::to_possible_value)
+            .map(|v| v.get_name().to_string())
+            .collect();
+        let doc = serde_json::json!({
+            "done": summary.done,
+            "skipped": r.skipped,
+            "failed": summary.failed.len(),
+            "seconds": r.secs,
+            "images_per_s": rate,
+            "out": args.out.display().to_string(),
+            "model": r.model_path.display().to_string(),
+            "outputs": names,
+        });
+        println!("{}", serde_json::to_string_pretty(&doc)?);
+    }
+    Ok(())
+}
+
 /// Runs the command.
 pub fn run(args: InferArgs) -> Result<()> {
     let start = Instant::now();
     let outputs = outputs::normalise(&args.outputs);
-    let camera = match (&args.intrinsics, &args.calib) {
-        (Some(k), _) => CameraSpec::Fixed(*k),
-        (None, Some(c)) => parse_calib(c)?,
-        (None, None) => CameraSpec::Kitti,
-    };
+    let camera = camera_of(&args)?;
     let threads = crate::ort_runtime::init_threads(args.threads);
     // Temporaries a killed earlier run left under the output directory.
     crate::stale::clean(&args.out, true);
@@ -220,83 +318,29 @@ pub fn run(args: InferArgs) -> Result<()> {
         provenance::write(&args.out, &record)?;
     }
     if let (Some(s), false) = (args.shard, crate::warn::quiet()) {
-        eprintln!(
-            "shard {}/{}: {} of {} inputs",
-            s.k,
-            s.n,
-            todo.len() + skipped.len(),
-            total
-        );
+        let n = todo.len() + skipped.len();
+        eprintln!("shard {}/{}: {n} of {total} inputs", s.k, s.n);
     }
-    let settings = pipeline::Settings {
-        out_dir: args.out.clone(),
-        needs_rgb: outputs.iter().any(|k| k.needs_rgb()),
-        outputs,
-        post: args.post_process,
-        camera,
-        frame: frame::FrameModel::new(&meta)?,
-        keep_going: args.keep_going,
-        comment: format!(
-            "planedepth {} model {} metres camera-frame x-right y-down z-forward",
-            env!("CARGO_PKG_VERSION"),
-            model_path.file_name().unwrap_or_default().to_string_lossy()
-        ),
-        pictures: crate::picture::PictureOptions {
-            legend: !args.no_legend,
-            depth_range: args.depth_range,
-        },
-    };
+    let settings = settings_of(&args, outputs, camera, &meta, &model_path)?;
     let result = pipeline::run(todo, network, &settings, args.batch);
     if skipped.is_empty() && result.as_ref().map_or(true, |s| s.done == 0) {
         // Nothing was there and nothing was written: leave no record behind either.
         let _ = std::fs::remove_file(provenance::record_path(&args.out));
     }
     let summary = result?;
-    if let Some(path) = &args.timings {
-        let mut json = summary
-            .times
-            .to_json(summary.done, summary.wall_s, args.batch, threads);
-        json["model"] = serde_json::json!(model_path.display().to_string());
-        json["variant"] = serde_json::json!(meta.variant.as_str());
-        let text = serde_json::to_string_pretty(&json)? + "\n";
-        crate::atomic::write_atomic(path, text.as_bytes())
-            .with_context(|| format!("cannot write --timings {}", path.display()))?;
-    }
-    let secs = start.elapsed().as_secs_f64();
-    let rate = summary.done as f64 / summary.wall_s.max(1e-9);
-    let hint = if skipped.is_empty() {
-        ""
-    } else {
-        " (outputs exist; --overwrite to redo)"
+    let r = Report {
+        summary: &summary,
+        skipped: skipped.len(),
+        secs: start.elapsed().as_secs_f64(),
+        threads,
+        model_path: &model_path,
+        variant: meta.variant.as_str(),
+        outputs: &settings.outputs,
     };
-    eprintln!(
-        "done {}, skipped {}{hint}, failed {} in {secs:.1} s: {rate:.2} images/s \
-         (network {:.1}% of the pipeline time)",
-        summary.done,
-        skipped.len(),
-        summary.failed.len(),
-        100.0 * summary.net_s / summary.wall_s.max(1e-9)
-    );
-    eprintln!("outputs under {}", args.out.display());
-    if args.json {
-        let names: Vec<String> = settings
-            .outputs
-            .iter()
-            .filter_map(clap::ValueEnum::to_possible_value)
-            .map(|v| v.get_name().to_string())
-            .collect();
-        let doc = serde_json::json!({
-            "done": summary.done,
-            "skipped": skipped.len(),
-            "failed": summary.failed.len(),
-            "seconds": secs,
-            "images_per_s": rate,
-            "out": args.out.display().to_string(),
-            "model": model_path.display().to_string(),
-            "outputs": names,
-        });
-        println!("{}", serde_json::to_string_pretty(&doc)?);
+    if let Some(path) = &args.timings {
+        write_timings(path, &args, &r)?;
     }
+    report(&args, &r)?;
     let done = summary.done;
     summary
         .failed
