@@ -8,7 +8,8 @@
 //! dL/dsigma_i = -G u_i (d_i - disp) / (U s_i) where the clamp passes, dL/dd_i = G u_i / U.
 //!
 //! Layouts as in `mll.rs`: logits, sigma `[B,N,H,W]`; disp, mask `[B,N,H]`; output `[B,H,W]`;
-//! gradients `[B,H,N,W]` (logits, sigma) and `[B,H,N]` (disp).
+//! kept by the forward for the backward: u `[B,H,N,W]` and U `[B,H,W]`; gradients of logits
+//! and sigma `[B,N,H,W]`, of disp `[B,H,N]`.
 
 use crate::isa::dispatch;
 use crate::mll::{bad_length, lane_sum, Dims, Real, RowGrads};

@@ -5,12 +5,14 @@
 //! Every plane's disparity is constant along an image row, so the official bilinear
 //! `grid_sample` at `x + d` (zeros outside, `align_corners=True`) is, on row `y` of plane `i`,
 //! the shift by `k = floor(d)` and the blend `S[x+k] + a (S[x+k+1] - S[x+k])`, `a = d - k`.
-//! Rows are padded by `P = W + 1` zeros on both sides so that every index is in range.
+//! Image rows are padded by `P = W + 1` zeros on both sides so that every index is in range;
+//! logit and sigma rows are sampled in place, reading zeros outside the row.
 //!
 //! Layouts (C order): image, target `[B,3,H,W]`; logits, sigma `[B,N,H,W]`; disp, mask
-//! `[B,N,H]` (one value per plane and row); likelihood `[B,H,W]`; the gradients of logits and
-//! sigma are computed per row as `[N,W]` blocks (written out as `[B,N,H,W]`) and of disp as `[B,H,N]`, so that each row's outputs are
-//! one contiguous block (the caller permutes the views back).
+//! `[B,N,H]` (one value per plane and row); likelihood `[B,H,W]`; what the forward keeps for
+//! the backward (pi and t) `[B,H,N,W]`, one contiguous `[N,W]` block per row. The gradients of
+//! logits and sigma are computed per row as `[N,W]` blocks (written out as `[B,N,H,W]`) and of
+//! disp as `[B,H,N]` (the caller permutes that view back).
 
 use num_traits::Float;
 

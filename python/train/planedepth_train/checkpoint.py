@@ -7,7 +7,7 @@ import os
 import random
 import tempfile
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 import torch
@@ -83,12 +83,23 @@ def save_checkpoint(
     }
     if extra:
         state.update(extra)
-    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as f:
+    def save(tmp: str) -> None:
+        with open(tmp, "wb") as f:
             torch.save(state, f)
             f.flush()
             os.fsync(f.fileno())
+
+    return write_atomic(path, save)
+
+
+def write_atomic(path: Path, write: Callable[[str], None]) -> Path:
+    """`write(tmp)` into a temporary file beside `path`, then give it a plain new file's mode
+    (`file_mode`) and rename it over `path`: readers see the old file or the whole new one,
+    never a part; on any error the temporary file is removed."""
+    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
+    os.close(fd)
+    try:
+        write(tmp)
         os.chmod(tmp, file_mode())
         os.replace(tmp, path)
     except BaseException:

@@ -13,8 +13,10 @@ outside the image read zeros; the gradient with respect to the source is the tra
 `row_shift` is the differentiable warp of any [B,N,C,H,W] (or shared [B,1,C,H,W]) source.
 `mll_likelihood` fuses the whole stereo likelihood of paper Eq. 7 (warp of RGB, logit and
 sigma, softmax over planes, sigma clamp, per-plane Laplace terms, their sum) into one forward
-and one backward that recompute what they need instead of storing [B,N,3,H,W] intermediates.
-`compose_rows` is the official composition (Eq. 4) with its gradient in one pass.
+and one backward without [B,N,3,H,W] intermediates (the compiled kernel keeps the softmax
+weights and the Laplace terms, [B,N,H,W] each, so that its backward computes no exponential;
+the tensor version recomputes them). `compose_rows` is the official composition (Eq. 4) with
+its gradient in one pass; `stereo_terms` is both of the same plane maps in one autograd node.
 
 Two implementations of the same formulas: on CPU tensors the compiled row kernels of
 `planedepth_kernels` (crates/planedepth-kernels, rayon over rows, AVX2 where the CPU has it);

@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
 from pathlib import Path
 from typing import Any
 
@@ -28,7 +27,7 @@ def save_weights(path: str | os.PathLike[str], model: nn.Module, cfg: Config, st
     umask 022 (as checkpoints)."""
     from safetensors.torch import save_file
 
-    from .checkpoint import file_mode, unwrap
+    from .checkpoint import unwrap, write_atomic
 
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -39,16 +38,7 @@ def save_weights(path: str | os.PathLike[str], model: nn.Module, cfg: Config, st
         STAGE_KEY: str(cfg.stage if stage is None else stage),
         STEP_KEY: str(0 if step is None else step),
     }
-    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    try:
-        save_file(tensors, tmp, metadata=meta)
-        os.chmod(tmp, file_mode())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
+    return write_atomic(path, lambda tmp: save_file(tensors, tmp, metadata=meta))
 
 
 def load_weights(path: str | os.PathLike[str]) -> tuple[dict[str, Any], Config, dict[str, Any]]:
