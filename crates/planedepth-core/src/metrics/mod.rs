@@ -242,22 +242,8 @@ pub fn evaluate_pixels_with<G: Pixels + ?Sized, P: Pixels + ?Sized>(
     what: &str,
     scratch: &mut EvalScratch,
 ) -> Result<ImageResult> {
+    check_sizes(gt, pred, what)?;
     let ((gt, gt_w, gt_h), (pred, pred_w, pred_h)) = (gt, pred);
-    if gt_w.checked_mul(gt_h) != Some(gt.count()) {
-        return Err(Error::Shape(format!(
-            "{what}: {} ground-truth values for {gt_w}x{gt_h}",
-            gt.count()
-        )));
-    }
-    if pred_w == 0 || pred_h == 0 || pred_w.checked_mul(pred_h) != Some(pred.count()) {
-        return Err(invalid(
-            what,
-            format!(
-                "prediction has {} values for {pred_w}x{pred_h}",
-                pred.count()
-            ),
-        ));
-    }
     // The resized disparity is only needed where the mask holds, so it is sampled there
     // (bit-identical to resizing the whole image, see `resize::sample_bilinear`).
     let (xt, yt) = (axis_taps(pred_w, gt_w), axis_taps(pred_h, gt_h));
@@ -315,12 +301,43 @@ pub fn evaluate_pixels_with<G: Pixels + ?Sized, P: Pixels + ?Sized>(
             p.push(d as f64);
         }
     }
-    if g.is_empty() {
+    if scratch.g.is_empty() {
         return Err(invalid(
             what,
             "no ground-truth pixel inside the evaluation mask".to_string(),
         ));
     }
+    Ok(scale_and_score(opts, scratch))
+}
+
+/// The sizes of `(values, width, height)` agree (and the prediction is not empty).
+fn check_sizes<G: Pixels + ?Sized, P: Pixels + ?Sized>(
+    (gt, gt_w, gt_h): (&G, usize, usize),
+    (pred, pred_w, pred_h): (&P, usize, usize),
+    what: &str,
+) -> Result<()> {
+    if gt_w.checked_mul(gt_h) != Some(gt.count()) {
+        return Err(Error::Shape(format!(
+            "{what}: {} ground-truth values for {gt_w}x{gt_h}",
+            gt.count()
+        )));
+    }
+    if pred_w == 0 || pred_h == 0 || pred_w.checked_mul(pred_h) != Some(pred.count()) {
+        return Err(invalid(
+            what,
+            format!(
+                "prediction has {} values for {pred_w}x{pred_h}",
+                pred.count()
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// Median scaling (when asked), the clip to [min_depth, max_depth] and the errors of the
+/// masked pixel pairs `scratch.g`, `scratch.p`.
+fn scale_and_score(opts: &EvalOptions, scratch: &mut EvalScratch) -> ImageResult {
+    let (g, p) = (&scratch.g, &mut scratch.p);
     let scale = if opts.median_scaling {
         let sort = &mut scratch.sort;
         sort.clear();
@@ -335,11 +352,11 @@ pub fn evaluate_pixels_with<G: Pixels + ?Sized, P: Pixels + ?Sized>(
     for v in p.iter_mut() {
         *v = (*v * scale).clamp(opts.min_depth, opts.max_depth);
     }
-    Ok(ImageResult {
+    ImageResult {
         errors: compute_errors(g, p),
         n_pixels: g.len(),
         scale,
-    })
+    }
 }
 
 /// The mean over images (`np.array(errors).mean(0)`), with the number of images and pixels.

@@ -132,6 +132,8 @@ fn run(
     Ok(out)
 }
 
+/// One pixel's composed depth, ground probability, peak mixture probability and its
+/// plane, from the pixel's N plane values in `s` (`px` selects them).
 fn pixel(
     s: &mut Scratch,
     px: std::ops::Range<usize>,
@@ -145,6 +147,24 @@ fn pixel(
         &s.d[px.clone()],
         &s.m[px],
     );
+    component_weights((l, sg, d, m), k, (&mut s.a, &mut s.sig, &mut s.dep));
+    s.p.fill(0.0);
+    if prune {
+        pruned_density(m, (&s.a, &s.dep, &s.sig), &mut s.order, &mut s.p);
+    } else {
+        exact_density(m, (&s.a, &s.dep, &s.sig), &mut s.p);
+    }
+    moments(&s.p, m, &s.dep, n_vertical, k)
+}
+
+/// Per plane: the mixture weight a_i = m_i softmax(l m)_i / (2 sigma_i), the clamped sigma
+/// and the plane's depth k / d_i.
+#[inline(always)]
+fn component_weights(
+    (l, sg, d, m): (&[f32], &[f32], &[f32], &[f32]),
+    k: f64,
+    (a, sig, dep): (&mut [f64], &mut [f64], &mut [f64]),
+) {
     let n = l.len();
     let mut mx = f64::NEG_INFINITY;
     for i in 0..n {
@@ -153,70 +173,90 @@ fn pixel(
     let mut sum_e = 0.0;
     for i in 0..n {
         let e = (l[i] as f64 * m[i] as f64 - mx).exp();
-        s.a[i] = e;
+        a[i] = e;
         sum_e += e;
     }
     for i in 0..n {
-        let sig = (sg[i].clamp(SIGMA_MIN, SIGMA_MAX)) as f64;
-        s.sig[i] = sig;
-        s.a[i] = m[i] as f64 * (s.a[i] / sum_e) / (2.0 * sig);
-        s.dep[i] = k / d[i] as f64;
+        let s = (sg[i].clamp(SIGMA_MIN, SIGMA_MAX)) as f64;
+        sig[i] = s;
+        a[i] = m[i] as f64 * (a[i] / sum_e) / (2.0 * s);
+        dep[i] = k / d[i] as f64;
     }
-    let (a, dep, sig, p) = (&s.a, &s.dep, &s.sig, &mut s.p);
-    p.fill(0.0);
-    if prune {
-        let z_lb: f64 = (0..n).map(|i| m[i] as f64 * a[i]).sum();
-        let tau = DENSITY_PRUNE_EPS * z_lb / (n * n) as f64;
-        let order = &mut s.order;
-        let valid = (0..n).filter(|&i| m[i] > 0.0).count();
-        let reusable = order.len() == valid
-            && order.iter().all(|&i| m[i] > 0.0)
-            && order.windows(2).all(|p| dep[p[0]] <= dep[p[1]]);
-        if !reusable {
-            order.clear();
-            order.extend((0..n).filter(|&i| m[i] > 0.0));
-            order.sort_by(|&x, &y| dep[x].total_cmp(&dep[y]));
+}
+
+/// The mixture density at every valid plane's depth, p_i = sum_j a_j exp(-|z_i - z_j| / s_j),
+/// with the terms below `DENSITY_PRUNE_EPS` of the total left out: the planes are visited in
+/// depth order (the order of the previous pixel is reused while it still holds) and each
+/// component only reaches the depths where its term can exceed the threshold.
+#[inline(always)]
+fn pruned_density(
+    m: &[f32],
+    (a, dep, sig): (&[f64], &[f64], &[f64]),
+    order: &mut Vec<usize>,
+    p: &mut [f64],
+) {
+    let n = m.len();
+    let z_lb: f64 = (0..n).map(|i| m[i] as f64 * a[i]).sum();
+    let tau = DENSITY_PRUNE_EPS * z_lb / (n * n) as f64;
+    let valid = (0..n).filter(|&i| m[i] > 0.0).count();
+    let reusable = order.len() == valid
+        && order.iter().all(|&i| m[i] > 0.0)
+        && order.windows(2).all(|p| dep[p[0]] <= dep[p[1]]);
+    if !reusable {
+        order.clear();
+        order.extend((0..n).filter(|&i| m[i] > 0.0));
+        order.sort_by(|&x, &y| dep[x].total_cmp(&dep[y]));
+    }
+    for (pos, &j) in order.iter().enumerate() {
+        let aj = a[j];
+        if !(aj >= tau && aj > 0.0) {
+            continue;
         }
-        for (pos, &j) in order.iter().enumerate() {
-            let aj = a[j];
-            if !(aj >= tau && aj > 0.0) {
-                continue;
+        let (dj, sj) = (dep[j], sig[j]);
+        let reach = sj * (aj / tau).ln();
+        p[j] += aj;
+        for &i in order[..pos].iter().rev() {
+            let delta = dj - dep[i];
+            if delta > reach {
+                break;
             }
-            let (dj, sj) = (dep[j], sig[j]);
-            let reach = sj * (aj / tau).ln();
-            p[j] += aj;
-            for &i in order[..pos].iter().rev() {
-                let delta = dj - dep[i];
-                if delta > reach {
-                    break;
-                }
-                p[i] += aj * (-delta.abs() / sj).exp();
-            }
-            for &i in &order[pos + 1..] {
-                let delta = dep[i] - dj;
-                if delta > reach {
-                    break;
-                }
-                p[i] += aj * (-delta.abs() / sj).exp();
-            }
+            p[i] += aj * (-delta.abs() / sj).exp();
         }
-    } else {
-        for i in 0..n {
-            if m[i] <= 0.0 {
-                continue;
+        for &i in &order[pos + 1..] {
+            let delta = dep[i] - dj;
+            if delta > reach {
+                break;
             }
-            let mut acc = 0.0;
-            for j in 0..n {
-                if a[j] == 0.0 {
-                    continue; // exactly-zero terms (masked components)
-                }
-                acc += a[j] * (-(dep[i] - dep[j]).abs() / sig[j]).exp();
-            }
-            p[i] = acc;
+            p[i] += aj * (-delta.abs() / sj).exp();
         }
     }
-    let (mut z, mut zd, mut zg, mut best, mut arg) = (0.0, 0.0, 0.0, -1.0, 0u32);
+}
+
+/// The mixture density at every valid plane's depth with every term (O(N^2)).
+#[inline(always)]
+fn exact_density(m: &[f32], (a, dep, sig): (&[f64], &[f64], &[f64]), p: &mut [f64]) {
+    let n = m.len();
     for i in 0..n {
+        if m[i] <= 0.0 {
+            continue;
+        }
+        let mut acc = 0.0;
+        for j in 0..n {
+            if a[j] == 0.0 {
+                continue; // exactly-zero terms (masked components)
+            }
+            acc += a[j] * (-(dep[i] - dep[j]).abs() / sig[j]).exp();
+        }
+        p[i] = acc;
+    }
+}
+
+/// From the densities p: the density-weighted depth, the ground share, the peak share and
+/// the peak's plane.
+#[inline(always)]
+fn moments(p: &[f64], m: &[f32], dep: &[f64], n_vertical: usize, k: f64) -> (f32, f32, f32, u32) {
+    let (mut z, mut zd, mut zg, mut best, mut arg) = (0.0, 0.0, 0.0, -1.0, 0u32);
+    for i in 0..m.len() {
         let pi = p[i] * m[i] as f64;
         z += pi;
         if pi > 0.0 {

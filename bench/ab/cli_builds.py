@@ -1,0 +1,131 @@
+"""bench/ab: two builds of the `planedepth` CLI on the same data, interleaved, for a change
+that must not move speed (a refactor): export-gt, eval and infer wall time per build.
+
+    cargo build --release -p planedepth-cli                       # the new build
+    (cd OLD_CHECKOUT && CARGO_TARGET_DIR=/tmp/old cargo build --release -p planedepth-cli)
+    .venv/bin/python bench/ab/cli_builds.py --old /tmp/old/release/planedepth \
+        [--new target/release/planedepth] [--frames 200] [--images 32] [--rounds 4]
+
+Per round every command runs once with each build, the order of the builds swapped every
+other round; the table gives each build's median wall time and the median over rounds of the
+old/new ratio of the same command in the same round (the machine's speed drifts by tens of
+percent within a minute on a shared host, which cancels in the paired ratio). The data is the
+fake KITTI tree of tests/reference (velodyne frames and disparity predictions) and KITTI-sized
+copies of examples/ for infer with the bundled model. Writes bench/out/ab_cli_builds.json.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import json
+import os
+import shutil
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+from PIL import Image
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+def fake_kitti():
+    """tests/reference/fake_kitti (the generator bench/eval uses)."""
+    here = REPO / "tests" / "reference"
+    name = "planedepth_eval_reference"
+    spec = importlib.util.spec_from_file_location(name, here / "__init__.py", submodule_search_locations=[str(here)])
+    assert spec is not None and spec.loader is not None
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[name] = mod
+    spec.loader.exec_module(mod)
+    from planedepth_eval_reference import fake_kitti as fk
+
+    return fk
+
+
+def make_data(work: Path, frames: int, images: int) -> dict[str, Path]:
+    fk = fake_kitti()
+    root, pred, img = work / "kitti", work / "pred", work / "images"
+    pred.mkdir(parents=True)
+    img.mkdir()
+    split = fk.write_fake_kitti(root, frames, 120_000, improved_dir=None)
+    for i in range(frames):
+        np.save(pred / f"{i:06d}.npy", fk.synthetic_prediction(None, 1280, 384, "disparity", seed=i))
+    srcs = sorted((REPO / "examples").glob("*.png"))
+    for i in range(images):
+        im = Image.open(srcs[i % len(srcs)]).convert("RGB").resize((1242, 375))
+        im.save(img / f"{i:04d}.png")
+    return {"root": root, "split": split, "pred": pred, "images": img}
+
+
+def commands(binary: str, d: dict[str, Path], work: Path, tag: str) -> dict[str, list[str]]:
+    gt = work / f"gt_{tag}"
+    return {
+        "export-gt": [binary, "export-gt", "--kitti-root", str(d["root"]), "--split", str(d["split"]),
+                      "--out", str(gt), "--overwrite"],
+        "eval": [binary, "eval", "--gt", str(gt), "--pred", str(d["pred"]), "--pred-kind", "disparity",
+                 "--json", str(work / f"metrics_{tag}.json")],
+        "infer": [binary, "infer", str(d["images"]), "--out", str(work / f"infer_{tag}"), "--overwrite",
+                  "--threads", "2"],
+    }
+
+
+def timed(cmd: list[str]) -> float:
+    t = time.perf_counter()
+    r = subprocess.run(cmd, capture_output=True, text=True)
+    if r.returncode != 0:
+        sys.exit(f"{' '.join(cmd)} failed:\n{r.stderr[-2000:]}")
+    return time.perf_counter() - t
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--old", required=True, help="the build before the change")
+    ap.add_argument("--new", default=str(REPO / "target" / "release" / "planedepth"))
+    ap.add_argument("--frames", type=int, default=200)
+    ap.add_argument("--images", type=int, default=32)
+    ap.add_argument("--rounds", type=int, default=4)
+    ap.add_argument("--work", type=Path, default=Path("/tmp/planedepth-ab-cli"))
+    ap.add_argument("--json", type=Path, default=REPO / "bench" / "out" / "ab_cli_builds.json")
+    a = ap.parse_args()
+    if a.work.exists():
+        shutil.rmtree(a.work)
+    print(f"generating {a.frames} frames and {a.images} images in {a.work} ...", flush=True)
+    data = make_data(a.work, a.frames, a.images)
+    builds = {"old": commands(a.old, data, a.work, "old"), "new": commands(a.new, data, a.work, "new")}
+    times: dict[str, dict[str, list[float]]] = {b: {c: [] for c in builds[b]} for b in builds}
+    load0 = os.getloadavg()
+    for r in range(a.rounds + 1):  # round 0 warms the page cache and is not counted
+        for cmd in builds["old"]:
+            for b in (("old", "new") if r % 2 else ("new", "old")):
+                t = timed(builds[b][cmd])
+                if r > 0:
+                    times[b][cmd].append(t)
+        print(f"round {r}/{a.rounds} done", flush=True)
+    m_old, m_new = (json.loads((a.work / f"metrics_{b}.json").read_text()) for b in ("old", "new"))
+    same = m_old == m_new
+    lines = ["| command | old s (median) | new s (median) | old / new (paired median) |", "|---|---|---|---|"]
+    rows = {}
+    for cmd in builds["old"]:
+        o, n = times["old"][cmd], times["new"][cmd]
+        ratio = statistics.median(x / y for x, y in zip(o, n))
+        rows[cmd] = {"old_s": o, "new_s": n, "paired_ratio": ratio}
+        lines.append(f"| {cmd} | {statistics.median(o):.2f} | {statistics.median(n):.2f} | {ratio:.3f} |")
+    print("\n".join(lines))
+    print(f"eval metrics identical between the builds: {same}; load average {load0[0]:.2f} -> "
+          f"{os.getloadavg()[0]:.2f}")
+    a.json.parent.mkdir(parents=True, exist_ok=True)
+    a.json.write_text(json.dumps({"old": a.old, "new": a.new, "frames": a.frames, "images": a.images,
+                                  "rounds": a.rounds, "rows": rows, "metrics_identical": same,
+                                  "load": [load0, os.getloadavg()],
+                                  "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())}, indent=1) + "\n")
+    shutil.rmtree(a.work)
+    return 0 if same else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
