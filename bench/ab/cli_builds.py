@@ -4,7 +4,7 @@ that must not move speed (a refactor): export-gt, eval and infer wall time per b
     cargo build --release -p planedepth-cli                       # the new build
     (cd OLD_CHECKOUT && CARGO_TARGET_DIR=/tmp/old cargo build --release -p planedepth-cli)
     .venv/bin/python bench/ab/cli_builds.py --old /tmp/old/release/planedepth \
-        [--new target/release/planedepth] [--frames 200] [--images 32] [--rounds 4]
+        [--new target/release/planedepth] [--frames 200] [--images 32] [--rounds 4] [--infer-outputs LIST]
 
 Per round every command runs once with each build, the order of the builds swapped every
 other round; the table gives each build's median wall time and the median over rounds of the
@@ -62,7 +62,7 @@ def make_data(work: Path, frames: int, images: int) -> dict[str, Path]:
     return {"root": root, "split": split, "pred": pred, "images": img}
 
 
-def commands(binary: str, d: dict[str, Path], work: Path, tag: str) -> dict[str, list[str]]:
+def commands(binary: str, d: dict[str, Path], work: Path, tag: str, outputs: str) -> dict[str, list[str]]:
     gt = work / f"gt_{tag}"
     return {
         "export-gt": [binary, "export-gt", "--kitti-root", str(d["root"]), "--split", str(d["split"]),
@@ -70,7 +70,7 @@ def commands(binary: str, d: dict[str, Path], work: Path, tag: str) -> dict[str,
         "eval": [binary, "eval", "--gt", str(gt), "--pred", str(d["pred"]), "--pred-kind", "disparity",
                  "--json", str(work / f"metrics_{tag}.json")],
         "infer": [binary, "infer", str(d["images"]), "--out", str(work / f"infer_{tag}"), "--overwrite",
-                  "--threads", "2"],
+                  "--threads", "2"] + (["--outputs", outputs] if outputs else []),
     }
 
 
@@ -89,6 +89,7 @@ def main() -> int:
     ap.add_argument("--frames", type=int, default=200)
     ap.add_argument("--images", type=int, default=32)
     ap.add_argument("--rounds", type=int, default=4)
+    ap.add_argument("--infer-outputs", default="", help="infer's --outputs (default: the CLI's default)")
     ap.add_argument("--work", type=Path, default=Path("/tmp/planedepth-ab-cli"))
     ap.add_argument("--json", type=Path, default=REPO / "bench" / "out" / "ab_cli_builds.json")
     a = ap.parse_args()
@@ -96,7 +97,7 @@ def main() -> int:
         shutil.rmtree(a.work)
     print(f"generating {a.frames} frames and {a.images} images in {a.work} ...", flush=True)
     data = make_data(a.work, a.frames, a.images)
-    builds = {"old": commands(a.old, data, a.work, "old"), "new": commands(a.new, data, a.work, "new")}
+    builds = {b: commands(path, data, a.work, b, a.infer_outputs) for b, path in (("old", a.old), ("new", a.new))}
     times: dict[str, dict[str, list[float]]] = {b: {c: [] for c in builds[b]} for b in builds}
     load0 = os.getloadavg()
     for r in range(a.rounds + 1):  # round 0 warms the page cache and is not counted
