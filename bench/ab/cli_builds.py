@@ -75,6 +75,9 @@ def commands(binary: str, d: dict[str, Path], work: Path, tag: str, outputs: str
 
 
 def timed(cmd: list[str]) -> float:
+    """Wall seconds of `cmd`, after flushing the page cache's dirty pages: export-gt writes
+    about 1.3 GB at 697 frames, and the next command would otherwise pay for its write-back."""
+    os.sync()
     t = time.perf_counter()
     r = subprocess.run(cmd, capture_output=True, text=True)
     if r.returncode != 0:
