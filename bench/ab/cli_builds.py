@@ -17,7 +17,6 @@ copies of examples/ for infer with the bundled model. Writes bench/out/ab_cli_bu
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import json
 import os
 import shutil
@@ -34,15 +33,9 @@ REPO = Path(__file__).resolve().parents[2]
 
 
 def fake_kitti():
-    """tests/reference/fake_kitti (the generator bench/eval uses)."""
-    here = REPO / "tests" / "reference"
-    name = "planedepth_eval_reference"
-    spec = importlib.util.spec_from_file_location(name, here / "__init__.py", submodule_search_locations=[str(here)])
-    assert spec is not None and spec.loader is not None
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules[name] = mod
-    spec.loader.exec_module(mod)
-    from planedepth_eval_reference import fake_kitti as fk
+    """tests/reference/fake_kitti (the generator bench/eval uses), imported as `reference`."""
+    sys.path.insert(0, str(REPO / "tests"))
+    from reference import fake_kitti as fk
 
     return fk
 
