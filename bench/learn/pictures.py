@@ -22,7 +22,9 @@ def overlay(img: np.ndarray, mask: np.ndarray) -> np.ndarray:
 
 def panel(image: Path, stem: Path, true_ground: Path) -> np.ndarray:
     img = np.asarray(Image.open(image).convert("RGB"))
-    color = np.asarray(Image.open(str(stem) + "_color.png").convert("RGB"))
+    # infer's colour picture is the depth in the top-left corner with a legend strip below: keep
+    # the depth only, so that the panels line up
+    color = np.asarray(Image.open(str(stem) + "_color.png").convert("RGB"))[: img.shape[0], : img.shape[1]]
     pred = np.asarray(Image.open(str(stem) + "_ground.png").convert("L"))
     gt = np.asarray(Image.open(true_ground).convert("L"))
     gap = np.full((img.shape[0], 4, 3), 255, np.uint8)
