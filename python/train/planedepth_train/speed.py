@@ -4,7 +4,9 @@ bf16 autocast (a stated tolerance, docs/training.md "Speed").
 
 Rules (`auto`), chosen from measurements on 2-core CPU machines and the usual GPU practice:
 - threads: the cores this process may use minus the load that other processes already put on
-  the machine (1-minute load average at start), at least 1. With other load, more torch threads
+  the machine, at least 1. The load is the number of busy cores over a half-second sample of
+  /proc/stat at start (the 1-minute load average where that cannot be read: it lags, so right
+  after other work has ended it still reports that work and picks 1 thread on an idle machine). With other load, more torch threads
   than free cores make every step wait on preempted threads (bench/train, tiny@192x64 at load
   4-5: 7.0 s/step with 2 threads, 1.05 s with 1). The loader workers are not counted: they
   sleep most of the step (quiet 2-core machine, one worker: 0.47 s/step with 2 threads, 0.64
@@ -55,8 +57,36 @@ def usable_cores() -> int:
         return os.cpu_count() or 1
 
 
+def cpu_times(stat: Path = Path("/proc/stat")) -> tuple[int, int] | None:
+    """(busy, total) clock ticks of all CPUs together from the `cpu` line of /proc/stat (busy =
+    everything but idle and iowait; steal counts as busy: another guest had the core), or None
+    where the file cannot be read or parsed."""
+    try:
+        first = stat.read_text().split("\n", 1)[0].split()
+        ticks = [int(x) for x in first[1:9]]  # user nice system idle iowait irq softirq steal
+    except (OSError, ValueError):
+        return None
+    if not first or first[0] != "cpu" or len(ticks) < 5:
+        return None
+    return sum(ticks) - ticks[3] - ticks[4], sum(ticks)
+
+
+def busy_cores(sample_s: float = 0.5, stat: Path = Path("/proc/stat")) -> float | None:
+    """How many cores were busy over the next `sample_s` seconds (this process sleeps meanwhile,
+    so it is the others' load), or None where /proc/stat is unavailable."""
+    before = cpu_times(stat)
+    time.sleep(sample_s)
+    after = cpu_times(stat)
+    if before is None or after is None or after[1] <= before[1]:
+        return None
+    return (os.cpu_count() or 1) * (after[0] - before[0]) / (after[1] - before[1])
+
+
 def auto_threads(load: float | None = None) -> int:
-    """The `threads=0` rule: usable cores - other load (rounded), at least 1."""
+    """The `threads=0` rule: usable cores - other load (rounded), at least 1. The load is
+    measured now (`busy_cores`), else the 1-minute load average, else 0."""
+    if load is None:
+        load = busy_cores()
     if load is None:
         try:
             load = os.getloadavg()[0]

@@ -48,6 +48,32 @@ def test_auto_threads_rule(monkeypatch) -> None:
     assert speed.auto_threads(load=3.4) == 13
 
 
+def test_busy_cores_reads_the_cpu_line_of_proc_stat(tmp_path, monkeypatch) -> None:
+    stat = tmp_path / "stat"
+    # user nice system idle iowait irq softirq steal: busy 10+0+5+0+0+5 = 20 (steal counts), total 100
+    stat.write_text("cpu  10 0 5 70 10 0 0 5 0 0\ncpu0 1 2 3 4 5 6 7 8 0 0\n")
+    assert speed.cpu_times(stat) == (20, 100)
+    snapshots = iter(["cpu  10 0 5 70 10 0 0 5 0 0\n", "cpu  160 0 5 120 10 0 0 5 0 0\n"])
+    monkeypatch.setattr(speed.time, "sleep", lambda s: stat.write_text(next(snapshots)))
+    stat.write_text(next(snapshots))
+    monkeypatch.setattr(speed.os, "cpu_count", lambda: 2)
+    # between the samples: 150 busy of 200 ticks on 2 cores = 1.5 busy cores
+    assert speed.busy_cores(0.5, stat) == 1.5
+    for bad in ["", "intr 1 2 3\n", "cpu  a b c d e\n"]:
+        stat.write_text(bad)
+        assert speed.cpu_times(stat) is None
+    assert speed.cpu_times(tmp_path / "missing") is None
+
+
+def test_auto_threads_falls_back_to_the_load_average(monkeypatch) -> None:
+    monkeypatch.setattr(speed, "usable_cores", lambda: 2)
+    monkeypatch.setattr(speed, "busy_cores", lambda: 0.2)
+    monkeypatch.setattr(speed.os, "getloadavg", lambda: (1.8, 1.0, 0.5))
+    assert speed.auto_threads() == 2  # measured now: idle, whatever the lagging average says
+    monkeypatch.setattr(speed, "busy_cores", lambda: None)
+    assert speed.auto_threads() == 1  # no /proc/stat: the load average
+
+
 def test_spans_count_the_outer_part_only() -> None:
     spans = speed.Spans()
     with speed.recording(spans):
