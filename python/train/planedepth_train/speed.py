@@ -6,8 +6,9 @@ Rules (`auto`), chosen from measurements on 2-core CPU machines and the usual GP
 - threads: the cores this process may use minus the load that other processes already put on
   the machine, at least 1. The load is the number of busy cores over a half-second sample of
   /proc/stat at start (the 1-minute load average where that cannot be read: it lags, so right
-  after other work has ended it still reports that work and picks 1 thread on an idle machine). With other load, more torch threads
-  than free cores make every step wait on preempted threads (bench/train, tiny@192x64 at load
+  after other work has ended it still reports that work and picks 1 thread on an idle
+  machine). With other load, more torch threads than free cores make every step wait on
+  preempted threads (bench/train, tiny@192x64 at load
   4-5: 7.0 s/step with 2 threads, 1.05 s with 1). The loader workers are not counted: they
   sleep most of the step (quiet 2-core machine, one worker: 0.47 s/step with 2 threads, 0.64
   s with 1).
