@@ -9,9 +9,8 @@ Rules (`auto`), chosen from measurements on 2-core CPU machines and the usual GP
   after other work has ended it still reports that work and picks 1 thread on an idle
   machine). With other load, more torch threads than free cores make every step wait on
   preempted threads (bench/train, tiny@192x64 at load 4-5: 7.0 s/step with 2 threads,
-  1.05 s with 1). The loader workers are not counted: they
-  sleep most of the step (quiet 2-core machine, one worker: 0.47 s/step with 2 threads, 0.64
-  s with 1).
+  1.05 s with 1). The loader workers are not counted: they sleep most of the step (quiet
+  2-core machine, one worker: 0.47 s/step with 2 threads, 0.64 s with 1).
 - autocast bf16: on CUDA, and on CPUs with native bf16 arithmetic (AMX or AVX-512 BF16 in
   /proc/cpuinfo); fp32 elsewhere (emulated bf16 is slower than fp32).
 - channels_last and torch.compile of the network (and, on CUDA, of the tensor version of the

@@ -127,10 +127,12 @@ def build_loader(dataset: torch.utils.data.Dataset, sampler: StepBatchSampler, c
 
 
 def set_threads(cfg: Config, device: torch.device) -> int:
-    """torch CPU threads of this process: `threads`, or the auto rule of speed.py."""
+    """torch CPU threads of this process: `threads`, or the auto rule of speed.py (which samples
+    the machine's load for half a second, so only where the threads run the step: on CPU)."""
+    if device.type != "cpu":
+        return cfg.threads or torch.get_num_threads()
     n = cfg.threads or auto_threads()
-    if device.type == "cpu":
-        torch.set_num_threads(n)
+    torch.set_num_threads(n)
     return n
 
 
