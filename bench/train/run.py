@@ -4,7 +4,7 @@
         [--stages 1,3] [--threads 1,2] [--paths reference,fast] [--steps 8] [--warmup 2]
 
 Per recipe, stage and thread count one child process trains every path on a small synthetic
-world (the real loader, objective, backward and Adam step: `planedepth_train.train.one_step`),
+world (the real loader, objective, backward and Adam step: `planedepth_train.trainer.one_step`),
 the paths' steps interleaved (round s: path A's step s, then B's; the next round B first), and
 reports the median seconds per step, pairs per second and a per-part table (means) (encoder,
 decoder, heads, plane maps + composition, warp + likelihood, smoothness, teacher, backward,
@@ -87,7 +87,7 @@ class _Runner:
         from planedepth_train.distill import freeze
         from planedepth_train.models import build_model
         from planedepth_train.speed import Spans
-        from planedepth_train.train import build_loader, set_threads, setup_optim
+        from planedepth_train.trainer import build_loader, set_threads, setup_optim
 
         preset, over = RECIPES[spec["recipe"]]
         cfg = Config.preset(preset).override(over + PATHS[path] + [f"threads={spec['threads']}"])
@@ -117,7 +117,7 @@ class _Runner:
 
         from planedepth_train.data import append_mirrored
         from planedepth_train.speed import recording
-        from planedepth_train.train import one_step
+        from planedepth_train.trainer import one_step
 
         t0 = time.perf_counter()
         batch = next(self.it)

@@ -1,8 +1,15 @@
-"""Atomic checkpoints: one torch.save dict per file (model, config, step, epoch, optimiser,
-scheduler, RNG states), written to a temporary file and renamed."""
+"""Checkpoints and weights files, written atomically (a temporary file, then a rename).
+
+- A checkpoint (`.ckpt`) is one torch.save dict: model, config, step, epoch, optimiser,
+  scheduler and RNG states (`save_checkpoint`, `load_checkpoint`).
+- A weights file (`.safetensors`) holds the network's tensors plus its config as metadata,
+  loadable without unpickling anything (`save_weights`, `load_weights`).
+
+`model_from_checkpoint` and `read_training_state` accept either kind (`is_weights_file`)."""
 
 from __future__ import annotations
 
+import json
 import os
 import random
 import tempfile
@@ -11,12 +18,22 @@ from typing import Any, Callable
 
 import numpy as np
 import torch
+from safetensors import SafetensorError, safe_open
+from safetensors.torch import save_file
 from torch import nn
 
 from .config import Config
+from .models import build_model
 
 #: Bumped when the checkpoint layout changes.
 CHECKPOINT_VERSION = 1
+
+#: Metadata keys of a weights file (safetensors metadata values are strings).
+CONFIG_KEY = "planedepth.config"
+STAGE_KEY = "planedepth.stage"
+STEP_KEY = "planedepth.step"
+FORMAT_KEY = "planedepth.format"
+FORMAT = "planedepth-weights-1"
 
 
 def unwrap(model: nn.Module) -> nn.Module:
@@ -83,6 +100,7 @@ def save_checkpoint(
     }
     if extra:
         state.update(extra)
+
     def save(tmp: str) -> None:
         with open(tmp, "wb") as f:
             torch.save(state, f)
@@ -122,14 +140,58 @@ def load_checkpoint(path: str | os.PathLike[str], map_location: str = "cpu") -> 
     return state
 
 
+def save_weights(path: str | os.PathLike[str], model: nn.Module, cfg: Config, stage: Any = None,
+                 step: Any = None) -> Path:
+    """Write `model`'s state_dict and `cfg` to `path` (safetensors) atomically, mode 0644 under
+    umask 022 (as checkpoints)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tensors = {k: v.detach().cpu().contiguous() for k, v in unwrap(model).state_dict().items()}
+    meta = {
+        FORMAT_KEY: FORMAT,
+        CONFIG_KEY: json.dumps(cfg.to_dict(), sort_keys=True),
+        STAGE_KEY: str(cfg.stage if stage is None else stage),
+        STEP_KEY: str(0 if step is None else step),
+    }
+    return write_atomic(path, lambda tmp: save_file(tensors, tmp, metadata=meta))
+
+
+def load_weights(path: str | os.PathLike[str]) -> tuple[dict[str, Any], Config, dict[str, Any]]:
+    """(state_dict, cfg, meta) of a weights file; ValueError naming the file when it is not one."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"weights file {path} not found")
+    try:
+        with safe_open(str(path), framework="pt") as f:
+            meta = f.metadata() or {}
+            state = {k: f.get_tensor(k) for k in f.keys()}
+    except (SafetensorError, OSError) as e:
+        raise ValueError(f"weights file {path}: not a safetensors file ({e})") from e
+    if meta.get(FORMAT_KEY) != FORMAT or CONFIG_KEY not in meta:
+        raise ValueError(f"weights file {path}: no planedepth config in its metadata "
+                         f"(written by `python -m planedepth_train.export --weights-only`?)")
+    cfg = Config.from_dict(json.loads(meta[CONFIG_KEY]))
+    info = {"stage": int(meta.get(STAGE_KEY, cfg.stage)), "step": int(meta.get(STEP_KEY, 0)),
+            "epoch": None, "version": meta[FORMAT_KEY]}
+    return state, cfg, info
+
+
+def is_weights_file(path: str | os.PathLike[str]) -> bool:
+    """Whether `path` names a weights-only file (`.safetensors`) rather than a checkpoint."""
+    return Path(path).suffix == ".safetensors"
+
+
+def read_training_state(path: str | os.PathLike[str]) -> dict[str, Any]:
+    """A checkpoint dict, or `{"model": state_dict}` for a weights file (no optimiser state)."""
+    if is_weights_file(path):
+        return {"model": load_weights(path)[0]}
+    return load_checkpoint(path)
+
+
 def model_from_checkpoint(path: str | os.PathLike[str]) -> tuple[nn.Module, Config, dict[str, Any]]:
     """`(model.eval(), cfg, meta)`; meta holds stage, step, epoch and version. A `.safetensors`
-    path is read as a weights-only file (`weights.py`)."""
-    from .models import build_model
-
-    if Path(path).suffix == ".safetensors":
-        from .weights import load_weights
-
+    path is read as a weights-only file (`load_weights`)."""
+    if is_weights_file(path):
         weights, cfg, meta = load_weights(path)
     else:
         state = load_checkpoint(path)

@@ -1,6 +1,6 @@
 """One configuration object for model, planes, data, losses and schedule.
 
-`Config.preset("tiny" | "paper")` gives the two model presets; `Config.stage(k)` applies the
+`Config.preset("tiny" | "paper")` gives the two model presets; `Config.with_stage(k)` applies the
 stage presets of the paper's training strategy (Sec. 4.1, supplement Sec. 3.1):
 
 - stage 1: 640x192, random resize-crop, lr 1e-4, milestones [30, 40], 50 epochs.
@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass, fields
-from enum import Enum, StrEnum
+from enum import Enum
 from typing import Any, Iterable
 
 #: KITTI stereo baseline in metres (official STEREO_SCALE_FACTOR 5.4 x 0.1).
@@ -26,13 +26,19 @@ KITTI_FX_NORM = 0.58
 KITTI_FY_NORM = 1.92
 
 
-
-#: Keys that configs written by earlier versions hold and this one ignores.
-RETIRED_KEYS = frozenset({"debug_kill_at"})
-
-
 class ConfigError(ValueError):
     """A bad preset name, override key or override value."""
+
+
+class StrEnum(str, Enum):
+    """A string-valued choice that prints as its value (`enum.StrEnum` is Python 3.11+; the
+    package supports 3.10): `str(Kernel.FUSED) == f"{Kernel.FUSED}" == "fused"`."""
+
+    def __str__(self) -> str:
+        return str(self.value)
+
+    def __format__(self, spec: str) -> str:
+        return format(str(self.value), spec)
 
 
 class Photometric(StrEnum):
@@ -96,7 +102,7 @@ def _enum_value(kind: type[Enum], raw: Any, key: str) -> Enum:
     try:
         return kind(raw)
     except ValueError:
-        choices = ", ".join(str(m.value) for m in kind)  # type: ignore[attr-defined]
+        choices = ", ".join(str(m.value) for m in kind)
         raise ConfigError(f"{key} must be one of {choices}, got {raw!r}") from None
 
 
@@ -273,7 +279,6 @@ class Config:
     def from_dict(d: dict[str, Any]) -> "Config":
         """Inverse of `to_dict`; unknown keys are an error, missing keys take defaults."""
         known = {f.name: f for f in fields(Config)}
-        d = {k: v for k, v in d.items() if k not in RETIRED_KEYS}
         unknown = sorted(set(d) - set(known))
         if unknown:
             raise ConfigError(f"unknown config keys {unknown}")

@@ -249,7 +249,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {e}", file=sys.stderr)
         return 2
     if args.weights_only:
-        from .weights import save_weights
+        from .checkpoint import save_weights
 
         path = save_weights(args.out, model, cfg, meta.get("stage"), meta.get("step"))
         size = path.stat().st_size / 1e6

@@ -10,8 +10,7 @@ best.ckpt (best validation Abs Rel), log.csv and curves.png. A RUN_DIR that alre
 run is refused unless `--resume` (continue it exactly) or `--force` (start over, replacing it).
 
 This module is the command line only and imports no torch (so `--help` answers at once); the
-run itself is `trainer.py`, whose names (`main`'s helpers such as `one_step`, `validate`,
-`setup_optim`, `KILL_AT_STEP_ENV`) are also reachable as attributes of this module.
+run itself is `trainer.py` (`one_step`, `validate`, `setup_optim`, ...).
 """
 
 from __future__ import annotations
@@ -20,7 +19,7 @@ import argparse
 import os
 import sys
 from pathlib import Path
-from typing import Any
+from typing import Callable
 
 from .config import SD_LABELS
 
@@ -92,7 +91,9 @@ def guard_run_dir(args: argparse.Namespace) -> str | None:
     return None
 
 
-def main(argv: list[str] | None = None) -> int:
+def main(argv: list[str] | None = None, after_step: Callable[[int], None] | None = None) -> int:
+    """Parse `argv`, refuse a used run directory, then train; `after_step(step)` (tests) is called
+    after each optimiser step. Returns the exit status (2: a bad flag, config, split or file)."""
     args = parse_args(argv)
     refusal = guard_run_dir(args)
     if refusal:
@@ -103,22 +104,10 @@ def main(argv: list[str] | None = None) -> int:
     from .trainer import run
 
     try:
-        return run(args)
+        return run(args, after_step)
     except (ConfigError, DataError, FileNotFoundError, ValueError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
-
-
-def __getattr__(name: str) -> Any:
-    """The trainer's names (imported, with torch, on first use)."""
-    if name.startswith("__"):
-        raise AttributeError(name)
-    from . import trainer
-
-    try:
-        return getattr(trainer, name)
-    except AttributeError:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}") from None
 
 
 if __name__ == "__main__":

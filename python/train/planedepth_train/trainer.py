@@ -13,18 +13,16 @@ import dataclasses
 from dataclasses import dataclass
 import json
 import logging
-import os
-import signal
 import time
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 import torch
 from torch.utils.data import DataLoader
 from tqdm import tqdm
 
-from .checkpoint import load_checkpoint, rng_state, save_checkpoint, set_rng_state, unwrap
+from .checkpoint import load_checkpoint, read_training_state, rng_state, save_checkpoint, set_rng_state, unwrap
 from .config import Config, ConfigError
 from .distill import distill_objective, load_teacher, stage3_config
 from .data import DataError, StepBatchSampler, StereoDataset, append_mirrored, gt_path, image_path
@@ -43,9 +41,9 @@ from .speed import auto_threads, prepare_model, span
 
 log = logging.getLogger("planedepth_train")
 
-#: Test hook: with this environment variable set to N, the training process SIGKILLs itself
-#: right after step N (the resume tests interrupt a run at a known step with it).
-KILL_AT_STEP_ENV = "PLANEDEPTH_TEST_KILL_AT_STEP"
+#: Called with the step number after each optimiser step, its log row and its checkpoint (the
+#: resume tests pass one that kills the process at a known step).
+StepHook = Callable[[int], None]
 
 
 def training_data(root: Path) -> str:
@@ -160,12 +158,7 @@ def one_step(net: Any, batch: dict[str, torch.Tensor], cfg: Config, opt: torch.o
 def init_weights_from(model: torch.nn.Module, opt: torch.optim.Optimizer, cfg: Config, path: str) -> None:
     """Start a stage from another run's checkpoint: weights and Adam moments; the LR is the
     CONFIGURED one (the official code silently keeps the saved LR; here the configured LR wins)."""
-    if Path(path).suffix == ".safetensors":  # weights only (weights.py): fresh Adam moments
-        from .weights import load_weights
-
-        state = {"model": load_weights(path)[0]}
-    else:
-        state = load_checkpoint(path)
+    state = read_training_state(path)  # a weights file has no optimiser state: fresh Adam moments
     unwrap(model).load_state_dict(state["model"])
     if state.get("optimizer"):
         try:
@@ -331,15 +324,10 @@ class Run:
         return True
 
 
-def kill_at_step() -> int:
-    """The test hook's step (`KILL_AT_STEP_ENV`), 0 when unset."""
-    return int(os.environ.get(KILL_AT_STEP_ENV, "0") or 0)
-
-
-def train_loop(r: Run, net: Any, loader: DataLoader, csv: CsvLog | None) -> None:
+def train_loop(r: Run, net: Any, loader: DataLoader, csv: CsvLog | None, after_step: StepHook | None = None) -> None:
     """The optimiser steps, logging, validation, checkpoints and the budget stop."""
     cfg, env, p = r.cfg, r.env, r.progress
-    kill_at, t0 = kill_at_step(), time.time()
+    t0 = time.time()
     r.model.train()
     bar = tqdm(loader, total=len(r.sampler), initial=0, disable=not env.is_main, desc=f"stage {cfg.stage}")
     for batch in bar:
@@ -362,13 +350,14 @@ def train_loop(r: Run, net: Any, loader: DataLoader, csv: CsvLog | None) -> None
             csv.write(row)
         if p.step % cfg.ckpt_every == 0 or end_of_epoch or p.step == r.total:
             r.checkpoint()
-        if kill_at and p.step == kill_at:
-            os.kill(os.getpid(), signal.SIGKILL)
+        if after_step is not None:
+            after_step(p.step)
         if r.stop_for_budget(t0):
             break
 
 
-def run(args: argparse.Namespace) -> int:
+def run(args: argparse.Namespace, after_step: StepHook | None = None) -> int:
+    """The whole training invocation; `after_step` (tests) is called after each step."""
     env = init_distributed(args.device)
     logging.basicConfig(level=logging.INFO if env.is_main else logging.WARNING, format="%(message)s")
     r = Run.start(args, env)
@@ -378,7 +367,7 @@ def run(args: argparse.Namespace) -> int:
     if env.is_main:
         r.announce(threads)
     csv = CsvLog(r.out, r.start_step if r.resumed else None) if env.is_main else None
-    train_loop(r, net, loader, csv)
+    train_loop(r, net, loader, csv, after_step)
     if r.progress.step == r.start_step:
         r.checkpoint()
     if csv is not None:

@@ -17,7 +17,7 @@ from planedepth_train.checkpoint import model_from_checkpoint, save_checkpoint
 from planedepth_train.config import Config
 from planedepth_train.models import build_model
 from planedepth_train.plots import MARKER_MAX_POINTS, curve_figure
-from planedepth_train.weights import load_weights
+from planedepth_train.checkpoint import load_weights
 
 
 def test_train_help_imports_no_torch_and_every_option_has_help() -> None:

@@ -17,8 +17,9 @@ from planedepth_toy_stereo import write_toy_stereo
 from planedepth_train.distill import distill_objective, freeze, run_teacher
 from planedepth_train.logging_utils import read_csv
 from planedepth_train.rectify import full_grid
-from planedepth_train.train import KILL_AT_STEP_ENV, main
+from planedepth_train.train import main
 
+KILL_AT_STEP = Path(__file__).with_name("kill_at_step.py")
 SMALL = ["width=128", "height=64", "batch_size=2", "n_vertical=9", "n_ground=4", "log_every=1"]
 
 
@@ -35,10 +36,8 @@ def stage3_args(data: Path, split: Path, out: Path, teacher: Path, *extra: str) 
 
 def run_sub(args: list[str], kill_at: int = 0) -> subprocess.CompletedProcess[str]:
     env = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
-    if kill_at:
-        env[KILL_AT_STEP_ENV] = str(kill_at)
-    return subprocess.run([sys.executable, "-m", "planedepth_train.train", *args], capture_output=True,
-                          text=True, env=env, timeout=300)
+    entry = [str(KILL_AT_STEP), str(kill_at)] if kill_at else ["-m", "planedepth_train.train"]
+    return subprocess.run([sys.executable, *entry, *args], capture_output=True, text=True, env=env, timeout=300)
 
 
 def test_stage3_preset_is_the_papers() -> None:

@@ -13,7 +13,9 @@ import torch
 from planedepth_train.checkpoint import load_checkpoint
 from planedepth_toy_stereo import write_toy_stereo
 from planedepth_train.logging_utils import read_csv
-from planedepth_train.train import KILL_AT_STEP_ENV, main
+from planedepth_train.train import main
+
+KILL_AT_STEP = Path(__file__).with_name("kill_at_step.py")
 
 
 def train_args(data: Path, split: Path, out: Path, *extra: str) -> list[str]:
@@ -25,10 +27,9 @@ def train_args(data: Path, split: Path, out: Path, *extra: str) -> list[str]:
 
 
 def train(data: Path, split: Path, out: Path, *extra: str, kill_at: int = 0) -> subprocess.CompletedProcess[str]:
-    cmd = [sys.executable, "-m", "planedepth_train.train", *train_args(data, split, out, *extra)]
+    entry = [str(KILL_AT_STEP), str(kill_at)] if kill_at else ["-m", "planedepth_train.train"]
+    cmd = [sys.executable, *entry, *train_args(data, split, out, *extra)]
     env = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
-    if kill_at:
-        env[KILL_AT_STEP_ENV] = str(kill_at)
     return subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=300)
 
 

@@ -9,7 +9,7 @@ from planedepth_train.config import Config
 from planedepth_train.losses import stereo_objective
 from planedepth_train.models import build_model
 from planedepth_train.rectify import crop_grid, full_grid
-from planedepth_train.train import setup_optim
+from planedepth_train.trainer import setup_optim
 
 
 def _cfg(*over: str) -> Config:

@@ -12,7 +12,8 @@ from planedepth_train.data import StereoDataset
 from planedepth_toy_stereo import write_toy_stereo
 from planedepth_train.losses import stereo_objective
 from planedepth_train.models import build_model
-from planedepth_train.train import main, validate
+from planedepth_train.train import main
+from planedepth_train.trainer import validate
 
 torch.set_num_threads(1)
 
