@@ -105,19 +105,22 @@ def regenerate(text: str, tables: dict, machines: dict, doc: str, problems: list
     return BLOCK.sub(sub, text)
 
 
-def run(check: bool) -> tuple[list[str], list[str]]:
+def run(check: bool, docs: Path = DOCS) -> tuple[list[str], list[str]]:
     """(problems, names of the tables that differ); rewrites the docs unless check."""
     tables, machines = load()
     problems: list[str] = []
     changed: list[str] = []
     used: set[str] = set()
-    for path in sorted(DOCS.glob("*.md")) + [REPO / "README.md"]:
+    for path in sorted(docs.glob("*.md")) + [REPO / "README.md"]:
         text = path.read_text()
         used |= {m.group("name") for m in BLOCK.finditer(text)}
-        new = regenerate(text, tables, machines, path.relative_to(REPO).as_posix(), problems, changed)
+        shown = path.relative_to(REPO).as_posix() if path.is_relative_to(REPO) else str(path)
+        new = regenerate(text, tables, machines, shown, problems, changed)
         if not check and new != text:
             path.write_text(new)
     for name, table in tables.items():
+        if docs != DOCS:
+            continue
         if name not in used:
             problems.append(f"table {name} ({table['_file']}) is in no doc")
         elif table.get("doc") and f"<!-- table:{name} -->" not in (REPO / table["doc"]).read_text():
@@ -129,12 +132,13 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--check", action="store_true", help="change nothing; exit 1 if a committed table differs")
     p.add_argument("--show", metavar="NAME", help="print one table as generated")
+    p.add_argument("--docs", type=Path, default=DOCS, help="the folder of the docs (default: docs/)")
     a = p.parse_args()
     if a.show:
         tables, machines = load()
         print(render(tables[a.show], machines), end="")
         return
-    problems, changed = run(a.check)
+    problems, changed = run(a.check, a.docs.resolve())
     if not a.check:
         problems = [p for p in problems if "differs" not in p]
         print(f"rewrote {len(changed)} table(s): {', '.join(changed) or 'none'}")
