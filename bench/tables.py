@@ -75,7 +75,8 @@ def render(table: dict, machines: dict) -> str:
     lines.append("|" + "|".join(c.get("align", "---") for c in cols) + "|")
     for row in table["rows"]:
         bold = set(row.get("_bold", ()))
-        lines.append("| " + " | ".join(cell(row.get(c["key"]), c, c["key"] in bold, dash) for c in cols) + " |")
+        cells = (cell(row.get(c["key"]), c, c["key"] in bold, dash) for c in cols)
+        lines.append("|" + "|".join(f" {text} " if text else " " for text in cells) + "|")
     return "\n".join(lines) + "\n"
 
 
