@@ -100,7 +100,8 @@ def regenerate(text: str, tables: dict, machines: dict, doc: str, problems: list
             body = render(tables[name], machines)
         if body != m.group("body"):
             changed.append(name)
-            problems.append(f"{doc}: table {name} differs from what bench/out/{tables.get(name, {}).get('_file', 'machines.json')} generates")
+            source = tables.get(name, {}).get("_file", "machines.json")
+            problems.append(f"{doc}: table {name} differs from what bench/out/{source} generates")
         return m.group(1) + body + m.group(4)
 
     return BLOCK.sub(sub, text)
