@@ -15,21 +15,18 @@ SHARED = REPO.parent / "shared"
 GOLDEN = REPO / "tests" / "golden"
 
 
-def _register(name: str, path: Path, package: bool = False) -> None:
+def _register(name: str, path: Path) -> None:
     """Imports a test helper under a unique name (so it cannot clash with other helpers of the
     same file name); test modules import it by that name."""
     if name in sys.modules:
         return
-    where = {"submodule_search_locations": [str(path.parent)]} if package else {}
-    spec = importlib.util.spec_from_file_location(name, path, **where)
+    spec = importlib.util.spec_from_file_location(name, path)
     assert spec is not None and spec.loader is not None
     module = importlib.util.module_from_spec(spec)
     sys.modules[name] = module
     spec.loader.exec_module(module)
 
 
-#: tests/reference: the numpy reference of the evaluation protocol.
-_register("planedepth_eval_reference", REPO / "tests" / "reference" / "__init__.py", package=True)
 #: tests/hardening: the bad-input harness's helpers.
 _register("planedepth_hardening", REPO / "tests" / "hardening" / "harness.py")
 #: the tiny stereo set of the package tests.

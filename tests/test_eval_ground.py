@@ -13,8 +13,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
-# `planedepth_eval_reference` (tests/reference) is registered by the root conftest.py.
-from planedepth_eval_reference import fake_kitti, ground, protocol
+from tests.reference import fake_kitti, ground, protocol
 
 GT_H, GT_W = 48, 160
 PRED_H, PRED_W = 52, 176

@@ -12,8 +12,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
-# `planedepth_eval_reference` (tests/reference) is registered by the root conftest.py.
-from planedepth_eval_reference import fake_kitti, gt as ref_gt, protocol
+from tests.reference import fake_kitti, gt as ref_gt, protocol
 
 N_FRAMES = 4
 

@@ -21,7 +21,8 @@ from PIL import Image
 
 from planedepth_train.checkpoint import model_from_checkpoint
 from planedepth_train.data import SIDES, gt_path, image_path, load_depth_png, load_image, read_split
-from planedepth_train.predict import MAX_DEPTH, MIN_DEPTH, abs_rel, predict, valid_mask
+from planedepth_train.metrics import MAX_DEPTH, MIN_DEPTH, abs_rel, valid_mask
+from planedepth_train.predict import predict
 
 BINS = [0.0, 5.0, 10.0, 20.0, 40.0, 80.0]
 

@@ -33,7 +33,8 @@ import torch
 from planedepth_train.checkpoint import load_checkpoint, model_from_checkpoint
 from planedepth_train.data import gt_path, image_path, load_depth_png, load_image, read_split, resize_image
 from planedepth_train.models.pose import build_pose_net, rotation_from_axisangle
-from planedepth_train.predict import abs_rel, mean_score, predict
+from planedepth_train.metrics import abs_rel, mean_score
+from planedepth_train.predict import predict
 from planedepth_train.rectify import full_grid
 from planedepth_train.sequence_data import SplitLine, read_poses, relative_pose
 from planedepth_train.synth.__main__ import main as synth_main

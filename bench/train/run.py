@@ -87,6 +87,7 @@ class _Runner:
         from planedepth_train.distill import freeze
         from planedepth_train.models import build_model
         from planedepth_train.speed import Spans
+        from planedepth_train.stereo_ops import build_stereo_ops
         from planedepth_train.trainer import build_loader, set_threads, setup_optim
 
         preset, over = RECIPES[spec["recipe"]]
@@ -107,6 +108,7 @@ class _Runner:
         self.model = build_model(cfg)
         self.teacher = freeze(build_model(cfg)) if spec["stage"] == 3 else None
         self.opt, _ = setup_optim(self.model, cfg)
+        self.ops = build_stereo_ops(cfg)  # as a training run builds it: once
         self.spans, self.times, self.waits, self.net_times = Spans(), [], [], []
         self.weights: list | None = None
 
@@ -124,9 +126,9 @@ class _Runner:
         t1 = time.perf_counter()
         if timed:
             with recording(self.spans):
-                one_step(self.model, batch, self.cfg, self.opt, s, self.teacher)
+                one_step(self.model, batch, self.cfg, self.opt, s, self.teacher, ops=self.ops)
         else:
-            one_step(self.model, batch, self.cfg, self.opt, s, self.teacher)
+            one_step(self.model, batch, self.cfg, self.opt, s, self.teacher, ops=self.ops)
         t2 = time.perf_counter()
         full = append_mirrored(batch) if self.cfg.flip_right else batch
         if self.weights is None:

@@ -3,7 +3,7 @@ disp_pp; supplement "Self-distillation Loss"; official `generate_post_process_di
 
 A frozen teacher (the loaded stage-2 model, eval mode) runs on the image and its mirror (mirrored
 grid: x negated, W axis reversed). With plane disparities d_i and the warp W(., +-d_i) of
-`warp.shift_sample` (x + d samples the left view from the right view, zeros outside):
+`warp_reference.shift_sample` (x + d samples the left view from the right view, zeros outside):
 
 - M_RL^L (official `o_l`): warp the teacher's left logits to the right view (x + d_i), softmax
   over planes, warp back (x - d_i), sum over planes, clamp <= 1. About 0 where a left pixel is
@@ -40,7 +40,8 @@ from .mixture import compose_official
 from .planes import plane_maps
 from .rectify import flip_grid
 from .speed import span
-from .warp import shift_sample
+from .stereo_ops import StereoOps
+from .warp_reference import shift_sample
 
 #: Config fields that must agree between teacher and student (same network and plane set).
 SHARED_FIELDS = ("encoder_layers", "use_denseaspp", "use_npe", "num_ep", "dec_channels", "plane_residual",
@@ -176,14 +177,15 @@ def stage3_config(cfg: Config) -> Config:
 
 
 def distill_objective(model: nn.Module, teacher: nn.Module, batch: dict[str, torch.Tensor], cfg: Config,
-                      perceptual: nn.Module | None = None) -> StereoOutputs:
+                      perceptual: nn.Module | None = None, ops: StereoOps | None = None) -> StereoOutputs:
     """L_distill = L^M_MLL + lambda_pc L^M_pc + lambda_smooth L_ds + lambda_sd L_sd (supplement).
 
-    The teacher sees the student's input ("aug_l", as the official code's color_aug).
+    The teacher sees the student's input ("aug_l", as the official code's color_aug). `ops`: the
+    stereo terms' backend (as `stereo_objective`).
     """
     with span("teacher"):
         t = run_teacher(teacher, cfg, batch["aug_l"], batch["grid"])
-    out = stereo_objective(model, batch, cfg, perceptual, mask_r=t.m_r)
+    out = stereo_objective(model, batch, cfg, perceptual, mask_r=t.m_r, ops=ops)
     terms = out.terms
     terms["sd"] = (out.disp - t.label(cfg.sd_label)).abs().mean()
     total = out.total + cfg.lambda_sd * terms["sd"]

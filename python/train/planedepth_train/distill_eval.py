@@ -2,7 +2,7 @@
 
 The teacher (`distill.run_teacher`) runs on each test frame and its mirror; the labels "pp",
 "unilateral" and "bilateral", plus the teacher's own d and d_ff, are scored with the
-`planedepth eval` protocol (`predict.abs_rel`: disparity bilinearly resized to the GT size,
+`planedepth eval` protocol (`metrics.abs_rel`: disparity bilinearly resized to the GT size,
 metric depth from the config's baseline, mean of per-image Abs Rel). Also: Abs Rel on the mask
 bands (M_RL^L or M_LR^L < `BAND`, where the masks move the labels), their share of the pixels,
 and the share of pixels with each mask < 0.5.
@@ -33,7 +33,8 @@ from .data import SplitLine, gt_path, image_path, load_depth_png, load_image, re
 from .distill import SD_LABELS, TeacherOutputs, pseudo_label, run_teacher, true_occlusion
 from .mixture import compose_official
 from .planes import plane_maps
-from .predict import abs_rel, mean_score, metric_depth
+from .metrics import abs_rel, mean_score
+from .predict import metric_depth
 from .rectify import flip_grid, full_grid
 
 #: A pixel is in an occlusion band when M_RL^L or M_LR^L is below this.

@@ -20,7 +20,8 @@ from .checkpoint import model_from_checkpoint
 from .data import gt_path, image_path, load_depth_png, load_image, read_split, resize_image
 from .distill import run_teacher
 from .distill_eval import to_gt, true_bands
-from .predict import MAX_DEPTH, MIN_DEPTH, metric_depth
+from .metrics import MAX_DEPTH, MIN_DEPTH
+from .predict import metric_depth
 from .rectify import full_grid
 
 RED, BLUE = np.array([230.0, 40.0, 40.0]), np.array([40.0, 110.0, 240.0])

@@ -17,24 +17,14 @@ import torch
 from torch import nn
 
 from .config import Config
-from .mixture import compose_official
-from .planes import plane_maps, plane_rows
 from .rectify import full_grid
-from .rowwarp import composite_right, compose_rows, stereo_terms
 from .speed import autocast, span
-from .warp import photometric_terms
+from .stereo_ops import StereoOps, build_stereo_ops
 
 log = logging.getLogger(__name__)
 
 #: Added inside the log of the MLL, as in the official `multimodal_loss`.
 MLL_EPS = 1e-7
-
-
-def mll_map(rgb_planes: torch.Tensor, target: torch.Tensor, pi: torch.Tensor, sigma: torch.Tensor) -> torch.Tensor:
-    """Per-pixel mixture Laplace loss [B,H,W]."""
-    err = (rgb_planes - target.unsqueeze(1)).abs().mean(dim=2)  # [B,N,H,W]
-    lik = (pi / (2.0 * sigma) * torch.exp(-err / sigma)).sum(dim=1)
-    return -torch.log(lik + MLL_EPS)
 
 
 def l1_loss(rgb: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
@@ -135,6 +125,7 @@ def stereo_objective(
     cfg: Config,
     perceptual: nn.Module | None = None,
     mask_r: torch.Tensor | None = None,
+    ops: StereoOps | None = None,
 ) -> StereoOutputs:
     """Forward the network on the (augmented) left image and score the right reconstruction.
 
@@ -142,30 +133,22 @@ def stereo_objective(
     mask_r: optional right-view occlusion mask M^R [B,1,H,W] (stage 3, supplement): the MLL map
     is multiplied by it (then averaged over all pixels) and the composite image fed to the
     perceptual / L1 losses becomes M^R·Î_r + (1−M^R)·I_r.
+    ops: the stereo terms' backend (`build_stereo_ops`; by default the one of `cfg.kernel` for
+    the batch's device).
     """
+    if ops is None:
+        ops = build_stereo_ops(cfg, batch["aug_l"].device)
     with autocast(cfg.autocast, batch["aug_l"].device):
         heads = model(batch["aug_l"], batch["grid"])
     # the losses in fp32 under bf16 autocast
     logits, sigma, residual = (t.float() if t.dtype in (torch.bfloat16, torch.float16) else t for t in heads)
-    width = batch["aug_l"].shape[-1]
     target = batch["color_r"]
     need_rgb = perceptual is not None or cfg.photometric == "l1"
-    fused = cfg.kernel == "fused"
-    with span("planes"):  # row-form planes for the fused path (rowwarp.py): the same numbers
-        if fused:
-            d_planes, mask = plane_rows(cfg, residual, plane_grid(batch["grid"], cfg), width)
-            disp = compose_rows(logits, sigma, d_planes, mask) if cfg.photometric != "mll" else None
-        else:
-            d_planes, mask = plane_maps(cfg, residual, plane_grid(batch["grid"], cfg), width)
-            disp, _ = compose_official(logits, sigma, d_planes, mask)
+    with span("planes"):
+        d_planes, mask = ops.planes(cfg, residual, plane_grid(batch["grid"], cfg), batch["aug_l"].shape[-1])
     with span("likelihood"):
-        if fused:
-            lik = None
-            if disp is None:  # likelihood and composition in one autograd node
-                lik, disp = stereo_terms(batch["color_l"], target, logits, sigma, d_planes, mask)
-            rgb = composite_right(batch["color_l"], logits, sigma, d_planes, mask) if need_rgb else None
-        else:  # the reference: per-plane 2-D grid_sample as the official code has it (warp.py)
-            lik, rgb = photometric_terms(batch["color_l"], target, logits, sigma, d_planes, mask, need_rgb)
+        lik, disp, rgb = ops.terms(batch["color_l"], target, logits, sigma, d_planes, mask,
+                                   cfg.photometric == "mll", need_rgb)
     if mask_r is not None and rgb is not None:
         rgb = rgb * mask_r + target * (1.0 - mask_r)
     terms: dict[str, torch.Tensor] = {}

@@ -2,7 +2,7 @@
 monodepth2 auto-mask and minimum reprojection; the official code never released this part).
 
 For each temporal source s in {t-1, t+1} the reference frame t is rebuilt through every plane:
-pixel p of frame t samples I_s at H_i p (`homography_warp`), so the plane parameters stay at p
+pixel p of frame t samples I_s at H_i p (`warp_mono`), so the plane parameters stay at p
 and the per-source mixture Laplace loss is
 
     l_s(p) = -log( sum_i v_i(p) pi_i(p) exp(-|I_s(H_i p) - I_t(p)| / s_i(p)) / (2 s_i(p)) + 1e-7 ),
@@ -26,13 +26,14 @@ import torch
 from torch import nn
 
 from .config import Config
-from .homography_warp import intrinsics, map_pixels, plane_parameters, rectify_pose, sample_planes
+from .warp_mono import intrinsics, map_pixels, plane_parameters, rectify_pose, sample_planes
 from .losses import MLL_EPS, StereoOutputs, smooth_loss, stereo_objective
 from .mixture import SIGMA_MAX, SIGMA_MIN, compose_official
 from .models.pose import pose_from_parameters
 from .planes import plane_maps
 from .rectify import rc_matrix
 from .sequence_data import FRAME_IDS
+from .stereo_ops import StereoOps
 
 
 def scale_report(cfg: Config) -> str:
@@ -51,6 +52,13 @@ def mixture_parts(logits: torch.Tensor, sigma: torch.Tensor, mask: torch.Tensor)
     return torch.softmax(logits * mask, dim=1) * mask, sigma.clamp(SIGMA_MIN, SIGMA_MAX)
 
 
+def mixture_nll(err: torch.Tensor, weight: torch.Tensor, sig: torch.Tensor) -> torch.Tensor:
+    """-log(sum_i weight_i exp(-err_i / s_i) / (2 s_i) + 1e-7) [B,H,W] (the mixture Laplace loss
+    of the monocular path) from per-plane errors err and weights (pi, or pi times validity)."""
+    lik = (weight / (2.0 * sig) * torch.exp(-err / sig)).sum(dim=1)
+    return -torch.log(lik + MLL_EPS)
+
+
 def reprojection_loss(
     target: torch.Tensor, source: torch.Tensor, pi: torch.Tensor, sig: torch.Tensor,
     xy: torch.Tensor, valid: torch.Tensor,
@@ -58,16 +66,14 @@ def reprojection_loss(
     """Per-pixel mixture Laplace loss [B,H,W] of the reference rebuilt from `source` plane by plane."""
     warped = sample_planes(source, xy)  # [B,N,3,H,W]
     err = (warped - target.unsqueeze(1)).abs().mean(dim=2)
-    lik = (valid * pi / (2.0 * sig) * torch.exp(-err / sig)).sum(dim=1)
-    return -torch.log(lik + MLL_EPS)
+    return mixture_nll(err, valid * pi, sig)
 
 
 @torch.no_grad()
 def identity_loss(target: torch.Tensor, source: torch.Tensor, pi: torch.Tensor, sig: torch.Tensor) -> torch.Tensor:
     """The same mixture scoring the un-warped source (all planes static) [B,H,W]; no gradient."""
     err = (source - target).abs().mean(dim=1, keepdim=True)
-    lik = (pi / (2.0 * sig) * torch.exp(-err / sig)).sum(dim=1)
-    return -torch.log(lik + MLL_EPS)
+    return mixture_nll(err, pi, sig)
 
 
 def auto_mask(reproj: torch.Tensor, ident: torch.Tensor) -> torch.Tensor:
@@ -112,15 +118,17 @@ def mono_objective(
     batch: dict[str, torch.Tensor],
     cfg: Config,
     perceptual: nn.Module | None = None,
+    ops: StereoOps | None = None,
 ) -> StereoOutputs:
-    """The `mono` or `ms` training loss; same output type as `stereo_objective`."""
+    """The `mono` or `ms` training loss; same output type as `stereo_objective` (`ops`: the
+    backend of its stereo terms in `ms`)."""
     outs = model(batch["aug_l"], batch["grid"])
     logits, sigma, residual = outs
     b, _, h, w = logits.shape
     d_planes, mask = plane_maps(cfg, residual, batch["grid"], w)
     terms: dict[str, torch.Tensor] = {}
     if cfg.mode == "ms":  # the stereo objective on the same forward pass
-        st = stereo_objective(lambda *_: outs, batch, cfg, perceptual)  # type: ignore[arg-type]
+        st = stereo_objective(lambda *_: outs, batch, cfg, perceptual, ops=ops)  # type: ignore[arg-type]
         terms.update({f"stereo_{k}" if k == "total" else k: v for k, v in st.terms.items()})
         total, disp, rgb_r = st.total, st.disp, st.rgb_right
     else:

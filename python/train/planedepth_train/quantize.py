@@ -42,7 +42,8 @@ from PIL import Image
 
 from .config import Config
 from .data import SIDES, image_path, load_depth_png, load_image, read_split, resize_image
-from .predict import abs_rel, ground_counts, mean_score, predict, session_config
+from .metrics import abs_rel, ground_counts, mean_score
+from .predict import predict, session_config
 from .rectify import full_grid
 
 @dataclass

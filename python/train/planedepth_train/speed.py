@@ -14,7 +14,7 @@ Rules (`auto`), chosen from measurements on 2-core CPU machines and the usual GP
 - autocast bf16: on CUDA, and on CPUs with native bf16 arithmetic (AMX or AVX-512 BF16 in
   /proc/cpuinfo); fp32 elsewhere (emulated bf16 is slower than fp32).
 - channels_last and torch.compile of the network (and, on CUDA, of the tensor version of the
-  fused likelihood, `rowwarp.set_compile`): on CUDA only. On the AVX2 CPU they were not
+  fused likelihood, `warp_fast.TensorRowOps(compiled=True)`): on CUDA only. On the AVX2 CPU they were not
   faster for the ResNet-18/-50 networks here, and compiling costs 1-2 minutes per shape.
 """
 
@@ -95,13 +95,14 @@ def auto_threads(load: float | None = None) -> int:
     return max(1, usable_cores() - int(round(load)))
 
 
-def _on(value: str, auto: bool) -> bool:
+def switch_on(value: str, auto: bool) -> bool:
+    """Whether a speed switch (`auto` | `on` | `off`) is on; `auto` gives the rule's answer `auto`."""
     return auto if value == "auto" else value == "on"
 
 
 def use_bf16(value: str, device: torch.device) -> bool:
     """Whether the network runs under bf16 autocast (`autocast` = auto | on | off)."""
-    return _on(value, device.type == "cuda" or (device.type == "cpu" and native_bf16_cpu()))
+    return switch_on(value, device.type == "cuda" or (device.type == "cpu" and native_bf16_cpu()))
 
 
 def autocast(value: str, device: torch.device) -> contextlib.AbstractContextManager:
@@ -115,13 +116,9 @@ def prepare_model(model: nn.Module, channels_last: str, compile_net: str, device
     """channels_last memory format and torch.compile (each auto | on | off) of the network.
     Returns the module to call (the compiled wrapper, or the model itself)."""
     cuda = device.type == "cuda"
-    if _on(channels_last, cuda):
+    if switch_on(channels_last, cuda):
         model.to(memory_format=torch.channels_last)
-    if _on(compile_net, cuda):
-        from . import rowwarp
-
-        if cuda:  # the tensor version of the fused likelihood is the CUDA path: compile it too
-            rowwarp.set_compile(True)
+    if switch_on(compile_net, cuda):
         return torch.compile(model)  # type: ignore[return-value]
     return model
 

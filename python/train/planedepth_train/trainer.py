@@ -33,11 +33,13 @@ from .logging_utils import CsvLog
 from .losses import build_perceptual, stereo_objective
 from .models import build_model
 from .plots import plot_curves
-from .predict import abs_rel, mean_score, predict
+from .metrics import abs_rel, mean_score
+from .predict import predict
 from .mono import mono_objective, scale_report
 from .models.pose import build_pose_net
 from .sequence_data import SequenceDataset, append_mirrored_sequence
 from .speed import auto_threads, prepare_model, span
+from .stereo_ops import StereoOps, build_stereo_ops
 
 log = logging.getLogger("planedepth_train")
 
@@ -136,17 +138,18 @@ def set_threads(cfg: Config, device: torch.device) -> int:
 
 def one_step(net: Any, batch: dict[str, torch.Tensor], cfg: Config, opt: torch.optim.Optimizer, step: int,
              teacher: torch.nn.Module | None = None, pose_net: Any = None,
-             perceptual: torch.nn.Module | None = None) -> Any:
-    """One optimiser step on a loader batch (mirrored half appended here); returns the outputs."""
+             perceptual: torch.nn.Module | None = None, ops: StereoOps | None = None) -> Any:
+    """One optimiser step on a loader batch (mirrored half appended here); returns the outputs.
+    `ops`: the stereo terms' backend (`build_stereo_ops`, built once per run)."""
     if cfg.flip_right:
         batch = append_mirrored(batch) if pose_net is None else append_mirrored_sequence(batch)
     if pose_net is None or step < cfg.mono_warmup:  # (ms warm-up: stereo alone, pose net idle)
         if teacher is not None:
-            outp = distill_objective(net, teacher, batch, cfg, perceptual)
+            outp = distill_objective(net, teacher, batch, cfg, perceptual, ops)
         else:
-            outp = stereo_objective(net, batch, cfg, perceptual)
+            outp = stereo_objective(net, batch, cfg, perceptual, ops=ops)
     else:
-        outp = mono_objective(net, pose_net, batch, cfg, perceptual)
+        outp = mono_objective(net, pose_net, batch, cfg, perceptual, ops)
     opt.zero_grad(set_to_none=True)
     with span("backward"):
         outp.total.backward()
@@ -215,6 +218,7 @@ class Run:
     sampler: StepBatchSampler
     teacher: torch.nn.Module | None
     perceptual: torch.nn.Module | None
+    ops: StereoOps
     progress: Progress
     start_step: int
     resumed: bool
@@ -263,8 +267,8 @@ class Run:
         per_epoch = StepBatchSampler(len(dataset), loader_batch, 0, 1, cfg.seed, env.rank, env.world).steps_per_epoch
         total = cfg.steps if cfg.steps > 0 else cfg.epochs * per_epoch
         sampler = StepBatchSampler(len(dataset), loader_batch, progress.step, total, cfg.seed, env.rank, env.world)
-        return Run(args, env, cfg, model, pose_net, opt, sched, dataset, sampler, teacher, perceptual, progress,
-                   progress.step, state is not None)
+        return Run(args, env, cfg, model, pose_net, opt, sched, dataset, sampler, teacher, perceptual,
+                   build_stereo_ops(cfg, env.device), progress, progress.step, state is not None)
 
     def announce(self, threads: int) -> None:
         """Writes config.json and logs the run's shape (main process)."""
@@ -332,7 +336,7 @@ def train_loop(r: Run, net: Any, loader: DataLoader, csv: CsvLog | None, after_s
     bar = tqdm(loader, total=len(r.sampler), initial=0, disable=not env.is_main, desc=f"stage {cfg.stage}")
     for batch in bar:
         batch = {k: v.to(env.device, non_blocking=True) for k, v in batch.items()}
-        outp = one_step(net, batch, cfg, r.opt, p.step, r.teacher, r.pose_net, r.perceptual)
+        outp = one_step(net, batch, cfg, r.opt, p.step, r.teacher, r.pose_net, r.perceptual, r.ops)
         p.step += 1
         row: dict[str, Any] | None = None
         if p.step % cfg.log_every == 0 or p.step == r.total:

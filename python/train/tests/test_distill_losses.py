@@ -7,12 +7,12 @@ from torch import nn
 
 from planedepth_train.config import Config
 from planedepth_train.distill import distill_objective, freeze, run_teacher
-from planedepth_train.losses import mll_map, smooth_loss
+from planedepth_train.losses import smooth_loss
 from planedepth_train.mixture import compose_official
 from planedepth_train.models import build_model
 from planedepth_train.planes import plane_maps
 from planedepth_train.rectify import full_grid
-from planedepth_train.warp import reconstruct_right
+from tests.reference.stereo import mll_map, reconstruct_right
 
 
 class Recorder(nn.Module):

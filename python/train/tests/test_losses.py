@@ -9,7 +9,8 @@ import pytest
 import torch
 
 from planedepth_train.config import Config
-from planedepth_train.losses import MLL_EPS, VGGPerceptual, build_perceptual, l1_loss, mll_map, smooth_loss
+from planedepth_train.losses import MLL_EPS, VGGPerceptual, build_perceptual, l1_loss, smooth_loss
+from tests.reference.stereo import mll_map
 
 torch.set_num_threads(1)
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import torch
 
-from planedepth_train import homography_warp as hw
+from planedepth_train import warp_mono as hw
 from planedepth_train.config import Config
 from planedepth_train.mono import auto_mask, identity_loss, mixture_parts, reprojection_loss, scale_report
 

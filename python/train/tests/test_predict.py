@@ -14,24 +14,15 @@ import pytest
 import torch
 from PIL import Image
 
-from planedepth_eval_reference import protocol
 from planedepth_train import export
 from planedepth_train.checkpoint import save_checkpoint
 from planedepth_train.config import KITTI_FX_NORM, Config
 from planedepth_train.data import gt_path, image_path, load_depth_png, load_image, read_split
+from planedepth_train.metrics import EIGEN_CROP, abs_rel, depth_errors, ground_counts, mean_score, valid_mask
 from planedepth_train.models import build_model
-from planedepth_train.predict import (
-    EIGEN_CROP,
-    abs_rel,
-    depth_errors,
-    ground_counts,
-    mean_score,
-    predict,
-    predict_batch,
-    session_config,
-    valid_mask,
-)
+from planedepth_train.predict import predict, predict_batch, session_config
 from planedepth_train.synth import SynthConfig, generate
+from tests.reference import protocol
 
 W, H = 128, 64
 

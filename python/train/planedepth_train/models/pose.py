@@ -4,7 +4,7 @@
 
 `pose_net(frame_a, frame_b, grid) -> (axisangle [B,3], translation [B,3])`: the motion of the
 ORIGINAL (uncropped) camera from a to b, X_b = R X_a + t (metres). R_C is applied afterwards
-(`homography_warp.rectify_pose`).
+(`warp_mono.rectify_pose`).
 """
 
 from __future__ import annotations

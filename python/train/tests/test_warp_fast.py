@@ -1,4 +1,5 @@
-"""The fast training path (rowwarp.py, planedepth_kernels) against the reference path (warp.py).
+"""The fast training path (warp_fast.py, planedepth_kernels) against the reference path
+(warp_reference.py).
 
 In float64 both paths compute the same function, so losses and gradients agree to ~1e-12. In
 float32 the reference's own rounding (x -> x/(W-1)*2-1 -> back inside grid_sample) already moves
@@ -11,15 +12,15 @@ from __future__ import annotations
 import pytest
 import torch
 
-from planedepth_train import rowwarp
 from planedepth_train.config import Config
 from planedepth_train.losses import stereo_objective
 from planedepth_train.models import build_model
 from planedepth_train.planes import plane_maps, plane_rows
 from planedepth_train.rectify import crop_grid, flip_grid, full_grid
 from planedepth_train.mixture import compose_official
-from planedepth_train.rowwarp import composite_right, compose_rows, mll_likelihood, row_shift
-from planedepth_train.warp import photometric_terms, reconstruct_right, shift_sample
+from planedepth_train.warp_fast import NativeRowOps, TensorRowOps, composite_right, native_kernel, row_shift
+from planedepth_train.warp_reference import photometric_terms, shift_sample
+from tests.reference.stereo import reconstruct_right
 
 B, H, W = 3, 16, 40
 
@@ -47,11 +48,17 @@ def _inputs(cfg: Config, dtype: torch.dtype, seed: int = 0) -> dict[str, torch.T
     }
 
 
-def _loss_and_grads(cfg: Config, x: dict[str, torch.Tensor], fast: bool) -> list[torch.Tensor]:
+def _default_ops() -> TensorRowOps:
+    """The fast path as training builds it on CPU: the compiled kernels when they are built."""
+    k = native_kernel()
+    return NativeRowOps(k) if k is not None else TensorRowOps()
+
+
+def _loss_and_grads(cfg: Config, x: dict[str, torch.Tensor], fast: TensorRowOps | None) -> list[torch.Tensor]:
     res, lg, sg = (x[k].clone().requires_grad_() for k in ("residual", "logits", "sigma"))
-    if fast:
+    if fast is not None:
         d, m = plane_rows(cfg, res, x["grid"], W)
-        lik = mll_likelihood(x["image"], x["target"], lg, sg, d, m)
+        lik = fast.likelihood(x["image"], x["target"], lg, sg, d, m)
     else:
         d, m = plane_maps(cfg, res, x["grid"], W)
         lik, _ = photometric_terms(x["image"], x["target"], lg, sg, d, m, need_rgb=False)
@@ -64,31 +71,33 @@ def _rel(a: torch.Tensor, b: torch.Tensor) -> float:
 
 
 @pytest.fixture(params=["native", "torch"])
-def backend(request: pytest.FixtureRequest):
-    if request.param == "native" and rowwarp.native_kernel() is None:
+def backend(request: pytest.FixtureRequest) -> TensorRowOps:
+    """The fast path's two implementations: the compiled kernels and the tensor code."""
+    if request.param == "torch":
+        return TensorRowOps()
+    k = native_kernel()
+    if k is None:
         pytest.skip("planedepth_kernels is not built (scripts/setup.sh builds it)")
-    rowwarp.set_native(request.param == "native")
-    yield request.param
-    rowwarp.set_native(True)
+    return NativeRowOps(k)
 
 
 @pytest.mark.parametrize("over", [(), ("planes=vertical-only",), ("d_max=200",)])
-def test_float64_equals_reference(backend: str, over: tuple[str, ...]) -> None:
+def test_float64_equals_reference(backend: TensorRowOps, over: tuple[str, ...]) -> None:
     """Same loss and gradients (logits, sigma, plane residuals) as the grid_sample reference,
     including shifts past the image (d_max=200 px on a 40 px row) and masked ground rows."""
     cfg = _cfg(*over)
     x = _inputs(cfg, torch.float64)
-    ref, fast = _loss_and_grads(cfg, x, False), _loss_and_grads(cfg, x, True)
+    ref, fast = _loss_and_grads(cfg, x, None), _loss_and_grads(cfg, x, backend)
     for name, a, b in zip(("loss", "logits", "sigma", "residual"), fast, ref):
         assert _rel(a, b) < 1e-10, (name, _rel(a, b))
 
 
-def test_float32_at_least_as_close_to_the_truth(backend: str) -> None:
+def test_float32_at_least_as_close_to_the_truth(backend: TensorRowOps) -> None:
     cfg = _cfg()
     x64 = _inputs(cfg, torch.float64, seed=3)
     x32 = {k: v.float() for k, v in x64.items()}
-    truth = _loss_and_grads(cfg, x64, False)
-    ref, fast = _loss_and_grads(cfg, x32, False), _loss_and_grads(cfg, x32, True)
+    truth = _loss_and_grads(cfg, x64, None)
+    ref, fast = _loss_and_grads(cfg, x32, None), _loss_and_grads(cfg, x32, backend)
     assert _rel(fast[0], ref[0]) < 1e-6  # the loss itself
     for name, f, r, t in zip(("loss", "logits", "sigma", "residual"), fast, ref, truth):
         assert _rel(f, t) <= max(1.5 * _rel(r, t), 1e-6), (name, _rel(f, t), _rel(r, t))
@@ -120,7 +129,7 @@ def test_composite_equals_reconstruct_right() -> None:
 
 
 @pytest.mark.parametrize("dtype", [torch.float64, torch.float32])
-def test_compose_rows_equals_official(backend: str, dtype: torch.dtype) -> None:
+def test_compose_rows_equals_official(backend: TensorRowOps, dtype: torch.dtype) -> None:
     """The composed disparity and its gradients (logits, sigma, residuals) equal compose_official."""
     cfg = _cfg()
     x = _inputs(cfg, dtype, seed=9)
@@ -128,7 +137,7 @@ def test_compose_rows_equals_official(backend: str, dtype: torch.dtype) -> None:
     for fast in (False, True):
         res, lg, sg = (x[k].clone().requires_grad_() for k in ("residual", "logits", "sigma"))
         d, m = (plane_rows if fast else plane_maps)(cfg, res, x["grid"], W)
-        disp = compose_rows(lg, sg, d, m) if fast else compose_official(lg, sg, d, m)[0]
+        disp = backend.compose(lg, sg, d, m) if fast else compose_official(lg, sg, d, m)[0]
         wgt = torch.randn(disp.shape, generator=torch.Generator().manual_seed(2), dtype=dtype)
         outs.append([disp.detach(), *torch.autograd.grad((disp * wgt).sum(), [lg, sg, res])])
     tol = 1e-12 if dtype == torch.float64 else 2e-5
@@ -139,7 +148,8 @@ def test_compose_rows_equals_official(backend: str, dtype: torch.dtype) -> None:
 @pytest.mark.parametrize("dtype", [torch.float64, torch.float32])
 def test_stereo_terms_equal_the_separate_functions(dtype: torch.dtype) -> None:
     """One autograd node for likelihood + composition (the kernel adds the two gradients)
-    gives the bits of mll_likelihood and compose_rows with autograd summing their gradients."""
+    gives the bits of `likelihood` and `compose` with autograd summing their gradients."""
+    ops = _default_ops()
     cfg = _cfg()
     x = _inputs(cfg, dtype, seed=4)
     g = torch.Generator().manual_seed(3)
@@ -149,9 +159,9 @@ def test_stereo_terms_equal_the_separate_functions(dtype: torch.dtype) -> None:
         res, lg, sg = (x[k].clone().requires_grad_() for k in ("residual", "logits", "sigma"))
         d, m = plane_rows(cfg, res, x["grid"], W)
         if joint:
-            lik, disp = rowwarp.stereo_terms(x["image"], x["target"], lg, sg, d, m)
+            lik, disp = ops.likelihood_and_compose(x["image"], x["target"], lg, sg, d, m)
         else:
-            lik, disp = mll_likelihood(x["image"], x["target"], lg, sg, d, m), compose_rows(lg, sg, d, m)
+            lik, disp = ops.likelihood(x["image"], x["target"], lg, sg, d, m), ops.compose(lg, sg, d, m)
         loss = (lik * w_lik).sum() + (disp * w_disp).sum()
         outs.append([lik.detach(), disp.detach(), *torch.autograd.grad(loss, [lg, sg, res])])
     for a, b in zip(*outs):
@@ -183,7 +193,7 @@ def test_objective_fused_equals_reference(over: tuple[str, ...]) -> None:
 
 
 def test_native_kernel_rejects_bad_lengths() -> None:
-    k = rowwarp.native_kernel()
+    k = native_kernel()
     if k is None:
         pytest.skip("planedepth_kernels is not built")
     import numpy as np
@@ -210,7 +220,7 @@ def test_native_kernel_rejects_bad_lengths() -> None:
 
 def test_avx2_and_baseline_kernels_agree_bitwise(tmp_path) -> None:
     """The AVX2 copy of the kernels (chosen at run time) and the baseline copy give the same bits."""
-    k = rowwarp.native_kernel()
+    k = native_kernel()
     if k is None or k.ISA != "avx2+fma":
         pytest.skip("needs the kernels built and an AVX2 CPU")
     import os
@@ -219,14 +229,15 @@ def test_avx2_and_baseline_kernels_agree_bitwise(tmp_path) -> None:
 
     script = (
         "import torch, numpy as np\n"
-        "from planedepth_train.rowwarp import mll_likelihood, compose_rows\n"
+        "from planedepth_train.warp_fast import NativeRowOps, native_kernel\n"
+        "ops = NativeRowOps(native_kernel())\n"
         "g = torch.Generator().manual_seed(0)\n"
         "L = (3 * torch.randn(2, 9, 5, 33, generator=g)).requires_grad_()\n"
         "S = (0.05 + 0.9 * torch.rand(2, 9, 5, 33, generator=g)).requires_grad_()\n"
         "D = (40 * torch.rand(2, 9, 5, 1, generator=g) - 5).requires_grad_()\n"
         "M = (torch.rand(2, 9, 5, 1, generator=g) > 0.2).float()\n"
         "I, T = torch.rand(2, 3, 5, 33, generator=g), torch.rand(2, 3, 5, 33, generator=g)\n"
-        "lik = mll_likelihood(I, T, L, S, D, M); disp = compose_rows(L, S, D, M)\n"
+        "lik = ops.likelihood(I, T, L, S, D, M); disp = ops.compose(L, S, D, M)\n"
         "gr = torch.autograd.grad(lik.sum() + disp.sum(), [L, S, D])\n"
         f"np.savez('{tmp_path}/' + __import__('os').environ.get('PLANEDEPTH_KERNELS_ISA', 'auto') + '.npz',"
         " lik=lik.detach().numpy(), disp=disp.detach().numpy(), *[x.numpy() for x in gr])\n"

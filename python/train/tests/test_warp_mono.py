@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 import torch
 
-from planedepth_train import homography_warp as hw
+from planedepth_train import warp_mono as hw
 from planedepth_train import rectify
 from planedepth_train.config import Config
 from planedepth_train.planes import plane_maps

@@ -1,5 +1,6 @@
-"""Per-plane homography warping between the reference frame t and a source frame s
-(monocular / MS training; paper supplement "Resizing Cropping Transformation").
+"""The monocular path: per-plane homography warping between the reference frame t and a
+source frame s (mono / MS training, `mono.py`; paper supplement "Resizing Cropping
+Transformation"). The stereo warps are `warp_reference.py` and `warp_fast.py`.
 
 Everything lives in the *rectified* camera of the network input (the crop), whose world is
 w~ = R_C w (supplement Eq. for R_C). There:
@@ -34,7 +35,15 @@ EPS = 1e-7
 
 
 def intrinsics(batch: int, height: int, width: int, like: torch.Tensor) -> torch.Tensor:
-    """[B,3,3] K of the network input (normalised KITTI focal lengths, centre principal point)."""
+    """[B,3,3] K of the network input (normalised KITTI focal lengths, centre principal point):
+    f_x = 0.58 W, f_y = 1.92 (H - 1), c = ((W - 1) / 2, (H - 1) / 2).
+
+    This is the pixel-grid convention of training (pixel centres 0..W-1, linspace(-1, 1) with
+    align_corners=True), which puts the ground planes on the rows where `plane_maps` puts them.
+    The Rust core's `Intrinsics::kitti` (crates/planedepth-core/src/camera.rs) is monodepth2's
+    `KITTIDataset.K` scaled by (W, H) instead: f_y = 1.92 H, c = (W / 2, H / 2). The numbers
+    are kept as they are on both sides; they differ by half a pixel of principal point and by
+    a factor H / (H - 1) in f_y (0.5 % at H = 192); f_x is the same."""
     k = torch.zeros(batch, 3, 3, dtype=like.dtype, device=like.device)
     k[:, 0, 0] = KITTI_FX_NORM * width
     k[:, 1, 1] = KITTI_FY_NORM * (height - 1)

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import torch
 
-from planedepth_train.warp import reconstruct_right, shift_sample
+from planedepth_train.warp_reference import shift_sample
+from tests.reference.stereo import mll_map, reconstruct_right
 
 torch.set_num_threads(1)
 
@@ -59,10 +60,10 @@ def test_reconstruction_with_one_plane_selected() -> None:
 
 def test_chunked_photometric_terms_equal_the_reference_with_gradients() -> None:
     from planedepth_train.config import Config
-    from planedepth_train.losses import MLL_EPS, mll_map
+    from planedepth_train.losses import MLL_EPS
     from planedepth_train.planes import plane_maps
     from planedepth_train.rectify import crop_grid
-    from planedepth_train.warp import photometric_terms
+    from planedepth_train.warp_reference import photometric_terms
 
     g = torch.Generator().manual_seed(4)
     b, n, h, w = 2, 63, 16, 40

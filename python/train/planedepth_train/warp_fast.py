@@ -1,4 +1,6 @@
-"""Plane warps as 1-D shifts along image rows, with hand-written gradients (the fast path).
+"""The fast path of the stereo terms (`kernel=fused`, default): plane warps as 1-D shifts along
+image rows, with hand-written gradients. The same numbers as the reference path
+(`warp_reference.py`, per-plane grid_sample), tested in float64.
 
 Every plane's disparity is constant along an image row (vertical planes: constant over the
 image; ground planes: a function of the original-image row, which a resize-crop keeps per row),
@@ -10,18 +12,19 @@ Sources are padded by P = W + 1 zeros on both sides, so every index is in range 
 outside the image read zeros; the gradient with respect to the source is the transposed shift
 (a gather at u - k), and with respect to d it is the slope S[x0 + 1] - S[x0] summed over the row.
 
-`row_shift` is the differentiable warp of any [B,N,C,H,W] (or shared [B,1,C,H,W]) source.
-`mll_likelihood` fuses the whole stereo likelihood of paper Eq. 7 (warp of RGB, logit and
-sigma, softmax over planes, sigma clamp, per-plane Laplace terms, their sum) into one forward
-and one backward without [B,N,3,H,W] intermediates (the compiled kernel keeps the softmax
-weights and the Laplace terms, [B,N,H,W] each, so that its backward computes no exponential;
-the tensor version recomputes them). `compose_rows` is the official composition (Eq. 4) with
-its gradient in one pass; `stereo_terms` is both of the same plane maps in one autograd node.
+`row_shift` is the differentiable warp of any [B,N,C,H,W] (or shared [B,1,C,H,W]) source. The
+stereo likelihood of paper Eq. 7 (warp of RGB, logit and sigma, softmax over planes, sigma
+clamp, per-plane Laplace terms, their sum) runs as one forward and one backward without
+[B,N,3,H,W] intermediates, and the official composition (Eq. 4) with its gradient in one pass.
 
-Two implementations of the same formulas: on CPU tensors the compiled row kernels of
-`planedepth_kernels` (crates/planedepth-kernels, rayon over rows, AVX2 where the CPU has it);
-elsewhere (CUDA) the tensor code below, compiled with ``torch.compile`` when asked
-(`set_compile`). Tests hold both against the grid_sample reference (warp.py) in float64.
+Two implementations of those formulas, one per device, chosen when the objective is built
+(`stereo_ops.build_stereo_ops`):
+- `TensorRowOps`: tensor code (CUDA; optionally through ``torch.compile``); the likelihood's
+  backward recomputes the forward's per-plane terms; the composition is `mixture.compose_official`;
+- `NativeRowOps`: the compiled row kernels of `planedepth_kernels` (crates/planedepth-kernels,
+  rayon over rows, AVX2 where the CPU has it) for CPU tensors; the forward keeps the softmax
+  weights and the Laplace terms ([B,N,H,W] each) so that the backward computes no exponential,
+  and the likelihood and the composition of the same plane maps share one autograd node.
 """
 
 from __future__ import annotations
@@ -31,7 +34,9 @@ from typing import Any, Callable
 import torch
 import torch.nn.functional as F
 
-from .mixture import SIGMA_MAX, SIGMA_MIN
+from .config import Config
+from .mixture import SIGMA_MAX, SIGMA_MIN, compose_official
+from .planes import plane_rows
 
 
 def rows_of(disp: torch.Tensor) -> torch.Tensor:
@@ -113,7 +118,7 @@ class _RowShift(torch.autograd.Function):
 
 
 def row_shift(src: torch.Tensor, disp: torch.Tensor, direction: float = 1.0) -> torch.Tensor:
-    """Sample src at x + direction * d per plane and row, zeros outside (= `warp.shift_sample`).
+    """Sample src at x + direction * d per plane and row, zeros outside (= `warp_reference.shift_sample`).
 
     src: [B,N,H,W] (one map per plane), [B,N,C,H,W], or [B,1,C,H,W] (a shared image, e.g. the
     left RGB, broadcast to every plane); disp: [B,N,H,W] constant along rows, or [B,N,H,1].
@@ -177,26 +182,14 @@ def _mll_backward(grad: torch.Tensor, image_l: torch.Tensor, target: torch.Tenso
     return g_logits, g_sigma, g_disp
 
 
-_KERNELS: dict[str, Callable[..., Any]] = {"forward": _mll_forward, "backward": _mll_backward}
-_STATE = {"native": True}
+Kernels = Any  # the `planedepth_kernels` extension module
+
+#: (image_l, target, logits, sigma, disp_rows, mask_rows) -> likelihood [B,H,W], and its backward
+Forward = Callable[..., torch.Tensor]
+Backward = Callable[..., tuple[torch.Tensor, torch.Tensor, torch.Tensor]]
 
 
-def set_compile(enabled: bool) -> None:
-    """Run the tensor version of the fused likelihood through ``torch.compile`` (inductor) or
-    eagerly (default). It is the path of CUDA tensors, and of CPU tensors without the kernel."""
-    if enabled:
-        _KERNELS["forward"] = torch.compile(_mll_forward, dynamic=False)
-        _KERNELS["backward"] = torch.compile(_mll_backward, dynamic=False)
-    else:
-        _KERNELS["forward"], _KERNELS["backward"] = _mll_forward, _mll_backward
-
-
-def set_native(enabled: bool) -> None:
-    """Use the compiled CPU kernel (`planedepth_kernels`, default) for CPU tensors, or not."""
-    _STATE["native"] = enabled
-
-
-def native_kernel() -> Any | None:
+def native_kernel() -> Kernels | None:
     """The `planedepth_kernels` module (built by scripts/setup.sh), or None when absent."""
     try:
         import planedepth_kernels
@@ -205,26 +198,27 @@ def native_kernel() -> Any | None:
     return planedepth_kernels
 
 
-def _use_native(t: torch.Tensor) -> Any | None:
-    if not _STATE["native"] or t.device.type != "cpu" or t.dtype not in (torch.float32, torch.float64):
-        return None
-    return native_kernel()
-
-
 def _flat(t: torch.Tensor, dtype: torch.dtype) -> Any:
     return t.detach().to(dtype).contiguous().reshape(-1).numpy()
 
 
-def _native_forward(kernel: str, tensors: list[torch.Tensor], logits: torch.Tensor, disp_rows: torch.Tensor,
-                   mask_rows: torch.Tensor) -> tuple[torch.Tensor, list[torch.Tensor]]:
-    """`planedepth_kernels.<kernel>_forward_*`: the [B,H,W] result and what the backward needs
-    of the forward (mll: pi, t as [B,H,N,W]; compose: u [B,H,N,W], U [B,H,W]), so that the
-    backward computes no exponential. `tensors` are the kernel's leading inputs (they end with
-    logits and sigma)."""
-    k = native_kernel()
+def _suffix(dtype: torch.dtype) -> str:
+    """The kernels' name suffix of a dtype (they take float32 and float64)."""
+    if dtype == torch.float32:
+        return "f32"
+    if dtype == torch.float64:
+        return "f64"
+    raise TypeError(f"planedepth_kernels take float32 or float64 tensors, got {dtype}")
+
+
+def _native_forward(k: Kernels, kernel: str, tensors: list[torch.Tensor], logits: torch.Tensor,
+                    disp_rows: torch.Tensor, mask_rows: torch.Tensor) -> tuple[torch.Tensor, list[torch.Tensor]]:
+    """`k.<kernel>_forward_*`: the [B,H,W] result and what the backward needs of the forward
+    (mll: pi, t as [B,H,N,W]; compose: u [B,H,N,W], U [B,H,W]), so that the backward computes
+    no exponential. `tensors` are the kernel's leading inputs (they end with logits and sigma)."""
     b, n, h, w = logits.shape
     dt = logits.dtype
-    suffix = "f32" if dt == torch.float32 else "f64"
+    suffix = _suffix(dt)
     out = torch.empty(b, h, w, dtype=dt)
     saved = [torch.empty(b, h, n, w, dtype=dt),
              torch.empty(b, h, n, w, dtype=dt) if kernel == "mll" else torch.empty(b, h, w, dtype=dt)]
@@ -240,17 +234,16 @@ def _rows_args(disp_rows: torch.Tensor, mask_rows: torch.Tensor, logits: torch.T
     return [_flat(disp_rows.expand(b, n, h, 1), logits.dtype), _flat(mask_rows.expand(b, n, h, 1), logits.dtype)]
 
 
-def _native_backward(kernel: str, grad: torch.Tensor, tensors: list[torch.Tensor], logits: torch.Tensor,
-                     disp_rows: torch.Tensor, mask_rows: torch.Tensor, kept: list[torch.Tensor],
-                     into: tuple[torch.Tensor, ...] | None = None) -> tuple[torch.Tensor, ...]:
-    """`planedepth_kernels.<kernel>_backward_*`: the gradients of logits, sigma [B,N,H,W] and of
-    the row disparities as the kernel lays them out ([B,H,N]; `_disp_grad` shapes them), given
-    the forward's inputs and its outputs `kept` (result first). With `into` (an earlier call's
-    three gradients) this call's gradients are added to those arrays, which it returns."""
-    k = native_kernel()
+def _native_backward(k: Kernels, kernel: str, grad: torch.Tensor, tensors: list[torch.Tensor],
+                     logits: torch.Tensor, disp_rows: torch.Tensor, mask_rows: torch.Tensor,
+                     kept: list[torch.Tensor], into: tuple[torch.Tensor, ...] | None = None) -> tuple[torch.Tensor, ...]:
+    """`k.<kernel>_backward_*`: the gradients of logits, sigma [B,N,H,W] and of the row
+    disparities as the kernel lays them out ([B,H,N]; `_disp_grad` shapes them), given the
+    forward's inputs and its outputs `kept` (result first). With `into` (an earlier call's three
+    gradients) this call's gradients are added to those arrays, which it returns."""
     b, n, h, w = logits.shape
     dt = logits.dtype
-    suffix = "f32" if dt == torch.float32 else "f64"
+    suffix = _suffix(dt)
     args = ([_flat(t, dt) for t in [grad, *tensors]] + _rows_args(disp_rows, mask_rows, logits)
             + [_flat(t, dt) for t in kept])
     accumulate = into is not None
@@ -268,104 +261,93 @@ def _disp_grad(gd: torch.Tensor, disp_rows: torch.Tensor) -> torch.Tensor:
     return gd.sum_to_size(disp_rows.shape) if gd.shape != disp_rows.shape else gd
 
 
-class _MixtureLikelihood(torch.autograd.Function):
+class _TensorLikelihood(torch.autograd.Function):
+    """Eq. 7 by the tensor code: `forward` and `backward` are `_mll_forward` / `_mll_backward`
+    (or their torch.compile wrappers)."""
+
     @staticmethod
-    def forward(ctx: Any, image_l: torch.Tensor, target: torch.Tensor, logits: torch.Tensor, sigma: torch.Tensor,
-                disp_rows: torch.Tensor, mask_rows: torch.Tensor) -> torch.Tensor:
-        ctx.native = _use_native(logits) is not None
-        if ctx.native:
-            lik, saved = _native_forward("mll", [image_l, target, logits, sigma], logits, disp_rows, mask_rows)
-            ctx.save_for_backward(image_l, target, logits, sigma, disp_rows, mask_rows, lik, *saved)
-            return lik
+    def forward(ctx: Any, fwd: Forward, bwd: Backward, image_l: torch.Tensor, target: torch.Tensor,
+                logits: torch.Tensor, sigma: torch.Tensor, disp_rows: torch.Tensor,
+                mask_rows: torch.Tensor) -> torch.Tensor:
+        ctx.bwd = bwd
         ctx.save_for_backward(image_l, target, logits, sigma, disp_rows, mask_rows)
-        return _KERNELS["forward"](image_l, target, logits, sigma, disp_rows, mask_rows)
+        return fwd(image_l, target, logits, sigma, disp_rows, mask_rows)
+
+    @staticmethod
+    def backward(ctx: Any, grad: torch.Tensor) -> tuple[Any, ...]:
+        image_l, target, logits, sigma, disp_rows, mask_rows = ctx.saved_tensors
+        gl, gs, gd = ctx.bwd(grad.contiguous(), image_l, target, logits, sigma, disp_rows, mask_rows)
+        if gd.shape != disp_rows.shape:  # a [B,N,1,1] (vertical-only) or broadcast disparity
+            gd = gd.sum_to_size(disp_rows.shape)
+        return None, None, None, None, gl, gs, gd, None
+
+
+class _NativeLikelihood(torch.autograd.Function):
+    """Eq. 7 by the compiled kernel."""
+
+    @staticmethod
+    def forward(ctx: Any, k: Kernels, image_l: torch.Tensor, target: torch.Tensor, logits: torch.Tensor,
+                sigma: torch.Tensor, disp_rows: torch.Tensor, mask_rows: torch.Tensor) -> torch.Tensor:
+        ctx.k = k
+        lik, saved = _native_forward(k, "mll", [image_l, target, logits, sigma], logits, disp_rows, mask_rows)
+        ctx.save_for_backward(image_l, target, logits, sigma, disp_rows, mask_rows, lik, *saved)
+        return lik
 
     @staticmethod
     def backward(ctx: Any, grad: torch.Tensor) -> tuple[Any, ...]:
         image_l, target, logits, sigma, disp_rows, mask_rows, *kept = ctx.saved_tensors
-        if ctx.native:
-            gl, gs, gd = _native_backward("mll", grad, [image_l, target, logits, sigma], logits, disp_rows,
-                                          mask_rows, kept)
-            return None, None, gl, gs, _disp_grad(gd, disp_rows), None
-        gl, gs, gd = _KERNELS["backward"](grad.contiguous(), image_l, target, logits, sigma, disp_rows, mask_rows)
-        if gd.shape != disp_rows.shape:  # a [B,N,1,1] (vertical-only) or broadcast disparity
-            gd = gd.sum_to_size(disp_rows.shape)
-        return None, None, gl, gs, gd, None
+        gl, gs, gd = _native_backward(ctx.k, "mll", grad, [image_l, target, logits, sigma], logits, disp_rows,
+                                      mask_rows, kept)
+        return None, None, None, gl, gs, _disp_grad(gd, disp_rows), None
 
 
-class _Compose(torch.autograd.Function):
+class _NativeCompose(torch.autograd.Function):
+    """Eq. 4 (the official composition) by the compiled kernel."""
+
     @staticmethod
-    def forward(ctx: Any, logits: torch.Tensor, sigma: torch.Tensor, disp_rows: torch.Tensor,
+    def forward(ctx: Any, k: Kernels, logits: torch.Tensor, sigma: torch.Tensor, disp_rows: torch.Tensor,
                 mask_rows: torch.Tensor) -> torch.Tensor:
-        out, saved = _native_forward("compose", [logits, sigma], logits, disp_rows, mask_rows)
+        ctx.k = k
+        out, saved = _native_forward(k, "compose", [logits, sigma], logits, disp_rows, mask_rows)
         ctx.save_for_backward(logits, sigma, disp_rows, mask_rows, out, *saved)
         return out.unsqueeze(1)
 
     @staticmethod
     def backward(ctx: Any, grad: torch.Tensor) -> tuple[Any, ...]:
         logits, sigma, disp_rows, mask_rows, *kept = ctx.saved_tensors
-        gl, gs, gd = _native_backward("compose", grad, [logits, sigma], logits, disp_rows, mask_rows, kept)
-        return gl, gs, _disp_grad(gd, disp_rows), None
+        gl, gs, gd = _native_backward(ctx.k, "compose", grad, [logits, sigma], logits, disp_rows, mask_rows, kept)
+        return None, gl, gs, _disp_grad(gd, disp_rows), None
 
 
-class _StereoTerms(torch.autograd.Function):
+class _NativeStereoTerms(torch.autograd.Function):
     """The likelihood and the composition of the same plane maps in one autograd node: the
     backward adds the composition's gradients into the likelihood's arrays inside the kernel,
     instead of autograd allocating and summing two [B,N,H,W] gradients per input."""
 
     @staticmethod
-    def forward(ctx: Any, image_l: torch.Tensor, target: torch.Tensor, logits: torch.Tensor, sigma: torch.Tensor,
-                disp_rows: torch.Tensor, mask_rows: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        lik, kept_l = _native_forward("mll", [image_l, target, logits, sigma], logits, disp_rows, mask_rows)
-        disp, kept_c = _native_forward("compose", [logits, sigma], logits, disp_rows, mask_rows)
+    def forward(ctx: Any, k: Kernels, image_l: torch.Tensor, target: torch.Tensor, logits: torch.Tensor,
+                sigma: torch.Tensor, disp_rows: torch.Tensor,
+                mask_rows: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        ctx.k = k
+        lik, kept_l = _native_forward(k, "mll", [image_l, target, logits, sigma], logits, disp_rows, mask_rows)
+        disp, kept_c = _native_forward(k, "compose", [logits, sigma], logits, disp_rows, mask_rows)
         ctx.save_for_backward(image_l, target, logits, sigma, disp_rows, mask_rows, lik, *kept_l, disp, *kept_c)
         return lik, disp.unsqueeze(1)
 
     @staticmethod
     def backward(ctx: Any, g_lik: torch.Tensor, g_disp: torch.Tensor) -> tuple[Any, ...]:
         image_l, target, logits, sigma, disp_rows, mask_rows, lik, pi, t, disp, u, total = ctx.saved_tensors
-        g = _native_backward("mll", g_lik, [image_l, target, logits, sigma], logits, disp_rows, mask_rows,
+        g = _native_backward(ctx.k, "mll", g_lik, [image_l, target, logits, sigma], logits, disp_rows, mask_rows,
                              [lik, pi, t])
-        gl, gs, gd = _native_backward("compose", g_disp, [logits, sigma], logits, disp_rows, mask_rows,
+        gl, gs, gd = _native_backward(ctx.k, "compose", g_disp, [logits, sigma], logits, disp_rows, mask_rows,
                                       [disp, u, total], into=g)
-        return None, None, gl, gs, _disp_grad(gd, disp_rows), None
-
-
-def stereo_terms(image_l: torch.Tensor, target: torch.Tensor, logits: torch.Tensor, sigma: torch.Tensor,
-                 disp: torch.Tensor, mask: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-    """(`mll_likelihood(...)`, `compose_rows(...)`) of the same plane maps: one autograd node
-    with the compiled kernels on CPU, the two functions elsewhere. Same values and gradients."""
-    if _use_native(logits) is None:
-        return (mll_likelihood(image_l, target, logits, sigma, disp, mask),
-                compose_rows(logits, sigma, disp, mask))
-    return _StereoTerms.apply(image_l.detach(), target.detach(), logits, sigma, rows_of(disp),
-                              rows_of(mask).detach())
-
-
-def compose_rows(logits: torch.Tensor, sigma: torch.Tensor, disp: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
-    """The official composition disp [B,1,H,W] = sum_i w_i d_i (`mixture.compose_official`) from
-    row-form plane maps, by the compiled kernel on CPU (one pass, no [B,N,H,W] intermediates in
-    autograd), else by `compose_official` itself."""
-    if _use_native(logits) is None:
-        from .mixture import compose_official
-
-        return compose_official(logits, sigma, disp, mask)[0]
-    return _Compose.apply(logits, sigma, rows_of(disp), rows_of(mask).detach())
-
-
-def mll_likelihood(image_l: torch.Tensor, target: torch.Tensor, logits: torch.Tensor, sigma: torch.Tensor,
-                   disp: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
-    """sum_i pi_i exp(-e_i / s_i) / (2 s_i) per pixel [B,H,W] (paper Eq. 7 inside the log),
-    the same numbers as `warp.photometric_terms(..., need_rgb=False)`; gradients flow to
-    logits, sigma and the plane disparities (not to the images or the mask)."""
-    return _MixtureLikelihood.apply(image_l.detach(), target.detach(), logits, sigma, rows_of(disp),
-                                    rows_of(mask).detach())
+        return None, None, None, gl, gs, _disp_grad(gd, disp_rows), None
 
 
 def composite_right(image_l: torch.Tensor, logits: torch.Tensor, sigma: torch.Tensor, disp: torch.Tensor,
                     mask: torch.Tensor) -> torch.Tensor:
     """The reconstructed right view [B,3,H,W] = sum_i w_i RGB_i with the warped, masked mixture
-    weights w = (pi / sigma) / sum (as `warp.reconstruct_right(...).rgb`), by row shifts."""
+    weights w = (pi / sigma) / sum (as `warp_reference.photometric_terms`), by row shifts."""
     m = rows_of(mask).unsqueeze(2)
     ls = row_shift(torch.stack([logits, sigma], dim=2), disp) * m
     pi = torch.softmax(ls[:, :, 0], dim=1)
@@ -373,3 +355,75 @@ def composite_right(image_l: torch.Tensor, logits: torch.Tensor, sigma: torch.Te
     wts = wts / wts.sum(dim=1, keepdim=True)
     rgb = row_shift(image_l.detach().unsqueeze(1), disp) * m
     return (wts.unsqueeze(2) * rgb).sum(dim=1)
+
+
+class TensorRowOps:
+    """The fast path in tensor code (CUDA tensors, or CPU without `planedepth_kernels`).
+
+    Plane maps in row form [B,N,H,1]; `likelihood` is sum_i pi_i exp(-e_i / s_i) / (2 s_i) per
+    pixel [B,H,W] (paper Eq. 7 inside the log) with gradients to logits, sigma and the plane
+    disparities (not to the images or the mask); `compose` is the official composition
+    disp [B,1,H,W] = sum_i w_i d_i (Eq. 4). With `compiled`, the likelihood's forward and
+    backward run through ``torch.compile`` (inductor)."""
+
+    def __init__(self, compiled: bool = False) -> None:
+        self.fwd: Forward = _mll_forward
+        self.bwd: Backward = _mll_backward
+        if compiled:
+            self.fwd = torch.compile(_mll_forward, dynamic=False)
+            self.bwd = torch.compile(_mll_backward, dynamic=False)
+
+    def planes(self, cfg: Config, residual: torch.Tensor, grid: torch.Tensor,
+               width: int) -> tuple[torch.Tensor, torch.Tensor]:
+        return plane_rows(cfg, residual, grid, width)
+
+    def likelihood(self, image_l: torch.Tensor, target: torch.Tensor, logits: torch.Tensor, sigma: torch.Tensor,
+                   disp: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+        return _TensorLikelihood.apply(self.fwd, self.bwd, image_l.detach(), target.detach(), logits, sigma,
+                                       rows_of(disp), rows_of(mask).detach())
+
+    def compose(self, logits: torch.Tensor, sigma: torch.Tensor, disp: torch.Tensor,
+                mask: torch.Tensor) -> torch.Tensor:
+        return compose_official(logits, sigma, disp, mask)[0]
+
+    def likelihood_and_compose(self, image_l: torch.Tensor, target: torch.Tensor, logits: torch.Tensor,
+                               sigma: torch.Tensor, disp: torch.Tensor,
+                               mask: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """(`likelihood(...)`, `compose(...)`) of the same plane maps."""
+        return self.likelihood(image_l, target, logits, sigma, disp, mask), self.compose(logits, sigma, disp, mask)
+
+    def terms(self, image_l: torch.Tensor, target: torch.Tensor, logits: torch.Tensor, sigma: torch.Tensor,
+              disp: torch.Tensor, mask: torch.Tensor, need_lik: bool,
+              need_rgb: bool) -> tuple[torch.Tensor | None, torch.Tensor, torch.Tensor | None]:
+        """(likelihood or None, composed disparity, composite right view or None)."""
+        if need_lik:
+            lik, composed = self.likelihood_and_compose(image_l, target, logits, sigma, disp, mask)
+        else:
+            lik, composed = None, self.compose(logits, sigma, disp, mask)
+        rgb = composite_right(image_l, logits, sigma, disp, mask) if need_rgb else None
+        return lik, composed, rgb
+
+
+class NativeRowOps(TensorRowOps):
+    """The fast path by the compiled kernels `k` (`planedepth_kernels`; CPU float32/float64
+    tensors): the same values and gradients as `TensorRowOps`."""
+
+    def __init__(self, k: Kernels) -> None:
+        super().__init__()
+        self.k = k
+
+    def likelihood(self, image_l: torch.Tensor, target: torch.Tensor, logits: torch.Tensor, sigma: torch.Tensor,
+                   disp: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+        return _NativeLikelihood.apply(self.k, image_l.detach(), target.detach(), logits, sigma, rows_of(disp),
+                                       rows_of(mask).detach())
+
+    def compose(self, logits: torch.Tensor, sigma: torch.Tensor, disp: torch.Tensor,
+                mask: torch.Tensor) -> torch.Tensor:
+        return _NativeCompose.apply(self.k, logits, sigma, rows_of(disp), rows_of(mask).detach())
+
+    def likelihood_and_compose(self, image_l: torch.Tensor, target: torch.Tensor, logits: torch.Tensor,
+                               sigma: torch.Tensor, disp: torch.Tensor,
+                               mask: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Both in one autograd node (the kernel adds the two gradients): the same bits."""
+        return _NativeStereoTerms.apply(self.k, image_l.detach(), target.detach(), logits, sigma, rows_of(disp),
+                                        rows_of(mask).detach())

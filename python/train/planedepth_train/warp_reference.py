@@ -1,4 +1,7 @@
-"""Per-plane disparity-shift warping between rectified stereo views (official `disp_warp`).
+"""The reference path of the stereo terms: per-plane 2-D ``grid_sample`` warps as the official
+code has them (`disp_warp`), chosen by `kernel=reference` (`stereo_ops.build_stereo_ops`).
+The fast path computing the same numbers is `warp_fast.py`; the monocular (homography) warp is
+`warp_mono.py`. `shift_sample` is also the warp of the stage-3 occlusion masks (distill.py).
 
 For plane i the target (right-view) pixel (x_t, y_t) samples the source (left view) at
 x_s = x_t + d_i(x_t, y_t), y_s = y_t: exact for fronto-parallel planes and for ground planes
@@ -9,10 +12,13 @@ as in the official code.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import torch
 import torch.nn.functional as F
+from torch.utils.checkpoint import checkpoint
+
+from .config import Config
+from .mixture import compose_official
+from .planes import plane_maps
 
 
 def shift_sample(src: torch.Tensor, disp: torch.Tensor, direction: float = 1.0) -> torch.Tensor:
@@ -27,43 +33,6 @@ def shift_sample(src: torch.Tensor, disp: torch.Tensor, direction: float = 1.0) 
         src.reshape(b * n, c, h, w), grid, mode="bilinear", padding_mode="zeros", align_corners=True
     )
     return out.view(b, n, c, h, w)
-
-
-@dataclass
-class Reconstruction:
-    """The right view rebuilt from the left: per-plane images and warped mixture parameters."""
-
-    rgb_planes: torch.Tensor  # [B,N,3,H,W] left RGB warped by each plane (masked)
-    pi: torch.Tensor  # [B,N,H,W] softmax of the warped logits
-    sigma: torch.Tensor  # [B,N,H,W] warped sigma clamped to [0.01, 1]
-    weights: torch.Tensor  # [B,N,H,W] normalised pi / sigma
-    rgb: torch.Tensor  # [B,3,H,W] composite sum_i w_i RGB_i
-
-
-def reconstruct_right(
-    image_l: torch.Tensor,
-    logits: torch.Tensor,
-    sigma: torch.Tensor,
-    disp: torch.Tensor,
-    mask: torch.Tensor,
-) -> Reconstruction:
-    """Warp [RGB, logit, sigma] of the left view to the right view through every plane.
-
-    The warped values are multiplied by the plane mask (at the target pixel; rows are kept),
-    then pi = softmax(logits), sigma clamped to [0.01, 1], w = (pi/sigma) / sum (official quirk:
-    masked or out-of-view planes keep logit 0 and sigma 0.01 there).
-    """
-    b, n, h, w = logits.shape
-    rgb = image_l.unsqueeze(1).expand(b, n, 3, h, w)
-    src = torch.cat([rgb, logits.unsqueeze(2), sigma.unsqueeze(2)], dim=2)
-    warped = shift_sample(src, disp, 1.0) * mask.unsqueeze(2)
-    rgb_planes = warped[:, :, :3]
-    pi = torch.softmax(warped[:, :, 3], dim=1)
-    sig = warped[:, :, 4].clamp(0.01, 1.0)
-    wts = pi / sig
-    wts = wts / wts.sum(dim=1, keepdim=True)
-    composite = (wts.unsqueeze(2) * rgb_planes).sum(dim=1)
-    return Reconstruction(rgb_planes, pi, sig, wts, composite)
 
 
 #: Planes per chunk in `photometric_terms` (memory and cache locality; the result does not depend on it).
@@ -108,14 +77,16 @@ def photometric_terms(
     mask: torch.Tensor,
     need_rgb: bool = True,
 ) -> tuple[torch.Tensor, torch.Tensor | None]:
-    """The same numbers as `reconstruct_right` + `losses.mll_map`, without the [B,N,3,H,W] tensors.
+    """Paper Eq. 7 (inside the log) and the composite right view of the official code, without
+    its [B,N,3,H,W] tensors (tests/reference/stereo.py has the direct per-plane form).
 
-    Returns (likelihood [B,H,W] = sum_i pi_i exp(-e_i/s_i)/(2 s_i), composite RGB [B,3,H,W] or None).
+    Warp [logit, sigma] of the left view to the right view through every plane, multiply by the
+    plane mask (at the target pixel; rows are kept), then pi = softmax(logits), sigma clamped to
+    [0.01, 1], w = (pi/sigma) / sum (official quirk: masked or out-of-view planes keep logit 0
+    and sigma 0.01 there). Returns (likelihood [B,H,W] = sum_i pi_i exp(-e_i/s_i)/(2 s_i), composite RGB [B,3,H,W] or None).
     The per-plane RGB warps are computed CHUNK planes at a time under activation checkpointing,
     so memory stays O(B N H W) and the backward recomputes each chunk.
     """
-    from torch.utils.checkpoint import checkpoint
-
     b, n, h, w = logits.shape
     ls = shift_sample(torch.stack([logits, sigma], dim=2), disp, 1.0) * mask.unsqueeze(2)
     lhat = ls[:, :, 0]
@@ -139,3 +110,19 @@ def photometric_terms(
         if rgb is not None and cp is not None:
             rgb = rgb + cp
     return lik, rgb
+
+
+class ReferenceOps:
+    """The stereo terms by per-plane grid_sample (`kernel=reference`): plane maps [B,N,H,W], the
+    composition `mixture.compose_official` (Eq. 4) and `photometric_terms` (Eq. 7)."""
+
+    def planes(self, cfg: Config, residual: torch.Tensor, grid: torch.Tensor,
+               width: int) -> tuple[torch.Tensor, torch.Tensor]:
+        return plane_maps(cfg, residual, grid, width)
+
+    def terms(self, image_l: torch.Tensor, target: torch.Tensor, logits: torch.Tensor, sigma: torch.Tensor,
+              disp: torch.Tensor, mask: torch.Tensor, need_lik: bool,
+              need_rgb: bool) -> tuple[torch.Tensor | None, torch.Tensor, torch.Tensor | None]:
+        composed, _ = compose_official(logits, sigma, disp, mask)
+        lik, rgb = photometric_terms(image_l, target, logits, sigma, disp, mask, need_rgb)
+        return (lik if need_lik else None), composed, rgb
