@@ -81,26 +81,7 @@ pub mod parse {
         within(s, -1e3, 1e3)
     }
 
-    /// Largest focal length or principal-point coordinate accepted, pixels.
-    pub const MAX_PIXELS_COORD: f64 = 1e7;
-    /// Smallest focal length accepted, pixels.
-    pub const MIN_FOCAL: f64 = 1e-3;
-
-    /// Intrinsics within physical ranges: `fx`, `fy` in `[MIN_FOCAL, MAX_PIXELS_COORD]`,
-    /// `cx`, `cy` in `[-MAX_PIXELS_COORD, MAX_PIXELS_COORD]` (so they stay finite and non-zero
-    /// as `f32`); an error names the field.
-    pub fn checked_intrinsics(v: [f64; 4]) -> Result<Intrinsics, String> {
-        for (i, name) in ["fx", "fy", "cx", "cy"].iter().enumerate() {
-            let lo = if i < 2 { MIN_FOCAL } else { -MAX_PIXELS_COORD };
-            if !(lo..=MAX_PIXELS_COORD).contains(&v[i]) {
-                return Err(format!(
-                    "{name} = {:?} is not in [{lo:?}, {MAX_PIXELS_COORD:?}] pixels",
-                    v[i]
-                ));
-            }
-        }
-        Intrinsics::new(v[0], v[1], v[2], v[3]).map_err(|e| e.to_string())
-    }
+    pub use planedepth::camera::checked_intrinsics;
 
     fn finite(s: &str) -> Result<f64, String> {
         match s.trim().parse::<f64>() {
@@ -139,8 +120,9 @@ pub mod parse {
         }
     }
 
-    /// A depth scale in metres, `MIN,MAX` with `0 < MIN < MAX` (`--depth-range`).
-    pub fn depth_range(s: &str) -> Result<crate::picture::DepthRange, String> {
+    /// A depth scale in metres, `MIN,MAX` with `0 < MIN < MAX` (`--depth-range`): the
+    /// nearest and the farthest depth.
+    pub fn depth_range(s: &str) -> Result<[f32; 2], String> {
         let v: Vec<&str> = s.split(',').collect();
         if v.len() != 2 {
             return Err("expected two depths in metres, MIN,MAX".into());
@@ -149,10 +131,7 @@ pub mod parse {
         if min >= max {
             return Err(format!("MIN must be below MAX, got {min},{max}"));
         }
-        Ok(crate::picture::DepthRange {
-            min_m: min as f32,
-            max_m: max as f32,
-        })
+        Ok([min as f32, max as f32])
     }
 
     /// Pinhole intrinsics in pixels, `fx,fy,cx,cy` (`--intrinsics`).

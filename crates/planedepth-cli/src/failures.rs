@@ -20,6 +20,30 @@ pub fn name(p: &Path) -> String {
     }
 }
 
+/// The failures of a prediction stream as one `--keep-going` outcome: sorted by path;
+/// without `keep_going` the first (by path) is the error.
+pub fn from_stream(
+    failed: Vec<(std::path::PathBuf, anyhow::Error)>,
+    keep_going: bool,
+) -> Result<Failures> {
+    let mut failed: Vec<(std::path::PathBuf, String)> = failed
+        .into_iter()
+        .map(|(p, e)| (p, format!("{e:#}")))
+        .collect();
+    failed.sort();
+    if let (false, Some((path, msg))) = (keep_going, failed.first()) {
+        bail!(
+            "{}: {msg} (use --keep-going to continue past bad inputs)",
+            name(path)
+        );
+    }
+    let mut failures = Failures::new(true);
+    for (path, msg) in failed {
+        failures.push(format!("{}: {msg}", name(&path)));
+    }
+    Ok(failures)
+}
+
 /// Failures collected over one run.
 #[derive(Debug, Default)]
 pub struct Failures {

@@ -1,21 +1,21 @@
 //! planedepth-cli: the run logic of the `planedepth` binary (kept in a library so it is
-//! testable). I/O, the ONNX session, progress bars, parallel pipelines and error reporting
-//! live here; the geometry lives in `planedepth-core`.
+//! testable): flags, file inputs and outputs, pictures, progress bars and error reporting.
+//! Prediction (the ONNX session, the streaming pipeline) is the `planedepth` library's; the
+//! geometry lives in `planedepth-core`.
 
 pub mod args;
 pub mod atomic;
-pub mod bev;
 pub mod cmd;
-pub mod colormap;
+pub mod decode;
 pub mod exit;
 pub mod failures;
+pub mod frame_warnings;
 pub mod gate;
-pub mod model_meta;
-pub mod ort_runtime;
-pub mod picture;
-pub mod ply;
+pub mod gt;
 pub mod progress;
+pub mod render;
 pub mod stale;
+pub mod threads;
 pub mod warn;
 
 /// Runs one parsed command line.

@@ -10,7 +10,7 @@ fn long_version() -> String {
     format!(
         "{}, {}",
         env!("CARGO_PKG_VERSION"),
-        planedepth_cli::ort_runtime::describe_runtime(None)
+        planedepth::runtime::describe_runtime(None)
     )
 }
 

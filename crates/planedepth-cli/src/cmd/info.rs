@@ -5,9 +5,7 @@ use std::path::PathBuf;
 
 use anyhow::Result;
 
-use crate::cmd::infer::frame::FrameModel;
-use crate::model_meta::ModelMeta;
-use crate::ort_runtime::Network;
+use planedepth::{ModelInfo, Predictor, RuntimeOptions};
 
 /// Arguments of `planedepth info`.
 #[derive(Debug, clap::Args)]
@@ -36,9 +34,8 @@ pub fn human(v: f64) -> String {
 /// The report as JSON: `model`, `metadata` (every `planedepth.*` key but `config_json`, as
 /// text), `plane_set` and `planes` (per plane its `index`, `kind`, and `disparity_px` with
 /// `depth_m` for vertical planes or `camera_height_m` for ground planes, at residual 0).
-pub fn report_json(meta: &ModelMeta, model: &str) -> Result<serde_json::Value> {
-    let fm = FrameModel::new(meta)?;
-    let set = &fm.set;
+pub fn report_json(meta: &ModelInfo, model: &str) -> Result<serde_json::Value> {
+    let set = &meta.plane_set()?;
     let metadata: serde_json::Map<String, serde_json::Value> = meta
         .all
         .iter()
@@ -74,8 +71,8 @@ pub fn report_json(meta: &ModelMeta, model: &str) -> Result<serde_json::Value> {
 
 /// The report printed by `planedepth info` (metadata, then one line per plane at residual 0,
 /// with depths in metres for an uncropped frame under the KITTI stereo convention).
-pub fn report(meta: &ModelMeta, model: &str) -> Result<String> {
-    let fm = FrameModel::new(meta)?;
+pub fn report(meta: &ModelInfo, model: &str) -> Result<String> {
+    let set = &meta.plane_set()?;
     let mut s = String::new();
     writeln!(s, "model: {model}")?;
     for (k, v) in &meta.all {
@@ -83,7 +80,6 @@ pub fn report(meta: &ModelMeta, model: &str) -> Result<String> {
             writeln!(s, "  {k}: {v}")?;
         }
     }
-    let set = &fm.set;
     writeln!(
         s,
         "plane set: {} planes = {} vertical (disparities {}..{} px at width {}) + {} ground (camera heights {}..{} m)",
@@ -122,16 +118,20 @@ pub fn run(args: InfoArgs) -> Result<()> {
         Some(p) => p,
         None => crate::cmd::infer::default_model()?,
     };
-    let net = Network::open(&path, 1, args.ort_lib.as_deref())?;
+    let runtime = RuntimeOptions {
+        ort_lib: args.ort_lib.clone(),
+        ..RuntimeOptions::with_threads(1)
+    };
+    let predictor = Predictor::open(&path, &runtime)?;
     let name = path.display().to_string();
-    let meta = net.meta(&name)?;
+    let meta = predictor.info();
     if args.json {
         println!(
             "{}",
-            serde_json::to_string_pretty(&report_json(&meta, &name)?)?
+            serde_json::to_string_pretty(&report_json(meta, &name)?)?
         );
     } else {
-        print!("{}", report(&meta, &name)?);
+        print!("{}", report(meta, &name)?);
     }
     Ok(())
 }

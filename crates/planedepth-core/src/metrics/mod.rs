@@ -27,6 +27,7 @@ pub use pixels::{push_set_bits, valid_bits, Pixels, ValidBits};
 
 /// Which region of the ground truth is evaluated.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
 pub enum Crop {
     /// Garg/Eigen crop: rows `[⌊0.40810811·H⌋, ⌊0.99189189·H⌋)`, columns
     /// `[⌊0.03594771·W⌋, ⌊0.96405229·W⌋)` (monodepth2 `--eval_split eigen`).
@@ -37,6 +38,7 @@ pub enum Crop {
 
 /// What the prediction arrays hold.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
 pub enum PredKind {
     /// Metric depth in metres.
     Depth,

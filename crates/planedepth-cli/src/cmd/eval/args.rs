@@ -3,29 +3,11 @@
 use std::path::PathBuf;
 
 use anyhow::Result;
-use clap::ValueEnum;
 use planedepth_core::metrics::{Crop, EvalOptions, PredKind};
 use planedepth_core::postprocess::PostProcess;
 
 use crate::args::parse;
-
-/// `--pred-kind`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-pub enum PredKindArg {
-    /// Metric depth in metres.
-    Depth,
-    /// Disparity in pixels at the prediction's own width.
-    Disparity,
-}
-
-/// `--crop`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-pub enum CropArg {
-    /// Garg/Eigen crop.
-    Eigen,
-    /// Whole image.
-    None,
-}
+use crate::gt::Source;
 
 /// Arguments of `planedepth eval`.
 #[derive(Debug, clap::Args)]
@@ -41,10 +23,10 @@ pub struct EvalArgs {
     /// What the predictions hold (default: depth with --pred; disparity with --model, the
     /// PlaneDepth stereo protocol).
     #[arg(long, value_enum)]
-    pub pred_kind: Option<PredKindArg>,
+    pub pred_kind: Option<PredKind>,
     /// Evaluated region.
     #[arg(long, value_enum, default_value = "eigen")]
-    pub crop: CropArg,
+    pub crop: Crop,
     /// Minimum depth (metres): GT must exceed it; predictions are clipped to it.
     #[arg(long, default_value_t = 1e-3, value_parser = parse::non_negative)]
     pub min_depth: f64,
@@ -96,7 +78,7 @@ pub struct EvalArgs {
         conflicts_with = "gt",
         help_heading = "One command (--model)"
     )]
-    pub gt_source: Option<GtSource>,
+    pub gt_source: Option<Source>,
     /// Export the ground truth once into DIR/<split>-<source>-<hash>/ and reuse it.
     #[arg(
         long,
@@ -150,15 +132,6 @@ pub struct EvalArgs {
     pub summary_md: Option<PathBuf>,
 }
 
-/// `--gt-source`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-pub enum GtSource {
-    /// Project the raw velodyne scans (Eigen raw).
-    Velodyne,
-    /// The KITTI depth annotations (`proj_depth/groundtruth`, Eigen improved).
-    Improved,
-}
-
 /// The metric options of the run (`--min-depth` < `--max-depth` or a usage error).
 pub fn options(a: &EvalArgs) -> Result<EvalOptions> {
     if a.min_depth >= a.max_depth {
@@ -169,15 +142,11 @@ pub fn options(a: &EvalArgs) -> Result<EvalOptions> {
     }
     Ok(EvalOptions {
         pred_kind: match a.pred_kind {
-            Some(PredKindArg::Depth) => PredKind::Depth,
-            Some(PredKindArg::Disparity) => PredKind::Disparity,
+            Some(kind) => kind,
             None if a.model.is_some() => PredKind::Disparity,
             None => PredKind::Depth,
         },
-        crop: match a.crop {
-            CropArg::Eigen => Crop::Eigen,
-            CropArg::None => Crop::None,
-        },
+        crop: a.crop,
         min_depth: a.min_depth,
         max_depth: a.max_depth,
         median_scaling: a.median_scaling,

@@ -14,7 +14,7 @@ mod ground;
 mod load;
 mod model;
 mod report;
-pub use args::{CropArg, EvalArgs, GtSource, PredKindArg};
+pub use args::EvalArgs;
 use files::{crop_rows, score_values};
 pub use files::{pred_suffix, INFER_SUFFIXES};
 use planedepth_core::metrics::ground::GroundResult;

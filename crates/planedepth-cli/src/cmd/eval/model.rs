@@ -1,30 +1,27 @@
 //! `planedepth eval --model M.onnx --kitti-root ROOT --split SPLIT`: the network runs on the
 //! split's frames and every frame is scored as its batch comes out, in one process, with no
-//! prediction files. It is the same composition as `infer` (the same pipeline, the same
-//! `FrameModel::finish`, the same default KITTI camera), the same ground truth as
-//! `export-gt` (the same per-frame functions, or its files) and the same metric functions
-//! as `eval --pred`, so its numbers equal the three-step path infer → export-gt → eval bit
-//! for bit (tests/test_eval_model.py).
+//! prediction files. It is the same prediction as `infer` (the library's stream, the same
+//! resize to the input size, the same default KITTI camera), the same ground truth as
+//! `export-gt` (the same per-frame functions of [`crate::gt`], or its files) and the same
+//! metric functions as `eval --pred`, so its numbers equal the three-step path infer →
+//! export-gt → eval bit for bit (tests/test_eval_model.py).
 
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 
 use anyhow::{anyhow, bail, Context, Result};
+use planedepth::{
+    Camera, Image, Job, Maps, Prediction, Predictor, RuntimeOptions, Stage, StageTimes,
+    StreamOptions,
+};
 use planedepth_core::kitti::{self, SplitEntry};
 use planedepth_core::metrics::{self, EvalOptions, PredKind};
 
-use super::{
-    crop_rows, ground, load, score_values, EvalArgs, GateInput, GtSource, Scored, Scoring,
-};
-use crate::cmd::export_gt::{self, ExportGtArgs, GtFrames, Source};
-use crate::cmd::infer::frame::{FrameModel, HeadsAt, Prepared};
-use crate::cmd::infer::inputs::{InputItem, IMAGE_EXTENSIONS};
-use crate::cmd::infer::outputs::{self, OutputKind};
-use crate::cmd::infer::pipeline::{self, Stream};
-use crate::cmd::infer::timings::StageTimes;
-use crate::cmd::infer::CameraSpec;
-use crate::ort_runtime::{Heads, Network};
+use super::{crop_rows, ground, load, score_values, EvalArgs, GateInput, Scored, Scoring};
+use crate::decode::IMAGE_EXTENSIONS;
+use crate::gt::{self, ExportOptions, GtFrames, Source};
+use crate::render::{self, OutputKind};
 use planedepth_io::store::ArrayStore;
 
 /// Where each frame's ground truth comes from.
@@ -35,10 +32,17 @@ enum Truth {
     Memory(GtFrames),
 }
 
-/// Per-thread buffers, reused across frames.
+/// One split line to score: its index (the array name `NNNNNN`) and its image.
+struct SplitFrame {
+    index: usize,
+    path: PathBuf,
+}
+
+/// Per-worker buffers, reused across frames (made on a worker's first frame).
+#[derive(Default)]
 struct Worker {
     gt: Option<load::Side>,
-    export: export_gt::Scratch,
+    export: gt::Scratch,
     scratch: metrics::EvalScratch,
 }
 
@@ -138,10 +142,7 @@ fn check_names(store: &ArrayStore, n: usize, flag: &str) -> Result<()> {
 /// The ground truth for the run: `--gt`, the `--gt-cache` directory (exported once with
 /// `export-gt`), or per-frame in memory.
 fn truth(args: &EvalArgs, root: &Path, split_path: &Path, split: &[SplitEntry]) -> Result<Truth> {
-    let source = match args.gt_source.unwrap_or(GtSource::Velodyne) {
-        GtSource::Velodyne => Source::Velodyne,
-        GtSource::Improved => Source::Improved,
-    };
+    let source = args.gt_source.unwrap_or(Source::Velodyne);
     if let Some(gt) = &args.gt {
         let store = ArrayStore::open(gt).with_context(|| format!("--gt {}", gt.display()))?;
         check_names(&store, split.len(), "--gt")?;
@@ -177,7 +178,7 @@ fn truth(args: &EvalArgs, root: &Path, split_path: &Path, split: &[SplitEntry]) 
     } else {
         std::fs::create_dir_all(cache)
             .with_context(|| format!("--gt-cache {}: cannot create it", cache.display()))?;
-        export_gt::run(ExportGtArgs {
+        gt::export(&ExportOptions {
             kitti_root: root.to_path_buf(),
             split: split_path.to_path_buf(),
             out: dir.clone(),
@@ -196,81 +197,83 @@ fn truth(args: &EvalArgs, root: &Path, split_path: &Path, split: &[SplitEntry]) 
 
 /// Everything the per-frame sink needs.
 struct Ctx<'a> {
-    frame: &'a FrameModel,
     opts: &'a EvalOptions,
-    post: planedepth_core::postprocess::PostProcess,
     truth: &'a Truth,
     split: &'a [SplitEntry],
     gt_masks: Option<&'a [PathBuf]>,
     save_pred: Option<&'a Path>,
-    workers: Mutex<Vec<Worker>>,
     results: Mutex<Vec<Option<Scored>>>,
+    progress: &'a indicatif::ProgressBar,
+    network_size: (usize, usize),
+}
+
+impl Job for Ctx<'_> {
+    type Item = SplitFrame;
+    type Error = anyhow::Error;
+    type State = Worker;
+
+    fn load(&self, item: &SplitFrame) -> Result<Image> {
+        let image = crate::decode::read_image(&item.path)?;
+        let (mw, mh) = self.network_size;
+        crate::frame_warnings::aspect(&item.path, image.width, image.height, mw, mh);
+        Ok(image)
+    }
+
+    fn done(
+        &self,
+        w: &mut Worker,
+        item: &SplitFrame,
+        _: &Image,
+        prediction: Prediction,
+        times: &StageTimes,
+    ) -> Result<()> {
+        self.frame_done(w, item.index, prediction, times)
+    }
+
+    fn progress(&self, finished: u64) {
+        self.progress.inc(finished);
+    }
 }
 
 impl Ctx<'_> {
-    fn worker(&self) -> Result<Worker> {
-        let w = self
-            .workers
-            .lock()
-            .map_err(|_| anyhow!("a worker panicked"))?
-            .pop();
-        match w {
-            Some(w) => Ok(w),
-            None => Ok(Worker {
-                gt: match self.truth {
-                    Truth::Store(s) => Some(load::Side::new(s.reader()?)),
-                    Truth::Memory(_) => None,
-                },
-                export: export_gt::Scratch::default(),
-                scratch: metrics::EvalScratch::default(),
-            }),
-        }
-    }
-
-    /// Composes frame `p` (image `i` of `heads`), scores it and stores its result.
+    /// Resizes frame `idx`'s prediction to its input, scores it and stores its result.
     fn frame_done(
         &self,
-        p: &Prepared,
-        heads: &Heads,
-        i: usize,
-        flipped: Option<usize>,
+        w: &mut Worker,
+        idx: usize,
+        prediction: Prediction,
         times: &StageTimes,
     ) -> Result<()> {
-        let name = p.item.rel_stem.display().to_string();
-        let idx: usize = name
-            .parse()
-            .with_context(|| format!("internal: frame name {name}"))?;
+        let name = name_of(idx);
+        if w.gt.is_none() {
+            if let Truth::Store(s) = self.truth {
+                w.gt = Some(load::Side::new(s.reader()?));
+            }
+        }
         let ground_wanted = self.gt_masks.is_some();
-        let kinds: &[OutputKind] = if ground_wanted {
-            &[OutputKind::DepthNpy, OutputKind::Ground]
-        } else {
-            &[OutputKind::DepthNpy]
-        };
         // infer's default camera (no --intrinsics / --calib): the KITTI stereo convention.
-        let at = HeadsAt { heads, i, flipped };
-        let fr = self
-            .frame
-            .finish_timed(p, at, self.post, &CameraSpec::Kitti, kinds, times)?;
-        let pred: &[f32] = match self.opts.pred_kind {
-            PredKind::Depth => &fr.depth,
-            PredKind::Disparity => &fr.disp,
+        let (iw, ih) = (prediction.input_width, prediction.input_height);
+        crate::frame_warnings::kitti_focal(&Camera::Kitti, iw, ih);
+        let maps = Maps {
+            ground: ground_wanted,
+            confidence: false,
         };
-        let (pw, ph) = (fr.width, fr.height);
+        let full = times.time(Stage::Compose, || prediction.at_input_size(maps))?;
+        let pred: &[f32] = match self.opts.pred_kind {
+            PredKind::Depth => &full.depth_m,
+            PredKind::Disparity => &full.disparity,
+        };
+        let (pw, ph) = (full.width, full.height);
         if let Some(dir) = self.save_pred {
             let npy = planedepth_io::npy::encode_f32(&[ph, pw], pred)?;
             crate::atomic::write_atomic(&dir.join(format!("{name}.npy")), &npy)?;
             if ground_wanted {
-                let png = outputs::encode(OutputKind::Ground, &fr, "", &Default::default())?;
+                let frame = render::Frame::new(&full, &[]);
+                let png = render::encode(OutputKind::Ground, &frame, "", &Default::default())?;
                 crate::atomic::write_atomic(&dir.join(format!("{name}_ground.png")), &png)?;
             }
         }
-        let mut w = self.worker()?;
-        let scored = self.score(idx, &name, pred, (pw, ph), &fr.ground_prob, &mut w);
-        self.workers
-            .lock()
-            .map_err(|_| anyhow!("a worker panicked"))?
-            .push(w);
-        let scored = scored?;
+        let scored = self.score(idx, &name, pred, (pw, ph), &full.ground_prob, w)?;
         let mut results = self
             .results
             .lock()
@@ -366,35 +369,43 @@ pub(super) fn score(
     };
     let truth = truth(args, root, split_path, &split)?;
 
-    let threads = crate::ort_runtime::init_threads(args.threads);
-    let network = Network::open(model, threads, args.ort_lib.as_deref())?;
-    let meta = network.meta(&model.display().to_string())?;
-    let frame = FrameModel::new(&meta).with_context(|| format!("--model {}", model.display()))?;
+    let threads = crate::threads::init(args.threads);
+    let runtime = RuntimeOptions {
+        ort_lib: args.ort_lib.clone(),
+        ..RuntimeOptions::with_threads(threads)
+    };
+    let predictor = Predictor::open(model, &runtime)?;
     if let Some(dir) = &args.save_pred {
         std::fs::create_dir_all(dir)
             .with_context(|| format!("--save-pred {}: cannot create it", dir.display()))?;
     }
+    let pb = crate::progress::bar(items.len() as u64, "eval");
     let ctx = Ctx {
-        frame: &frame,
         opts,
-        post: args.post_process,
         truth: &truth,
         split: &split,
         gt_masks: gt_masks.as_deref(),
         save_pred: args.save_pred.as_deref(),
-        workers: Mutex::new(Vec::new()),
         results: Mutex::new(vec![None; split.len()]),
+        progress: &pb,
+        network_size: predictor.network_size(),
     };
-    let stream = Stream {
-        frame: &frame,
-        post: args.post_process,
-        needs_rgb: false,
+    let stream = StreamOptions {
+        batch: args.batch,
         keep_going: args.keep_going,
+        post_process: args.post_process,
+        camera: Camera::Kitti,
+        keep_images: false,
     };
-    let sink = |p: &Prepared, heads: &Heads, i, flipped, times: &StageTimes| {
-        ctx.frame_done(p, heads, i, flipped, times)
-    };
-    let summary = pipeline::run_with(items, network, stream, args.batch, "eval", &sink)?;
+    let summary = predictor.stream(items.into_iter(), &ctx, &stream);
+    pb.finish_and_clear();
+    let summary = summary?;
+    let failed = summary
+        .failed
+        .into_iter()
+        .map(|(it, e)| (it.path, e))
+        .collect();
+    let failed = crate::failures::from_stream(failed, args.keep_going)?;
     let results = ctx
         .results
         .into_inner()
@@ -413,22 +424,18 @@ pub(super) fn score(
     );
     Ok(Scoring {
         ok,
-        failed: summary.failed,
+        failed,
         tried: split.len(),
         source: describe(args, model, split_path),
     })
 }
 
 /// The network inputs of the split's frames; every frame must exist before anything runs.
-fn split_items(root: &Path, split: &[SplitEntry], split_name: &str) -> Result<Vec<InputItem>> {
+fn split_items(root: &Path, split: &[SplitEntry], split_name: &str) -> Result<Vec<SplitFrame>> {
     let mut items = Vec::with_capacity(split.len());
     for (i, e) in split.iter().enumerate() {
         match image_path(root, e) {
-            Ok(path) => items.push(InputItem {
-                path,
-                rel_stem: PathBuf::from(name_of(i)),
-                problem: None,
-            }),
+            Ok(path) => items.push(SplitFrame { index: i, path }),
             Err(p) => bail!(
                 "{split_name}: line {} ({} {}): frame not found: {} (nor .jpg/.jpeg)",
                 i + 1,
@@ -472,7 +479,7 @@ fn gt_mask_paths(dir: &Path, split: &[SplitEntry]) -> Result<Vec<PathBuf>> {
 fn describe(args: &EvalArgs, model: &Path, split_path: &Path) -> String {
     let gt_what = match (&args.gt, args.gt_source) {
         (Some(g), _) => format!("GT `{}`", g.display()),
-        (None, Some(GtSource::Improved)) => "improved GT".to_string(),
+        (None, Some(Source::Improved)) => "improved GT".to_string(),
         (None, _) => "velodyne GT".to_string(),
     };
     let file_name = |p: &Path| {

@@ -11,8 +11,7 @@ use std::path::{Component, Path, PathBuf};
 
 use anyhow::{bail, Context, Result};
 
-/// Image extensions picked up when walking directories and globs (case-insensitive).
-pub const IMAGE_EXTENSIONS: [&str; 7] = ["png", "jpg", "jpeg", "webp", "bmp", "tif", "tiff"];
+pub use crate::decode::IMAGE_EXTENSIONS;
 
 /// What a directory without a single image holds at its top level, for the warning that says
 /// what was skipped: `"2 files skipped (1 .gif, 1 .txt): not PNG, JPEG, WebP, BMP or TIFF"`.

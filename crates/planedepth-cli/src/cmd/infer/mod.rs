@@ -4,28 +4,22 @@
 //! maps, the official Laplace-mixture composition, flip post-processing and the metric
 //! conversion run in planedepth-core. See docs/infer.md for the outputs and conventions.
 
-pub mod frame;
 pub mod inputs;
+pub mod job;
 pub mod outputs;
-pub mod pipeline;
 pub mod provenance;
-pub mod timings;
-pub mod warnings;
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::{Context, Result};
+use planedepth::{Camera, ModelInfo, Predictor, RuntimeOptions, StreamOptions};
 use planedepth_core::camera::Intrinsics;
 use planedepth_core::postprocess::PostProcess;
 
 use crate::args::parse;
-use crate::ort_runtime::Network;
 use inputs::Shard;
 use outputs::OutputKind;
-
-/// File name of the bundled default model under `models/`.
-pub const DEFAULT_MODEL: &str = "planedepth-tiny-synth.onnx";
 
 /// Arguments of `planedepth infer`.
 #[derive(Debug, clap::Args)]
@@ -83,7 +77,7 @@ pub struct InferArgs {
     /// A fixed depth scale for `_color.png` and the panel, metres (near,far): frames of one
     /// sequence get comparable colours (default: each frame's own scale).
     #[arg(long, value_name = "MIN,MAX", value_parser = parse::depth_range)]
-    pub depth_range: Option<crate::picture::DepthRange>,
+    pub depth_range: Option<[f32; 2]>,
     /// Print a JSON summary of the run on stdout (done, skipped, failed, seconds, images/s,
     /// out, model, outputs).
     #[arg(long)]
@@ -93,63 +87,16 @@ pub struct InferArgs {
     pub timings: Option<PathBuf>,
 }
 
-/// How the camera is known.
-#[derive(Debug, Clone)]
-pub enum CameraSpec {
-    /// KITTI stereo convention scaled to each input (fx = fx_norm·W, fy = 1.92·H, centred).
-    Kitti,
-    /// Fixed intrinsics in input pixels.
-    Fixed(Intrinsics),
-    /// KITTI calibration: intrinsics at `size` (S_rect_02), scaled to each input.
-    Calib(Intrinsics, Option<(f64, f64)>),
-}
-
-impl CameraSpec {
-    /// `[fx, fy, cx, cy]` for an input of `w × h` pixels.
-    pub fn at(&self, w: usize, h: usize, fx_norm: f32) -> [f32; 4] {
-        let k = match self {
-            CameraSpec::Kitti => {
-                let mut k = Intrinsics::kitti(w, h);
-                k.fx = fx_norm as f64 * w as f64;
-                k
-            }
-            CameraSpec::Fixed(k) => *k,
-            CameraSpec::Calib(k, None) => *k,
-            CameraSpec::Calib(k, Some((sw, sh))) => k.scaled(w as f64 / sw, h as f64 / sh),
-        };
-        [k.fx as f32, k.fy as f32, k.cx as f32, k.cy as f32]
-    }
-}
-
-fn parse_calib(path: &Path) -> Result<CameraSpec> {
+fn parse_calib(path: &Path) -> Result<Camera> {
     let bytes = planedepth_io::regular::read(path, planedepth_io::regular::MAX_TEXT_BYTES)
         .context("cannot read --calib")?;
-    let what = path.display().to_string();
-    let calib = planedepth_core::kitti::calib::Calib::parse_bytes(&bytes, &what)?;
-    let p = calib.numbers("P_rect_02", 12)?;
-    let k = crate::args::parse::checked_intrinsics([p[0], p[5], p[2], p[6]])
-        .map_err(|e| anyhow::anyhow!("{what}: `P_rect_02`: {e}"))?;
-    let size = match calib.get("S_rect_02") {
-        None => None,
-        Some(_) => {
-            let (w, h) = planedepth_core::kitti::rect_size(&calib, "S_rect_02")?;
-            Some((w as f64, h as f64))
-        }
-    };
-    Ok(CameraSpec::Calib(k, size))
+    Ok(Camera::from_calib(&bytes, &path.display().to_string())?)
 }
 
-/// The model used when `--model` is not given: `$PLANEDEPTH_MODEL`, then `models/` under the
-/// first of [`crate::ort_runtime::repo_roots`] that has it (the same roots as the ONNX Runtime
-/// search, so the model is also found from a sub-directory of the repository).
+/// The model used when `--model` is not given: `$PLANEDEPTH_MODEL`, then the bundled model
+/// ([`planedepth::default_model`]).
 pub fn default_model() -> Result<PathBuf> {
-    if let Some(p) = std::env::var_os("PLANEDEPTH_MODEL").filter(|v| !v.is_empty()) {
-        return Ok(PathBuf::from(p));
-    }
-    crate::ort_runtime::repo_roots()
-        .iter()
-        .map(|r| r.join("models").join(DEFAULT_MODEL))
-        .find(|p| p.is_file())
+    planedepth::default_model()
         .context("no --model given and the bundled models/planedepth-tiny-synth.onnx was not found")
 }
 
@@ -157,7 +104,7 @@ pub fn default_model() -> Result<PathBuf> {
 /// ([`provenance`]): the picture flags only when a picture they change is requested.
 fn output_settings(
     args: &InferArgs,
-    camera: &CameraSpec,
+    camera: &Camera,
     outputs: &[OutputKind],
 ) -> Vec<(&'static str, String)> {
     let mut v = vec![
@@ -175,51 +122,104 @@ fn output_settings(
         .iter()
         .any(|k| [OutputKind::Color, OutputKind::Panel].contains(k))
     {
-        v.push(("depth-range", format!("{:?}", args.depth_range)));
+        v.push(("depth-range", format!("{:?}", depth_range(args))));
     }
     v
 }
 
+/// `--depth-range` as the pictures take it.
+fn depth_range(args: &InferArgs) -> Option<crate::render::picture::DepthRange> {
+    args.depth_range
+        .map(|[min_m, max_m]| crate::render::picture::DepthRange { min_m, max_m })
+}
+
 /// The camera model of the run: `--intrinsics`, else `--calib`, else the KITTI default.
-fn camera_of(args: &InferArgs) -> Result<CameraSpec> {
+fn camera_of(args: &InferArgs) -> Result<Camera> {
     Ok(match (&args.intrinsics, &args.calib) {
-        (Some(k), _) => CameraSpec::Fixed(*k),
+        (Some(k), _) => Camera::Intrinsics(*k),
         (None, Some(c)) => parse_calib(c)?,
-        (None, None) => CameraSpec::Kitti,
+        (None, None) => Camera::Kitti,
     })
 }
 
-/// The pipeline settings of the run.
+/// The job settings of the run.
 fn settings_of(
     args: &InferArgs,
     outputs: Vec<OutputKind>,
-    camera: CameraSpec,
-    meta: &crate::model_meta::ModelMeta,
-    model_path: &Path,
-) -> Result<pipeline::Settings> {
-    Ok(pipeline::Settings {
+    camera: Camera,
+    predictor: &Predictor,
+) -> job::Settings {
+    job::Settings {
         out_dir: args.out.clone(),
-        needs_rgb: outputs.iter().any(|k| k.needs_rgb()),
         outputs,
-        post: args.post_process,
         camera,
-        frame: frame::FrameModel::new(meta)?,
-        keep_going: args.keep_going,
+        network_size: predictor.network_size(),
         comment: format!(
             "planedepth {} model {} metres camera-frame x-right y-down z-forward",
             env!("CARGO_PKG_VERSION"),
-            model_path.file_name().unwrap_or_default().to_string_lossy()
+            predictor
+                .model_path()
+                .file_name()
+                .unwrap_or_default()
+                .to_string_lossy()
         ),
-        pictures: crate::picture::PictureOptions {
+        pictures: crate::render::picture::PictureOptions {
             legend: !args.no_legend,
-            depth_range: args.depth_range,
+            depth_range: depth_range(args),
         },
+    }
+}
+
+/// What the stream did.
+pub struct Summary {
+    /// Inputs fully written.
+    pub done: usize,
+    /// Inputs that failed (with `--keep-going`), as `PATH: MESSAGE`, sorted by path.
+    pub failed: crate::failures::Failures,
+    /// Wall time of the stream, seconds.
+    pub wall_s: f64,
+    /// Time inside the network, seconds.
+    pub net_s: f64,
+    /// Per-stage thread-seconds.
+    pub times: planedepth::StageTimes,
+}
+
+/// Runs the stream over `todo`; without `--keep-going` the first failure (by path) is the
+/// error.
+fn stream(
+    predictor: &Predictor,
+    todo: Vec<inputs::InputItem>,
+    settings: &job::Settings,
+    args: &InferArgs,
+) -> Result<Summary> {
+    let pb = crate::progress::bar(todo.len() as u64, "infer");
+    let job = job::InferJob {
+        settings,
+        progress: &pb,
+    };
+    let opts = StreamOptions {
+        batch: args.batch,
+        keep_going: args.keep_going,
+        post_process: args.post_process,
+        camera: settings.camera.clone(),
+        keep_images: settings.needs_rgb(),
+    };
+    let s = predictor.stream(todo.into_iter(), &job, &opts);
+    pb.finish_and_clear();
+    let s = s?;
+    let failed = s.failed.into_iter().map(|(it, e)| (it.path, e)).collect();
+    Ok(Summary {
+        done: s.done,
+        failed: crate::failures::from_stream(failed, args.keep_going)?,
+        wall_s: s.wall_s,
+        net_s: s.net_s,
+        times: s.times,
     })
 }
 
 /// What the run did, for its closing report.
 struct Report<'a> {
-    summary: &'a pipeline::Summary,
+    summary: &'a Summary,
     skipped: usize,
     secs: f64,
     threads: usize,
@@ -287,7 +287,7 @@ pub fn run(args: InferArgs) -> Result<()> {
     let start = Instant::now();
     let outputs = outputs::normalise(&args.outputs);
     let camera = camera_of(&args)?;
-    let threads = crate::ort_runtime::init_threads(args.threads);
+    let threads = crate::threads::init(args.threads);
     // Temporaries a killed earlier run left under the output directory.
     crate::stale::clean(&args.out, true);
 
@@ -301,9 +301,13 @@ pub fn run(args: InferArgs) -> Result<()> {
         Some(m) => m.clone(),
         None => default_model()?,
     };
-    let network = Network::open(&model_path, threads, args.ort_lib.as_deref())?;
-    let meta = network.meta(&model_path.display().to_string())?;
-    warnings::synthetic(&meta, &model_path);
+    let runtime = RuntimeOptions {
+        ort_lib: args.ort_lib.clone(),
+        ..RuntimeOptions::with_threads(threads)
+    };
+    let predictor = Predictor::open(&model_path, &runtime)?;
+    let info: &ModelInfo = predictor.info();
+    crate::frame_warnings::synthetic(info, &model_path);
 
     let (todo, skipped): (Vec<_>, Vec<_>) = items.into_iter().partition(|it| {
         args.overwrite
@@ -321,8 +325,8 @@ pub fn run(args: InferArgs) -> Result<()> {
         let n = todo.len() + skipped.len();
         eprintln!("shard {}/{}: {n} of {total} inputs", s.k, s.n);
     }
-    let settings = settings_of(&args, outputs, camera, &meta, &model_path)?;
-    let result = pipeline::run(todo, network, &settings, args.batch);
+    let settings = settings_of(&args, outputs, camera, &predictor);
+    let result = stream(&predictor, todo, &settings, &args);
     if skipped.is_empty() && result.as_ref().map_or(true, |s| s.done == 0) {
         // Nothing was there and nothing was written: leave no record behind either.
         let _ = std::fs::remove_file(provenance::record_path(&args.out));
@@ -334,7 +338,7 @@ pub fn run(args: InferArgs) -> Result<()> {
         secs: start.elapsed().as_secs_f64(),
         threads,
         model_path: &model_path,
-        variant: meta.variant.as_str(),
+        variant: info.variant.as_str(),
         outputs: &settings.outputs,
     };
     if let Some(path) = &args.timings {

@@ -3,8 +3,8 @@
 //! colour no road scene's objects are confused with), range rings every 10 m with labels,
 //! the camera marked at the bottom centre and the axes named.
 
-use crate::picture::canvas::Canvas;
-use crate::ply::Point;
+use super::canvas::Canvas;
+use super::ply::Point;
 
 /// Metres ahead covered by the view.
 pub const RANGE_AHEAD_M: f32 = 40.0;
@@ -124,10 +124,10 @@ pub fn draw_guides(c: &mut Canvas) {
         c.fill(cx - half, bottom - 11 + dy, 2 * half + 1, 1, CAMERA);
     }
     c.label(cx - 50, bottom - 10, "CAMERA", 1, CAMERA, bg);
-    let fw = crate::picture::font::text_width("FORWARD", 1);
+    let fw = super::font::text_width("FORWARD", 1);
     c.label((w - fw) / 2 - 1, 1, "FORWARD", 1, CAMERA, bg);
     c.label(1, bottom - 10, "LEFT", 1, CAMERA, bg);
-    let rw = crate::picture::font::text_width("RIGHT", 1);
+    let rw = super::font::text_width("RIGHT", 1);
     c.label(w - rw - 3, bottom - 10, "RIGHT", 1, CAMERA, bg);
 }
 

@@ -4,8 +4,7 @@
 
 use std::path::Path;
 
-use super::CameraSpec;
-use crate::model_meta::ModelMeta;
+use planedepth::{Camera, ModelInfo};
 
 /// Largest ratio between the input's and the model's aspect ratios taken without a word.
 pub const ASPECT_TOLERANCE: f64 = 1.2;
@@ -43,10 +42,10 @@ pub fn aspect(path: &Path, w: usize, h: usize, mw: usize, mh: usize) {
 
 /// Warns (once) when metres rest on the KITTI focal-length default for a frame that is not
 /// KITTI-shaped.
-pub fn kitti_focal(camera: &CameraSpec, w: usize, h: usize) {
+pub fn kitti_focal(camera: &Camera, w: usize, h: usize) {
     let kitti_shaped =
         ratio_apart(w as f64 / h.max(1) as f64, KITTI_ASPECT) <= KITTI_ASPECT_TOLERANCE;
-    if matches!(camera, CameraSpec::Kitti) && !kitti_shaped {
+    if matches!(camera, Camera::Kitti) && !kitti_shaped {
         crate::warn::once("kitti-focal", || {
             format!(
                 "metric scale rests on the KITTI focal-length default (fx = 0.58 x width) for \
@@ -57,21 +56,9 @@ pub fn kitti_focal(camera: &CameraSpec, w: usize, h: usize) {
     }
 }
 
-/// Whether the model says it was trained on synthetic frames only: metadata
-/// `planedepth.training_data` = `synthetic`, or, for models without that key, a file name
-/// with `synth` in it (the bundled `planedepth-tiny-synth.onnx`).
-pub fn synthetic_only(meta: &ModelMeta, model: &Path) -> bool {
-    match meta.value("training_data") {
-        Some(v) => v.trim().eq_ignore_ascii_case("synthetic"),
-        None => model
-            .file_name()
-            .is_some_and(|n| n.to_string_lossy().to_lowercase().contains("synth")),
-    }
-}
-
 /// Warns (once) when the model was trained on synthetic frames only.
-pub fn synthetic(meta: &ModelMeta, model: &Path) {
-    if synthetic_only(meta, model) {
+pub fn synthetic(info: &ModelInfo, model: &Path) {
+    if info.synthetic_only(model) {
         crate::warn::once("synthetic", || {
             format!(
                 "{} was trained on synthetic frames only: expect rough depth on real photos",

@@ -1,16 +1,12 @@
 //! The pictures `infer` writes for people (`_color.png`, `_confidence.png`, `_panel.png`;
-//! the bird's-eye view is in [`crate::bev`]): the map itself at the input's size in the
+//! the bird's-eye view is in [`super::bev`]): the map itself at the input's size in the
 //! top-left corner, pixel for pixel what it was without a legend, and a legend strip below.
 
-pub mod canvas;
-pub mod font;
-pub mod legend;
-pub mod panel;
-
-use crate::cmd::infer::outputs::FrameResult;
-use crate::colormap;
-use canvas::Canvas;
-use legend::{Align, Tick};
+use super::canvas::{self, Canvas};
+use super::colormap;
+use super::font;
+use super::legend::{self, Align, Tick};
+use super::Frame;
 
 /// Narrowest picture a legend is drawn on: narrower maps are padded on the right.
 pub const MIN_LEGEND_W: usize = 240;
@@ -48,17 +44,17 @@ pub struct DepthScale {
 }
 
 /// `depth × disparity` at the first pixel valid in both: constant over a frame.
-pub fn metric_factor(r: &FrameResult) -> Option<f32> {
+pub fn metric_factor(r: &Frame<'_>) -> Option<f32> {
     r.depth
         .iter()
-        .zip(&r.disp)
+        .zip(r.disp)
         .find(|(z, d)| **z > 0.0 && **d > 0.0 && z.is_finite() && d.is_finite())
         .map(|(z, d)| z * d)
 }
 
 /// The scale of `r`'s colours: `--depth-range` when given (and the frame has a valid
 /// pixel), else monodepth2's per-frame minimum to 95th percentile of the disparity.
-pub fn depth_scale(r: &FrameResult, opts: &PictureOptions) -> DepthScale {
+pub fn depth_scale(r: &Frame<'_>, opts: &PictureOptions) -> DepthScale {
     let bf = metric_factor(r);
     if let (Some(range), Some(bf)) = (opts.depth_range, bf) {
         return DepthScale {
@@ -68,7 +64,7 @@ pub fn depth_scale(r: &FrameResult, opts: &PictureOptions) -> DepthScale {
             fixed: true,
         };
     }
-    let (vmin, vmax) = colormap::frame_range(&r.disp);
+    let (vmin, vmax) = colormap::frame_range(r.disp);
     DepthScale {
         vmin,
         vmax,
@@ -116,9 +112,9 @@ pub fn draw_depth_legend(c: &mut Canvas, x0: usize, y0: usize, width: usize, sca
 
 /// `_color.png`: the frame's disparity in magma on [`depth_scale`], with the depth legend
 /// (metres under the colour bar) below when `opts.legend`.
-pub fn color_picture(r: &FrameResult, opts: &PictureOptions) -> Canvas {
+pub fn color_picture(r: &Frame<'_>, opts: &PictureOptions) -> Canvas {
     let scale = depth_scale(r, opts);
-    let colours = colormap::colorize_range(&r.disp, scale.vmin, scale.vmax);
+    let colours = colormap::colorize_range(r.disp, scale.vmin, scale.vmax);
     let (w, h) = (r.width, r.height);
     let (pw, ph) = legend_size(w, h, opts.legend);
     let mut c = Canvas::new(pw, ph, legend::BG);
@@ -169,7 +165,7 @@ pub fn confidence_byte(c: f32) -> u8 {
 
 /// `_confidence.png` as grey bytes with its size: the map (`confidence × 255`), and the
 /// legend below when `opts.legend`.
-pub fn confidence_picture(r: &FrameResult, opts: &PictureOptions) -> (usize, usize, Vec<u8>) {
+pub fn confidence_picture(r: &Frame<'_>, opts: &PictureOptions) -> (usize, usize, Vec<u8>) {
     let (w, h) = (r.width, r.height);
     let grey: Vec<u8> = r.confidence.iter().map(|&c| confidence_byte(c)).collect();
     if !opts.legend {

@@ -204,7 +204,7 @@ fn corrupt_npy_and_npz_are_errors() {
 /// cheaply, like any other archive.
 #[test]
 fn npz_with_lying_entry_size_is_cheap() {
-    let bytes = include_bytes!("../../../tests/fixtures/fuzz/npz_declared_size_2gib.npz");
+    let bytes = include_bytes!("../../../../tests/fixtures/fuzz/npz_declared_size_2gib.npz");
     let r = planedepth_io::store::decode_npz(bytes, "fuzz.npz");
     if let Err(e) = r {
         assert!(format!("{e:#}").starts_with("fuzz.npz"), "{e:#}");

@@ -1,5 +1,6 @@
-//! Per-stage timing of `planedepth infer` (`--timings FILE`): thread-seconds spent in each
-//! stage, summed over the worker threads, and the wall time inside the network.
+//! Per-stage timing of a prediction stream (`planedepth infer --timings FILE`):
+//! thread-seconds spent in each stage, summed over the worker threads, and the wall time
+//! inside the network.
 
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::{Duration, Instant};

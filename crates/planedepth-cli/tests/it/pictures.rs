@@ -5,9 +5,11 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use image::{DynamicImage, GenericImageView};
-use planedepth_cli::cmd::infer::outputs::{encode, FrameResult, OutputKind};
-use planedepth_cli::colormap::{colorize_disparity, MAGMA};
-use planedepth_cli::picture::{legend, DepthRange, PictureOptions};
+use planedepth::InputPrediction;
+use planedepth_cli::render::colormap::{colorize_disparity, MAGMA};
+use planedepth_cli::render::legend;
+use planedepth_cli::render::picture::{DepthRange, PictureOptions};
+use planedepth_cli::render::{encode, Frame, OutputKind};
 
 const W: usize = 300;
 const H: usize = 90;
@@ -17,7 +19,7 @@ const GREEN: [u8; 3] = [10, 200, 10];
 
 /// Depth from 50 m (top row) to 5 m (bottom row); ground in the bottom half; confidence
 /// rising from 0 (left) to 1 (right); a green input.
-fn frame() -> FrameResult {
+fn frame() -> InputPrediction {
     let mut depth = Vec::new();
     let mut ground = Vec::new();
     let mut conf = Vec::new();
@@ -28,14 +30,13 @@ fn frame() -> FrameResult {
             conf.push(u as f32 / (W - 1) as f32);
         }
     }
-    FrameResult {
+    InputPrediction {
         width: W,
         height: H,
-        disp: depth.iter().map(|z| BF / z).collect(),
-        depth,
+        disparity: depth.iter().map(|z| BF / z).collect(),
+        depth_m: depth,
         ground_prob: ground,
         confidence: conf,
-        rgb: GREEN.repeat(W * H),
         intrinsics: [
             0.58 * W as f32,
             1.92 * H as f32,
@@ -46,7 +47,9 @@ fn frame() -> FrameResult {
 }
 
 fn picture(kind: OutputKind, opts: &PictureOptions) -> DynamicImage {
-    image::load_from_memory(&encode(kind, &frame(), "", opts).unwrap()).unwrap()
+    let (pred, rgb) = (frame(), GREEN.repeat(W * H));
+    let bytes = encode(kind, &Frame::new(&pred, &rgb), "", opts).unwrap();
+    image::load_from_memory(&bytes).unwrap()
 }
 
 fn rgb(img: &DynamicImage, x: u32, y: u32) -> [u8; 3] {
@@ -70,7 +73,7 @@ fn color_has_the_map_then_a_colour_bar_in_metres() {
     let img = picture(OutputKind::Color, &LEGEND);
     let strip = legend::strip_height(1) as u32;
     assert_eq!((img.width(), img.height()), (W as u32, H as u32 + strip));
-    let want = colorize_disparity(&frame().disp);
+    let want = colorize_disparity(&frame().disparity);
     let map: Vec<u8> = img.to_rgb8().as_raw()[..W * H * 3].to_vec();
     assert_eq!(
         map, want,
@@ -150,7 +153,7 @@ fn confidence_is_grey_with_its_meaning_below() {
 fn bev_has_rings_camera_and_a_ground_tint_that_is_not_green() {
     let img = picture(OutputKind::Bev, &LEGEND);
     assert_eq!((img.width(), img.height()), (400, 400));
-    let tinted = planedepth_cli::bev::tint(GREEN);
+    let tinted = planedepth_cli::render::bev::tint(GREEN);
     assert!(
         tinted[1] < tinted[0].max(tinted[2]),
         "{tinted:?} reads as green"
@@ -159,16 +162,16 @@ fn bev_has_rings_camera_and_a_ground_tint_that_is_not_green() {
     assert!(pixels.contains(&tinted), "ground points are tinted");
     assert!(pixels.contains(&GREEN), "other points keep their colour");
     for r in [100, 200, 300] {
-        assert_eq!(rgb(&img, 200, 400 - r), planedepth_cli::bev::RING);
+        assert_eq!(rgb(&img, 200, 400 - r), planedepth_cli::render::bev::RING);
     }
-    assert_eq!(rgb(&img, 200, 398), planedepth_cli::bev::CAMERA);
+    assert_eq!(rgb(&img, 200, 398), planedepth_cli::render::bev::CAMERA);
     assert!(white_pixels(&img, 2..10) > 20, "FORWARD");
 }
 
 #[test]
 fn panel_puts_four_captioned_tiles_side_by_side() {
     let img = picture(OutputKind::Panel, &LEGEND);
-    let lay = planedepth_cli::picture::panel::Layout::new(W, H, true);
+    let lay = planedepth_cli::render::panel::Layout::new(W, H, true);
     let (pw, ph) = lay.size();
     assert_eq!((img.width(), img.height()), (pw as u32, ph as u32));
     assert_eq!((pw, ph), (4 * W + 12, 11 + H + 40));
@@ -178,7 +181,7 @@ fn panel_puts_four_captioned_tiles_side_by_side() {
     assert_eq!(rgb(&img, x(1) + 10, top), MAGMA[0], "far depth");
     assert_eq!(rgb(&img, x(2) + 10, top + 10), GREEN, "not ground");
     let ground = rgb(&img, x(2) + 10, top + H as u32 - 2);
-    assert_eq!(ground, planedepth_cli::bev::tint(GREEN), "ground");
+    assert_eq!(ground, planedepth_cli::render::bev::tint(GREEN), "ground");
     assert_eq!(rgb(&img, x(3), top + 10), [0, 0, 0], "confidence 0");
     assert_eq!(
         rgb(&img, x(3) + W as u32 - 1, top + 10),

@@ -7,7 +7,7 @@ use std::io::Cursor;
 
 use assert_cmd::Command;
 use image::{ImageFormat, Rgb, RgbImage};
-use planedepth_cli::cmd::infer::frame::decode_upright;
+use planedepth_cli::decode::decode_upright;
 use predicates::prelude::*;
 use predicates::str::contains;
 

@@ -3,8 +3,9 @@
 //! legends under their tiles when legends are on.
 
 use super::canvas::{resize_nearest, scale_for, Canvas};
-use super::{legend, PictureOptions};
-use crate::cmd::infer::outputs::FrameResult;
+use super::legend;
+use super::picture::{self, PictureOptions};
+use super::Frame;
 
 /// Widest tile, pixels (wider inputs are shrunk to it, keeping their aspect).
 pub const TILE_MAX_W: usize = 480;
@@ -65,22 +66,22 @@ impl Layout {
 }
 
 /// Renders the panel of `r` (which needs its colours, ground and confidence maps).
-pub fn render(r: &FrameResult, opts: &PictureOptions) -> Canvas {
+pub fn render(r: &Frame<'_>, opts: &PictureOptions) -> Canvas {
     let (w, h) = (r.width, r.height);
     let lay = Layout::new(w, h, opts.legend);
     let (pw, ph) = lay.size();
     let mut c = Canvas::new(pw, ph, BG);
     let rgb: Vec<u8> = if r.rgb.len() == w * h * 3 {
-        r.rgb.clone()
+        r.rgb.to_vec()
     } else {
         vec![128; w * h * 3]
     };
-    let scale = super::depth_scale(r, opts);
-    let depth = crate::colormap::colorize_range(&r.disp, scale.vmin, scale.vmax);
+    let scale = picture::depth_scale(r, opts);
+    let depth = super::colormap::colorize_range(r.disp, scale.vmin, scale.vmax);
     let mut ground = rgb.clone();
-    for (px, &p) in ground.chunks_exact_mut(3).zip(&r.ground_prob) {
+    for (px, &p) in ground.chunks_exact_mut(3).zip(r.ground_prob) {
         if p > 0.5 {
-            let t = crate::bev::tint([px[0], px[1], px[2]]);
+            let t = super::bev::tint([px[0], px[1], px[2]]);
             px.copy_from_slice(&t);
         }
     }
@@ -88,7 +89,7 @@ pub fn render(r: &FrameResult, opts: &PictureOptions) -> Canvas {
         .confidence
         .iter()
         .flat_map(|&v| {
-            let g = super::confidence_byte(v);
+            let g = picture::confidence_byte(v);
             [g, g, g]
         })
         .collect();
@@ -106,8 +107,8 @@ pub fn render(r: &FrameResult, opts: &PictureOptions) -> Canvas {
     }
     if opts.legend {
         let y = lay.caption_h + th;
-        super::draw_depth_legend(&mut c, lay.tile_x(1), y, tw, &scale);
-        super::draw_confidence_legend(&mut c, lay.tile_x(3), y, tw);
+        picture::draw_depth_legend(&mut c, lay.tile_x(1), y, tw, &scale);
+        picture::draw_confidence_legend(&mut c, lay.tile_x(3), y, tw);
     }
     c
 }

@@ -1,11 +1,20 @@
 //! The `metadata_props` an exported PlaneDepth model carries (written by
-//! `planedepth_train.export`): the plane set, input size, normalisation, the disparity /
-//! baseline convention and provenance. `infer` refuses a model without them, because the
-//! heads cannot be composed into depth without the plane set.
+//! `planedepth_train.export`): the plane set (Eqs. 2–3), input size, normalisation, the
+//! disparity / baseline convention and provenance. A model without them is refused, because
+//! the heads cannot be composed into depth (Eq. 4) without the plane set.
 
 use std::collections::HashMap;
 
-use anyhow::{bail, Context, Result};
+use planedepth_core::planes::PlaneSet;
+
+use crate::error::{Error, Result};
+
+/// An error about the metadata of `what` (the message starts with the model's name).
+macro_rules! bail {
+    ($what:expr, $($arg:tt)*) => {
+        return Err(Error::Metadata { model: $what.to_string(), message: format!($($arg)*) })
+    };
+}
 
 /// Metadata key prefix used by `planedepth_train.export`.
 pub const PREFIX: &str = "planedepth.";
@@ -72,7 +81,7 @@ impl Variant {
 
 /// Parsed model metadata.
 #[derive(Debug, Clone, PartialEq)]
-pub struct ModelMeta {
+pub struct ModelInfo {
     /// Number of vertical (fronto-parallel) planes (official `disp_levels`, 49).
     pub n_vertical: usize,
     /// Number of ground planes (official `xz_levels`, 14).
@@ -95,14 +104,48 @@ pub struct ModelMeta {
     pub fx_norm: f32,
     /// The network's numeric form.
     pub variant: Variant,
+    /// What the network was trained on (`planedepth.training_data`: `synthetic`, `kitti`,
+    /// `none`, `unknown`), when the model says.
+    pub training_data: Option<String>,
+    /// Where the weights came from (`planedepth.source`: a checkpoint, official weights).
+    pub source: Option<String>,
+    /// The training configuration's name (`planedepth.config`: `tiny`, `paper`, …).
+    pub config: Option<String>,
     /// Every `planedepth.*` key, for `planedepth info` (prefix stripped), sorted.
     pub all: Vec<(String, String)>,
 }
 
-impl ModelMeta {
+impl ModelInfo {
     /// Total number of planes N.
     pub fn n_planes(&self) -> usize {
         self.n_vertical + self.n_ground
+    }
+
+    /// The orthogonal plane set of the metadata (Eqs. 2–3), checked.
+    pub fn plane_set(&self) -> Result<PlaneSet> {
+        let set = PlaneSet {
+            n_vertical: self.n_vertical,
+            d_min: self.d_min as f64,
+            d_max: self.d_max as f64,
+            n_ground: self.n_ground,
+            h_min: self.h_min as f64,
+            h_max: self.h_max as f64,
+            n_side: 0,
+        };
+        set.validate().map_err(Error::PlaneSet)?;
+        Ok(set)
+    }
+
+    /// Whether the model says it was trained on synthetic frames only: metadata
+    /// `planedepth.training_data` = `synthetic`, or, for models without that key, a file
+    /// name with `synth` in it (the bundled `planedepth-tiny-synth.onnx`).
+    pub fn synthetic_only(&self, model: &std::path::Path) -> bool {
+        match &self.training_data {
+            Some(v) => v.trim().eq_ignore_ascii_case("synthetic"),
+            None => model
+                .file_name()
+                .is_some_and(|n| n.to_string_lossy().to_lowercase().contains("synth")),
+        }
     }
 
     /// Parses the metadata of the model `what` (a file name, for messages).
@@ -111,6 +154,7 @@ impl ModelMeta {
         r.check_present()?;
         if r.text("format") != "1" {
             bail!(
+                what,
                 "{what}: unsupported PlaneDepth metadata format {:?} (this build reads 1)",
                 r.text("format")
             );
@@ -120,7 +164,7 @@ impl ModelMeta {
             .filter_map(|(k, v)| k.strip_prefix(PREFIX).map(|k| (k.to_string(), v.clone())))
             .collect();
         all.sort();
-        let meta = ModelMeta {
+        let meta = ModelInfo {
             n_vertical: r.count("n_vertical", MAX_PLANES)?,
             n_ground: r.count("n_ground", MAX_PLANES)?,
             d_min: r.number("d_min")?,
@@ -134,6 +178,9 @@ impl ModelMeta {
             variant: r
                 .get("variant")
                 .map_or(Variant::Fp32, |v| Variant::parse(v)),
+            training_data: r.get("training_data").cloned(),
+            source: r.get("source").cloned(),
+            config: r.get("config").cloned(),
             all,
         };
         meta.validate(what)?;
@@ -143,11 +190,15 @@ impl ModelMeta {
     /// The checks of values that parsed: sizes within the limits, a usable plane set.
     fn validate(&self, what: &str) -> Result<()> {
         if self.n_vertical < 2 || self.width < 2 || self.height < 2 {
-            bail!("{what}: metadata gives an unusable plane set or input size ({self:?})");
+            bail!(
+                what,
+                "{what}: metadata gives an unusable plane set or input size ({self:?})"
+            );
         }
         let pixels = self.width * self.height;
         if pixels > MAX_PIXELS {
             bail!(
+                what,
                 "{what}: metadata input size {}x{} is over the limit of {MAX_PIXELS} pixels",
                 self.width,
                 self.height
@@ -155,6 +206,7 @@ impl ModelMeta {
         }
         if self.n_planes() * pixels > MAX_VALUES {
             bail!(
+                what,
                 "{what}: metadata gives {} planes at {}x{}: over the limit of {MAX_VALUES} values per output",
                 self.n_planes(),
                 self.width,
@@ -162,20 +214,23 @@ impl ModelMeta {
             );
         }
         if !(self.d_min > 0.0 && self.d_max > self.d_min) {
-            bail!("{what}: metadata needs 0 < d_min < d_max");
+            bail!(what, "{what}: metadata needs 0 < d_min < d_max");
         }
         if self.n_ground > 0 && !(self.h_min > 0.0 && self.h_max >= self.h_min) {
-            bail!("{what}: metadata needs 0 < h_min <= h_max");
+            bail!(what, "{what}: metadata needs 0 < h_min <= h_max");
         }
         if self.baseline_m <= 0.0 || self.fx_norm <= 0.0 {
-            bail!("{what}: metadata needs a positive baseline_m and fx_norm");
+            bail!(
+                what,
+                "{what}: metadata needs a positive baseline_m and fx_norm"
+            );
         }
         Ok(())
     }
 
     /// Checks the metadata against the shapes the graph declares (`-1` = dynamic, accepted):
     /// `image` `[B, 3, height, width]`, `logits` `[B, N, height, width]` and `residual`
-    /// `[B, N]` with `N` = [`ModelMeta::n_planes`]. Errors name the model `what`.
+    /// `[B, N]` with `N` = [`ModelInfo::n_planes`]. Errors name the model `what`.
     pub fn check_graph(
         &self,
         image: &[i64],
@@ -187,6 +242,7 @@ impl ModelMeta {
             |dim: Option<&i64>, want: usize| dim.is_none_or(|&d| d < 0 || d as u64 == want as u64);
         if !fits(image.get(2), self.height) || !fits(image.get(3), self.width) {
             bail!(
+                what,
                 "{what}: metadata says input width {} and height {}, but the graph's `image` input has shape {image:?}",
                 self.width,
                 self.height
@@ -196,6 +252,7 @@ impl ModelMeta {
         for (name, shape) in [("logits", logits), ("residual", residual)] {
             if !fits(shape.get(1), n) {
                 bail!(
+                    what,
                     "{what}: metadata says {n} planes (n_vertical {} + n_ground {}), but the graph's `{name}` output has shape {shape:?}",
                     self.n_vertical,
                     self.n_ground
@@ -204,6 +261,7 @@ impl ModelMeta {
         }
         if !fits(logits.get(2), self.height) || !fits(logits.get(3), self.width) {
             bail!(
+                what,
                 "{what}: metadata says input width {} and height {}, but the graph's `logits` output has shape {logits:?}",
                 self.width,
                 self.height
@@ -242,12 +300,14 @@ impl Props<'_> {
             .collect();
         if missing.len() == REQUIRED.len() {
             bail!(
+                what,
                 "{what} has no PlaneDepth metadata (metadata_props `{PREFIX}*`): export it with \
                  `python -m planedepth_train.export`"
             );
         }
         if !missing.is_empty() {
             bail!(
+                what,
                 "{what}: PlaneDepth metadata is missing {}",
                 missing.join(", ")
             );
@@ -266,14 +326,16 @@ impl Props<'_> {
     /// A finite number.
     fn number(&self, k: &str) -> Result<f32> {
         let what = self.what;
-        let v: f32 = self.text(k).parse().with_context(|| {
-            format!(
-                "{what}: metadata `{PREFIX}{k}` = {:?} is not a number",
+        let v: f32 = match self.text(k).parse() {
+            Ok(v) => v,
+            Err(e) => bail!(
+                what,
+                "{what}: metadata `{PREFIX}{k}` = {:?} is not a number: {e}",
                 self.text(k)
-            )
-        })?;
+            ),
+        };
         if !v.is_finite() {
-            bail!("{what}: metadata `{PREFIX}{k}` is not finite");
+            bail!(what, "{what}: metadata `{PREFIX}{k}` is not finite");
         }
         Ok(v)
     }
@@ -281,14 +343,19 @@ impl Props<'_> {
     /// A count of at most `limit`.
     fn count(&self, k: &str, limit: usize) -> Result<usize> {
         let what = self.what;
-        let n: usize = self.text(k).parse().with_context(|| {
-            format!(
-                "{what}: metadata `{PREFIX}{k}` = {:?} is not a count",
+        let n: usize = match self.text(k).parse() {
+            Ok(n) => n,
+            Err(e) => bail!(
+                what,
+                "{what}: metadata `{PREFIX}{k}` = {:?} is not a count: {e}",
                 self.text(k)
-            )
-        })?;
+            ),
+        };
         if n > limit {
-            bail!("{what}: metadata `{PREFIX}{k}` = {n} is over the limit of {limit}");
+            bail!(
+                what,
+                "{what}: metadata `{PREFIX}{k}` = {n} is over the limit of {limit}"
+            );
         }
         Ok(n)
     }
@@ -320,15 +387,15 @@ mod tests {
 
     #[test]
     fn parses_and_rejects() {
-        let m = ModelMeta::parse(&props(), "m.onnx").unwrap();
+        let m = ModelInfo::parse(&props(), "m.onnx").unwrap();
         assert_eq!((m.n_planes(), m.width, m.height), (63, 640, 192));
         assert_eq!(m.value("config"), Some("paper"));
         assert_eq!(m.variant, Variant::Fp32);
         let mut p = props();
         p.insert("planedepth.variant".into(), "int8-qdq".into());
-        assert_eq!(ModelMeta::parse(&p, "m").unwrap().variant, Variant::Int8Qdq);
+        assert_eq!(ModelInfo::parse(&p, "m").unwrap().variant, Variant::Int8Qdq);
         assert_eq!(Variant::parse("int4").as_str(), "int4");
-        let err = ModelMeta::parse(&HashMap::new(), "bare.onnx")
+        let err = ModelInfo::parse(&HashMap::new(), "bare.onnx")
             .unwrap_err()
             .to_string();
         assert!(
@@ -337,13 +404,13 @@ mod tests {
         );
         let mut p = props();
         p.remove("planedepth.d_max");
-        assert!(ModelMeta::parse(&p, "m")
+        assert!(ModelInfo::parse(&p, "m")
             .unwrap_err()
             .to_string()
             .contains("missing d_max"));
         let mut p = props();
         p.insert("planedepth.d_min".into(), "abc".into());
-        assert!(ModelMeta::parse(&p, "m").is_err());
+        assert!(ModelInfo::parse(&p, "m").is_err());
     }
 
     #[test]
@@ -358,15 +425,15 @@ mod tests {
         ] {
             let mut p = props();
             p.insert(format!("{PREFIX}{k}"), v.into());
-            let e = ModelMeta::parse(&p, "m.onnx").unwrap_err().to_string();
+            let e = ModelInfo::parse(&p, "m.onnx").unwrap_err().to_string();
             assert!(e.starts_with("m.onnx: ") && e.contains(msg), "{e}");
         }
         let mut p = props();
         p.insert(format!("{PREFIX}width"), "8192".into());
         p.insert(format!("{PREFIX}height"), "8192".into());
-        let e = ModelMeta::parse(&p, "m").unwrap_err().to_string();
+        let e = ModelInfo::parse(&p, "m").unwrap_err().to_string();
         assert!(e.contains("over the limit of 16777216 pixels"), "{e}");
-        let m = ModelMeta::parse(&props(), "m.onnx").unwrap();
+        let m = ModelInfo::parse(&props(), "m.onnx").unwrap();
         let (img, lg, res) = ([-1, 3, 192, 640], [-1, 63, 192, 640], [-1, 63]);
         m.check_graph(&img, &lg, &res, "m.onnx").unwrap();
         m.check_graph(&[-1, 3, -1, -1], &[-1, -1, -1, -1], &[-1, -1], "m")

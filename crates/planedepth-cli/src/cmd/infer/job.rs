@@ -1,0 +1,103 @@
+//! `infer`'s use of the library's stream: each input is read and decoded here, predicted by
+//! the library, then encoded by [`crate::render`] and written atomically.
+
+use std::path::PathBuf;
+
+use anyhow::{bail, Result};
+use planedepth::{Camera, Image, Job, Maps, Prediction, Stage, StageTimes};
+
+use super::inputs::InputItem;
+use super::outputs::{self, OutputKind};
+use crate::render::{self, picture::PictureOptions, Frame};
+
+/// What the job needs besides the inputs and the predictor.
+pub struct Settings {
+    /// Output directory.
+    pub out_dir: PathBuf,
+    /// Requested outputs.
+    pub outputs: Vec<OutputKind>,
+    /// The camera for metric depth and points (for the KITTI-focal warning).
+    pub camera: Camera,
+    /// The model's input size, for the aspect warning.
+    pub network_size: (usize, usize),
+    /// Comment for PLY headers.
+    pub comment: String,
+    /// How the pictures are drawn (legends, fixed depth scale).
+    pub pictures: PictureOptions,
+}
+
+impl Settings {
+    /// Whether some output needs the input colours.
+    pub fn needs_rgb(&self) -> bool {
+        self.outputs.iter().any(|k| k.needs_rgb())
+    }
+
+    /// The maps the outputs need at the input's size.
+    pub fn maps(&self) -> Maps {
+        Maps {
+            ground: self.outputs.iter().any(|&k| k.needs_ground()),
+            confidence: self.outputs.iter().any(|&k| k.needs_confidence()),
+        }
+    }
+}
+
+/// The job: decode each input, write every requested output of its prediction.
+pub struct InferJob<'a> {
+    /// The run's settings.
+    pub settings: &'a Settings,
+    /// The progress bar.
+    pub progress: &'a indicatif::ProgressBar,
+}
+
+impl Job for InferJob<'_> {
+    type Item = InputItem;
+    type Error = anyhow::Error;
+    type State = ();
+
+    fn load(&self, item: &InputItem) -> Result<Image> {
+        if let Some(problem) = &item.problem {
+            bail!("{problem}");
+        }
+        let image = crate::decode::read_image(&item.path)?;
+        let (mw, mh) = self.settings.network_size;
+        crate::frame_warnings::aspect(&item.path, image.width, image.height, mw, mh);
+        Ok(image)
+    }
+
+    fn done(
+        &self,
+        _: &mut (),
+        item: &InputItem,
+        image: &Image,
+        prediction: Prediction,
+        times: &StageTimes,
+    ) -> Result<()> {
+        let s = self.settings;
+        let (w, h) = (prediction.input_width, prediction.input_height);
+        crate::frame_warnings::kitti_focal(&s.camera, w, h);
+        let full = times.time(Stage::Compose, || prediction.at_input_size(s.maps()))?;
+        let frame = Frame::new(&full, &image.rgb);
+        // Encode everything first, so a failure leaves no output of this frame at all.
+        let encoded: Vec<(PathBuf, Vec<u8>)> = times.time(Stage::Encode, || {
+            s.outputs
+                .iter()
+                .map(|&k| {
+                    Ok((
+                        outputs::output_path(&s.out_dir, &item.rel_stem, k),
+                        render::encode(k, &frame, &s.comment, &s.pictures)?,
+                    ))
+                })
+                .collect::<Result<_>>()
+        })?;
+        times.time(Stage::Write, || {
+            encoded
+                .iter()
+                .try_for_each(|(path, bytes)| crate::atomic::write_atomic(path, bytes))
+        })?;
+        Ok(())
+    }
+
+    fn progress(&self, finished: u64) {
+        self.progress.inc(finished);
+    }
+}

@@ -1,0 +1,97 @@
+//! Image files in: read with the bounded regular-file reader, checked on the header before
+//! anything is decoded, decoded upright (EXIF orientation) to RGB8. Used by `infer` and
+//! `eval --model`; errors say what is wrong with the file (the caller adds its path).
+
+use std::path::Path;
+
+use anyhow::{bail, Context, Result};
+use planedepth::{Image, MAX_FRAME_PIXELS};
+
+/// Image extensions picked up when walking directories and globs (case-insensitive), and
+/// tried for KITTI frames.
+pub const IMAGE_EXTENSIONS: [&str; 7] = ["png", "jpg", "jpeg", "webp", "bmp", "tif", "tiff"];
+
+/// Decodes an image and turns it upright by its EXIF orientation (JPEG, WebP, TIFF): a phone
+/// photo tagged "rotate 90°" is processed, and its outputs written, as it is seen.
+pub fn decode_upright(bytes: &[u8]) -> image::ImageResult<image::DynamicImage> {
+    use image::ImageDecoder;
+    let mut decoder = image::ImageReader::new(std::io::Cursor::new(bytes))
+        .with_guessed_format()
+        .map_err(image::ImageError::IoError)?
+        .into_decoder()?;
+    let orientation = decoder
+        .orientation()
+        .unwrap_or(image::metadata::Orientation::NoTransforms);
+    let mut img = image::DynamicImage::from_decoder(decoder)?;
+    img.apply_orientation(orientation);
+    Ok(img)
+}
+
+/// Whether a JPEG stream is complete: an end-of-image marker (`FF D9`) follows its last
+/// start-of-scan marker (`FF DA`). The decoder fills a cut-off scan with grey instead of
+/// failing; entropy-coded data cannot hold either marker (an `FF` byte there is stuffed).
+pub fn jpeg_complete(bytes: &[u8]) -> bool {
+    let last = |m: [u8; 2]| bytes.windows(2).rposition(|w| w == m);
+    match (last([0xFF, 0xDA]), last([0xFF, 0xD9])) {
+        (Some(sos), Some(eoi)) => eoi > sos,
+        _ => false,
+    }
+}
+
+/// Reads and decodes the image file `path` to RGB8, upright. The header's size is checked
+/// against [`MAX_FRAME_PIXELS`] before anything is decoded.
+pub fn read_image(path: &Path) -> Result<Image> {
+    let bytes = planedepth_io::regular::read(path, planedepth_io::regular::MAX_IMAGE_BYTES)
+        .map_err(|e| anyhow::anyhow!("{}", e.problem()))?;
+    if bytes.is_empty() {
+        bail!("is empty (0 bytes), not an image");
+    }
+    let reader = image::ImageReader::new(std::io::Cursor::new(&bytes))
+        .with_guessed_format()
+        .context("cannot read the file")?;
+    match reader.format() {
+        None => {
+            bail!("is not a PNG or JPEG image, nor WebP, BMP or TIFF (unrecognised content)")
+        }
+        Some(image::ImageFormat::Jpeg) if !jpeg_complete(&bytes) => {
+            bail!(
+                "is not a valid image (truncated JPEG: no end-of-image marker after its last scan)"
+            )
+        }
+        Some(_) => {}
+    }
+    let (w, h) = reader
+        .into_dimensions()
+        .context("is not a valid image (bad header)")?;
+    if w == 0 || h == 0 {
+        bail!("has zero size ({w}x{h})");
+    }
+    if w as u64 * h as u64 > MAX_FRAME_PIXELS {
+        bail!("is too large ({w}x{h} pixels; the limit is {MAX_FRAME_PIXELS})");
+    }
+    let img = decode_upright(&bytes).context("is not a valid image (truncated or corrupt data)")?;
+    let rgb = img.into_rgb8();
+    Ok(Image {
+        width: rgb.width() as usize,
+        height: rgb.height() as usize,
+        rgb: rgb.into_raw(),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::jpeg_complete;
+
+    #[test]
+    fn a_jpeg_cut_inside_its_scan_is_incomplete() {
+        // SOI, a thumbnail-like inner image (SOS..EOI), then the main scan.
+        let mut full = vec![0xFF, 0xD8, 0xFF, 0xDA, 1, 2, 0xFF, 0xD9, 0xFF, 0xDA];
+        full.extend_from_slice(&[7, 0xFF, 0x00, 9, 0xFF, 0xD9]);
+        assert!(jpeg_complete(&full));
+        assert!(!jpeg_complete(&full[..full.len() - 3]));
+        assert!(!jpeg_complete(&full[..4]));
+        let mut trailer = full.clone();
+        trailer.extend_from_slice(b"appended data");
+        assert!(jpeg_complete(&trailer));
+    }
+}

@@ -1,0 +1,12 @@
+//! The CLI's integration tests, one binary (each module a former test file).
+
+mod decode;
+mod eval_cli;
+mod eval_gate_cli;
+mod eval_ground_cli;
+mod export_gt_cli;
+mod infer_cli;
+mod infer_run_cli;
+mod pictures;
+mod planes_cli;
+mod shell_cli;

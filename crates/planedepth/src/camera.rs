@@ -1,0 +1,121 @@
+//! The camera of a run and the one rule that turns disparity into metres.
+//!
+//! The network predicts disparity in pixels of its own width (Eq. pred_depth). Resized to
+//! an input of width `W_in`, a disparity `d` becomes `d · W_in / W_net` input pixels, and
+//! metric depth is `z = B · fx / d_in` with the stereo baseline `B` of the model's
+//! convention and `fx` the camera's focal length in input pixels. With the default camera
+//! (`fx = fx_norm · W_in`) this is the official `0.54 · 0.58 · W_net / d_net`.
+
+use planedepth_core::camera::Intrinsics;
+
+use crate::error::{Error, Result};
+
+/// How the camera is known.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Camera {
+    /// KITTI stereo convention scaled to each input (fx = fx_norm·W, fy = 1.92·H, centred).
+    Kitti,
+    /// Fixed intrinsics in input pixels.
+    Intrinsics(Intrinsics),
+    /// KITTI calibration (`P_rect_02`): intrinsics at the size `S_rect_02` (when given),
+    /// scaled to each input.
+    Calib(Intrinsics, Option<(f64, f64)>),
+}
+
+/// Largest focal length or principal-point coordinate accepted, pixels.
+pub const MAX_PIXELS_COORD: f64 = 1e7;
+/// Smallest focal length accepted, pixels.
+pub const MIN_FOCAL: f64 = 1e-3;
+
+/// Intrinsics within physical ranges: `fx`, `fy` in `[MIN_FOCAL, MAX_PIXELS_COORD]`, `cx`,
+/// `cy` in `[-MAX_PIXELS_COORD, MAX_PIXELS_COORD]` (so they stay finite and non-zero as
+/// `f32`); an error names the field.
+pub fn checked_intrinsics(v: [f64; 4]) -> std::result::Result<Intrinsics, String> {
+    for (i, name) in ["fx", "fy", "cx", "cy"].iter().enumerate() {
+        let lo = if i < 2 { MIN_FOCAL } else { -MAX_PIXELS_COORD };
+        if !(lo..=MAX_PIXELS_COORD).contains(&v[i]) {
+            return Err(format!(
+                "{name} = {:?} is not in [{lo:?}, {MAX_PIXELS_COORD:?}] pixels",
+                v[i]
+            ));
+        }
+    }
+    Intrinsics::new(v[0], v[1], v[2], v[3]).map_err(|e| e.to_string())
+}
+
+impl Camera {
+    /// The camera of a KITTI `calib_cam_to_cam.txt` (its bytes; `what` names it in
+    /// errors): `P_rect_02`, at the size `S_rect_02` when the file gives one.
+    pub fn from_calib(bytes: &[u8], what: &str) -> Result<Camera> {
+        let calib = planedepth_core::kitti::calib::Calib::parse_bytes(bytes, what)?;
+        let p = calib.numbers("P_rect_02", 12)?;
+        let k = checked_intrinsics([p[0], p[5], p[2], p[6]]).map_err(|e| Error::Camera {
+            message: format!("{what}: `P_rect_02`: {e}"),
+        })?;
+        let size = match calib.get("S_rect_02") {
+            None => None,
+            Some(_) => {
+                let (w, h) = planedepth_core::kitti::rect_size(&calib, "S_rect_02")?;
+                Some((w as f64, h as f64))
+            }
+        };
+        Ok(Camera::Calib(k, size))
+    }
+
+    /// `[fx, fy, cx, cy]` in pixels of an input of `w × h` pixels (`fx_norm`: the model's
+    /// normalised focal length, used by [`Camera::Kitti`]).
+    pub fn at(&self, w: usize, h: usize, fx_norm: f32) -> [f32; 4] {
+        let k = match self {
+            Camera::Kitti => {
+                let mut k = Intrinsics::kitti(w, h);
+                k.fx = fx_norm as f64 * w as f64;
+                k
+            }
+            Camera::Intrinsics(k) => *k,
+            Camera::Calib(k, None) => *k,
+            Camera::Calib(k, Some((sw, sh))) => k.scaled(w as f64 / sw, h as f64 / sh),
+        };
+        [k.fx as f32, k.fy as f32, k.cx as f32, k.cy as f32]
+    }
+}
+
+/// Metric depth of input-pixel disparities: `z = bf / d` with `bf` = baseline (m) × fx
+/// (input px); 0 where the disparity is not positive or the depth not finite.
+pub fn depth_from_disparity(disp_in: &[f32], bf: f32) -> Vec<f32> {
+    disp_in
+        .iter()
+        .map(|&d| {
+            let z = bf / d;
+            if d > 0.0 && z.is_finite() {
+                z
+            } else {
+                0.0
+            }
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn kitti_default_and_fixed_intrinsics() {
+        let k = Camera::Kitti.at(1242, 375, 0.58);
+        assert_eq!(k, [0.58 * 1242.0, 1.92 * 375.0, 621.0, 187.5]);
+        let fixed = Intrinsics::new(700.0, 710.0, 600.0, 180.0).unwrap();
+        assert_eq!(
+            Camera::Intrinsics(fixed).at(10, 10, 0.58),
+            [700.0, 710.0, 600.0, 180.0]
+        );
+        let half = Camera::Calib(fixed, Some((1242.0, 375.0))).at(621, 375, 0.58);
+        assert_eq!(half, [350.0, 710.0, 300.0, 180.0]);
+        assert_eq!(
+            depth_from_disparity(&[2.0, 0.0, -1.0], 10.0),
+            vec![5.0, 0.0, 0.0]
+        );
+        assert!(checked_intrinsics([0.0, 1.0, 0.0, 0.0])
+            .unwrap_err()
+            .starts_with("fx = 0.0"));
+    }
+}

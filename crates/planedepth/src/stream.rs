@@ -1,0 +1,297 @@
+//! Streaming many frames with decoding, the network and composition overlapped.
+//!
+//! Three stages joined by bounded channels of capacity one:
+//!
+//! 1. a decoder thread pulls `batch` items from the iterator and, in parallel (rayon),
+//!    runs [`Job::load`] (read + decode, timed as `decode`) and the resize to the network
+//!    input (timed as `resize`);
+//! 2. the calling thread runs the network on the batch (and its mirror with flip
+//!    post-processing);
+//! 3. a sink thread composes every frame of the batch in parallel (timed as `compose`)
+//!    and hands each [`Prediction`] to [`Job::done`].
+//!
+//! **Back-pressure**: each channel holds one batch, so at most four batches exist at once
+//! (one being decoded, one waiting, one in the network, one being finished) whatever the
+//! length of the iterator; the decoder blocks until the network takes the waiting batch.
+//! **Ordering**: batches leave the network in iterator order, but the frames of one batch
+//! reach [`Job::done`] in parallel, in no fixed order; a job that needs order sorts by its
+//! items (the CLI's `eval --model` stores results by frame index). **Failures**: a failed
+//! `load` or `done` is recorded with its item; without `keep_going` the first failure
+//! stops the stream (frames already in flight finish). A network error stops the stream
+//! and is returned as the error.
+
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::mpsc::{sync_channel, Receiver, SyncSender};
+use std::sync::Mutex;
+use std::time::Instant;
+
+use planedepth_core::postprocess::PostProcess;
+use rayon::prelude::*;
+
+use crate::camera::Camera;
+use crate::error::{Error, Result};
+use crate::frame::Image;
+use crate::network::Heads;
+use crate::predictor::{Prediction, Predictor};
+use crate::timings::{Stage, StageTimes};
+
+/// What a stream does with each item: decode it, and use its prediction.
+pub trait Job: Sync {
+    /// One input (a file, a frame of a video, a split line).
+    type Item: Send;
+    /// The job's error (library errors convert into it).
+    type Error: Send + From<Error>;
+    /// Per-worker scratch state handed to [`Job::done`] (buffers reused across frames).
+    type State: Default + Send;
+
+    /// Reads and decodes `item` (runs on the decoder stage, in parallel within a batch).
+    fn load(&self, item: &Self::Item) -> std::result::Result<Image, Self::Error>;
+
+    /// Uses one frame's prediction (runs on the sink stage, in parallel within a batch).
+    /// `image` holds the decoded colours when [`StreamOptions::keep_images`] is set (else
+    /// only its size).
+    fn done(
+        &self,
+        state: &mut Self::State,
+        item: &Self::Item,
+        image: &Image,
+        prediction: Prediction,
+        times: &StageTimes,
+    ) -> std::result::Result<(), Self::Error>;
+
+    /// Called with the number of items finished (done or failed) since the last call.
+    fn progress(&self, _finished: u64) {}
+}
+
+/// How a stream runs.
+#[derive(Debug, Clone)]
+pub struct StreamOptions {
+    /// Frames per network call (at least 1).
+    pub batch: usize,
+    /// Continue after a failed item.
+    pub keep_going: bool,
+    /// Flip post-processing.
+    pub post_process: PostProcess,
+    /// The camera of every frame.
+    pub camera: Camera,
+    /// Keep the decoded colours until [`Job::done`] (point clouds, panels); otherwise they
+    /// are dropped once the frame is resized.
+    pub keep_images: bool,
+}
+
+/// The outcome of a stream.
+#[derive(Debug)]
+pub struct StreamSummary<I, E> {
+    /// Items whose [`Job::done`] succeeded.
+    pub done: usize,
+    /// Items that failed, with their errors, in the order they failed.
+    pub failed: Vec<(I, E)>,
+    /// Wall time of the stream, seconds.
+    pub wall_s: f64,
+    /// Wall time inside the network, seconds.
+    pub net_s: f64,
+    /// Per-stage thread-seconds.
+    pub times: StageTimes,
+}
+
+/// A decoded frame resized for the network.
+struct Prepared {
+    image: Image,
+    net_input: Vec<f32>,
+}
+
+struct Shared<I, E> {
+    stop: AtomicBool,
+    done: AtomicUsize,
+    failed: Mutex<Vec<(I, E)>>,
+    times: StageTimes,
+    keep_going: bool,
+}
+
+impl<I, E> Shared<I, E> {
+    fn fail(&self, item: I, e: E) {
+        if !self.keep_going {
+            self.stop.store(true, Ordering::SeqCst);
+        }
+        if let Ok(mut v) = self.failed.lock() {
+            v.push((item, e));
+        }
+    }
+
+    fn stopped(&self) -> bool {
+        self.stop.load(Ordering::SeqCst)
+    }
+}
+
+type Decoded<J> =
+    Vec<std::result::Result<(<J as Job>::Item, Prepared), (<J as Job>::Item, <J as Job>::Error)>>;
+type Batch<J> = (Vec<(<J as Job>::Item, Prepared)>, Heads);
+
+impl Predictor {
+    fn prepare<J: Job>(
+        &self,
+        job: &J,
+        item: &J::Item,
+        keep: bool,
+        times: &StageTimes,
+    ) -> std::result::Result<Prepared, J::Error> {
+        let t0 = Instant::now();
+        let mut image = job.load(item)?;
+        times.add(Stage::Decode, t0.elapsed());
+        let t1 = Instant::now();
+        let (w, h) = self.network_size();
+        let net_input = image.view().network_input(w, h, 0)?;
+        if !keep {
+            image.rgb = Vec::new();
+        }
+        times.add(Stage::Resize, t1.elapsed());
+        Ok(Prepared { image, net_input })
+    }
+
+    /// Decoder stage: pulls and prepares `items` a batch at a time (in parallel).
+    fn decode_stage<J: Job>(
+        &self,
+        items: impl Iterator<Item = J::Item>,
+        job: &J,
+        opts: &StreamOptions,
+        shared: &Shared<J::Item, J::Error>,
+        tx: SyncSender<Decoded<J>>,
+    ) {
+        let mut items = items.peekable();
+        let batch = opts.batch.max(1);
+        while items.peek().is_some() && !shared.stopped() {
+            let chunk: Vec<J::Item> = items.by_ref().take(batch).collect();
+            let keep = opts.keep_images;
+            let prepared: Decoded<J> = chunk
+                .into_par_iter()
+                .map(|item| match self.prepare(job, &item, keep, &shared.times) {
+                    Ok(p) => Ok((item, p)),
+                    Err(e) => Err((item, e)),
+                })
+                .collect();
+            if tx.send(prepared).is_err() {
+                break;
+            }
+        }
+    }
+
+    /// Sink stage: composes every frame of every batch and hands it to the job.
+    fn sink_stage<J: Job>(
+        &self,
+        rx: Receiver<Batch<J>>,
+        job: &J,
+        opts: &StreamOptions,
+        shared: &Shared<J::Item, J::Error>,
+    ) {
+        let flip = opts.post_process.flips();
+        for (preps, heads) in rx {
+            let n = preps.len();
+            preps.into_par_iter().enumerate().for_each_init(
+                J::State::default,
+                |state, (i, (item, p))| {
+                    if shared.stopped() {
+                        return;
+                    }
+                    let size = (p.image.width, p.image.height);
+                    let at = (i, flip.then_some(n + i));
+                    let t0 = Instant::now();
+                    let pred = self.geometry.predict_one(
+                        &heads,
+                        at,
+                        size,
+                        &opts.camera,
+                        opts.post_process,
+                    );
+                    shared.times.add(Stage::Compose, t0.elapsed());
+                    let r = pred
+                        .map_err(J::Error::from)
+                        .and_then(|pred| job.done(state, &item, &p.image, pred, &shared.times));
+                    match r {
+                        Ok(()) => {
+                            shared.done.fetch_add(1, Ordering::SeqCst);
+                        }
+                        Err(e) => shared.fail(item, e),
+                    }
+                    job.progress(1);
+                },
+            );
+        }
+    }
+
+    /// Streams `items` through `job` (see the module docs for the stages, ordering and
+    /// back-pressure). Returns what was done and what failed; a network error is the error.
+    pub fn stream<J: Job>(
+        &self,
+        items: impl Iterator<Item = J::Item> + Send,
+        job: &J,
+        opts: &StreamOptions,
+    ) -> Result<StreamSummary<J::Item, J::Error>> {
+        let start = Instant::now();
+        let shared = Shared {
+            stop: AtomicBool::new(false),
+            done: AtomicUsize::new(0),
+            failed: Mutex::new(Vec::new()),
+            times: StageTimes::default(),
+            keep_going: opts.keep_going,
+        };
+        let flip = opts.post_process.flips();
+        let mut net_s = 0.0;
+        let mut net_err: Option<Error> = None;
+        std::thread::scope(|scope| {
+            let (tx_in, rx_in) = sync_channel::<Decoded<J>>(1);
+            let (tx_out, rx_out) = sync_channel::<Batch<J>>(1);
+            let shared = &shared;
+            scope.spawn(move || self.decode_stage(items, job, opts, shared, tx_in));
+            scope.spawn(move || self.sink_stage(rx_out, job, opts, shared));
+            for prepared in rx_in {
+                let mut ok = Vec::with_capacity(prepared.len());
+                for r in prepared {
+                    match r {
+                        Ok(p) => ok.push(p),
+                        Err((item, e)) => {
+                            shared.fail(item, e);
+                            job.progress(1);
+                        }
+                    }
+                }
+                if shared.stopped() {
+                    break;
+                }
+                if ok.is_empty() {
+                    continue;
+                }
+                let t_batch = Instant::now();
+                let inputs = ok.iter().map(|(_, p)| p.net_input.as_slice());
+                let (n, image, grid) = self.geometry.network_inputs(inputs, flip);
+                shared.times.add(Stage::Batch, t_batch.elapsed());
+                let t0 = Instant::now();
+                let heads = match self.run_network(n, image, grid) {
+                    Ok(heads) => heads,
+                    Err(e) => {
+                        shared.stop.store(true, Ordering::SeqCst);
+                        net_err = Some(e);
+                        break;
+                    }
+                };
+                let dt = t0.elapsed();
+                shared.times.add(Stage::Network, dt);
+                net_s += dt.as_secs_f64();
+                if tx_out.send((ok, heads)).is_err() {
+                    break;
+                }
+            }
+            drop(tx_out);
+        });
+        if let Some(e) = net_err {
+            return Err(e);
+        }
+        let failed = shared.failed.into_inner().map_err(|_| Error::Panicked)?;
+        Ok(StreamSummary {
+            done: shared.done.load(Ordering::SeqCst),
+            failed,
+            wall_s: start.elapsed().as_secs_f64(),
+            net_s,
+            times: shared.times,
+        })
+    }
+}
