@@ -18,10 +18,12 @@ model without them. The export verifies itself: onnxruntime vs torch on a batch 
 scale, because official-scale logits of 20-30 alone give float differences above 1e-4). ``planedepth.variant`` names the numeric form
 (``fp32``, ``fp32-int8-weights``, ``int8-qdq``).
 
-``--quantize int8`` writes, instead of the float graph, its int8 static QDQ quantisation calibrated
-on synthetic frames, with the measured accuracy delta in its metadata (see quantize.py).
+int8 static QDQ quantisation (calibrated on synthetic frames, with the measured accuracy delta
+in its metadata) is the other entry point, run on an export: ``python -m
+planedepth_train.quantize --model MODEL.onnx --out MODEL-int8.onnx`` (quantize.py). The older
+``export --quantize int8`` still works (export, then that step) and says so on stderr.
 
-``--compress int8`` stores the large convolution weights as per-output-channel int8 with a
+``--compress int8`` (the export's one int8 flag) stores the large convolution weights as per-output-channel int8 with a
 ``DequantizeLinear`` (weights only; activations stay float32), about 4x smaller. The float graph is
 verified at ``--tol`` first; the compressed one is then checked against torch at ``--compress-tol``.
 """
@@ -46,7 +48,9 @@ from onnx import helper, numpy_helper
 from torch import nn
 
 from . import __version__
+from .checkpoint import model_from_checkpoint, save_checkpoint, save_weights
 from .config import KITTI_BASELINE_M, KITTI_FX_NORM, KITTI_FY_NORM, Config
+from .models import build_model
 from .rectify import full_grid
 
 #: Metadata layout version read by `planedepth infer` (crates/planedepth-cli/src/model_meta.rs).
@@ -186,12 +190,8 @@ def load(args: argparse.Namespace) -> tuple[nn.Module, Config, dict[str, Any], s
         }
         return model, imp.cfg, {"stage": imp.cfg.stage, "step": 0, "extra": extra}, "official"
     if args.checkpoint:
-        from .checkpoint import model_from_checkpoint
-
         model, cfg, meta = model_from_checkpoint(args.checkpoint)
         return model, cfg, meta, f"checkpoint {Path(args.checkpoint).name}"
-    from .models import build_model
-
     torch.manual_seed(args.seed)
     cfg = Config.preset(args.random_init).override(args.set)
     cfg.pretrained = ""
@@ -228,14 +228,89 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--height", type=int, default=None, help="network input height (default: the config's)")
     p.add_argument("--compress", choices=["none", "int8"], default="none", help="int8 conv weights (~4x smaller)")
     p.add_argument("--quantize", choices=["none", "int8"], default="none",
-                   help="int8 static QDQ quantisation calibrated on synthetic frames (planedepth_train.quantize)")
-    p.add_argument("--world", default="", help="synthetic world for --quantize (default: generate a small one)")
-    p.add_argument("--calib-frames", type=int, default=16, help="--quantize calibration frames")
-    p.add_argument("--test-frames", type=int, default=8, help="--quantize accuracy frames")
+                   help="deprecated: run `python -m planedepth_train.quantize --model OUT` on the export "
+                        "instead (int8 static QDQ calibrated on synthetic frames)")
+    p.add_argument("--world", default="", help="with the deprecated --quantize: synthetic world (default: generate)")
+    p.add_argument("--calib-frames", type=int, default=16, help="with the deprecated --quantize: calibration frames")
+    p.add_argument("--test-frames", type=int, default=8, help="with the deprecated --quantize: accuracy frames")
     p.add_argument("--tol", type=float, default=1e-5,
                    help="max |onnxruntime - torch| allowed, relative to max(1, max|torch|) of each output")
     p.add_argument("--compress-tol", type=float, default=0.1, help="the same for the int8-compressed graph")
     return p.parse_args(argv)
+
+
+#: Printed when the deprecated `export --quantize int8` is used.
+QUANTIZE_DEPRECATED = ("warning: `export --quantize int8` is deprecated; export the float model, then run "
+                       "`python -m planedepth_train.quantize --model MODEL.onnx --out MODEL-int8.onnx`")
+
+
+def write_weights(args: argparse.Namespace, model: nn.Module, cfg: Config, meta: dict[str, Any],
+                  source: str) -> int:
+    """`--weights-only`: the safetensors weights file instead of ONNX."""
+    path = save_weights(args.out, model, cfg, meta.get("stage"), meta.get("step"))
+    size = path.stat().st_size / 1e6
+    print(f"wrote {path} ({size:.1f} MB safetensors, {cfg.name}, {cfg.n_planes} planes, {source})")
+    return 0
+
+
+def build_graph(model: nn.Module, tmpdir: Path, args: argparse.Namespace, cfg: Config, meta: dict[str, Any],
+                source: str, size: tuple[int, int]) -> Path:
+    """The verified ONNX file in `tmpdir`: the exported graph, its weights int8-compressed with
+    `--compress int8`, and the `planedepth.*` metadata."""
+    width, height = size
+    compress = args.compress == "int8"
+    raw = tmpdir / "raw.onnx"
+    export_onnx(model, raw, width, height)
+    if compress:  # the fp32 graph before its weights are compressed
+        verify(model, raw, width, height, args.tol)
+    proto = onnx.load(str(raw), load_external_data=True)
+    if compress:
+        n = compress_onnx_int8(proto)
+        print(f"compress: {n} convolution weights stored as int8 (verified below with --compress-tol)")
+    del proto.metadata_props[:]
+    props = metadata(cfg, width, height, meta.get("stage"), meta.get("step"), source, meta.get("extra"))
+    props["planedepth.variant"] = "fp32-int8-weights" if compress else "fp32"
+    props["planedepth.training_data"] = training_data(args, meta)
+    for k, v in props.items():
+        proto.metadata_props.append(onnx.StringStringEntryProto(key=k, value=v))
+    onnx.checker.check_model(proto)
+    final = tmpdir / "final.onnx"
+    onnx.save(proto, str(final))
+    verify(model, final, width, height, args.compress_tol if compress else args.tol)
+    return final
+
+
+def quantize_deprecated(final: Path, out: Path, args: argparse.Namespace) -> None:
+    """The old `--quantize int8`: the quantize entry point's step on the export, with a warning."""
+    from .quantize import QuantizeConfig, print_report, quantize_model
+
+    print(QUANTIZE_DEPRECATED, file=sys.stderr)
+    qc = QuantizeConfig(calib_frames=args.calib_frames, test_frames=args.test_frames, world=args.world)
+    print_report(quantize_model(final, out, qc))
+
+
+def write_onnx(args: argparse.Namespace, model: nn.Module, cfg: Config, meta: dict[str, Any], source: str) -> int:
+    """The ONNX export to `--out` (atomically: built and verified in a temporary folder beside it)."""
+    width = args.width or cfg.width
+    height = args.height or cfg.height
+    if width % 32 or height % 32:
+        print(f"error: --width/--height must be multiples of 32, got {width}x{height}", file=sys.stderr)
+        return 2
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(dir=out.parent, prefix=f".{out.name}.") as tmpdir:
+        final = build_graph(model, Path(tmpdir), args, cfg, meta, source, (width, height))
+        if args.quantize == "int8":
+            quantize_deprecated(final, out, args)
+        else:
+            os.replace(final, out)
+    if args.save_checkpoint:
+        ckpt = save_checkpoint(args.save_checkpoint, model, cfg, stage=cfg.stage, step=0,
+                               extra={"source": source, **meta.get("extra", {})})
+        print(f"wrote {ckpt} (planedepth_train checkpoint: --init-from / stage-3 --teacher)")
+    size = out.stat().st_size / 1e6
+    print(f"wrote {out} ({size:.1f} MB, {cfg.name} {width}x{height}, {cfg.n_planes} planes, {source})")
+    return 0
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -249,54 +324,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {e}", file=sys.stderr)
         return 2
     if args.weights_only:
-        from .checkpoint import save_weights
-
-        path = save_weights(args.out, model, cfg, meta.get("stage"), meta.get("step"))
-        size = path.stat().st_size / 1e6
-        print(f"wrote {path} ({size:.1f} MB safetensors, {cfg.name}, {cfg.n_planes} planes, {source})")
-        return 0
-    width = args.width or cfg.width
-    height = args.height or cfg.height
-    if width % 32 or height % 32:
-        print(f"error: --width/--height must be multiples of 32, got {width}x{height}", file=sys.stderr)
-        return 2
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory(dir=out.parent, prefix=f".{out.name}.") as tmpdir:
-        raw = Path(tmpdir) / "raw.onnx"
-        export_onnx(model, raw, width, height)
-        if args.compress == "int8":  # the fp32 graph before its weights are compressed
-            verify(model, raw, width, height, args.tol)
-        proto = onnx.load(str(raw), load_external_data=True)
-        if args.compress == "int8":
-            n = compress_onnx_int8(proto)
-            print(f"compress: {n} convolution weights stored as int8 (verified below with --compress-tol)")
-        del proto.metadata_props[:]
-        props = metadata(cfg, width, height, meta.get("stage"), meta.get("step"), source, meta.get("extra"))
-        props["planedepth.variant"] = "fp32-int8-weights" if args.compress == "int8" else "fp32"
-        props["planedepth.training_data"] = training_data(args, meta)
-        for k, v in props.items():
-            proto.metadata_props.append(onnx.StringStringEntryProto(key=k, value=v))
-        onnx.checker.check_model(proto)
-        final = Path(tmpdir) / "final.onnx"
-        onnx.save(proto, str(final))
-        verify(model, final, width, height, args.compress_tol if args.compress == "int8" else args.tol)
-        if args.quantize == "int8":
-            from .quantize import QuantizeConfig, print_report, quantize_model
-
-            qc = QuantizeConfig(calib_frames=args.calib_frames, test_frames=args.test_frames, world=args.world)
-            print_report(quantize_model(final, out, qc))
-        else:
-            os.replace(final, out)
-    if args.save_checkpoint:
-        from .checkpoint import save_checkpoint
-
-        ckpt = save_checkpoint(args.save_checkpoint, model, cfg, stage=cfg.stage, step=0,
-                               extra={"source": source, **meta.get("extra", {})})
-        print(f"wrote {ckpt} (planedepth_train checkpoint: --init-from / stage-3 --teacher)")
-    size = out.stat().st_size / 1e6
-    print(f"wrote {out} ({size:.1f} MB, {cfg.name} {width}x{height}, {cfg.n_planes} planes, {source})")
-    return 0
+        return write_weights(args, model, cfg, meta, source)
+    return write_onnx(args, model, cfg, meta, source)
 
 
 if __name__ == "__main__":

@@ -1,4 +1,4 @@
-"""int8 static quantisation (planedepth_train.quantize / export --quantize int8): weight folding,
+"""int8 static quantisation (planedepth_train.quantize; the deprecated export --quantize int8): weight folding,
 the accuracy scores on an analytic case, metadata of a quantised export, and that the quantised
 model runs through `planedepth infer` close to the float one."""
 
@@ -47,10 +47,31 @@ def models(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path, Path]:
     flt, q = d / "float.onnx", d / "int8.onnx"
     base = ["--random-init", "tiny", "--seed", "3", "--width", str(S), "--height", str(S)]
     assert export.main([*base, "--out", str(flt)]) == 0
-    # export --quantize int8 is export + this call (one export keeps the test short)
+    # the deprecated export --quantize int8 is export + this call (one export keeps the test short)
     assert quantize.main(["--model", str(flt), "--out", str(q), "--world", str(world),
                           "--calib-frames", "2", "--test-frames", "2", "--threads", "1"]) == 0
     return flt, q, world
+
+
+def test_deprecated_export_quantize_warns_and_quantizes_the_export(tmp_path: Path, monkeypatch, capsys) -> None:
+    calls = []
+
+    def fake_quantize(src: Path, out: Path, qc: quantize.QuantizeConfig, threads: int = 0) -> dict:
+        calls.append((onnx.load(str(src)).metadata_props, qc))
+        out.write_bytes(src.read_bytes())
+        return {k: {"abs_rel": 0.25, "ground_iou": 0.5} for k in ("float", "int8")} | {
+            "abs_rel_delta": 0.0, "ground_iou_delta": 0.0, "test_frames": 3, "calibration_frames": 5,
+            "float_nodes": []}
+
+    monkeypatch.setattr(quantize, "quantize_model", fake_quantize)
+    out = tmp_path / "m.onnx"
+    args = ["--random-init", "tiny", "--width", str(S), "--height", str(S), "--out", str(out)]
+    assert export.main([*args, "--quantize", "int8", "--calib-frames", "5", "--test-frames", "3"]) == 0
+    err = capsys.readouterr().err
+    assert "deprecated" in err and "python -m planedepth_train.quantize" in err
+    ((props, qc),) = calls
+    assert {p.key: p.value for p in props}["planedepth.variant"] == "fp32"  # the verified float export
+    assert (qc.calib_frames, qc.test_frames) == (5, 3) and out.is_file()
 
 
 def test_float_weights_undoes_weight_compression() -> None:
