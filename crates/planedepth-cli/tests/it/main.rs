@@ -7,6 +7,7 @@ mod eval_ground_cli;
 mod export_gt_cli;
 mod infer_cli;
 mod infer_run_cli;
+mod library_parity;
 mod pictures;
 mod planes_cli;
 mod shell_cli;

@@ -24,7 +24,7 @@ use outputs::OutputKind;
 /// Arguments of `planedepth infer`.
 #[derive(Debug, clap::Args)]
 pub struct InferArgs {
-    /// Images (PNG, JPEG), directories (searched recursively) or glob patterns.
+    /// Images (PNG, JPEG, WebP, BMP, TIFF), directories (searched recursively) or glob patterns.
     pub inputs: Vec<PathBuf>,
     /// Output directory (sub-folders of directory inputs are kept under it).
     #[arg(long)]
