@@ -2,6 +2,8 @@
 //! ONNX Runtime comes from the repository's `.venv` (scripts/setup.sh); threads are pinned
 //! to 1 wherever two results are compared bit for bit.
 
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
 use std::path::{Path, PathBuf};
 
 use planedepth::{

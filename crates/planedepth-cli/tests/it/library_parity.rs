@@ -2,6 +2,8 @@
 //! (`_disp.npy`, `_depth.npy`) bit for bit, on the synthetic example frames, with one
 //! thread and batch 1 on both sides (ONNX Runtime's results depend on the batch size).
 
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
 use std::path::Path;
 
 use assert_cmd::Command;
