@@ -3,7 +3,7 @@ that must not move speed (a refactor): export-gt, eval and infer wall time per b
 
     cargo build --release -p planedepth-cli                       # the new build
     (cd OLD_CHECKOUT && CARGO_TARGET_DIR=/tmp/old cargo build --release -p planedepth-cli)
-    .venv/bin/python bench/ab/cli_builds.py --old /tmp/old/release/planedepth \
+    .venv/bin/python -m bench.ab --old /tmp/old/release/planedepth \
         [--new target/release/planedepth] [--frames 200] [--images 32] [--rounds 4] [--infer-outputs LIST]
 
 Per round every command runs once with each build, the order of the builds swapped every
@@ -29,19 +29,12 @@ from pathlib import Path
 import numpy as np
 from PIL import Image
 
+from tests.reference import fake_kitti as fk
+
 REPO = Path(__file__).resolve().parents[2]
 
 
-def fake_kitti():
-    """tests/reference/fake_kitti (the generator bench/eval uses), imported as `reference`."""
-    sys.path.insert(0, str(REPO / "tests"))
-    from reference import fake_kitti as fk
-
-    return fk
-
-
 def make_data(work: Path, frames: int, images: int) -> dict[str, Path]:
-    fk = fake_kitti()
     root, pred, img = work / "kitti", work / "pred", work / "images"
     pred.mkdir(parents=True)
     img.mkdir()

@@ -4,15 +4,15 @@ On a synthetic KITTI-layout world (dense true depth; 3 drives x 40 frames at 640
 drive) and a briefly trained tiny stage-1 -> stage-2 model (32 planes, 192x64), scores the labels
 "pp", "unilateral" and "bilateral" and the teacher's own d and d_ff against the true depth, on the
 mask bands and on the geometrically true occlusion bands, with the labels rebuilt from the true
-masks and the teacher's look offset (`planedepth_train.distill_eval` says what each number is).
+masks and the teacher's look offset (`bench/distill/labels.py` says what each number is).
 
   # everything (synth world, a few minutes of niced CPU training, scoring):
-  .venv/bin/python bench/distill/run.py --work /tmp/sd_bench
+  python -m bench.distill --work /tmp/sd_bench
   # score an existing world and checkpoint only:
-  .venv/bin/python bench/distill/run.py --data DIR --ckpt RUN/last.ckpt
+  python -m bench.distill --data DIR --ckpt RUN/last.ckpt
 
 Prints a table and writes bench/out/distill.json (or --json PATH); `--picture PNG
-[--picture-frame N]` also draws one test frame (`planedepth_train.distill_picture`).
+[--picture-frame N]` also draws one test frame (`bench/distill/picture.py`).
 """
 
 from __future__ import annotations
@@ -30,8 +30,9 @@ import torch
 
 from planedepth_train.checkpoint import model_from_checkpoint
 from planedepth_train.data import read_split
-from planedepth_train.distill_eval import BAND, SIDES, score_labels
-from planedepth_train.distill_picture import draw
+
+from .labels import BAND, SIDES, score_labels
+from .picture import draw
 
 REPO = Path(__file__).resolve().parents[2]
 OUT = REPO / "bench" / "out" / "distill.json"

@@ -19,13 +19,14 @@ in reverse order, so that neither a cold cache nor always running first favours 
   torch loop       the official evaluate_depth_HR.py procedure: the network in PyTorch eager
                    (training-loader resize, official composition), disparity at the network width,
                    numpy metrics (tests/reference/protocol.py), GT read from GT_DIR
+                   (`python -m bench.eval.torch_loop`, bench/eval/torch_loop.py)
 
 "gt given" compares one-command with `--gt`, infer + link + eval and the torch loop, all reading
 the GT exported once (as the official script reads gt_depths.npz); "from raw" compares
 one-command without `--gt` with infer + export-gt + link + eval.
 
     cargo build --release -p planedepth-cli
-    .venv/bin/python bench/eval/one_command.py [--frames 697] [--threads 2] [--repeat 1]
+    .venv/bin/python -m bench.eval.one_command [--frames 697] [--threads 2] [--repeat 1]
 
 Writes bench/out/eval_one_command.json.
 """
@@ -33,7 +34,6 @@ Writes bench/out/eval_one_command.json.
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import json
 import os
 import platform
@@ -42,27 +42,16 @@ import subprocess
 import sys
 import threading
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 from PIL import Image
 
+from tests.reference import fake_kitti
+
 REPO = Path(__file__).resolve().parents[2]
 PY = sys.executable
-
-
-def _reference():
-    here = REPO / "tests" / "reference"
-    name = "planedepth_eval_reference"
-    if name not in sys.modules:
-        spec = importlib.util.spec_from_file_location(name, here / "__init__.py", submodule_search_locations=[str(here)])
-        assert spec is not None and spec.loader is not None
-        mod = importlib.util.module_from_spec(spec)
-        sys.modules[name] = mod
-        spec.loader.exec_module(mod)
-    from planedepth_eval_reference import fake_kitti, protocol
-
-    return fake_kitti, protocol
 
 
 class LoadSampler(threading.Thread):
@@ -110,54 +99,20 @@ def write_images(root: Path, lines: list[list[str]]) -> None:
         Image.fromarray(a).save(d / f"{int(frame):010d}.png", compress_level=1)
 
 
-TORCH_LOOP = r'''
-import importlib.util, json, sys, time
-from pathlib import Path
-import numpy as np, torch
-from PIL import Image
-here = Path(sys.argv[1])
-spec = importlib.util.spec_from_file_location("planedepth_eval_reference", here / "__init__.py",
-                                              submodule_search_locations=[str(here)])
-mod = importlib.util.module_from_spec(spec)
-sys.modules["planedepth_eval_reference"] = mod
-spec.loader.exec_module(mod)
-from planedepth_eval_reference import protocol
-from planedepth_train.config import Config
-from planedepth_train.data import resize_image
-from planedepth_train.models import build_model
-from planedepth_train.predict import composed_disparity, network_heads
-from planedepth_train.rectify import full_grid
-args = json.loads(sys.argv[2])
-torch.set_num_threads(args["threads"])
-torch.manual_seed(0)
-cfg = Config.preset("tiny")
-model = build_model(cfg).eval()
-w, h, b = args["width"], args["height"], args["batch"]
-cfg.width, cfg.height = w, h
-paths, gt_dir = [Path(p) for p in args["images"]], Path(args["gt"])
-o = protocol.Options(pred_kind="disparity")
-t0 = time.perf_counter()
-per, net_s = [], 0.0
-with torch.inference_mode():
-    for i in range(0, len(paths), b):
-        chunk = paths[i:i + b]
-        imgs = [np.asarray(Image.open(q).convert("RGB"), dtype=np.float32) / 255.0 for q in chunk]
-        x = torch.cat([resize_image(torch.from_numpy(a).permute(2, 0, 1)[None], h, w) for a in imgs])
-        grid = full_grid(len(chunk), h, w)
-        t1 = time.perf_counter()
-        heads = network_heads(model, x, grid)
-        net_s += time.perf_counter() - t1
-        disp, _ = composed_disparity(cfg, heads, grid)
-        for k, d in enumerate(disp[:, 0].numpy()):
-            gt = np.load(gt_dir / f"{i + k:06d}.npy")
-            per.append(protocol.evaluate_image(gt, d.astype(np.float32), o, f"{i + k:06d}"))
-m = {k: float(np.mean([r[k] for r in per])) for k in protocol.METRICS}
-m["n_images"] = len(per)
-print(json.dumps({"wall_s": time.perf_counter() - t0, "net_s": net_s, "metrics": m}))
-'''
+@dataclass
+class Data:
+    """The generated frames, model and GT of one bench run."""
+
+    root: Path
+    split: Path
+    rel: list[Path]  # the PNG of each split line, relative to root
+    model: Path
+    gt: Path
+    inputs: Path  # the list file of `infer --input-list`
+    generate_s: float
 
 
-def main() -> None:
+def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--frames", type=int, default=697)
     p.add_argument("--points", type=int, default=120_000)
@@ -168,9 +123,11 @@ def main() -> None:
     p.add_argument("--binary", type=Path, default=REPO / "target" / "release" / "planedepth")
     p.add_argument("--keep-data", action="store_true")
     p.add_argument("--skip-torch", action="store_true", help="time the Rust paths only (no PyTorch loop)")
-    a = p.parse_args()
-    fake_kitti, _ = _reference()
-    b, t = str(a.binary), str(a.threads)
+    return p.parse_args(argv)
+
+
+def prepare(a: argparse.Namespace) -> Data:
+    """Fake KITTI frames with PNGs, the random `tiny` export and the exported GT, in a fresh --work."""
     if a.work.exists():
         shutil.rmtree(a.work)
     root = a.work / "kitti"
@@ -183,87 +140,78 @@ def main() -> None:
     subprocess.run([PY, "-m", "planedepth_train.export", "--random-init", "tiny", "--seed", "0", "--out", str(model),
                     "--width", "640", "--height", "192"], check=True, capture_output=True)
     gt = a.work / "gt"
-    subprocess.run([b, "export-gt", "--kitti-root", str(root), "--split", str(split), "--out", str(gt)], check=True,
-                   capture_output=True)
+    subprocess.run([str(a.binary), "export-gt", "--kitti-root", str(root), "--split", str(split), "--out", str(gt)],
+                   check=True, capture_output=True)
     rel = [Path(f) / "image_02" / "data" / f"{int(fr):010d}.png" for f, fr, _ in lines]
     inputs = a.work / "inputs.txt"
     inputs.write_text("\n".join(str(root / r) for r in rel) + "\n")
     gen_s = time.perf_counter() - t0
     print(f"data ready in {gen_s:.0f} s", flush=True)
+    return Data(root, split, rel, model, gt, inputs, gen_s)
 
-    sampler = LoadSampler()
-    sampler.start()
-    rounds = []
-    for rnd in range(a.repeat):
-        load0 = os.getloadavg()[0]
-        r: dict[str, float] = {}
-        one_gt, one_raw = a.work / "one_gt.json", a.work / "one_raw.json"
-        common = [b, "eval", "--model", model, "--kitti-root", root, "--split", split, "--threads", t,
-                  "--batch", str(a.batch)]
 
-        def one_gt_run() -> None:
-            r["one_gt"] = timed([*common, "--gt", gt, "--json", one_gt])
+def three_step(a: argparse.Namespace, d: Data, r: dict[str, float]) -> None:
+    """infer -> export-gt -> link NNNNNN.npy names -> eval, each step timed into `r`."""
+    b, t, w = str(a.binary), str(a.threads), a.work
+    pred, links, gt2 = w / "infer", w / "links", w / "gt2"
+    for folder in (pred, links, gt2):
+        if folder.exists():
+            shutil.rmtree(folder)
+    r["infer"] = timed([b, "infer", "--input-list", d.inputs, "--out", pred, "--model", d.model, "--outputs",
+                        "disp-npy", "--threads", t, "--batch", str(a.batch)])
+    r["export_gt"] = timed([b, "export-gt", "--kitti-root", d.root, "--split", d.split, "--out", gt2])
+    tl = time.perf_counter()
+    links.mkdir()
+    for i, q in enumerate(d.rel):  # infer keeps the last path component only for list files
+        (links / f"{i:06d}.npy").symlink_to(pred / f"{q.stem}_disp.npy")
+    r["link"] = time.perf_counter() - tl
+    r["eval"] = timed([b, "eval", "--gt", d.gt, "--pred", links, "--pred-kind", "disparity", "--json",
+                       w / "three.json"])
 
-        def three_step_run() -> None:
-            for d in (pred, links, gt2):
-                if d.exists():
-                    shutil.rmtree(d)
-            r["infer"] = timed([b, "infer", "--input-list", inputs, "--out", pred, "--model", model, "--outputs",
-                                "disp-npy", "--threads", t, "--batch", str(a.batch)])
-            r["export_gt"] = timed([b, "export-gt", "--kitti-root", root, "--split", split, "--out", gt2])
-            tl = time.perf_counter()
-            links.mkdir()
-            for i, q in enumerate(rel):  # infer keeps the last path component only for list files
-                (links / f"{i:06d}.npy").symlink_to(pred / f"{q.stem}_disp.npy")
-            r["link"] = time.perf_counter() - tl
-            r["eval"] = timed([b, "eval", "--gt", gt, "--pred", links, "--pred-kind", "disparity", "--json",
-                               three_js])
 
-        def one_raw_run() -> None:
-            r["one_raw"] = timed([*common, "--json", one_raw])
+def torch_loop(a: argparse.Namespace, d: Data) -> tuple[float, dict]:
+    """(wall seconds, result) of `python -m bench.eval.torch_loop` on the same frames and GT."""
+    spec = {"threads": a.threads, "width": 640, "height": 192, "batch": a.batch, "gt": str(d.gt),
+            "images": [str(d.root / q) for q in d.rel]}
+    tt = time.perf_counter()
+    out = subprocess.run([PY, "-m", "bench.eval.torch_loop", json.dumps(spec)], capture_output=True, text=True,
+                         cwd=REPO, env={**os.environ, "OMP_NUM_THREADS": str(a.threads)})
+    if out.returncode != 0:
+        sys.exit(f"torch loop failed:\n{out.stderr[-3000:]}")
+    return time.perf_counter() - tt, json.loads(out.stdout.strip().splitlines()[-1])
 
-        pred, links, three_js, gt2 = a.work / "infer", a.work / "links", a.work / "three.json", a.work / "gt2"
-        # Every input in the page cache before the round, and the order of the paths reversed
-        # in every second round, so that no path pays for a cold cache or always runs first.
-        r["warm"] = warm_cache([root, gt])
-        order = [one_gt_run, three_step_run, one_raw_run]
-        for run_path in order if rnd % 2 == 0 else order[::-1]:
-            run_path()
-        # PyTorch eager loop.
-        torch_res = {"net_s": float("nan"), "metrics": {}}
-        if a.skip_torch:
-            r["load_start"], r["load_end"] = load0, os.getloadavg()[0]
-            rounds.append(r)
-            print(f"round {rnd + 1}: " + ", ".join(f"{k} {v:.2f}" for k, v in r.items()), flush=True)
-            continue
-        spec = {"threads": a.threads, "width": 640, "height": 192, "batch": a.batch, "gt": str(gt),
-                "images": [str(root / q) for q in rel]}
-        tt = time.perf_counter()
-        out = subprocess.run([PY, "-c", TORCH_LOOP, str(REPO / "tests" / "reference"), json.dumps(spec)], capture_output=True,
-                             text=True, env={**os.environ, "OMP_NUM_THREADS": t})
-        if out.returncode != 0:
-            sys.exit(f"torch loop failed:\n{out.stderr[-3000:]}")
-        r["torch_loop"] = time.perf_counter() - tt
-        torch_res = json.loads(out.stdout.strip().splitlines()[-1])
+
+def one_round(a: argparse.Namespace, d: Data, rnd: int) -> tuple[dict[str, float], dict | None]:
+    """One timed round of every path (reversed order in every second round) and the torch loop."""
+    load0 = os.getloadavg()[0]
+    r: dict[str, float] = {}
+    common = [str(a.binary), "eval", "--model", d.model, "--kitti-root", d.root, "--split", d.split,
+              "--threads", str(a.threads), "--batch", str(a.batch)]
+
+    def one_gt_run() -> None:
+        r["one_gt"] = timed([*common, "--gt", d.gt, "--json", a.work / "one_gt.json"])
+
+    def one_raw_run() -> None:
+        r["one_raw"] = timed([*common, "--json", a.work / "one_raw.json"])
+
+    # Every input in the page cache before the round, and the order of the paths reversed
+    # in every second round, so that no path pays for a cold cache or always runs first.
+    r["warm"] = warm_cache([d.root, d.gt])
+    order = [one_gt_run, lambda: three_step(a, d, r), one_raw_run]
+    for run_path in order if rnd % 2 == 0 else order[::-1]:
+        run_path()
+    torch_res = None
+    if not a.skip_torch:
+        r["torch_loop"], torch_res = torch_loop(a, d)
         r["torch_net"] = torch_res["net_s"]
-        r["load_start"], r["load_end"] = load0, os.getloadavg()[0]
-        rounds.append(r)
-        print(f"round {rnd + 1}: " + ", ".join(f"{k} {v:.2f}" for k, v in r.items()), flush=True)
+    r["load_start"], r["load_end"] = load0, os.getloadavg()[0]
+    print(f"round {rnd + 1}: " + ", ".join(f"{k} {v:.2f}" for k, v in r.items()), flush=True)
+    return r, torch_res
 
-    sampler.stop.set()
-    loads = sampler.samples or [os.getloadavg()[0]]
-    best = {k: min(r[k] for r in rounds) for k in rounds[0] if not k.startswith("load") and k != "warm"}
-    three_gt = best["infer"] + best["link"] + best["eval"]
-    three_raw = three_gt + best["export_gt"]
-    one = json.loads((a.work / "one_gt.json").read_text())
-    three = json.loads((a.work / "three.json").read_text())
-    raw = json.loads((a.work / "one_raw.json").read_text())
-    tm = torch_res["metrics"]
-    equal = one == three == raw
-    torch_rel = max((abs(one[k] - tm[k]) / max(abs(tm[k]), 1e-300) for k in ("abs_rel", "sq_rel", "rmse", "a1")
-                     if k in tm), default=float("nan"))
-    if a.skip_torch:
-        best["torch_loop"] = float("nan")
+
+def print_table(a: argparse.Namespace, best: dict[str, float], three_gt: float, three_raw: float,
+                loads: list[float]) -> dict[str, float]:
+    """The console table and the three ratios (returned)."""
     load, load_mean = max(loads), sum(loads) / len(loads)
     n = a.frames
     rows = [
@@ -287,13 +235,45 @@ def main() -> None:
     print(f"three-step / one-command (GT given): {ratios['three_step_over_one_gt']:.2f}x  (target >= 1)")
     print(f"three-step / one-command (from raw): {ratios['three_step_over_one_raw']:.2f}x  (target >= 1)")
     print(f"torch loop / one-command (GT given): {ratios['torch_over_one_gt']:.2f}x  (target >= 2)")
+    return ratios
+
+
+def summarize(a: argparse.Namespace, d: Data, rounds: list[dict[str, float]], torch_res: dict | None,
+              loads: list[float]) -> dict:
+    """Best times, ratios and metric agreement: printed, and returned as the JSON result."""
+    best = {k: min(r[k] for r in rounds) for k in rounds[0] if not k.startswith("load") and k != "warm"}
+    three_gt = best["infer"] + best["link"] + best["eval"]
+    three_raw = three_gt + best["export_gt"]
+    one, three, raw = (json.loads((a.work / f).read_text()) for f in ("one_gt.json", "three.json", "one_raw.json"))
+    tm = torch_res["metrics"] if torch_res is not None else {}
+    equal = one == three == raw
+    torch_rel = max((abs(one[k] - tm[k]) / max(abs(tm[k]), 1e-300) for k in ("abs_rel", "sq_rel", "rmse", "a1")
+                     if k in tm), default=float("nan"))
+    if a.skip_torch:
+        best["torch_loop"] = float("nan")
+    ratios = print_table(a, best, three_gt, three_raw, loads)
     print(f"one-command == three-step metrics (JSON equal): {equal}; torch loop vs one-command max relative "
           f"metric difference {torch_rel:.2e} (disparity kept at the network width there)")
-    result = {"frames": n, "threads": a.threads, "batch": a.batch, "repeat": a.repeat, "wall_seconds_best": best,
-              "three_step_gt_s": three_gt, "three_step_raw_s": three_raw, "ratios": ratios, "load_average_max": load, "load_average_mean": load_mean,
-              "rounds": rounds, "metrics_one": one, "metrics_three": three, "metrics_torch": tm, "equal": equal,
-              "torch_max_rel_diff": torch_rel, "generate_s": gen_s,
-              "machine": {"cpus": os.cpu_count(), "platform": platform.platform()}}
+    return {"frames": a.frames, "threads": a.threads, "batch": a.batch, "repeat": a.repeat,
+            "wall_seconds_best": best, "three_step_gt_s": three_gt, "three_step_raw_s": three_raw, "ratios": ratios,
+            "load_average_max": max(loads), "load_average_mean": sum(loads) / len(loads), "rounds": rounds,
+            "metrics_one": one, "metrics_three": three, "metrics_torch": tm, "equal": equal,
+            "torch_max_rel_diff": torch_rel, "generate_s": d.generate_s,
+            "machine": {"cpus": os.cpu_count(), "platform": platform.platform()}}
+
+
+def main(argv: list[str] | None = None) -> int:
+    a = parse_args(argv)
+    d = prepare(a)
+    sampler = LoadSampler()
+    sampler.start()
+    rounds, torch_res = [], None
+    for rnd in range(a.repeat):
+        r, res = one_round(a, d, rnd)
+        rounds.append(r)
+        torch_res = res if res is not None else torch_res
+    sampler.stop.set()
+    result = summarize(a, d, rounds, torch_res, sampler.samples or [os.getloadavg()[0]])
     out_json = a.work.parent / "eval_one_command.json"
     tmp = out_json.with_suffix(".json.tmp")
     tmp.write_text(json.dumps(result, indent=2) + "\n")
@@ -301,9 +281,10 @@ def main() -> None:
     print(f"wrote {out_json}")
     if not a.keep_data:
         shutil.rmtree(a.work)
-    if not equal:
+    if not result["equal"]:
         sys.exit("one-command and three-step metrics differ")
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

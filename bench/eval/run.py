@@ -16,17 +16,16 @@ every round is kept in the JSON.
 
 Run from the repository root:
   cargo build --release -p planedepth-cli
-  .venv/bin/python bench/eval/run.py            # writes bench/out/eval/results.json
+  .venv/bin/python -m bench.eval            # writes bench/out/eval/results.json
 
 The one-command path (`eval --model`: network + scoring in one process) against the three-step
-path and a PyTorch eager evaluation loop is bench/eval/one_command.py (same fake KITTI tree plus
-images).
+path and a PyTorch eager evaluation loop is `python -m bench.eval.one_command` (same fake KITTI
+tree plus images).
 """
 
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import json
 import os
 import platform
@@ -41,28 +40,12 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
+from tests.reference import fake_kitti, protocol
+from tests.reference import gt as ref_gt
+
+from . import scripts_like as like
+
 REPO = Path(__file__).resolve().parents[2]
-
-
-def _scripts_like():
-    spec = importlib.util.spec_from_file_location("planedepth_bench_scripts_like", Path(__file__).with_name("scripts_like.py"))
-    assert spec is not None and spec.loader is not None
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
-
-
-def _reference():
-    here = REPO / "tests" / "reference"
-    name = "planedepth_eval_reference"
-    spec = importlib.util.spec_from_file_location(name, here / "__init__.py", submodule_search_locations=[str(here)])
-    assert spec is not None and spec.loader is not None
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules[name] = mod
-    spec.loader.exec_module(mod)
-    from planedepth_eval_reference import fake_kitti, gt, protocol
-
-    return fake_kitti, gt, protocol
 
 
 @dataclass
@@ -75,7 +58,7 @@ class Config:
     repeat: int = 2
 
 
-def parse_args() -> Config:
+def parse_args(argv: list[str] | None = None) -> Config:
     c = Config()
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--frames", type=int, default=c.frames)
@@ -84,7 +67,7 @@ def parse_args() -> Config:
     p.add_argument("--binary", type=Path, default=c.binary)
     p.add_argument("--keep-data", action="store_true", help="keep the generated data afterwards")
     p.add_argument("--repeat", type=int, default=c.repeat, help="interleaved rounds (best time is reported)")
-    a = p.parse_args()
+    a = p.parse_args(argv)
     return Config(a.frames, a.points, a.out, a.binary, a.keep_data, max(1, a.repeat))
 
 
@@ -114,9 +97,25 @@ class Clock:
         self.wall, self.cpu = time.perf_counter() - self.t, time.process_time() - self.c
 
 
-def main() -> None:
-    cfg = parse_args()
-    fake_kitti, ref_gt, protocol = _reference()
+Times = tuple[float, float]  # (wall seconds, CPU seconds)
+
+
+@dataclass
+class Data:
+    """The generated fake KITTI tree, its split lines and the predictions."""
+
+    root: Path
+    split: Path
+    lines: list[list[str]]
+    pred: Path
+    generate_s: float
+
+    def velodyne(self, folder: str, frame: str) -> Path:
+        return self.root / folder / "velodyne_points" / "data" / f"{int(frame):010d}.bin"
+
+
+def generate(cfg: Config) -> Data:
+    """A fresh fake KITTI tree and 1280x384 disparity predictions under `cfg.out`."""
     if cfg.out.exists():
         shutil.rmtree(cfg.out)
     root, pred_dir = cfg.out / "kitti", cfg.out / "pred"
@@ -126,120 +125,127 @@ def main() -> None:
     split = fake_kitti.write_fake_kitti(root, cfg.frames, cfg.points, improved_dir=None)
     for i in tqdm(range(cfg.frames), desc="predictions"):
         np.save(pred_dir / f"{i:06d}.npy", fake_kitti.synthetic_prediction(None, 1280, 384, "disparity", seed=i))
-    gen_s = time.perf_counter() - t0
-
     lines = [ln.split() for ln in split.read_text().splitlines()]
-    gt_rust, js = cfg.out / "gt_rust", cfg.out / "rust_metrics.json"
-    gt_ref = cfg.out / "gt_numpy"
-    gt_ref.mkdir()
-    b = str(cfg.binary)
+    return Data(root, split, lines, pred_dir, time.perf_counter() - t0)
+
+
+def numpy_round(cfg: Config, d: Data, rnd: int, gt_ref: Path) -> tuple[Clock, Clock, dict]:
+    """The numpy reference on the same data, same outputs on disk: (export clock, eval clock, metrics)."""
     o = protocol.Options(pred_kind="disparity")
+    with Clock() as ref_export:
+        for i, (folder, frame, _) in enumerate(tqdm(d.lines, desc=f"numpy export ({rnd + 1}/{cfg.repeat})")):
+            np.save(gt_ref / f"{i:06d}.npy", ref_gt.generate_depth_map(d.root / folder.split("/")[0],
+                                                                        d.velodyne(folder, frame)))
+    with Clock() as ref_eval:
+        per = []
+        for i in tqdm(range(len(d.lines)), desc=f"numpy eval ({rnd + 1}/{cfg.repeat})"):
+            g = np.load(gt_ref / f"{i:06d}.npy")
+            p = np.load(d.pred / f"{i:06d}.npy")
+            per.append(protocol.evaluate_image(g, p, o, f"{i:06d}"))
+        ref = {m: float(np.mean([r[m] for r in per])) for m in protocol.METRICS}
+        ref["n_images"], ref["n_pixels"] = len(per), int(sum(r["n_pixels"] for r in per))
+    return ref_export, ref_eval, ref
+
+
+def interleaved_rounds(cfg: Config, d: Data, gt_rust: Path, gt_ref: Path) -> tuple[list[dict], dict, dict]:
+    """`cfg.repeat` rounds of Rust then numpy: (per-round times, last Rust metrics, last numpy metrics)."""
+    js, b = cfg.out / "rust_metrics.json", str(cfg.binary)
     rounds = []
     for rnd in range(cfg.repeat):
         load_start = os.getloadavg()[0]
-        # Rust.
         if gt_rust.exists():
             shutil.rmtree(gt_rust)
-        rust_export = timed([b, "export-gt", "--kitti-root", str(root), "--split", str(split), "--out", str(gt_rust)])
-        rust_eval = timed([b, "eval", "--gt", str(gt_rust), "--pred", str(pred_dir), "--pred-kind", "disparity",
+        rust_export = timed([b, "export-gt", "--kitti-root", str(d.root), "--split", str(d.split), "--out",
+                             str(gt_rust)])
+        rust_eval = timed([b, "eval", "--gt", str(gt_rust), "--pred", str(d.pred), "--pred-kind", "disparity",
                            "--json", str(js)])
         rust = json.loads(js.read_text())
-
-        # Numpy reference, same data, same outputs on disk.
-        with Clock() as ref_export:
-            for i, (folder, frame, _) in enumerate(tqdm(lines, desc=f"numpy export ({rnd + 1}/{cfg.repeat})")):
-                velo = root / folder / "velodyne_points" / "data" / f"{int(frame):010d}.bin"
-                np.save(gt_ref / f"{i:06d}.npy", ref_gt.generate_depth_map(root / folder.split("/")[0], velo))
-        with Clock() as ref_eval:
-            per = []
-            for i in tqdm(range(len(lines)), desc=f"numpy eval ({rnd + 1}/{cfg.repeat})"):
-                g = np.load(gt_ref / f"{i:06d}.npy")
-                p = np.load(pred_dir / f"{i:06d}.npy")
-                per.append(protocol.evaluate_image(g, p, o, f"{i:06d}"))
-            ref = {m: float(np.mean([r[m] for r in per])) for m in protocol.METRICS}
-            ref["n_images"], ref["n_pixels"] = len(per), int(sum(r["n_pixels"] for r in per))
+        ref_export, ref_eval, ref = numpy_round(cfg, d, rnd, gt_ref)
         rounds.append({
             "rust_export_gt": rust_export, "rust_eval": rust_eval,
             "numpy_export_gt": (ref_export.wall, ref_export.cpu), "numpy_eval": (ref_eval.wall, ref_eval.cpu),
             "load_average_start": load_start, "load_average_end": os.getloadavg()[0],
         })
-    best = {k: (min(r[k][0] for r in rounds), min(r[k][1] for r in rounds))
-            for k in ("rust_export_gt", "rust_eval", "numpy_export_gt", "numpy_eval")}
-    rust_export, rust_eval = best["rust_export_gt"], best["rust_eval"]
-    ref_export, ref_eval = Clock(), Clock()
-    ref_export.wall, ref_export.cpu = best["numpy_export_gt"]
-    ref_eval.wall, ref_eval.cpu = best["numpy_eval"]
+    return rounds, rust, ref
 
-    # The same work the way the official scripts do it (bench/eval/scripts_like.py).
-    like = _scripts_like()
+
+def scripts_like_run(cfg: Config, d: Data, gt_rust: Path, gt_ref: Path) -> dict:
+    """The same work the way the official scripts do it (bench/eval/scripts_like.py): export
+    times, GT maps that differ from ours, and (with OpenCV) the eval times and metrics."""
     gt_like = cfg.out / "gt_scripts"
     gt_like.mkdir()
     with Clock() as like_export:
-        for i, (folder, frame, _) in enumerate(tqdm(lines, desc="scripts-like export")):
-            velo = root / folder / "velodyne_points" / "data" / f"{int(frame):010d}.bin"
-            np.save(gt_like / f"{i:06d}.npy", like.depth_map_counter_loop(root / folder.split("/")[0], velo))
-    like_differing, like_inner = 0, 0  # maps that differ; of those, outside the edge columns
-    for i in range(len(lines)):
+        for i, (folder, frame, _) in enumerate(tqdm(d.lines, desc="scripts-like export")):
+            np.save(gt_like / f"{i:06d}.npy", like.depth_map_counter_loop(d.root / folder.split("/")[0],
+                                                                           d.velodyne(folder, frame)))
+    differing, inner = 0, 0  # maps that differ; of those, outside the edge columns
+    for i in range(len(d.lines)):
         a, b = np.load(gt_like / f"{i:06d}.npy"), np.load(gt_rust / f"{i:06d}.npy")
         cols = np.nonzero(a != b)[1]
-        like_differing += cols.size > 0
-        like_inner += bool(np.any((cols > 0) & (cols < a.shape[1] - 1)))
-    like_eval, like_metrics = None, None
+        differing += cols.size > 0
+        inner += bool(np.any((cols > 0) & (cols < a.shape[1] - 1)))
+    out = {"export": (like_export.wall, like_export.cpu), "eval": None, "metrics": None, "opencv": None,
+           "differing": differing, "inner": inner}
     try:
-        import cv2  # noqa: PLC0415
+        import cv2
     except ImportError:
-        cv2 = None
         print("OpenCV not installed: the scripts-like eval timing (cv2.resize) is skipped")
-    if cv2 is not None:
-        with Clock() as like_eval:
-            per_cv = []
-            for i in tqdm(range(len(lines)), desc="scripts-like eval"):
-                g = np.load(gt_ref / f"{i:06d}.npy")
-                p = np.load(pred_dir / f"{i:06d}.npy")
-                per_cv.append(like.evaluate_image_cv2(cv2, g, p, o))
-            like_metrics = {m: float(np.mean([r[m] for r in per_cv])) for m in protocol.METRICS}
+        return out
+    o = protocol.Options(pred_kind="disparity")
+    with Clock() as like_eval:
+        per_cv = []
+        for i in tqdm(range(len(d.lines)), desc="scripts-like eval"):
+            g = np.load(gt_ref / f"{i:06d}.npy")
+            p = np.load(d.pred / f"{i:06d}.npy")
+            per_cv.append(like.evaluate_image_cv2(cv2, g, p, o))
+    out["metrics"] = {m: float(np.mean([r[m] for r in per_cv])) for m in protocol.METRICS}
+    out["eval"], out["opencv"] = (like_eval.wall, like_eval.cpu), cv2.__version__
+    return out
 
-    differing = sum(
-        not np.array_equal(np.load(gt_rust / f"{i:06d}.npy"), np.load(gt_ref / f"{i:06d}.npy"))
-        for i in range(len(lines))
-    )
-    max_rel = max(abs(rust[m] - ref[m]) / max(abs(ref[m]), 1e-300) for m in protocol.METRICS)
-    identical = differing == 0 and max_rel < 1e-9 and rust["n_pixels"] == ref["n_pixels"]
 
-    tot = lambda a, b: (a[0] + b[0], a[1] + b[1])  # noqa: E731
-    rows = [
-        ("export-gt", rust_export, (ref_export.wall, ref_export.cpu)),
-        ("eval", rust_eval, (ref_eval.wall, ref_eval.cpu)),
-    ]
-    rows.append(("total", tot(rows[0][1], rows[1][1]), tot(rows[0][2], rows[1][2])))
-    load = max(max(r["load_average_start"], r["load_average_end"]) for r in rounds)
-    print(f"\n{'stage':<10} {'rust wall':>10} {'numpy wall':>11} {'speed-up':>9} {'rust cpu':>9} {'numpy cpu':>10} {'cpu ratio':>10}")
+def tot(a: Times, b: Times) -> Times:
+    return a[0] + b[0], a[1] + b[1]
+
+
+def print_rows(rows: list[tuple[str, Times, Times]]) -> None:
     for name, r, n in rows:
-        print(f"{name:<10} {r[0]:>9.2f}s {n[0]:>10.2f}s {n[0] / r[0]:>8.1f}x {r[1]:>8.2f}s {n[1]:>9.2f}s {n[1] / r[1]:>9.1f}x")
-    like_rows = [("export-gt", rust_export, (like_export.wall, like_export.cpu))]
-    if like_eval is not None:
-        like_rows.append(("eval", rust_eval, (like_eval.wall, like_eval.cpu)))
-        like_rows.append(("total", rows[2][1], tot(like_rows[0][2], like_rows[1][2])))
+        print(f"{name:<10} {r[0]:>9.2f}s {n[0]:>10.2f}s {n[0] / r[0]:>8.1f}x {r[1]:>8.2f}s {n[1]:>9.2f}s "
+              f"{n[1] / r[1]:>9.1f}x")
+
+
+def report(cfg: Config, d: Data, rows: list, like_rows: list, like: dict, rust: dict, ref: dict,
+           check: dict, load: float) -> None:
+    """The console tables and the metric comparison."""
+    print(f"\n{'stage':<10} {'rust wall':>10} {'numpy wall':>11} {'speed-up':>9} {'rust cpu':>9} {'numpy cpu':>10} "
+          f"{'cpu ratio':>10}")
+    print_rows(rows)
     print("\nagainst scripts-like numpy (monodepth2 Counter loop; cv2.resize):")
-    for name, r, n in like_rows:
-        print(f"{name:<10} {r[0]:>9.2f}s {n[0]:>10.2f}s {n[0] / r[0]:>8.1f}x {r[1]:>8.2f}s {n[1]:>9.2f}s {n[1] / r[1]:>9.1f}x")
-    print(f"scripts-like GT maps differing from ours: {like_differing}/{len(lines)} "
-          f"(sub2ind; {like_inner} of them outside the first/last column)")
-    if like_metrics is not None:
-        like_rel = max(abs(rust[m] - like_metrics[m]) / max(abs(like_metrics[m]), 1e-300) for m in protocol.METRICS)
-        print(f"scripts-like (cv2 {cv2.__version__}) metrics vs ours: max relative difference {like_rel:.3e}")
+    print_rows(like_rows)
+    print(f"scripts-like GT maps differing from ours: {like['differing']}/{len(d.lines)} "
+          f"(sub2ind; {like['inner']} of them outside the first/last column)")
+    if like["metrics"] is not None:
+        like_rel = max(abs(rust[m] - like["metrics"][m]) / max(abs(like["metrics"][m]), 1e-300)
+                       for m in protocol.METRICS)
+        print(f"scripts-like (cv2 {like['opencv']}) metrics vs ours: max relative difference {like_rel:.3e}")
     print(f"(best of {cfg.repeat} interleaved rounds; highest 1-min load average seen: {load:.1f} "
           f"on {os.cpu_count()} CPUs)")
-    print(f"\nmetrics rust : " + "  ".join(f"{m}={rust[m]:.6f}" for m in protocol.METRICS))
-    print(f"metrics numpy: " + "  ".join(f"{m}={ref[m]:.6f}" for m in protocol.METRICS))
-    print(f"GT maps differing: {differing}/{len(lines)}; max relative metric difference: {max_rel:.3e}; "
-          f"identical: {identical}; target >= 10x (wall): {'met' if rows[2][2][0] / rows[2][1][0] >= 10 else 'NOT met'}")
-    result = {
+    print("\nmetrics rust : " + "  ".join(f"{m}={rust[m]:.6f}" for m in protocol.METRICS))
+    print("metrics numpy: " + "  ".join(f"{m}={ref[m]:.6f}" for m in protocol.METRICS))
+    met = "met" if rows[2][2][0] / rows[2][1][0] >= 10 else "NOT met"
+    print(f"GT maps differing: {check['differing']}/{len(d.lines)}; max relative metric difference: "
+          f"{check['max_rel']:.3e}; identical: {check['identical']}; target >= 10x (wall): {met}")
+
+
+def result_json(cfg: Config, d: Data, rows: list, like_rows: list, like: dict, rounds: list, rust: dict,
+                ref: dict, check: dict, load: float) -> dict:
+    best = {name: r for name, r, _ in rows} | {f"numpy_{name}": n for name, _, n in rows}
+    return {
         "frames": cfg.frames, "points_per_frame": cfg.points, "gt_size": [375, 1242], "pred_size": [384, 1280],
-        "wall_seconds": {"rust_export_gt": rust_export[0], "rust_eval": rust_eval[0],
-                         "numpy_export_gt": ref_export.wall, "numpy_eval": ref_eval.wall, "generate_data": gen_s},
-        "cpu_seconds": {"rust_export_gt": rust_export[1], "rust_eval": rust_eval[1],
-                        "numpy_export_gt": ref_export.cpu, "numpy_eval": ref_eval.cpu},
+        "wall_seconds": {"rust_export_gt": best["export-gt"][0], "rust_eval": best["eval"][0],
+                         "numpy_export_gt": best["numpy_export-gt"][0], "numpy_eval": best["numpy_eval"][0],
+                         "generate_data": d.generate_s},
+        "cpu_seconds": {"rust_export_gt": best["export-gt"][1], "rust_eval": best["eval"][1],
+                        "numpy_export_gt": best["numpy_export-gt"][1], "numpy_eval": best["numpy_eval"][1]},
         "speedup_wall": {name: n[0] / r[0] for name, r, n in rows},
         "speedup_cpu": {name: n[1] / r[1] for name, r, n in rows},
         "scripts_like": {
@@ -247,25 +253,55 @@ def main() -> None:
             "cpu_seconds": {name: n[1] for name, _, n in like_rows},
             "speedup_wall": {name: n[0] / r[0] for name, r, n in like_rows},
             "speedup_cpu": {name: n[1] / r[1] for name, r, n in like_rows},
-            "gt_maps_differing": like_differing,
-            "gt_maps_differing_inside_edge_columns": like_inner,
-            "metrics": like_metrics,
-            "opencv": None if cv2 is None else cv2.__version__,
+            "gt_maps_differing": like["differing"],
+            "gt_maps_differing_inside_edge_columns": like["inner"],
+            "metrics": like["metrics"],
+            "opencv": like["opencv"],
         },
         "load_average": load,
         "rounds": rounds,
         "repeat": cfg.repeat,
         "metrics_rust": rust, "metrics_numpy": ref,
-        "gt_maps_differing": differing, "max_relative_metric_difference": max_rel, "identical": identical,
+        "gt_maps_differing": check["differing"], "max_relative_metric_difference": check["max_rel"],
+        "identical": check["identical"],
         "machine": {"cpus": os.cpu_count(), "platform": platform.platform(), "numpy": np.__version__},
     }
+
+
+def main(argv: list[str] | None = None) -> int:
+    cfg = parse_args(argv)
+    d = generate(cfg)
+    gt_rust, gt_ref = cfg.out / "gt_rust", cfg.out / "gt_numpy"
+    gt_ref.mkdir()
+    rounds, rust, ref = interleaved_rounds(cfg, d, gt_rust, gt_ref)
+    best = {k: (min(r[k][0] for r in rounds), min(r[k][1] for r in rounds))
+            for k in ("rust_export_gt", "rust_eval", "numpy_export_gt", "numpy_eval")}
+    like = scripts_like_run(cfg, d, gt_rust, gt_ref)
+    differing = sum(
+        not np.array_equal(np.load(gt_rust / f"{i:06d}.npy"), np.load(gt_ref / f"{i:06d}.npy"))
+        for i in range(len(d.lines))
+    )
+    max_rel = max(abs(rust[m] - ref[m]) / max(abs(ref[m]), 1e-300) for m in protocol.METRICS)
+    identical = differing == 0 and max_rel < 1e-9 and rust["n_pixels"] == ref["n_pixels"]
+    check = {"differing": differing, "max_rel": max_rel, "identical": identical}
+    rows = [("export-gt", best["rust_export_gt"], best["numpy_export_gt"]),
+            ("eval", best["rust_eval"], best["numpy_eval"])]
+    rows.append(("total", tot(rows[0][1], rows[1][1]), tot(rows[0][2], rows[1][2])))
+    like_rows = [("export-gt", best["rust_export_gt"], like["export"])]
+    if like["eval"] is not None:
+        like_rows.append(("eval", best["rust_eval"], like["eval"]))
+        like_rows.append(("total", rows[2][1], tot(like_rows[0][2], like_rows[1][2])))
+    load = max(max(r["load_average_start"], r["load_average_end"]) for r in rounds)
+    report(cfg, d, rows, like_rows, like, rust, ref, check, load)
+    result = result_json(cfg, d, rows, like_rows, like, rounds, rust, ref, check, load)
     (cfg.out.parent / "eval.json").write_text(json.dumps(result, indent=2) + "\n")
     print(f"wrote {cfg.out.parent / 'eval.json'}")
     if not cfg.keep_data:
         shutil.rmtree(cfg.out)
     if not identical:
         sys.exit("results differ")
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

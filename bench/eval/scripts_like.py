@@ -21,6 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
+from tests.reference import protocol
+
 
 def _calib(path: Path) -> dict[str, np.ndarray]:
     """`read_calib_file`: every line `key: numbers` whose values parse as floats."""
@@ -69,8 +71,6 @@ def depth_map_counter_loop(calib_dir: Path, velo_path: Path, cam: int = 2) -> np
 
 def evaluate_image_cv2(cv2, gt: np.ndarray, pred_disp: np.ndarray, o) -> dict[str, float]:
     """One image of the stereo disparity evaluation, with `cv2.resize` as in the scripts."""
-    from planedepth_eval_reference import protocol  # registered by bench/eval/run.py
-
     gt_h, gt_w = gt.shape
     disp = cv2.resize(pred_disp, (gt_w, gt_h))
     depth = (np.float32(1.0) / disp) * np.float32(o.baseline * o.fx_norm * pred_disp.shape[1])

@@ -3,7 +3,7 @@ PyTorch-eager script doing the same job (bench/infer/torch_infer.py; fp32, and b
 channels_last) on the same model, images and thread count, interleaved. `int8` keeps the heads'
 last convolutions in float (the default of `--quantize int8`); `int8all` quantises them too.
 
-    .venv/bin/python bench/infer/bench.py [--images 64] [--threads 2] [--batch 4]
+    .venv/bin/python -m bench.infer [--images 64] [--threads 2] [--batch 4]
         [--configs tiny@640x192,paper@640x192,paper@1280x384:16] [--repeat 1]
 
 Per config (`PRESET@WxH[:IMAGES]`) a randomly initialised network is exported at WxH (speed does
@@ -18,7 +18,7 @@ Writes bench/out/infer/results.json.
 An imported official model (docs/official-models.md) is benchmarked with the config name
 `official` and its own size, e.g. (fp32 paths only, no accuracy world):
 
-    .venv/bin/python bench/infer/bench.py --official-weights DIR --configs official@1280x384:16 \
+    .venv/bin/python -m bench.infer --official-weights DIR --configs official@1280x384:16 \
         --paths rust-fp32,torch-fp32 --accuracy-frames 0
 """
 
@@ -37,11 +37,11 @@ from pathlib import Path
 import numpy as np
 from PIL import Image
 
+from .accuracy import accuracy_rows, conv_macs, matmul_rates, synth_world
+
 REPO = Path(__file__).resolve().parents[2]
 OUT = REPO / "bench" / "out" / "infer"
 PY = sys.executable
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from accuracy import accuracy_rows, conv_macs, matmul_rates, synth_world  # noqa: E402
 
 
 PATHS = ("rust-fp32", "torch-fp32", "rust-int8", "torch-bf16", "rust-int8all")
@@ -112,7 +112,7 @@ def rust_once(args, inputs: Path, model: Path, out: Path, env) -> dict:
 
 def torch_once(args, cfg: str, w: int, h: int, inputs: Path, out: Path, bf16: bool, env) -> dict:
     src = ["--checkpoint", str(official_ckpt(w, h))] if cfg == "official" else ["--random-init", cfg, "--seed", "0"]
-    _, so, _ = run([PY, str(REPO / "bench" / "infer" / "torch_infer.py"), *src,
+    _, so, _ = run([PY, "-m", "bench.infer.torch_infer", *src,
                     "--inputs", str(inputs), "--out", str(out), "--batch", str(args.batch), "--threads",
                     str(args.threads), "--width", str(w), "--height", str(h), *(["--bf16"] if bf16 else [])], env)
     t = json.loads(so.strip().splitlines()[-1])

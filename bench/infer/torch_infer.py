@@ -3,7 +3,7 @@ same model and images (read, training-loader resize, forward, then `planedepth_t
 official composition, bilinear resize back to the input size and metric depth from the config's
 baseline; write <stem>_depth.npy).
 
-    python bench/infer/torch_infer.py --checkpoint CKPT | --random-init PRESET --seed S
+    python -m bench.infer.torch_infer --checkpoint CKPT | --random-init PRESET --seed S
         --inputs DIR --out DIR [--width 640 --height 192] [--batch 4] [--threads 2] [--bf16]
 
 ``--bf16``: the network under ``torch.autocast("cpu", bfloat16)`` with channels_last weights and

@@ -1,6 +1,6 @@
 """Where a bench/learn model's depth error is: ground vs other pixels, and by true depth.
 
-  .venv/bin/python bench/learn/diagnose.py --world /tmp/learn/world --ckpt RUN/last.ckpt [--every 6]
+  .venv/bin/python -m bench.learn.diagnose --world /tmp/learn/world --ckpt RUN/last.ckpt [--every 6]
 
 Protocol as `planedepth eval` (disparity bilinearly resized to the GT size, Garg crop,
 1e-3 < gt < 80, prediction clamped to [1e-3, 80]) on the world's dense GT of the test split.

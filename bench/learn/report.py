@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from variants import TABLES, VARIANTS
+from .variants import TABLES, VARIANTS
 
 DEPTH = [("abs_rel", "Abs Rel", "{:.3f}"), ("sq_rel", "Sq Rel", "{:.3f}"), ("rmse", "RMSE", "{:.3f}"),
          ("rmse_log", "RMSE log", "{:.3f}"), ("a1", "A1", "{:.3f}"), ("a2", "A2", "{:.3f}"), ("a3", "A3", "{:.3f}")]

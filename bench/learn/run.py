@@ -7,11 +7,11 @@ export the velodyne GT and the dense GT with `planedepth export-gt`, score both 
 ground masks), and MMP from infer's confidence maps. One table, and JSON.
 
   # the main run (the method), ~30 min of training on 2 quiet cores:
-  .venv/bin/python bench/learn/run.py --work /tmp/learn
+  python -m bench.learn --work /tmp/learn
   # the paper's ablation tables, each variant with the same (smaller) budget:
-  .venv/bin/python bench/learn/run.py --work /tmp/learn --tables planes,loss,rc_npe --steps 300
+  python -m bench.learn --work /tmp/learn --tables planes,loss,rc_npe --steps 300
   # the self-distillation label table: stage 3 from the main run's checkpoint (--teacher)
-  .venv/bin/python bench/learn/run.py --work /tmp/learn --tables sd --steps 300
+  python -m bench.learn --work /tmp/learn --tables sd --steps 300
 
 Interrupted runs resume (training uses --resume; finished stages are skipped). Writes
 bench/out/learn.json (or --json) and a markdown copy of the tables beside it.
@@ -27,12 +27,9 @@ import sys
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-
-import pictures  # noqa: E402
-import steps  # noqa: E402
-from report import markdown, table  # noqa: E402
-from variants import BASE, STAGE3_ARGS, TABLES, VARIANTS, variants_of  # noqa: E402
+from . import pictures, steps
+from .report import markdown, table
+from .variants import BASE, STAGE3_ARGS, TABLES, VARIANTS, variants_of
 
 REPO = Path(__file__).resolve().parents[2]
 

@@ -1,6 +1,6 @@
 """Benchmark: stereo vs mono vs MS training on synthetic sequences (known depth AND poses).
 
-    .venv/bin/python bench/mono/run.py [--data DIR] [--steps 60] [--modes stereo,mono,ms]
+    .venv/bin/python -m bench.mono [--data DIR] [--steps 60] [--modes stereo,mono,ms]
                                        [--mono-scale pose_prior] [--out bench/out/mono.json]
 
 Generates a small synthetic world if DIR has none (4 drives x 24 frames at 414x125, seed 3,

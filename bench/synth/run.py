@@ -1,6 +1,6 @@
 """Benchmark: the synthetic KITTI-layout world generator (`python -m planedepth_train.synth`).
 
-    .venv/bin/python bench/synth/run.py [--frames 200] [--workers 2] [--width 1242 --height 375]
+    .venv/bin/python -m bench.synth [--frames 200] [--workers 2] [--width 1242 --height 375]
                                         [--lidar all] [--png-level 1] [--inproc 6]
                                         [--baseline-rev REV --ab 10]
 
@@ -27,7 +27,7 @@ Prints a table and writes bench/out/synth.json.
 from __future__ import annotations
 
 import argparse
-import importlib
+import importlib.util
 import json
 import os
 import platform
@@ -124,8 +124,13 @@ def load_revision(rev: str, root: Path):
         err = getattr(e, "stderr", b"") or b""
         raise SystemExit(f"--baseline-rev {rev}: cannot extract {sub}: {err.decode(errors='replace').strip() or e}")
     (dest / sub).rename(dest / name)
-    sys.path.insert(0, str(dest))
-    return importlib.import_module(name)
+    init = dest / name / "__init__.py"
+    spec = importlib.util.spec_from_file_location(name, init, submodule_search_locations=[str(init.parent)])
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module  # its relative imports resolve under this name
+    spec.loader.exec_module(module)
+    return module
 
 
 def run_ab(args: argparse.Namespace, root: Path) -> dict:

@@ -1,6 +1,6 @@
 """bench/train: seconds per training step, reference path against the fast path, side by side.
 
-    .venv/bin/python bench/train/run.py [--recipes tiny@192x64,tiny@640x192,paper@640x192]
+    .venv/bin/python -m bench.train [--recipes tiny@192x64,tiny@640x192,paper@640x192]
         [--stages 1,3] [--threads 1,2] [--paths reference,fast] [--steps 8] [--warmup 2]
 
 Per recipe, stage and thread count one child process trains every path on a small synthetic
@@ -172,7 +172,8 @@ def child(spec: dict) -> list[dict]:
 
 def run_child(spec: dict) -> list[dict]:
     env = {**os.environ, "OMP_NUM_THREADS": str(spec["threads"])}
-    r = subprocess.run([PY, __file__, "--child", json.dumps(spec)], capture_output=True, text=True, cwd=REPO, env=env)
+    r = subprocess.run([PY, "-m", "bench.train", "--child", json.dumps(spec)], capture_output=True, text=True,
+                       cwd=REPO, env=env)
     if r.returncode != 0:
         raise SystemExit(f"error: child {spec} failed:\n{r.stderr[-3000:]}")
     return json.loads(r.stdout.strip().splitlines()[-1])

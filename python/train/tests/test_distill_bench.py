@@ -1,4 +1,4 @@
-"""Label scoring (planedepth_train.distill_eval, driven by bench/distill/run.py): on a tiny
+"""Label scoring (bench/distill/labels.py, driven by `python -m bench.distill`): on a tiny
 synthetic world the true-occlusion split and the labels rebuilt with the true masks are wired to
 the right regions (pixel sets fixed by the formula); the receptive-field offset is exact on a
 network that looks 3 px to the right; the picture panel's layout and tints."""
@@ -17,10 +17,11 @@ import torch
 from PIL import Image
 
 from planedepth_train.config import Config
-from planedepth_train.distill_eval import look_offset
-from planedepth_train.distill_picture import panel
 from planedepth_train.synth import SynthConfig, generate
 from planedepth_train.train import main
+
+from bench.distill.labels import look_offset
+from bench.distill.picture import panel
 
 REPO = Path(__file__).resolve().parents[3]
 SMALL = ["width=128", "height=64", "batch_size=2", "n_vertical=9", "n_ground=4", "log_every=1", "ckpt_every=2"]
@@ -35,10 +36,10 @@ def test_bench_distill_true_band_split(tmp_path: Path) -> None:
                  "--out", str(tmp_path / "s1"), "--steps", "2", *SMALL]) == 0
     out = tmp_path / "distill.json"
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
-    run = subprocess.run([sys.executable, str(REPO / "bench" / "distill" / "run.py"), "--data", str(world),
+    run = subprocess.run([sys.executable, "-m", "bench.distill", "--data", str(world),
                           "--ckpt", str(tmp_path / "s1" / "last.ckpt"), "--max-frames", "3", "--json", str(out),
                           "--picture", str(tmp_path / "pic.png"), "--picture-frame", "1"],
-                         capture_output=True, text=True, env=env, timeout=300)
+                         capture_output=True, text=True, env=env, timeout=300, cwd=REPO)
     assert run.returncode == 0, run.stderr[-2000:]
     assert "hid R obj" in run.stdout and "bilateral_true_masks" in run.stdout
     res = json.loads(out.read_text())

@@ -16,13 +16,13 @@ import numpy as np
 import torch
 from PIL import Image
 
-from .checkpoint import model_from_checkpoint
-from .data import gt_path, image_path, load_depth_png, load_image, read_split, resize_image
-from .distill import run_teacher
-from .distill_eval import to_gt, true_bands
-from .metrics import MAX_DEPTH, MIN_DEPTH
-from .predict import metric_depth
-from .rectify import full_grid
+from planedepth_train.checkpoint import model_from_checkpoint
+from planedepth_train.data import gt_path, image_path, load_depth_png, load_image, read_split, resize_image
+from planedepth_train.distill import run_teacher
+from .labels import to_gt, true_bands
+from planedepth_train.metrics import MAX_DEPTH, MIN_DEPTH
+from planedepth_train.predict import metric_depth
+from planedepth_train.rectify import full_grid
 
 RED, BLUE = np.array([230.0, 40.0, 40.0]), np.array([40.0, 110.0, 240.0])
 

@@ -28,14 +28,14 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
-from .config import Config
-from .data import SplitLine, gt_path, image_path, load_depth_png, load_image, resize_image
-from .distill import SD_LABELS, TeacherOutputs, pseudo_label, run_teacher, true_occlusion
-from .mixture import compose_official
-from .planes import plane_maps
-from .metrics import abs_rel, mean_score
-from .predict import metric_depth
-from .rectify import flip_grid, full_grid
+from planedepth_train.config import Config
+from planedepth_train.data import SplitLine, gt_path, image_path, load_depth_png, load_image, resize_image
+from planedepth_train.distill import SD_LABELS, TeacherOutputs, pseudo_label, run_teacher, true_occlusion
+from planedepth_train.mixture import compose_official
+from planedepth_train.planes import plane_maps
+from planedepth_train.metrics import abs_rel, mean_score
+from planedepth_train.predict import metric_depth
+from planedepth_train.rectify import flip_grid, full_grid
 
 #: A pixel is in an occlusion band when M_RL^L or M_LR^L is below this.
 BAND = 0.9

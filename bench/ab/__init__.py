@@ -1,0 +1,1 @@
+"""bench/ab: A/B timing of two builds of the CLI (`python -m bench.ab`)."""

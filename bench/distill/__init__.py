@@ -1,0 +1,1 @@
+"""bench/distill: accuracy of the self-distillation labels (`python -m bench.distill`)."""

@@ -1,0 +1,7 @@
+"""`python -m bench.distill`: `bench/distill/run.py`."""
+
+import sys
+
+from .run import main
+
+sys.exit(main())

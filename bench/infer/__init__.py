@@ -1,0 +1,1 @@
+"""bench/infer: inference speed and accuracy of the exported model variants (`python -m bench.infer`)."""

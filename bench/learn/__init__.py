@@ -1,0 +1,1 @@
+"""bench/learn: the learning benchmark: train, export, evaluate, tables (`python -m bench.learn`)."""

@@ -1,0 +1,1 @@
+"""bench/train: training step speed: reference against fast path (`python -m bench.train`)."""
