@@ -3,8 +3,8 @@
 //! Prediction (the ONNX session, the streaming pipeline) is the `planedepth` library's; the
 //! geometry lives in `planedepth-core`.
 
-pub mod args;
 pub mod atomic;
+pub mod cli;
 pub mod cmd;
 pub mod decode;
 pub mod exit;
@@ -12,6 +12,8 @@ pub mod failures;
 pub mod frame_warnings;
 pub mod gate;
 pub mod gt;
+pub mod model;
+pub mod parse;
 pub mod progress;
 pub mod render;
 pub mod stale;
@@ -19,16 +21,16 @@ pub mod threads;
 pub mod warn;
 
 /// Runs one parsed command line.
-pub fn run(cli: args::Cli) -> anyhow::Result<()> {
+pub fn run(cli: cli::Cli) -> anyhow::Result<()> {
     warn::set_quiet(cli.quiet);
     match cli.command {
-        args::Command::Planes(a) => cmd::planes::run(a),
-        args::Command::ExportGt(a) => cmd::export_gt::run(a),
-        args::Command::Eval(a) => cmd::eval::run(a),
-        args::Command::Compare(a) => cmd::compare::run(a),
-        args::Command::Infer(a) => cmd::infer::run(a),
-        args::Command::Info(a) => cmd::info::run(a),
-        args::Command::Completions(a) => cmd::shell::completions(a),
-        args::Command::Man => cmd::shell::man(),
+        cli::Command::Planes(a) => cmd::planes::run(a),
+        cli::Command::ExportGt(a) => cmd::export_gt::run(a),
+        cli::Command::Eval(a) => cmd::eval::run(a),
+        cli::Command::Compare(a) => cmd::compare::run(a),
+        cli::Command::Infer(a) => cmd::infer::run(a),
+        cli::Command::Info(a) => cmd::info::run(a),
+        cli::Command::Completions(a) => cmd::shell::completions(a),
+        cli::Command::Man => cmd::shell::man(),
     }
 }

@@ -28,7 +28,7 @@ fn ignore_sigxfsz() {
 
 fn main() -> ExitCode {
     ignore_sigxfsz();
-    let mut command = planedepth_cli::args::Cli::command();
+    let mut command = planedepth_cli::cli::Cli::command();
     // Only `--version` loads ONNX Runtime here; every other command line parses as usual.
     let first = std::env::args_os().nth(1);
     if first.is_some_and(|a| a == "--version" || a == "-V") {
@@ -36,7 +36,7 @@ fn main() -> ExitCode {
         let version: &'static str = Box::leak(long_version().into_boxed_str());
         command = command.version(version);
     }
-    let cli = planedepth_cli::args::Cli::from_arg_matches(&command.get_matches())
+    let cli = planedepth_cli::cli::Cli::from_arg_matches(&command.get_matches())
         .unwrap_or_else(|e| e.exit());
     match planedepth_cli::run(cli) {
         Ok(()) => ExitCode::SUCCESS,

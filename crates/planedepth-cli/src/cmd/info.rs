@@ -116,7 +116,7 @@ pub fn report(meta: &ModelInfo, model: &str) -> Result<String> {
 pub fn run(args: InfoArgs) -> Result<()> {
     let path = match args.model {
         Some(p) => p,
-        None => crate::cmd::infer::default_model()?,
+        None => crate::model::default_model()?,
     };
     let runtime = RuntimeOptions {
         ort_lib: args.ort_lib.clone(),

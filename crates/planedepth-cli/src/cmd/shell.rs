@@ -16,7 +16,7 @@ pub struct CompletionsArgs {
 
 /// Writes the completion script for `args.shell` to stdout.
 pub fn completions(args: CompletionsArgs) -> Result<()> {
-    let mut cmd = crate::args::Cli::command();
+    let mut cmd = crate::cli::Cli::command();
     let mut out = Vec::new();
     clap_complete::generate(args.shell, &mut cmd, "planedepth", &mut out);
     std::io::stdout()
@@ -26,7 +26,7 @@ pub fn completions(args: CompletionsArgs) -> Result<()> {
 
 /// Writes the man page `planedepth(1)` (roff) to stdout.
 pub fn man() -> Result<()> {
-    let cmd = crate::args::Cli::command();
+    let cmd = crate::cli::Cli::command();
     let mut out = Vec::new();
     clap_mangen::Man::new(cmd)
         .render(&mut out)

@@ -69,19 +69,34 @@ fn label_span(t: &Tick, x: usize, lo: usize, hi: usize, s: usize) -> (usize, usi
     (start, start + tw)
 }
 
-/// Draws a strip `width` wide with its top-left at `(x0, y0)`: `caption`, a bar coloured
-/// by `bar(t)` for `t` from 0 (left) to 1 (right), and `ticks`.
-#[allow(clippy::too_many_arguments)]
+/// Where a legend strip goes: its top-left corner, its width and the text scale.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Place {
+    /// Left edge, pixels.
+    pub x0: usize,
+    /// Top edge, pixels.
+    pub y0: usize,
+    /// Width, pixels.
+    pub width: usize,
+    /// Text scale (1 = the 5×7 font at one pixel per dot).
+    pub scale: usize,
+}
+
+/// Draws a strip at `at`: `caption`, a bar coloured by `bar(t)` for `t` from 0 (left) to 1
+/// (right), and `ticks`.
 pub fn draw_strip(
     c: &mut Canvas,
-    x0: usize,
-    y0: usize,
-    width: usize,
-    s: usize,
+    at: Place,
     caption: &str,
     bar: impl Fn(f32) -> [u8; 3],
     ticks: &[Tick],
 ) {
+    let Place {
+        x0,
+        y0,
+        width,
+        scale: s,
+    } = at;
     c.fill(x0, y0, width, strip_height(s), BG);
     let m = margin(s);
     c.text(x0 + m, y0 + 3 * s, caption, s, FG);
@@ -180,16 +195,13 @@ mod tests {
             text: "0".into(),
             align: Align::Left,
         }];
-        draw_strip(
-            &mut c,
-            0,
-            0,
-            100,
-            1,
-            "A",
-            |t| [(t * 255.0) as u8, 0, 0],
-            &ticks,
-        );
+        let at = Place {
+            x0: 0,
+            y0: 0,
+            width: 100,
+            scale: 1,
+        };
+        draw_strip(&mut c, at, "A", |t| [(t * 255.0) as u8, 0, 0], &ticks);
         assert_eq!(c.get(4, bar_top(1)), Some([0, 0, 0]));
         assert_eq!(c.get(95, bar_top(1)), Some([255, 0, 0]));
         assert_eq!(c.get(4, 24), Some(FG));

@@ -98,12 +98,15 @@ pub fn draw_depth_legend(c: &mut Canvas, x0: usize, y0: usize, width: usize, sca
         "DEPTH M, THIS FRAME"
     };
     let (vmin, vmax) = (scale.vmin, scale.vmax);
-    legend::draw_strip(
-        c,
+    let at = legend::Place {
         x0,
         y0,
         width,
-        s,
+        scale: s,
+    };
+    legend::draw_strip(
+        c,
+        at,
         caption,
         |t| colormap::magma_at(vmin + t * (vmax - vmin), vmin, vmax),
         &ticks,
@@ -143,12 +146,15 @@ pub fn draw_confidence_legend(c: &mut Canvas, x0: usize, y0: usize, width: usize
     ];
     let long = "SHARE OF THE LIKELIEST PLANE";
     let fits = font::text_width(long, s) + 2 * legend::margin(s) <= width;
-    legend::draw_strip(
-        c,
+    let at = legend::Place {
         x0,
         y0,
         width,
-        s,
+        scale: s,
+    };
+    legend::draw_strip(
+        c,
+        at,
         if fits { long } else { "CONFIDENCE" },
         |t| {
             let v = (t * 255.0).round() as u8;

@@ -27,7 +27,7 @@ pub struct ExportGtArgs {
     #[arg(long)]
     pub improved_root: Option<PathBuf>,
     /// PNG value per metre: 256 (KITTI devkit); 255 reproduces PlaneDepth's variant.
-    #[arg(long, default_value_t = 256.0, value_parser = crate::args::parse::positive_f32)]
+    #[arg(long, default_value_t = 256.0, value_parser = crate::parse::positive_f32)]
     pub png_scale: f32,
     /// Replace an existing output (a directory must hold only `.npy` files).
     #[arg(long)]

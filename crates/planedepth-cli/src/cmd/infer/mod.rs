@@ -17,7 +17,7 @@ use planedepth::{Camera, ModelInfo, Predictor, RuntimeOptions, StreamOptions};
 use planedepth_core::camera::Intrinsics;
 use planedepth_core::postprocess::PostProcess;
 
-use crate::args::parse;
+use crate::parse;
 use inputs::Shard;
 use outputs::OutputKind;
 
@@ -91,13 +91,6 @@ fn parse_calib(path: &Path) -> Result<Camera> {
     let bytes = planedepth_io::regular::read(path, planedepth_io::regular::MAX_TEXT_BYTES)
         .context("cannot read --calib")?;
     Ok(Camera::from_calib(&bytes, &path.display().to_string())?)
-}
-
-/// The model used when `--model` is not given: `$PLANEDEPTH_MODEL`, then the bundled model
-/// ([`planedepth::default_model`]).
-pub fn default_model() -> Result<PathBuf> {
-    planedepth::default_model()
-        .context("no --model given and the bundled models/planedepth-tiny-synth.onnx was not found")
 }
 
 /// The flags that change what is written, by name, for the record in the output directory
@@ -299,7 +292,7 @@ pub fn run(args: InferArgs) -> Result<()> {
     )?;
     let model_path = match &args.model {
         Some(m) => m.clone(),
-        None => default_model()?,
+        None => crate::model::default_model()?,
     };
     let runtime = RuntimeOptions {
         ort_lib: args.ort_lib.clone(),
