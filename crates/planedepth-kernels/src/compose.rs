@@ -12,29 +12,7 @@
 //! and sigma `[B,N,H,W]`, of disp `[B,H,N]`.
 
 use crate::isa::dispatch;
-use crate::mll::{bad_length, lane_sum, Dims, Real, RowGrads};
-
-/// The inputs of one composition.
-pub struct Planes<'a, F> {
-    pub dims: Dims,
-    pub logits: &'a [F],
-    pub sigma: &'a [F],
-    pub disp: &'a [F],
-    pub mask: &'a [F],
-}
-
-impl<F> Planes<'_, F> {
-    /// The first array whose length does not match `dims`, as (name, got, expected).
-    pub fn bad_length(&self) -> Option<(&'static str, usize, usize)> {
-        let (maps, rows) = (self.dims.plane_maps(), self.dims.plane_rows());
-        bad_length(&[
-            ("logits", self.logits.len(), maps),
-            ("sigma", self.sigma.len(), maps),
-            ("disp", self.disp.len(), rows),
-            ("mask", self.mask.len(), rows),
-        ])
-    }
-}
+use crate::shapes::{lane_sum, Dims, Planes, Real, RowGrads};
 
 /// Per-thread buffers: the weighted disparity sum and the disp gradient terms (W each).
 pub struct ComposeScratch<F> {

@@ -15,15 +15,17 @@
 mod compose;
 mod isa;
 mod mll;
+mod shapes;
 
 use std::sync::{Arc, Mutex};
 
-use compose::{ComposeSaved, ComposeScratch, Planes};
-use mll::{backward_row, forward_row, Dims, Problem, Real, RowGrads, RowSaved, Scratch};
+use compose::{ComposeSaved, ComposeScratch};
+use mll::{backward_row, forward_row, Problem, RowSaved, Scratch};
 use numpy::{Element, PyReadonlyArray1, PyReadwriteArray1};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use rayon::prelude::*;
+use shapes::{Dims, Planes, Real, RowGrads};
 
 type Pool = Arc<rayon::ThreadPool>;
 
@@ -70,7 +72,7 @@ fn check_lengths(
     inputs: Option<(&str, usize, usize)>,
     outputs: &[(&'static str, usize, usize)],
 ) -> PyResult<()> {
-    match inputs.or_else(|| mll::bad_length(outputs)) {
+    match inputs.or_else(|| shapes::bad_length(outputs)) {
         Some((name, got, want)) => Err(PyValueError::new_err(format!(
             "{name} has {got} elements, expected {want} for {d:?}"
         ))),
