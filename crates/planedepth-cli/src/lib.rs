@@ -13,7 +13,6 @@ pub mod frame_warnings;
 pub mod gate;
 pub mod gt;
 pub mod model;
-pub mod parse;
 pub mod progress;
 pub mod render;
 pub mod stale;

@@ -1,24 +1,12 @@
 //! `planedepth info MODEL.onnx`: an exported model's metadata and its plane set.
 
 use std::fmt::Write as _;
-use std::path::PathBuf;
 
 use anyhow::Result;
 
 use planedepth::{ModelInfo, Predictor, RuntimeOptions};
 
-/// Arguments of `planedepth info`.
-#[derive(Debug, clap::Args)]
-pub struct InfoArgs {
-    /// The exported model (.onnx) (default: the bundled model).
-    pub model: Option<PathBuf>,
-    /// ONNX Runtime library (default: ORT_DYLIB_PATH, the repository's .venv, python3).
-    #[arg(long)]
-    pub ort_lib: Option<PathBuf>,
-    /// Print the metadata and the plane set as one JSON document on stdout.
-    #[arg(long)]
-    pub json: bool,
-}
+use crate::cli::info::InfoArgs;
 
 /// `v` for people: at most three decimals, trailing zeros dropped (`0.6000000238` → `0.6`).
 pub fn human(v: f64) -> String {

@@ -3,7 +3,7 @@
 //! coordinates `(GX, GY)` (paper Eqs. d_space, h_space, Rc, ground_planes_rc).
 
 use std::io::Write;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use anyhow::{bail, Context, Result};
 use planedepth_core::camera::{disparity_to_depth_m, KITTI_FY_NORM};
@@ -11,35 +11,7 @@ use planedepth_core::planes::PlaneSet;
 use planedepth_core::rectify::{rectified_ground_normal, CropGrid};
 use serde::Serialize;
 
-/// Arguments of `planedepth planes`.
-#[derive(Debug, clap::Args)]
-pub struct PlanesArgs {
-    /// Network input width W in pixels (disparities are pixels at this width).
-    #[arg(long, value_parser = crate::parse::at_least_one)]
-    pub width: usize,
-    /// Network input height H in pixels.
-    #[arg(long, value_parser = crate::parse::at_least_one)]
-    pub height: usize,
-    /// Fraction FS of the original image width the crop covers (1 = the whole image).
-    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true,
-          value_parser = crate::parse::crop_scale)]
-    pub crop_scale: f64,
-    /// Crop centre, x, in normalised original coordinates [-1, 1].
-    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true,
-          value_parser = crate::parse::crop_centre)]
-    pub crop_x: f64,
-    /// Crop centre, y, in normalised original coordinates [-1, 1].
-    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true,
-          value_parser = crate::parse::crop_centre)]
-    pub crop_y: f64,
-    /// JSON file with the network's per-image plane residuals: an array of N numbers in
-    /// [-0.5, 0.5], or an object with a "residual" array.
-    #[arg(long)]
-    pub residual: Option<PathBuf>,
-    /// Print JSON instead of a table.
-    #[arg(long)]
-    pub json: bool,
-}
+use crate::cli::planes::PlanesArgs;
 
 /// The `--json` document (key names are a contract).
 #[derive(Debug, Serialize)]

@@ -6,13 +6,7 @@ use std::io::Write;
 use anyhow::{Context, Result};
 use clap::CommandFactory;
 
-/// Arguments of `planedepth completions`.
-#[derive(Debug, clap::Args)]
-pub struct CompletionsArgs {
-    /// The shell to write a completion script for.
-    #[arg(value_enum)]
-    pub shell: clap_complete::Shell,
-}
+use crate::cli::shell::CompletionsArgs;
 
 /// Writes the completion script for `args.shell` to stdout.
 pub fn completions(args: CompletionsArgs) -> Result<()> {

@@ -8,13 +8,12 @@ use planedepth_core::metrics::{self, ImageResult};
 use crate::failures::Failures;
 use crate::gate::{self, Doc, Gate};
 
-mod args;
 mod files;
 mod ground;
 mod load;
 mod model;
 mod report;
-pub use args::EvalArgs;
+pub use crate::cli::eval::EvalArgs;
 use files::{crop_rows, score_values};
 pub use files::{pred_suffix, INFER_SUFFIXES};
 use planedepth_core::metrics::ground::GroundResult;
@@ -131,7 +130,7 @@ fn write_files(
 
 /// Runs the command.
 pub fn run(args: EvalArgs) -> Result<()> {
-    let opts = args::options(&args)?;
+    let opts = crate::cli::eval::options(&args)?;
     if args.model.is_none() && args.gt_ground.is_some() && args.pred_ground.is_none() {
         return crate::exit::usage("--pred-ground and --gt-ground must be given together");
     }

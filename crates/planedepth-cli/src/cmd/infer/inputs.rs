@@ -11,6 +11,8 @@ use std::path::{Component, Path, PathBuf};
 
 use anyhow::{bail, Context, Result};
 
+pub use crate::cli::infer::Shard;
+
 pub use crate::decode::IMAGE_EXTENSIONS;
 
 /// What a directory without a single image holds at its top level, for the warning that says
@@ -51,45 +53,6 @@ pub struct InputItem {
     /// Why this input already failed while the inputs were collected (a folder that cannot
     /// be listed): it is reported as one failure among the others.
     pub problem: Option<String>,
-}
-
-/// A `--shard K/N` selection: the K-th (0-based) of N contiguous slices.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct Shard {
-    /// Slice index, `0 <= k < n`.
-    pub k: usize,
-    /// Number of slices.
-    pub n: usize,
-}
-
-impl std::str::FromStr for Shard {
-    type Err = String;
-    fn from_str(s: &str) -> std::result::Result<Self, String> {
-        let (k, n) = s
-            .split_once('/')
-            .ok_or_else(|| format!("--shard {s:?}: expected K/N, e.g. 0/4"))?;
-        let k: usize = k
-            .trim()
-            .parse()
-            .map_err(|_| format!("--shard {s:?}: K is not a number"))?;
-        let n: usize = n
-            .trim()
-            .parse()
-            .map_err(|_| format!("--shard {s:?}: N is not a number"))?;
-        if n == 0 || k >= n {
-            return Err(format!("--shard {s:?}: need 0 <= K < N (K is 0-based)"));
-        }
-        Ok(Shard { k, n })
-    }
-}
-
-impl Shard {
-    /// The index range of this shard in a list of `len` items: `[len*k/n, len*(k+1)/n)`,
-    /// computed in 128 bits so that no `K`, `N` or length can overflow.
-    pub fn range(&self, len: usize) -> std::ops::Range<usize> {
-        let at = |k: usize| (len as u128 * k as u128 / self.n as u128) as usize;
-        at(self.k)..at(self.k + 1)
-    }
 }
 
 fn is_image(p: &Path) -> bool {

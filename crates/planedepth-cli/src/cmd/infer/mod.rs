@@ -9,83 +9,14 @@ pub mod job;
 pub mod outputs;
 pub mod provenance;
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::time::Instant;
 
 use anyhow::{Context, Result};
 use planedepth::{Camera, ModelInfo, Predictor, RuntimeOptions, StreamOptions};
-use planedepth_core::camera::Intrinsics;
-use planedepth_core::postprocess::PostProcess;
 
-use crate::parse;
-use inputs::Shard;
+use crate::cli::infer::InferArgs;
 use outputs::OutputKind;
-
-/// Arguments of `planedepth infer`.
-#[derive(Debug, clap::Args)]
-pub struct InferArgs {
-    /// Images (PNG, JPEG, WebP, BMP, TIFF), directories (searched recursively) or glob patterns.
-    pub inputs: Vec<PathBuf>,
-    /// Output directory (sub-folders of directory inputs are kept under it).
-    #[arg(long)]
-    pub out: PathBuf,
-    /// Exported model (default: the bundled models/planedepth-tiny-synth.onnx).
-    #[arg(long)]
-    pub model: Option<PathBuf>,
-    /// A file with one image path per line (blank lines and `#` comments ignored).
-    #[arg(long)]
-    pub input_list: Option<PathBuf>,
-    /// Process only the K-th (0-based) of N contiguous slices of the sorted input list.
-    #[arg(long, value_name = "K/N")]
-    pub shard: Option<Shard>,
-    /// Images per network call.
-    #[arg(long, default_value_t = 4, value_parser = parse::at_least_one)]
-    pub batch: usize,
-    /// Threads for decoding/encoding and for ONNX Runtime (default: all cores).
-    #[arg(long, value_parser = parse::threads)]
-    pub threads: Option<usize>,
-    /// Outputs, comma-separated or repeated (each is written once).
-    #[arg(
-        long,
-        value_enum,
-        value_delimiter = ',',
-        default_value = "depth-npy,depth-png,color,ground"
-    )]
-    pub outputs: Vec<OutputKind>,
-    /// Flip post-processing (official `--post_process`).
-    #[arg(long, value_enum, default_value_t = PostProcess::None)]
-    pub post_process: PostProcess,
-    /// Camera intrinsics in pixels of the input images: fx,fy,cx,cy.
-    #[arg(long, value_name = "FX,FY,CX,CY", conflicts_with = "calib", value_parser = parse::intrinsics)]
-    pub intrinsics: Option<Intrinsics>,
-    /// KITTI calib_cam_to_cam.txt: P_rect_02 (scaled by S_rect_02 to the input size).
-    #[arg(long)]
-    pub calib: Option<PathBuf>,
-    /// Continue after a bad input; exit non-zero at the end if any failed.
-    #[arg(long)]
-    pub keep_going: bool,
-    /// Rewrite outputs that already exist (default: skip inputs whose outputs all exist).
-    #[arg(long)]
-    pub overwrite: bool,
-    /// ONNX Runtime library (default: ORT_DYLIB_PATH, the repository's .venv, python3).
-    #[arg(long)]
-    pub ort_lib: Option<PathBuf>,
-    /// Draw no legends: `_color.png` and `_confidence.png` are then the bare maps at the
-    /// input size (default: a colour bar in metres / the confidence meaning below them).
-    #[arg(long)]
-    pub no_legend: bool,
-    /// A fixed depth scale for `_color.png` and the panel, metres (near,far): frames of one
-    /// sequence get comparable colours (default: each frame's own scale).
-    #[arg(long, value_name = "MIN,MAX", value_parser = parse::depth_range)]
-    pub depth_range: Option<[f32; 2]>,
-    /// Print a JSON summary of the run on stdout (done, skipped, failed, seconds, images/s,
-    /// out, model, outputs).
-    #[arg(long)]
-    pub json: bool,
-    /// Write per-stage timings (decode, resize, network, compose, encode, write) as JSON.
-    #[arg(long, value_name = "FILE")]
-    pub timings: Option<PathBuf>,
-}
 
 fn parse_calib(path: &Path) -> Result<Camera> {
     let bytes = planedepth_io::regular::read(path, planedepth_io::regular::MAX_TEXT_BYTES)

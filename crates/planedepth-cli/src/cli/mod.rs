@@ -1,5 +1,15 @@
-//! Top-level command line: the subcommands and their flags (each subcommand's flag struct
-//! lives beside its run logic in `cmd/`; the value parsers they share are [`crate::parse`]).
+//! Top-level command line: the subcommands and their flags (one module per subcommand) and the
+//! value parsers they share ([`parse`]). The commands in `cmd/` take these typed values;
+//! nothing here imports a command.
+
+pub mod compare;
+pub mod eval;
+pub mod export_gt;
+pub mod infer;
+pub mod info;
+pub mod parse;
+pub mod planes;
+pub mod shell;
 
 use clap::{Parser, Subcommand};
 
@@ -19,19 +29,19 @@ pub struct Cli {
 #[derive(Debug, Subcommand)]
 pub enum Command {
     /// Print the plane set as the network sees it for a given input size and crop.
-    Planes(crate::cmd::planes::PlanesArgs),
+    Planes(planes::PlanesArgs),
     /// Export KITTI ground-truth depth (velodyne or improved PNGs) for a split.
-    ExportGt(crate::cmd::export_gt::ExportGtArgs),
+    ExportGt(export_gt::ExportGtArgs),
     /// Evaluate predictions against ground truth with the Eigen protocol.
-    Eval(crate::cmd::eval::EvalArgs),
+    Eval(eval::EvalArgs),
     /// Compare `eval --json` runs: a table of every metric, paired bootstrap intervals.
-    Compare(crate::cmd::compare::CompareArgs),
+    Compare(compare::CompareArgs),
     /// Run the exported network on images: depth, ground mask, confidence, point clouds.
-    Infer(crate::cmd::infer::InferArgs),
+    Infer(infer::InferArgs),
     /// Show an exported model's metadata and its plane set.
-    Info(crate::cmd::info::InfoArgs),
+    Info(info::InfoArgs),
     /// Print a shell completion script (bash, zsh, fish, elvish, powershell) to stdout.
-    Completions(crate::cmd::shell::CompletionsArgs),
+    Completions(shell::CompletionsArgs),
     /// Print the man page planedepth(1) (roff) to stdout: `planedepth man > planedepth.1`.
     Man,
 }

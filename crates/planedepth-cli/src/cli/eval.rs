@@ -6,8 +6,8 @@ use anyhow::Result;
 use planedepth_core::metrics::{Crop, EvalOptions, PredKind};
 use planedepth_core::postprocess::PostProcess;
 
+use crate::cli::parse;
 use crate::gt::Source;
-use crate::parse;
 
 /// Arguments of `planedepth eval`.
 #[derive(Debug, clap::Args)]
