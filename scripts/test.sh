@@ -10,5 +10,8 @@ echo "== cargo clippy"
 cargo clippy --workspace --all-targets --release --quiet -- -D warnings
 echo "== cargo test"
 cargo test --workspace --release --quiet
+echo "== ruff (python/train, bench, tests)"
+.venv/bin/ruff check --config python/train/pyproject.toml python/train bench tests conftest.py
+.venv/bin/ruff format --check --config python/train/pyproject.toml python/train bench tests conftest.py
 echo "== pytest"
 PLANEDEPTH_BIN="$PWD/target/release/planedepth" .venv/bin/python -m pytest

@@ -25,10 +25,37 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 MODEL = REPO / "models" / "planedepth-tiny-synth.onnx"
 #: The fixed test set: one drive of the synthetic world, seed 4242, 640x192, dense GT.
-WORLD = ["--drives", "2", "--test-drives", "1", "--frames", "8", "--seed", "4242", "--width", "640",
-         "--height", "192", "--lidar", "none", "--workers", "1"]
-KEYS = ["abs_rel", "sq_rel", "rmse", "rmse_log", "a1", "a2", "a3", "ground_iou", "ground_precision",
-        "ground_recall", "ground_roughness"]
+WORLD = [
+    "--drives",
+    "2",
+    "--test-drives",
+    "1",
+    "--frames",
+    "8",
+    "--seed",
+    "4242",
+    "--width",
+    "640",
+    "--height",
+    "192",
+    "--lidar",
+    "none",
+    "--workers",
+    "1",
+]
+KEYS = [
+    "abs_rel",
+    "sq_rel",
+    "rmse",
+    "rmse_log",
+    "a1",
+    "a2",
+    "a3",
+    "ground_iou",
+    "ground_precision",
+    "ground_recall",
+    "ground_roughness",
+]
 #: A metric may be worse than recorded by at most ABS_TOL + REL_TOL * |recorded| (ONNX Runtime
 #: kernels differ a little between CPUs; an int8-compressed model's dequantised weights do not).
 ABS_TOL, REL_TOL = 2e-3, 1e-2
@@ -41,7 +68,9 @@ def binary() -> Path:
 def run(cmd: list, cwd: Path | None = None, codes: tuple[int, ...] = (0,)) -> subprocess.CompletedProcess:
     r = subprocess.run([str(c) for c in cmd], cwd=cwd, capture_output=True, text=True)
     if r.returncode not in codes:
-        raise RuntimeError(f"{' '.join(map(str, cmd))} failed ({r.returncode}):\n{r.stdout[-2000:]}\n{r.stderr[-2000:]}")
+        raise RuntimeError(
+            f"{' '.join(map(str, cmd))} failed ({r.returncode}):\n{r.stdout[-2000:]}\n{r.stderr[-2000:]}"
+        )
     return r
 
 
@@ -72,22 +101,41 @@ def allowances(recorded: dict[str, float]) -> str:
     return ",".join(f"{k}={ABS_TOL + REL_TOL * abs(recorded[k]):.6g}" for k in KEYS if k in recorded)
 
 
-def evaluate(model: Path, work: Path, baseline: dict[str, float] | None = None,
-             max_regress: str | None = None) -> tuple[int, dict[str, float], str]:
+def evaluate(
+    model: Path, work: Path, baseline: dict[str, float] | None = None, max_regress: str | None = None
+) -> tuple[int, dict[str, float], str]:
     """`planedepth eval --model` on the test set (dense GT, true ground masks of the world), gated
     against `baseline` (a metrics dict, given the set's n_images) when given. Returns (exit code:
     0 pass, 3 regression), the measured metrics and the gate report."""
     root, split = world(work)
     js = work / "metrics.json"
-    cmd = [binary(), "eval", "--model", model, "--kitti-root", root, "--split", split, "--gt-source", "improved",
-           "--pred-kind", "depth", "--gt-ground", root, "--threads", "2", "--json", js]
+    cmd = [
+        binary(),
+        "eval",
+        "--model",
+        model,
+        "--kitti-root",
+        root,
+        "--split",
+        split,
+        "--gt-source",
+        "improved",
+        "--pred-kind",
+        "depth",
+        "--gt-ground",
+        root,
+        "--threads",
+        "2",
+        "--json",
+        js,
+    ]
     if baseline is not None:
         n = sum(1 for ln in split.read_text().splitlines() if ln.strip())
         base = work / "baseline.json"
         base.write_text(json.dumps({**baseline, "n_images": n}) + "\n")
         cmd += ["--baseline-metrics", base, "--max-regress", max_regress or allowances(baseline)]
     r = run(cmd, codes=(0, 3))
-    report = r.stdout[r.stdout.find("regression gate"):] if baseline is not None else ""
+    report = r.stdout[r.stdout.find("regression gate") :] if baseline is not None else ""
     return r.returncode, flat(json.loads(js.read_text())), report
 
 
@@ -114,10 +162,14 @@ def main(argv: list[str] | None = None) -> int:
         return code
     with tempfile.TemporaryDirectory() as tmp:
         measured = measure(a.model, Path(tmp))
-    doc["ci_check"] = {"what": "tests/bundled_model.py: planedepth eval --model on the fixed synthetic test set",
-                       "synth": WORLD, "gt": "dense (export-gt --source improved), Eigen crop, 1e-3..80 m",
-                       "abs_tol": ABS_TOL, "rel_tol": REL_TOL,
-                       "metrics": {k: round(measured[k], 6) for k in KEYS if k in measured}}
+    doc["ci_check"] = {
+        "what": "tests/bundled_model.py: planedepth eval --model on the fixed synthetic test set",
+        "synth": WORLD,
+        "gt": "dense (export-gt --source improved), Eigen crop, 1e-3..80 m",
+        "abs_tol": ABS_TOL,
+        "rel_tol": REL_TOL,
+        "metrics": {k: round(measured[k], 6) for k in KEYS if k in measured},
+    }
     tmp_path = path.with_suffix(".json.tmp")
     tmp_path.write_text(json.dumps(doc, indent=1) + "\n")
     tmp_path.replace(path)

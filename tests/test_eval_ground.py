@@ -78,10 +78,29 @@ def test_ground_metrics_match_reference(planedepth_bin: Path, tmp_path: Path, ki
     dirs, gts, preds, masks = _write_set(tmp_path, kind)
     js, per = tmp_path / "m.json", tmp_path / "per.csv"
     r = subprocess.run(
-        [str(planedepth_bin), "eval", "--gt", dirs["gt"], "--pred", dirs["pred"], "--pred-kind", kind,
-         "--crop", "none", "--gt-ground", dirs["gt_ground"], "--pred-ground", dirs["pred_ground"],
-         "--json", js, "--per-image", per],
-        capture_output=True, text=True, check=False,
+        [
+            str(planedepth_bin),
+            "eval",
+            "--gt",
+            dirs["gt"],
+            "--pred",
+            dirs["pred"],
+            "--pred-kind",
+            kind,
+            "--crop",
+            "none",
+            "--gt-ground",
+            dirs["gt_ground"],
+            "--pred-ground",
+            dirs["pred_ground"],
+            "--json",
+            js,
+            "--per-image",
+            per,
+        ],
+        capture_output=True,
+        text=True,
+        check=False,
     )
     assert r.returncode == 0, r.stderr
     o = protocol.Options(pred_kind=kind, crop="none")
@@ -108,7 +127,11 @@ def test_ground_metrics_match_reference(planedepth_bin: Path, tmp_path: Path, ki
         for k in ("ground_iou", "ground_precision", "ground_recall", "ground_roughness"):
             assert float(x[k]) == pytest.approx(ref[k], rel=1e-9, abs=1e-12), (x["name"], k)
         n_p, n_g, inter = ref["counts"]
-        assert (int(x["ground_pred_pixels"]), int(x["ground_gt_pixels"]), int(x["ground_inter_pixels"])) == (n_p, n_g, inter)
+        assert (int(x["ground_pred_pixels"]), int(x["ground_gt_pixels"]), int(x["ground_inter_pixels"])) == (
+            n_p,
+            n_g,
+            inter,
+        )
     assert "ground_iou_pooled" in r.stdout and not math.isnan(got["ground_roughness"])
 
 

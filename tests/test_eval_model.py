@@ -28,9 +28,31 @@ def run(cmd: list, cwd: Path | None = None, code: int = 0) -> subprocess.Complet
 def world(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """One test drive of 8 frames (6 split lines) at 640x192 with velodyne scans, dense GT and ground masks."""
     w = tmp_path_factory.mktemp("world") / "w"
-    run([sys.executable, "-m", "planedepth_train.synth", "--out", w, "--drives", "2", "--test-drives", "1",
-         "--frames", "8", "--seed", "777", "--width", "640", "--height", "192", "--lidar", "test",
-         "--workers", "1"])
+    run(
+        [
+            sys.executable,
+            "-m",
+            "planedepth_train.synth",
+            "--out",
+            w,
+            "--drives",
+            "2",
+            "--test-drives",
+            "1",
+            "--frames",
+            "8",
+            "--seed",
+            "777",
+            "--width",
+            "640",
+            "--height",
+            "192",
+            "--lidar",
+            "test",
+            "--workers",
+            "1",
+        ]
+    )
     return w
 
 
@@ -39,16 +61,35 @@ def split_of(world: Path) -> tuple[Path, list[list[str]]]:
     return split, [ln.split() for ln in split.read_text().splitlines() if ln.strip()]
 
 
-def three_step(bin_: Path, world: Path, work: Path, source: str, kind: str, post: str,
-               batch: int = 4) -> tuple[dict, str]:
+def three_step(
+    bin_: Path, world: Path, work: Path, source: str, kind: str, post: str, batch: int = 4
+) -> tuple[dict, str]:
     """infer -> export-gt -> link NNNNNN names -> eval, the way bench/learn does it."""
     split, lines = split_of(world)
     rel = [Path(f) / "image_02" / "data" / f"{int(fr):010d}.png" for f, fr, _ in lines]
     (work / "inputs.txt").write_text("\n".join(map(str, rel)) + "\n")
     pred = work / "infer"
-    run([bin_, "infer", "--input-list", work / "inputs.txt", "--out", pred, "--model", MODEL,
-         "--outputs", "depth-npy,disp-npy,ground", "--threads", "2", "--post-process", post, "--batch", batch],
-        cwd=world)
+    run(
+        [
+            bin_,
+            "infer",
+            "--input-list",
+            work / "inputs.txt",
+            "--out",
+            pred,
+            "--model",
+            MODEL,
+            "--outputs",
+            "depth-npy,disp-npy,ground",
+            "--threads",
+            "2",
+            "--post-process",
+            post,
+            "--batch",
+            batch,
+        ],
+        cwd=world,
+    )
     gt = work / "gt"
     run([bin_, "export-gt", "--kitti-root", world, "--split", split, "--out", gt, "--source", source])
     arrays, masks, truth = work / "p", work / "g", work / "t"
@@ -60,38 +101,115 @@ def three_step(bin_: Path, world: Path, work: Path, source: str, kind: str, post
         (masks / f"{i:06d}.png").symlink_to(pred / r.parent / f"{r.stem}_ground.png")
         (truth / f"{i:06d}.png").symlink_to(world / folder / "ground_mask" / "image_02" / f"{int(fr):010d}.png")
     js, csv = work / "three.json", work / "three.csv"
-    run([bin_, "eval", "--gt", gt, "--pred", arrays, "--pred-kind", kind, "--pred-ground", masks,
-         "--gt-ground", truth, "--json", js, "--per-image", csv])
+    run(
+        [
+            bin_,
+            "eval",
+            "--gt",
+            gt,
+            "--pred",
+            arrays,
+            "--pred-kind",
+            kind,
+            "--pred-ground",
+            masks,
+            "--gt-ground",
+            truth,
+            "--json",
+            js,
+            "--per-image",
+            csv,
+        ]
+    )
     return json.loads(js.read_text()), csv.read_text()
 
 
 def one_command(bin_: Path, world: Path, work: Path, *extra) -> tuple[dict, str, subprocess.CompletedProcess]:
     split, _ = split_of(world)
     js, csv = work / "one.json", work / "one.csv"
-    r = run([bin_, "eval", "--model", MODEL, "--kitti-root", world, "--split", split, "--gt-ground", world,
-             "--threads", "2", "--json", js, "--per-image", csv, *extra])
+    r = run(
+        [
+            bin_,
+            "eval",
+            "--model",
+            MODEL,
+            "--kitti-root",
+            world,
+            "--split",
+            split,
+            "--gt-ground",
+            world,
+            "--threads",
+            "2",
+            "--json",
+            js,
+            "--per-image",
+            csv,
+            *extra,
+        ]
+    )
     return json.loads(js.read_text()), csv.read_text(), r
 
 
-@pytest.mark.parametrize("source,kind,post", [("velodyne", "disparity", "none"), ("improved", "depth", "none"),
-                                              ("improved", "disparity", "plain")])
-def test_one_command_equals_three_steps(planedepth_bin: Path, world: Path, tmp_path: Path,
-                                        source: str, kind: str, post: str) -> None:
+@pytest.mark.parametrize(
+    "source,kind,post",
+    [("velodyne", "disparity", "none"), ("improved", "depth", "none"), ("improved", "disparity", "plain")],
+)
+def test_one_command_equals_three_steps(
+    planedepth_bin: Path, world: Path, tmp_path: Path, source: str, kind: str, post: str
+) -> None:
     # The same --batch on both sides: ONNX Runtime's results depend on the batch size in the
     # last bits (tested below).
     three, three_csv = three_step(planedepth_bin, world, tmp_path, source, kind, post, batch=3)
-    one, one_csv, _ = one_command(planedepth_bin, world, tmp_path, "--gt-source", source, "--pred-kind", kind,
-                                  "--post-process", post, "--batch", "3")
+    one, one_csv, _ = one_command(
+        planedepth_bin,
+        world,
+        tmp_path,
+        "--gt-source",
+        source,
+        "--pred-kind",
+        kind,
+        "--post-process",
+        post,
+        "--batch",
+        "3",
+    )
     assert one == three  # every metric, bit for bit
     assert one_csv == three_csv
-    assert one["n_images"] == len(split_of(world)[1]) >= 3 and 0.05 < one["abs_rel"] < 1.0 and 0.0 < one["ground_iou"] <= 1.0
+    assert (
+        one["n_images"] == len(split_of(world)[1]) >= 3
+        and 0.05 < one["abs_rel"] < 1.0
+        and 0.0 < one["ground_iou"] <= 1.0
+    )
     # --gt with the exported files gives the same numbers again.
-    again, _, _ = one_command(planedepth_bin, world, tmp_path, "--gt", tmp_path / "gt", "--pred-kind", kind,
-                              "--post-process", post, "--batch", "3")
+    again, _, _ = one_command(
+        planedepth_bin,
+        world,
+        tmp_path,
+        "--gt",
+        tmp_path / "gt",
+        "--pred-kind",
+        kind,
+        "--post-process",
+        post,
+        "--batch",
+        "3",
+    )
     assert again == three
     # Another batch size moves the network's outputs in the last bits only.
-    other, _, _ = one_command(planedepth_bin, world, tmp_path, "--gt", tmp_path / "gt", "--pred-kind", kind,
-                              "--post-process", post, "--batch", "4")
+    other, _, _ = one_command(
+        planedepth_bin,
+        world,
+        tmp_path,
+        "--gt",
+        tmp_path / "gt",
+        "--pred-kind",
+        kind,
+        "--post-process",
+        post,
+        "--batch",
+        "4",
+    )
     assert all(abs(other[k] - three[k]) <= 1e-6 * abs(three[k]) for k in three), (other, three)
 
 
@@ -107,8 +225,24 @@ def test_gt_cache_is_exported_once_and_reused(planedepth_bin: Path, world: Path,
     assert "from the cache" in r2.stderr and second == first
     memory, _, _ = one_command(planedepth_bin, world, tmp_path)
     assert memory == first
-    run([planedepth_bin, "eval", "--model", MODEL, "--kitti-root", world, "--split", split_of(world)[0],
-         "--gt-cache", cache, "--gt-source", "improved", "--json", tmp_path / "imp.json"])
+    run(
+        [
+            planedepth_bin,
+            "eval",
+            "--model",
+            MODEL,
+            "--kitti-root",
+            world,
+            "--split",
+            split_of(world)[0],
+            "--gt-cache",
+            cache,
+            "--gt-source",
+            "improved",
+            "--json",
+            tmp_path / "imp.json",
+        ]
+    )
     assert len(list(cache.iterdir())) == 2
 
 
@@ -143,7 +277,9 @@ def test_bad_inputs_fail_in_one_line_without_output(planedepth_bin: Path, world:
     m.metadata_props.extend(keep)
     stripped = tmp_path / "stripped.onnx"
     onnx.save(m, str(stripped))
-    r = run([planedepth_bin, "eval", "--model", stripped, "--kitti-root", world, "--split", split, "--json", js], code=1)
+    r = run(
+        [planedepth_bin, "eval", "--model", stripped, "--kitti-root", world, "--split", split, "--json", js], code=1
+    )
     errs.append(r)
     assert "stripped.onnx" in r.stderr and "n_vertical" in r.stderr
     # A baseline from another split, and one with an unknown key.
@@ -174,8 +310,26 @@ def test_compare_separates_a_depth_scaling_from_noise(planedepth_bin: Path, worl
     split, _ = split_of(world)
     saved = tmp_path / "saved"
     a_js, a_csv = tmp_path / "a.json", tmp_path / "a.csv"
-    run([planedepth_bin, "eval", "--model", MODEL, "--kitti-root", world, "--split", split, "--pred-kind", "depth",
-         "--save-pred", saved, "--json", a_js, "--per-image", a_csv])
+    run(
+        [
+            planedepth_bin,
+            "eval",
+            "--model",
+            MODEL,
+            "--kitti-root",
+            world,
+            "--split",
+            split,
+            "--pred-kind",
+            "depth",
+            "--save-pred",
+            saved,
+            "--json",
+            a_js,
+            "--per-image",
+            a_csv,
+        ]
+    )
     gt = tmp_path / "gt"
     run([planedepth_bin, "export-gt", "--kitti-root", world, "--split", split, "--out", gt])
     scaled = tmp_path / "scaled"
@@ -190,12 +344,12 @@ def test_compare_separates_a_depth_scaling_from_noise(planedepth_bin: Path, worl
     assert set(rows) == {"abs_rel", "a1"}, r.stdout
     a, b = json.loads(a_js.read_text()), json.loads(b_js.read_text())
     for m, row in rows.items():
-        lo, hi = (float(x) for x in row[row.index("[") + 1:row.index("]")].split(","))
+        lo, hi = (float(x) for x in row[row.index("[") + 1 : row.index("]")].split(","))
         assert lo <= b[m] - a[m] + 1e-5 and b[m] - a[m] - 1e-5 <= hi, row
         assert f"{b[m] - a[m]:+.5f}" in row
     # Abs Rel gets worse on every image: outside noise. (A1 moves both ways here, because the
     # model's depth ratios straddle 1.25 on both sides; its interval is whatever the data say.)
-    lo, hi = (float(x) for x in rows["abs_rel"][rows["abs_rel"].index("[") + 1:rows["abs_rel"].index("]")].split(","))
+    lo, hi = (float(x) for x in rows["abs_rel"][rows["abs_rel"].index("[") + 1 : rows["abs_rel"].index("]")].split(","))
     assert 0 < lo < hi, rows["abs_rel"]
     assert "worse, outside noise" in rows["abs_rel"]
     assert "| b | abs_rel |" in md.read_text()

@@ -12,7 +12,8 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from tests.reference import fake_kitti, gt as ref_gt, protocol
+from tests.reference import fake_kitti, protocol
+from tests.reference import gt as ref_gt
 
 N_FRAMES = 4
 
@@ -59,8 +60,22 @@ def test_export_gt_velodyne_equals_reference(planedepth_bin: Path, kitti, tmp_pa
 def test_export_gt_improved(planedepth_bin: Path, kitti, tmp_path: Path, scale: int) -> None:
     root, split = kitti
     out = tmp_path / "imp"
-    r = run(planedepth_bin, "export-gt", "--kitti-root", root, "--split", split, "--out", out,
-            "--source", "improved", "--improved-root", root / "improved", "--png-scale", scale)
+    r = run(
+        planedepth_bin,
+        "export-gt",
+        "--kitti-root",
+        root,
+        "--split",
+        split,
+        "--out",
+        out,
+        "--source",
+        "improved",
+        "--improved-root",
+        root / "improved",
+        "--png-scale",
+        scale,
+    )
     assert r.returncode == 0, r.stderr
     for i, (folder, frame) in enumerate(split_lines(split)):
         drive = folder.split("/")[1]
@@ -87,8 +102,10 @@ CASES = [
 @pytest.mark.parametrize("kind,crop,median,dtype", CASES)
 def test_eval_matches_reference(planedepth_bin: Path, kitti, tmp_path: Path, kind, crop, median, dtype) -> None:
     gts = _gt_arrays(planedepth_bin, kitti, tmp_path)
-    preds = {k: fake_kitti.synthetic_prediction(g, 1280, 384, kind, seed=i).astype(dtype)
-             for i, (k, g) in enumerate(gts.items())}
+    preds = {
+        k: fake_kitti.synthetic_prediction(g, 1280, 384, kind, seed=i).astype(dtype)
+        for i, (k, g) in enumerate(gts.items())
+    }
     pdir = tmp_path / "pred"
     pdir.mkdir()
     for k, v in preds.items():
@@ -100,8 +117,19 @@ def test_eval_matches_reference(planedepth_bin: Path, kitti, tmp_path: Path, kin
     flags = ["--pred-kind", kind, "--crop", crop] + (["--median-scaling"] if median else [])
     for pred in (pdir, npz):
         js, csv_path = tmp_path / f"{pred.name}.json", tmp_path / f"{pred.name}.csv"
-        r = run(planedepth_bin, "eval", "--gt", tmp_path / "gt", "--pred", pred, *flags,
-                "--json", js, "--per-image", csv_path)
+        r = run(
+            planedepth_bin,
+            "eval",
+            "--gt",
+            tmp_path / "gt",
+            "--pred",
+            pred,
+            *flags,
+            "--json",
+            js,
+            "--per-image",
+            csv_path,
+        )
         assert r.returncode == 0, r.stderr
         got = json.loads(js.read_text())
         assert set(got) == set(protocol.METRICS) | {"n_images", "n_pixels"}

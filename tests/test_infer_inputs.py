@@ -4,8 +4,8 @@ output), --keep-going, skip-existing / --overwrite, --shard, directories, globs 
 from __future__ import annotations
 
 import os
-import subprocess
 import struct
+import subprocess
 import sys
 import zlib
 from pathlib import Path
@@ -21,9 +21,23 @@ REPO = Path(__file__).resolve().parents[1]
 def model(tmp_path_factory: pytest.TempPathFactory) -> Path:
     out = tmp_path_factory.mktemp("model") / "tiny.onnx"
     r = subprocess.run(
-        [sys.executable, "-m", "planedepth_train.export", "--random-init", "tiny", "--out", str(out),
-         "--width", "128", "--height", "64"],
-        capture_output=True, text=True, cwd=REPO, env={**os.environ, "OMP_NUM_THREADS": "1"},
+        [
+            sys.executable,
+            "-m",
+            "planedepth_train.export",
+            "--random-init",
+            "tiny",
+            "--out",
+            str(out),
+            "--width",
+            "128",
+            "--height",
+            "64",
+        ],
+        capture_output=True,
+        text=True,
+        cwd=REPO,
+        env={**os.environ, "OMP_NUM_THREADS": "1"},
     )
     assert r.returncode == 0, r.stderr[-3000:]
     return out

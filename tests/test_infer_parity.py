@@ -41,9 +41,22 @@ def model(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, torch.nn.Modu
     ckpt = save_checkpoint(d / "m.ckpt", net, cfg, step=7)
     out = d / "tiny.onnx"
     r = subprocess.run(
-        [sys.executable, "-m", "planedepth_train.export", "--checkpoint", str(ckpt), "--out", str(out),
-         "--width", str(W), "--height", str(H)],
-        capture_output=True, text=True, cwd=REPO,
+        [
+            sys.executable,
+            "-m",
+            "planedepth_train.export",
+            "--checkpoint",
+            str(ckpt),
+            "--out",
+            str(out),
+            "--width",
+            str(W),
+            "--height",
+            str(H),
+        ],
+        capture_output=True,
+        text=True,
+        cwd=REPO,
     )
     assert r.returncode == 0, r.stderr[-3000:]
     assert "max abs diff" in r.stdout
@@ -52,6 +65,7 @@ def model(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, torch.nn.Modu
 
 def cv2_bilinear(src: np.ndarray, dw: int, dh: int) -> np.ndarray:
     """numpy cv2.resize(INTER_LINEAR) for float maps (independent of the Rust code)."""
+
     def taps(s: int, d: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         f = ((np.arange(d) + 0.5) * (s / d) - 0.5).astype(np.float32)
         i0 = np.floor(f).astype(np.int64)
@@ -62,6 +76,7 @@ def cv2_bilinear(src: np.ndarray, dw: int, dh: int) -> np.ndarray:
         a[hi] = 0
         i0[hi] = s - 1
         return i0, np.minimum(i0 + 1, s - 1), a
+
     x0, x1, ax = taps(src.shape[1], dw)
     y0, y1, ay = taps(src.shape[0], dh)
     rows = src[:, x0] * (1 - ax) + src[:, x1] * ax
@@ -122,8 +137,21 @@ def test_parity_with_torch(model, planedepth_bin: Path, tmp_path: Path) -> None:
     onnx_path, net, cfg = model
     ins = images(tmp_path / "in")
     out = tmp_path / "out"
-    r = run(planedepth_bin, "infer", str(tmp_path / "in"), "--out", str(out), "--model", str(onnx_path),
-            "--outputs", "depth-npy,ground", "--batch", "2", "--threads", "1")
+    r = run(
+        planedepth_bin,
+        "infer",
+        str(tmp_path / "in"),
+        "--out",
+        str(out),
+        "--model",
+        str(onnx_path),
+        "--outputs",
+        "depth-npy,ground",
+        "--batch",
+        "2",
+        "--threads",
+        "1",
+    )
     assert r.returncode == 0, r.stderr
     assert "done 2, skipped 0" in r.stderr and "failed 0" in r.stderr
     for p in ins:
@@ -157,6 +185,7 @@ def test_every_output_reread(model, planedepth_bin: Path, tmp_path: Path) -> Non
     assert legend.shape == (h + 40, w, 3) and legend.dtype == np.uint8  # the map, then its legend
     color = legend[:h]
     from matplotlib import colormaps  # monodepth2's recipe
+
     vmax = np.percentile(disp, 95)
     x = (disp - disp.min()) / (vmax - disp.min())
     ref = (colormaps["magma"](x)[:, :, :3] * 255).astype(np.uint8)
@@ -181,8 +210,19 @@ def test_every_output_reread(model, planedepth_bin: Path, tmp_path: Path) -> Non
     panel = Image.open(out / "wide_panel.png")  # 4 tiles of 300 px, 3 gaps of 4, captions 11, legend 40
     assert panel.mode == "RGB" and panel.size == (4 * w + 12, 11 + h + 40)
     # --intrinsics: depth scales with fx (the focal-length assumption of docs/infer.md)
-    r = run(planedepth_bin, "infer", str(src), "--out", str(tmp_path / "k"), "--model", str(onnx_path),
-            "--outputs", "depth-npy", "--intrinsics", f"{2 * 0.58 * w},{1.92 * h},{w / 2},{h / 2}")
+    r = run(
+        planedepth_bin,
+        "infer",
+        str(src),
+        "--out",
+        str(tmp_path / "k"),
+        "--model",
+        str(onnx_path),
+        "--outputs",
+        "depth-npy",
+        "--intrinsics",
+        f"{2 * 0.58 * w},{1.92 * h},{w / 2},{h / 2}",
+    )
     assert r.returncode == 0, r.stderr
     np.testing.assert_allclose(np.load(tmp_path / "k" / "wide_depth.npy"), 2 * depth, rtol=1e-5)
 
@@ -214,8 +254,19 @@ def test_plain_post_process_matches_torch(model, planedepth_bin: Path, tmp_path:
     onnx_path, net, cfg = model
     src = images(tmp_path / "in")[0]
     out = tmp_path / "out"
-    r = run(planedepth_bin, "infer", str(src), "--out", str(out), "--model", str(onnx_path),
-            "--outputs", "disp-npy", "--post-process", "plain")
+    r = run(
+        planedepth_bin,
+        "infer",
+        str(src),
+        "--out",
+        str(out),
+        "--model",
+        str(onnx_path),
+        "--outputs",
+        "disp-npy",
+        "--post-process",
+        "plain",
+    )
     assert r.returncode == 0, r.stderr
     rgb = np.asarray(Image.open(src).convert("RGB"), dtype=np.float32) / 255.0
     img = torch.from_numpy(rgb).permute(2, 0, 1)[None]

@@ -51,12 +51,40 @@ def make_data(work: Path, frames: int, images: int) -> dict[str, Path]:
 def commands(binary: str, d: dict[str, Path], work: Path, tag: str, outputs: str) -> dict[str, list[str]]:
     gt = work / f"gt_{tag}"
     return {
-        "export-gt": [binary, "export-gt", "--kitti-root", str(d["root"]), "--split", str(d["split"]),
-                      "--out", str(gt), "--overwrite"],
-        "eval": [binary, "eval", "--gt", str(gt), "--pred", str(d["pred"]), "--pred-kind", "disparity",
-                 "--json", str(work / f"metrics_{tag}.json")],
-        "infer": [binary, "infer", str(d["images"]), "--out", str(work / f"infer_{tag}"), "--overwrite",
-                  "--threads", "2"] + (["--outputs", outputs] if outputs else []),
+        "export-gt": [
+            binary,
+            "export-gt",
+            "--kitti-root",
+            str(d["root"]),
+            "--split",
+            str(d["split"]),
+            "--out",
+            str(gt),
+            "--overwrite",
+        ],
+        "eval": [
+            binary,
+            "eval",
+            "--gt",
+            str(gt),
+            "--pred",
+            str(d["pred"]),
+            "--pred-kind",
+            "disparity",
+            "--json",
+            str(work / f"metrics_{tag}.json"),
+        ],
+        "infer": [
+            binary,
+            "infer",
+            str(d["images"]),
+            "--out",
+            str(work / f"infer_{tag}"),
+            "--overwrite",
+            "--threads",
+            "2",
+        ]
+        + (["--outputs", outputs] if outputs else []),
     }
 
 
@@ -91,7 +119,7 @@ def main() -> int:
     load0 = os.getloadavg()
     for r in range(a.rounds + 1):  # round 0 warms the page cache and is not counted
         for cmd in builds["old"]:
-            for b in (("old", "new") if r % 2 else ("new", "old")):
+            for b in ("old", "new") if r % 2 else ("new", "old"):
                 t = timed(builds[b][cmd])
                 if r > 0:
                     times[b][cmd].append(t)
@@ -106,13 +134,25 @@ def main() -> int:
         rows[cmd] = {"old_s": o, "new_s": n, "paired_ratio": ratio}
         lines.append(f"| {cmd} | {statistics.median(o):.2f} | {statistics.median(n):.2f} | {ratio:.3f} |")
     print("\n".join(lines))
-    print(f"eval metrics identical between the builds: {same}; load average {load0[0]:.2f} -> "
-          f"{os.getloadavg()[0]:.2f}")
+    print(f"eval metrics identical between the builds: {same}; load average {load0[0]:.2f} -> {os.getloadavg()[0]:.2f}")
     a.json.parent.mkdir(parents=True, exist_ok=True)
-    a.json.write_text(json.dumps({"old": a.old, "new": a.new, "frames": a.frames, "images": a.images,
-                                  "rounds": a.rounds, "rows": rows, "metrics_identical": same,
-                                  "load": [load0, os.getloadavg()],
-                                  "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())}, indent=1) + "\n")
+    a.json.write_text(
+        json.dumps(
+            {
+                "old": a.old,
+                "new": a.new,
+                "frames": a.frames,
+                "images": a.images,
+                "rounds": a.rounds,
+                "rows": rows,
+                "metrics_identical": same,
+                "load": [load0, os.getloadavg()],
+                "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
+            },
+            indent=1,
+        )
+        + "\n"
+    )
     shutil.rmtree(a.work)
     return 0 if same else 1
 

@@ -31,9 +31,9 @@ import torch.nn.functional as F
 from planedepth_train.config import Config
 from planedepth_train.data import SplitLine, gt_path, image_path, load_depth_png, load_image, resize_image
 from planedepth_train.distill import SD_LABELS, TeacherOutputs, pseudo_label, run_teacher, true_occlusion
+from planedepth_train.metrics import abs_rel, mean_score
 from planedepth_train.mixture import compose_official
 from planedepth_train.planes import plane_maps
-from planedepth_train.metrics import abs_rel, mean_score
 from planedepth_train.predict import metric_depth
 from planedepth_train.rectify import flip_grid, full_grid
 
@@ -42,8 +42,12 @@ BAND = 0.9
 #: The true-occlusion regions split into the bands beside objects and the image borders, with
 #: their table headings ("hid R": hidden in the right view, d should fail; "hid M": hidden from a
 #: camera one baseline to the left, d_ff should fail).
-SIDES = {"right_objects": "hid R obj", "right_border": "hid R bord", "mirror_objects": "hid M obj",
-         "mirror_border": "hid M bord"}
+SIDES = {
+    "right_objects": "hid R obj",
+    "right_border": "hid R bord",
+    "mirror_objects": "hid M obj",
+    "mirror_border": "hid M bord",
+}
 #: The labels rebuilt with the geometrically true masks (synthetic world only).
 ORACLES = ("unilateral_true_masks", "bilateral_true_masks")
 #: Frames (the first ones) on which the receptive-field offset of d and d_ff is measured.
@@ -58,8 +62,7 @@ def to_gt(x: torch.Tensor, gt: torch.Tensor, mode: str = "bilinear") -> torch.Te
     return F.interpolate(x, size=gt.shape, mode=mode, **extra)
 
 
-def label_abs_rel(disp: torch.Tensor, gt: torch.Tensor, cfg: Config, where: torch.Tensor | None = None
-                  ) -> float | None:
+def label_abs_rel(disp: torch.Tensor, gt: torch.Tensor, cfg: Config, where: torch.Tensor | None = None) -> float | None:
     """Eval-protocol Abs Rel of a [1,1,h,w] network-width disparity against GT [H,W] on `where`."""
     depth = metric_depth(cfg, to_gt(disp.float(), gt))[0, 0].numpy()
     return abs_rel(gt.numpy(), depth, None if where is None else where.numpy())
@@ -117,7 +120,8 @@ class Tally:
     """Per-frame scores collected over the test frames."""
 
     acc: dict[str, dict[str, list[float | None]]] = field(
-        default_factory=lambda: {k: {r: [] for r in REGIONS} for k in NAMES})
+        default_factory=lambda: {k: {r: [] for r in REGIONS} for k in NAMES}
+    )
     cover: dict[str, list[float]] = field(default_factory=lambda: {"m_rl": [], "m_lr": [], "m_r": []})
     band: list[float] = field(default_factory=list)
     truth: dict[str, list[float]] = field(default_factory=lambda: {"hidden_right": [], "hidden_mirror": []})
@@ -126,16 +130,23 @@ class Tally:
     looks: list[tuple[float, float]] = field(default_factory=list)
 
 
-def true_regions(t: TeacherOutputs, gt: torch.Tensor, bands: tuple[torch.Tensor, torch.Tensor, torch.Tensor],
-                 labels: dict[str, torch.Tensor], where: dict[str, torch.Tensor | None], tally: Tally) -> None:
+def true_regions(
+    t: TeacherOutputs,
+    gt: torch.Tensor,
+    bands: tuple[torch.Tensor, torch.Tensor, torch.Tensor],
+    labels: dict[str, torch.Tensor],
+    where: dict[str, torch.Tensor | None],
+    tally: Tally,
+) -> None:
     """The true-occlusion regions, the true-mask labels and the mask localisation of one frame."""
     hid_r, hid_m, true_disp = bands
     where.update(hidden_right=hid_r, hidden_mirror=hid_m, rest=~(hid_r | hid_m))
     # the image borders the other camera never sees, apart from the bands beside objects
     x = torch.arange(gt.shape[1], dtype=true_disp.dtype)
     border_r, border_m = (x - true_disp) < -0.5, (x + true_disp) > gt.shape[1] - 0.5
-    where.update(right_objects=hid_r & ~border_r, right_border=border_r,
-                 mirror_objects=hid_m & ~border_m, mirror_border=border_m)
+    where.update(
+        right_objects=hid_r & ~border_r, right_border=border_r, mirror_objects=hid_m & ~border_m, mirror_border=border_m
+    )
     tally.truth["hidden_right"].append(float(hid_r.float().mean()))
     tally.truth["hidden_mirror"].append(float(hid_m.float().mean()))
     # the labels with the geometrically true masks, at the GT size (the resize is then a no-op)
@@ -180,17 +191,23 @@ def summary(tally: Tally) -> dict[str, Any]:
         "frames_with_band": len(acc["pp"]["mask_band"]),
         "band_fraction": float(np.mean(tally.band)),
         "mask_fraction_below_half": {k: float(np.mean(v)) for k, v in tally.cover.items()},
-        "look_offset_px": {"d": float(np.mean([a for a, _ in looks])), "d_ff": float(np.mean([b for _, b in looks])),
-                           "frames": len(looks)},
+        "look_offset_px": {
+            "d": float(np.mean([a for a, _ in looks])),
+            "d_ff": float(np.mean([b for _, b in looks])),
+            "frames": len(looks),
+        },
     }
     if tally.truth["hidden_right"]:
         res["abs_rel_by_true_region"] = {k: {r: mean_score(acc[k][r]) for r in REGIONS[2:]} for k in NAMES}
         res["true_band_fraction"] = {k: float(np.mean(v)) for k, v in tally.truth.items()}
         res["mask_localisation"] = {
-            k: {"precision": sum(a for a, _, _ in v) / max(1.0, sum(b for _, b, _ in v)),
+            k: {
+                "precision": sum(a for a, _, _ in v) / max(1.0, sum(b for _, b, _ in v)),
                 "recall": sum(a for a, _, _ in v) / max(1.0, sum(c for _, _, c in v)),
-                "against": "hidden_right" if k == "m_rl" else "hidden_mirror"}
-            for k, v in tally.loc.items()}
+                "against": "hidden_right" if k == "m_rl" else "hidden_mirror",
+            }
+            for k, v in tally.loc.items()
+        }
     return res
 
 

@@ -19,10 +19,11 @@ from PIL import Image
 from planedepth_train.checkpoint import model_from_checkpoint
 from planedepth_train.data import gt_path, image_path, load_depth_png, load_image, read_split, resize_image
 from planedepth_train.distill import run_teacher
-from .labels import to_gt, true_bands
 from planedepth_train.metrics import MAX_DEPTH, MIN_DEPTH
 from planedepth_train.predict import metric_depth
 from planedepth_train.rectify import full_grid
+
+from .labels import to_gt, true_bands
 
 RED, BLUE = np.array([230.0, 40.0, 40.0]), np.array([40.0, 110.0, 240.0])
 
@@ -43,8 +44,16 @@ def tint(tile: np.ndarray, hid_r: np.ndarray, hid_m: np.ndarray) -> np.ndarray:
     return out.clip(0, 255).astype(np.uint8)
 
 
-def panel(image: np.ndarray, truth: np.ndarray, err_d: np.ndarray, err_ff: np.ndarray, m_rl: np.ndarray,
-          m_lr: np.ndarray, hid_r: np.ndarray, hid_m: np.ndarray) -> np.ndarray:
+def panel(
+    image: np.ndarray,
+    truth: np.ndarray,
+    err_d: np.ndarray,
+    err_ff: np.ndarray,
+    m_rl: np.ndarray,
+    m_lr: np.ndarray,
+    hid_r: np.ndarray,
+    hid_m: np.ndarray,
+) -> np.ndarray:
     """The 2 x 3 panel as [3H + 8, 2W + 4, 3] uint8 (all inputs at the GT size [H,W])."""
     grey = [np.repeat((np.clip(m, 0, 1) * 255).astype(np.uint8)[..., None], 3, axis=2) for m in (m_rl, m_lr)]
     tiles = [
@@ -90,6 +99,14 @@ def draw(data: Path, ckpt: Path, split: Path, index: int, path: Path) -> Path:
         return torch.where(gt > 0, (pred - gt).abs() / gt.clamp(min=MIN_DEPTH), torch.zeros_like(gt)).numpy()
 
     image = (full[0].permute(1, 2, 0).clamp(0, 1).numpy() * 255).astype(np.uint8)
-    arr = panel(image, truth.numpy(), rel_err(t.disp), rel_err(t.disp_ff), to_gt(t.m_rl, gt)[0, 0].numpy(),
-                to_gt(t.m_lr, gt)[0, 0].numpy(), hid_r.numpy(), hid_m.numpy())
+    arr = panel(
+        image,
+        truth.numpy(),
+        rel_err(t.disp),
+        rel_err(t.disp_ff),
+        to_gt(t.m_rl, gt)[0, 0].numpy(),
+        to_gt(t.m_lr, gt)[0, 0].numpy(),
+        hid_r.numpy(),
+        hid_m.numpy(),
+    )
     return save(path, arr)

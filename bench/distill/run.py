@@ -54,13 +54,44 @@ def sh(cmd: list[str]) -> float:
 def prepare(work: Path, seed: int) -> tuple[Path, Path, dict[str, float]]:
     """Synthetic world + stage 1 + stage 2 (tiny); returns (data root, stage-2 ckpt, wall times)."""
     py, data = sys.executable, work / "world"
-    times = {"synth_s": sh([py, "-m", "planedepth_train.synth", "--out", str(data), "--drives", "3", "--frames", "40",
-                            "--seed", str(seed), "--width", "640", "--height", "192", "--lidar", "none"])}
-    base = [py, "-m", "planedepth_train.train", "--config", "tiny", "--data-root", str(data),
-            "--train-split", str(data / "splits" / "train_files.txt")]
+    times = {
+        "synth_s": sh(
+            [
+                py,
+                "-m",
+                "planedepth_train.synth",
+                "--out",
+                str(data),
+                "--drives",
+                "3",
+                "--frames",
+                "40",
+                "--seed",
+                str(seed),
+                "--width",
+                "640",
+                "--height",
+                "192",
+                "--lidar",
+                "none",
+            ]
+        )
+    }
+    base = [
+        py,
+        "-m",
+        "planedepth_train.train",
+        "--config",
+        "tiny",
+        "--data-root",
+        str(data),
+        "--train-split",
+        str(data / "splits" / "train_files.txt"),
+    ]
     times["stage1_s"] = sh([*base, "--out", str(work / "s1"), *S1, *PLANES])
-    times["stage2_s"] = sh([*base, "--stage", "2", "--init-from", str(work / "s1" / "last.ckpt"),
-                            "--out", str(work / "s2"), *S2, *PLANES])
+    times["stage2_s"] = sh(
+        [*base, "--stage", "2", "--init-from", str(work / "s1" / "last.ckpt"), "--out", str(work / "s2"), *S2, *PLANES]
+    )
     return data, work / "s2" / "last.ckpt", times
 
 
@@ -73,8 +104,10 @@ def score(data: Path, ckpt: Path, split: Path, max_frames: int) -> dict:
 
 def report(res: dict) -> None:
     """Print the tables of a score() result."""
-    print(f"teacher {res['checkpoint']} (stage {res['stage']}, step {res['step']}, {res['size'][0]}x"
-          f"{res['size'][1]}, {res['planes']} planes), {res['frames']} test frames")
+    print(
+        f"teacher {res['checkpoint']} (stage {res['stage']}, step {res['step']}, {res['size'][0]}x"
+        f"{res['size'][1]}, {res['planes']} planes), {res['frames']} test frames"
+    )
     by_true = res.get("abs_rel_by_true_region")
     head = f"{'label':<24}{'Abs Rel':>9}{'mask bands':>12}"
     if by_true:
@@ -89,8 +122,10 @@ def report(res: dict) -> None:
         print(row)
     print("fraction of pixels with mask < 0.5:", {k: round(v, 4) for k, v in res["mask_fraction_below_half"].items()})
     lo = res["look_offset_px"]
-    print(f"receptive-field centroid minus pixel (network px, + = draws on content to the right; {lo['frames']} frames):"
-          f" d {lo['d']:+.2f}, d_ff {lo['d_ff']:+.2f}")
+    print(
+        f"receptive-field centroid minus pixel (network px, + = draws on content to the right; {lo['frames']} frames):"
+        f" d {lo['d']:+.2f}, d_ff {lo['d_ff']:+.2f}"
+    )
     if by_true:
         print("true occlusion bands (share of pixels):", {k: round(v, 4) for k, v in res["true_band_fraction"].items()})
         for k, v in res["mask_localisation"].items():
@@ -105,8 +140,12 @@ def main() -> int:
     ap.add_argument("--seed", type=int, default=7)
     ap.add_argument("--max-frames", type=int, default=40)
     ap.add_argument("--json", type=Path, default=OUT)
-    ap.add_argument("--picture", type=Path, default=None,
-                    help="also write the picture panel (planedepth_train.distill_picture) of one test frame to this PNG")
+    ap.add_argument(
+        "--picture",
+        type=Path,
+        default=None,
+        help="also write the picture panel (planedepth_train.distill_picture) of one test frame to this PNG",
+    )
     ap.add_argument("--picture-frame", type=int, default=0, help="index in the test split of the --picture frame")
     args = ap.parse_args()
     torch.set_num_threads(1)

@@ -1,1 +1,2 @@
-"""bench/eval: evaluation speed: `planedepth eval` / `export-gt` against the numpy reference (`python -m bench.eval`)."""
+"""bench/eval: evaluation speed, `planedepth eval` / `export-gt` against the numpy reference
+(`python -m bench.eval`)."""

@@ -137,11 +137,31 @@ def prepare(a: argparse.Namespace) -> Data:
     lines = [ln.split() for ln in split.read_text().splitlines() if ln.strip()]
     write_images(root, lines)
     model = a.work / "tiny-random-640x192.onnx"
-    subprocess.run([PY, "-m", "planedepth_train.export", "--random-init", "tiny", "--seed", "0", "--out", str(model),
-                    "--width", "640", "--height", "192"], check=True, capture_output=True)
+    subprocess.run(
+        [
+            PY,
+            "-m",
+            "planedepth_train.export",
+            "--random-init",
+            "tiny",
+            "--seed",
+            "0",
+            "--out",
+            str(model),
+            "--width",
+            "640",
+            "--height",
+            "192",
+        ],
+        check=True,
+        capture_output=True,
+    )
     gt = a.work / "gt"
-    subprocess.run([str(a.binary), "export-gt", "--kitti-root", str(root), "--split", str(split), "--out", str(gt)],
-                   check=True, capture_output=True)
+    subprocess.run(
+        [str(a.binary), "export-gt", "--kitti-root", str(root), "--split", str(split), "--out", str(gt)],
+        check=True,
+        capture_output=True,
+    )
     rel = [Path(f) / "image_02" / "data" / f"{int(fr):010d}.png" for f, fr, _ in lines]
     inputs = a.work / "inputs.txt"
     inputs.write_text("\n".join(str(root / r) for r in rel) + "\n")
@@ -157,25 +177,53 @@ def three_step(a: argparse.Namespace, d: Data, r: dict[str, float]) -> None:
     for folder in (pred, links, gt2):
         if folder.exists():
             shutil.rmtree(folder)
-    r["infer"] = timed([b, "infer", "--input-list", d.inputs, "--out", pred, "--model", d.model, "--outputs",
-                        "disp-npy", "--threads", t, "--batch", str(a.batch)])
+    r["infer"] = timed(
+        [
+            b,
+            "infer",
+            "--input-list",
+            d.inputs,
+            "--out",
+            pred,
+            "--model",
+            d.model,
+            "--outputs",
+            "disp-npy",
+            "--threads",
+            t,
+            "--batch",
+            str(a.batch),
+        ]
+    )
     r["export_gt"] = timed([b, "export-gt", "--kitti-root", d.root, "--split", d.split, "--out", gt2])
     tl = time.perf_counter()
     links.mkdir()
     for i, q in enumerate(d.rel):  # infer keeps the last path component only for list files
         (links / f"{i:06d}.npy").symlink_to(pred / f"{q.stem}_disp.npy")
     r["link"] = time.perf_counter() - tl
-    r["eval"] = timed([b, "eval", "--gt", d.gt, "--pred", links, "--pred-kind", "disparity", "--json",
-                       w / "three.json"])
+    r["eval"] = timed(
+        [b, "eval", "--gt", d.gt, "--pred", links, "--pred-kind", "disparity", "--json", w / "three.json"]
+    )
 
 
 def torch_loop(a: argparse.Namespace, d: Data) -> tuple[float, dict]:
     """(wall seconds, result) of `python -m bench.eval.torch_loop` on the same frames and GT."""
-    spec = {"threads": a.threads, "width": 640, "height": 192, "batch": a.batch, "gt": str(d.gt),
-            "images": [str(d.root / q) for q in d.rel]}
+    spec = {
+        "threads": a.threads,
+        "width": 640,
+        "height": 192,
+        "batch": a.batch,
+        "gt": str(d.gt),
+        "images": [str(d.root / q) for q in d.rel],
+    }
     tt = time.perf_counter()
-    out = subprocess.run([PY, "-m", "bench.eval.torch_loop", json.dumps(spec)], capture_output=True, text=True,
-                         cwd=REPO, env={**os.environ, "OMP_NUM_THREADS": str(a.threads)})
+    out = subprocess.run(
+        [PY, "-m", "bench.eval.torch_loop", json.dumps(spec)],
+        capture_output=True,
+        text=True,
+        cwd=REPO,
+        env={**os.environ, "OMP_NUM_THREADS": str(a.threads)},
+    )
     if out.returncode != 0:
         sys.exit(f"torch loop failed:\n{out.stderr[-3000:]}")
     return time.perf_counter() - tt, json.loads(out.stdout.strip().splitlines()[-1])
@@ -185,8 +233,20 @@ def one_round(a: argparse.Namespace, d: Data, rnd: int) -> tuple[dict[str, float
     """One timed round of every path (reversed order in every second round) and the torch loop."""
     load0 = os.getloadavg()[0]
     r: dict[str, float] = {}
-    common = [str(a.binary), "eval", "--model", d.model, "--kitti-root", d.root, "--split", d.split,
-              "--threads", str(a.threads), "--batch", str(a.batch)]
+    common = [
+        str(a.binary),
+        "eval",
+        "--model",
+        d.model,
+        "--kitti-root",
+        d.root,
+        "--split",
+        d.split,
+        "--threads",
+        str(a.threads),
+        "--batch",
+        str(a.batch),
+    ]
 
     def one_gt_run() -> None:
         r["one_gt"] = timed([*common, "--gt", d.gt, "--json", a.work / "one_gt.json"])
@@ -209,8 +269,9 @@ def one_round(a: argparse.Namespace, d: Data, rnd: int) -> tuple[dict[str, float
     return r, torch_res
 
 
-def print_table(a: argparse.Namespace, best: dict[str, float], three_gt: float, three_raw: float,
-                loads: list[float]) -> dict[str, float]:
+def print_table(
+    a: argparse.Namespace, best: dict[str, float], three_gt: float, three_raw: float, loads: list[float]
+) -> dict[str, float]:
     """The console table and the three ratios (returned)."""
     load, load_mean = max(loads), sum(loads) / len(loads)
     n = a.frames
@@ -221,9 +282,11 @@ def print_table(a: argparse.Namespace, best: dict[str, float], three_gt: float, 
         ("one-command, from raw", best["one_raw"]),
         ("infer + export-gt + link + eval", three_raw),
     ]
-    print(f"\n{n} frames 1242x375, tiny@640x192, {a.threads} threads, batch {a.batch} "
-          f"(best of {a.repeat}; 1-min load average during the runs: mean {load_mean:.1f}, max {load:.1f}, "
-          f"on {os.cpu_count()} CPUs)")
+    print(
+        f"\n{n} frames 1242x375, tiny@640x192, {a.threads} threads, batch {a.batch} "
+        f"(best of {a.repeat}; 1-min load average during the runs: mean {load_mean:.1f}, max {load:.1f}, "
+        f"on {os.cpu_count()} CPUs)"
+    )
     print(f"{'path':<34}{'wall':>8}{'frames/s':>10}")
     for name, s in rows:
         print(f"{name:<34}{s:>7.1f}s{n / s:>10.1f}")
@@ -238,8 +301,9 @@ def print_table(a: argparse.Namespace, best: dict[str, float], three_gt: float, 
     return ratios
 
 
-def summarize(a: argparse.Namespace, d: Data, rounds: list[dict[str, float]], torch_res: dict | None,
-              loads: list[float]) -> dict:
+def summarize(
+    a: argparse.Namespace, d: Data, rounds: list[dict[str, float]], torch_res: dict | None, loads: list[float]
+) -> dict:
     """Best times, ratios and metric agreement: printed, and returned as the JSON result."""
     best = {k: min(r[k] for r in rounds) for k in rounds[0] if not k.startswith("load") and k != "warm"}
     three_gt = best["infer"] + best["link"] + best["eval"]
@@ -247,19 +311,37 @@ def summarize(a: argparse.Namespace, d: Data, rounds: list[dict[str, float]], to
     one, three, raw = (json.loads((a.work / f).read_text()) for f in ("one_gt.json", "three.json", "one_raw.json"))
     tm = torch_res["metrics"] if torch_res is not None else {}
     equal = one == three == raw
-    torch_rel = max((abs(one[k] - tm[k]) / max(abs(tm[k]), 1e-300) for k in ("abs_rel", "sq_rel", "rmse", "a1")
-                     if k in tm), default=float("nan"))
+    torch_rel = max(
+        (abs(one[k] - tm[k]) / max(abs(tm[k]), 1e-300) for k in ("abs_rel", "sq_rel", "rmse", "a1") if k in tm),
+        default=float("nan"),
+    )
     if a.skip_torch:
         best["torch_loop"] = float("nan")
     ratios = print_table(a, best, three_gt, three_raw, loads)
-    print(f"one-command == three-step metrics (JSON equal): {equal}; torch loop vs one-command max relative "
-          f"metric difference {torch_rel:.2e} (disparity kept at the network width there)")
-    return {"frames": a.frames, "threads": a.threads, "batch": a.batch, "repeat": a.repeat,
-            "wall_seconds_best": best, "three_step_gt_s": three_gt, "three_step_raw_s": three_raw, "ratios": ratios,
-            "load_average_max": max(loads), "load_average_mean": sum(loads) / len(loads), "rounds": rounds,
-            "metrics_one": one, "metrics_three": three, "metrics_torch": tm, "equal": equal,
-            "torch_max_rel_diff": torch_rel, "generate_s": d.generate_s,
-            "machine": {"cpus": os.cpu_count(), "platform": platform.platform()}}
+    print(
+        f"one-command == three-step metrics (JSON equal): {equal}; torch loop vs one-command max relative "
+        f"metric difference {torch_rel:.2e} (disparity kept at the network width there)"
+    )
+    return {
+        "frames": a.frames,
+        "threads": a.threads,
+        "batch": a.batch,
+        "repeat": a.repeat,
+        "wall_seconds_best": best,
+        "three_step_gt_s": three_gt,
+        "three_step_raw_s": three_raw,
+        "ratios": ratios,
+        "load_average_max": max(loads),
+        "load_average_mean": sum(loads) / len(loads),
+        "rounds": rounds,
+        "metrics_one": one,
+        "metrics_three": three,
+        "metrics_torch": tm,
+        "equal": equal,
+        "torch_max_rel_diff": torch_rel,
+        "generate_s": d.generate_s,
+        "machine": {"cpus": os.cpu_count(), "platform": platform.platform()},
+    }
 
 
 def main(argv: list[str] | None = None) -> int:

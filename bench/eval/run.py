@@ -89,7 +89,7 @@ def timed(cmd: list[str]) -> tuple[float, float]:
 class Clock:
     """Wall and CPU time of an in-process block."""
 
-    def __enter__(self) -> "Clock":
+    def __enter__(self) -> Clock:
         self.t, self.c = time.perf_counter(), time.process_time()
         return self
 
@@ -134,8 +134,10 @@ def numpy_round(cfg: Config, d: Data, rnd: int, gt_ref: Path) -> tuple[Clock, Cl
     o = protocol.Options(pred_kind="disparity")
     with Clock() as ref_export:
         for i, (folder, frame, _) in enumerate(tqdm(d.lines, desc=f"numpy export ({rnd + 1}/{cfg.repeat})")):
-            np.save(gt_ref / f"{i:06d}.npy", ref_gt.generate_depth_map(d.root / folder.split("/")[0],
-                                                                        d.velodyne(folder, frame)))
+            np.save(
+                gt_ref / f"{i:06d}.npy",
+                ref_gt.generate_depth_map(d.root / folder.split("/")[0], d.velodyne(folder, frame)),
+            )
     with Clock() as ref_eval:
         per = []
         for i in tqdm(range(len(d.lines)), desc=f"numpy eval ({rnd + 1}/{cfg.repeat})"):
@@ -155,17 +157,24 @@ def interleaved_rounds(cfg: Config, d: Data, gt_rust: Path, gt_ref: Path) -> tup
         load_start = os.getloadavg()[0]
         if gt_rust.exists():
             shutil.rmtree(gt_rust)
-        rust_export = timed([b, "export-gt", "--kitti-root", str(d.root), "--split", str(d.split), "--out",
-                             str(gt_rust)])
-        rust_eval = timed([b, "eval", "--gt", str(gt_rust), "--pred", str(d.pred), "--pred-kind", "disparity",
-                           "--json", str(js)])
+        rust_export = timed(
+            [b, "export-gt", "--kitti-root", str(d.root), "--split", str(d.split), "--out", str(gt_rust)]
+        )
+        rust_eval = timed(
+            [b, "eval", "--gt", str(gt_rust), "--pred", str(d.pred), "--pred-kind", "disparity", "--json", str(js)]
+        )
         rust = json.loads(js.read_text())
         ref_export, ref_eval, ref = numpy_round(cfg, d, rnd, gt_ref)
-        rounds.append({
-            "rust_export_gt": rust_export, "rust_eval": rust_eval,
-            "numpy_export_gt": (ref_export.wall, ref_export.cpu), "numpy_eval": (ref_eval.wall, ref_eval.cpu),
-            "load_average_start": load_start, "load_average_end": os.getloadavg()[0],
-        })
+        rounds.append(
+            {
+                "rust_export_gt": rust_export,
+                "rust_eval": rust_eval,
+                "numpy_export_gt": (ref_export.wall, ref_export.cpu),
+                "numpy_eval": (ref_eval.wall, ref_eval.cpu),
+                "load_average_start": load_start,
+                "load_average_end": os.getloadavg()[0],
+            }
+        )
     return rounds, rust, ref
 
 
@@ -176,16 +185,24 @@ def scripts_like_run(cfg: Config, d: Data, gt_rust: Path, gt_ref: Path) -> dict:
     gt_like.mkdir()
     with Clock() as like_export:
         for i, (folder, frame, _) in enumerate(tqdm(d.lines, desc="scripts-like export")):
-            np.save(gt_like / f"{i:06d}.npy", like.depth_map_counter_loop(d.root / folder.split("/")[0],
-                                                                           d.velodyne(folder, frame)))
+            np.save(
+                gt_like / f"{i:06d}.npy",
+                like.depth_map_counter_loop(d.root / folder.split("/")[0], d.velodyne(folder, frame)),
+            )
     differing, inner = 0, 0  # maps that differ; of those, outside the edge columns
     for i in range(len(d.lines)):
         a, b = np.load(gt_like / f"{i:06d}.npy"), np.load(gt_rust / f"{i:06d}.npy")
         cols = np.nonzero(a != b)[1]
         differing += cols.size > 0
         inner += bool(np.any((cols > 0) & (cols < a.shape[1] - 1)))
-    out = {"export": (like_export.wall, like_export.cpu), "eval": None, "metrics": None, "opencv": None,
-           "differing": differing, "inner": inner}
+    out = {
+        "export": (like_export.wall, like_export.cpu),
+        "eval": None,
+        "metrics": None,
+        "opencv": None,
+        "differing": differing,
+        "inner": inner,
+    }
     try:
         import cv2
     except ImportError:
@@ -209,43 +226,76 @@ def tot(a: Times, b: Times) -> Times:
 
 def print_rows(rows: list[tuple[str, Times, Times]]) -> None:
     for name, r, n in rows:
-        print(f"{name:<10} {r[0]:>9.2f}s {n[0]:>10.2f}s {n[0] / r[0]:>8.1f}x {r[1]:>8.2f}s {n[1]:>9.2f}s "
-              f"{n[1] / r[1]:>9.1f}x")
+        print(
+            f"{name:<10} {r[0]:>9.2f}s {n[0]:>10.2f}s {n[0] / r[0]:>8.1f}x {r[1]:>8.2f}s {n[1]:>9.2f}s "
+            f"{n[1] / r[1]:>9.1f}x"
+        )
 
 
-def report(cfg: Config, d: Data, rows: list, like_rows: list, like: dict, rust: dict, ref: dict,
-           check: dict, load: float) -> None:
+def report(
+    cfg: Config, d: Data, rows: list, like_rows: list, like: dict, rust: dict, ref: dict, check: dict, load: float
+) -> None:
     """The console tables and the metric comparison."""
-    print(f"\n{'stage':<10} {'rust wall':>10} {'numpy wall':>11} {'speed-up':>9} {'rust cpu':>9} {'numpy cpu':>10} "
-          f"{'cpu ratio':>10}")
+    print(
+        f"\n{'stage':<10} {'rust wall':>10} {'numpy wall':>11} {'speed-up':>9} {'rust cpu':>9} {'numpy cpu':>10} "
+        f"{'cpu ratio':>10}"
+    )
     print_rows(rows)
     print("\nagainst scripts-like numpy (monodepth2 Counter loop; cv2.resize):")
     print_rows(like_rows)
-    print(f"scripts-like GT maps differing from ours: {like['differing']}/{len(d.lines)} "
-          f"(sub2ind; {like['inner']} of them outside the first/last column)")
+    print(
+        f"scripts-like GT maps differing from ours: {like['differing']}/{len(d.lines)} "
+        f"(sub2ind; {like['inner']} of them outside the first/last column)"
+    )
     if like["metrics"] is not None:
-        like_rel = max(abs(rust[m] - like["metrics"][m]) / max(abs(like["metrics"][m]), 1e-300)
-                       for m in protocol.METRICS)
+        like_rel = max(
+            abs(rust[m] - like["metrics"][m]) / max(abs(like["metrics"][m]), 1e-300) for m in protocol.METRICS
+        )
         print(f"scripts-like (cv2 {like['opencv']}) metrics vs ours: max relative difference {like_rel:.3e}")
-    print(f"(best of {cfg.repeat} interleaved rounds; highest 1-min load average seen: {load:.1f} "
-          f"on {os.cpu_count()} CPUs)")
+    print(
+        f"(best of {cfg.repeat} interleaved rounds; highest 1-min load average seen: {load:.1f} "
+        f"on {os.cpu_count()} CPUs)"
+    )
     print("\nmetrics rust : " + "  ".join(f"{m}={rust[m]:.6f}" for m in protocol.METRICS))
     print("metrics numpy: " + "  ".join(f"{m}={ref[m]:.6f}" for m in protocol.METRICS))
     met = "met" if rows[2][2][0] / rows[2][1][0] >= 10 else "NOT met"
-    print(f"GT maps differing: {check['differing']}/{len(d.lines)}; max relative metric difference: "
-          f"{check['max_rel']:.3e}; identical: {check['identical']}; target >= 10x (wall): {met}")
+    print(
+        f"GT maps differing: {check['differing']}/{len(d.lines)}; max relative metric difference: "
+        f"{check['max_rel']:.3e}; identical: {check['identical']}; target >= 10x (wall): {met}"
+    )
 
 
-def result_json(cfg: Config, d: Data, rows: list, like_rows: list, like: dict, rounds: list, rust: dict,
-                ref: dict, check: dict, load: float) -> dict:
+def result_json(
+    cfg: Config,
+    d: Data,
+    rows: list,
+    like_rows: list,
+    like: dict,
+    rounds: list,
+    rust: dict,
+    ref: dict,
+    check: dict,
+    load: float,
+) -> dict:
     best = {name: r for name, r, _ in rows} | {f"numpy_{name}": n for name, _, n in rows}
     return {
-        "frames": cfg.frames, "points_per_frame": cfg.points, "gt_size": [375, 1242], "pred_size": [384, 1280],
-        "wall_seconds": {"rust_export_gt": best["export-gt"][0], "rust_eval": best["eval"][0],
-                         "numpy_export_gt": best["numpy_export-gt"][0], "numpy_eval": best["numpy_eval"][0],
-                         "generate_data": d.generate_s},
-        "cpu_seconds": {"rust_export_gt": best["export-gt"][1], "rust_eval": best["eval"][1],
-                        "numpy_export_gt": best["numpy_export-gt"][1], "numpy_eval": best["numpy_eval"][1]},
+        "frames": cfg.frames,
+        "points_per_frame": cfg.points,
+        "gt_size": [375, 1242],
+        "pred_size": [384, 1280],
+        "wall_seconds": {
+            "rust_export_gt": best["export-gt"][0],
+            "rust_eval": best["eval"][0],
+            "numpy_export_gt": best["numpy_export-gt"][0],
+            "numpy_eval": best["numpy_eval"][0],
+            "generate_data": d.generate_s,
+        },
+        "cpu_seconds": {
+            "rust_export_gt": best["export-gt"][1],
+            "rust_eval": best["eval"][1],
+            "numpy_export_gt": best["numpy_export-gt"][1],
+            "numpy_eval": best["numpy_eval"][1],
+        },
         "speedup_wall": {name: n[0] / r[0] for name, r, n in rows},
         "speedup_cpu": {name: n[1] / r[1] for name, r, n in rows},
         "scripts_like": {
@@ -261,8 +311,10 @@ def result_json(cfg: Config, d: Data, rows: list, like_rows: list, like: dict, r
         "load_average": load,
         "rounds": rounds,
         "repeat": cfg.repeat,
-        "metrics_rust": rust, "metrics_numpy": ref,
-        "gt_maps_differing": check["differing"], "max_relative_metric_difference": check["max_rel"],
+        "metrics_rust": rust,
+        "metrics_numpy": ref,
+        "gt_maps_differing": check["differing"],
+        "max_relative_metric_difference": check["max_rel"],
         "identical": check["identical"],
         "machine": {"cpus": os.cpu_count(), "platform": platform.platform(), "numpy": np.__version__},
     }
@@ -274,8 +326,10 @@ def main(argv: list[str] | None = None) -> int:
     gt_rust, gt_ref = cfg.out / "gt_rust", cfg.out / "gt_numpy"
     gt_ref.mkdir()
     rounds, rust, ref = interleaved_rounds(cfg, d, gt_rust, gt_ref)
-    best = {k: (min(r[k][0] for r in rounds), min(r[k][1] for r in rounds))
-            for k in ("rust_export_gt", "rust_eval", "numpy_export_gt", "numpy_eval")}
+    best = {
+        k: (min(r[k][0] for r in rounds), min(r[k][1] for r in rounds))
+        for k in ("rust_export_gt", "rust_eval", "numpy_export_gt", "numpy_eval")
+    }
     like = scripts_like_run(cfg, d, gt_rust, gt_ref)
     differing = sum(
         not np.array_equal(np.load(gt_rust / f"{i:06d}.npy"), np.load(gt_ref / f"{i:06d}.npy"))
@@ -284,8 +338,10 @@ def main(argv: list[str] | None = None) -> int:
     max_rel = max(abs(rust[m] - ref[m]) / max(abs(ref[m]), 1e-300) for m in protocol.METRICS)
     identical = differing == 0 and max_rel < 1e-9 and rust["n_pixels"] == ref["n_pixels"]
     check = {"differing": differing, "max_rel": max_rel, "identical": identical}
-    rows = [("export-gt", best["rust_export_gt"], best["numpy_export_gt"]),
-            ("eval", best["rust_eval"], best["numpy_eval"])]
+    rows = [
+        ("export-gt", best["rust_export_gt"], best["numpy_export_gt"]),
+        ("eval", best["rust_eval"], best["numpy_eval"]),
+    ]
     rows.append(("total", tot(rows[0][1], rows[1][1]), tot(rows[0][2], rows[1][2])))
     like_rows = [("export-gt", best["rust_export_gt"], like["export"])]
     if like["eval"] is not None:

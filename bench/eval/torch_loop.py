@@ -50,7 +50,7 @@ def evaluate(spec: dict[str, Any]) -> dict[str, Any]:
     per, net_s = [], 0.0
     with torch.inference_mode():
         for i in range(0, len(paths), b):
-            x, grid = load_batch(paths[i:i + b], h, w)
+            x, grid = load_batch(paths[i : i + b], h, w)
             t1 = time.perf_counter()
             heads = network_heads(model, x, grid)
             net_s += time.perf_counter() - t1

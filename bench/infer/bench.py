@@ -74,17 +74,25 @@ def official_ckpt(w: int, h: int) -> Path:
     return OUT / f"official-{w}x{h}.ckpt"
 
 
+def fp32_model(args, cfg: str, w: int, h: int, env: dict[str, str]) -> Path:
+    """The fp32 export of `cfg` at w x h: the official weights (exported again every run: a
+    cache could not tell two folders apart) or a seeded random network (cached)."""
+    size = ["--width", str(w), "--height", str(h)]
+    export = [PY, "-m", "planedepth_train.export"]
+    if cfg == "official":
+        fp32 = OUT / f"official-{w}x{h}.onnx"
+        src = ["--official-weights", args.official_weights, "--save-checkpoint", str(official_ckpt(w, h))]
+        run([*export, *src, "--out", str(fp32), *size], env)
+        return fp32
+    fp32 = OUT / f"{cfg}-random-{w}x{h}.onnx"
+    if not fp32.exists():
+        run([*export, "--random-init", cfg, "--seed", "0", "--out", str(fp32), *size], env)
+    return fp32
+
+
 def models(args, cfg: str, w: int, h: int, world: Path | None, env: dict[str, str]) -> dict[str, Path]:
     """fp32 export and the int8 QDQ quantisations the paths need (cached under bench/out/infer)."""
-    if cfg == "official":  # exported again every run: a cache could not tell two folders apart
-        fp32 = OUT / f"official-{w}x{h}.onnx"
-        run([PY, "-m", "planedepth_train.export", "--official-weights", args.official_weights, "--out", str(fp32),
-             "--width", str(w), "--height", str(h), "--save-checkpoint", str(official_ckpt(w, h))], env)
-    else:
-        fp32 = OUT / f"{cfg}-random-{w}x{h}.onnx"
-        if not fp32.exists():
-            run([PY, "-m", "planedepth_train.export", "--random-init", cfg, "--seed", "0", "--out", str(fp32),
-                 "--width", str(w), "--height", str(h)], env)
+    fp32 = fp32_model(args, cfg, w, h, env)
     out = {"fp32": fp32}
     for variant, extra in (("int8", []), ("int8all", ["--quantize-heads"])):
         if f"rust-{variant}" not in args.paths:
@@ -92,17 +100,35 @@ def models(args, cfg: str, w: int, h: int, world: Path | None, env: dict[str, st
         assert world is not None
         q = OUT / f"{fp32.stem}-{variant}.onnx"
         if cfg == "official" or not q.exists():
-            run([PY, "-m", "planedepth_train.quantize", "--model", str(fp32), "--out", str(q), "--world", str(world),
-                 "--calib-frames", "8", "--test-frames", "2", *extra], env)
+            calib = ["--world", str(world), "--calib-frames", "8", "--test-frames", "2", *extra]
+            run([PY, "-m", "planedepth_train.quantize", "--model", str(fp32), "--out", str(q), *calib], env)
         out[variant] = q
     return out
 
 
 def rust_once(args, inputs: Path, model: Path, out: Path, env) -> dict:
     tj = out.with_suffix(".timings.json")
-    _, _, err = run([args.binary, "infer", str(inputs), "--out", str(out), "--model", str(model), "--outputs",
-                     "depth-npy", "--batch", str(args.batch), "--threads", str(args.threads), "--overwrite",
-                     "--timings", str(tj)], env)
+    _, _, err = run(
+        [
+            args.binary,
+            "infer",
+            str(inputs),
+            "--out",
+            str(out),
+            "--model",
+            str(model),
+            "--outputs",
+            "depth-npy",
+            "--batch",
+            str(args.batch),
+            "--threads",
+            str(args.threads),
+            "--overwrite",
+            "--timings",
+            str(tj),
+        ],
+        env,
+    )
     m = re.search(r"done (\d+),", err)
     t = json.loads(tj.read_text())
     if not m or t["images"] != len(list(inputs.glob("*.png"))):
@@ -112,9 +138,28 @@ def rust_once(args, inputs: Path, model: Path, out: Path, env) -> dict:
 
 def torch_once(args, cfg: str, w: int, h: int, inputs: Path, out: Path, bf16: bool, env) -> dict:
     src = ["--checkpoint", str(official_ckpt(w, h))] if cfg == "official" else ["--random-init", cfg, "--seed", "0"]
-    _, so, _ = run([PY, "-m", "bench.infer.torch_infer", *src,
-                    "--inputs", str(inputs), "--out", str(out), "--batch", str(args.batch), "--threads",
-                    str(args.threads), "--width", str(w), "--height", str(h), *(["--bf16"] if bf16 else [])], env)
+    _, so, _ = run(
+        [
+            PY,
+            "-m",
+            "bench.infer.torch_infer",
+            *src,
+            "--inputs",
+            str(inputs),
+            "--out",
+            str(out),
+            "--batch",
+            str(args.batch),
+            "--threads",
+            str(args.threads),
+            "--width",
+            str(w),
+            "--height",
+            str(h),
+            *(["--bf16"] if bf16 else []),
+        ],
+        env,
+    )
     t = json.loads(so.strip().splitlines()[-1])
     t["images_per_s"] = t["images"] / t["wall_s"]
     return t
@@ -122,8 +167,10 @@ def torch_once(args, cfg: str, w: int, h: int, inputs: Path, out: Path, bf16: bo
 
 def depth_diff(a_dir: Path, ref_dir: Path) -> tuple[float, float]:
     """(max, median) relative depth difference of a_dir vs ref_dir over all pixels."""
-    rel = [np.abs(np.load(f) - np.load(ref_dir / f.name)) / np.load(ref_dir / f.name)
-           for f in sorted(a_dir.glob("*_depth.npy"))]
+    rel = [
+        np.abs(np.load(f) - np.load(ref_dir / f.name)) / np.load(ref_dir / f.name)
+        for f in sorted(a_dir.glob("*_depth.npy"))
+    ]
     allrel = np.concatenate([r.ravel() for r in rel])
     return float(allrel.max()), float(np.median(allrel))
 
@@ -156,12 +203,22 @@ def bench_config(args, spec: str, world: Path, env) -> list[dict]:
     for side, t in best.items():
         mx, med = (0.0, 0.0) if side == "torch-fp32" else depth_diff(OUT / f"{side}-{tag}", OUT / f"torch-fp32-{tag}")
         net_s = t["network_wall_s"] if side.startswith("rust") else t["net_s"]
-        row = {"config": cfg, "size": f"{w}x{h}", "path": side, "images": t["images"], "threads": args.threads,
-               "batch": args.batch, "images_per_s": t["images_per_s"], "ratio_vs_torch_fp32": t["images_per_s"] / base,
-               "ratio_vs_torch_bf16": t["images_per_s"] / bf, "max_rel_depth_diff_vs_torch_fp32": mx,
-               "median_rel_depth_diff_vs_torch_fp32": med, "network_gflop": 2 * gmac / 1e9,
-               "network_ms_per_image": 1e3 * net_s / t["images"],
-               "network_gflop_per_s": 2 * gmac * t["images"] / net_s / 1e9}
+        row = {
+            "config": cfg,
+            "size": f"{w}x{h}",
+            "path": side,
+            "images": t["images"],
+            "threads": args.threads,
+            "batch": args.batch,
+            "images_per_s": t["images_per_s"],
+            "ratio_vs_torch_fp32": t["images_per_s"] / base,
+            "ratio_vs_torch_bf16": t["images_per_s"] / bf,
+            "max_rel_depth_diff_vs_torch_fp32": mx,
+            "median_rel_depth_diff_vs_torch_fp32": med,
+            "network_gflop": 2 * gmac / 1e9,
+            "network_ms_per_image": 1e3 * net_s / t["images"],
+            "network_gflop_per_s": 2 * gmac * t["images"] / net_s / 1e9,
+        }
         if side.startswith("rust"):
             row["outside_network_share"] = t["outside_network_share"]
             row["stages_ms_per_image"] = {k: v["ms_per_image"] for k, v in t["stages"].items()}
@@ -172,24 +229,37 @@ def bench_config(args, spec: str, world: Path, env) -> list[dict]:
 
 
 def print_table(rows: list[dict], acc: list[dict], mm: dict) -> None:
-    print(f"{'config':16} {'path':10} {'img/s':>6} {'x fp32':>6} {'x bf16':>6} {'net ms/img':>10} {'GFLOP/s':>8} "
-          f"{'outside':>7} {'max rel':>8} {'med rel':>8}")
+    print(
+        f"{'config':16} {'path':10} {'img/s':>6} {'x fp32':>6} {'x bf16':>6} {'net ms/img':>10} {'GFLOP/s':>8} "
+        f"{'outside':>7} {'max rel':>8} {'med rel':>8}"
+    )
     for r in rows:
         out = f"{100 * r['outside_network_share']:6.1f}%" if "outside_network_share" in r else "      -"
-        print(f"{r['config'] + '@' + r['size']:16} {r['path']:10} {r['images_per_s']:6.2f} {r['ratio_vs_torch_fp32']:6.2f} "
-              f"{r['ratio_vs_torch_bf16']:6.2f} {r['network_ms_per_image']:10.0f} {r['network_gflop_per_s']:8.1f} {out} "
-              f"{r['max_rel_depth_diff_vs_torch_fp32']:8.1e} {r['median_rel_depth_diff_vs_torch_fp32']:8.1e}")
+        print(
+            f"{r['config'] + '@' + r['size']:16} {r['path']:10} {r['images_per_s']:6.2f} "
+            f"{r['ratio_vs_torch_fp32']:6.2f} "
+            f"{r['ratio_vs_torch_bf16']:6.2f} {r['network_ms_per_image']:10.0f} {r['network_gflop_per_s']:8.1f} {out} "
+            f"{r['max_rel_depth_diff_vs_torch_fp32']:8.1e} {r['median_rel_depth_diff_vs_torch_fp32']:8.1e}"
+        )
     print("\nRust per-stage thread-ms per image (decode resize batch network compose encode write):")
     for r in rows:
         if "stages_ms_per_image" in r:
             s = r["stages_ms_per_image"]
-            print(f"  {r['config'] + '@' + r['size']:16} {r['path']:10} " + " ".join(
-                f"{k} {s[k]:.0f}" for k in ("decode", "resize", "batch", "network", "compose", "encode", "write")))
-    print(f"\nmatmul {mm['n']}x{mm['n']}, {mm['threads']} threads: fp32 {mm['fp32_gflop_per_s']:.0f} GFLOP/s, "
-          f"bf16 {mm['bf16_gflop_per_s']:.0f} GFLOP/s")
+            print(
+                f"  {r['config'] + '@' + r['size']:16} {r['path']:10} "
+                + " ".join(
+                    f"{k} {s[k]:.0f}" for k in ("decode", "resize", "batch", "network", "compose", "encode", "write")
+                )
+            )
+    print(
+        f"\nmatmul {mm['n']}x{mm['n']}, {mm['threads']} threads: fp32 {mm['fp32_gflop_per_s']:.0f} GFLOP/s, "
+        f"bf16 {mm['bf16_gflop_per_s']:.0f} GFLOP/s"
+    )
     for a in acc:
-        print(f"accuracy {a['model']} {a['variant']}: Abs Rel {a['abs_rel']:.5f} (delta {a['abs_rel_delta']:+.5f}), "
-              f"ground IoU {a['ground_iou']:.5f} (delta {a['ground_iou_delta']:+.5f}) on {a['frames']} frames")
+        print(
+            f"accuracy {a['model']} {a['variant']}: Abs Rel {a['abs_rel']:.5f} (delta {a['abs_rel_delta']:+.5f}), "
+            f"ground IoU {a['ground_iou']:.5f} (delta {a['ground_iou_delta']:+.5f}) on {a['frames']} frames"
+        )
 
 
 def main() -> None:
@@ -202,10 +272,17 @@ def main() -> None:
     ap.add_argument("--accuracy-model", default=str(REPO / "models" / "planedepth-tiny-synth.onnx"))
     ap.add_argument("--accuracy-frames", type=int, default=16)
     ap.add_argument("--binary", default=str(REPO / "target" / "release" / "planedepth"))
-    ap.add_argument("--official-weights", default="", metavar="DIR",
-                    help="released PlaneDepth folder (encoder.pth, depth.pth) for the config name `official`")
-    ap.add_argument("--paths", default=",".join(PATHS),
-                    help=f"comma-separated subset of {','.join(PATHS)} (torch-fp32 is always run: the baseline)")
+    ap.add_argument(
+        "--official-weights",
+        default="",
+        metavar="DIR",
+        help="released PlaneDepth folder (encoder.pth, depth.pth) for the config name `official`",
+    )
+    ap.add_argument(
+        "--paths",
+        default=",".join(PATHS),
+        help=f"comma-separated subset of {','.join(PATHS)} (torch-fp32 is always run: the baseline)",
+    )
     args = ap.parse_args()
     args.paths = [p for p in PATHS if p in args.paths.split(",") or p == "torch-fp32"]
     env = {**os.environ, "OMP_NUM_THREADS": str(args.threads)}
@@ -215,13 +292,22 @@ def main() -> None:
     load0 = os.getloadavg()
     mm = matmul_rates(args.threads, bf16="torch-bf16" in args.paths)
     rows = [r for spec in args.configs.split(",") for r in bench_config(args, spec, world, env)]
-    acc = accuracy_rows(Path(args.accuracy_model), world, OUT / "accuracy", args, env) if args.accuracy_frames > 0 else []
+    acc = (
+        accuracy_rows(Path(args.accuracy_model), world, OUT / "accuracy", args, env) if args.accuracy_frames > 0 else []
+    )
     load = os.getloadavg()
     print_table(rows, acc, mm)
     print(f"load average (1/5/15 min) at the start {load0}, at the end {load}")
-    result = {"machine": platform.processor() or platform.machine(), "cpus": os.cpu_count(),
-              "load_average_start": load0, "load_average_end": load, "matmul": mm, "rows": rows, "accuracy": acc,
-              "command": " ".join(sys.argv)}
+    result = {
+        "machine": platform.processor() or platform.machine(),
+        "cpus": os.cpu_count(),
+        "load_average_start": load0,
+        "load_average_end": load,
+        "matmul": mm,
+        "rows": rows,
+        "accuracy": acc,
+        "command": " ".join(sys.argv),
+    }
     (OUT / "results.json").write_text(json.dumps(result, indent=1) + "\n")
     print(f"wrote {OUT / 'results.json'}")
 

@@ -73,7 +73,9 @@ def main() -> None:
         for i in range(0, len(paths), args.batch):
             chunk = paths[i : i + args.batch]
             imgs = [np.asarray(Image.open(q).convert("RGB"), dtype=np.float32) / 255.0 for q in chunk]
-            x = torch.cat([resize_image(torch.from_numpy(a).permute(2, 0, 1)[None], cfg.height, cfg.width) for a in imgs])
+            x = torch.cat(
+                [resize_image(torch.from_numpy(a).permute(2, 0, 1)[None], cfg.height, cfg.width) for a in imgs]
+            )
             grid = full_grid(len(chunk), cfg.height, cfg.width)
             t1 = time.perf_counter()
             with autocast:

@@ -14,6 +14,7 @@ import argparse
 import json
 import sys
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import torch
@@ -27,16 +28,27 @@ from planedepth_train.predict import predict
 BINS = [0.0, 5.0, 10.0, 20.0, 40.0, 80.0]
 
 
-def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--world", type=Path, required=True)
-    p.add_argument("--ckpt", type=Path, required=True)
-    p.add_argument("--every", type=int, default=6, help="every k-th test-split line")
-    p.add_argument("--json", type=Path, default=None)
-    a = p.parse_args(argv)
-    torch.set_num_threads(1)
-    model, cfg, meta = model_from_checkpoint(a.ckpt)
-    per = {"all": [], "ground": [], "other": [], "row_oracle": []}
+def depth_bins(pp: np.ndarray, pg: np.ndarray) -> list[dict]:
+    """Share, Abs Rel and median pred/true of the pooled non-ground pixels in each `BINS` range."""
+    bins = []
+    for lo, hi in zip(BINS[:-1], BINS[1:]):
+        s = (pg >= lo) & (pg < hi)
+        if s.any():
+            bins.append(
+                {
+                    "gt_m": [lo, hi],
+                    "share": float(s.mean()),
+                    "abs_rel": float(np.mean(np.abs(pp[s] - pg[s]) / pg[s])),
+                    "median_pred_over_gt": float(np.median(pp[s] / pg[s])),
+                }
+            )
+    return bins
+
+
+def score_frames(a: argparse.Namespace, model: Any, cfg: Any) -> tuple[dict[str, list], np.ndarray, np.ndarray]:
+    """Per-frame Abs Rel (all, ground, other pixels, the row-median oracle) and the pooled
+    non-ground (prediction, truth) pixels."""
+    per: dict[str, list] = {"all": [], "ground": [], "other": [], "row_oracle": []}
     pooled_pred, pooled_gt = [], []
     for line in read_split(a.world / "splits" / "test_files.txt")[:: a.every]:
         gt = load_depth_png(gt_path(a.world, line))
@@ -56,22 +68,36 @@ def main(argv: list[str] | None = None) -> int:
         per["row_oracle"].append(abs_rel(gt, oracle))
         pooled_pred.append(pred[valid & ~ground])
         pooled_gt.append(gt[valid & ~ground])
-    pp, pg = np.concatenate(pooled_pred), np.concatenate(pooled_gt)
-    bins = []
-    for lo, hi in zip(BINS[:-1], BINS[1:]):
-        s = (pg >= lo) & (pg < hi)
-        if s.any():
-            bins.append({"gt_m": [lo, hi], "share": float(s.mean()), "abs_rel": float(np.mean(np.abs(pp[s] - pg[s]) / pg[s])),
-                         "median_pred_over_gt": float(np.median(pp[s] / pg[s]))})
-    res = {"checkpoint": str(a.ckpt), "step": meta.get("step"), "frames": len(per["all"]),
-           "abs_rel": {k: float(np.nanmean(v)) for k, v in per.items()}, "other_by_true_depth": bins}
+    return per, np.concatenate(pooled_pred), np.concatenate(pooled_gt)
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--world", type=Path, required=True)
+    p.add_argument("--ckpt", type=Path, required=True)
+    p.add_argument("--every", type=int, default=6, help="every k-th test-split line")
+    p.add_argument("--json", type=Path, default=None)
+    a = p.parse_args(argv)
+    torch.set_num_threads(1)
+    model, cfg, meta = model_from_checkpoint(a.ckpt)
+    per, pp, pg = score_frames(a, model, cfg)
+    bins = depth_bins(pp, pg)
+    res = {
+        "checkpoint": str(a.ckpt),
+        "step": meta.get("step"),
+        "frames": len(per["all"]),
+        "abs_rel": {k: float(np.nanmean(v)) for k, v in per.items()},
+        "other_by_true_depth": bins,
+    }
     print(f"{a.ckpt} (step {res['step']}), {res['frames']} test frames")
     for k, v in res["abs_rel"].items():
         print(f"  Abs Rel {k:<11} {v:.3f}")
     print("  non-ground pixels by true depth:")
     for b in bins:
-        print(f"    {b['gt_m'][0]:>4.0f}-{b['gt_m'][1]:<3.0f} m  share {b['share']:.2f}  Abs Rel {b['abs_rel']:.3f}"
-              f"  median pred/true {b['median_pred_over_gt']:.2f}")
+        print(
+            f"    {b['gt_m'][0]:>4.0f}-{b['gt_m'][1]:<3.0f} m  share {b['share']:.2f}  Abs Rel {b['abs_rel']:.3f}"
+            f"  median pred/true {b['median_pred_over_gt']:.2f}"
+        )
     if a.json is not None:
         a.json.write_text(json.dumps(res, indent=1) + "\n")
     return 0

@@ -31,8 +31,15 @@ def panel(image: Path, stem: Path, true_ground: Path) -> np.ndarray:
     return np.concatenate([img, gap, color, gap, overlay(img, pred), gap, overlay(img, gt)], axis=1)
 
 
-def write(out_dir: Path, name: str, images: list[Path], stems: list[Path], grounds: list[Path],
-          picks: list[int], scale: float = 0.5) -> list[Path]:
+def write(
+    out_dir: Path,
+    name: str,
+    images: list[Path],
+    stems: list[Path],
+    grounds: list[Path],
+    picks: list[int],
+    scale: float = 0.5,
+) -> list[Path]:
     """Writes `<name>_<k>.png` for the picked split indices; returns the paths."""
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = []

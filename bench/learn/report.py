@@ -4,10 +4,21 @@ from __future__ import annotations
 
 from .variants import TABLES, VARIANTS
 
-DEPTH = [("abs_rel", "Abs Rel", "{:.3f}"), ("sq_rel", "Sq Rel", "{:.3f}"), ("rmse", "RMSE", "{:.3f}"),
-         ("rmse_log", "RMSE log", "{:.3f}"), ("a1", "A1", "{:.3f}"), ("a2", "A2", "{:.3f}"), ("a3", "A3", "{:.3f}")]
-GROUND = [("ground_iou", "ground IoU", "{:.3f}"), ("ground_precision", "precision", "{:.3f}"),
-          ("ground_recall", "recall", "{:.3f}"), ("ground_roughness", "roughness", "{:.4f}")]
+DEPTH = [
+    ("abs_rel", "Abs Rel", "{:.3f}"),
+    ("sq_rel", "Sq Rel", "{:.3f}"),
+    ("rmse", "RMSE", "{:.3f}"),
+    ("rmse_log", "RMSE log", "{:.3f}"),
+    ("a1", "A1", "{:.3f}"),
+    ("a2", "A2", "{:.3f}"),
+    ("a3", "A3", "{:.3f}"),
+]
+GROUND = [
+    ("ground_iou", "ground IoU", "{:.3f}"),
+    ("ground_precision", "precision", "{:.3f}"),
+    ("ground_recall", "recall", "{:.3f}"),
+    ("ground_roughness", "roughness", "{:.4f}"),
+]
 
 
 def metric(res: dict, kind: str, key: str) -> float | None:

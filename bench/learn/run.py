@@ -38,8 +38,12 @@ def parse(argv: list[str] | None) -> argparse.Namespace:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--work", type=Path, required=True, help="work directory (world, runs, predictions)")
     p.add_argument("--steps", type=int, default=1500, help="optimiser steps per variant (the budget)")
-    p.add_argument("--budget-min", type=float, default=0.0,
-                   help="wall-clock training budget per variant in minutes (then --steps is the cap)")
+    p.add_argument(
+        "--budget-min",
+        type=float,
+        default=0.0,
+        help="wall-clock training budget per variant in minutes (then --steps is the cap)",
+    )
     p.add_argument("--tables", default="", help="comma list of ablation tables: " + ",".join(TABLES))
     p.add_argument("--variants", default="", help="comma list of variants (default: op, or the tables')")
     p.add_argument("--drives", type=int, default=10)
@@ -49,19 +53,29 @@ def parse(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--seed", type=int, default=0, help="world seed (train seed: the config's)")
     p.add_argument("--threads", type=int, default=os.cpu_count() or 2)
     p.add_argument("--nice", type=int, default=0, help="niceness of the training processes")
-    p.add_argument("--train-threads", type=int, default=0,
-                   help="torch threads of training (0 = torch default; 1 is faster on a busy machine)")
-    p.add_argument("--teacher", type=Path, default=None,
-                   help="teacher checkpoint of the stage-3 (sd) variants (default: WORK/runs/op_s900/last.ckpt)")
+    p.add_argument(
+        "--train-threads",
+        type=int,
+        default=0,
+        help="torch threads of training (0 = torch default; 1 is faster on a busy machine)",
+    )
+    p.add_argument(
+        "--teacher",
+        type=Path,
+        default=None,
+        help="teacher checkpoint of the stage-3 (sd) variants (default: WORK/runs/op_s900/last.ckpt)",
+    )
     p.add_argument("--set", nargs="*", default=[], help="extra key=value overrides for every variant")
     p.add_argument("--json", type=Path, default=REPO / "bench" / "out" / "learn.json")
-    p.add_argument("--pictures", type=Path, default=None,
-                   help="write image | depth | predicted ground | true ground panels here")
+    p.add_argument(
+        "--pictures", type=Path, default=None, help="write image | depth | predicted ground | true ground panels here"
+    )
     return p.parse_args(argv)
 
 
-def run_variant(a: argparse.Namespace, name: str, world: Path, split: Path, gts: dict[str, Path],
-                gt_ground: Path) -> dict:
+def run_variant(
+    a: argparse.Namespace, name: str, world: Path, split: Path, gts: dict[str, Path], gt_ground: Path
+) -> dict:
     over, what = VARIANTS[name]
     tag = f"{name}_s{a.steps}"
     run, onnx = a.work / "runs" / tag, a.work / "models" / f"{tag}.onnx"
@@ -74,11 +88,18 @@ def run_variant(a: argparse.Namespace, name: str, world: Path, split: Path, gts:
     t_infer, stems = steps.infer(world, split, onnx, a.work / "pred" / tag, a.threads)
     depth = steps.link_indexed(stems, "_depth.npy", a.work / "pred" / f"{tag}_depth")
     ground = steps.link_indexed(stems, "_ground.png", a.work / "pred" / f"{tag}_ground")
-    res = {"what": what, "overrides": BASE + over + a.set, "cli": extra, "steps": a.steps, "onnx": str(onnx),
-           "onnx_mb": round(onnx.stat().st_size / 2**20, 2), "frames": len(stems),
-           "times_s": {"train": round(t_train, 1), "export": round(t_export, 1), "infer": round(t_infer, 1)},
-           "mmp": steps.mmp(stems),
-           "steps_reached": json.loads((run / "done.json").read_text()).get("steps", a.steps)}
+    res = {
+        "what": what,
+        "overrides": BASE + over + a.set,
+        "cli": extra,
+        "steps": a.steps,
+        "onnx": str(onnx),
+        "onnx_mb": round(onnx.stat().st_size / 2**20, 2),
+        "frames": len(stems),
+        "times_s": {"train": round(t_train, 1), "export": round(t_export, 1), "infer": round(t_infer, 1)},
+        "mmp": steps.mmp(stems),
+        "steps_reached": json.loads((run / "done.json").read_text()).get("steps", a.steps),
+    }
     if a.pictures is not None:
         images = [world / r for r in steps.image_rel(split)]
         truth = sorted(gt_ground.iterdir())
@@ -121,11 +142,26 @@ def main(argv: list[str] | None = None) -> int:
         print(f"== {name}: {VARIANTS[name][1]} ({a.steps} steps)", flush=True)
         results[name] = run_variant(a, name, world, split, gts, gt_ground)
         print(table({name: results[name]}), flush=True)
-    out = {"bench": "learn", "command": " ".join([Path(sys.executable).name, *sys.argv]),
-           "steps": a.steps, "tables": tables, "world": {"drives": a.drives, "frames": a.frames,
-           "test_drives": a.test_drives, "test_every": a.test_every, "seed": a.seed, "size": [640, 192],
-           "synth_s": round(t_world, 1)}, "variants": results, "wall_s": round(time.time() - t0, 1),
-           "host": platform.node(), "load_avg": os.getloadavg(), "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())}
+    out = {
+        "bench": "learn",
+        "command": " ".join([Path(sys.executable).name, *sys.argv]),
+        "steps": a.steps,
+        "tables": tables,
+        "world": {
+            "drives": a.drives,
+            "frames": a.frames,
+            "test_drives": a.test_drives,
+            "test_every": a.test_every,
+            "seed": a.seed,
+            "size": [640, 192],
+            "synth_s": round(t_world, 1),
+        },
+        "variants": results,
+        "wall_s": round(time.time() - t0, 1),
+        "host": platform.node(),
+        "load_avg": os.getloadavg(),
+        "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
+    }
     a.json.parent.mkdir(parents=True, exist_ok=True)
     tmp = a.json.with_suffix(".json.tmp")
     tmp.write_text(json.dumps(out, indent=1) + "\n")

@@ -28,8 +28,7 @@ def planedepth_bin() -> Path:
     return exe
 
 
-def sh(cmd: list[str], cwd: Path | None = None, log: Path | None = None, nice: int = 0,
-       threads: int = 0) -> float:
+def sh(cmd: list[str], cwd: Path | None = None, log: Path | None = None, nice: int = 0, threads: int = 0) -> float:
     """Run `cmd` (stdout/stderr to `log` when given); returns the wall time; raises on failure."""
     t = time.time()
     env = {**os.environ, "PYTHONUNBUFFERED": "1", **({"OMP_NUM_THREADS": str(threads)} if threads else {})}
@@ -50,9 +49,30 @@ def make_world(out: Path, drives: int, frames: int, test_drives: int, width: int
     """Synthetic KITTI-layout world; the test drives are disjoint from the train drives."""
     if (out / "splits" / "test_files.txt").is_file():
         return 0.0
-    return sh([PY, "-m", "planedepth_train.synth", "--out", out, "--drives", drives, "--frames", frames,
-               "--test-drives", test_drives, "--width", width, "--height", height, "--seed", seed,
-               "--lidar", "test"], log=out.parent / "logs" / "synth.log")
+    return sh(
+        [
+            PY,
+            "-m",
+            "planedepth_train.synth",
+            "--out",
+            out,
+            "--drives",
+            drives,
+            "--frames",
+            frames,
+            "--test-drives",
+            test_drives,
+            "--width",
+            width,
+            "--height",
+            height,
+            "--seed",
+            seed,
+            "--lidar",
+            "test",
+        ],
+        log=out.parent / "logs" / "synth.log",
+    )
 
 
 def split_lines(path: Path) -> list[tuple[str, int, str]]:
@@ -72,14 +92,38 @@ def test_subset(world: Path, every: int, out: Path) -> Path:
     return out
 
 
-def train(world: Path, run: Path, steps: int, overrides: list[str], extra: list[str], nice: int,
-          threads: int = 0, budget_min: float = 0.0) -> float:
+def train(
+    world: Path,
+    run: Path,
+    steps: int,
+    overrides: list[str],
+    extra: list[str],
+    nice: int,
+    threads: int = 0,
+    budget_min: float = 0.0,
+) -> float:
     """Stage-1 training of the tiny config (resumes an interrupted run of the same directory)."""
     if (run / "done.json").is_file():
         return float(json.loads((run / "done.json").read_text())["train_s"])
-    cmd = [PY, "-m", "planedepth_train.train", "--config", "tiny", "--data-root", world,
-           "--train-split", world / "splits" / "train_files.txt", "--out", run, "--steps", steps,
-           "--resume", *extra, *overrides, *(["--max-minutes", budget_min] if budget_min else [])]
+    cmd = [
+        PY,
+        "-m",
+        "planedepth_train.train",
+        "--config",
+        "tiny",
+        "--data-root",
+        world,
+        "--train-split",
+        world / "splits" / "train_files.txt",
+        "--out",
+        run,
+        "--steps",
+        steps,
+        "--resume",
+        *extra,
+        *overrides,
+        *(["--max-minutes", budget_min] if budget_min else []),
+    ]
     wall = sh(cmd, log=run.parent / "logs" / f"train_{run.name}.log", nice=nice, threads=threads)
     stopped = run / "stopped.json"
     reached = int(json.loads(stopped.read_text())["step"]) if stopped.is_file() else steps
@@ -103,8 +147,10 @@ def export(run: Path, onnx: Path) -> float:
 
 def image_rel(split: Path) -> list[Path]:
     """The split's images, relative to the world root (KITTI raw layout)."""
-    return [Path(f) / ("image_02" if s == "l" else "image_03") / "data" / f"{fr:010d}.png"
-            for f, fr, s in split_lines(split)]
+    return [
+        Path(f) / ("image_02" if s == "l" else "image_03") / "data" / f"{fr:010d}.png"
+        for f, fr, s in split_lines(split)
+    ]
 
 
 def infer(world: Path, split: Path, onnx: Path, out: Path, threads: int) -> tuple[float, list[Path]]:
@@ -113,9 +159,24 @@ def infer(world: Path, split: Path, onnx: Path, out: Path, threads: int) -> tupl
     lst = out.parent / f"{out.name}_inputs.txt"
     lst.parent.mkdir(parents=True, exist_ok=True)
     lst.write_text("\n".join(str(r) for r in rel) + "\n")
-    wall = sh([planedepth_bin(), "infer", "--input-list", lst, "--out", out, "--model", onnx,
-               "--outputs", "depth-npy,disp-npy,ground,confidence,color", "--threads", threads],
-              cwd=world, log=out.parent / "logs" / f"infer_{out.name}.log")
+    wall = sh(
+        [
+            planedepth_bin(),
+            "infer",
+            "--input-list",
+            lst,
+            "--out",
+            out,
+            "--model",
+            onnx,
+            "--outputs",
+            "depth-npy,disp-npy,ground,confidence,color",
+            "--threads",
+            threads,
+        ],
+        cwd=world,
+        log=out.parent / "logs" / f"infer_{out.name}.log",
+    )
     return wall, [out / r.parent / r.stem for r in rel]
 
 
@@ -154,9 +215,29 @@ def export_gt(world: Path, split: Path, out: Path, source: str) -> float:
 
 def evaluate(gt: Path, pred: Path, pred_ground: Path, gt_ground: Path, js: Path) -> dict:
     """`planedepth eval` (Eigen crop, 1e-3..80 m, no median scaling: stereo is metric)."""
-    sh([planedepth_bin(), "eval", "--gt", gt, "--pred", pred, "--pred-kind", "depth", "--crop", "eigen",
-        "--pred-ground", pred_ground, "--gt-ground", gt_ground, "--json", js,
-        "--per-image", js.with_suffix(".csv")], log=js.parent / "logs" / f"eval_{js.stem}.log")
+    sh(
+        [
+            planedepth_bin(),
+            "eval",
+            "--gt",
+            gt,
+            "--pred",
+            pred,
+            "--pred-kind",
+            "depth",
+            "--crop",
+            "eigen",
+            "--pred-ground",
+            pred_ground,
+            "--gt-ground",
+            gt_ground,
+            "--json",
+            js,
+            "--per-image",
+            js.with_suffix(".csv"),
+        ],
+        log=js.parent / "logs" / f"eval_{js.stem}.log",
+    )
     return json.loads(js.read_text())
 
 

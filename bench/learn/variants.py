@@ -13,8 +13,18 @@ stage 1 with the resize-crop, made small enough for 2 CPU cores:
 from __future__ import annotations
 
 #: The recipe of the main run (and of every ablation, which changes one thing).
-BASE = ["width=192", "height=64", "d_min=0.6", "d_max=90", "scale_min=0.44", "scale_max=0.88",
-        "lr=2e-4", "milestones=", "log_every=10", "ckpt_every=100"]
+BASE = [
+    "width=192",
+    "height=64",
+    "d_min=0.6",
+    "d_max=90",
+    "scale_min=0.44",
+    "scale_max=0.88",
+    "lr=2e-4",
+    "milestones=",
+    "log_every=10",
+    "ckpt_every=100",
+]
 
 #: name -> (overrides on top of BASE, what it is).
 VARIANTS: dict[str, tuple[list[str], str]] = {

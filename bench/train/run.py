@@ -41,8 +41,19 @@ PY = sys.executable
 
 #: recipe -> (preset, overrides). bench/learn's recipe is its variants.BASE.
 RECIPES = {
-    "tiny@192x64": ("tiny", ["width=192", "height=64", "d_min=0.6", "d_max=90", "scale_min=0.44",
-                             "scale_max=0.88", "lr=2e-4", "milestones="]),
+    "tiny@192x64": (
+        "tiny",
+        [
+            "width=192",
+            "height=64",
+            "d_min=0.6",
+            "d_max=90",
+            "scale_min=0.44",
+            "scale_max=0.88",
+            "lr=2e-4",
+            "milestones=",
+        ],
+    ),
     "tiny@640x192": ("tiny", ["batch_size=4"]),
     "paper@640x192": ("paper", ["batch_size=2"]),
 }
@@ -70,9 +81,34 @@ def world(work: Path) -> Path:
     """A small 640x192 synthetic world (2 drives x 12 frames), made once."""
     root = work / "world"
     if not (root / "splits" / "train_files.txt").is_file():
-        subprocess.run([PY, "-m", "planedepth_train.synth", "--out", str(root), "--drives", "2", "--frames", "12",
-                        "--width", "640", "--height", "192", "--test-drives", "1", "--val-fraction", "0",
-                        "--lidar", "none", "--seed", "3"], check=True, cwd=REPO, stdout=subprocess.DEVNULL)
+        subprocess.run(
+            [
+                PY,
+                "-m",
+                "planedepth_train.synth",
+                "--out",
+                str(root),
+                "--drives",
+                "2",
+                "--frames",
+                "12",
+                "--width",
+                "640",
+                "--height",
+                "192",
+                "--test-drives",
+                "1",
+                "--val-fraction",
+                "0",
+                "--lidar",
+                "none",
+                "--seed",
+                "3",
+            ],
+            check=True,
+            cwd=REPO,
+            stdout=subprocess.DEVNULL,
+        )
     return root
 
 
@@ -93,8 +129,9 @@ class _Runner:
         preset, over = RECIPES[spec["recipe"]]
         cfg = Config.preset(preset).override(over + PATHS[path] + [f"threads={spec['threads']}"])
         if spec["stage"] == 3:  # stage-3 losses and batch at the recipe's size
-            cfg = cfg.override(["stage=3", "flip_right=false", "do_crop=false",
-                                f"batch_size={max(1, cfg.batch_size // 2)}"])
+            cfg = cfg.override(
+                ["stage=3", "flip_right=false", "do_crop=false", f"batch_size={max(1, cfg.batch_size // 2)}"]
+            )
         self.cfg = cfg.validate()
         self.path = path
         self.threads = set_threads(cfg, torch.device("cpu"))
@@ -151,11 +188,20 @@ class _Runner:
         parts = {name: v / k for name, v in self.spans.total.items()}
         parts["data wait"] = sum(self.waits) / k
         step, net = statistics.median(self.times), statistics.median(self.net_times)
-        return {**{x: v for x, v in spec.items() if x != "paths"}, "path": self.path,
-                "torch_threads": self.threads, "workers": self.cfg.num_workers, "kernel": self.cfg.kernel,
-                "sec_per_step": step, "pairs_per_s": self.loader_batch / step, "network_only_s": net,
-                "plane_loss_s": step - net, "parts_s": parts, "steps_s": self.times,
-                "network_steps_s": self.net_times}
+        return {
+            **{x: v for x, v in spec.items() if x != "paths"},
+            "path": self.path,
+            "torch_threads": self.threads,
+            "workers": self.cfg.num_workers,
+            "kernel": self.cfg.kernel,
+            "sec_per_step": step,
+            "pairs_per_s": self.loader_batch / step,
+            "network_only_s": net,
+            "plane_loss_s": step - net,
+            "parts_s": parts,
+            "steps_s": self.times,
+            "network_steps_s": self.net_times,
+        }
 
 
 def child(spec: dict) -> list[dict]:
@@ -165,22 +211,33 @@ def child(spec: dict) -> list[dict]:
     percent within a minute, which separate runs would read as a difference of the paths."""
     runners = [_Runner(spec, path) for path in spec["paths"]]
     for s in range(spec["warmup"] + spec["steps"]):
-        for r in (runners if s % 2 == 0 else runners[::-1]):  # alternate who goes first
+        for r in runners if s % 2 == 0 else runners[::-1]:  # alternate who goes first
             r.step(s, s >= spec["warmup"])
     return [r.result(spec) for r in runners]
 
 
 def run_child(spec: dict) -> list[dict]:
     env = {**os.environ, "OMP_NUM_THREADS": str(spec["threads"])}
-    r = subprocess.run([PY, "-m", "bench.train", "--child", json.dumps(spec)], capture_output=True, text=True,
-                       cwd=REPO, env=env)
+    r = subprocess.run(
+        [PY, "-m", "bench.train", "--child", json.dumps(spec)], capture_output=True, text=True, cwd=REPO, env=env
+    )
     if r.returncode != 0:
         raise SystemExit(f"error: child {spec} failed:\n{r.stderr[-3000:]}")
     return json.loads(r.stdout.strip().splitlines()[-1])
 
 
-PART_ORDER = ("encoder", "decoder", "heads", "planes", "likelihood", "smoothness", "teacher", "backward",
-              "optimizer", "data wait")
+PART_ORDER = (
+    "encoder",
+    "decoder",
+    "heads",
+    "planes",
+    "likelihood",
+    "smoothness",
+    "teacher",
+    "backward",
+    "optimizer",
+    "data wait",
+)
 
 
 def paired(ref: dict, r: dict) -> float:
@@ -190,8 +247,10 @@ def paired(ref: dict, r: dict) -> float:
 
 
 def table(rows: list[dict]) -> str:
-    head = ("| recipe | stage | threads | path | s/step | pairs/s | network-only s | plane+loss s | "
-            "step × | paired step × | plane+loss × |\n|---|---|---|---|---|---|---|---|---|---|---|")
+    head = (
+        "| recipe | stage | threads | path | s/step | pairs/s | network-only s | plane+loss s | "
+        "step × | paired step × | plane+loss × |\n|---|---|---|---|---|---|---|---|---|---|---|"
+    )
     lines = [head]
     ref = {(r["recipe"], r["stage"], r["threads"]): r for r in rows if r["path"] == "reference"}
     for r in rows:
@@ -204,12 +263,18 @@ def table(rows: list[dict]) -> str:
             px = f"> {b['plane_loss_s'] / (0.02 * r['sec_per_step']):.0f} (below noise)"
         else:
             px = f"{b['plane_loss_s'] / r['plane_loss_s']:.2f}"
-        lines.append(f"| {r['recipe']} | {r['stage']} | {r['threads']} | {r['path']} | {r['sec_per_step']:.3f} | "
-                     f"{r['pairs_per_s']:.2f} | {r['network_only_s']:.3f} | {r['plane_loss_s']:.3f} | {sx} | {qx} | "
-                     f"{px} |")
-    lines += ["", "Per part (seconds per step; forward parts, then backward of everything, Adam, data):", "",
-              "| recipe | stage | threads | path | " + " | ".join(PART_ORDER) + " |",
-              "|---" * (4 + len(PART_ORDER)) + "|"]
+        lines.append(
+            f"| {r['recipe']} | {r['stage']} | {r['threads']} | {r['path']} | {r['sec_per_step']:.3f} | "
+            f"{r['pairs_per_s']:.2f} | {r['network_only_s']:.3f} | {r['plane_loss_s']:.3f} | {sx} | {qx} | "
+            f"{px} |"
+        )
+    lines += [
+        "",
+        "Per part (seconds per step; forward parts, then backward of everything, Adam, data):",
+        "",
+        "| recipe | stage | threads | path | " + " | ".join(PART_ORDER) + " |",
+        "|---" * (4 + len(PART_ORDER)) + "|",
+    ]
     for r in rows:
         vals = " | ".join(f"{r['parts_s'][p]:.3f}" if p in r["parts_s"] else "–" for p in PART_ORDER)
         lines.append(f"| {r['recipe']} | {r['stage']} | {r['threads']} | {r['path']} | {vals} |")
@@ -231,16 +296,30 @@ def main(argv: list[str] | None = None) -> int:
     for recipe in recipes:
         for stage in (int(s) for s in a.stages.split(",")):
             for threads in (int(t) for t in a.threads.split(",")):
-                spec = {"recipe": recipe, "stage": stage, "threads": threads, "paths": a.paths.split(","),
-                        "steps": a.steps, "warmup": a.warmup, "world": str(root)}
+                spec = {
+                    "recipe": recipe,
+                    "stage": stage,
+                    "threads": threads,
+                    "paths": a.paths.split(","),
+                    "steps": a.steps,
+                    "warmup": a.warmup,
+                    "world": str(root),
+                }
                 for r in run_child(spec):
-                    print(f"{recipe} stage {stage} threads {threads} {r['path']}: {r['sec_per_step']:.3f} s/step "
-                          f"(network {r['network_only_s']:.3f})", flush=True)
+                    print(
+                        f"{recipe} stage {stage} threads {threads} {r['path']}: {r['sec_per_step']:.3f} s/step "
+                        f"(network {r['network_only_s']:.3f})",
+                        flush=True,
+                    )
                     rows.append(r)
     text = table(rows)
     print(text)
-    meta = {"load_before": load0, "load_after": os.getloadavg(), "cpu": platform.processor() or platform.machine(),
-            "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())}
+    meta = {
+        "load_before": load0,
+        "load_after": os.getloadavg(),
+        "cpu": platform.processor() or platform.machine(),
+        "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
+    }
     a.json.parent.mkdir(parents=True, exist_ok=True)
     tmp = a.json.with_suffix(".json.part")
     tmp.write_text(json.dumps({"meta": meta, "rows": rows}, indent=1) + "\n")

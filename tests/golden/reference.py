@@ -200,8 +200,17 @@ CASES = [
     dict(name="full_8x6", kind="full", width=8, height=6, residual="zero"),
     dict(name="crop_8x6", kind="crop", width=8, height=6, fs=0.5, gx0=0.25, gy0=0.3, residual="random"),
     dict(name="crop_low_8x6", kind="crop", width=8, height=6, fs=0.7, gx0=-0.3, gy0=-0.4, residual="random"),
-    dict(name="resize_crop_8x6", kind="resize_crop", width=8, height=6, resized_w=20, resized_h=12,
-         x0=5, y0=4, residual="random"),
+    dict(
+        name="resize_crop_8x6",
+        kind="resize_crop",
+        width=8,
+        height=6,
+        resized_w=20,
+        resized_h=12,
+        x0=5,
+        y0=4,
+        residual="random",
+    ),
 ]
 
 
@@ -236,13 +245,23 @@ def main() -> None:
         r = rot(0.02, -0.05, 0.01)
         t = np.array([-0.1, 0.02, 0.3])
         disp, mask = plane_maps(c, res)
-        cases.append(dict(
-            case=case_json(c, res), grid=arr(grid), fs=float(fs), gx0=float(gx0), gy0=float(gy0),
-            rc=arr(rc), vertical_disparity_px=arr(d), ground_height_m=arr(h),
-            ground_normal=arr(n_g), ground_distance_m=arr(h * s),
-            pose=dict(r=arr(r), t=arr(t), r_rect=arr(rc @ r @ np.linalg.inv(rc)), t_rect=arr(rc @ t)),
-            disp=arr(disp), mask=arr(mask),
-        ))
+        cases.append(
+            dict(
+                case=case_json(c, res),
+                grid=arr(grid),
+                fs=float(fs),
+                gx0=float(gx0),
+                gy0=float(gy0),
+                rc=arr(rc),
+                vertical_disparity_px=arr(d),
+                ground_height_m=arr(h),
+                ground_normal=arr(n_g),
+                ground_distance_m=arr(h * s),
+                pose=dict(r=arr(r), t=arr(t), r_rect=arr(rc @ r @ np.linalg.inv(rc)), t_rect=arr(rc @ t)),
+                disp=arr(disp),
+                mask=arr(mask),
+            )
+        )
     write("planes.json", {**meta, "cases": cases})
 
     # compositions on two of the cases, plus the density rule on a wider image
@@ -257,19 +276,29 @@ def main() -> None:
         sigma = f32_inputs(rng.uniform(0.004, 1.2, shape))  # outside [0.01, 1] too (clamp)
         o = compose_official(logits, sigma, disp, mask, PLANES["n_vertical"])
         de = compose_density(logits, sigma, disp, mask, PLANES["n_vertical"], c["width"])
-        comp.append(dict(
-            case=case_json(c, residuals[name]), logits=arr(logits), sigma=arr(sigma),
-            official={k: arr(v) for k, v in o.items()},
-            density={k: (v if k == "mmp" else arr(v)) for k, v in de.items() if k != "prob"},
-        ))
+        comp.append(
+            dict(
+                case=case_json(c, residuals[name]),
+                logits=arr(logits),
+                sigma=arr(sigma),
+                official={k: arr(v) for k, v in o.items()},
+                density={k: (v if k == "mmp" else arr(v)) for k, v in de.items() if k != "prob"},
+            )
+        )
     wide = dict(name="full_64x3", kind="full", width=64, height=3, residual="random")
     res = residual_of(wide, rng)
     disp, mask = plane_maps(wide, res)
     logits = f32_inputs(rng.normal(0, 4, disp.shape))
     sigma = f32_inputs(rng.uniform(0.01, 0.3, disp.shape))
     de = compose_density(logits, sigma, disp, mask, PLANES["n_vertical"], 64)
-    comp.append(dict(case=case_json(wide, res), logits=arr(logits), sigma=arr(sigma),
-                     density={k: (v if k == "mmp" else arr(v)) for k, v in de.items() if k != "prob"}))
+    comp.append(
+        dict(
+            case=case_json(wide, res),
+            logits=arr(logits),
+            sigma=arr(sigma),
+            density={k: (v if k == "mmp" else arr(v)) for k, v in de.items() if k != "prob"},
+        )
+    )
     write("composition.json", {**meta, "cases": comp})
 
     # homographies
@@ -282,16 +311,27 @@ def main() -> None:
         (rot(-0.04, 0.02, 0.0), np.array([0.3, 0.0, -0.2]), np.array([0.0, 0.6, 0.8]), 4.0),
     ]:
         hm = homography(k, r, t, n, delta)
-        homs.append(dict(k=arr(k), r=arr(r), t=arr(t), n=arr(n), delta=delta, h=arr(hm),
-                         points=[list(p) for p in pts],
-                         mapped=[map_point(k, r, t, n, delta, *p) for p in pts]))
+        homs.append(
+            dict(
+                k=arr(k),
+                r=arr(r),
+                t=arr(t),
+                n=arr(n),
+                delta=delta,
+                h=arr(hm),
+                points=[list(p) for p in pts],
+                mapped=[map_point(k, r, t, n, delta, *p) for p in pts],
+            )
+        )
     write("homography.json", {**meta, "cases": homs})
 
     # post-processing
     d = f32_inputs(rng.uniform(1, 80, (4, 25)))
     dfl = f32_inputs(rng.uniform(1, 80, (4, 25)))
-    write("postprocess.json", {**meta, "disp": arr(d), "disp_flipped": arr(dfl),
-                               "mean": arr(pp_mean(d, dfl)), "edge": arr(pp_edge(d, dfl))})
+    write(
+        "postprocess.json",
+        {**meta, "disp": arr(d), "disp_flipped": arr(dfl), "mean": arr(pp_mean(d, dfl)), "edge": arr(pp_edge(d, dfl))},
+    )
 
 
 if __name__ == "__main__":

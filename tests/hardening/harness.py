@@ -48,8 +48,16 @@ def runner(binary: Path):
         cmd = [str(binary), *map(str, args)]
         env = {**os.environ, "OMP_NUM_THREADS": "1"}
         try:
-            r = subprocess.run(cmd, capture_output=True, text=True, errors="replace", cwd=REPO,
-                               env=env, timeout=timeout, preexec_fn=_limits(file_kib))
+            r = subprocess.run(
+                cmd,
+                capture_output=True,
+                text=True,
+                errors="replace",
+                cwd=REPO,
+                env=env,
+                timeout=timeout,
+                preexec_fn=_limits(file_kib),
+            )
         except subprocess.TimeoutExpired:
             pytest.fail(f"hung for {timeout} s: {cmd}")
         return Run(r.returncode, r.stderr, r.stdout)

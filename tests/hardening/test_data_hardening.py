@@ -55,11 +55,14 @@ def test_fifo_velodyne_scan_is_refused(run, tmp_path: Path) -> None:
     assert not out.exists() and leftovers(tmp_path) == []
 
 
-@pytest.mark.parametrize("key,value,fragment", [
-    ("S_rect_02", "65535 65535", "S_rect_02"),
-    ("S_rect_02", "0 0", "S_rect_02"),
-    ("P_rect_02", "1e999 0 32 0 0 40 16 0 0 0 1 0", "P_rect_02"),
-])
+@pytest.mark.parametrize(
+    "key,value,fragment",
+    [
+        ("S_rect_02", "65535 65535", "S_rect_02"),
+        ("S_rect_02", "0 0", "S_rect_02"),
+        ("P_rect_02", "1e999 0 32 0 0 40 16 0 0 0 1 0", "P_rect_02"),
+    ],
+)
 def test_absurd_calibration_is_refused(run, tmp_path: Path, key: str, value: str, fragment: str) -> None:
     split = tree(tmp_path, **{key: value})
     out = tmp_path / "gt.npz"
@@ -122,12 +125,15 @@ def test_eval_refuses_fifos_and_huge_headers(run, tmp_path: Path) -> None:
     assert_clean_failure(r, "a.npy")
 
 
-@pytest.mark.parametrize("flag,value", [
-    ("--crop-y", "1e300"),
-    ("--crop-scale", "1e-300"),
-    ("--crop-scale", "0"),
-    ("--crop-x", "nan"),
-])
+@pytest.mark.parametrize(
+    "flag,value",
+    [
+        ("--crop-y", "1e300"),
+        ("--crop-scale", "1e-300"),
+        ("--crop-scale", "0"),
+        ("--crop-x", "nan"),
+    ],
+)
 def test_planes_refuses_absurd_crops(run, flag: str, value: str) -> None:
     r = run("planes", "--width", "64", "--height", "32", flag, value)
     assert_clean_failure(r, flag, code=2)

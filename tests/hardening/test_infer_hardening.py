@@ -11,8 +11,7 @@ from planedepth_hardening import RECORD, assert_clean_failure, jpeg, leftovers, 
 
 
 def infer(run, model: Path, out: Path, *args: str | Path, **kw):
-    return run("infer", "--model", model, "--outputs", "depth-npy", "--threads", "1",
-               "--out", out, *args, **kw)
+    return run("infer", "--model", model, "--outputs", "depth-npy", "--threads", "1", "--out", out, *args, **kw)
 
 
 def test_non_regular_files_are_refused_without_hanging(run, model: Path, tmp_path: Path) -> None:
@@ -40,15 +39,19 @@ def test_truncated_jpeg_is_an_error(run, model: Path, tmp_path: Path) -> None:
     assert outputs(out) == ["full_depth.npy"]
 
 
-@pytest.mark.parametrize("flag,value,fragment", [
-    ("--threads", "100000", "--threads"),
-    ("--threads", "0", "--threads"),
-    ("--intrinsics", "1e300,100,20,12", "fx"),
-    ("--intrinsics", "1e-300,100,20,12", "fx"),
-    ("--intrinsics", "100,100,nan,12", "cx"),
-])
-def test_absurd_flag_values_are_usage_errors(run, model: Path, tmp_path: Path,
-                                             flag: str, value: str, fragment: str) -> None:
+@pytest.mark.parametrize(
+    "flag,value,fragment",
+    [
+        ("--threads", "100000", "--threads"),
+        ("--threads", "0", "--threads"),
+        ("--intrinsics", "1e300,100,20,12", "fx"),
+        ("--intrinsics", "1e-300,100,20,12", "fx"),
+        ("--intrinsics", "100,100,nan,12", "cx"),
+    ],
+)
+def test_absurd_flag_values_are_usage_errors(
+    run, model: Path, tmp_path: Path, flag: str, value: str, fragment: str
+) -> None:
     src = png(tmp_path / "a.png")
     r = infer(run, model, tmp_path / "out", src, flag, value)
     assert_clean_failure(r, flag, fragment, code=2)
@@ -68,13 +71,15 @@ def test_huge_shard_numbers_do_not_overflow(run, model: Path, tmp_path: Path) ->
     assert r.code == 0 and "0 of 5 inputs" in r.stderr, r.stderr
 
 
-@pytest.mark.parametrize("line,field", [
-    ("S_rect_02: 0 0", "S_rect_02"),
-    ("S_rect_02: -1242 375", "S_rect_02"),
-    ("P_rect_02: 1e999 0 32 0 0 40 16 0 0 0 1 0", "P_rect_02"),
-])
-def test_bad_calibration_numbers_name_the_field(run, model: Path, tmp_path: Path,
-                                                line: str, field: str) -> None:
+@pytest.mark.parametrize(
+    "line,field",
+    [
+        ("S_rect_02: 0 0", "S_rect_02"),
+        ("S_rect_02: -1242 375", "S_rect_02"),
+        ("P_rect_02: 1e999 0 32 0 0 40 16 0 0 0 1 0", "P_rect_02"),
+    ],
+)
+def test_bad_calibration_numbers_name_the_field(run, model: Path, tmp_path: Path, line: str, field: str) -> None:
     calib = tmp_path / "calib.txt"
     good = {"S_rect_02": "S_rect_02: 40 24", "P_rect_02": "P_rect_02: 40 0 20 0 0 40 12 0 0 0 1 0"}
     good[line.split(":")[0]] = line
@@ -159,14 +164,18 @@ def test_unreadable_sub_folder_is_one_failure(run, model: Path, tmp_path: Path) 
     assert_clean_failure(r, "done 1, skipped 0, failed 1", "locked")
 
 
-@pytest.mark.parametrize("meta,fragment", [
-    ({"width": "100000", "height": "100000"}, "width"),
-    ({"n_vertical": "100000000"}, "n_vertical"),
-    ({"n_vertical": "26"}, "40 planes"),
-    ({"width": "640"}, "width 640"),
-])
+@pytest.mark.parametrize(
+    "meta,fragment",
+    [
+        ({"width": "100000", "height": "100000"}, "width"),
+        ({"n_vertical": "100000000"}, "n_vertical"),
+        ({"n_vertical": "26"}, "40 planes"),
+        ({"width": "640"}, "width 640"),
+    ],
+)
 def test_model_metadata_is_bounded_and_checked_against_the_graph(
-        run, edited_model, tmp_path: Path, meta: dict[str, str], fragment: str) -> None:
+    run, edited_model, tmp_path: Path, meta: dict[str, str], fragment: str
+) -> None:
     m = edited_model("-".join(f"{k}{v}" for k, v in meta.items()), **meta)
     assert_clean_failure(run("info", m), str(m), fragment)
     r = infer(run, m, tmp_path / "out", png(tmp_path / "a.png"))
@@ -183,14 +192,24 @@ def test_killed_run_then_rerun_and_concurrent_shards(planedepth_bin: Path, model
     for i in range(24):
         png(d / f"{i:03}.png", 200, 120, seed=i)
     out = tmp_path / "out"
-    base = [str(planedepth_bin), "infer", "--model", str(model), "--outputs", "depth-npy,ground",
-            "--threads", "1", "--out", str(out), str(d)]
+    base = [
+        str(planedepth_bin),
+        "infer",
+        "--model",
+        str(model),
+        "--outputs",
+        "depth-npy,ground",
+        "--threads",
+        "1",
+        "--out",
+        str(out),
+        str(d),
+    ]
     p = subprocess.Popen(base, stderr=subprocess.DEVNULL)
     time.sleep(1.0)  # wherever it is (loading, writing), a kill must leave nothing that lingers
     p.send_signal(signal.SIGKILL)
     p.wait(timeout=30)
-    shards = [subprocess.Popen([*base, "--shard", f"{k}/2"], stderr=subprocess.PIPE, text=True)
-              for k in range(2)]
+    shards = [subprocess.Popen([*base, "--shard", f"{k}/2"], stderr=subprocess.PIPE, text=True) for k in range(2)]
     for s in shards:
         _, err = s.communicate(timeout=120)
         assert s.returncode == 0, err
@@ -218,7 +237,8 @@ def test_an_image_over_the_pixel_cap_is_refused_from_its_header(run, model: Path
 
     big = tmp_path / "big.png"  # 8000 x 6000 = 48 MP declared, 40 bytes of data
     ihdr = struct.pack(">IIBBBBB", 8000, 6000, 8, 2, 0, 0, 0)
-    big.write_bytes(b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", ihdr) + chunk(b"IDAT", zlib.compress(bytes(40)))
-                    + chunk(b"IEND", b""))
+    big.write_bytes(
+        b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", ihdr) + chunk(b"IDAT", zlib.compress(bytes(40))) + chunk(b"IEND", b"")
+    )
     r = infer(run, model, tmp_path / "out", big)
     assert_clean_failure(r, str(big), "is too large (8000x6000 pixels; the limit is 40000000)")

@@ -48,8 +48,12 @@ def write_calib(date_dir: Path, width: int, height: int, rng: np.random.Generato
     date_dir.mkdir(parents=True, exist_ok=True)
     (date_dir / "calib_cam_to_cam.txt").write_text(
         CAM_TO_CAM.format(
-            w=width, h=height, rrect=_fmt(np.eye(3) + rng.uniform(-0.005, 0.005, (3, 3))),
-            p0=_fmt(p(0.0)), p2=_fmt(p(0.06)), p3=_fmt(p(-0.47)),
+            w=width,
+            h=height,
+            rrect=_fmt(np.eye(3) + rng.uniform(-0.005, 0.005, (3, 3))),
+            p0=_fmt(p(0.0)),
+            p2=_fmt(p(0.06)),
+            p3=_fmt(p(-0.47)),
         )
     )
     (date_dir / "calib_velo_to_cam.txt").write_text(
@@ -74,8 +78,14 @@ def velodyne_scan(n_points: int, rng: np.random.Generator) -> np.ndarray:
 
 
 def write_fake_kitti(
-    root: Path, n_frames: int, n_points: int, width: int = 1242, height: int = 375,
-    seed: int = 0, improved_dir: str | None = "improved/train", png_scale: float = 256.0,
+    root: Path,
+    n_frames: int,
+    n_points: int,
+    width: int = 1242,
+    height: int = 375,
+    seed: int = 0,
+    improved_dir: str | None = "improved/train",
+    png_scale: float = 256.0,
 ) -> Path:
     """Writes `root/<date>/...` for two dates and returns the split file path."""
     rng = np.random.default_rng(seed)

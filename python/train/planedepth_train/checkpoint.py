@@ -13,8 +13,9 @@ import json
 import os
 import random
 import tempfile
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 import torch
@@ -133,15 +134,16 @@ def load_checkpoint(path: str | os.PathLike[str], map_location: str = "cpu") -> 
         raise FileNotFoundError(f"checkpoint {path} not found")
     try:
         state = torch.load(path, map_location=map_location, weights_only=False)
-    except Exception as e:  # noqa: BLE001 - torch raises many types for corrupt files
+    except Exception as e:  # torch raises many types for corrupt files
         raise ValueError(f"checkpoint {path}: cannot be read ({e})") from e
     if not isinstance(state, dict) or "model" not in state or "config" not in state:
         raise ValueError(f"checkpoint {path}: not a planedepth_train checkpoint (no model/config)")
     return state
 
 
-def save_weights(path: str | os.PathLike[str], model: nn.Module, cfg: Config, stage: Any = None,
-                 step: Any = None) -> Path:
+def save_weights(
+    path: str | os.PathLike[str], model: nn.Module, cfg: Config, stage: Any = None, step: Any = None
+) -> Path:
     """Write `model`'s state_dict and `cfg` to `path` (safetensors) atomically, mode 0644 under
     umask 022 (as checkpoints)."""
     path = Path(path)
@@ -168,11 +170,17 @@ def load_weights(path: str | os.PathLike[str]) -> tuple[dict[str, Any], Config, 
     except (SafetensorError, OSError) as e:
         raise ValueError(f"weights file {path}: not a safetensors file ({e})") from e
     if meta.get(FORMAT_KEY) != FORMAT or CONFIG_KEY not in meta:
-        raise ValueError(f"weights file {path}: no planedepth config in its metadata "
-                         f"(written by `python -m planedepth_train.export --weights-only`?)")
+        raise ValueError(
+            f"weights file {path}: no planedepth config in its metadata "
+            f"(written by `python -m planedepth_train.export --weights-only`?)"
+        )
     cfg = Config.from_dict(json.loads(meta[CONFIG_KEY]))
-    info = {"stage": int(meta.get(STAGE_KEY, cfg.stage)), "step": int(meta.get(STEP_KEY, 0)),
-            "epoch": None, "version": meta[FORMAT_KEY]}
+    info = {
+        "stage": int(meta.get(STAGE_KEY, cfg.stage)),
+        "step": int(meta.get(STEP_KEY, 0)),
+        "epoch": None,
+        "version": meta[FORMAT_KEY],
+    }
     return state, cfg, info
 
 

@@ -15,9 +15,10 @@ field types, so a misspelt key or a bad value is a clear error.
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Iterable
 from dataclasses import dataclass, fields
 from enum import Enum
-from typing import Any, Iterable
+from typing import Any
 
 #: KITTI stereo baseline in metres (official STEREO_SCALE_FACTOR 5.4 x 0.1).
 KITTI_BASELINE_M = 0.54
@@ -192,7 +193,7 @@ class Config:
 
     # ------------------------------------------------------------------ presets
     @staticmethod
-    def preset(name: str) -> "Config":
+    def preset(name: str) -> Config:
         """The `tiny` (CPU, ResNet-18, no DenseASPP) or `paper` (ResNet-50-A) preset."""
         if name == "paper":
             return Config(name="paper", num_workers=4)  # GPU machines: decode + resize in workers
@@ -210,7 +211,7 @@ class Config:
             )
         raise ConfigError(f"unknown config preset {name!r} (expected 'tiny' or 'paper')")
 
-    def with_stage(self, stage: int) -> "Config":
+    def with_stage(self, stage: int) -> Config:
         """Apply a stage preset (1 = resize-crop, 2 = high-resolution finetune, 3 = SD schedule)."""
         c = dataclasses.replace(self, stage=stage)
         if stage == 1:
@@ -244,16 +245,14 @@ class Config:
         """Ground planes in use (0 under the `vertical-only` ablation)."""
         return 0 if self.planes == "vertical-only" else self.n_ground
 
-    def validate(self) -> "Config":
+    def validate(self) -> Config:
         """Raise ConfigError on inconsistent values; return self. (Mode fields are checked, and
         made Enums, wherever they are set: construction, `override`, `from_dict`.)"""
         self.__post_init__()
         if self.encoder_layers not in (18, 34, 50, 101, 152):
             raise ConfigError(f"encoder_layers must be 18/34/50/101/152, got {self.encoder_layers}")
         if self.width % 32 or self.height % 32 or self.width < 64 or self.height < 64:
-            raise ConfigError(
-                f"width/height must be multiples of 32 and >= 64, got {self.width}x{self.height}"
-            )
+            raise ConfigError(f"width/height must be multiples of 32 and >= 64, got {self.width}x{self.height}")
         if self.n_vertical < 2 or not 0 < self.d_min < self.d_max:
             raise ConfigError("need n_vertical >= 2 and 0 < d_min < d_max")
         if self.n_ground_used == 1 or (self.n_ground_used and not 0 < self.h_min < self.h_max):
@@ -272,11 +271,14 @@ class Config:
     def to_dict(self) -> dict[str, Any]:
         """Plain JSON-able dict (tuples become lists, Enums their strings)."""
         d = dataclasses.asdict(self)
-        plain = lambda v: list(v) if isinstance(v, tuple) else str(v.value) if isinstance(v, Enum) else v  # noqa: E731
+
+        def plain(v: Any) -> Any:
+            return list(v) if isinstance(v, tuple) else str(v.value) if isinstance(v, Enum) else v
+
         return {k: plain(v) for k, v in d.items()}
 
     @staticmethod
-    def from_dict(d: dict[str, Any]) -> "Config":
+    def from_dict(d: dict[str, Any]) -> Config:
         """Inverse of `to_dict`; unknown keys are an error, missing keys take defaults."""
         known = {f.name: f for f in fields(Config)}
         unknown = sorted(set(d) - set(known))
@@ -285,7 +287,7 @@ class Config:
         kwargs = {k: tuple(v) if isinstance(v, list) else v for k, v in d.items()}
         return Config(**kwargs)
 
-    def override(self, items: Iterable[str]) -> "Config":
+    def override(self, items: Iterable[str]) -> Config:
         """Apply `key=value` strings, parsed by the field's type."""
         c = dataclasses.replace(self)
         known = {f.name: f for f in fields(Config)}
@@ -322,4 +324,3 @@ def _parse(raw: str, current: Any, key: str) -> Any:
         return raw
     except ValueError as e:
         raise ConfigError(f"bad value {raw!r} for {key} ({type(current).__name__}): {e}") from e
-

@@ -11,9 +11,10 @@ Items are drawn with an explicit per-sample seed, so a run is reproducible and r
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Any
 
 import numpy as np
 import torch
@@ -112,6 +113,7 @@ def color_augment(imgs: list[torch.Tensor], g: torch.Generator) -> list[torch.Te
     then get the same numbers from the same generator state (the draw order does not change the
     distribution).
     """
+
     def u(lo: float, hi: float, n: int = 1) -> torch.Tensor:
         return lo + (hi - lo) * torch.rand(n, generator=g)
 

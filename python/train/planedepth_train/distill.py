@@ -44,12 +44,27 @@ from .stereo_ops import StereoOps
 from .warp_reference import shift_sample
 
 #: Config fields that must agree between teacher and student (same network and plane set).
-SHARED_FIELDS = ("encoder_layers", "use_denseaspp", "use_npe", "num_ep", "dec_channels", "plane_residual",
-                 "n_vertical", "d_min", "d_max", "n_ground", "h_min", "h_max", "baseline", "planes")
+SHARED_FIELDS = (
+    "encoder_layers",
+    "use_denseaspp",
+    "use_npe",
+    "num_ep",
+    "dec_channels",
+    "plane_residual",
+    "n_vertical",
+    "d_min",
+    "d_max",
+    "n_ground",
+    "h_min",
+    "h_max",
+    "baseline",
+    "planes",
+)
 
 
-def occlusion_mask(logits: torch.Tensor, disp_out: torch.Tensor, disp_back: torch.Tensor,
-                   direction: float) -> torch.Tensor:
+def occlusion_mask(
+    logits: torch.Tensor, disp_out: torch.Tensor, disp_back: torch.Tensor, direction: float
+) -> torch.Tensor:
     """[B,1,H,W] min(sum_i W(softmax_i(W(l_i, direction d_out_i)), -direction d_back_i), 1).
 
     direction = +1 gives M_RL^L (left -> right -> left), -1 gives M_LR^L. logits [B,N,H,W] masked.
@@ -65,8 +80,9 @@ def right_view_mask(weights: torch.Tensor, disp: torch.Tensor) -> torch.Tensor:
     return shift_sample(weights.unsqueeze(2), disp, 1.0)[:, :, 0].sum(dim=1, keepdim=True).clamp(max=1.0)
 
 
-def pseudo_label(kind: str, d: torch.Tensor, d_ff: torch.Tensor, m_rl: torch.Tensor,
-                 m_lr: torch.Tensor) -> torch.Tensor:
+def pseudo_label(
+    kind: str, d: torch.Tensor, d_ff: torch.Tensor, m_rl: torch.Tensor, m_lr: torch.Tensor
+) -> torch.Tensor:
     """The distillation label `kind` ("pp" | "unilateral" | "bilateral") from d, d_ff and the masks."""
     d_pp = 0.5 * (d + d_ff)
     if kind == "pp":
@@ -116,8 +132,9 @@ class TeacherOutputs:
         return pseudo_label(kind, self.disp, self.disp_ff, self.m_rl, self.m_lr)
 
 
-def teacher_from_branches(logits: torch.Tensor, sigma: torch.Tensor, d_planes: torch.Tensor,
-                          mask: torch.Tensor, b: int) -> TeacherOutputs:
+def teacher_from_branches(
+    logits: torch.Tensor, sigma: torch.Tensor, d_planes: torch.Tensor, mask: torch.Tensor, b: int
+) -> TeacherOutputs:
     """TeacherOutputs from a [2B] batch: items :B the image, B: the mirror (mirror coordinates)."""
     disp, w = compose_official(logits, sigma, d_planes, mask)
     ml = logits * mask  # the official decoder's logits are masked
@@ -176,8 +193,14 @@ def stage3_config(cfg: Config) -> Config:
     return cfg
 
 
-def distill_objective(model: nn.Module, teacher: nn.Module, batch: dict[str, torch.Tensor], cfg: Config,
-                      perceptual: nn.Module | None = None, ops: StereoOps | None = None) -> StereoOutputs:
+def distill_objective(
+    model: nn.Module,
+    teacher: nn.Module,
+    batch: dict[str, torch.Tensor],
+    cfg: Config,
+    perceptual: nn.Module | None = None,
+    ops: StereoOps | None = None,
+) -> StereoOutputs:
     """L_distill = L^M_MLL + lambda_pc L^M_pc + lambda_smooth L_ds + lambda_sd L_sd (supplement).
 
     The teacher sees the student's input ("aug_l", as the official code's color_aug). `ops`: the
@@ -195,6 +218,16 @@ def distill_objective(model: nn.Module, teacher: nn.Module, batch: dict[str, tor
 
 
 __all__ = [
-    "SD_LABELS", "TeacherOutputs", "occlusion_mask", "true_occlusion", "right_view_mask", "pseudo_label", "teacher_from_branches",
-    "run_teacher", "freeze", "load_teacher", "stage3_config", "distill_objective",
+    "SD_LABELS",
+    "TeacherOutputs",
+    "occlusion_mask",
+    "true_occlusion",
+    "right_view_mask",
+    "pseudo_label",
+    "teacher_from_branches",
+    "run_teacher",
+    "freeze",
+    "load_teacher",
+    "stage3_config",
+    "distill_objective",
 ]

@@ -15,8 +15,8 @@ dynamic. ``metadata_props`` (keys ``planedepth.*``) carry the plane set, input s
 normalisation, the disparity/baseline convention and provenance; ``planedepth infer`` refuses a
 model without them. The export verifies itself: onnxruntime vs torch on a batch of 2, per output
 ``max|diff| / max(1, max|torch|)`` printed, failure above ``--tol`` (1e-5; relative to the output's
-scale, because official-scale logits of 20-30 alone give float differences above 1e-4). ``planedepth.variant`` names the numeric form
-(``fp32``, ``fp32-int8-weights``, ``int8-qdq``).
+scale, because official-scale logits of 20-30 alone give float differences above 1e-4).
+``planedepth.variant`` names the numeric form (``fp32``, ``fp32-int8-weights``, ``int8-qdq``).
 
 int8 static QDQ quantisation (calibrated on synthetic frames, with the measured accuracy delta
 in its metadata) is the other entry point, run on an export: ``python -m
@@ -49,7 +49,7 @@ from torch import nn
 
 from . import __version__
 from .checkpoint import model_from_checkpoint, save_checkpoint, save_weights
-from .config import KITTI_BASELINE_M, KITTI_FX_NORM, KITTI_FY_NORM, Config
+from .config import KITTI_FX_NORM, KITTI_FY_NORM, Config
 from .models import build_model
 from .rectify import full_grid
 
@@ -59,8 +59,9 @@ INPUTS = ("image", "grid")
 OUTPUTS = ("logits", "sigma", "residual")
 
 
-def metadata(cfg: Config, width: int, height: int, stage: Any, step: Any, source: str,
-             extra: dict[str, str] | None = None) -> dict[str, str]:
+def metadata(
+    cfg: Config, width: int, height: int, stage: Any, step: Any, source: str, extra: dict[str, str] | None = None
+) -> dict[str, str]:
     """The ``planedepth.*`` metadata_props of an export (`extra`: further keys, unprefixed)."""
     props = {
         "format": METADATA_FORMAT,
@@ -168,8 +169,10 @@ def verify(model: nn.Module, path: Path, width: int, height: int, tol: float, se
         err = float(np.abs(r - o).max())
         parts.append(f"{name} {err / scale:.3g} (scale {scale:.3g})")
         diff, absolute = max(diff, err / scale), max(absolute, err)
-    print(f"verify: onnxruntime vs torch max abs diff {absolute:.3g}; relative to max(1, max|ref|): "
-          f"{', '.join(parts)} (tolerance {tol:g})")
+    print(
+        f"verify: onnxruntime vs torch max abs diff {absolute:.3g}; relative to max(1, max|ref|): "
+        f"{', '.join(parts)} (tolerance {tol:g})"
+    )
     if not diff <= tol:
         raise RuntimeError(f"{path}: onnxruntime differs from torch by {diff:.3g} of the output scale > {tol:g}")
     return diff
@@ -214,38 +217,57 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     src = p.add_mutually_exclusive_group(required=True)
     src.add_argument("--checkpoint", help="planedepth_train checkpoint (.pt)")
     src.add_argument("--random-init", metavar="PRESET", help="untrained network of a preset (tests, placeholders)")
-    src.add_argument("--official-weights", metavar="DIR",
-                     help="released PlaneDepth folder with encoder.pth and depth.pth (opt.json read from DIR/..)")
-    p.add_argument("--save-checkpoint", metavar="CKPT", default="",
-                   help="with --official-weights: also write the import as a planedepth_train checkpoint")
+    src.add_argument(
+        "--official-weights",
+        metavar="DIR",
+        help="released PlaneDepth folder with encoder.pth and depth.pth (opt.json read from DIR/..)",
+    )
+    p.add_argument(
+        "--save-checkpoint",
+        metavar="CKPT",
+        default="",
+        help="with --official-weights: also write the import as a planedepth_train checkpoint",
+    )
     p.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE", help="config overrides (with --random-init)")
     p.add_argument("--seed", type=int, default=0, help="seed of --random-init")
     p.add_argument("--out", required=True, help="output .onnx path (.safetensors with --weights-only)")
-    p.add_argument("--weights-only", action="store_true",
-                   help="write the weights and config as a safetensors file instead of ONNX (loadable "
-                        "without pickles; --checkpoint and training's --init-from/--teacher accept it)")
+    p.add_argument(
+        "--weights-only",
+        action="store_true",
+        help="write the weights and config as a safetensors file instead of ONNX (loadable "
+        "without pickles; --checkpoint and training's --init-from/--teacher accept it)",
+    )
     p.add_argument("--width", type=int, default=None, help="network input width (default: the config's)")
     p.add_argument("--height", type=int, default=None, help="network input height (default: the config's)")
     p.add_argument("--compress", choices=["none", "int8"], default="none", help="int8 conv weights (~4x smaller)")
-    p.add_argument("--quantize", choices=["none", "int8"], default="none",
-                   help="deprecated: run `python -m planedepth_train.quantize --model OUT` on the export "
-                        "instead (int8 static QDQ calibrated on synthetic frames)")
+    p.add_argument(
+        "--quantize",
+        choices=["none", "int8"],
+        default="none",
+        help="deprecated: run `python -m planedepth_train.quantize --model OUT` on the export "
+        "instead (int8 static QDQ calibrated on synthetic frames)",
+    )
     p.add_argument("--world", default="", help="with the deprecated --quantize: synthetic world (default: generate)")
     p.add_argument("--calib-frames", type=int, default=16, help="with the deprecated --quantize: calibration frames")
     p.add_argument("--test-frames", type=int, default=8, help="with the deprecated --quantize: accuracy frames")
-    p.add_argument("--tol", type=float, default=1e-5,
-                   help="max |onnxruntime - torch| allowed, relative to max(1, max|torch|) of each output")
+    p.add_argument(
+        "--tol",
+        type=float,
+        default=1e-5,
+        help="max |onnxruntime - torch| allowed, relative to max(1, max|torch|) of each output",
+    )
     p.add_argument("--compress-tol", type=float, default=0.1, help="the same for the int8-compressed graph")
     return p.parse_args(argv)
 
 
 #: Printed when the deprecated `export --quantize int8` is used.
-QUANTIZE_DEPRECATED = ("warning: `export --quantize int8` is deprecated; export the float model, then run "
-                       "`python -m planedepth_train.quantize --model MODEL.onnx --out MODEL-int8.onnx`")
+QUANTIZE_DEPRECATED = (
+    "warning: `export --quantize int8` is deprecated; export the float model, then run "
+    "`python -m planedepth_train.quantize --model MODEL.onnx --out MODEL-int8.onnx`"
+)
 
 
-def write_weights(args: argparse.Namespace, model: nn.Module, cfg: Config, meta: dict[str, Any],
-                  source: str) -> int:
+def write_weights(args: argparse.Namespace, model: nn.Module, cfg: Config, meta: dict[str, Any], source: str) -> int:
     """`--weights-only`: the safetensors weights file instead of ONNX."""
     path = save_weights(args.out, model, cfg, meta.get("stage"), meta.get("step"))
     size = path.stat().st_size / 1e6
@@ -253,8 +275,15 @@ def write_weights(args: argparse.Namespace, model: nn.Module, cfg: Config, meta:
     return 0
 
 
-def build_graph(model: nn.Module, tmpdir: Path, args: argparse.Namespace, cfg: Config, meta: dict[str, Any],
-                source: str, size: tuple[int, int]) -> Path:
+def build_graph(
+    model: nn.Module,
+    tmpdir: Path,
+    args: argparse.Namespace,
+    cfg: Config,
+    meta: dict[str, Any],
+    source: str,
+    size: tuple[int, int],
+) -> Path:
     """The verified ONNX file in `tmpdir`: the exported graph, its weights int8-compressed with
     `--compress int8`, and the `planedepth.*` metadata."""
     width, height = size
@@ -305,8 +334,9 @@ def write_onnx(args: argparse.Namespace, model: nn.Module, cfg: Config, meta: di
         else:
             os.replace(final, out)
     if args.save_checkpoint:
-        ckpt = save_checkpoint(args.save_checkpoint, model, cfg, stage=cfg.stage, step=0,
-                               extra={"source": source, **meta.get("extra", {})})
+        ckpt = save_checkpoint(
+            args.save_checkpoint, model, cfg, stage=cfg.stage, step=0, extra={"source": source, **meta.get("extra", {})}
+        )
         print(f"wrote {ckpt} (planedepth_train checkpoint: --init-from / stage-3 --teacher)")
     size = out.stat().st_size / 1e6
     print(f"wrote {out} ({size:.1f} MB, {cfg.name} {width}x{height}, {cfg.n_planes} planes, {source})")

@@ -10,8 +10,21 @@ from pathlib import Path
 log = logging.getLogger(__name__)
 
 FIELDS = [
-    "step", "epoch", "lr", "total", "mll", "l1", "pc", "smooth", "sd", "mask_r",
-    "mono_mll", "stereo_total", "automask_frac", "val_abs_rel", "sec_per_step",
+    "step",
+    "epoch",
+    "lr",
+    "total",
+    "mll",
+    "l1",
+    "pc",
+    "smooth",
+    "sd",
+    "mask_r",
+    "mono_mll",
+    "stereo_total",
+    "automask_frac",
+    "val_abs_rel",
+    "sec_per_step",
 ]
 
 
@@ -60,6 +73,6 @@ def read_csv(path: Path) -> list[dict[str, str]]:
 def _tensorboard(run_dir: Path):  # type: ignore[no-untyped-def]
     try:
         from torch.utils.tensorboard import SummaryWriter
-    except Exception:  # noqa: BLE001 - tensorboard not installed: CSV only
+    except Exception:  # tensorboard not installed: CSV only
         return None
     return SummaryWriter(str(run_dir / "tb"))

@@ -56,12 +56,14 @@ class VGGPerceptual(nn.Module):
         state = torch.load(path, map_location="cpu", weights_only=True)
         if not isinstance(state, dict):
             raise ValueError(f"{path}: not a torchvision VGG19 state_dict")
-        f = make_layers(cfgs["E"])[:19]  # VGG19 `features` up to pool3; a state_dict holding only these layers is enough
+        f = make_layers(cfgs["E"])[
+            :19
+        ]  # VGG19 `features` up to pool3; a state_dict holding only these layers is enough
         needed = {f"features.{k}" for k in f.state_dict()}
         missing = sorted(needed - set(state))
         if missing:
             raise ValueError(f"{path}: not a torchvision VGG19 state_dict (missing {missing[:3]})")
-        f.load_state_dict({k[len("features."):]: v for k, v in state.items() if k in needed})
+        f.load_state_dict({k[len("features.") :]: v for k, v in state.items() if k in needed})
         self.slices = nn.ModuleList([f[0:5], f[5:10], f[10:19]])
         self.register_buffer("mean", torch.tensor([0.485, 0.456, 0.406]).view(1, 3, 1, 1))
         self.register_buffer("std", torch.tensor([0.229, 0.224, 0.225]).view(1, 3, 1, 1))
@@ -69,7 +71,7 @@ class VGGPerceptual(nn.Module):
             p.requires_grad_(False)
         self.eval()
 
-    def train(self, mode: bool = True) -> "VGGPerceptual":  # always frozen, always eval
+    def train(self, mode: bool = True) -> VGGPerceptual:  # always frozen, always eval
         return super().train(False)
 
     def forward(self, pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
@@ -147,8 +149,9 @@ def stereo_objective(
     with span("planes"):
         d_planes, mask = ops.planes(cfg, residual, plane_grid(batch["grid"], cfg), batch["aug_l"].shape[-1])
     with span("likelihood"):
-        lik, disp, rgb = ops.terms(batch["color_l"], target, logits, sigma, d_planes, mask,
-                                   cfg.photometric == "mll", need_rgb)
+        lik, disp, rgb = ops.terms(
+            batch["color_l"], target, logits, sigma, d_planes, mask, cfg.photometric == "mll", need_rgb
+        )
     if mask_r is not None and rgb is not None:
         rgb = rgb * mask_r + target * (1.0 - mask_r)
     terms: dict[str, torch.Tensor] = {}

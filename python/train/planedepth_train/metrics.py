@@ -10,7 +10,7 @@ A non-finite or non-positive depth inside the mask is an error, as in `planedept
 
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -18,6 +18,7 @@ import numpy as np
 EIGEN_CROP = (0.40810811, 0.99189189, 0.03594771, 0.96405229)
 #: The evaluated depth range in metres (monodepth2 / PlaneDepth `MIN_DEPTH`, `MAX_DEPTH`).
 MIN_DEPTH, MAX_DEPTH = 1e-3, 80.0
+
 
 def eigen_crop(h: int, w: int) -> tuple[int, int, int, int]:
     """(row0, row1, col0, col1) of the Garg/Eigen crop of an h x w ground truth."""
@@ -36,8 +37,9 @@ def valid_mask(gt: np.ndarray, crop: bool = True) -> np.ndarray:
     return mask
 
 
-def depth_errors(gt: np.ndarray, depth: np.ndarray, where: np.ndarray | None = None,
-                 median_scaling: bool = False) -> dict[str, float] | None:
+def depth_errors(
+    gt: np.ndarray, depth: np.ndarray, where: np.ndarray | None = None, median_scaling: bool = False
+) -> dict[str, float] | None:
     """The seven Eigen errors of a depth map against GT of the same size over `valid_mask(gt)`
     (and `where`), or None when no pixel is left."""
     if gt.shape != depth.shape:
@@ -52,15 +54,20 @@ def depth_errors(gt: np.ndarray, depth: np.ndarray, where: np.ndarray | None = N
         p = p * (np.median(g) / np.median(p))
     p = np.clip(p, MIN_DEPTH, MAX_DEPTH)
     thresh = np.maximum(g / p, p / g)
-    return {"abs_rel": float(np.mean(np.abs(g - p) / g)), "sq_rel": float(np.mean((g - p) ** 2 / g)),
-            "rmse": float(np.sqrt(np.mean((g - p) ** 2))),
-            "rmse_log": float(np.sqrt(np.mean((np.log(g) - np.log(p)) ** 2))),
-            "a1": float(np.mean(thresh < 1.25)), "a2": float(np.mean(thresh < 1.25**2)),
-            "a3": float(np.mean(thresh < 1.25**3))}
+    return {
+        "abs_rel": float(np.mean(np.abs(g - p) / g)),
+        "sq_rel": float(np.mean((g - p) ** 2 / g)),
+        "rmse": float(np.sqrt(np.mean((g - p) ** 2))),
+        "rmse_log": float(np.sqrt(np.mean((np.log(g) - np.log(p)) ** 2))),
+        "a1": float(np.mean(thresh < 1.25)),
+        "a2": float(np.mean(thresh < 1.25**2)),
+        "a3": float(np.mean(thresh < 1.25**3)),
+    }
 
 
-def abs_rel(gt: np.ndarray, depth: np.ndarray, where: np.ndarray | None = None,
-            median_scaling: bool = False) -> float | None:
+def abs_rel(
+    gt: np.ndarray, depth: np.ndarray, where: np.ndarray | None = None, median_scaling: bool = False
+) -> float | None:
     """Abs Rel of `depth_errors`, or None for a frame with no evaluated pixel."""
     e = depth_errors(gt, depth, where, median_scaling)
     return None if e is None else e["abs_rel"]

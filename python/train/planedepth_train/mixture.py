@@ -66,7 +66,9 @@ def max_mixture_probability(weights: torch.Tensor) -> torch.Tensor:
     return weights.max(dim=1, keepdim=True).values
 
 
-def disp_to_depth(disp: torch.Tensor, width: int, fs: torch.Tensor | float = 1.0, baseline: float = 0.54) -> torch.Tensor:
+def disp_to_depth(
+    disp: torch.Tensor, width: int, fs: torch.Tensor | float = 1.0, baseline: float = 0.54
+) -> torch.Tensor:
     """Metric depth from pixel disparity at network width W: B f_x W / disp / f_s."""
     if isinstance(fs, torch.Tensor):
         fs = fs.view(-1, *([1] * (disp.dim() - 1)))

@@ -26,7 +26,6 @@ import torch
 from torch import nn
 
 from .config import Config
-from .warp_mono import intrinsics, map_pixels, plane_parameters, rectify_pose, sample_planes
 from .losses import MLL_EPS, StereoOutputs, smooth_loss, stereo_objective
 from .mixture import SIGMA_MAX, SIGMA_MIN, compose_official
 from .models.pose import pose_from_parameters
@@ -34,6 +33,7 @@ from .planes import plane_maps
 from .rectify import rc_matrix
 from .sequence_data import FRAME_IDS
 from .stereo_ops import StereoOps
+from .warp_mono import intrinsics, map_pixels, plane_parameters, rectify_pose, sample_planes
 
 
 def scale_report(cfg: Config) -> str:
@@ -60,8 +60,12 @@ def mixture_nll(err: torch.Tensor, weight: torch.Tensor, sig: torch.Tensor) -> t
 
 
 def reprojection_loss(
-    target: torch.Tensor, source: torch.Tensor, pi: torch.Tensor, sig: torch.Tensor,
-    xy: torch.Tensor, valid: torch.Tensor,
+    target: torch.Tensor,
+    source: torch.Tensor,
+    pi: torch.Tensor,
+    sig: torch.Tensor,
+    xy: torch.Tensor,
+    valid: torch.Tensor,
 ) -> torch.Tensor:
     """Per-pixel mixture Laplace loss [B,H,W] of the reference rebuilt from `source` plane by plane."""
     warped = sample_planes(source, xy)  # [B,N,3,H,W]
@@ -102,7 +106,7 @@ def predict_poses(pose_net: nn.Module, batch: dict[str, torch.Tensor], cfg: Conf
     aa_all, tr_all = pose_net(first, second, batch["grid"].repeat(len(FRAME_IDS), 1, 1, 1))
     out = []
     for j, f in enumerate(FRAME_IDS):
-        r, t = pose_from_parameters(aa_all[j * b:(j + 1) * b], tr_all[j * b:(j + 1) * b], invert=f < 0)
+        r, t = pose_from_parameters(aa_all[j * b : (j + 1) * b], tr_all[j * b : (j + 1) * b], invert=f < 0)
         if cfg.mode == "mono" and cfg.mono_scale == "pose_prior":
             prior = batch["t_norm"][:, j]
             if torch.isnan(prior).any():

@@ -32,14 +32,25 @@ OFFICIAL_XZ_MAX = 0.3704
 STEREO_SCALE_FACTOR = 5.4
 #: ``options.py`` defaults used when no ``opt.json`` is found.
 OFFICIAL_DEFAULTS: dict[str, Any] = {
-    "disp_levels": 49, "xz_levels": 14, "yz_levels": 0, "disp_min": 2.0, "disp_max": 300.0,
-    "num_ep": 8, "pe_type": "neural", "render_probability": False,
+    "disp_levels": 49,
+    "xz_levels": 14,
+    "yz_levels": 0,
+    "disp_min": 2.0,
+    "disp_max": 300.0,
+    "num_ep": 8,
+    "pe_type": "neural",
+    "render_probability": False,
 }
 #: ``opt.json`` keys the import reads (the flags below are otherwise inferred from the keys).
 OPT_KEYS = tuple(OFFICIAL_DEFAULTS) + ("use_denseaspp", "plane_residual", "use_mixture_loss", "net_type")
 #: ResNet block counts of layer1..layer4 (torchvision).
-RESNET_BLOCKS = {(2, 2, 2, 2, False): 18, (3, 4, 6, 3, False): 34, (3, 4, 6, 3, True): 50,
-                 (3, 4, 23, 3, True): 101, (3, 8, 36, 3, True): 152}
+RESNET_BLOCKS = {
+    (2, 2, 2, 2, False): 18,
+    (3, 4, 6, 3, False): 34,
+    (3, 4, 6, 3, True): 50,
+    (3, 4, 23, 3, True): 101,
+    (3, 8, 36, 3, True): 152,
+}
 _ASPP_OFFICIAL = ("ASPP_3", "ASPP_6", "ASPP_12", "ASPP_18", "ASPP_24")
 
 
@@ -64,7 +75,7 @@ def _load(path: Path) -> dict[str, Any]:
         raise OfficialImportError(f"{path}: not found (an official weights folder holds encoder.pth and depth.pth)")
     try:
         obj = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as e:  # noqa: BLE001 - torch raises many types for corrupt files
+    except Exception as e:  # torch raises many types for corrupt files
         raise OfficialImportError(f"{path}: cannot be read as a torch state_dict ({e})") from e
     if not isinstance(obj, dict):
         raise OfficialImportError(f"{path}: not a state_dict (a {type(obj).__name__})")
@@ -98,8 +109,9 @@ def encoder_layers(keys: set[str], where: str) -> int:
     bottleneck = any(re.match(r"encoder\.layer1\.0\.conv3\.", k) for k in keys)
     layers = RESNET_BLOCKS.get((*counts, bottleneck))
     if layers is None:
-        raise OfficialImportError(f"{where}: not a torchvision ResNet encoder (blocks per layer {counts}, "
-                                  f"bottleneck {bottleneck})")
+        raise OfficialImportError(
+            f"{where}: not a torchvision ResNet encoder (blocks per layer {counts}, bottleneck {bottleneck})"
+        )
     return layers
 
 
@@ -122,8 +134,10 @@ def decoder_layout(dec: dict[str, torch.Tensor], where: str) -> list[str]:
     for k, v in dec.items():
         m = re.match(r"decoder\.(\d+)\.(.+)$", k)
         if m is None:
-            raise OfficialImportError(f"{where}: key {k!r} is not an official DepthDecoder key "
-                                      "(FalNet / PladeNet checkpoints are not supported)")
+            raise OfficialImportError(
+                f"{where}: key {k!r} is not an official DepthDecoder key "
+                "(FalNet / PladeNet checkpoints are not supported)"
+            )
         groups.setdefault(int(m.group(1)), {})[m.group(2)] = v.shape
     if groups and sorted(groups) == list(range(1, len(groups) + 1)):  # a parameter-free module 0
         raise _refuse(where, "pe_type=frequency (decoder module 0 has no weights)", "frequency positional encoding")
@@ -147,8 +161,10 @@ def decoder_layout(dec: dict[str, torch.Tensor], where: str) -> list[str]:
     if rest[:1] == ["residualconv"]:
         roles.append(rest.pop(0))
     if rest or "dispconv" not in roles:
-        raise OfficialImportError(f"{where}: decoder modules {kinds} do not follow the official order "
-                                  "[epconv] upconv x10 [denseaspp] dispconv [sigmaconv] [residualconv]")
+        raise OfficialImportError(
+            f"{where}: decoder modules {kinds} do not follow the official order "
+            "[epconv] upconv x10 [denseaspp] dispconv [sigmaconv] [residualconv]"
+        )
     return roles
 
 
@@ -175,8 +191,9 @@ def project_key(role: str, rest: str) -> str:
     return f"heads.{role}.{rest}"
 
 
-def map_state(enc: dict[str, Any], dec: dict[str, Any], enc_path: Path,
-              dec_path: Path) -> tuple[dict[str, torch.Tensor], dict[str, str], list[str]]:
+def map_state(
+    enc: dict[str, Any], dec: dict[str, Any], enc_path: Path, dec_path: Path
+) -> tuple[dict[str, torch.Tensor], dict[str, str], list[str]]:
     """(project state_dict, project key -> official key, decoder roles); unmapped keys raise."""
     state: dict[str, torch.Tensor] = {}
     origin: dict[str, str] = {}
@@ -209,11 +226,8 @@ def map_state(enc: dict[str, Any], dec: dict[str, Any], enc_path: Path,
     return state, origin, roles
 
 
-def config_for(saved: dict[str, Any], roles: list[str], dec: dict[str, Any], layers: int,
-               width: int, height: int, where: str) -> Config:
-    """This project's config of the imported network (`saved`: the opt.json options, over the
-    official defaults); refuses what it cannot reproduce, naming the option."""
-    opts = {**OFFICIAL_DEFAULTS, **saved}
+def check_supported(opts: dict[str, Any], where: str) -> None:
+    """Refuse the official options this project cannot reproduce, naming the option."""
     if opts.get("net_type", "ResNet") != "ResNet":
         raise _refuse(where, f"net_type={opts['net_type']}", "only the ResNet DepthDecoder network is")
     if int(opts["yz_levels"]) > 0:
@@ -222,38 +236,87 @@ def config_for(saved: dict[str, Any], roles: list[str], dec: dict[str, Any], lay
         raise _refuse(where, "render_probability", "NeRF-style alpha compositing")
     if opts["pe_type"] != "neural":
         raise _refuse(where, f"pe_type={opts['pe_type']}", "frequency positional encoding")
-    idx = {r: i for i, r in enumerate(roles)}
+
+
+def plane_counts(opts: dict[str, Any], idx: dict[str, int], dec: dict[str, Any], where: str) -> tuple[int, int]:
+    """(vertical, ground) planes of the options, checked against the heads' output channels."""
     if "sigmaconv" not in idx:
-        raise _refuse(where, "use_mixture_loss=false (depth.pth has no sigmaconv)",
-                      "the official composition needs the Laplace scales")
+        raise _refuse(
+            where,
+            "use_mixture_loss=false (depth.pth has no sigmaconv)",
+            "the official composition needs the Laplace scales",
+        )
     n_planes = int(dec[f"decoder.{idx['dispconv']}.conv.weight"].shape[0])
     n_sigma = int(dec[f"decoder.{idx['sigmaconv']}.conv.weight"].shape[0])
     if n_planes == n_sigma - 1:
-        raise _refuse(where, "render_probability (dispconv has one plane less than sigmaconv)",
-                      "NeRF-style alpha compositing")
+        raise _refuse(
+            where, "render_probability (dispconv has one plane less than sigmaconv)", "NeRF-style alpha compositing"
+        )
     n_vertical, n_ground = int(opts["disp_levels"]), int(opts["xz_levels"])
     if n_planes != n_vertical + n_ground or n_sigma != n_planes:
-        raise OfficialImportError(f"{where}: dispconv has {n_planes} output planes, sigmaconv {n_sigma}; the "
-                                  f"options give disp_levels + xz_levels = {n_vertical} + {n_ground}")
+        raise OfficialImportError(
+            f"{where}: dispconv has {n_planes} output planes, sigmaconv {n_sigma}; the "
+            f"options give disp_levels + xz_levels = {n_vertical} + {n_ground}"
+        )
+    return n_vertical, n_ground
+
+
+def network_flags(
+    saved: dict[str, Any], idx: dict[str, int], dec: dict[str, Any], layers: int, where: str
+) -> dict[str, Any]:
+    """The network switches the weights imply (DenseASPP, residuals, NPE channels), checked
+    against the options that opt.json states."""
     num_ep = int(dec[f"decoder.{idx['epconv']}.2.weight"].shape[0]) if "epconv" in idx else 0
     in_bottleneck = int(dec[f"decoder.{idx['upconv0.0']}.conv.conv.weight"].shape[1])
     if not num_ep and in_bottleneck != (2048 if layers >= 50 else 512):
-        raise _refuse(where, "pe_type=frequency (upconv(4,0) takes extra channels, no epconv weights)",
-                      "frequency positional encoding")
-    flags = {"use_denseaspp": "denseaspp" in idx, "plane_residual": "residualconv" in idx,
-             "use_mixture_loss": True, "num_ep": num_ep}
+        raise _refuse(
+            where,
+            "pe_type=frequency (upconv(4,0) takes extra channels, no epconv weights)",
+            "frequency positional encoding",
+        )
+    flags = {
+        "use_denseaspp": "denseaspp" in idx,
+        "plane_residual": "residualconv" in idx,
+        "use_mixture_loss": True,
+        "num_ep": num_ep,
+    }
     clash = [f"{k}={saved[k]} (weights: {v})" for k, v in flags.items() if k in saved and saved[k] != v]
     if clash:
         raise OfficialImportError(f"{where}: the options disagree with the weights: {clash}")
-    cfg = Config.preset("paper").override([
-        f"encoder_layers={layers}", f"use_denseaspp={flags['use_denseaspp']}", f"use_npe={num_ep > 0}",
-        f"num_ep={num_ep or OFFICIAL_DEFAULTS['num_ep']}", f"plane_residual={flags['plane_residual']}",
-        f"n_vertical={n_vertical}", f"n_ground={n_ground}",
-        f"d_min={float(opts['disp_min'])}", f"d_max={float(opts['disp_max'])}",
-        f"h_min={OFFICIAL_XZ_MIN * STEREO_SCALE_FACTOR}", f"h_max={OFFICIAL_XZ_MAX * STEREO_SCALE_FACTOR}",
-        f"baseline={KITTI_BASELINE_M}", f"width={width}", f"height={height}",
-        f"stage={1 if width <= 640 else 2}", f"do_crop={width <= 640}",
-    ])
+    return flags
+
+
+def config_for(
+    saved: dict[str, Any], roles: list[str], dec: dict[str, Any], layers: int, width: int, height: int, where: str
+) -> Config:
+    """This project's config of the imported network (`saved`: the opt.json options, over the
+    official defaults); refuses what it cannot reproduce, naming the option."""
+    opts = {**OFFICIAL_DEFAULTS, **saved}
+    check_supported(opts, where)
+    idx = {r: i for i, r in enumerate(roles)}
+    n_vertical, n_ground = plane_counts(opts, idx, dec, where)
+    flags = network_flags(saved, idx, dec, layers, where)
+    num_ep = flags["num_ep"]
+    cfg = Config.preset("paper").override(
+        [
+            f"encoder_layers={layers}",
+            f"use_denseaspp={flags['use_denseaspp']}",
+            f"use_npe={num_ep > 0}",
+            f"num_ep={num_ep or OFFICIAL_DEFAULTS['num_ep']}",
+            f"plane_residual={flags['plane_residual']}",
+            f"n_vertical={n_vertical}",
+            f"n_ground={n_ground}",
+            f"d_min={float(opts['disp_min'])}",
+            f"d_max={float(opts['disp_max'])}",
+            f"h_min={OFFICIAL_XZ_MIN * STEREO_SCALE_FACTOR}",
+            f"h_max={OFFICIAL_XZ_MAX * STEREO_SCALE_FACTOR}",
+            f"baseline={KITTI_BASELINE_M}",
+            f"width={width}",
+            f"height={height}",
+            f"stage={1 if width <= 640 else 2}",
+            f"do_crop={width <= 640}",
+        ]
+    )
     cfg.pretrained = ""
     cfg.name = f"official-resnet{layers}"
     return cfg.validate()
@@ -271,8 +334,9 @@ def import_official(folder: str | Path) -> OfficialImport:
     enc, dec = _load(enc_path), _load(dec_path)
     sizes = {k: enc.get(k) for k in ("height", "width")}
     if not all(isinstance(v, int) and v > 0 for v in sizes.values()):
-        raise OfficialImportError(f"{enc_path}: needs integer 'height' and 'width' entries (official save_model), "
-                                  f"found {sizes}")
+        raise OfficialImportError(
+            f"{enc_path}: needs integer 'height' and 'width' entries (official save_model), found {sizes}"
+        )
     saved, opt_path = read_options(folder)
     state, origin, roles = map_state(enc, dec, enc_path, dec_path)
     layers = encoder_layers(set(enc), str(enc_path))
@@ -290,10 +354,15 @@ def official_model(folder: str | Path) -> tuple[torch.nn.Module, OfficialImport]
     want = model.state_dict()
     missing = sorted(set(want) - set(imp.state))
     unexpected = sorted(imp.origin[k] for k in set(imp.state) - set(want))
-    shapes = sorted(f"{imp.origin[k]} {tuple(imp.state[k].shape)} (needs {tuple(want[k].shape)})"
-                    for k in set(want) & set(imp.state) if want[k].shape != imp.state[k].shape)
+    shapes = sorted(
+        f"{imp.origin[k]} {tuple(imp.state[k].shape)} (needs {tuple(want[k].shape)})"
+        for k in set(want) & set(imp.state)
+        if want[k].shape != imp.state[k].shape
+    )
     if missing or unexpected or shapes:
-        raise OfficialImportError(f"{imp.folder}: the weights do not fit the inferred {imp.cfg.encoder_layers}-layer "
-                                  f"network: missing {missing}, unmapped {unexpected}, wrong shape {shapes}")
+        raise OfficialImportError(
+            f"{imp.folder}: the weights do not fit the inferred {imp.cfg.encoder_layers}-layer "
+            f"network: missing {missing}, unmapped {unexpected}, wrong shape {shapes}"
+        )
     model.load_state_dict({k: v.float() if v.is_floating_point() else v for k, v in imp.state.items()})
     return model.eval(), imp

@@ -48,8 +48,14 @@ def curve_figure(rows: list[dict[str, str]]) -> Any:
     if val:
         av.plot(*zip(*val), marker="o", markersize=4)
     else:
-        av.text(0.5, 0.5, "no validation\n(no --val-split, an empty split, or no dense GT)", ha="center",
-                va="center", transform=av.transAxes)
+        av.text(
+            0.5,
+            0.5,
+            "no validation\n(no --val-split, an empty split, or no dense GT)",
+            ha="center",
+            va="center",
+            transform=av.transAxes,
+        )
         av.set_xticks([])
         av.set_yticks([])
     av.set_xlabel("step")

@@ -48,8 +48,12 @@ def session_config(sess: Any) -> Config:
     the baseline the export recorded (the size an export runs at may differ from training)."""
     meta = sess.get_modelmeta().custom_metadata_map
     cfg = Config.from_dict(json.loads(meta["planedepth.config_json"]))
-    return replace(cfg, width=int(meta["planedepth.width"]), height=int(meta["planedepth.height"]),
-                   baseline=float(meta.get("planedepth.baseline_m", cfg.baseline)))
+    return replace(
+        cfg,
+        width=int(meta["planedepth.width"]),
+        height=int(meta["planedepth.height"]),
+        baseline=float(meta.get("planedepth.baseline_m", cfg.baseline)),
+    )
 
 
 def network_heads(net: Any, image: torch.Tensor, grid: torch.Tensor) -> Heads:
@@ -97,15 +101,17 @@ def compose(cfg: Config, heads: Heads, grid: torch.Tensor, size: tuple[int, int]
     """Every map of each batch item from the network's heads, resized to `size` (h, w)."""
     disp, weights = composed_disparity(cfg, heads, grid)
     disp = _resize(disp, size)
-    maps = zip(_np(disp * (size[1] / cfg.width)), _np(metric_depth(cfg, disp)),
-               _np(_resize(ground_probability(weights, cfg.n_vertical), size)),
-               _np(_resize(max_mixture_probability(weights), size)))
+    maps = zip(
+        _np(disp * (size[1] / cfg.width)),
+        _np(metric_depth(cfg, disp)),
+        _np(_resize(ground_probability(weights, cfg.n_vertical), size)),
+        _np(_resize(max_mixture_probability(weights), size)),
+    )
     return [Prediction(*m) for m in maps]
 
 
 @torch.no_grad()
-def predict_batch(net: Any, cfg: Config, images: torch.Tensor, size: tuple[int, int] | None = None
-                  ) -> list[Prediction]:
+def predict_batch(net: Any, cfg: Config, images: torch.Tensor, size: tuple[int, int] | None = None) -> list[Prediction]:
     """Predictions for images [B,3,h,w] in [0,1] (one size), at size (h, w) or the input's."""
     out_size = size or (int(images.shape[-2]), int(images.shape[-1]))
     x = resize_image(images, cfg.height, cfg.width)

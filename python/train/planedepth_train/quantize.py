@@ -31,9 +31,10 @@ import json
 import os
 import sys
 import tempfile
+from collections.abc import Iterator
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Any
 
 import numpy as np
 import onnx
@@ -45,6 +46,7 @@ from .data import SIDES, image_path, load_depth_png, load_image, read_split, res
 from .metrics import abs_rel, ground_counts, mean_score
 from .predict import predict, session_config
 from .rectify import full_grid
+
 
 @dataclass
 class QuantizeConfig:
@@ -122,8 +124,13 @@ def world_frames(root: Path, split: str, n: int) -> list[Frame]:
     for line in lines[:n]:
         base = root / line.folder
         name = f"{line.frame:010d}.png"
-        out.append(Frame(image_path(root, line, "l"), base / "proj_depth" / "groundtruth" / SIDES["l"] / name,
-                         base / "ground_mask" / SIDES["l"] / name))
+        out.append(
+            Frame(
+                image_path(root, line, "l"),
+                base / "proj_depth" / "groundtruth" / SIDES["l"] / name,
+                base / "ground_mask" / SIDES["l"] / name,
+            )
+        )
     if not out:
         raise ValueError(f"{root}: split {split} has no frames")
     return out
@@ -135,9 +142,30 @@ def make_world(out: Path, qc: QuantizeConfig) -> Path:
     from .synth.world import generate
 
     frames = max(qc.calib_frames, qc.test_frames) + 2  # the first and last frame are never listed
-    generate(parse_args(["--out", str(out), "--drives", "2", "--test-drives", "1", "--frames", str(frames),
-                         "--seed", str(qc.seed), "--lidar", "none", "--val-fraction", "0",
-                         "--width", str(qc.world_width), "--height", str(qc.world_height)]))
+    generate(
+        parse_args(
+            [
+                "--out",
+                str(out),
+                "--drives",
+                "2",
+                "--test-drives",
+                "1",
+                "--frames",
+                str(frames),
+                "--seed",
+                str(qc.seed),
+                "--lidar",
+                "none",
+                "--val-fraction",
+                "0",
+                "--width",
+                str(qc.world_width),
+                "--height",
+                str(qc.world_height),
+            ]
+        )
+    )
     return out
 
 
@@ -193,8 +221,13 @@ class SynthCalibration:
 def quantize_file(src: Path, dst: Path, frames: list[Frame], qc: QuantizeConfig) -> list[str]:
     """QDQ int8 model `dst` from the float (or weight-compressed) export `src`; returns the
     names of the nodes kept in float."""
-    from onnxruntime.quantization import CalibrationDataReader, CalibrationMethod, QuantFormat, QuantType
-    from onnxruntime.quantization import quantize_static
+    from onnxruntime.quantization import (
+        CalibrationDataReader,
+        CalibrationMethod,
+        QuantFormat,
+        QuantType,
+        quantize_static,
+    )
     from onnxruntime.quantization.shape_inference import quant_pre_process
 
     proto = onnx.load(str(src))
@@ -208,9 +241,17 @@ def quantize_file(src: Path, dst: Path, frames: list[Frame], qc: QuantizeConfig)
         quant_pre_process(str(flt), str(pre), skip_symbolic_shape=True)
         reader = type("Reader", (SynthCalibration, CalibrationDataReader), {})(frames, width, height)
         method = {"minmax": CalibrationMethod.MinMax, "percentile": CalibrationMethod.Percentile}[qc.method]
-        quantize_static(str(pre), str(dst), reader, quant_format=QuantFormat.QDQ, per_channel=True,
-                        activation_type=QuantType.QUInt8, weight_type=QuantType.QInt8,
-                        calibrate_method=method, nodes_to_exclude=exclude)
+        quantize_static(
+            str(pre),
+            str(dst),
+            reader,
+            quant_format=QuantFormat.QDQ,
+            per_channel=True,
+            activation_type=QuantType.QUInt8,
+            weight_type=QuantType.QInt8,
+            calibrate_method=method,
+            nodes_to_exclude=exclude,
+        )
     return exclude
 
 
@@ -240,19 +281,29 @@ def quantize_model(src: Path, out: Path, qc: QuantizeConfig, threads: int = 0) -
         set_metadata(staged, src_meta)
         scores = accuracy({"float": src, "int8": staged}, test, threads)
     report = {
-        "variant": "int8-qdq", "source_model": src.name, "float": scores["float"], "int8": scores["int8"],
+        "variant": "int8-qdq",
+        "source_model": src.name,
+        "float": scores["float"],
+        "int8": scores["int8"],
         "abs_rel_delta": scores["int8"]["abs_rel"] - scores["float"]["abs_rel"],
         "ground_iou_delta": scores["int8"]["ground_iou"] - scores["float"]["ground_iou"],
-        "test_frames": len(test), "calibration_frames": len(calib), "world": "given" if qc.world else "generated",
-        "float_nodes": kept, "options": asdict(qc),
+        "test_frames": len(test),
+        "calibration_frames": len(calib),
+        "world": "given" if qc.world else "generated",
+        "float_nodes": kept,
+        "options": asdict(qc),
     }
-    meta = {**src_meta, "planedepth.variant": "int8-qdq",
-            "planedepth.quantization": "static QDQ: uint8 activations, per-channel int8 weights, "
-            f"{qc.method} calibration on {len(calib)} synthetic frames; float: {', '.join(kept) or 'none'}",
-            "planedepth.abs_rel_delta": f"{report['abs_rel_delta']:.6f}",
-            "planedepth.ground_iou_delta": f"{report['ground_iou_delta']:.6f}",
-            "planedepth.accuracy_json": json.dumps({k: report[k] for k in
-                                                    ("float", "int8", "test_frames", "calibration_frames")})}
+    meta = {
+        **src_meta,
+        "planedepth.variant": "int8-qdq",
+        "planedepth.quantization": "static QDQ: uint8 activations, per-channel int8 weights, "
+        f"{qc.method} calibration on {len(calib)} synthetic frames; float: {', '.join(kept) or 'none'}",
+        "planedepth.abs_rel_delta": f"{report['abs_rel_delta']:.6f}",
+        "planedepth.ground_iou_delta": f"{report['ground_iou_delta']:.6f}",
+        "planedepth.accuracy_json": json.dumps(
+            {k: report[k] for k in ("float", "int8", "test_frames", "calibration_frames")}
+        ),
+    }
     set_metadata(staged, meta)
     os.replace(staged, out)
     return report
@@ -273,8 +324,9 @@ def parse_args(argv: list[str] | None = None) -> tuple[argparse.Namespace, Quant
     p.add_argument("--world-width", type=int, default=d.world_width, help="generated world's image width")
     p.add_argument("--world-height", type=int, default=d.world_height, help="generated world's image height")
     a = p.parse_args(argv)
-    qc = QuantizeConfig(a.calib_frames, a.test_frames, a.world, a.seed, a.method, a.quantize_heads,
-                        a.world_width, a.world_height)
+    qc = QuantizeConfig(
+        a.calib_frames, a.test_frames, a.world, a.seed, a.method, a.quantize_heads, a.world_width, a.world_height
+    )
     return a, qc
 
 
@@ -282,9 +334,11 @@ def print_report(r: dict[str, Any]) -> None:
     """One line per model and the deltas."""
     for k in ("float", "int8"):
         print(f"{k:6} abs_rel {r[k]['abs_rel']:.5f}  ground IoU {r[k]['ground_iou']:.5f}")
-    print(f"delta  abs_rel {r['abs_rel_delta']:+.5f}  ground IoU {r['ground_iou_delta']:+.5f} "
-          f"({r['test_frames']} test frames, {r['calibration_frames']} calibration frames, "
-          f"float nodes: {', '.join(r['float_nodes']) or 'none'})")
+    print(
+        f"delta  abs_rel {r['abs_rel_delta']:+.5f}  ground IoU {r['ground_iou_delta']:+.5f} "
+        f"({r['test_frames']} test frames, {r['calibration_frames']} calibration frames, "
+        f"float nodes: {', '.join(r['float_nodes']) or 'none'})"
+    )
 
 
 def main(argv: list[str] | None = None) -> int:

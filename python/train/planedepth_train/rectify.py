@@ -26,15 +26,11 @@ def full_grid(
     return grid.unsqueeze(0).expand(batch, 2, height, width).contiguous()
 
 
-def crop_grid(
-    resized_h: int, resized_w: int, x0: int, y0: int, height: int, width: int
-) -> torch.Tensor:
+def crop_grid(resized_h: int, resized_w: int, x0: int, y0: int, height: int, width: int) -> torch.Tensor:
     """[2, H, W] grid of the window (x0, y0, width, height) of the full frame resized to
     resized_w x resized_h (official RandomResizeCrop: the resized image's grid, cropped)."""
     if x0 < 0 or y0 < 0 or x0 + width > resized_w or y0 + height > resized_h:
-        raise ValueError(
-            f"crop window {width}x{height}+{x0}+{y0} outside the {resized_w}x{resized_h} image"
-        )
+        raise ValueError(f"crop window {width}x{height}+{x0}+{y0} outside the {resized_w}x{resized_h} image")
     g = full_grid(1, resized_h, resized_w)[0]
     return g[:, y0 : y0 + height, x0 : x0 + width].contiguous()
 

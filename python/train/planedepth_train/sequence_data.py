@@ -25,8 +25,17 @@ import torch
 from torch.utils.data import Dataset
 
 from .config import Config
-from .data import OTHER, DataError, SplitLine, color_augment, image_path, load_image, random_resize_crop
-from .data import read_split, resize_image
+from .data import (
+    OTHER,
+    DataError,
+    SplitLine,
+    color_augment,
+    image_path,
+    load_image,
+    random_resize_crop,
+    read_split,
+    resize_image,
+)
 from .rectify import flip_grid, full_grid
 
 #: The temporal neighbours, in the order of the "seq_*" tensors.
@@ -60,8 +69,9 @@ def relative_pose(poses: np.ndarray, a: int, b: int) -> np.ndarray:
 class SequenceDataset(Dataset):
     """Training items with temporal neighbours; index with `(i, seed)` like `StereoDataset`."""
 
-    def __init__(self, root: str | Path, split: str | Path, cfg: Config, augment: bool = True,
-                 need_poses: bool = False) -> None:
+    def __init__(
+        self, root: str | Path, split: str | Path, cfg: Config, augment: bool = True, need_poses: bool = False
+    ) -> None:
         self.root = Path(root)
         if not self.root.is_dir():
             raise DataError(f"data root {self.root} is not a directory")
@@ -87,15 +97,19 @@ class SequenceDataset(Dataset):
 
     def frames(self, line: SplitLine, side: str) -> list[torch.Tensor]:
         """Frames t, t-1, t+1 of camera `side` at the original size."""
-        return [load_image(image_path(self.root, SplitLine(line.folder, line.frame + f, side), side))
-                for f in (0, *FRAME_IDS)]
+        return [
+            load_image(image_path(self.root, SplitLine(line.folder, line.frame + f, side), side))
+            for f in (0, *FRAME_IDS)
+        ]
 
     def t_norms(self, line: SplitLine) -> torch.Tensor:
         p = self.poses.get(line.folder)
         if p is None:
             return torch.full((len(FRAME_IDS),), float("nan"))
-        return torch.tensor([float(np.linalg.norm(relative_pose(p, line.frame, line.frame + f)[:3, 3]))
-                             for f in FRAME_IDS], dtype=torch.float32)
+        return torch.tensor(
+            [float(np.linalg.norm(relative_pose(p, line.frame, line.frame + f)[:3, 3])) for f in FRAME_IDS],
+            dtype=torch.float32,
+        )
 
     def __getitem__(self, key: Any) -> dict[str, torch.Tensor]:
         i, seed = key if isinstance(key, tuple) else (key, key)
@@ -115,9 +129,15 @@ class SequenceDataset(Dataset):
         frames = list(stack.unbind(0))
         aug = color_augment(frames, g) if self.augment and self.cfg.color_aug else frames
         return {
-            "color_l": frames[0], "color_r": frames[3], "aug_l": aug[0], "aug_r": aug[3], "grid": grid,
-            "seq_l": torch.stack(frames[1:3]), "seq_r": torch.stack(frames[4:6]),
-            "seq_aug_l": torch.stack(aug[1:3]), "seq_aug_r": torch.stack(aug[4:6]),
+            "color_l": frames[0],
+            "color_r": frames[3],
+            "aug_l": aug[0],
+            "aug_r": aug[3],
+            "grid": grid,
+            "seq_l": torch.stack(frames[1:3]),
+            "seq_r": torch.stack(frames[4:6]),
+            "seq_aug_l": torch.stack(aug[1:3]),
+            "seq_aug_r": torch.stack(aug[4:6]),
             "t_norm": self.t_norms(line),
         }
 

@@ -25,14 +25,23 @@ from .warp_reference import ReferenceOps
 class StereoOps(Protocol):
     """Plane maps, Eq. 4 (composition) and Eq. 7 (mixture likelihood) of one backend."""
 
-    def planes(self, cfg: Config, residual: torch.Tensor, grid: torch.Tensor,
-               width: int) -> tuple[torch.Tensor, torch.Tensor]:
+    def planes(
+        self, cfg: Config, residual: torch.Tensor, grid: torch.Tensor, width: int
+    ) -> tuple[torch.Tensor, torch.Tensor]:
         """(plane disparities, plane masks) in the layout this backend takes."""
         ...
 
-    def terms(self, image_l: torch.Tensor, target: torch.Tensor, logits: torch.Tensor, sigma: torch.Tensor,
-              disp: torch.Tensor, mask: torch.Tensor, need_lik: bool,
-              need_rgb: bool) -> tuple[torch.Tensor | None, torch.Tensor, torch.Tensor | None]:
+    def terms(
+        self,
+        image_l: torch.Tensor,
+        target: torch.Tensor,
+        logits: torch.Tensor,
+        sigma: torch.Tensor,
+        disp: torch.Tensor,
+        mask: torch.Tensor,
+        need_lik: bool,
+        need_rgb: bool,
+    ) -> tuple[torch.Tensor | None, torch.Tensor, torch.Tensor | None]:
         """(likelihood [B,H,W] when `need_lik`, composed disparity [B,1,H,W], composite right
         view [B,3,H,W] when `need_rgb`) from the raw logits, sigma and the plane maps."""
         ...

@@ -10,12 +10,13 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-from dataclasses import dataclass
 import json
 import logging
 import time
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 import torch
@@ -23,20 +24,27 @@ from torch.utils.data import DataLoader
 from tqdm import tqdm
 
 from .checkpoint import load_checkpoint, read_training_state, rng_state, save_checkpoint, set_rng_state, unwrap
-from .config import Config, ConfigError
+from .config import Config
+from .data import (
+    StepBatchSampler,
+    StereoDataset,
+    append_mirrored,
+    gt_path,
+    image_path,
+    load_depth_png,
+    load_image,
+    read_split,
+)
 from .distill import distill_objective, load_teacher, stage3_config
-from .data import DataError, StepBatchSampler, StereoDataset, append_mirrored, gt_path, image_path
-from .data import load_depth_png, load_image, read_split
-from .distributed import barrier, cleanup, gather_objects, init_distributed, mean_over_processes
-from .distributed import wrap_model
+from .distributed import barrier, cleanup, gather_objects, init_distributed, mean_over_processes, wrap_model
 from .logging_utils import CsvLog
 from .losses import build_perceptual, stereo_objective
-from .models import build_model
-from .plots import plot_curves
 from .metrics import abs_rel, mean_score
-from .predict import predict
-from .mono import mono_objective, scale_report
+from .models import build_model
 from .models.pose import build_pose_net
+from .mono import mono_objective, scale_report
+from .plots import plot_curves
+from .predict import predict
 from .sequence_data import SequenceDataset, append_mirrored_sequence
 from .speed import auto_threads, prepare_model, span
 from .stereo_ops import StereoOps, build_stereo_ops
@@ -57,9 +65,18 @@ def training_data(root: Path) -> str:
 
 def flag_values(args: argparse.Namespace) -> dict[str, Any]:
     """The config fields that the given command-line flags set (flags left out are absent)."""
-    flags = {"init_from": args.init_from, "pretrained": args.pretrained, "vgg_weights": args.vgg_weights,
-             "photometric": args.photometric, "planes": args.planes, "steps": args.steps, "epochs": args.epochs,
-             "mode": args.mode, "teacher": args.teacher, "sd_label": args.sd_label}
+    flags = {
+        "init_from": args.init_from,
+        "pretrained": args.pretrained,
+        "vgg_weights": args.vgg_weights,
+        "photometric": args.photometric,
+        "planes": args.planes,
+        "steps": args.steps,
+        "epochs": args.epochs,
+        "mode": args.mode,
+        "teacher": args.teacher,
+        "sd_label": args.sd_label,
+    }
     return {k: v for k, v in flags.items() if v is not None}
 
 
@@ -122,8 +139,13 @@ def build_loader(dataset: torch.utils.data.Dataset, sampler: StepBatchSampler, c
     batches (2 ahead each) while the step runs; items are seeded per sample, so the batches do
     not depend on the worker count."""
     workers = cfg.num_workers
-    return DataLoader(dataset, batch_sampler=sampler, num_workers=workers,
-                      prefetch_factor=2 if workers else None, persistent_workers=workers > 0)
+    return DataLoader(
+        dataset,
+        batch_sampler=sampler,
+        num_workers=workers,
+        prefetch_factor=2 if workers else None,
+        persistent_workers=workers > 0,
+    )
 
 
 def set_threads(cfg: Config, device: torch.device) -> int:
@@ -136,9 +158,17 @@ def set_threads(cfg: Config, device: torch.device) -> int:
     return n
 
 
-def one_step(net: Any, batch: dict[str, torch.Tensor], cfg: Config, opt: torch.optim.Optimizer, step: int,
-             teacher: torch.nn.Module | None = None, pose_net: Any = None,
-             perceptual: torch.nn.Module | None = None, ops: StereoOps | None = None) -> Any:
+def one_step(
+    net: Any,
+    batch: dict[str, torch.Tensor],
+    cfg: Config,
+    opt: torch.optim.Optimizer,
+    step: int,
+    teacher: torch.nn.Module | None = None,
+    pose_net: Any = None,
+    perceptual: torch.nn.Module | None = None,
+    ops: StereoOps | None = None,
+) -> Any:
     """One optimiser step on a loader batch (mirrored half appended here); returns the outputs.
     `ops`: the stereo terms' backend (`build_stereo_ops`, built once per run)."""
     if cfg.flip_right:
@@ -190,8 +220,14 @@ class Progress:
     best: float = float("inf")
 
 
-def restore(state: dict[str, Any], model: torch.nn.Module, pose_net: torch.nn.Module | None,
-            opt: torch.optim.Optimizer, sched: Any, rank: int) -> Progress:
+def restore(
+    state: dict[str, Any],
+    model: torch.nn.Module,
+    pose_net: torch.nn.Module | None,
+    opt: torch.optim.Optimizer,
+    sched: Any,
+    rank: int,
+) -> Progress:
     """Loads a `last.ckpt` into the run's objects and RNGs; returns where it stopped."""
     model.load_state_dict(state["model"])
     if pose_net is not None:
@@ -233,7 +269,7 @@ class Run:
         return self.sampler.total
 
     @staticmethod
-    def start(args: argparse.Namespace, env: Any) -> "Run":
+    def start(args: argparse.Namespace, env: Any) -> Run:
         ckpt = args.out / "last.ckpt"
         state = load_checkpoint(ckpt) if args.resume and ckpt.is_file() else None
         if args.resume and state is None:
@@ -245,8 +281,11 @@ class Run:
             log.info("no validation: no --val-split given (log.csv gets no val_abs_rel, best.ckpt is not written)")
         elif not read_split(args.val_split, allow_empty=True):
             if env.is_main:
-                log.warning("no validation: the validation split %s is empty (log.csv gets no val_abs_rel, "
-                            "best.ckpt is not written)", args.val_split)
+                log.warning(
+                    "no validation: the validation split %s is empty (log.csv gets no val_abs_rel, "
+                    "best.ckpt is not written)",
+                    args.val_split,
+                )
             args.val_split = None
         model = build_model(cfg)
         pose_net = build_pose_net(cfg.num_ep, cfg.pose_npe) if cfg.mode != "stereo" else None
@@ -267,8 +306,23 @@ class Run:
         per_epoch = StepBatchSampler(len(dataset), loader_batch, 0, 1, cfg.seed, env.rank, env.world).steps_per_epoch
         total = cfg.steps if cfg.steps > 0 else cfg.epochs * per_epoch
         sampler = StepBatchSampler(len(dataset), loader_batch, progress.step, total, cfg.seed, env.rank, env.world)
-        return Run(args, env, cfg, model, pose_net, opt, sched, dataset, sampler, teacher, perceptual,
-                   build_stereo_ops(cfg, env.device), progress, progress.step, state is not None)
+        return Run(
+            args,
+            env,
+            cfg,
+            model,
+            pose_net,
+            opt,
+            sched,
+            dataset,
+            sampler,
+            teacher,
+            perceptual,
+            build_stereo_ops(cfg, env.device),
+            progress,
+            progress.step,
+            state is not None,
+        )
 
     def announce(self, threads: int) -> None:
         """Writes config.json and logs the run's shape (main process)."""
@@ -276,12 +330,29 @@ class Run:
         self.out.mkdir(parents=True, exist_ok=True)
         (self.out / "stopped.json").unlink(missing_ok=True)
         (self.out / "config.json").write_text(json.dumps(cfg.to_dict(), indent=2) + "\n")
-        log.info("config %s stage %d: %d planes, %dx%d, global batch %d on %d process(es) [%s], steps %d..%d",
-                 cfg.name, cfg.stage, cfg.n_planes, cfg.width, cfg.height, cfg.batch_size, env.world,
-                 env.device, self.start_step, self.total)
+        log.info(
+            "config %s stage %d: %d planes, %dx%d, global batch %d on %d process(es) [%s], steps %d..%d",
+            cfg.name,
+            cfg.stage,
+            cfg.n_planes,
+            cfg.width,
+            cfg.height,
+            cfg.batch_size,
+            env.world,
+            env.device,
+            self.start_step,
+            self.total,
+        )
         log.info("mode %s; %s", cfg.mode, scale_report(cfg))
-        log.info("speed: kernel %s, %d torch thread(s), %d loader worker(s), autocast %s, channels_last %s, "
-                 "compile %s", cfg.kernel, threads, cfg.num_workers, cfg.autocast, cfg.channels_last, cfg.compile)
+        log.info(
+            "speed: kernel %s, %d torch thread(s), %d loader worker(s), autocast %s, channels_last %s, compile %s",
+            cfg.kernel,
+            threads,
+            cfg.num_workers,
+            cfg.autocast,
+            cfg.channels_last,
+            cfg.compile,
+        )
 
     def checkpoint(self) -> None:
         """Atomic last.ckpt (every process's RNG state) and the curves."""
@@ -291,8 +362,17 @@ class Run:
             extra: dict[str, Any] = {"best": p.best, "training_data": training_data(self.args.data_root)}
             if self.pose_net is not None:
                 extra["pose_net"] = unwrap(self.pose_net).state_dict()
-            save_checkpoint(self.out / "last.ckpt", self.model, self.cfg, step=p.step, epoch=p.epoch,
-                            optimizer=self.opt, scheduler=self.sched, rng=rngs, extra=extra)
+            save_checkpoint(
+                self.out / "last.ckpt",
+                self.model,
+                self.cfg,
+                step=p.step,
+                epoch=p.epoch,
+                optimizer=self.opt,
+                scheduler=self.sched,
+                rng=rngs,
+                extra=extra,
+            )
             plot_curves(self.out)
 
     def validate(self, row: dict[str, Any] | None) -> dict[str, Any] | None:
@@ -302,17 +382,25 @@ class Run:
             abs_rel = validate(self.model, self.cfg, self.args.data_root, self.args.val_split, self.env.device)
             if abs_rel is None and not self.warned_no_val:
                 self.warned_no_val = True
-                log.warning("no validation: no frame of the validation split %s has dense ground truth with an "
-                            "evaluated pixel (proj_depth/groundtruth under %s)", self.args.val_split,
-                            self.args.data_root)
+                log.warning(
+                    "no validation: no frame of the validation split %s has dense ground truth with an "
+                    "evaluated pixel (proj_depth/groundtruth under %s)",
+                    self.args.val_split,
+                    self.args.data_root,
+                )
             if abs_rel is not None:
                 row = row or {"step": p.step, "epoch": p.epoch, "lr": self.opt.param_groups[0]["lr"]}
                 row["val_abs_rel"] = abs_rel
                 if abs_rel < p.best:
                     p.best = abs_rel
-                    save_checkpoint(self.out / "best.ckpt", self.model, self.cfg, step=p.step, epoch=p.epoch,
-                                    extra={"val_abs_rel": abs_rel,
-                                           "training_data": training_data(self.args.data_root)})
+                    save_checkpoint(
+                        self.out / "best.ckpt",
+                        self.model,
+                        self.cfg,
+                        step=p.step,
+                        epoch=p.epoch,
+                        extra={"val_abs_rel": abs_rel, "training_data": training_data(self.args.data_root)},
+                    )
         barrier(self.env)
         return row
 
@@ -323,7 +411,9 @@ class Run:
             return False
         self.checkpoint()
         if self.env.is_main:
-            (self.out / "stopped.json").write_text(json.dumps({"step": self.progress.step, "reason": "max_minutes"}) + "\n")
+            (self.out / "stopped.json").write_text(
+                json.dumps({"step": self.progress.step, "reason": "max_minutes"}) + "\n"
+            )
         log.info("wall-clock budget of %.1f min reached at step %d", minutes, self.progress.step)
         return True
 
@@ -341,8 +431,13 @@ def train_loop(r: Run, net: Any, loader: DataLoader, csv: CsvLog | None, after_s
         row: dict[str, Any] | None = None
         if p.step % cfg.log_every == 0 or p.step == r.total:
             vals = mean_over_processes({k: float(v.detach()) for k, v in outp.terms.items()}, env)
-            row = {"step": p.step, "epoch": p.epoch, "lr": r.opt.param_groups[0]["lr"],
-                   "sec_per_step": (time.time() - t0) / max(1, p.step - r.start_step), **vals}
+            row = {
+                "step": p.step,
+                "epoch": p.epoch,
+                "lr": r.opt.param_groups[0]["lr"],
+                "sec_per_step": (time.time() - t0) / max(1, p.step - r.start_step),
+                **vals,
+            }
             bar.set_postfix(loss=f"{vals['total']:.4f}")
         end_of_epoch = p.step % r.sampler.steps_per_epoch == 0
         if end_of_epoch:

@@ -29,7 +29,8 @@ Two implementations of those formulas, one per device, chosen when the objective
 
 from __future__ import annotations
 
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 import torch
 import torch.nn.functional as F
@@ -130,8 +131,14 @@ def row_shift(src: torch.Tensor, disp: torch.Tensor, direction: float = 1.0) -> 
 # ---------------------------------------------------------------- the fused stereo likelihood
 
 
-def _mll_parts(image_l: torch.Tensor, target: torch.Tensor, logits: torch.Tensor, sigma: torch.Tensor,
-               disp_rows: torch.Tensor, mask_rows: torch.Tensor) -> dict[str, torch.Tensor]:
+def _mll_parts(
+    image_l: torch.Tensor,
+    target: torch.Tensor,
+    logits: torch.Tensor,
+    sigma: torch.Tensor,
+    disp_rows: torch.Tensor,
+    mask_rows: torch.Tensor,
+) -> dict[str, torch.Tensor]:
     """Every per-plane quantity of the likelihood (recomputed by the backward)."""
     width = logits.shape[-1]
     idx, a = _shift_params(disp_rows, width)
@@ -148,18 +155,42 @@ def _mll_parts(image_l: torch.Tensor, target: torch.Tensor, logits: torch.Tensor
     diff = vr * m.unsqueeze(2) - target.unsqueeze(1)
     e = diff.abs().mean(dim=2)
     t = torch.exp(log_pi - e / s) / (2.0 * s)
-    return {"idx": idx, "a": a, "ls": ls_, "ss": ss_, "is": is_, "m": m, "shat": shat,
-            "log_pi": log_pi, "s": s, "diff": diff, "e": e, "t": t}
+    return {
+        "idx": idx,
+        "a": a,
+        "ls": ls_,
+        "ss": ss_,
+        "is": is_,
+        "m": m,
+        "shat": shat,
+        "log_pi": log_pi,
+        "s": s,
+        "diff": diff,
+        "e": e,
+        "t": t,
+    }
 
 
-def _mll_forward(image_l: torch.Tensor, target: torch.Tensor, logits: torch.Tensor, sigma: torch.Tensor,
-                 disp_rows: torch.Tensor, mask_rows: torch.Tensor) -> torch.Tensor:
+def _mll_forward(
+    image_l: torch.Tensor,
+    target: torch.Tensor,
+    logits: torch.Tensor,
+    sigma: torch.Tensor,
+    disp_rows: torch.Tensor,
+    mask_rows: torch.Tensor,
+) -> torch.Tensor:
     return _mll_parts(image_l, target, logits, sigma, disp_rows, mask_rows)["t"].sum(dim=1)
 
 
-def _mll_backward(grad: torch.Tensor, image_l: torch.Tensor, target: torch.Tensor, logits: torch.Tensor,
-                  sigma: torch.Tensor, disp_rows: torch.Tensor,
-                  mask_rows: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+def _mll_backward(
+    grad: torch.Tensor,
+    image_l: torch.Tensor,
+    target: torch.Tensor,
+    logits: torch.Tensor,
+    sigma: torch.Tensor,
+    disp_rows: torch.Tensor,
+    mask_rows: torch.Tensor,
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """(d/d logits, d/d sigma, d/d disp_rows) of sum(grad * likelihood)."""
     q = _mll_parts(image_l, target, logits, sigma, disp_rows, mask_rows)
     width = logits.shape[-1]
@@ -174,8 +205,7 @@ def _mll_backward(grad: torch.Tensor, image_l: torch.Tensor, target: torch.Tenso
     g_vl, g_vs = g_lhat * m, g_s * m
     g_vr = (g_e * m / 3.0).unsqueeze(2) * torch.sign(q["diff"])  # [B,N,3,H,W]
     idx = q["idx"]
-    slope = (g_vl * q["ls"].gather(-1, idx) + g_vs * q["ss"].gather(-1, idx)
-             + (g_vr * _gather(q["is"], idx)).sum(dim=2))
+    slope = g_vl * q["ls"].gather(-1, idx) + g_vs * q["ss"].gather(-1, idx) + (g_vr * _gather(q["is"], idx)).sum(dim=2)
     g_disp = slope.sum(dim=-1, keepdim=True)
     g_logits = _transpose_shift(g_vl, idx, q["a"], width)
     g_sigma = _transpose_shift(g_vs, idx, q["a"], width)
@@ -211,8 +241,14 @@ def _suffix(dtype: torch.dtype) -> str:
     raise TypeError(f"planedepth_kernels take float32 or float64 tensors, got {dtype}")
 
 
-def _native_forward(k: Kernels, kernel: str, tensors: list[torch.Tensor], logits: torch.Tensor,
-                    disp_rows: torch.Tensor, mask_rows: torch.Tensor) -> tuple[torch.Tensor, list[torch.Tensor]]:
+def _native_forward(
+    k: Kernels,
+    kernel: str,
+    tensors: list[torch.Tensor],
+    logits: torch.Tensor,
+    disp_rows: torch.Tensor,
+    mask_rows: torch.Tensor,
+) -> tuple[torch.Tensor, list[torch.Tensor]]:
     """`k.<kernel>_forward_*`: the [B,H,W] result and what the backward needs of the forward
     (mll: pi, t as [B,H,N,W]; compose: u [B,H,N,W], U [B,H,W]), so that the backward computes
     no exponential. `tensors` are the kernel's leading inputs (they end with logits and sigma)."""
@@ -220,11 +256,14 @@ def _native_forward(k: Kernels, kernel: str, tensors: list[torch.Tensor], logits
     dt = logits.dtype
     suffix = _suffix(dt)
     out = torch.empty(b, h, w, dtype=dt)
-    saved = [torch.empty(b, h, n, w, dtype=dt),
-             torch.empty(b, h, n, w, dtype=dt) if kernel == "mll" else torch.empty(b, h, w, dtype=dt)]
+    saved = [
+        torch.empty(b, h, n, w, dtype=dt),
+        torch.empty(b, h, n, w, dtype=dt) if kernel == "mll" else torch.empty(b, h, w, dtype=dt),
+    ]
     args = [_flat(t, dt) for t in tensors] + _rows_args(disp_rows, mask_rows, logits)
-    getattr(k, f"{kernel}_forward_{suffix}")(*args, (b, n, h, w), out.view(-1).numpy(),
-                                              *(t.view(-1).numpy() for t in saved), torch.get_num_threads())
+    getattr(k, f"{kernel}_forward_{suffix}")(
+        *args, (b, n, h, w), out.view(-1).numpy(), *(t.view(-1).numpy() for t in saved), torch.get_num_threads()
+    )
     return out, saved
 
 
@@ -234,9 +273,17 @@ def _rows_args(disp_rows: torch.Tensor, mask_rows: torch.Tensor, logits: torch.T
     return [_flat(disp_rows.expand(b, n, h, 1), logits.dtype), _flat(mask_rows.expand(b, n, h, 1), logits.dtype)]
 
 
-def _native_backward(k: Kernels, kernel: str, grad: torch.Tensor, tensors: list[torch.Tensor],
-                     logits: torch.Tensor, disp_rows: torch.Tensor, mask_rows: torch.Tensor,
-                     kept: list[torch.Tensor], into: tuple[torch.Tensor, ...] | None = None) -> tuple[torch.Tensor, ...]:
+def _native_backward(
+    k: Kernels,
+    kernel: str,
+    grad: torch.Tensor,
+    tensors: list[torch.Tensor],
+    logits: torch.Tensor,
+    disp_rows: torch.Tensor,
+    mask_rows: torch.Tensor,
+    kept: list[torch.Tensor],
+    into: tuple[torch.Tensor, ...] | None = None,
+) -> tuple[torch.Tensor, ...]:
     """`k.<kernel>_backward_*`: the gradients of logits, sigma [B,N,H,W] and of the row
     disparities as the kernel lays them out ([B,H,N]; `_disp_grad` shapes them), given the
     forward's inputs and its outputs `kept` (result first). With `into` (an earlier call's three
@@ -244,13 +291,17 @@ def _native_backward(k: Kernels, kernel: str, grad: torch.Tensor, tensors: list[
     b, n, h, w = logits.shape
     dt = logits.dtype
     suffix = _suffix(dt)
-    args = ([_flat(t, dt) for t in [grad, *tensors]] + _rows_args(disp_rows, mask_rows, logits)
-            + [_flat(t, dt) for t in kept])
+    args = (
+        [_flat(t, dt) for t in [grad, *tensors]]
+        + _rows_args(disp_rows, mask_rows, logits)
+        + [_flat(t, dt) for t in kept]
+    )
     accumulate = into is not None
     if into is None:
         into = (torch.empty(b, n, h, w, dtype=dt), torch.empty(b, n, h, w, dtype=dt), torch.empty(b, h, n, dtype=dt))
-    getattr(k, f"{kernel}_backward_{suffix}")(*args, (b, n, h, w), *(t.view(-1).numpy() for t in into),
-                                               accumulate, torch.get_num_threads())
+    getattr(k, f"{kernel}_backward_{suffix}")(
+        *args, (b, n, h, w), *(t.view(-1).numpy() for t in into), accumulate, torch.get_num_threads()
+    )
     return into
 
 
@@ -266,9 +317,17 @@ class _TensorLikelihood(torch.autograd.Function):
     (or their torch.compile wrappers)."""
 
     @staticmethod
-    def forward(ctx: Any, fwd: Forward, bwd: Backward, image_l: torch.Tensor, target: torch.Tensor,
-                logits: torch.Tensor, sigma: torch.Tensor, disp_rows: torch.Tensor,
-                mask_rows: torch.Tensor) -> torch.Tensor:
+    def forward(
+        ctx: Any,
+        fwd: Forward,
+        bwd: Backward,
+        image_l: torch.Tensor,
+        target: torch.Tensor,
+        logits: torch.Tensor,
+        sigma: torch.Tensor,
+        disp_rows: torch.Tensor,
+        mask_rows: torch.Tensor,
+    ) -> torch.Tensor:
         ctx.bwd = bwd
         ctx.save_for_backward(image_l, target, logits, sigma, disp_rows, mask_rows)
         return fwd(image_l, target, logits, sigma, disp_rows, mask_rows)
@@ -286,8 +345,16 @@ class _NativeLikelihood(torch.autograd.Function):
     """Eq. 7 by the compiled kernel."""
 
     @staticmethod
-    def forward(ctx: Any, k: Kernels, image_l: torch.Tensor, target: torch.Tensor, logits: torch.Tensor,
-                sigma: torch.Tensor, disp_rows: torch.Tensor, mask_rows: torch.Tensor) -> torch.Tensor:
+    def forward(
+        ctx: Any,
+        k: Kernels,
+        image_l: torch.Tensor,
+        target: torch.Tensor,
+        logits: torch.Tensor,
+        sigma: torch.Tensor,
+        disp_rows: torch.Tensor,
+        mask_rows: torch.Tensor,
+    ) -> torch.Tensor:
         ctx.k = k
         lik, saved = _native_forward(k, "mll", [image_l, target, logits, sigma], logits, disp_rows, mask_rows)
         ctx.save_for_backward(image_l, target, logits, sigma, disp_rows, mask_rows, lik, *saved)
@@ -296,8 +363,9 @@ class _NativeLikelihood(torch.autograd.Function):
     @staticmethod
     def backward(ctx: Any, grad: torch.Tensor) -> tuple[Any, ...]:
         image_l, target, logits, sigma, disp_rows, mask_rows, *kept = ctx.saved_tensors
-        gl, gs, gd = _native_backward(ctx.k, "mll", grad, [image_l, target, logits, sigma], logits, disp_rows,
-                                      mask_rows, kept)
+        gl, gs, gd = _native_backward(
+            ctx.k, "mll", grad, [image_l, target, logits, sigma], logits, disp_rows, mask_rows, kept
+        )
         return None, None, None, gl, gs, _disp_grad(gd, disp_rows), None
 
 
@@ -305,8 +373,14 @@ class _NativeCompose(torch.autograd.Function):
     """Eq. 4 (the official composition) by the compiled kernel."""
 
     @staticmethod
-    def forward(ctx: Any, k: Kernels, logits: torch.Tensor, sigma: torch.Tensor, disp_rows: torch.Tensor,
-                mask_rows: torch.Tensor) -> torch.Tensor:
+    def forward(
+        ctx: Any,
+        k: Kernels,
+        logits: torch.Tensor,
+        sigma: torch.Tensor,
+        disp_rows: torch.Tensor,
+        mask_rows: torch.Tensor,
+    ) -> torch.Tensor:
         ctx.k = k
         out, saved = _native_forward(k, "compose", [logits, sigma], logits, disp_rows, mask_rows)
         ctx.save_for_backward(logits, sigma, disp_rows, mask_rows, out, *saved)
@@ -325,9 +399,16 @@ class _NativeStereoTerms(torch.autograd.Function):
     instead of autograd allocating and summing two [B,N,H,W] gradients per input."""
 
     @staticmethod
-    def forward(ctx: Any, k: Kernels, image_l: torch.Tensor, target: torch.Tensor, logits: torch.Tensor,
-                sigma: torch.Tensor, disp_rows: torch.Tensor,
-                mask_rows: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    def forward(
+        ctx: Any,
+        k: Kernels,
+        image_l: torch.Tensor,
+        target: torch.Tensor,
+        logits: torch.Tensor,
+        sigma: torch.Tensor,
+        disp_rows: torch.Tensor,
+        mask_rows: torch.Tensor,
+    ) -> tuple[torch.Tensor, torch.Tensor]:
         ctx.k = k
         lik, kept_l = _native_forward(k, "mll", [image_l, target, logits, sigma], logits, disp_rows, mask_rows)
         disp, kept_c = _native_forward(k, "compose", [logits, sigma], logits, disp_rows, mask_rows)
@@ -337,15 +418,18 @@ class _NativeStereoTerms(torch.autograd.Function):
     @staticmethod
     def backward(ctx: Any, g_lik: torch.Tensor, g_disp: torch.Tensor) -> tuple[Any, ...]:
         image_l, target, logits, sigma, disp_rows, mask_rows, lik, pi, t, disp, u, total = ctx.saved_tensors
-        g = _native_backward(ctx.k, "mll", g_lik, [image_l, target, logits, sigma], logits, disp_rows, mask_rows,
-                             [lik, pi, t])
-        gl, gs, gd = _native_backward(ctx.k, "compose", g_disp, [logits, sigma], logits, disp_rows, mask_rows,
-                                      [disp, u, total], into=g)
+        g = _native_backward(
+            ctx.k, "mll", g_lik, [image_l, target, logits, sigma], logits, disp_rows, mask_rows, [lik, pi, t]
+        )
+        gl, gs, gd = _native_backward(
+            ctx.k, "compose", g_disp, [logits, sigma], logits, disp_rows, mask_rows, [disp, u, total], into=g
+        )
         return None, None, None, gl, gs, _disp_grad(gd, disp_rows), None
 
 
-def composite_right(image_l: torch.Tensor, logits: torch.Tensor, sigma: torch.Tensor, disp: torch.Tensor,
-                    mask: torch.Tensor) -> torch.Tensor:
+def composite_right(
+    image_l: torch.Tensor, logits: torch.Tensor, sigma: torch.Tensor, disp: torch.Tensor, mask: torch.Tensor
+) -> torch.Tensor:
     """The reconstructed right view [B,3,H,W] = sum_i w_i RGB_i with the warped, masked mixture
     weights w = (pi / sigma) / sum (as `warp_reference.photometric_terms`), by row shifts."""
     m = rows_of(mask).unsqueeze(2)
@@ -373,28 +457,52 @@ class TensorRowOps:
             self.fwd = torch.compile(_mll_forward, dynamic=False)
             self.bwd = torch.compile(_mll_backward, dynamic=False)
 
-    def planes(self, cfg: Config, residual: torch.Tensor, grid: torch.Tensor,
-               width: int) -> tuple[torch.Tensor, torch.Tensor]:
+    def planes(
+        self, cfg: Config, residual: torch.Tensor, grid: torch.Tensor, width: int
+    ) -> tuple[torch.Tensor, torch.Tensor]:
         return plane_rows(cfg, residual, grid, width)
 
-    def likelihood(self, image_l: torch.Tensor, target: torch.Tensor, logits: torch.Tensor, sigma: torch.Tensor,
-                   disp: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
-        return _TensorLikelihood.apply(self.fwd, self.bwd, image_l.detach(), target.detach(), logits, sigma,
-                                       rows_of(disp), rows_of(mask).detach())
+    def likelihood(
+        self,
+        image_l: torch.Tensor,
+        target: torch.Tensor,
+        logits: torch.Tensor,
+        sigma: torch.Tensor,
+        disp: torch.Tensor,
+        mask: torch.Tensor,
+    ) -> torch.Tensor:
+        return _TensorLikelihood.apply(
+            self.fwd, self.bwd, image_l.detach(), target.detach(), logits, sigma, rows_of(disp), rows_of(mask).detach()
+        )
 
-    def compose(self, logits: torch.Tensor, sigma: torch.Tensor, disp: torch.Tensor,
-                mask: torch.Tensor) -> torch.Tensor:
+    def compose(
+        self, logits: torch.Tensor, sigma: torch.Tensor, disp: torch.Tensor, mask: torch.Tensor
+    ) -> torch.Tensor:
         return compose_official(logits, sigma, disp, mask)[0]
 
-    def likelihood_and_compose(self, image_l: torch.Tensor, target: torch.Tensor, logits: torch.Tensor,
-                               sigma: torch.Tensor, disp: torch.Tensor,
-                               mask: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    def likelihood_and_compose(
+        self,
+        image_l: torch.Tensor,
+        target: torch.Tensor,
+        logits: torch.Tensor,
+        sigma: torch.Tensor,
+        disp: torch.Tensor,
+        mask: torch.Tensor,
+    ) -> tuple[torch.Tensor, torch.Tensor]:
         """(`likelihood(...)`, `compose(...)`) of the same plane maps."""
         return self.likelihood(image_l, target, logits, sigma, disp, mask), self.compose(logits, sigma, disp, mask)
 
-    def terms(self, image_l: torch.Tensor, target: torch.Tensor, logits: torch.Tensor, sigma: torch.Tensor,
-              disp: torch.Tensor, mask: torch.Tensor, need_lik: bool,
-              need_rgb: bool) -> tuple[torch.Tensor | None, torch.Tensor, torch.Tensor | None]:
+    def terms(
+        self,
+        image_l: torch.Tensor,
+        target: torch.Tensor,
+        logits: torch.Tensor,
+        sigma: torch.Tensor,
+        disp: torch.Tensor,
+        mask: torch.Tensor,
+        need_lik: bool,
+        need_rgb: bool,
+    ) -> tuple[torch.Tensor | None, torch.Tensor, torch.Tensor | None]:
         """(likelihood or None, composed disparity, composite right view or None)."""
         if need_lik:
             lik, composed = self.likelihood_and_compose(image_l, target, logits, sigma, disp, mask)
@@ -412,18 +520,34 @@ class NativeRowOps(TensorRowOps):
         super().__init__()
         self.k = k
 
-    def likelihood(self, image_l: torch.Tensor, target: torch.Tensor, logits: torch.Tensor, sigma: torch.Tensor,
-                   disp: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
-        return _NativeLikelihood.apply(self.k, image_l.detach(), target.detach(), logits, sigma, rows_of(disp),
-                                       rows_of(mask).detach())
+    def likelihood(
+        self,
+        image_l: torch.Tensor,
+        target: torch.Tensor,
+        logits: torch.Tensor,
+        sigma: torch.Tensor,
+        disp: torch.Tensor,
+        mask: torch.Tensor,
+    ) -> torch.Tensor:
+        return _NativeLikelihood.apply(
+            self.k, image_l.detach(), target.detach(), logits, sigma, rows_of(disp), rows_of(mask).detach()
+        )
 
-    def compose(self, logits: torch.Tensor, sigma: torch.Tensor, disp: torch.Tensor,
-                mask: torch.Tensor) -> torch.Tensor:
+    def compose(
+        self, logits: torch.Tensor, sigma: torch.Tensor, disp: torch.Tensor, mask: torch.Tensor
+    ) -> torch.Tensor:
         return _NativeCompose.apply(self.k, logits, sigma, rows_of(disp), rows_of(mask).detach())
 
-    def likelihood_and_compose(self, image_l: torch.Tensor, target: torch.Tensor, logits: torch.Tensor,
-                               sigma: torch.Tensor, disp: torch.Tensor,
-                               mask: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    def likelihood_and_compose(
+        self,
+        image_l: torch.Tensor,
+        target: torch.Tensor,
+        logits: torch.Tensor,
+        sigma: torch.Tensor,
+        disp: torch.Tensor,
+        mask: torch.Tensor,
+    ) -> tuple[torch.Tensor, torch.Tensor]:
         """Both in one autograd node (the kernel adds the two gradients): the same bits."""
-        return _NativeStereoTerms.apply(self.k, image_l.detach(), target.detach(), logits, sigma, rows_of(disp),
-                                        rows_of(mask).detach())
+        return _NativeStereoTerms.apply(
+            self.k, image_l.detach(), target.detach(), logits, sigma, rows_of(disp), rows_of(mask).detach()
+        )

@@ -29,9 +29,7 @@ def shift_sample(src: torch.Tensor, disp: torch.Tensor, direction: float = 1.0) 
     gx = (xs + direction * disp) / (w - 1) * 2.0 - 1.0
     gy = (ys / (h - 1) * 2.0 - 1.0).expand_as(gx)
     grid = torch.stack([gx, gy], dim=-1).reshape(b * n, h, w, 2)
-    out = F.grid_sample(
-        src.reshape(b * n, c, h, w), grid, mode="bilinear", padding_mode="zeros", align_corners=True
-    )
+    out = F.grid_sample(src.reshape(b * n, c, h, w), grid, mode="bilinear", padding_mode="zeros", align_corners=True)
     return out.view(b, n, c, h, w)
 
 
@@ -83,7 +81,8 @@ def photometric_terms(
     Warp [logit, sigma] of the left view to the right view through every plane, multiply by the
     plane mask (at the target pixel; rows are kept), then pi = softmax(logits), sigma clamped to
     [0.01, 1], w = (pi/sigma) / sum (official quirk: masked or out-of-view planes keep logit 0
-    and sigma 0.01 there). Returns (likelihood [B,H,W] = sum_i pi_i exp(-e_i/s_i)/(2 s_i), composite RGB [B,3,H,W] or None).
+    and sigma 0.01 there). Returns (likelihood [B,H,W] = sum_i pi_i exp(-e_i/s_i)/(2 s_i),
+    composite RGB [B,3,H,W] or None).
     The per-plane RGB warps are computed CHUNK planes at a time under activation checkpointing,
     so memory stays O(B N H W) and the backward recomputes each chunk.
     """
@@ -100,8 +99,15 @@ def photometric_terms(
     rgb = image_l.new_zeros(b, 3, h, w) if need_rgb else None
     for s in range(0, n, CHUNK):
         sl = slice(s, min(n, s + CHUNK))
-        args = (image_l, target, disp[:, sl], mask[:, sl], log_pi[:, sl], sig[:, sl],
-                wts[:, sl] if wts is not None else None)
+        args = (
+            image_l,
+            target,
+            disp[:, sl],
+            mask[:, sl],
+            log_pi[:, sl],
+            sig[:, sl],
+            wts[:, sl] if wts is not None else None,
+        )
         if torch.is_grad_enabled():
             lk, cp = checkpoint(_chunk, *args, use_reentrant=False)
         else:
@@ -116,13 +122,22 @@ class ReferenceOps:
     """The stereo terms by per-plane grid_sample (`kernel=reference`): plane maps [B,N,H,W], the
     composition `mixture.compose_official` (Eq. 4) and `photometric_terms` (Eq. 7)."""
 
-    def planes(self, cfg: Config, residual: torch.Tensor, grid: torch.Tensor,
-               width: int) -> tuple[torch.Tensor, torch.Tensor]:
+    def planes(
+        self, cfg: Config, residual: torch.Tensor, grid: torch.Tensor, width: int
+    ) -> tuple[torch.Tensor, torch.Tensor]:
         return plane_maps(cfg, residual, grid, width)
 
-    def terms(self, image_l: torch.Tensor, target: torch.Tensor, logits: torch.Tensor, sigma: torch.Tensor,
-              disp: torch.Tensor, mask: torch.Tensor, need_lik: bool,
-              need_rgb: bool) -> tuple[torch.Tensor | None, torch.Tensor, torch.Tensor | None]:
+    def terms(
+        self,
+        image_l: torch.Tensor,
+        target: torch.Tensor,
+        logits: torch.Tensor,
+        sigma: torch.Tensor,
+        disp: torch.Tensor,
+        mask: torch.Tensor,
+        need_lik: bool,
+        need_rgb: bool,
+    ) -> tuple[torch.Tensor | None, torch.Tensor, torch.Tensor | None]:
         composed, _ = compose_official(logits, sigma, disp, mask)
         lik, rgb = photometric_terms(image_l, target, logits, sigma, disp, mask, need_rgb)
         return (lik if need_lik else None), composed, rgb

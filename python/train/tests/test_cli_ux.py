@@ -13,45 +13,28 @@ import pytest
 import torch
 
 from planedepth_train import export, train
-from planedepth_train.checkpoint import model_from_checkpoint, save_checkpoint
+from planedepth_train.checkpoint import load_weights, model_from_checkpoint, save_checkpoint
 from planedepth_train.config import Config
 from planedepth_train.models import build_model
 from planedepth_train.plots import MARKER_MAX_POINTS, curve_figure
-from planedepth_train.checkpoint import load_weights
 
 
 def test_train_help_imports_no_torch_and_every_option_has_help() -> None:
-    code = ("import sys, contextlib, io\n"
-            "from planedepth_train import train\n"
-            "buf = io.StringIO()\n"
-            "with contextlib.redirect_stdout(buf), contextlib.suppress(SystemExit):\n"
-            "    train.parse_args(['--help'])\n"
-            "print('TORCH' if 'torch' in sys.modules else 'NO-TORCH')\n"
-            "print(buf.getvalue())\n")
+    code = (
+        "import sys, contextlib, io\n"
+        "from planedepth_train import train\n"
+        "buf = io.StringIO()\n"
+        "with contextlib.redirect_stdout(buf), contextlib.suppress(SystemExit):\n"
+        "    train.parse_args(['--help'])\n"
+        "print('TORCH' if 'torch' in sys.modules else 'NO-TORCH')\n"
+        "print(buf.getvalue())\n"
+    )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.startswith("NO-TORCH"), out[:200]
     assert "--resume" in out and "--force" in out
-    parser_actions = [a for a in _parser()._actions if a.dest != "help"]
+    parser_actions = [a for a in train.build_parser()._actions if a.dest != "help"]
     missing = [a.dest for a in parser_actions if not a.help]
     assert not missing, f"options without help text: {missing}"
-
-
-def _parser():
-    import argparse
-
-    captured: dict[str, argparse.ArgumentParser] = {}
-    orig = argparse.ArgumentParser.parse_intermixed_args
-
-    def grab(self, *a, **k):  # type: ignore[no-untyped-def]
-        captured["p"] = self
-        return orig(self, *a, **k)
-
-    argparse.ArgumentParser.parse_intermixed_args = grab  # type: ignore[method-assign]
-    try:
-        train.parse_args(["--data-root", "d", "--train-split", "s", "--out", "o"])
-    finally:
-        argparse.ArgumentParser.parse_intermixed_args = orig  # type: ignore[method-assign]
-    return captured["p"]
 
 
 def _args(out: Path, *extra: str) -> list[str]:
@@ -129,9 +112,25 @@ def test_weights_file_errors_name_the_file(tmp_path: Path) -> None:
 
 def test_export_verifies_once_and_prints_no_library_noise(tmp_path: Path) -> None:
     out = tmp_path / "m.onnx"
-    r = subprocess.run([sys.executable, "-m", "planedepth_train.export", "--random-init", "tiny", "--out", str(out),
-                        "--width", "128", "--height", "64"], capture_output=True, text=True, check=True,
-                       env={**os.environ, "OMP_NUM_THREADS": "1"})
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "planedepth_train.export",
+            "--random-init",
+            "tiny",
+            "--out",
+            str(out),
+            "--width",
+            "128",
+            "--height",
+            "64",
+        ],
+        capture_output=True,
+        text=True,
+        check=True,
+        env={**os.environ, "OMP_NUM_THREADS": "1"},
+    )
     text = r.stdout + r.stderr
     assert text.count("verify:") == 1, text
     for noise in ("UserWarning", "Matplotlib", "font cache", "Warning:"):

@@ -9,6 +9,7 @@ import pytest
 import torch
 import torch.nn.functional as F
 from PIL import Image
+from planedepth_toy_stereo import write_toy_stereo
 
 from planedepth_train.config import Config
 from planedepth_train.data import (
@@ -21,7 +22,6 @@ from planedepth_train.data import (
     read_split,
     resize_image,
 )
-from planedepth_toy_stereo import write_toy_stereo
 from planedepth_train.rectify import crop_centre, crop_scale, flip_grid
 
 torch.set_num_threads(1)
@@ -150,5 +150,7 @@ def test_step_sampler_ranks_and_resume() -> None:
 
 def test_toy_gt_matches_its_disparity(toy: tuple[Path, Path]) -> None:
     root, _ = toy
-    gt = np.asarray(Image.open(root / "2011_01_01/2011_01_01_drive_0001_sync/proj_depth/groundtruth/image_02/0000000000.png"))
+    gt = np.asarray(
+        Image.open(root / "2011_01_01/2011_01_01_drive_0001_sync/proj_depth/groundtruth/image_02/0000000000.png")
+    )
     assert gt.dtype == np.uint16 and abs(gt[0, 0] / 256 - 0.54 * 0.58 * 120 / 4) < 1 / 256

@@ -16,12 +16,11 @@ import pytest
 import torch
 from PIL import Image
 
+from bench.distill.labels import look_offset
+from bench.distill.picture import panel
 from planedepth_train.config import Config
 from planedepth_train.synth import SynthConfig, generate
 from planedepth_train.train import main
-
-from bench.distill.labels import look_offset
-from bench.distill.picture import panel
 
 REPO = Path(__file__).resolve().parents[3]
 SMALL = ["width=128", "height=64", "batch_size=2", "n_vertical=9", "n_ground=4", "log_every=1", "ckpt_every=2"]
@@ -29,17 +28,57 @@ SMALL = ["width=128", "height=64", "batch_size=2", "n_vertical=9", "n_ground=4",
 
 def test_bench_distill_true_band_split(tmp_path: Path) -> None:
     world = tmp_path / "world"
-    generate(SynthConfig(out=world, drives=2, frames=4, seed=2, width=192, height=64, lidar="none",
-                         test_drives=1, workers=1), progress=False)
+    generate(
+        SynthConfig(
+            out=world, drives=2, frames=4, seed=2, width=192, height=64, lidar="none", test_drives=1, workers=1
+        ),
+        progress=False,
+    )
     split = world / "splits" / "train_files.txt"
-    assert main(["--config", "tiny", "--data-root", str(world), "--train-split", str(split),
-                 "--out", str(tmp_path / "s1"), "--steps", "2", *SMALL]) == 0
+    assert (
+        main(
+            [
+                "--config",
+                "tiny",
+                "--data-root",
+                str(world),
+                "--train-split",
+                str(split),
+                "--out",
+                str(tmp_path / "s1"),
+                "--steps",
+                "2",
+                *SMALL,
+            ]
+        )
+        == 0
+    )
     out = tmp_path / "distill.json"
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
-    run = subprocess.run([sys.executable, "-m", "bench.distill", "--data", str(world),
-                          "--ckpt", str(tmp_path / "s1" / "last.ckpt"), "--max-frames", "3", "--json", str(out),
-                          "--picture", str(tmp_path / "pic.png"), "--picture-frame", "1"],
-                         capture_output=True, text=True, env=env, timeout=300, cwd=REPO)
+    run = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "bench.distill",
+            "--data",
+            str(world),
+            "--ckpt",
+            str(tmp_path / "s1" / "last.ckpt"),
+            "--max-frames",
+            "3",
+            "--json",
+            str(out),
+            "--picture",
+            str(tmp_path / "pic.png"),
+            "--picture-frame",
+            "1",
+        ],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=300,
+        cwd=REPO,
+    )
     assert run.returncode == 0, run.stderr[-2000:]
     assert "hid R obj" in run.stdout and "bilateral_true_masks" in run.stdout
     res = json.loads(out.read_text())
@@ -74,7 +113,7 @@ class LooksRight(torch.nn.Module):
 
     def forward(self, img: torch.Tensor, grid: torch.Tensor):
         v = img.mean(dim=1, keepdim=True)
-        shifted = torch.nn.functional.pad(v[..., self.K:], (0, self.K))  # out(x) = v(x + K)
+        shifted = torch.nn.functional.pad(v[..., self.K :], (0, self.K))  # out(x) = v(x + K)
         logits = self.scale * shifted
         return logits, torch.full_like(logits, 0.5), torch.zeros(img.shape[0], logits.shape[1])
 
@@ -104,4 +143,3 @@ def test_picture_panel_layout_and_band_tints() -> None:
     assert m_rl[0, 2].tolist() == [243, 158, 158]  # 0.55 * 255 + 0.45 * (230, 40, 40)
     assert m_rl[0, 7].tolist() == [158, 189, 248]  # 0.55 * 255 + 0.45 * (40, 110, 240)
     assert m_rl[0, 0].tolist() == [255, 255, 255]
-

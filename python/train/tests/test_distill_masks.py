@@ -17,17 +17,17 @@ D = int(DB - DW)
 
 
 def scene_logits(k_box: float, k_wall: float) -> torch.Tensor:
-    l = torch.zeros(1, 2, H, W)
-    l[:, 0] = k_wall
-    l[:, 0, :, A:B] = 0.0
-    l[:, 1, :, A:B] = k_box
-    return l
+    lg = torch.zeros(1, 2, H, W)
+    lg[:, 0] = k_wall
+    lg[:, 0, :, A:B] = 0.0
+    lg[:, 1, :, A:B] = k_box
+    return lg
 
 
 def teacher(k_box: float, k_wall: float):
     torch.set_num_threads(1)
-    l = scene_logits(k_box, k_wall)
-    logits = torch.cat([l, l.flip(-1)])  # the teacher sees the mirrored scene in its mirror branch
+    lg = scene_logits(k_box, k_wall)
+    logits = torch.cat([lg, lg.flip(-1)])  # the teacher sees the mirrored scene in its mirror branch
     d = torch.tensor([DW, DB]).view(1, 2, 1, 1).expand(2, 2, H, W).contiguous()
     return teacher_from_branches(logits, torch.full_like(logits, 0.5), d, torch.ones_like(d), 1)
 

@@ -10,17 +10,19 @@ import sys
 from pathlib import Path
 
 import torch
+from planedepth_toy_stereo import write_toy_stereo
 
 from planedepth_train.checkpoint import load_checkpoint, model_from_checkpoint
 from planedepth_train.config import Config
-from planedepth_toy_stereo import write_toy_stereo
 from planedepth_train.distill import distill_objective, freeze, run_teacher
 from planedepth_train.logging_utils import read_csv
 from planedepth_train.rectify import full_grid
 from planedepth_train.train import main
 
 KILL_AT_STEP = Path(__file__).with_name("kill_at_step.py")
-SMALL = ["width=128", "height=64", "batch_size=2", "n_vertical=9", "n_ground=4", "log_every=1"]
+#: threads=1: the runs compared bit for bit must not pick their thread counts from the machine's
+#: load (`threads=0`), which differs between the killed, the resumed and the in-process run.
+SMALL = ["width=128", "height=64", "batch_size=2", "n_vertical=9", "n_ground=4", "log_every=1", "threads=1"]
 
 
 def common(data: Path, split: Path, out: Path) -> list[str]:

@@ -21,7 +21,10 @@ W, H = 128, 64
 def exported(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, torch.nn.Module]:
     torch.set_num_threads(1)
     out = tmp_path_factory.mktemp("export") / "m.onnx"
-    assert export.main(["--random-init", "tiny", "--seed", "4", "--out", str(out), "--width", str(W), "--height", str(H)]) == 0
+    assert (
+        export.main(["--random-init", "tiny", "--seed", "4", "--out", str(out), "--width", str(W), "--height", str(H)])
+        == 0
+    )
     model, _, _, _ = export.load(export.parse_args(["--random-init", "tiny", "--seed", "4", "--out", "x"]))
     return out, model
 
@@ -30,9 +33,22 @@ def test_graph_metadata_and_dynamic_batch(exported) -> None:
     path, model = exported
     proto = onnx.load(str(path))
     meta = {p.key: p.value for p in proto.metadata_props}
-    expected = {"format": "1", "n_vertical": "49", "n_ground": "14", "d_min": "2.0", "d_max": "300.0",
-                "h_min": "1.0", "h_max": "2.0", "width": "128", "height": "64", "baseline_m": "0.54",
-                "fx_norm": "0.58", "config": "tiny", "stage": "0", "step": "0"}
+    expected = {
+        "format": "1",
+        "n_vertical": "49",
+        "n_ground": "14",
+        "d_min": "2.0",
+        "d_max": "300.0",
+        "h_min": "1.0",
+        "h_max": "2.0",
+        "width": "128",
+        "height": "64",
+        "baseline_m": "0.54",
+        "fx_norm": "0.58",
+        "config": "tiny",
+        "stage": "0",
+        "step": "0",
+    }
     for k, v in expected.items():
         assert meta[f"planedepth.{k}"] == v, k
     assert "0.45" in meta["planedepth.normalisation"] and meta["planedepth.version"]

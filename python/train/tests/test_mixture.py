@@ -57,7 +57,9 @@ def test_official_composition_matches_golden(dtype: torch.dtype, rtol: float) ->
         g = c["official"]
         assert bool(torch.isfinite(d).all()), case["name"]
         np.testing.assert_allclose(d[0, 0].double().numpy(), arr(g["disp"]), rtol=rtol, err_msg=case["name"])
-        np.testing.assert_allclose(w[0].double().numpy(), arr(g["weights"]), rtol=rtol, atol=1e-6 if dtype == torch.float32 else 1e-12)
+        np.testing.assert_allclose(
+            w[0].double().numpy(), arr(g["weights"]), rtol=rtol, atol=1e-6 if dtype == torch.float32 else 1e-12
+        )
         gp = mixture.ground_probability(w, 49)[0, 0].double().numpy()
         np.testing.assert_allclose(gp, arr(g["ground_prob"]), rtol=rtol, atol=1e-6 if dtype == torch.float32 else 1e-12)
         conf = mixture.max_mixture_probability(w)[0, 0].double().numpy()
@@ -75,7 +77,9 @@ def test_paper_density_matches_golden() -> None:
         d, p = mixture.compose_paper(logits, sigma, disp, mask, case["width"])
         g = c["density"]
         np.testing.assert_allclose(d[0, 0].numpy(), arr(g["disp"]), rtol=1e-7, err_msg=case["name"])
-        np.testing.assert_allclose(mixture.ground_probability(p, 49)[0, 0].numpy(), arr(g["ground_prob"]), rtol=1e-7, atol=1e-12)
+        np.testing.assert_allclose(
+            mixture.ground_probability(p, 49)[0, 0].numpy(), arr(g["ground_prob"]), rtol=1e-7, atol=1e-12
+        )
         mmp = mixture.max_mixture_probability(p).mean().item()
         assert mmp == pytest.approx(g["mmp"], rel=1e-7)
         n += 1

@@ -48,7 +48,7 @@ def randomise(model: nn.Module, seed: int) -> nn.Module:
 def official_state(model: nn.Module, cfg: Config, fc: bool = True) -> tuple[dict, dict]:
     """(encoder.pth dict, depth.pth dict) in the official layout."""
     sd = model.state_dict()
-    enc = {k[len("encoder."):]: v.clone() for k, v in sd.items() if k.startswith("encoder.")}
+    enc = {k[len("encoder.") :]: v.clone() for k, v in sd.items() if k.startswith("encoder.")}
     if fc:  # the official encoder keeps torchvision's classifier; the import drops it
         enc["encoder.fc.weight"] = torch.randn(1000, model.encoder.num_ch_enc[-1])
         enc["encoder.fc.bias"] = torch.randn(1000)
@@ -60,8 +60,12 @@ def official_state(model: nn.Module, cfg: Config, fc: bool = True) -> tuple[dict
     for k in range(5):
         order += [(f"decoder.upconv0.{k}.", None), (f"decoder.upconv1.{k}.", None)]
     if cfg.use_denseaspp:
-        table = {"blocks.0.1.": "ASPP_3.conv1.", "blocks.0.2.": "ASPP_3.norm2.", "blocks.0.4.": "ASPP_3.conv2.",
-                 "project.1.": "classification.1."}
+        table = {
+            "blocks.0.1.": "ASPP_3.conv1.",
+            "blocks.0.2.": "ASPP_3.norm2.",
+            "blocks.0.4.": "ASPP_3.conv2.",
+            "project.1.": "classification.1.",
+        }
         for b, d in enumerate(ASPP_DILATIONS[1:], start=1):
             for ours, theirs in ((0, "norm1"), (2, "conv1"), (3, "norm2"), (5, "conv2")):
                 table[f"blocks.{b}.{ours}."] = f"ASPP_{d}.{theirs}."
@@ -74,10 +78,10 @@ def official_state(model: nn.Module, cfg: Config, fc: bool = True) -> tuple[dict
         for k, v in sd.items():
             if not k.startswith(prefix):
                 continue
-            rest = k[len(prefix):]
+            rest = k[len(prefix) :]
             if table is not None:
                 head = next(t for t in table if rest.startswith(t))
-                rest = table[head] + rest[len(head):]
+                rest = table[head] + rest[len(head) :]
             dec[f"decoder.{i}.{rest}"] = v.clone()
     assert len(enc) - 2 - 2 * fc + len(dec) == len(sd)  # every project tensor written once
     return enc, dec
@@ -136,9 +140,21 @@ def test_opt_json_sets_the_plane_set_and_export_records_the_source(small_officia
     cfg = small_cfg("n_vertical=40", "n_ground=8", "d_min=1.5", "d_max=250")
     model = randomise(build_model(cfg), 2)
     e2, d2 = official_state(model, cfg)
-    opt = {"disp_levels": 40, "xz_levels": 8, "yz_levels": 0, "disp_min": 1.5, "disp_max": 250.0, "num_ep": 8,
-           "pe_type": "neural", "render_probability": False, "use_denseaspp": True, "plane_residual": True,
-           "use_mixture_loss": True, "net_type": "ResNet", "learning_rate": 1e-4}
+    opt = {
+        "disp_levels": 40,
+        "xz_levels": 8,
+        "yz_levels": 0,
+        "disp_min": 1.5,
+        "disp_max": 250.0,
+        "num_ep": 8,
+        "pe_type": "neural",
+        "render_probability": False,
+        "use_denseaspp": True,
+        "plane_residual": True,
+        "use_mixture_loss": True,
+        "net_type": "ResNet",
+        "learning_rate": 1e-4,
+    }
     folder = write_official(tmp_path / "b" / "last_models", e2, d2, opt)
     imp = import_official(folder)
     assert imp.opt_json == (tmp_path / "b" / "opt.json").resolve()
@@ -185,8 +201,10 @@ def test_every_refusal_names_its_option(small_official, tmp_path: Path) -> None:
         return write_official(tmp_path / name / "w", e if e is not None else enc, d if d is not None else dec, opt)
 
     no_sigma = {k: v for k, v in dec.items() if not k.startswith(f"decoder.{sigma}.")}
-    no_sigma = {(f"decoder.{sigma}." + k.split(".", 2)[2] if k.startswith(f"decoder.{n}.") else k): v
-                for k, v in no_sigma.items()}
+    no_sigma = {
+        (f"decoder.{sigma}." + k.split(".", 2)[2] if k.startswith(f"decoder.{n}.") else k): v
+        for k, v in no_sigma.items()
+    }
     _expect(case("nosigma", d=no_sigma), r"use_mixture_loss=false .* not supported")
     _expect(case("yz", opt={"yz_levels": 4}), r"opt\.json: yz_levels=4 is not supported")
     _expect(case("render", opt={"render_probability": True}), r"render_probability is not supported")

@@ -36,7 +36,9 @@ def own_grid(case: dict) -> torch.Tensor | None:
     if case["kind"] == "full":
         return rectify.full_grid(1, case["height"], case["width"], dtype=torch.float64)
     if case["kind"] == "resize_crop":
-        g = rectify.crop_grid(case["resized_h"], case["resized_w"], case["x0"], case["y0"], case["height"], case["width"])
+        g = rectify.crop_grid(
+            case["resized_h"], case["resized_w"], case["x0"], case["y0"], case["height"], case["width"]
+        )
         return g[None].double()
     return None
 
@@ -51,7 +53,9 @@ def test_plane_maps_match_golden(dtype: torch.dtype, rtol: float) -> None:
         if mine is not None:
             np.testing.assert_allclose(mine[0].numpy(), arr(c["grid"]), rtol=0, atol=1e-7, err_msg=case["name"])
         res = torch.tensor(case["residual"], dtype=dtype)[None]
-        np.testing.assert_allclose(planes.vertical_disparities(cfg, res)[0].numpy(), arr(c["vertical_disparity_px"]), rtol=rtol)
+        np.testing.assert_allclose(
+            planes.vertical_disparities(cfg, res)[0].numpy(), arr(c["vertical_disparity_px"]), rtol=rtol
+        )
         np.testing.assert_allclose(planes.ground_heights(cfg, res)[0].numpy(), arr(c["ground_height_m"]), rtol=rtol)
         disp, mask = planes.plane_maps(cfg, res, grid, case["width"])
         np.testing.assert_array_equal(mask[0].numpy(), arr(c["mask"]), err_msg=case["name"])

@@ -31,8 +31,9 @@ def test_pose_net_shapes_and_npe_input() -> None:
 def test_rotation_from_axisangle_is_rodrigues() -> None:
     theta = 0.3
     r = rotation_from_axisangle(torch.tensor([[0.0, theta, 0.0]], dtype=torch.float64))[0]
-    want = torch.tensor([[math.cos(theta), 0, math.sin(theta)], [0, 1, 0], [-math.sin(theta), 0, math.cos(theta)]],
-                        dtype=torch.float64)
+    want = torch.tensor(
+        [[math.cos(theta), 0, math.sin(theta)], [0, 1, 0], [-math.sin(theta), 0, math.cos(theta)]], dtype=torch.float64
+    )
     assert torch.allclose(r, want, atol=1e-12)
     r = rotation_from_axisangle(torch.tensor([[0.1, -0.2, 0.05]], dtype=torch.float64))[0]
     assert torch.allclose(r @ r.T, torch.eye(3, dtype=torch.float64), atol=1e-12)
@@ -65,8 +66,12 @@ def test_batched_poses_match_per_source_calls_and_the_prior_fixes_norms() -> Non
 
     torch.manual_seed(1)
     net = build_pose_net(8).eval()
-    batch = {"aug_l": torch.rand(2, 3, 64, 128), "seq_aug_l": torch.rand(2, 2, 3, 64, 128),
-             "grid": rectify.full_grid(2, 64, 128), "t_norm": torch.tensor([[0.7, 0.8], [1.1, 0.9]])}
+    batch = {
+        "aug_l": torch.rand(2, 3, 64, 128),
+        "seq_aug_l": torch.rand(2, 2, 3, 64, 128),
+        "grid": rectify.full_grid(2, 64, 128),
+        "t_norm": torch.tensor([[0.7, 0.8], [1.1, 0.9]]),
+    }
     with torch.no_grad():
         poses = predict_poses(net, batch, Config.preset("tiny").override(["mode=ms"]))
         for j, pose in enumerate(poses):
@@ -75,5 +80,6 @@ def test_batched_poses_match_per_source_calls_and_the_prior_fixes_norms() -> Non
         mono = predict_poses(net, batch, Config.preset("tiny").override(["mode=mono", "mono_scale=pose_prior"]))
     for j, pose in enumerate(mono):
         assert torch.allclose(pose.t.norm(dim=-1), batch["t_norm"][:, j], atol=1e-6)
-        assert torch.allclose(pose.t / pose.t.norm(dim=-1, keepdim=True),
-                              poses[j].t / poses[j].t.norm(dim=-1, keepdim=True), atol=1e-5)
+        assert torch.allclose(
+            pose.t / pose.t.norm(dim=-1, keepdim=True), poses[j].t / poses[j].t.norm(dim=-1, keepdim=True), atol=1e-5
+        )

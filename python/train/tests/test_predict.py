@@ -74,8 +74,10 @@ def test_non_positive_depth_is_an_error_not_floored() -> None:
 @pytest.fixture(scope="module")
 def world(tmp_path_factory: pytest.TempPathFactory) -> Path:
     root = tmp_path_factory.mktemp("world") / "w"
-    generate(SynthConfig(out=root, drives=2, frames=4, seed=4, width=300, height=90, lidar="none",
-                         test_drives=1, workers=1), progress=False)
+    generate(
+        SynthConfig(out=root, drives=2, frames=4, seed=4, width=300, height=90, lidar="none", test_drives=1, workers=1),
+        progress=False,
+    )
     return root
 
 
@@ -87,12 +89,11 @@ def model(tmp_path_factory: pytest.TempPathFactory) -> tuple[torch.nn.Module, Co
     cfg = dataclasses.replace(Config.preset("tiny"), width=W, height=H)
     net = build_model(cfg).eval()
     with torch.no_grad():
-        net.heads.dispconv.conv.bias[cfg.n_vertical:] += 1.5
+        net.heads.dispconv.conv.bias[cfg.n_vertical :] += 1.5
     d = tmp_path_factory.mktemp("model")
     ckpt = save_checkpoint(d / "m.ckpt", net, cfg, step=1)
     onnx_path = d / "tiny.onnx"
-    assert export.main(["--checkpoint", str(ckpt), "--out", str(onnx_path), "--width", str(W),
-                        "--height", str(H)]) == 0
+    assert export.main(["--checkpoint", str(ckpt), "--out", str(onnx_path), "--width", str(W), "--height", str(H)]) == 0
     return net, cfg, onnx_path
 
 
@@ -128,9 +129,24 @@ def test_predict_matches_planedepth_infer(model, world: Path, planedepth_bin: Pa
     lines = read_split(world / "splits" / "test_files.txt")
     paths = [image_path(world, line, "l") for line in lines]
     out = tmp_path / "out"
-    r = subprocess.run([str(planedepth_bin), "infer", *map(str, paths), "--out", str(out), "--model",
-                        str(onnx_path), "--outputs", "depth-npy,disp-npy,ground,confidence", "--no-legend", "--threads", "1"],
-                       capture_output=True, text=True)
+    r = subprocess.run(
+        [
+            str(planedepth_bin),
+            "infer",
+            *map(str, paths),
+            "--out",
+            str(out),
+            "--model",
+            str(onnx_path),
+            "--outputs",
+            "depth-npy,disp-npy,ground,confidence",
+            "--no-legend",
+            "--threads",
+            "1",
+        ],
+        capture_output=True,
+        text=True,
+    )
     assert r.returncode == 0, r.stderr
     sess = ort.InferenceSession(str(onnx_path), providers=["CPUExecutionProvider"])
     scfg = session_config(sess)

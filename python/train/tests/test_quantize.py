@@ -29,7 +29,10 @@ def write_world(root: Path, n: int = 3, w: int = 96, h: int = 48) -> Path:
             for sub, arr in (
                 ("image_02/data", (rng.random((h, w, 3)) * 255).astype(np.uint8)),
                 ("proj_depth/groundtruth/image_02", np.full((h, w), 2560, np.uint16)),
-                ("ground_mask/image_02", np.where(np.arange(h)[:, None] >= h // 2, 255, 0).repeat(w, 1).astype(np.uint8)),
+                (
+                    "ground_mask/image_02",
+                    np.where(np.arange(h)[:, None] >= h // 2, 255, 0).repeat(w, 1).astype(np.uint8),
+                ),
             ):
                 d = root / folder / sub
                 d.mkdir(parents=True, exist_ok=True)
@@ -48,8 +51,25 @@ def models(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path, Path]:
     base = ["--random-init", "tiny", "--seed", "3", "--width", str(S), "--height", str(S)]
     assert export.main([*base, "--out", str(flt)]) == 0
     # the deprecated export --quantize int8 is export + this call (one export keeps the test short)
-    assert quantize.main(["--model", str(flt), "--out", str(q), "--world", str(world),
-                          "--calib-frames", "2", "--test-frames", "2", "--threads", "1"]) == 0
+    assert (
+        quantize.main(
+            [
+                "--model",
+                str(flt),
+                "--out",
+                str(q),
+                "--world",
+                str(world),
+                "--calib-frames",
+                "2",
+                "--test-frames",
+                "2",
+                "--threads",
+                "1",
+            ]
+        )
+        == 0
+    )
     return flt, q, world
 
 
@@ -60,8 +80,12 @@ def test_deprecated_export_quantize_warns_and_quantizes_the_export(tmp_path: Pat
         calls.append((onnx.load(str(src)).metadata_props, qc))
         out.write_bytes(src.read_bytes())
         return {k: {"abs_rel": 0.25, "ground_iou": 0.5} for k in ("float", "int8")} | {
-            "abs_rel_delta": 0.0, "ground_iou_delta": 0.0, "test_frames": 3, "calibration_frames": 5,
-            "float_nodes": []}
+            "abs_rel_delta": 0.0,
+            "ground_iou_delta": 0.0,
+            "test_frames": 3,
+            "calibration_frames": 5,
+            "float_nodes": [],
+        }
 
     monkeypatch.setattr(quantize, "quantize_model", fake_quantize)
     out = tmp_path / "m.onnx"
@@ -80,10 +104,16 @@ def test_float_weights_undoes_weight_compression() -> None:
     node = onnx.helper.make_node("DequantizeLinear", ["w_q", "w_s", "w_z"], ["w"], axis=0)
     conv = onnx.helper.make_node("Conv", ["x", "w"], ["y"])
     graph = onnx.helper.make_graph(
-        [node, conv], "g", [onnx.helper.make_tensor_value_info("x", onnx.TensorProto.FLOAT, [1, 4, 5, 5])],
+        [node, conv],
+        "g",
+        [onnx.helper.make_tensor_value_info("x", onnx.TensorProto.FLOAT, [1, 4, 5, 5])],
         [onnx.helper.make_tensor_value_info("y", onnx.TensorProto.FLOAT, None)],
-        [onnx.numpy_helper.from_array(q, "w_q"), onnx.numpy_helper.from_array(s, "w_s"),
-         onnx.numpy_helper.from_array(np.zeros(8, np.int8), "w_z")])
+        [
+            onnx.numpy_helper.from_array(q, "w_q"),
+            onnx.numpy_helper.from_array(s, "w_s"),
+            onnx.numpy_helper.from_array(np.zeros(8, np.int8), "w_z"),
+        ],
+    )
     model = onnx.helper.make_model(graph)
     assert quantize.float_weights(model) == 1
     assert [n.op_type for n in model.graph.node] == ["Conv"]
@@ -103,9 +133,12 @@ def test_quantised_export_metadata_and_graph(models) -> None:
             assert qm[k] == v, k
     acc = json.loads(qm["planedepth.accuracy_json"])
     assert acc["test_frames"] == 2 and acc["calibration_frames"] == 2
-    assert float(qm["planedepth.abs_rel_delta"]) == pytest.approx(acc["int8"]["abs_rel"] - acc["float"]["abs_rel"], abs=1e-6)
+    assert float(qm["planedepth.abs_rel_delta"]) == pytest.approx(
+        acc["int8"]["abs_rel"] - acc["float"]["abs_rel"], abs=1e-6
+    )
     assert float(qm["planedepth.ground_iou_delta"]) == pytest.approx(
-        acc["int8"]["ground_iou"] - acc["float"]["ground_iou"], abs=1e-6)
+        acc["int8"]["ground_iou"] - acc["float"]["ground_iou"], abs=1e-6
+    )
     ops = [n.op_type for n in proto.graph.node]
     assert ops.count("QuantizeLinear") > 10 and ops.count("DequantizeLinear") > 20
     # The heads' last convolutions stay float: their weights are float initializers.
@@ -120,8 +153,21 @@ def test_quantised_model_through_infer_close_to_float(models, planedepth_bin: Pa
     depth = {}
     for name, m in (("float", flt), ("int8", q)):
         out = tmp_path / name
-        cmd = [str(planedepth_bin), "infer", *map(str, frames), "--out", str(out), "--model", str(m),
-               "--outputs", "depth-npy", "--threads", "1", "--timings", str(tmp_path / f"{name}.json")]
+        cmd = [
+            str(planedepth_bin),
+            "infer",
+            *map(str, frames),
+            "--out",
+            str(out),
+            "--model",
+            str(m),
+            "--outputs",
+            "depth-npy",
+            "--threads",
+            "1",
+            "--timings",
+            str(tmp_path / f"{name}.json"),
+        ]
         r = subprocess.run(cmd, capture_output=True, text=True)
         assert r.returncode == 0, r.stderr
         depth[name] = [np.load(out / f"{f.stem}_depth.npy") for f in frames]

@@ -9,9 +9,9 @@ import sys
 from pathlib import Path
 
 import torch
+from planedepth_toy_stereo import write_toy_stereo
 
 from planedepth_train.checkpoint import load_checkpoint
-from planedepth_toy_stereo import write_toy_stereo
 from planedepth_train.logging_utils import read_csv
 from planedepth_train.train import main
 
@@ -19,10 +19,24 @@ KILL_AT_STEP = Path(__file__).with_name("kill_at_step.py")
 
 
 def train_args(data: Path, split: Path, out: Path, *extra: str) -> list[str]:
-    args = ["--config", "tiny", "--data-root", str(data), "--train-split", str(split),
-            "--val-split", str(split), "--out", str(out), "--steps", "5", *extra]
+    args = [
+        "--config",
+        "tiny",
+        "--data-root",
+        str(data),
+        "--train-split",
+        str(split),
+        "--val-split",
+        str(split),
+        "--out",
+        str(out),
+        "--steps",
+        "5",
+        *extra,
+    ]
     if "--resume" not in extra:
-        args += ["width=128", "height=64", "batch_size=2", "ckpt_every=2", "log_every=1"]
+        # threads=1: bit-identical runs need one thread count, not the load-dependent threads=0 rule
+        args += ["width=128", "height=64", "batch_size=2", "ckpt_every=2", "log_every=1", "threads=1"]
     return args
 
 

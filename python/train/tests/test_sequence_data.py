@@ -20,8 +20,31 @@ torch.set_num_threads(1)
 @pytest.fixture(scope="module")
 def world(tmp_path_factory: pytest.TempPathFactory) -> Path:
     root = tmp_path_factory.mktemp("seq")
-    assert synth_main(["--out", str(root), "--drives", "2", "--frames", "6", "--seed", "5", "--width", "207",
-                       "--height", "63", "--lidar", "none", "--workers", "1", "--val-fraction", "0"]) == 0
+    assert (
+        synth_main(
+            [
+                "--out",
+                str(root),
+                "--drives",
+                "2",
+                "--frames",
+                "6",
+                "--seed",
+                "5",
+                "--width",
+                "207",
+                "--height",
+                "63",
+                "--lidar",
+                "none",
+                "--workers",
+                "1",
+                "--val-fraction",
+                "0",
+            ]
+        )
+        == 0
+    )
     return root
 
 
@@ -86,10 +109,28 @@ def test_bad_input_is_a_clear_error(world: Path, tmp_path: Path) -> None:
 @pytest.mark.parametrize("mode", ["mono", "ms"])
 def test_short_run_end_to_end(world: Path, tmp_path: Path, mode: str) -> None:
     out = tmp_path / "run"
-    rc = train_main(["--config", "tiny", "--data-root", str(world), "--train-split",
-                     str(world / "splits" / "train_files.txt"), "--out", str(out), "--mode", mode,
-                     "--steps", "2", "width=128", "height=64", "n_vertical=9", "n_ground=4",
-                     "batch_size=2", "log_every=1"])
+    rc = train_main(
+        [
+            "--config",
+            "tiny",
+            "--data-root",
+            str(world),
+            "--train-split",
+            str(world / "splits" / "train_files.txt"),
+            "--out",
+            str(out),
+            "--mode",
+            mode,
+            "--steps",
+            "2",
+            "width=128",
+            "height=64",
+            "n_vertical=9",
+            "n_ground=4",
+            "batch_size=2",
+            "log_every=1",
+        ]
+    )
     assert rc == 0
     state = torch.load(out / "last.ckpt", map_location="cpu", weights_only=False)
     assert state["config"]["mode"] == mode and "pose_net" in state and state["step"] == 2
@@ -99,10 +140,29 @@ def test_short_run_end_to_end(world: Path, tmp_path: Path, mode: str) -> None:
 
 def test_ms_warmup_trains_stereo_alone_first(world: Path, tmp_path: Path) -> None:
     out = tmp_path / "run"
-    rc = train_main(["--config", "tiny", "--data-root", str(world), "--train-split",
-                     str(world / "splits" / "train_files.txt"), "--out", str(out), "--mode", "ms",
-                     "--steps", "3", "width=128", "height=64", "n_vertical=9", "n_ground=4",
-                     "batch_size=2", "log_every=1", "mono_warmup=2"])
+    rc = train_main(
+        [
+            "--config",
+            "tiny",
+            "--data-root",
+            str(world),
+            "--train-split",
+            str(world / "splits" / "train_files.txt"),
+            "--out",
+            str(out),
+            "--mode",
+            "ms",
+            "--steps",
+            "3",
+            "width=128",
+            "height=64",
+            "n_vertical=9",
+            "n_ground=4",
+            "batch_size=2",
+            "log_every=1",
+            "mono_warmup=2",
+        ]
+    )
     assert rc == 0
     rows = [r.split(",") for r in (out / "log.csv").read_text().splitlines()]
     col = rows[0].index("mono_mll")

@@ -18,9 +18,12 @@ def _cfg(*over: str) -> Config:
 
 def _batch() -> dict[str, torch.Tensor]:
     g = torch.Generator().manual_seed(1)
-    return {"aug_l": torch.rand(2, 3, 64, 64, generator=g), "color_l": torch.rand(2, 3, 64, 64, generator=g),
-            "color_r": torch.rand(2, 3, 64, 64, generator=g),
-            "grid": torch.stack([crop_grid(100, 200, 30, 20, 64, 64), full_grid(1, 64, 64)[0]])}
+    return {
+        "aug_l": torch.rand(2, 3, 64, 64, generator=g),
+        "color_l": torch.rand(2, 3, 64, 64, generator=g),
+        "color_r": torch.rand(2, 3, 64, 64, generator=g),
+        "grid": torch.stack([crop_grid(100, 200, 30, 20, 64, 64), full_grid(1, 64, 64)[0]]),
+    }
 
 
 def test_fused_adam_equals_the_reference_adam() -> None:

@@ -12,7 +12,6 @@ from PIL import Image
 
 from planedepth_train.synth import SynthConfig, generate
 
-
 W, H = 320, 96
 DATE = "2030_01_01"
 
@@ -77,8 +76,18 @@ def dense(root: Path, drive: int, frame: int, cam: str = "image_02") -> np.ndarr
 @pytest.fixture(scope="module")
 def world(tmp_path_factory) -> tuple[Path, SynthConfig]:
     out = tmp_path_factory.mktemp("synth")
-    cfg = SynthConfig(out=out, drives=3, frames=4, seed=3, width=W, height=H, cam_height_min=1.2,
-                      cam_height_max=1.9, lidar_step_deg=0.4, workers=1)
+    cfg = SynthConfig(
+        out=out,
+        drives=3,
+        frames=4,
+        seed=3,
+        width=W,
+        height=H,
+        cam_height_min=1.2,
+        cam_height_max=1.9,
+        lidar_step_deg=0.4,
+        workers=1,
+    )
     generate(cfg, progress=False)
     return out, cfg
 
@@ -92,8 +101,14 @@ def test_layout_and_calib(world):
     assert -p3[0, 3] / p3[0, 0] == pytest.approx(0.54, rel=1e-6)  # baseline
     assert list(cam["S_rect_02"]) == [W, H]
     d = drive_dir(root, 1)
-    for sub in ("image_02/data", "image_03/data", "proj_depth/groundtruth/image_02",
-                "proj_depth/groundtruth/image_03", "ground_mask/image_02", "class_id/image_02"):
+    for sub in (
+        "image_02/data",
+        "image_03/data",
+        "proj_depth/groundtruth/image_02",
+        "proj_depth/groundtruth/image_03",
+        "ground_mask/image_02",
+        "class_id/image_02",
+    ):
         files = sorted((d / sub).glob("*.png"))
         assert [f.name for f in files] == [f"{i:010d}.png" for i in range(cfg.frames)], sub
     assert png(d / "image_02/data/0000000000.png").shape == (H, W, 3)
@@ -130,8 +145,11 @@ def test_export_gt_matches(world, planedepth_bin, tmp_path):
     root, cfg = world
     split = root / "splits" / "test_files.txt"
     out = tmp_path / "gt"
-    r = subprocess.run([str(planedepth_bin), "export-gt", "--kitti-root", str(root), "--split", str(split),
-                        "--out", str(out)], capture_output=True, text=True)
+    r = subprocess.run(
+        [str(planedepth_bin), "export-gt", "--kitti-root", str(root), "--split", str(split), "--out", str(out)],
+        capture_output=True,
+        text=True,
+    )
     assert r.returncode == 0, r.stderr
     lines = split.read_text().split("\n")[:-1]
     assert len(lines) > 0
@@ -202,8 +220,18 @@ def test_ground_mask_gives_camera_height(world):
 
 def test_flat_road_depth_is_analytic(tmp_path):
     """With no bumping, road depth on row v is exactly f h / (v + 1 - cy)."""
-    cfg = SynthConfig(out=tmp_path, drives=2, frames=3, seed=9, width=W, height=H, pitch_jitter_deg=0.0,
-                      roll_jitter_deg=0.0, lidar="none", workers=1)
+    cfg = SynthConfig(
+        out=tmp_path,
+        drives=2,
+        frames=3,
+        seed=9,
+        width=W,
+        height=H,
+        pitch_jitter_deg=0.0,
+        roll_jitter_deg=0.0,
+        lidar="none",
+        workers=1,
+    )
     generate(cfg, progress=False)
     meta = json.loads((drive_dir(tmp_path, 1) / "synth_meta.json").read_text())
     f, cy = cfg.fx, (H + 1) / 2
@@ -275,8 +303,22 @@ def test_export_gt_improved_reads_the_dense_depth(world, planedepth_bin, tmp_pat
     if not split.read_text().strip():
         split = root / "splits" / "train_files.txt"
     out = tmp_path / "gt.npz"
-    r = subprocess.run([str(planedepth_bin), "export-gt", "--kitti-root", str(root), "--split", str(split),
-                        "--out", str(out), "--source", "improved"], capture_output=True, text=True)
+    r = subprocess.run(
+        [
+            str(planedepth_bin),
+            "export-gt",
+            "--kitti-root",
+            str(root),
+            "--split",
+            str(split),
+            "--out",
+            str(out),
+            "--source",
+            "improved",
+        ],
+        capture_output=True,
+        text=True,
+    )
     assert r.returncode == 0, r.stderr
     got = np.load(out)
     for i, line in enumerate(split.read_text().splitlines()):

@@ -36,8 +36,17 @@ def cast_boxes(rays, lo, hi, rects, ids, bound=None, t=None):
     t = np.full(shape, np.inf, np.float32) if t is None else t.copy()
     obj = np.full(shape, -1, np.int32)
     code = np.full(shape, 6, np.uint8)
-    N.cast_boxes(rays, np.asarray(lo, np.float64), np.asarray(hi, np.float64), np.asarray(rects, np.int64).reshape(-1, 4),
-                 np.asarray(ids, np.int64), None if bound is None else np.asarray(bound, np.float32), t, obj, code)
+    N.cast_boxes(
+        rays,
+        np.asarray(lo, np.float64),
+        np.asarray(hi, np.float64),
+        np.asarray(rects, np.int64).reshape(-1, 4),
+        np.asarray(ids, np.int64),
+        None if bound is None else np.asarray(bound, np.float32),
+        t,
+        obj,
+        code,
+    )
     return t, obj, code
 
 
@@ -65,7 +74,9 @@ def test_slab_hits_a_wall_at_the_analytic_distance():
     t2, _, c2 = cast_boxes(grid([[0.1]], [[1.0]], [[0.0]]), [[-1.0, 1.0, -1.0]], [[1.0, 3.0, 1.0]], [[0, 1, 0, 1]], [0])
     assert t2[0, 0] == 1.0 and c2[0, 0] == 2
     # and a ray going -x into a box behind the origin enters through its hi x face
-    t3, _, c3 = cast_boxes(grid([[-1.0]], [[0.05]], [[0.0]]), [[-8.0, -1.0, -1.0]], [[-4.0, 1.0, 1.0]], [[0, 1, 0, 1]], [0])
+    t3, _, c3 = cast_boxes(
+        grid([[-1.0]], [[0.05]], [[0.0]]), [[-8.0, -1.0, -1.0]], [[-4.0, 1.0, 1.0]], [[0, 1, 0, 1]], [0]
+    )
     assert t3[0, 0] == 4.0 and c3[0, 0] == 1
     # a box outside its rectangle's rays is not seen; rays outside the rectangle are not tested
     t4, obj4, _ = cast_boxes(rays, lo, hi, [[2, 4, 3, 5]], [0])
@@ -89,12 +100,28 @@ def test_bad_arrays_raise_value_errors_naming_the_problem():
 
 def _scene(half_width=3.0, kerb=0.15, sidewalk=2.0, boxes=()):
     """A compiled scene with this ground and boxes (lo, hi, class id) of style METAL."""
-    road = SimpleNamespace(half_width=half_width, lane_width=3.0, kerb_height=kerb, sidewalk_width=sidewalk,
-                           centre_line=False, edge_lines=False, dash=3.0, gap=5.0)
+    road = SimpleNamespace(
+        half_width=half_width,
+        lane_width=3.0,
+        kerb_height=kerb,
+        sidewalk_width=sidewalk,
+        centre_line=False,
+        edge_lines=False,
+        dash=3.0,
+        gap=5.0,
+    )
     n = len(boxes)
     light = {"sun": np.array([0.0, 0.0, 1.0], np.float32), "ambient": 0.5, "sky_off": np.zeros(2, np.float32)}
-    sc = N.Scene(tables(), road, np.array([b[2] for b in boxes], np.uint8), np.full(n, S.METAL, np.uint8),
-                 np.full((n, 3), 0.5, np.float32), np.zeros((n, 2), np.float32), np.zeros((n, 5), np.float32), light)
+    sc = N.Scene(
+        tables(),
+        road,
+        np.array([b[2] for b in boxes], np.uint8),
+        np.full(n, S.METAL, np.uint8),
+        np.full((n, 3), 0.5, np.float32),
+        np.zeros((n, 2), np.float32),
+        np.zeros((n, 5), np.float32),
+        light,
+    )
     lo = np.array([b[0] for b in boxes], np.float64).reshape(n, 3)
     hi = np.array([b[1] for b in boxes], np.float64).reshape(n, 3)
     return sc, lo, hi
@@ -104,12 +131,14 @@ def test_ground_cast_is_the_analytic_road_kerb_and_sidewalk():
     # origin 1.5 m above the road at y = 1; road |y| < 3, kerb 0.15 m, sidewalk 2 m wide, terrain beyond
     o = np.array([0.0, 1.0, 1.5])
     sc, lo, hi = _scene()
-    dirs = [(1.0, 0.0, -0.25),  # road at t = 6
-            (1.0, 0.5, -0.25),  # y = 1 + 0.5 t: |y| = 3 at t = 4 (z = 0.5): over the kerb, sidewalk at z = 0.15
-            (1.0, 1.0, -1.0),  # y = 3 at t = 2 where z = -0.5 < 0: the road first, at t = 1.5 (y = 2.5)
-            (1.0, 0.8, -0.6),  # road at t = 2.5 would be y = 3: kerb face at t = 2.5, z = 0 -> kerb (t = 2.5)
-            (1.0, 2.0, -0.1),  # far out: terrain beyond y = 5
-            (1.0, 0.0, 0.1)]  # up: sky
+    dirs = [
+        (1.0, 0.0, -0.25),  # road at t = 6
+        (1.0, 0.5, -0.25),  # y = 1 + 0.5 t: |y| = 3 at t = 4 (z = 0.5): over the kerb, sidewalk at z = 0.15
+        (1.0, 1.0, -1.0),  # y = 3 at t = 2 where z = -0.5 < 0: the road first, at t = 1.5 (y = 2.5)
+        (1.0, 0.8, -0.6),  # road at t = 2.5 would be y = 3: kerb face at t = 2.5, z = 0 -> kerb (t = 2.5)
+        (1.0, 2.0, -0.1),  # far out: terrain beyond y = 5
+        (1.0, 0.0, 0.1),
+    ]  # up: sky
     rays = grid(*np.array(dirs, np.float32).T[:, None, :])
     t, cls, obj, code = N.cast(sc, rays, o, lo, hi, np.zeros((0, 4), np.int64), np.zeros(0, np.int64), None)
     np.testing.assert_allclose(t[0, :4], [6.0, 1.35 / 0.25, 1.5, 2.5], rtol=1e-6)
@@ -142,8 +171,6 @@ def test_projected_bounds_contain_every_visible_box_point(yaw, pitch, roll, seed
     eps = 1e-9
     assert (u >= u0[0] - eps).all() and (u <= u1[0] + eps).all()
     assert (v >= v0[0] - eps).all() and (v <= v1[0] + eps).all()
-
-
 
 
 def test_stripe_coverage_is_the_exact_box_filter():
@@ -275,11 +302,12 @@ def test_trilinear_noise_is_the_exact_mip_level_at_power_of_two_footprints():
         fx, fy = x - x0, y - y0
         n = m.shape[0]
 
-        def at(i, j):
+        def at(i, j, m=m, n=n):
             return m[j % n, i % n]
 
-        ref = ((1 - fy) * ((1 - fx) * at(x0, y0) + fx * at(x0 + 1, y0))
-               + fy * ((1 - fx) * at(x0, y0 + 1) + fx * at(x0 + 1, y0 + 1)))
+        ref = (1 - fy) * ((1 - fx) * at(x0, y0) + fx * at(x0 + 1, y0)) + fy * (
+            (1 - fx) * at(x0, y0 + 1) + fx * at(x0 + 1, y0 + 1)
+        )
         got = N.noise(tables(), s, t, np.full(s.shape, 0.01 * 2**lvl, np.float32), 0.01)
         np.testing.assert_allclose(got, ref, atol=2e-3)  # float32 texel coordinates
 
@@ -327,8 +355,11 @@ def test_noise_lookups_match_a_numpy_reference_at_any_footprint():
 def test_png_encoder_round_trips_through_pil(seed, level):
     rng = np.random.default_rng(seed)
     h, w = rng.integers(1, 20, 2)
-    for a in (rng.integers(0, 256, (h, w, 3), dtype=np.uint8), rng.integers(0, 65536, (h, w), dtype=np.uint16),
-              rng.integers(0, 256, (h, w), dtype=np.uint8)):
+    for a in (
+        rng.integers(0, 256, (h, w, 3), dtype=np.uint8),
+        rng.integers(0, 65536, (h, w), dtype=np.uint16),
+        rng.integers(0, 256, (h, w), dtype=np.uint8),
+    ):
         back = np.array(Image.open(io.BytesIO(encode_png(a, level))))
         np.testing.assert_array_equal(back.astype(np.int64), a.astype(np.int64))
     with pytest.raises(TypeError):
@@ -339,6 +370,20 @@ def test_compiled_ids_match_scene_py() -> None:
     """The class and style ids compiled into the core are scene.py's (one definition each side)."""
     import planedepth_synth as core
 
-    names = ["SKY", "ROAD", "LANE", "SIDEWALK", "KERB", "TERRAIN",
-             "PLASTER", "BRICK", "CONCRETE", "LEAVES", "BARK", "METAL", "PAINT", "GLASS"]
+    names = [
+        "SKY",
+        "ROAD",
+        "LANE",
+        "SIDEWALK",
+        "KERB",
+        "TERRAIN",
+        "PLASTER",
+        "BRICK",
+        "CONCRETE",
+        "LEAVES",
+        "BARK",
+        "METAL",
+        "PAINT",
+        "GLASS",
+    ]
     assert {n: getattr(core, n) for n in names} == {n: getattr(S, n) for n in names}

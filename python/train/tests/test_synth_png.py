@@ -64,8 +64,9 @@ def test_views_and_byte_orders_are_encoded_by_value(tmp_path):
     np.testing.assert_array_equal(decode(encode_png(big, 1)).astype(np.int64), a["depth16"].astype(np.int64))
     write_png(tmp_path / "d" / "x.png", a["depth16"], 1)
     assert [p.name for p in (tmp_path / "d").iterdir()] == ["x.png"]  # no temporary left
-    np.testing.assert_array_equal(decode((tmp_path / "d" / "x.png").read_bytes()).astype(np.int64),
-                                  a["depth16"].astype(np.int64))
+    np.testing.assert_array_equal(
+        decode((tmp_path / "d" / "x.png").read_bytes()).astype(np.int64), a["depth16"].astype(np.int64)
+    )
 
 
 def test_bad_inputs_raise_clear_errors(tmp_path):

@@ -6,10 +6,10 @@ from pathlib import Path
 
 import pytest
 import torch
+from planedepth_toy_stereo import write_toy_stereo
 
 from planedepth_train.config import Config
 from planedepth_train.data import StereoDataset
-from planedepth_toy_stereo import write_toy_stereo
 from planedepth_train.losses import stereo_objective
 from planedepth_train.models import build_model
 from planedepth_train.train import main
@@ -51,9 +51,25 @@ def test_tiny_model_overfits_one_pair(tmp_path: Path) -> None:
 @pytest.mark.parametrize("extra", [["--photometric", "l1"], ["--planes", "vertical-only"]])
 def test_ablation_switches_run(tmp_path: Path, extra: list[str]) -> None:
     split = write_toy_stereo(tmp_path / "data", n_frames=2, height=48, width=120, disparity=3)
-    rc = main(["--config", "tiny", "--data-root", str(tmp_path / "data"), "--train-split", str(split),
-               "--out", str(tmp_path / "run"), "--steps", "1", *extra,
-               "width=128", "height=64", "batch_size=2", "log_every=1"])
+    rc = main(
+        [
+            "--config",
+            "tiny",
+            "--data-root",
+            str(tmp_path / "data"),
+            "--train-split",
+            str(split),
+            "--out",
+            str(tmp_path / "run"),
+            "--steps",
+            "1",
+            *extra,
+            "width=128",
+            "height=64",
+            "batch_size=2",
+            "log_every=1",
+        ]
+    )
     assert rc == 0
     cfg = (tmp_path / "run" / "config.json").read_text()
     assert ('"photometric": "l1"' in cfg) or ('"planes": "vertical-only"' in cfg)
@@ -86,9 +102,23 @@ def test_stage2_from_stage1_uses_the_configured_lr_and_integer_milestones(tmp_pa
     # pretend stage 1 ended with a decayed LR: the official loader would silently keep it
     s1["optimizer"]["param_groups"][0]["lr"] = 1e-7
     torch.save(s1, tmp_path / "s1" / "decayed.ckpt")
-    rc = main([*base, "--stage", "2", "--out", str(tmp_path / "s2"), "--steps", "3",
-               "--init-from", str(tmp_path / "s1" / "decayed.ckpt"),
-               "width=128", "height=64", "batch_size=2", "milestones=1"])
+    rc = main(
+        [
+            *base,
+            "--stage",
+            "2",
+            "--out",
+            str(tmp_path / "s2"),
+            "--steps",
+            "3",
+            "--init-from",
+            str(tmp_path / "s1" / "decayed.ckpt"),
+            "width=128",
+            "height=64",
+            "batch_size=2",
+            "milestones=1",
+        ]
+    )
     assert rc == 0
     rows = read_csv(tmp_path / "s2" / "log.csv")
     lr2 = Config.preset("tiny").lr / 4  # stage 2 preset: lr / 4 (official 1e-4 -> 2.5e-5)
@@ -103,9 +133,26 @@ def test_empty_validation_split_is_said_and_the_curves_say_no_validation(tmp_pat
     empty = tmp_path / "empty_val.txt"
     empty.write_text("\n")
     with caplog.at_level("WARNING", logger="planedepth_train"):
-        rc = main(["--config", "tiny", "--data-root", str(tmp_path / "data"), "--train-split", str(split),
-                   "--val-split", str(empty), "--out", str(tmp_path / "run"), "--steps", "1",
-                   "width=128", "height=64", "batch_size=2", "log_every=1"])
+        rc = main(
+            [
+                "--config",
+                "tiny",
+                "--data-root",
+                str(tmp_path / "data"),
+                "--train-split",
+                str(split),
+                "--val-split",
+                str(empty),
+                "--out",
+                str(tmp_path / "run"),
+                "--steps",
+                "1",
+                "width=128",
+                "height=64",
+                "batch_size=2",
+                "log_every=1",
+            ]
+        )
     assert rc == 0
     said = [r.getMessage() for r in caplog.records if "no validation" in r.getMessage()]
     assert said and str(empty) in said[0] and "empty" in said[0], caplog.text

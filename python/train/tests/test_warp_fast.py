@@ -14,10 +14,10 @@ import torch
 
 from planedepth_train.config import Config
 from planedepth_train.losses import stereo_objective
+from planedepth_train.mixture import compose_official
 from planedepth_train.models import build_model
 from planedepth_train.planes import plane_maps, plane_rows
 from planedepth_train.rectify import crop_grid, flip_grid, full_grid
-from planedepth_train.mixture import compose_official
 from planedepth_train.warp_fast import NativeRowOps, TensorRowOps, composite_right, native_kernel, row_shift
 from planedepth_train.warp_reference import photometric_terms, shift_sample
 from tests.reference.stereo import reconstruct_right
@@ -176,10 +176,12 @@ def test_objective_fused_equals_reference(over: tuple[str, ...]) -> None:
     cfg = _cfg(*over)
     model = build_model(cfg).double()
     g = torch.Generator().manual_seed(1)
-    batch = {"aug_l": torch.rand(2, 3, 64, 64, generator=g, dtype=torch.float64),
-             "color_l": torch.rand(2, 3, 64, 64, generator=g, dtype=torch.float64),
-             "color_r": torch.rand(2, 3, 64, 64, generator=g, dtype=torch.float64),
-             "grid": torch.stack([crop_grid(100, 200, 30, 20, 64, 64), full_grid(1, 64, 64)[0]]).double()}
+    batch = {
+        "aug_l": torch.rand(2, 3, 64, 64, generator=g, dtype=torch.float64),
+        "color_l": torch.rand(2, 3, 64, 64, generator=g, dtype=torch.float64),
+        "color_r": torch.rand(2, 3, 64, 64, generator=g, dtype=torch.float64),
+        "grid": torch.stack([crop_grid(100, 200, 30, 20, 64, 64), full_grid(1, 64, 64)[0]]).double(),
+    }
     results = []
     for kernel in ("reference", "fused"):
         model.zero_grad()
@@ -212,8 +214,24 @@ def test_native_kernel_rejects_bad_lengths() -> None:
         k.mll_forward_f32(a, a, planes, planes, rows, rows, (2, 7, 4, 5), out, pi, t[:-1], 1)
     g = np.zeros_like(planes)
     with pytest.raises(ValueError, match="pi has 279 elements"):  # the backward checks the saved arrays
-        k.mll_backward_f32(out, a, a, planes, planes, rows, rows, out, pi[:-1], t, (2, 7, 4, 5), g, g.copy(),
-                           np.zeros_like(rows), False, 1)
+        k.mll_backward_f32(
+            out,
+            a,
+            a,
+            planes,
+            planes,
+            rows,
+            rows,
+            out,
+            pi[:-1],
+            t,
+            (2, 7, 4, 5),
+            g,
+            g.copy(),
+            np.zeros_like(rows),
+            False,
+            1,
+        )
     with pytest.raises(ValueError, match="total has 39 elements"):
         k.compose_forward_f32(planes, planes, rows, rows, (2, 7, 4, 5), out, pi, out[:-1].copy(), 1)
 

@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 import torch
 
-from planedepth_train import warp_mono as hw
 from planedepth_train import rectify
+from planedepth_train import warp_mono as hw
 from planedepth_train.config import Config
 from planedepth_train.planes import plane_maps
 
@@ -110,8 +110,9 @@ def test_stereo_baseline_pose_gives_the_disparity_shift(kind: str) -> None:
     residual = torch.linspace(-0.4, 0.4, cfg.n_planes, dtype=torch.float64)[None]
     disp, mask = plane_maps(cfg, residual, grid, w)
     rc = rectify.rc_matrix(grid)
-    r, t = hw.rectify_pose(torch.eye(3, dtype=torch.float64)[None],
-                           torch.tensor([[-cfg.baseline, 0.0, 0.0]], dtype=torch.float64), rc)
+    r, t = hw.rectify_pose(
+        torch.eye(3, dtype=torch.float64)[None], torch.tensor([[-cfg.baseline, 0.0, 0.0]], dtype=torch.float64), rc
+    )
     n, delta = hw.plane_parameters(cfg, residual, rc, w)
     xy, valid = hw.map_pixels(hw.intrinsics(1, h, w, grid), r, t, n, delta, h, w)
     xs = torch.arange(w, dtype=torch.float64).view(1, 1, 1, w)

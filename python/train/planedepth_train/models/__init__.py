@@ -35,9 +35,7 @@ class PlaneDepthNet(nn.Module):
         fast = cfg.kernel == "fused"  # the training fast path (heads.PlaneHeads `fast`)
         self.heads = PlaneHeads(self.decoder.out_channels, cfg.n_planes, cfg.plane_residual, fast)
 
-    def forward(
-        self, image: torch.Tensor, grid: torch.Tensor
-    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    def forward(self, image: torch.Tensor, grid: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         with span("encoder"):
             feats = self.encoder(image)
         with span("decoder"):

@@ -40,8 +40,7 @@ class DenseASPP(nn.Module):
     ) -> None:
         super().__init__()
         self.blocks = nn.ModuleList(
-            _AsppBlock(channels + i * growth, mid, growth, d, bn_start=i > 0)
-            for i, d in enumerate(dilations)
+            _AsppBlock(channels + i * growth, mid, growth, d, bn_start=i > 0) for i, d in enumerate(dilations)
         )
         total = channels + len(dilations) * growth
         self.project = nn.Sequential(nn.Dropout2d(0.1), nn.Conv2d(total, channels, 1))

@@ -51,6 +51,5 @@ def load_torchvision_weights(net: nn.Module, path: Path) -> None:
     missing = [k for k in missing if not k.startswith("fc.")]
     if missing or unexpected:
         raise ValueError(
-            f"{path}: not a matching torchvision state_dict (missing {missing[:4]}, "
-            f"unexpected {list(unexpected)[:4]})"
+            f"{path}: not a matching torchvision state_dict (missing {missing[:4]}, unexpected {list(unexpected)[:4]})"
         )

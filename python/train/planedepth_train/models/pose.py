@@ -35,8 +35,10 @@ class PoseNet(nn.Module):
         cin = 512 + (num_ep if use_npe else 0)
         self.squeeze = nn.Conv2d(cin, 256, 1)
         self.convs = nn.Sequential(
-            nn.Conv2d(256, 256, 3, padding=1), nn.ReLU(),
-            nn.Conv2d(256, 256, 3, padding=1), nn.ReLU(),
+            nn.Conv2d(256, 256, 3, padding=1),
+            nn.ReLU(),
+            nn.Conv2d(256, 256, 3, padding=1),
+            nn.ReLU(),
             nn.Conv2d(256, 6, 1),
         )
         self.relu = nn.ReLU()

@@ -20,8 +20,10 @@ def main(argv: list[str] | None = None) -> int:
         return 1
     dt = time.perf_counter() - t0
     n = cfg.drives * cfg.frames
-    print(f"wrote {n} frames ({cfg.drives} drives x {cfg.frames}) at {cfg.width}x{cfg.height} to {cfg.out} "
-          f"in {dt:.1f} s ({n / dt:.2f} frames/s, {cfg.n_workers} workers)")
+    print(
+        f"wrote {n} frames ({cfg.drives} drives x {cfg.frames}) at {cfg.width}x{cfg.height} to {cfg.out} "
+        f"in {dt:.1f} s ({n / dt:.2f} frames/s, {cfg.n_workers} workers)"
+    )
     return 0
 
 

@@ -61,15 +61,25 @@ def view_rays(r_world_cam: np.ndarray, rays_cam: np.ndarray, ray_len: np.ndarray
     return packed
 
 
-def render_view(scene: Scene, native_scene, lo: np.ndarray, hi: np.ndarray, centre: np.ndarray,
-                r_world_cam: np.ndarray, k: Intrinsics, gain: float, rays: np.ndarray) -> View:
+def render_view(
+    scene: Scene,
+    native_scene,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    centre: np.ndarray,
+    r_world_cam: np.ndarray,
+    k: Intrinsics,
+    gain: float,
+    rays: np.ndarray,
+) -> View:
     """Ray-cast and shade the camera at world position `centre` with rotation R_world_cam.
 
     lo/hi are the world boxes at this frame's time, native_scene = shading.native_scene(scene)
     and rays = view_rays(r_world_cam, ...). One call of the compiled core casts (ground,
     then the culled boxes nearest first) and shades every pixel."""
     rects, ids, bound = camera_rects(lo - centre, hi - centre, r_world_cam, k)
-    rgb, depth, cls = native().render_view(native_scene, rays, np.asarray(centre, np.float64), *_boxes(lo, hi),
-                                           *_cull(rects, ids, bound), 1.0 / k.f)
+    rgb, depth, cls = native().render_view(
+        native_scene, rays, np.asarray(centre, np.float64), *_boxes(lo, hi), *_cull(rects, ids, bound), 1.0 / k.f
+    )
     # rays have camera z = 1, so the ray parameter is the depth Z
     return View(rgb=rgb, depth=depth, cls=cls, gain=scene.light["tint"] * np.float32(gain))

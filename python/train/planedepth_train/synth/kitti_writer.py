@@ -94,13 +94,18 @@ def cam_to_cam_text(k: Intrinsics, baseline: float) -> str:
 
 def velo_to_cam_text() -> str:
     """calib_velo_to_cam.txt: p_cam = R p_velo + T."""
-    return "\n".join([
-        f"calib_time: {CALIB_TIME}",
-        f"R: {_fmt(R_VELO_TO_CAM)}",
-        f"T: {_fmt(T_VELO_TO_CAM)}",
-        "delta_f: 0.000000e+00 0.000000e+00",
-        "delta_c: 0.000000e+00 0.000000e+00",
-    ]) + "\n"
+    return (
+        "\n".join(
+            [
+                f"calib_time: {CALIB_TIME}",
+                f"R: {_fmt(R_VELO_TO_CAM)}",
+                f"T: {_fmt(T_VELO_TO_CAM)}",
+                "delta_f: 0.000000e+00 0.000000e+00",
+                "delta_c: 0.000000e+00 0.000000e+00",
+            ]
+        )
+        + "\n"
+    )
 
 
 def imu_to_velo_text() -> str:

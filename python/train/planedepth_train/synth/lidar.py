@@ -28,8 +28,9 @@ class LidarGrid:
         self.az = -0.75 * np.pi + (np.arange(n) + 0.5) * self.step  # 4 contiguous sectors
         self.elev = np.deg2rad(ELEVATIONS_DEG)
         ce, se = np.cos(self.elev)[:, None], np.sin(self.elev)[:, None]
-        self.dirs = np.stack([ce * np.cos(self.az)[None], ce * np.sin(self.az)[None],
-                              np.broadcast_to(se, (64, n))], axis=-1).astype(np.float32)
+        self.dirs = np.stack(
+            [ce * np.cos(self.az)[None], ce * np.sin(self.az)[None], np.broadcast_to(se, (64, n))], axis=-1
+        ).astype(np.float32)
         self.comps = tuple(np.ascontiguousarray(self.dirs[..., c]) for c in range(3))  # x, y, z planes
         self.sector_az = -0.5 * np.pi + 0.5 * np.pi * np.arange(4)
 
@@ -66,8 +67,18 @@ class LidarGrid:
         return rects, box, dist[box].astype(np.float32)
 
 
-def scan(grid: LidarGrid, scene: S.Scene, native_scene, lo: np.ndarray, hi: np.ndarray, origin: np.ndarray,
-         r_world_rig: np.ndarray, max_range: float, noise: float, rng: np.random.Generator) -> np.ndarray:
+def scan(
+    grid: LidarGrid,
+    scene: S.Scene,
+    native_scene,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    origin: np.ndarray,
+    r_world_rig: np.ndarray,
+    max_range: float,
+    noise: float,
+    rng: np.random.Generator,
+) -> np.ndarray:
     """(N, 4) float32 velodyne points (x fwd, y left, z up, reflectance) of one sweep.
 
     The lidar frame is the rig frame at `origin`; lo/hi are the world boxes at this time and

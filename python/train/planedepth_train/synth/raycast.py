@@ -32,7 +32,8 @@ def native():
         raise ImportError(
             "the synthetic world needs its compiled core `planedepth_synth` "
             "(crates/planedepth-synth), which is not installed in this Python: "
-            f"run `bash scripts/setup.sh` ({e})") from e
+            f"run `bash scripts/setup.sh` ({e})"
+        ) from e
     return planedepth_synth
 
 
@@ -69,8 +70,16 @@ def project_bounds(lo: np.ndarray, hi: np.ndarray, r_sensor: np.ndarray, near: f
     return u0, u1, v0, v1, valid.any(-1)
 
 
-def cast(scene, rays: np.ndarray, origin: np.ndarray, lo: np.ndarray, hi: np.ndarray, rects: np.ndarray,
-         ids: np.ndarray, bound: np.ndarray | None = None) -> Hits:
+def cast(
+    scene,
+    rays: np.ndarray,
+    origin: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    rects: np.ndarray,
+    ids: np.ndarray,
+    bound: np.ndarray | None = None,
+) -> Hits:
     """Nearest hit for every ray of the grid rays ((R, C, 4) float32: world direction, length)
     from world point origin, by the compiled caster.
 
@@ -78,8 +87,9 @@ def cast(scene, rays: np.ndarray, origin: np.ndarray, lo: np.ndarray, hi: np.nda
     coordinates at this time; rects/ids the grid rectangles of the boxes worth testing and
     bound an optional lower bound of the ray parameter of each one's hits (boxes are tested
     nearest bound first; a box replaces a hit only if strictly nearer)."""
-    t, cls, obj, code = native().cast(scene, rays, np.asarray(origin, np.float64), *_boxes(lo, hi),
-                                      *_cull(rects, ids, bound))
+    t, cls, obj, code = native().cast(
+        scene, rays, np.asarray(origin, np.float64), *_boxes(lo, hi), *_cull(rects, ids, bound)
+    )
     return Hits(t=t, cls=cls, obj=obj, code=code)
 
 

@@ -35,7 +35,7 @@ class Intrinsics:
     height: int
 
     @staticmethod
-    def from_config(cfg: SynthConfig) -> "Intrinsics":
+    def from_config(cfg: SynthConfig) -> Intrinsics:
         """KITTI-like focal length scaled with the width, centred principal point."""
         return Intrinsics(cfg.fx, (cfg.width + 1) / 2.0, (cfg.height + 1) / 2.0, cfg.width, cfg.height)
 
@@ -91,7 +91,7 @@ class Trajectory:
     bump_phase: np.ndarray  # (2, 3)
 
     @staticmethod
-    def sample(cfg: SynthConfig, rng: np.random.Generator, lane_y: float) -> "Trajectory":
+    def sample(cfg: SynthConfig, rng: np.random.Generator, lane_y: float) -> Trajectory:
         """Draw one drive's motion: mean speed, speed wave, lane wobble, height, bumping."""
         speed = rng.uniform(cfg.speed_min, cfg.speed_max)
         return Trajectory(

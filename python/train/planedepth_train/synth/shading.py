@@ -21,5 +21,13 @@ def native_scene(sc: S.Scene):
     """The compiled form (planedepth_synth.Scene) of a drive's scene: road, per-box class,
     style, albedo, texture offsets and window grids, light (sun, ambient, sky offset)."""
     c = np.ascontiguousarray
-    return native().Scene(tables(), sc.road, c(sc.cls, np.uint8), c(sc.style, np.uint8), c(sc.color, np.float32),
-                          c(sc.tex_off, np.float32), c(sc.windows, np.float32), sc.light)
+    return native().Scene(
+        tables(),
+        sc.road,
+        c(sc.cls, np.uint8),
+        c(sc.style, np.uint8),
+        c(sc.color, np.float32),
+        c(sc.tex_off, np.float32),
+        c(sc.windows, np.float32),
+        sc.light,
+    )

@@ -25,7 +25,7 @@ def _tile(seed: int) -> np.ndarray:
     fx = np.fft.rfftfreq(TILE)[None, :]
     f = np.sqrt(fx * fx + fy * fy)
     f[0, 0] = 1.0
-    amp = f ** -0.8  # pink-ish: strong coarse structure and plenty of fine grain
+    amp = f**-0.8  # pink-ish: strong coarse structure and plenty of fine grain
     amp[0, 0] = 0.0
     spec = amp * np.exp(2j * np.pi * rng.random(amp.shape))
     tile = np.fft.irfft2(spec, s=(TILE, TILE))

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import json
 import multiprocessing as mp
-from functools import lru_cache
 from dataclasses import asdict
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -66,7 +66,7 @@ def to_uint8(rgb: np.ndarray, sigma: float, rng: np.random.Generator, gain: np.n
         table = _scaled_gauss_table(float(sigma))
         if n < table.size // 2:
             start = int(rng.integers(0, table.size - n))
-            img += table[start:start + n].reshape(img.shape)
+            img += table[start : start + n].reshape(img.shape)
         else:
             img += rng.standard_normal(img.shape, dtype=np.float32) * np.float32(sigma)
     np.clip(img, np.float32(0.0), np.float32(255.0), out=img)
@@ -107,8 +107,11 @@ class Renderer:
         c_right = c_left + r_wr @ np.array([0.0, -cfg.baseline, 0.0])
         c_velo = c_left + r_wr @ np.array([0.0, 0.0, VELO_ABOVE_CAM])
         lt = sc.light
-        gain = float(1.0 + 0.03 * np.sin(lt["gain_w"][0] * t + lt["gain_phase"][0])
-                     + 0.015 * np.sin(lt["gain_w"][1] * t + lt["gain_phase"][1]))
+        gain = float(
+            1.0
+            + 0.03 * np.sin(lt["gain_w"][0] * t + lt["gain_phase"][0])
+            + 0.015 * np.sin(lt["gain_w"][1] * t + lt["gain_phase"][1])
+        )
         rays = view_rays(r_wc, self.rays, self.ray_len)  # both cameras have the same rotation
         left = render_view(sc, nsc, lo, hi, c_left, r_wc, self.k, gain, rays)
         right = render_view(sc, nsc, lo, hi, c_right, r_wc, self.k, gain * float(lt["stereo_gain"]), rays)
@@ -118,8 +121,14 @@ class Renderer:
             velo = scan(self.lidar, sc, nsc, lo, hi, c_velo, r_wr, cfg.lidar_range, cfg.lidar_noise, rng)
         t_wc = np.eye(4)
         t_wc[:3, :3], t_wc[:3, 3] = r_wc, c_left
-        info = {"frame": frame, "time": t, "height": float(c_left[2]), "gain": gain, **ang,
-                "T_world_cam02": t_wc.tolist()}
+        info = {
+            "frame": frame,
+            "time": t,
+            "height": float(c_left[2]),
+            "gain": gain,
+            **ang,
+            "T_world_cam02": t_wc.tolist(),
+        }
         return left, right, velo, info
 
     def write(self, drive: int, frame: int) -> dict:
@@ -170,8 +179,14 @@ def write_drive_meta(cfg: SynthConfig, drive: int, infos: list[dict]) -> None:
     for sub in ("image_02", "image_03") + (("velodyne_points",) if cfg.has_lidar(drive) else ()):
         W.write_text(d / sub / "timestamps.txt", stamps)
     sc = S.build_scene(cfg, drive)
-    meta = {"drive": drive, "camera_height": sc.traj.height, "speed": sc.traj.speed,
-            "road": asdict(sc.road), "classes": S.CLASS_NAMES, "frames": infos}
+    meta = {
+        "drive": drive,
+        "camera_height": sc.traj.height,
+        "speed": sc.traj.speed,
+        "road": asdict(sc.road),
+        "classes": S.CLASS_NAMES,
+        "frames": infos,
+    }
     W.write_text(d / "synth_meta.json", json.dumps(meta, indent=1))
 
 
