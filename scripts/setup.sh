@@ -30,6 +30,15 @@ if ! .venv/bin/python -c "import planedepth_kernels" 2>/dev/null || [ ! -e .venv
   .venv/bin/pip install -q --force-reinstall --no-deps ./crates/planedepth-kernels
   touch .venv/.kernels-installed
 fi
+# the Python package `planedepth` (crates/planedepth-py over the planedepth library), rebuilt
+# whenever a file of it or of the crates it is built from is newer
+PY_CRATES="crates/planedepth-py crates/planedepth crates/planedepth-core crates/planedepth-io"
+if ! .venv/bin/python -c "import planedepth" 2>/dev/null || [ ! -e .venv/.planedepth-py-installed ] \
+   || [ -n "$(find $PY_CRATES -newer .venv/.planedepth-py-installed -print -quit)" ]; then
+  echo "== building the Python package (planedepth)"
+  .venv/bin/pip install -q --force-reinstall --no-deps ./crates/planedepth-py
+  touch .venv/.planedepth-py-installed
+fi
 echo "== building planedepth (release)"
 cargo build --release --workspace --quiet
 echo "== ready: target/release/planedepth"

@@ -8,6 +8,8 @@ echo "== cargo fmt --check"
 cargo fmt --all -- --check
 echo "== cargo clippy"
 cargo clippy --workspace --all-targets --release --quiet -- -D warnings
+echo "== cargo doc (the library's reference: no warnings)"
+RUSTDOCFLAGS="-D warnings" cargo doc -p planedepth --no-deps --release --quiet
 echo "== cargo test"
 cargo test --workspace --release --quiet
 echo "== ruff (python/train, bench, tests)"
