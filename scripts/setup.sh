@@ -9,7 +9,7 @@ if [ ! -x .venv/bin/python ]; then
   "$PY" -m venv .venv
 fi
 if ! .venv/bin/python -c "import planedepth_train, torch, onnxruntime, pytest" 2>/dev/null \
-   || [ ! -x .venv/bin/ruff ] || [ python/train/pyproject.toml -nt .venv/.installed ]; then
+   || [ ! -x .venv/bin/ruff ] || [ ! -x .venv/bin/mypy ] || [ python/train/pyproject.toml -nt .venv/.installed ]; then
   echo "== installing the Python side (torch is large: this takes a few minutes the first time)"
   .venv/bin/pip install -q --upgrade pip
   .venv/bin/pip install -q -e "python/train[dev]"

@@ -15,5 +15,7 @@ cargo test --workspace --release --quiet
 echo "== ruff (python/train, bench, tests)"
 .venv/bin/ruff check --config python/train/pyproject.toml python/train bench tests conftest.py
 .venv/bin/ruff format --check --config python/train/pyproject.toml python/train bench tests conftest.py
+echo "== mypy (planedepth_train)"
+.venv/bin/mypy --config-file python/train/pyproject.toml python/train/planedepth_train
 echo "== pytest"
 PLANEDEPTH_BIN="$PWD/target/release/planedepth" .venv/bin/python -m pytest

@@ -39,7 +39,8 @@ FORMAT = "planedepth-weights-1"
 
 def unwrap(model: nn.Module) -> nn.Module:
     """The bare module under DistributedDataParallel (or the model itself)."""
-    return model.module if hasattr(model, "module") else model
+    inner = getattr(model, "module", None)
+    return inner if isinstance(inner, nn.Module) else model
 
 
 def rng_state() -> dict[str, Any]:
@@ -81,7 +82,7 @@ def save_checkpoint(
     epoch: int = 0,
     optimizer: torch.optim.Optimizer | None = None,
     scheduler: Any = None,
-    rng: dict[str, Any] | None = None,
+    rng: dict[str, Any] | list[dict[str, Any]] | None = None,
     extra: dict[str, Any] | None = None,
 ) -> Path:
     """Write the checkpoint dict to `path` atomically (a crash leaves the old file intact), with

@@ -284,7 +284,7 @@ class Config:
         unknown = sorted(set(d) - set(known))
         if unknown:
             raise ConfigError(f"unknown config keys {unknown}")
-        kwargs = {k: tuple(v) if isinstance(v, list) else v for k, v in d.items()}
+        kwargs: dict[str, Any] = {k: tuple(v) if isinstance(v, list) else v for k, v in d.items()}
         return Config(**kwargs)
 
     def override(self, items: Iterable[str]) -> Config:

@@ -46,6 +46,9 @@ def smooth_loss(disp: torch.Tensor, image: torch.Tensor, gamma: float = 2.0, bor
 class VGGPerceptual(nn.Module):
     """Frozen VGG19 (torchvision layout) cut after pool1, pool2 and pool3 (features 0-4, 5-9, 10-18)."""
 
+    mean: torch.Tensor
+    std: torch.Tensor
+
     def __init__(self, weights: str | Path) -> None:
         super().__init__()
         from torchvision.models.vgg import cfgs, make_layers
@@ -56,9 +59,8 @@ class VGGPerceptual(nn.Module):
         state = torch.load(path, map_location="cpu", weights_only=True)
         if not isinstance(state, dict):
             raise ValueError(f"{path}: not a torchvision VGG19 state_dict")
-        f = make_layers(cfgs["E"])[
-            :19
-        ]  # VGG19 `features` up to pool3; a state_dict holding only these layers is enough
+        # VGG19 `features` up to pool3; a state_dict holding only these layers is enough
+        f = make_layers(cfgs["E"])[:19]
         needed = {f"features.{k}" for k in f.state_dict()}
         missing = sorted(needed - set(state))
         if missing:

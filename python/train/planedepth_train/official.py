@@ -107,7 +107,7 @@ def encoder_layers(keys: set[str], where: str) -> int:
         blocks = {int(m.group(1)) for k in keys if (m := re.match(rf"encoder\.layer{layer}\.(\d+)\.", k))}
         counts.append(max(blocks) + 1 if blocks else 0)
     bottleneck = any(re.match(r"encoder\.layer1\.0\.conv3\.", k) for k in keys)
-    layers = RESNET_BLOCKS.get((*counts, bottleneck))
+    layers = RESNET_BLOCKS.get((counts[0], counts[1], counts[2], counts[3], bottleneck))
     if layers is None:
         raise OfficialImportError(
             f"{where}: not a torchvision ResNet encoder (blocks per layer {counts}, bottleneck {bottleneck})"
@@ -333,7 +333,8 @@ def import_official(folder: str | Path) -> OfficialImport:
     enc_path, dec_path = folder / "encoder.pth", folder / "depth.pth"
     enc, dec = _load(enc_path), _load(dec_path)
     sizes = {k: enc.get(k) for k in ("height", "width")}
-    if not all(isinstance(v, int) and v > 0 for v in sizes.values()):
+    width, height = sizes["width"], sizes["height"]
+    if not (isinstance(width, int) and width > 0 and isinstance(height, int) and height > 0):
         raise OfficialImportError(
             f"{enc_path}: needs integer 'height' and 'width' entries (official save_model), found {sizes}"
         )
@@ -341,7 +342,7 @@ def import_official(folder: str | Path) -> OfficialImport:
     state, origin, roles = map_state(enc, dec, enc_path, dec_path)
     layers = encoder_layers(set(enc), str(enc_path))
     where = str(opt_path) if opt_path else str(dec_path)
-    cfg = config_for(saved, roles, dec, layers, int(sizes["width"]), int(sizes["height"]), where)
+    cfg = config_for(saved, roles, dec, layers, width, height, where)
     return OfficialImport(cfg=cfg, state=state, origin=origin, folder=folder, opt_json=opt_path, encoder_layers=layers)
 
 

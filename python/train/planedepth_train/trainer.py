@@ -203,7 +203,7 @@ def init_weights_from(model: torch.nn.Module, opt: torch.optim.Optimizer, cfg: C
         group["initial_lr"] = cfg.lr
 
 
-def build_dataset(args: argparse.Namespace, cfg: Config) -> torch.utils.data.Dataset:
+def build_dataset(args: argparse.Namespace, cfg: Config) -> StereoDataset | SequenceDataset:
     """Stereo pairs, or temporal sequences for `mode` mono / ms."""
     if cfg.mode == "stereo":
         return StereoDataset(args.data_root, args.train_split, cfg)
@@ -250,7 +250,7 @@ class Run:
     pose_net: Any
     opt: torch.optim.Optimizer
     sched: Any
-    dataset: torch.utils.data.Dataset
+    dataset: StereoDataset | SequenceDataset
     sampler: StepBatchSampler
     teacher: torch.nn.Module | None
     perceptual: torch.nn.Module | None
@@ -287,8 +287,8 @@ class Run:
                     args.val_split,
                 )
             args.val_split = None
-        model = build_model(cfg)
-        pose_net = build_pose_net(cfg.num_ep, cfg.pose_npe) if cfg.mode != "stereo" else None
+        model: torch.nn.Module = build_model(cfg)
+        pose_net: torch.nn.Module | None = build_pose_net(cfg.num_ep, cfg.pose_npe) if cfg.mode != "stereo" else None
         opt, sched = setup_optim(model if pose_net is None else torch.nn.ModuleList([model, pose_net]), cfg)
         progress = Progress()
         if state is not None:

@@ -83,8 +83,10 @@ def pose_to_target_source(
     """(R, t) with X_source = R X_target + t, monodepth2 ordering: frame_id < 0 feeds
     (source, target) and inverts, frame_id > 0 feeds (target, source)."""
     if frame_id < 0:
-        return pose_from_parameters(*pose_net(source, target, grid), invert=True)
-    return pose_from_parameters(*pose_net(target, source, grid), invert=False)
+        aa, tr = pose_net(source, target, grid)
+        return pose_from_parameters(aa, tr, invert=True)
+    aa, tr = pose_net(target, source, grid)
+    return pose_from_parameters(aa, tr, invert=False)
 
 
 def build_pose_net(num_ep: int = 8, use_npe: bool = True) -> PoseNet:

@@ -47,7 +47,7 @@ def export(root: Path, out: Path, picks: list[tuple[int, int]], scale: float = 0
         }
         for key, img in panels.items():
             size = (round(img.width * scale), round(img.height * scale))
-            resample = Image.NEAREST if key == "ground" else Image.LANCZOS
+            resample = Image.Resampling.NEAREST if key == "ground" else Image.Resampling.LANCZOS
             path = out / f"d{drive}_f{frame}_{key}.png"
             img.resize(size, resample).save(path, optimize=True)
             written.append(path)

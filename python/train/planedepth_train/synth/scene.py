@@ -9,6 +9,7 @@ walls, hedges, tree trunks and crowns, poles, car bodies and cabins).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -91,7 +92,7 @@ class Scene:
     windows: np.ndarray  # (N, 5) float32: spacing, floor height, width, height, sill (0 = none)
     vx: np.ndarray  # (N,) float64 velocity along X (m/s)
     follow: np.ndarray  # (N,) bool: x is relative to the ego position
-    light: dict[str, np.ndarray]
+    light: dict[str, Any]  # arrays and numpy scalars
 
     def boxes_at(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """(bmin, bmax) of every box at time t (s)."""
