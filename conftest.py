@@ -1,11 +1,12 @@
-"""Shared pytest fixtures for every test folder (Python package tests and cross-language tests)."""
+"""Shared pytest fixtures for every test folder (Python package tests and cross-language tests).
+
+Test helpers are packages under the repository root (pytest.ini `pythonpath = .`):
+`tests.reference` (references, fake data) and `tests.hardening.harness`."""
 
 from __future__ import annotations
 
-import importlib.util
 import os
 import subprocess
-import sys
 from pathlib import Path
 
 import pytest
@@ -13,24 +14,6 @@ import pytest
 REPO = Path(__file__).resolve().parent
 SHARED = REPO.parent / "shared"
 GOLDEN = REPO / "tests" / "golden"
-
-
-def _register(name: str, path: Path) -> None:
-    """Imports a test helper under a unique name (so it cannot clash with other helpers of the
-    same file name); test modules import it by that name."""
-    if name in sys.modules:
-        return
-    spec = importlib.util.spec_from_file_location(name, path)
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[name] = module
-    spec.loader.exec_module(module)
-
-
-#: tests/hardening: the bad-input harness's helpers.
-_register("planedepth_hardening", REPO / "tests" / "hardening" / "harness.py")
-#: the tiny stereo set of the package tests.
-_register("planedepth_toy_stereo", REPO / "python" / "train" / "tests" / "toy_stereo.py")
 
 
 def _binary() -> Path:

@@ -5,7 +5,8 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
-from planedepth_hardening import MODEL, runner
+
+from tests.hardening.harness import MODEL, runner
 
 
 @pytest.fixture(scope="session")

@@ -1,6 +1,6 @@
 """Shared pieces of the hardening harness: running `planedepth` under a time and memory
 limit, and the checks every bad-input case makes (non-zero exit, no panic text, the message
-names the input, nothing left behind). Imported by the tests as `planedepth_hardening`."""
+names the input, nothing left behind). Imported by the tests as `tests.hardening.harness`."""
 
 from __future__ import annotations
 

@@ -9,7 +9,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from planedepth_hardening import assert_clean_failure, leftovers, outputs
+
+from tests.hardening.harness import assert_clean_failure, leftovers, outputs
 
 DRIVE = "2011_09_26/2011_09_26_drive_0001_sync"
 CAM = {

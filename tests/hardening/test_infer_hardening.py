@@ -7,7 +7,8 @@ import os
 from pathlib import Path
 
 import pytest
-from planedepth_hardening import RECORD, assert_clean_failure, jpeg, leftovers, outputs, png
+
+from tests.hardening.harness import RECORD, assert_clean_failure, jpeg, leftovers, outputs, png
 
 
 def infer(run, model: Path, out: Path, *args: str | Path, **kw):

@@ -5,5 +5,6 @@
   and the Eigen evaluation protocol (monodepth2 `export_gt_depth.py` / `evaluate_depth.py`,
   PlaneDepth `evaluate_depth_HR.py`), written from the protocol description, plus a fake-KITTI
   writer;
-- `stereo`: the direct per-plane form of the stereo training terms (paper Eq. 7).
+- `stereo`: the direct per-plane form of the stereo training terms (paper Eq. 7);
+- `toy_stereo`: a tiny KITTI-layout stereo set for the training tests.
 """

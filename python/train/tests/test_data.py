@@ -9,7 +9,6 @@ import pytest
 import torch
 import torch.nn.functional as F
 from PIL import Image
-from planedepth_toy_stereo import write_toy_stereo
 
 from planedepth_train.config import Config
 from planedepth_train.data import (
@@ -23,6 +22,7 @@ from planedepth_train.data import (
     resize_image,
 )
 from planedepth_train.rectify import crop_centre, crop_scale, flip_grid
+from tests.reference.toy_stereo import write_toy_stereo
 
 torch.set_num_threads(1)
 

@@ -9,10 +9,10 @@ from pathlib import Path
 
 import pytest
 import torch
-from planedepth_toy_stereo import write_toy_stereo
 
 from planedepth_train.logging_utils import read_csv
 from planedepth_train.train import main
+from tests.reference.toy_stereo import write_toy_stereo
 
 
 def run(cmd: list[str]) -> None:

@@ -10,7 +10,6 @@ import sys
 from pathlib import Path
 
 import torch
-from planedepth_toy_stereo import write_toy_stereo
 
 from planedepth_train.checkpoint import load_checkpoint, model_from_checkpoint
 from planedepth_train.config import Config
@@ -18,6 +17,7 @@ from planedepth_train.distill import distill_objective, freeze, run_teacher
 from planedepth_train.logging_utils import read_csv
 from planedepth_train.rectify import full_grid
 from planedepth_train.train import main
+from tests.reference.toy_stereo import write_toy_stereo
 
 KILL_AT_STEP = Path(__file__).with_name("kill_at_step.py")
 #: threads=1: the runs compared bit for bit must not pick their thread counts from the machine's

@@ -9,11 +9,11 @@ import sys
 from pathlib import Path
 
 import torch
-from planedepth_toy_stereo import write_toy_stereo
 
 from planedepth_train.checkpoint import load_checkpoint
 from planedepth_train.logging_utils import read_csv
 from planedepth_train.train import main
+from tests.reference.toy_stereo import write_toy_stereo
 
 KILL_AT_STEP = Path(__file__).with_name("kill_at_step.py")
 

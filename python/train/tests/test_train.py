@@ -6,7 +6,6 @@ from pathlib import Path
 
 import pytest
 import torch
-from planedepth_toy_stereo import write_toy_stereo
 
 from planedepth_train.config import Config
 from planedepth_train.data import StereoDataset
@@ -14,6 +13,7 @@ from planedepth_train.losses import stereo_objective
 from planedepth_train.models import build_model
 from planedepth_train.train import main
 from planedepth_train.trainer import validate
+from tests.reference.toy_stereo import write_toy_stereo
 
 torch.set_num_threads(1)
 

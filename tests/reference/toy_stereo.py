@@ -1,5 +1,4 @@
-"""A tiny KITTI-layout stereo set for the tests (imported as `planedepth_toy_stereo`; the root
-conftest.py registers it)."""
+"""A tiny KITTI-layout stereo set for the training tests (`tests.reference.toy_stereo`)."""
 
 from __future__ import annotations
 
