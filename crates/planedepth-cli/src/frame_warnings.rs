@@ -56,6 +56,22 @@ pub fn kitti_focal(camera: &Camera, w: usize, h: usize) {
     }
 }
 
+/// The device a run uses; with `--device auto`, says on stderr which it is and why (unless
+/// `--quiet`).
+pub fn device_choice(
+    p: &planedepth::Predictor,
+    requested: planedepth::Device,
+) -> anyhow::Result<planedepth::Device> {
+    let choice = p.device()?;
+    if requested == planedepth::Device::Auto && !crate::warn::quiet() {
+        match &choice.note {
+            Some(why) => eprintln!("device auto: the CPU ({why})"),
+            None => eprintln!("device auto: {}", choice.device),
+        }
+    }
+    Ok(choice.device)
+}
+
 /// Warns (once) when the model was trained on synthetic frames only.
 pub fn synthetic(info: &ModelInfo, model: &Path) {
     if info.synthetic_only(model) {

@@ -5,13 +5,19 @@ use std::process::ExitCode;
 use clap::{CommandFactory, FromArgMatches};
 
 /// The text after `planedepth ` for `--version`: the crate version, then the ONNX Runtime in
-/// use (or why none can be loaded), one line.
+/// use (or why none can be loaded), then the execution providers it offers and the device a
+/// run would use (`PLANEDEPTH_DEVICE`, else the CPU).
 fn long_version() -> String {
-    format!(
-        "{}, {}",
-        env!("CARGO_PKG_VERSION"),
-        planedepth::runtime::describe_runtime(None)
-    )
+    let runtime = planedepth::runtime::describe_runtime(None);
+    let mut s = format!("{}, {runtime}", env!("CARGO_PKG_VERSION"));
+    if planedepth::runtime::loaded_library().is_some() {
+        let device = std::env::var("PLANEDEPTH_DEVICE").unwrap_or_else(|_| "cpu".into());
+        s.push_str(&format!(
+            "\nproviders: {}; device: {device}",
+            planedepth::device::providers_offered().join(", ")
+        ));
+    }
+    s
 }
 
 /// Makes a write over the file-size limit (`ulimit -f`) fail with `EFBIG`, which becomes an

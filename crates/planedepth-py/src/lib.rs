@@ -10,7 +10,8 @@ use numpy::{
     PyUntypedArray, PyUntypedArrayMethods,
 };
 use planedepth::{
-    Camera, Error, FrameView, InputPrediction, Maps, PostProcess, PredictOptions, RuntimeOptions,
+    Camera, Device, Error, FrameView, InputPrediction, Maps, PostProcess, PredictOptions,
+    RuntimeOptions,
 };
 use pyo3::create_exception;
 use pyo3::exceptions::{
@@ -42,14 +43,11 @@ fn py_err(e: Error) -> PyErr {
     }
 }
 
-/// The device names this build runs on.
-fn check_device(device: &str) -> PyResult<()> {
-    match device {
-        "cpu" => Ok(()),
-        other => Err(PyValueError::new_err(format!(
-            "device {other:?} is not available in this build: it runs on \"cpu\""
-        ))),
-    }
+/// `cpu`, `cuda[:N]`, `tensorrt[:N]` or `auto`.
+fn device_of(device: &str) -> PyResult<Device> {
+    device
+        .parse()
+        .map_err(|e: String| PyValueError::new_err(format!("device: {e}")))
 }
 
 fn post_process_of(name: Option<&str>) -> PyResult<PostProcess> {
@@ -229,7 +227,7 @@ impl Predictor {
         threads: usize,
         ort_lib: Option<PathBuf>,
     ) -> PyResult<Self> {
-        check_device(device)?;
+        let device = device_of(device)?;
         let model = match model {
             Some(m) => m,
             None => planedepth::default_model().ok_or_else(|| {
@@ -246,6 +244,7 @@ impl Predictor {
         }
         let opts = RuntimeOptions {
             ort_lib,
+            device,
             ..RuntimeOptions::with_threads(threads)
         };
         let inner = py
@@ -276,6 +275,9 @@ impl Predictor {
         d.set_item("fx_norm", i.fx_norm)?;
         d.set_item("variant", i.variant.as_str())?;
         d.set_item("model", self.inner.model_path().display().to_string())?;
+        let choice = self.inner.device().map_err(py_err)?;
+        d.set_item("device", choice.device.to_string())?;
+        d.set_item("providers", planedepth::device::providers_offered())?;
         Ok(d)
     }
 

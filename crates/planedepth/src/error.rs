@@ -129,6 +129,14 @@ pub enum Error {
         /// What is wrong with it.
         problem: FrameProblem,
     },
+    /// The requested device cannot be used (the check that failed, and what to install).
+    #[error("device {device}: {reason}")]
+    Device {
+        /// The device asked for (`cuda:0`, `tensorrt:0`).
+        device: String,
+        /// Why it cannot be used.
+        reason: String,
+    },
     /// `predict` was given no frame.
     #[error("predict needs at least one frame (the batch is empty)")]
     EmptyBatch,

@@ -30,6 +30,7 @@
 #![warn(missing_docs)]
 
 pub mod camera;
+pub mod device;
 pub mod error;
 pub mod frame;
 pub mod model_info;
@@ -40,12 +41,13 @@ pub mod stream;
 pub mod timings;
 
 pub use camera::Camera;
+pub use device::{Device, DeviceChoice};
 pub use error::{Error, FrameProblem, Result};
 pub use frame::{FrameView, Image, MAX_FRAME_PIXELS};
 pub use model_info::{ModelInfo, Variant};
 pub use planedepth_core::camera::Intrinsics;
 pub use planedepth_core::postprocess::PostProcess;
 pub use predictor::{InputPrediction, Maps, PredictOptions, Prediction, Predictor, Timings};
-pub use runtime::{default_model, Device, RuntimeOptions};
+pub use runtime::{default_model, RuntimeOptions};
 pub use stream::{Job, StreamOptions, StreamSummary};
 pub use timings::{Stage, StageTimes};

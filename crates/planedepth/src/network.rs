@@ -9,9 +9,10 @@ use ort::session::builder::GraphOptimizationLevel;
 use ort::session::Session;
 use ort::value::{DynValue, Tensor};
 
+use crate::device::{check_gpu, Device, DeviceChoice};
 use crate::error::{Error, Result};
 use crate::model_info::ModelInfo;
-use crate::runtime::{environment, RuntimeOptions};
+use crate::runtime::{environment, loaded_library, RuntimeOptions};
 
 /// The three heads of one batch, C-ordered. `logits` and `sigma` stay in the tensors ONNX
 /// Runtime wrote (its arena), shared by reference count: no copy of the 2 x B x N x H x W
@@ -50,6 +51,42 @@ pub struct Network {
     session: Session,
     /// Custom metadata (`metadata_props`) of the model file.
     pub metadata: HashMap<String, String>,
+    /// The device the session runs on.
+    pub device: DeviceChoice,
+}
+
+/// The device to use for `requested`, after the GPU checks ([`crate::device`]).
+fn choose_device(requested: Device) -> Result<DeviceChoice> {
+    let lib = loaded_library().ok_or_else(|| Error::RuntimeEnvironment {
+        message: "internal: no ONNX Runtime library loaded".into(),
+    })?;
+    let fail = |reason: String| Error::Device {
+        device: requested.to_string(),
+        reason,
+    };
+    Ok(match requested {
+        Device::Cpu => DeviceChoice {
+            device: Device::Cpu,
+            note: None,
+        },
+        Device::Cuda(_) | Device::TensorRt(_) => {
+            check_gpu(requested, lib).map_err(fail)?;
+            DeviceChoice {
+                device: requested,
+                note: None,
+            }
+        }
+        Device::Auto => match check_gpu(Device::Cuda(0), lib) {
+            Ok(()) => DeviceChoice {
+                device: Device::Cuda(0),
+                note: None,
+            },
+            Err(why) => DeviceChoice {
+                device: Device::Cpu,
+                note: Some(why),
+            },
+        },
+    })
 }
 
 fn network_err<R>(what: &str) -> impl FnOnce(ort::Error<R>) -> Error + '_ {
@@ -92,6 +129,30 @@ impl Network {
                 .with_intra_threads(opts.threads)
                 .map_err(session_err(model))?;
         }
+        let device = choose_device(opts.device)?;
+        let gpu_err = |e: ort::Error<_>| Error::Device {
+            device: device.device.to_string(),
+            reason: format!("registering the provider failed: {}", e.message()),
+        };
+        match device.device {
+            Device::Cuda(n) => {
+                let cuda = ort::ep::CUDA::default().with_device_id(n as i32);
+                b = b
+                    .with_execution_providers([cuda.build().error_on_failure()])
+                    .map_err(gpu_err)?;
+            }
+            Device::TensorRt(n) => {
+                let trt = ort::ep::TensorRT::default().with_device_id(n as i32);
+                let cuda = ort::ep::CUDA::default().with_device_id(n as i32);
+                b = b
+                    .with_execution_providers([
+                        trt.build().error_on_failure(),
+                        cuda.build().error_on_failure(),
+                    ])
+                    .map_err(gpu_err)?;
+            }
+            Device::Cpu | Device::Auto => {}
+        }
         let session = b.commit_from_file(model).map_err(session_err(model))?;
         let mut metadata = HashMap::new();
         {
@@ -102,7 +163,11 @@ impl Network {
                 }
             }
         }
-        let net = Network { session, metadata };
+        let net = Network {
+            session,
+            metadata,
+            device,
+        };
         net.check_io().map_err(|problem| Error::NotPlaneDepth {
             path: model.to_path_buf(),
             problem,

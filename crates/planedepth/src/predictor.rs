@@ -347,6 +347,11 @@ impl Predictor {
         &self.model
     }
 
+    /// The device the network runs on (for `auto`, what was chosen and why).
+    pub fn device(&self) -> Result<crate::device::DeviceChoice> {
+        Ok(self.net.lock().map_err(|_| Error::Panicked)?.device.clone())
+    }
+
     /// The network input size, `(width, height)`.
     pub fn network_size(&self) -> (usize, usize) {
         (self.geometry.width, self.geometry.height)

@@ -11,17 +11,14 @@ use std::sync::OnceLock;
 
 use crate::error::{Error, Result};
 
-static ENV: OnceLock<ort::environment::Environment> = OnceLock::new();
+pub use crate::device::Device;
 
-/// Where the network runs. Only the CPU exists in this build; the GPU execution providers
-/// are a later variant.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
-#[non_exhaustive]
-pub enum Device {
-    /// ONNX Runtime's CPU execution provider.
-    #[default]
-    Cpu,
+static ENV: OnceLock<ort::environment::Environment> = OnceLock::new();
+static LOADED: OnceLock<OrtLibrary> = OnceLock::new();
+
+/// The ONNX Runtime library this process loaded (after the first [`environment`]).
+pub fn loaded_library() -> Option<&'static OrtLibrary> {
+    LOADED.get()
 }
 
 /// How the ONNX Runtime session is set up (`planedepth infer` measured these defaults, see
@@ -38,7 +35,7 @@ pub struct RuntimeOptions {
     pub spinning: bool,
     /// The ONNX Runtime shared library (default: the search in the module docs).
     pub ort_lib: Option<PathBuf>,
-    /// The execution device.
+    /// The execution device (`auto`: CUDA when it can be used, else the CPU).
     pub device: Device,
 }
 
@@ -201,6 +198,7 @@ pub fn environment(flag: Option<&Path>) -> Result<&'static ort::environment::Env
         .map_err(|e| Error::RuntimeEnvironment {
             message: e.to_string(),
         })?;
+    let _ = LOADED.set(lib);
     Ok(ENV.get_or_init(|| env))
 }
 

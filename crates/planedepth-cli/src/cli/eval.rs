@@ -105,12 +105,17 @@ pub struct EvalArgs {
         help_heading = "One command (--model)"
     )]
     pub save_pred: Option<PathBuf>,
-    /// Images per network call.
-    #[arg(long, default_value_t = 4, value_parser = parse::at_least_one, help_heading = "One command (--model)")]
-    pub batch: usize,
+    /// Images per network call (default: 4 on the CPU, 16 on a GPU).
+    #[arg(long, value_parser = parse::at_least_one, help_heading = "One command (--model)")]
+    pub batch: Option<usize>,
     /// Threads for decoding, scoring and ONNX Runtime (default: all cores).
     #[arg(long, value_parser = parse::threads, help_heading = "One command (--model)")]
     pub threads: Option<usize>,
+    /// Where the network runs: cpu, cuda[:N], tensorrt[:N], or auto (CUDA when it can be
+    /// used, else the CPU, said on stderr). A GPU that cannot be used is an error, never a
+    /// silent fall-back.
+    #[arg(long, env = "PLANEDEPTH_DEVICE", default_value = "cpu", value_parser = parse::device, help_heading = "One command (--model)")]
+    pub device: planedepth::Device,
     /// ONNX Runtime library (default: ORT_DYLIB_PATH, the repository's .venv, python3).
     #[arg(long, help_heading = "One command (--model)")]
     pub ort_lib: Option<PathBuf>,

@@ -25,12 +25,17 @@ pub struct InferArgs {
     /// Process only the K-th (0-based) of N contiguous slices of the sorted input list.
     #[arg(long, value_name = "K/N")]
     pub shard: Option<Shard>,
-    /// Images per network call.
-    #[arg(long, default_value_t = 4, value_parser = parse::at_least_one)]
-    pub batch: usize,
+    /// Images per network call (default: 4 on the CPU, 16 on a GPU).
+    #[arg(long, value_parser = parse::at_least_one)]
+    pub batch: Option<usize>,
     /// Threads for decoding/encoding and for ONNX Runtime (default: all cores).
     #[arg(long, value_parser = parse::threads)]
     pub threads: Option<usize>,
+    /// Where the network runs: cpu, cuda[:N], tensorrt[:N], or auto (CUDA when it can be
+    /// used, else the CPU, said on stderr). A GPU that cannot be used is an error, never a
+    /// silent fall-back.
+    #[arg(long, env = "PLANEDEPTH_DEVICE", default_value = "cpu", value_parser = parse::device)]
+    pub device: planedepth::Device,
     /// Outputs, comma-separated or repeated (each is written once).
     #[arg(
         long,

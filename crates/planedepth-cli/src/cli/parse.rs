@@ -3,6 +3,20 @@
 
 use planedepth_core::camera::Intrinsics;
 
+/// An execution device (`--device`): `cpu`, `cuda[:N]`, `tensorrt[:N]`, `auto`.
+pub fn device(s: &str) -> Result<planedepth::Device, String> {
+    s.parse()
+}
+
+/// The batch size when `--batch` is not given: 4 on the CPU (docs/performance.md), 16 on a
+/// GPU, where larger calls keep the device busy (a default, not measured on a GPU here).
+pub fn default_batch(device: planedepth::Device) -> usize {
+    match device {
+        planedepth::Device::Cpu | planedepth::Device::Auto => 4,
+        planedepth::Device::Cuda(_) | planedepth::Device::TensorRt(_) => 16,
+    }
+}
+
 /// A count of at least 1 (`--batch`, `--threads`).
 pub fn at_least_one(s: &str) -> Result<usize, String> {
     match s.trim().parse::<usize>() {

@@ -108,18 +108,34 @@ pub fn run(args: InfoArgs) -> Result<()> {
     };
     let runtime = RuntimeOptions {
         ort_lib: args.ort_lib.clone(),
+        device: args.device,
         ..RuntimeOptions::with_threads(1)
     };
     let predictor = Predictor::open(&path, &runtime)?;
+    let choice = predictor.device()?;
+    let providers = planedepth::device::providers_offered();
     let name = path.display().to_string();
     let meta = predictor.info();
     if args.json {
-        println!(
-            "{}",
-            serde_json::to_string_pretty(&report_json(meta, &name)?)?
-        );
+        let mut doc = report_json(meta, &name)?;
+        doc["providers"] = serde_json::json!(providers);
+        doc["device"] = serde_json::json!(choice.device.to_string());
+        if let Some(note) = &choice.note {
+            doc["device_note"] = serde_json::json!(note);
+        }
+        println!("{}", serde_json::to_string_pretty(&doc)?);
     } else {
         print!("{}", report(meta, &name)?);
+        let why = choice
+            .note
+            .as_ref()
+            .map(|n| format!(" (auto: {n})"))
+            .unwrap_or_default();
+        println!(
+            "runtime: providers {}; device {}{why}",
+            providers.join(", "),
+            choice.device
+        );
     }
     Ok(())
 }

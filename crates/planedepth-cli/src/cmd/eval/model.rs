@@ -372,9 +372,11 @@ pub(super) fn score(
     let threads = crate::threads::init(args.threads);
     let runtime = RuntimeOptions {
         ort_lib: args.ort_lib.clone(),
+        device: args.device,
         ..RuntimeOptions::with_threads(threads)
     };
     let predictor = Predictor::open(model, &runtime)?;
+    let device = crate::frame_warnings::device_choice(&predictor, args.device)?;
     if let Some(dir) = &args.save_pred {
         std::fs::create_dir_all(dir)
             .with_context(|| format!("--save-pred {}: cannot create it", dir.display()))?;
@@ -391,7 +393,9 @@ pub(super) fn score(
         network_size: predictor.network_size(),
     };
     let stream = StreamOptions {
-        batch: args.batch,
+        batch: args
+            .batch
+            .unwrap_or(crate::cli::parse::default_batch(device)),
         keep_going: args.keep_going,
         post_process: args.post_process,
         camera: Camera::Kitti,

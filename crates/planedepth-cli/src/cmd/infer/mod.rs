@@ -115,6 +115,7 @@ fn stream(
     todo: Vec<inputs::InputItem>,
     settings: &job::Settings,
     args: &InferArgs,
+    batch: usize,
 ) -> Result<Summary> {
     let pb = crate::progress::bar(todo.len() as u64, "infer");
     let job = job::InferJob {
@@ -122,7 +123,7 @@ fn stream(
         progress: &pb,
     };
     let opts = StreamOptions {
-        batch: args.batch,
+        batch,
         keep_going: args.keep_going,
         post_process: args.post_process,
         camera: settings.camera.clone(),
@@ -147,17 +148,20 @@ struct Report<'a> {
     skipped: usize,
     secs: f64,
     threads: usize,
+    batch: usize,
+    device: planedepth::Device,
     model_path: &'a Path,
     variant: &'a str,
     outputs: &'a [OutputKind],
 }
 
 /// `--timings FILE`: the pipeline's per-stage times as JSON.
-fn write_timings(path: &Path, args: &InferArgs, r: &Report<'_>) -> Result<()> {
+fn write_timings(path: &Path, r: &Report<'_>) -> Result<()> {
     let mut json = r
         .summary
         .times
-        .to_json(r.summary.done, r.summary.wall_s, args.batch, r.threads);
+        .to_json(r.summary.done, r.summary.wall_s, r.batch, r.threads);
+    json["device"] = serde_json::json!(r.device.to_string());
     json["model"] = serde_json::json!(r.model_path.display().to_string());
     json["variant"] = serde_json::json!(r.variant);
     let text = serde_json::to_string_pretty(&json)? + "\n";
@@ -199,6 +203,7 @@ fn report(args: &InferArgs, r: &Report<'_>) -> Result<()> {
             "images_per_s": rate,
             "out": args.out.display().to_string(),
             "model": r.model_path.display().to_string(),
+            "device": r.device.to_string(),
             "outputs": names,
         });
         println!("{}", serde_json::to_string_pretty(&doc)?);
@@ -227,9 +232,14 @@ pub fn run(args: InferArgs) -> Result<()> {
     };
     let runtime = RuntimeOptions {
         ort_lib: args.ort_lib.clone(),
+        device: args.device,
         ..RuntimeOptions::with_threads(threads)
     };
     let predictor = Predictor::open(&model_path, &runtime)?;
+    let device = crate::frame_warnings::device_choice(&predictor, args.device)?;
+    let batch = args
+        .batch
+        .unwrap_or(crate::cli::parse::default_batch(device));
     let info: &ModelInfo = predictor.info();
     crate::frame_warnings::synthetic(info, &model_path);
 
@@ -250,7 +260,7 @@ pub fn run(args: InferArgs) -> Result<()> {
         eprintln!("shard {}/{}: {n} of {total} inputs", s.k, s.n);
     }
     let settings = settings_of(&args, outputs, camera, &predictor);
-    let result = stream(&predictor, todo, &settings, &args);
+    let result = stream(&predictor, todo, &settings, &args, batch);
     if skipped.is_empty() && result.as_ref().map_or(true, |s| s.done == 0) {
         // Nothing was there and nothing was written: leave no record behind either.
         let _ = std::fs::remove_file(provenance::record_path(&args.out));
@@ -261,12 +271,14 @@ pub fn run(args: InferArgs) -> Result<()> {
         skipped: skipped.len(),
         secs: start.elapsed().as_secs_f64(),
         threads,
+        batch,
+        device,
         model_path: &model_path,
         variant: info.variant.as_str(),
         outputs: &settings.outputs,
     };
     if let Some(path) = &args.timings {
-        write_timings(path, &args, &r)?;
+        write_timings(path, &r)?;
     }
     report(&args, &r)?;
     let done = summary.done;
