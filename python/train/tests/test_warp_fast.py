@@ -269,3 +269,28 @@ def test_avx2_and_baseline_kernels_agree_bitwise(tmp_path) -> None:
     assert sorted(a.files) == sorted(b.files) and len(a.files) == 5
     for key in a.files:
         assert np.array_equal(a[key], b[key]), key
+
+
+def test_build_stereo_ops_picks_the_backend_once_from_kernel_and_device() -> None:
+    from planedepth_train.stereo_ops import build_stereo_ops
+    from planedepth_train.warp_reference import ReferenceOps
+
+    assert isinstance(build_stereo_ops(_cfg("kernel=reference")), ReferenceOps)
+    assert isinstance(build_stereo_ops(_cfg("kernel=reference"), "cuda"), ReferenceOps)
+    cpu = build_stereo_ops(_cfg())
+    assert type(cpu) is (NativeRowOps if native_kernel() is not None else TensorRowOps)
+    cuda = build_stereo_ops(_cfg(), "cuda")  # the tensor code; compiled under compile=auto|on
+    assert type(cuda) is TensorRowOps and cuda.fwd is not TensorRowOps().fwd
+    plain = build_stereo_ops(_cfg("compile=off"), "cuda")
+    assert type(plain) is TensorRowOps and plain.fwd is TensorRowOps().fwd
+
+
+def test_native_ops_refuse_other_dtypes() -> None:
+    k = native_kernel()
+    if k is None:
+        pytest.skip("planedepth_kernels is not built")
+    cfg = _cfg()
+    x = {key: v.half() for key, v in _inputs(cfg, torch.float32).items()}
+    d, m = plane_rows(cfg, x["residual"], x["grid"], W)
+    with pytest.raises(TypeError, match="float32 or float64"):
+        NativeRowOps(k).compose(x["logits"], x["sigma"], d, m)
