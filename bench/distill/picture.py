@@ -1,4 +1,4 @@
-"""One frame of the label scoring (`distill_eval`) as a picture: where each branch fails against
+"""One frame of the label scoring (`bench/distill/labels.py`) as a picture: where each branch fails against
 the true occlusion.
 
 Panel (2 x 3 tiles at the GT size): image | true disparity; relative depth error of d | of d_ff

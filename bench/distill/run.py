@@ -96,7 +96,7 @@ def prepare(work: Path, seed: int) -> tuple[Path, Path, dict[str, float]]:
 
 
 def score(data: Path, ckpt: Path, split: Path, max_frames: int) -> dict:
-    """`distill_eval.score_labels` on the first `max_frames` lines of `split`."""
+    """`labels.score_labels` on the first `max_frames` lines of `split`."""
     model, cfg, meta = model_from_checkpoint(ckpt)
     res = score_labels(model, cfg, data, read_split(split)[:max_frames])
     return {"checkpoint": str(ckpt), "stage": meta.get("stage"), "step": meta.get("step"), **res}
@@ -144,7 +144,7 @@ def main() -> int:
         "--picture",
         type=Path,
         default=None,
-        help="also write the picture panel (planedepth_train.distill_picture) of one test frame to this PNG",
+        help="also write the picture panel (bench/distill/picture.py) of one test frame to this PNG",
     )
     ap.add_argument("--picture-frame", type=int, default=0, help="index in the test split of the --picture frame")
     args = ap.parse_args()
