@@ -83,12 +83,17 @@ def render(table: dict, machines: dict) -> str:
 def machines_table(machines: dict) -> dict:
     """The machines list of docs/benchmarks.md, itself a generated table."""
     rows = [{"key": k, "name": m["name"], "seen": m["seen"]} for k, m in machines.items()]
-    return {"columns": [{"key": "key", "header": "key"}, {"key": "name", "header": "machine"},
-                        {"key": "seen", "header": "runs on it"}], "rows": rows}
+    return {
+        "columns": [
+            {"key": "key", "header": "key"},
+            {"key": "name", "header": "machine"},
+            {"key": "seen", "header": "runs on it"},
+        ],
+        "rows": rows,
+    }
 
 
-def regenerate(text: str, tables: dict, machines: dict, doc: str, problems: list[str],
-               changed: list[str]) -> str:
+def regenerate(text: str, tables: dict, machines: dict, doc: str, problems: list[str], changed: list[str]) -> str:
     def sub(m: re.Match) -> str:
         name = m.group("name")
         if name == "machines":

@@ -14,6 +14,10 @@ if ! .venv/bin/python -c "import planedepth_train, torch, onnxruntime, pytest" 2
   .venv/bin/pip install -q --upgrade pip
   .venv/bin/pip install -q -e "python/train[dev]"
   touch .venv/.installed
+  # a GPU set-up (scripts/setup-gpu.sh) keeps onnxruntime-gpu instead of the CPU wheel
+  if [ -e .venv/.gpu-installed ]; then
+    bash scripts/setup-gpu.sh --swap-only
+  fi
 fi
 # the synthetic world's compiled core (crates/planedepth-synth, a pyo3 extension built by
 # maturin, which pip fetches from PyPI), rebuilt whenever a file of that crate is newer

@@ -13,8 +13,8 @@ RUSTDOCFLAGS="-D warnings" cargo doc -p planedepth --no-deps --release --quiet
 echo "== cargo test"
 cargo test --workspace --release --quiet
 echo "== ruff (python/train, bench, tests)"
-.venv/bin/ruff check --config python/train/pyproject.toml python/train bench tests conftest.py
-.venv/bin/ruff format --check --config python/train/pyproject.toml python/train bench tests conftest.py
+.venv/bin/ruff check --config python/train/pyproject.toml python/train bench tests conftest.py crates/planedepth-py/python
+.venv/bin/ruff format --check --config python/train/pyproject.toml python/train bench tests conftest.py crates/planedepth-py/python
 echo "== mypy (planedepth_train)"
 .venv/bin/mypy --config-file python/train/pyproject.toml python/train/planedepth_train
 echo "== pytest"

@@ -18,8 +18,9 @@ TABLES = REPO / "bench" / "tables.py"
 
 
 def _check() -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, str(TABLES), "--check"], cwd=REPO, capture_output=True, text=True,
-                          timeout=60)
+    return subprocess.run(
+        [sys.executable, str(TABLES), "--check"], cwd=REPO, capture_output=True, text=True, timeout=60
+    )
 
 
 def test_committed_tables_match_their_json():
@@ -41,9 +42,14 @@ def test_check_fails_on_an_edited_table(tmp_path: Path):
     text = doc.read_text()
     m = re.search(r"\| \*\*2\.18\*\* \|", text)
     assert m, "docs/performance.md no longer has the 2.18 cell this test edits"
-    (tmp_path / "performance.md").write_text(text[: m.start()] + "| **2.19** |" + text[m.end():])
-    res = subprocess.run([sys.executable, str(TABLES), "--check", "--docs", str(tmp_path)], cwd=REPO,
-                         capture_output=True, text=True, timeout=60)
+    (tmp_path / "performance.md").write_text(text[: m.start()] + "| **2.19** |" + text[m.end() :])
+    res = subprocess.run(
+        [sys.executable, str(TABLES), "--check", "--docs", str(tmp_path)],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert res.returncode == 1 and "infer-speed" in res.stderr, res.stderr
 
 
@@ -52,8 +58,17 @@ def test_bundled_rows_are_the_metrics_file():
     table = json.loads((REPO / "bench" / "out" / "doc_learn.json").read_text())["tables"]["learn-main"]
     bundled = [r for r in table["rows"] if "bundled" in str(r.get("run", ""))]
     assert {r["gt"] for r in bundled} == {"velodyne", "dense"}
-    keys = {"abs_rel": "abs_rel", "sq_rel": "sq_rel", "rmse": "rmse", "a1": "a1", "a2": "a2", "a3": "a3",
-            "ground_iou": "ground_iou", "precision": "ground_precision", "recall": "ground_recall"}
+    keys = {
+        "abs_rel": "abs_rel",
+        "sq_rel": "sq_rel",
+        "rmse": "rmse",
+        "a1": "a1",
+        "a2": "a2",
+        "a3": "a3",
+        "ground_iou": "ground_iou",
+        "precision": "ground_precision",
+        "recall": "ground_recall",
+    }
     for row in bundled:
         rec = metrics[row["gt"]]
         for col, key in keys.items():

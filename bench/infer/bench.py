@@ -44,7 +44,13 @@ OUT = REPO / "bench" / "out" / "infer"
 PY = sys.executable
 
 
-PATHS = ("rust-fp32", "torch-fp32", "rust-int8", "torch-bf16", "rust-int8all")
+PATHS = ("rust-fp32", "torch-fp32", "rust-int8", "torch-bf16", "rust-int8all", "torch-fp16")
+#: the default paths per device (`--device cuda`: PyTorch CUDA eager fp32 and fp16 autocast as
+#: the baselines; the int8 QDQ models are a CPU path)
+DEFAULT_PATHS = {
+    "cpu": "rust-fp32,torch-fp32,rust-int8,torch-bf16,rust-int8all",
+    "cuda": "rust-fp32,torch-fp32,torch-fp16",
+}
 
 
 def make_inputs(d: Path, n: int) -> None:
@@ -123,6 +129,8 @@ def rust_once(args, inputs: Path, model: Path, out: Path, env) -> dict:
             str(args.batch),
             "--threads",
             str(args.threads),
+            "--device",
+            args.device,
             "--overwrite",
             "--timings",
             str(tj),
@@ -136,7 +144,8 @@ def rust_once(args, inputs: Path, model: Path, out: Path, env) -> dict:
     return t
 
 
-def torch_once(args, cfg: str, w: int, h: int, inputs: Path, out: Path, bf16: bool, env) -> dict:
+def torch_once(args, cfg: str, w: int, h: int, inputs: Path, out: Path, half: str, env) -> dict:
+    """The PyTorch baseline; `half`: "" (fp32), "bf16" or "fp16" autocast."""
     src = ["--checkpoint", str(official_ckpt(w, h))] if cfg == "official" else ["--random-init", cfg, "--seed", "0"]
     _, so, _ = run(
         [
@@ -156,7 +165,9 @@ def torch_once(args, cfg: str, w: int, h: int, inputs: Path, out: Path, bf16: bo
             str(w),
             "--height",
             str(h),
-            *(["--bf16"] if bf16 else []),
+            "--device",
+            args.device,
+            *([f"--{half}"] if half else []),
         ],
         env,
     )
@@ -194,12 +205,13 @@ def bench_config(args, spec: str, world: Path, env) -> list[dict]:
             if side.startswith("rust"):
                 t = rust_once(args, inputs, mods[side[5:]], out, env)
             else:
-                t = torch_once(args, cfg, w, h, inputs, out, side == "torch-bf16", env)
+                t = torch_once(args, cfg, w, h, inputs, out, side.removeprefix("torch-").replace("fp32", ""), env)
             if side not in best or t["images_per_s"] > best[side]["images_per_s"]:
                 best[side] = t
     rows = []
     base = best["torch-fp32"]["images_per_s"]
     bf = best["torch-bf16"]["images_per_s"] if "torch-bf16" in best else float("nan")
+    fp16 = best["torch-fp16"]["images_per_s"] if "torch-fp16" in best else float("nan")
     for side, t in best.items():
         mx, med = (0.0, 0.0) if side == "torch-fp32" else depth_diff(OUT / f"{side}-{tag}", OUT / f"torch-fp32-{tag}")
         net_s = t["network_wall_s"] if side.startswith("rust") else t["net_s"]
@@ -213,6 +225,8 @@ def bench_config(args, spec: str, world: Path, env) -> list[dict]:
             "images_per_s": t["images_per_s"],
             "ratio_vs_torch_fp32": t["images_per_s"] / base,
             "ratio_vs_torch_bf16": t["images_per_s"] / bf,
+            "ratio_vs_torch_fp16": t["images_per_s"] / fp16,
+            "device": args.device,
             "max_rel_depth_diff_vs_torch_fp32": mx,
             "median_rel_depth_diff_vs_torch_fp32": med,
             "network_gflop": 2 * gmac / 1e9,
@@ -251,10 +265,17 @@ def print_table(rows: list[dict], acc: list[dict], mm: dict) -> None:
                     f"{k} {s[k]:.0f}" for k in ("decode", "resize", "batch", "network", "compose", "encode", "write")
                 )
             )
-    print(
-        f"\nmatmul {mm['n']}x{mm['n']}, {mm['threads']} threads: fp32 {mm['fp32_gflop_per_s']:.0f} GFLOP/s, "
-        f"bf16 {mm['bf16_gflop_per_s']:.0f} GFLOP/s"
-    )
+    if mm:
+        print(
+            f"\nmatmul {mm['n']}x{mm['n']}, {mm['threads']} threads: fp32 {mm['fp32_gflop_per_s']:.0f} GFLOP/s, "
+            f"bf16 {mm['bf16_gflop_per_s']:.0f} GFLOP/s"
+        )
+    for r in rows:
+        if r["device"] == "cuda" and r["path"].startswith("rust"):
+            print(
+                f"{r['path']} on CUDA: x torch fp32 {r['ratio_vs_torch_fp32']:.2f}, "
+                f"x torch fp16 {r['ratio_vs_torch_fp16']:.2f}"
+            )
     for a in acc:
         print(
             f"accuracy {a['model']} {a['variant']}: Abs Rel {a['abs_rel']:.5f} (delta {a['abs_rel_delta']:+.5f}), "
@@ -280,17 +301,19 @@ def main() -> None:
     )
     ap.add_argument(
         "--paths",
-        default=",".join(PATHS),
+        default=None,
         help=f"comma-separated subset of {','.join(PATHS)} (torch-fp32 is always run: the baseline)",
     )
+    ap.add_argument("--device", default="cpu", choices=["cpu", "cuda"], help="where both sides run the network")
     args = ap.parse_args()
-    args.paths = [p for p in PATHS if p in args.paths.split(",") or p == "torch-fp32"]
+    chosen = (args.paths or DEFAULT_PATHS[args.device]).split(",")
+    args.paths = [p for p in PATHS if p in chosen or p == "torch-fp32"]
     env = {**os.environ, "OMP_NUM_THREADS": str(args.threads)}
     OUT.mkdir(parents=True, exist_ok=True)
     needs_world = args.accuracy_frames > 0 or any("int8" in p for p in args.paths)
     world = synth_world(OUT / "world", max(args.accuracy_frames, 2), env) if needs_world else None
     load0 = os.getloadavg()
-    mm = matmul_rates(args.threads, bf16="torch-bf16" in args.paths)
+    mm = matmul_rates(args.threads, bf16="torch-bf16" in args.paths) if args.device == "cpu" else {}
     rows = [r for spec in args.configs.split(",") for r in bench_config(args, spec, world, env)]
     acc = (
         accuracy_rows(Path(args.accuracy_model), world, OUT / "accuracy", args, env) if args.accuracy_frames > 0 else []

@@ -4,11 +4,14 @@ official composition, bilinear resize back to the input size and metric depth fr
 baseline; write <stem>_depth.npy).
 
     python -m bench.infer.torch_infer --checkpoint CKPT | --random-init PRESET --seed S
-        --inputs DIR --out DIR [--width 640 --height 192] [--batch 4] [--threads 2] [--bf16]
+        --inputs DIR --out DIR [--width 640 --height 192] [--batch 4] [--threads 2] [--bf16 | --fp16]
+        [--device cpu|cuda]
 
-``--bf16``: the network under ``torch.autocast("cpu", bfloat16)`` with channels_last weights and
-inputs (the fastest PyTorch CPU path measured here); its heads are cast back to fp32 for the
-composition.
+``--bf16``: the network under ``torch.autocast(device, bfloat16)`` with channels_last weights and
+inputs (the fastest PyTorch CPU path measured on the 2-core CPUs of docs/benchmarks.md); ``--fp16``
+the same with float16 (CUDA only). The heads are cast back to fp32 for the composition. With
+``--device cuda`` the network runs on the GPU (the composition on the CPU, as planedepth's) and
+``net_s`` is measured after ``torch.cuda.synchronize()``.
 
 Prints one JSON line: {"images": n, "wall_s": t, "net_s": t_forward}.
 """
@@ -57,12 +60,17 @@ def main() -> None:
     p.add_argument("--batch", type=int, default=4)
     p.add_argument("--threads", type=int, default=2)
     p.add_argument("--bf16", action="store_true", help="bf16 autocast + channels_last (composition in fp32)")
+    p.add_argument("--fp16", action="store_true", help="float16 autocast + channels_last (CUDA)")
+    p.add_argument("--device", default="cpu", choices=["cpu", "cuda"])
     args = p.parse_args()
     torch.set_num_threads(args.threads)
     model, cfg = load_model(args)
-    fmt = torch.channels_last if args.bf16 else torch.contiguous_format
-    model = model.to(memory_format=fmt)
-    autocast = torch.autocast("cpu", dtype=torch.bfloat16, enabled=args.bf16)
+    half = args.bf16 or args.fp16
+    fmt = torch.channels_last if half else torch.contiguous_format
+    dev = torch.device(args.device)
+    model = model.to(device=dev, memory_format=fmt)
+    dtype = torch.float16 if args.fp16 else torch.bfloat16
+    autocast = torch.autocast(args.device, dtype=dtype, enabled=half)
     cfg = dataclasses.replace(cfg, width=args.width, height=args.height)
     paths = sorted(Path(args.inputs).glob("*.png"))
     out = Path(args.out)
@@ -79,7 +87,11 @@ def main() -> None:
             grid = full_grid(len(chunk), cfg.height, cfg.width)
             t1 = time.perf_counter()
             with autocast:
-                heads = network_heads(model, x.contiguous(memory_format=fmt), grid.contiguous(memory_format=fmt))
+                x_dev = x.to(dev).contiguous(memory_format=fmt)
+                heads = network_heads(model, x_dev, grid.to(dev).contiguous(memory_format=fmt))
+            if dev.type == "cuda":
+                torch.cuda.synchronize()
+                heads = tuple(h.float().cpu() for h in heads)
             net_s += time.perf_counter() - t1
             for q, depth in zip(chunk, depth_maps(cfg, heads, grid, imgs[0].shape[:2])):
                 np.save(out / f"{q.stem}_depth.npy", depth)
