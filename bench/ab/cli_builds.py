@@ -1,17 +1,20 @@
 """bench/ab: two builds of the `planedepth` CLI on the same data, interleaved, for a change
-that must not move speed (a refactor): export-gt, eval and infer wall time per build.
+that must not move speed (a refactor): export-gt, eval, infer and eval --model wall time per build.
 
     cargo build --release -p planedepth-cli                       # the new build
     (cd OLD_CHECKOUT && CARGO_TARGET_DIR=/tmp/old cargo build --release -p planedepth-cli)
     .venv/bin/python -m bench.ab --old /tmp/old/release/planedepth \
         [--new target/release/planedepth] [--frames 200] [--images 32] [--rounds 4] [--infer-outputs LIST]
+        [--model-frames 24]
 
 Per round every command runs once with each build, the order of the builds swapped every
 other round; the table gives each build's median wall time and the median over rounds of the
 old/new ratio of the same command in the same round (the machine's speed drifts by tens of
 percent within a minute on a shared host, which cancels in the paired ratio). The data is the
 fake KITTI tree of tests/reference (velodyne frames and disparity predictions) and KITTI-sized
-copies of examples/ for infer with the bundled model. Writes bench/out/ab_cli_builds.json.
+copies of examples/ for infer with the bundled model; `eval --model` scores the bundled model on
+a synthetic KITTI-layout test drive of `--model-frames` 1242x375 frames (planedepth_train.synth,
+velodyne GT in memory). Writes bench/out/ab_cli_builds.json.
 """
 
 from __future__ import annotations
@@ -86,6 +89,21 @@ def commands(binary: str, d: dict[str, Path], work: Path, tag: str, outputs: str
         ]
         + (["--outputs", outputs] if outputs else []),
     }
+    if "world" in d:
+        w = d["world"]
+        cmds["eval-model"] = [binary, "eval", "--model", str(REPO / "models" / "planedepth-tiny-synth.onnx"),
+                              "--kitti-root", str(w), "--split", str(w / "splits" / "test_files.txt"),
+                              "--threads", "2", "--quiet", "--json", str(work / f"model_metrics_{tag}.json")]
+    return cmds
+
+
+def model_world(out: Path, frames: int) -> Path:
+    """A synthetic KITTI-layout world with one test drive of `frames` 1242x375 frames."""
+    cmd = [sys.executable, "-m", "planedepth_train.synth", "--out", str(out), "--drives", "2", "--test-drives", "1",
+           "--frames", str(frames), "--width", "1242", "--height", "375", "--lidar", "test", "--seed", "5",
+           "--workers", "2"]
+    subprocess.run(cmd, check=True, capture_output=True)
+    return out
 
 
 def timed(cmd: list[str]) -> float:
@@ -109,11 +127,14 @@ def main() -> int:
     ap.add_argument("--infer-outputs", default="", help="infer's --outputs (default: the CLI's default)")
     ap.add_argument("--work", type=Path, default=Path("/tmp/planedepth-ab-cli"))
     ap.add_argument("--json", type=Path, default=REPO / "bench" / "out" / "ab_cli_builds.json")
+    ap.add_argument("--model-frames", type=int, default=24, help="frames of the eval --model world (0: none)")
     a = ap.parse_args()
     if a.work.exists():
         shutil.rmtree(a.work)
     print(f"generating {a.frames} frames and {a.images} images in {a.work} ...", flush=True)
     data = make_data(a.work, a.frames, a.images)
+    if a.model_frames > 0:
+        data["world"] = model_world(a.work / "world", a.model_frames)
     builds = {b: commands(path, data, a.work, b, a.infer_outputs) for b, path in (("old", a.old), ("new", a.new))}
     times: dict[str, dict[str, list[float]]] = {b: {c: [] for c in builds[b]} for b in builds}
     load0 = os.getloadavg()
@@ -124,8 +145,11 @@ def main() -> int:
                 if r > 0:
                     times[b][cmd].append(t)
         print(f"round {r}/{a.rounds} done", flush=True)
-    m_old, m_new = (json.loads((a.work / f"metrics_{b}.json").read_text()) for b in ("old", "new"))
-    same = m_old == m_new
+    same = all(
+        json.loads((a.work / f"{kind}_old.json").read_text()) == json.loads((a.work / f"{kind}_new.json").read_text())
+        for kind in ("metrics", "model_metrics")
+        if (a.work / f"{kind}_old.json").exists()
+    )
     lines = ["| command | old s (median) | new s (median) | old / new (paired median) |", "|---|---|---|---|"]
     rows = {}
     for cmd in builds["old"]:

@@ -17,6 +17,7 @@ import torch
 from torch import nn
 
 from .config import Config
+from .mixture import PlaneMixture
 from .rectify import full_grid
 from .speed import autocast, span
 from .stereo_ops import StereoOps, build_stereo_ops
@@ -151,9 +152,8 @@ def stereo_objective(
     with span("planes"):
         d_planes, mask = ops.planes(cfg, residual, plane_grid(batch["grid"], cfg), batch["aug_l"].shape[-1])
     with span("likelihood"):
-        lik, disp, rgb = ops.terms(
-            batch["color_l"], target, logits, sigma, d_planes, mask, cfg.photometric == "mll", need_rgb
-        )
+        mix = PlaneMixture(logits, sigma, d_planes, mask)
+        lik, disp, rgb = ops.terms(batch["color_l"], target, mix, cfg.photometric == "mll", need_rgb)
     if mask_r is not None and rgb is not None:
         rgb = rgb * mask_r + target * (1.0 - mask_r)
     terms: dict[str, torch.Tensor] = {}

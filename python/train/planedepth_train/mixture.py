@@ -8,6 +8,8 @@ density evaluated at each plane), kept for comparison.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import torch
 
 from .config import KITTI_FX_NORM
@@ -15,6 +17,17 @@ from .config import KITTI_FX_NORM
 SIGMA_MIN, SIGMA_MAX = 0.01, 1.0
 #: The official code's nominal stereo baseline ("net units"); metric = 5.4 x net.
 NET_BASELINE = 0.1
+
+
+@dataclass(frozen=True)
+class PlaneMixture:
+    """The network's Laplace mixture over the planes: raw logits and sigma [B,N,H,W], and the
+    plane disparities and masks, per pixel [B,N,H,W] or per row [B,N,H,1] (`planes.plane_rows`)."""
+
+    logits: torch.Tensor
+    sigma: torch.Tensor
+    disp: torch.Tensor
+    mask: torch.Tensor
 
 
 def official_weights(
@@ -36,11 +49,7 @@ def compose_official(
 
 
 def compose_paper(
-    logits: torch.Tensor,
-    sigma: torch.Tensor,
-    disp: torch.Tensor,
-    mask: torch.Tensor,
-    width: int,
+    logits: torch.Tensor, sigma: torch.Tensor, disp: torch.Tensor, mask: torch.Tensor, width: int
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """Paper Eq. 4 in (net) depth space D_i = 0.1 f_x W / d_i:
     p_i = sum_j pi_j exp(-|D_i - D_j| / s_j) / (2 s_j) over unmasked j, D = sum p_i D_i / sum p_i.

@@ -13,11 +13,7 @@ from .config import KITTI_FX_NORM, KITTI_FY_NORM
 
 
 def full_grid(
-    batch: int,
-    height: int,
-    width: int,
-    device: torch.device | str | None = None,
-    dtype: torch.dtype = torch.float32,
+    batch: int, height: int, width: int, device: torch.device | str | None = None, dtype: torch.dtype = torch.float32
 ) -> torch.Tensor:
     """[B, 2, H, W] grid of an uncropped frame (f_s = 1): the eval / stage-2 grid."""
     gx = torch.linspace(-1.0, 1.0, width, device=device, dtype=dtype)

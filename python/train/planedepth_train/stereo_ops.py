@@ -15,8 +15,10 @@ from __future__ import annotations
 from typing import Protocol
 
 import torch
+from torch import Tensor
 
 from .config import Config
+from .mixture import PlaneMixture
 from .speed import switch_on
 from .warp_fast import NativeRowOps, TensorRowOps, native_kernel
 from .warp_reference import ReferenceOps
@@ -25,25 +27,16 @@ from .warp_reference import ReferenceOps
 class StereoOps(Protocol):
     """Plane maps, Eq. 4 (composition) and Eq. 7 (mixture likelihood) of one backend."""
 
-    def planes(
-        self, cfg: Config, residual: torch.Tensor, grid: torch.Tensor, width: int
-    ) -> tuple[torch.Tensor, torch.Tensor]:
+    def planes(self, cfg: Config, residual: Tensor, grid: Tensor, width: int) -> tuple[Tensor, Tensor]:
         """(plane disparities, plane masks) in the layout this backend takes."""
         ...
 
     def terms(
-        self,
-        image_l: torch.Tensor,
-        target: torch.Tensor,
-        logits: torch.Tensor,
-        sigma: torch.Tensor,
-        disp: torch.Tensor,
-        mask: torch.Tensor,
-        need_lik: bool,
-        need_rgb: bool,
-    ) -> tuple[torch.Tensor | None, torch.Tensor, torch.Tensor | None]:
+        self, image_l: Tensor, target: Tensor, mix: PlaneMixture, need_lik: bool, need_rgb: bool
+    ) -> tuple[Tensor | None, Tensor, Tensor | None]:
         """(likelihood [B,H,W] when `need_lik`, composed disparity [B,1,H,W], composite right
-        view [B,3,H,W] when `need_rgb`) from the raw logits, sigma and the plane maps."""
+        view [B,3,H,W] when `need_rgb`) of the mixture (raw logits and sigma, this backend's
+        plane maps)."""
         ...
 
 

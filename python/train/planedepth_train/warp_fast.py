@@ -34,28 +34,29 @@ from typing import Any
 
 import torch
 import torch.nn.functional as F
+from torch import Tensor
 
 from .config import Config
-from .mixture import SIGMA_MAX, SIGMA_MIN, compose_official
+from .mixture import SIGMA_MAX, SIGMA_MIN, PlaneMixture, compose_official
 from .planes import plane_rows
 
 
-def rows_of(disp: torch.Tensor) -> torch.Tensor:
+def rows_of(disp: Tensor) -> Tensor:
     """[B,N,H,1] row form of a per-pixel plane disparity [B,N,H,W] that is constant along rows."""
     return disp if disp.shape[-1] == 1 else disp[..., :1]
 
 
-def _shift_params(disp_rows: torch.Tensor, width: int) -> tuple[torch.Tensor, torch.Tensor]:
+def _shift_params(d_rows: Tensor, width: int) -> tuple[Tensor, Tensor]:
     """(padded gather index [B,N,H,W] of x + k + P, blend weight a [B,N,H,1])."""
     pad = width + 1
-    k = torch.floor(disp_rows)
-    a = disp_rows - k
+    k = torch.floor(d_rows)
+    a = d_rows - k
     k = k.clamp(-pad, pad - 1).to(torch.int64)
-    x = torch.arange(width, device=disp_rows.device).view(1, 1, 1, width)
+    x = torch.arange(width, device=d_rows.device).view(1, 1, 1, width)
     return x + k + pad, a
 
 
-def _padded_with_slope(src: torch.Tensor, width: int) -> tuple[torch.Tensor, torch.Tensor]:
+def _padded_with_slope(src: Tensor, width: int) -> tuple[Tensor, Tensor]:
     """(src padded by P zeros on both sides of W, its forward difference S[j+1] - S[j])."""
     pad = width + 1
     p = F.pad(src, (pad, pad))
@@ -63,7 +64,7 @@ def _padded_with_slope(src: torch.Tensor, width: int) -> tuple[torch.Tensor, tor
     return p, slope
 
 
-def _gather(src: torch.Tensor, idx: torch.Tensor) -> torch.Tensor:
+def _gather(src: Tensor, idx: Tensor) -> Tensor:
     """src [..., Wp] gathered at idx [B,N,H,W] along the last axis; src is [B,N,H,Wp] or a
     [B,N,C,H,Wp] / broadcast [B,1,C,H,Wp] stack (then the index is shared by all channels)."""
     if src.dim() == idx.dim():
@@ -73,7 +74,7 @@ def _gather(src: torch.Tensor, idx: torch.Tensor) -> torch.Tensor:
     return src.expand(b, n, c, h, src.shape[-1]).gather(-1, idx.unsqueeze(2).expand(b, n, c, h, w))
 
 
-def _transpose_shift(grad: torch.Tensor, idx: torch.Tensor, a: torch.Tensor, width: int) -> torch.Tensor:
+def _transpose_shift(grad: Tensor, idx: Tensor, a: Tensor, width: int) -> Tensor:
     """Adjoint of the shift: grad_src[u] = (1 - a) g[u - k] + a g[u - k - 1] (zeros outside)."""
     pad = width + 1
     # idx = x + k + P, so u - k + P = u + 2P - (idx - x); build it from k directly
@@ -91,20 +92,20 @@ def _transpose_shift(grad: torch.Tensor, idx: torch.Tensor, a: torch.Tensor, wid
 
 class _RowShift(torch.autograd.Function):
     @staticmethod
-    def forward(ctx: Any, src: torch.Tensor, disp_rows: torch.Tensor) -> torch.Tensor:
+    def forward(ctx, src: Tensor, d_rows: Tensor) -> Tensor:
         width = src.shape[-1]
-        idx, a = _shift_params(disp_rows, width)
+        idx, a = _shift_params(d_rows, width)
         p = F.pad(src, (width + 1, width + 1))
         g0, g1 = _gather(p, idx), _gather(p, idx + 1)
         aa = a if src.dim() == 4 else a.unsqueeze(2)
-        ctx.save_for_backward(src, disp_rows)
+        ctx.save_for_backward(src, d_rows)
         return torch.lerp(g0, g1, aa)
 
     @staticmethod
-    def backward(ctx: Any, grad: torch.Tensor) -> tuple[torch.Tensor | None, torch.Tensor | None]:
-        src, disp_rows = ctx.saved_tensors
+    def backward(ctx, grad: Tensor) -> tuple[Tensor | None, Tensor | None]:
+        src, d_rows = ctx.saved_tensors
         width = src.shape[-1]
-        idx, a = _shift_params(disp_rows, width)
+        idx, a = _shift_params(d_rows, width)
         g_src = g_disp = None
         if ctx.needs_input_grad[1]:
             p = F.pad(src, (width + 1, width + 1))
@@ -118,7 +119,7 @@ class _RowShift(torch.autograd.Function):
         return g_src, g_disp
 
 
-def row_shift(src: torch.Tensor, disp: torch.Tensor, direction: float = 1.0) -> torch.Tensor:
+def row_shift(src: Tensor, disp: Tensor, direction: float = 1.0) -> Tensor:
     """Sample src at x + direction * d per plane and row, zeros outside (= `warp_reference.shift_sample`).
 
     src: [B,N,H,W] (one map per plane), [B,N,C,H,W], or [B,1,C,H,W] (a shared image, e.g. the
@@ -132,23 +133,18 @@ def row_shift(src: torch.Tensor, disp: torch.Tensor, direction: float = 1.0) -> 
 
 
 def _mll_parts(
-    image_l: torch.Tensor,
-    target: torch.Tensor,
-    logits: torch.Tensor,
-    sigma: torch.Tensor,
-    disp_rows: torch.Tensor,
-    mask_rows: torch.Tensor,
-) -> dict[str, torch.Tensor]:
+    image_l: Tensor, target: Tensor, logits: Tensor, sigma: Tensor, d_rows: Tensor, m_rows: Tensor
+) -> dict[str, Tensor]:
     """Every per-plane quantity of the likelihood (recomputed by the backward)."""
     width = logits.shape[-1]
-    idx, a = _shift_params(disp_rows, width)
+    idx, a = _shift_params(d_rows, width)
     lp_, ls_ = _padded_with_slope(logits, width)
     sp_, ss_ = _padded_with_slope(sigma, width)
     ip_, is_ = _padded_with_slope(image_l.unsqueeze(1), width)
     vl = lp_.gather(-1, idx) + a * ls_.gather(-1, idx)
     vs = sp_.gather(-1, idx) + a * ss_.gather(-1, idx)
     vr = _gather(ip_, idx) + a.unsqueeze(2) * _gather(is_, idx)  # [B,N,3,H,W]
-    m = mask_rows
+    m = m_rows
     lhat, shat = vl * m, vs * m
     log_pi = torch.log_softmax(lhat, dim=1)
     s = shat.clamp(SIGMA_MIN, SIGMA_MAX)
@@ -172,27 +168,16 @@ def _mll_parts(
 
 
 def _mll_forward(
-    image_l: torch.Tensor,
-    target: torch.Tensor,
-    logits: torch.Tensor,
-    sigma: torch.Tensor,
-    disp_rows: torch.Tensor,
-    mask_rows: torch.Tensor,
-) -> torch.Tensor:
-    return _mll_parts(image_l, target, logits, sigma, disp_rows, mask_rows)["t"].sum(dim=1)
+    image_l: Tensor, target: Tensor, logits: Tensor, sigma: Tensor, d_rows: Tensor, m_rows: Tensor
+) -> Tensor:
+    return _mll_parts(image_l, target, logits, sigma, d_rows, m_rows)["t"].sum(dim=1)
 
 
 def _mll_backward(
-    grad: torch.Tensor,
-    image_l: torch.Tensor,
-    target: torch.Tensor,
-    logits: torch.Tensor,
-    sigma: torch.Tensor,
-    disp_rows: torch.Tensor,
-    mask_rows: torch.Tensor,
-) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-    """(d/d logits, d/d sigma, d/d disp_rows) of sum(grad * likelihood)."""
-    q = _mll_parts(image_l, target, logits, sigma, disp_rows, mask_rows)
+    grad: Tensor, image_l: Tensor, target: Tensor, logits: Tensor, sigma: Tensor, d_rows: Tensor, m_rows: Tensor
+) -> tuple[Tensor, Tensor, Tensor]:
+    """(d/d logits, d/d sigma, d/d d_rows) of sum(grad * likelihood)."""
+    q = _mll_parts(image_l, target, logits, sigma, d_rows, m_rows)
     width = logits.shape[-1]
     g = grad.unsqueeze(1)
     t, s, m = q["t"], q["s"], q["m"]
@@ -214,9 +199,9 @@ def _mll_backward(
 
 Kernels = Any  # the `planedepth_kernels` extension module
 
-#: (image_l, target, logits, sigma, disp_rows, mask_rows) -> likelihood [B,H,W], and its backward
-Forward = Callable[..., torch.Tensor]
-Backward = Callable[..., tuple[torch.Tensor, torch.Tensor, torch.Tensor]]
+#: (image_l, target, logits, sigma, d_rows, m_rows) -> likelihood [B,H,W], and its backward
+Forward = Callable[..., Tensor]
+Backward = Callable[..., tuple[Tensor, Tensor, Tensor]]
 
 
 def native_kernel() -> Kernels | None:
@@ -228,7 +213,7 @@ def native_kernel() -> Kernels | None:
     return planedepth_kernels
 
 
-def _flat(t: torch.Tensor, dtype: torch.dtype) -> Any:
+def _flat(t: Tensor, dtype: torch.dtype) -> Any:
     return t.detach().to(dtype).contiguous().reshape(-1).numpy()
 
 
@@ -242,13 +227,8 @@ def _suffix(dtype: torch.dtype) -> str:
 
 
 def _native_forward(
-    k: Kernels,
-    kernel: str,
-    tensors: list[torch.Tensor],
-    logits: torch.Tensor,
-    disp_rows: torch.Tensor,
-    mask_rows: torch.Tensor,
-) -> tuple[torch.Tensor, list[torch.Tensor]]:
+    k: Kernels, kernel: str, tensors: list[Tensor], logits: Tensor, d_rows: Tensor, m_rows: Tensor
+) -> tuple[Tensor, list[Tensor]]:
     """`k.<kernel>_forward_*`: the [B,H,W] result and what the backward needs of the forward
     (mll: pi, t as [B,H,N,W]; compose: u [B,H,N,W], U [B,H,W]), so that the backward computes
     no exponential. `tensors` are the kernel's leading inputs (they end with logits and sigma)."""
@@ -260,30 +240,30 @@ def _native_forward(
         torch.empty(b, h, n, w, dtype=dt),
         torch.empty(b, h, n, w, dtype=dt) if kernel == "mll" else torch.empty(b, h, w, dtype=dt),
     ]
-    args = [_flat(t, dt) for t in tensors] + _rows_args(disp_rows, mask_rows, logits)
+    args = [_flat(t, dt) for t in tensors] + _rows_args(d_rows, m_rows, logits)
     getattr(k, f"{kernel}_forward_{suffix}")(
         *args, (b, n, h, w), out.view(-1).numpy(), *(t.view(-1).numpy() for t in saved), torch.get_num_threads()
     )
     return out, saved
 
 
-def _rows_args(disp_rows: torch.Tensor, mask_rows: torch.Tensor, logits: torch.Tensor) -> list[Any]:
+def _rows_args(d_rows: Tensor, m_rows: Tensor, logits: Tensor) -> list[Any]:
     """The per-row plane disparities and masks as the kernels take them, [B,N,H] each."""
     b, n, h, _ = logits.shape
-    return [_flat(disp_rows.expand(b, n, h, 1), logits.dtype), _flat(mask_rows.expand(b, n, h, 1), logits.dtype)]
+    return [_flat(d_rows.expand(b, n, h, 1), logits.dtype), _flat(m_rows.expand(b, n, h, 1), logits.dtype)]
 
 
 def _native_backward(
     k: Kernels,
     kernel: str,
-    grad: torch.Tensor,
-    tensors: list[torch.Tensor],
-    logits: torch.Tensor,
-    disp_rows: torch.Tensor,
-    mask_rows: torch.Tensor,
-    kept: list[torch.Tensor],
-    into: tuple[torch.Tensor, ...] | None = None,
-) -> tuple[torch.Tensor, ...]:
+    grad: Tensor,
+    tensors: list[Tensor],
+    logits: Tensor,
+    d_rows: Tensor,
+    m_rows: Tensor,
+    kept: list[Tensor],
+    into: tuple[Tensor, ...] | None = None,
+) -> tuple[Tensor, ...]:
     """`k.<kernel>_backward_*`: the gradients of logits, sigma [B,N,H,W] and of the row
     disparities as the kernel lays them out ([B,H,N]; `_disp_grad` shapes them), given the
     forward's inputs and its outputs `kept` (result first). With `into` (an earlier call's three
@@ -291,11 +271,7 @@ def _native_backward(
     b, n, h, w = logits.shape
     dt = logits.dtype
     suffix = _suffix(dt)
-    args = (
-        [_flat(t, dt) for t in [grad, *tensors]]
-        + _rows_args(disp_rows, mask_rows, logits)
-        + [_flat(t, dt) for t in kept]
-    )
+    args = [_flat(t, dt) for t in [grad, *tensors]] + _rows_args(d_rows, m_rows, logits) + [_flat(t, dt) for t in kept]
     accumulate = into is not None
     if into is None:
         into = (torch.empty(b, n, h, w, dtype=dt), torch.empty(b, n, h, w, dtype=dt), torch.empty(b, h, n, dtype=dt))
@@ -305,11 +281,11 @@ def _native_backward(
     return into
 
 
-def _disp_grad(gd: torch.Tensor, disp_rows: torch.Tensor) -> torch.Tensor:
-    """The kernels' [B,H,N] disparity gradient shaped as disp_rows ([B,N,H,1], or a broadcast
+def _disp_grad(gd: Tensor, d_rows: Tensor) -> Tensor:
+    """The kernels' [B,H,N] disparity gradient shaped as d_rows ([B,N,H,1], or a broadcast
     [B,N,1,1] for vertical-only planes, then summed over rows)."""
     gd = gd.permute(0, 2, 1).unsqueeze(-1)
-    return gd.sum_to_size(disp_rows.shape) if gd.shape != disp_rows.shape else gd
+    return gd.sum_to_size(d_rows.shape) if gd.shape != d_rows.shape else gd
 
 
 class _TensorLikelihood(torch.autograd.Function):
@@ -318,26 +294,26 @@ class _TensorLikelihood(torch.autograd.Function):
 
     @staticmethod
     def forward(
-        ctx: Any,
+        ctx,
         fwd: Forward,
         bwd: Backward,
-        image_l: torch.Tensor,
-        target: torch.Tensor,
-        logits: torch.Tensor,
-        sigma: torch.Tensor,
-        disp_rows: torch.Tensor,
-        mask_rows: torch.Tensor,
-    ) -> torch.Tensor:
+        image_l: Tensor,
+        target: Tensor,
+        logits: Tensor,
+        sigma: Tensor,
+        d_rows: Tensor,
+        m_rows: Tensor,
+    ) -> Tensor:
         ctx.bwd = bwd
-        ctx.save_for_backward(image_l, target, logits, sigma, disp_rows, mask_rows)
-        return fwd(image_l, target, logits, sigma, disp_rows, mask_rows)
+        ctx.save_for_backward(image_l, target, logits, sigma, d_rows, m_rows)
+        return fwd(image_l, target, logits, sigma, d_rows, m_rows)
 
     @staticmethod
-    def backward(ctx: Any, grad: torch.Tensor) -> tuple[Any, ...]:
-        image_l, target, logits, sigma, disp_rows, mask_rows = ctx.saved_tensors
-        gl, gs, gd = ctx.bwd(grad.contiguous(), image_l, target, logits, sigma, disp_rows, mask_rows)
-        if gd.shape != disp_rows.shape:  # a [B,N,1,1] (vertical-only) or broadcast disparity
-            gd = gd.sum_to_size(disp_rows.shape)
+    def backward(ctx, grad: Tensor) -> tuple[Any, ...]:
+        image_l, target, logits, sigma, d_rows, m_rows = ctx.saved_tensors
+        gl, gs, gd = ctx.bwd(grad.contiguous(), image_l, target, logits, sigma, d_rows, m_rows)
+        if gd.shape != d_rows.shape:  # a [B,N,1,1] (vertical-only) or broadcast disparity
+            gd = gd.sum_to_size(d_rows.shape)
         return None, None, None, None, gl, gs, gd, None
 
 
@@ -346,51 +322,37 @@ class _NativeLikelihood(torch.autograd.Function):
 
     @staticmethod
     def forward(
-        ctx: Any,
-        k: Kernels,
-        image_l: torch.Tensor,
-        target: torch.Tensor,
-        logits: torch.Tensor,
-        sigma: torch.Tensor,
-        disp_rows: torch.Tensor,
-        mask_rows: torch.Tensor,
-    ) -> torch.Tensor:
+        ctx, k: Kernels, image_l: Tensor, target: Tensor, logits: Tensor, sigma: Tensor, d_rows: Tensor, m_rows: Tensor
+    ) -> Tensor:
         ctx.k = k
-        lik, saved = _native_forward(k, "mll", [image_l, target, logits, sigma], logits, disp_rows, mask_rows)
-        ctx.save_for_backward(image_l, target, logits, sigma, disp_rows, mask_rows, lik, *saved)
+        lik, saved = _native_forward(k, "mll", [image_l, target, logits, sigma], logits, d_rows, m_rows)
+        ctx.save_for_backward(image_l, target, logits, sigma, d_rows, m_rows, lik, *saved)
         return lik
 
     @staticmethod
-    def backward(ctx: Any, grad: torch.Tensor) -> tuple[Any, ...]:
-        image_l, target, logits, sigma, disp_rows, mask_rows, *kept = ctx.saved_tensors
+    def backward(ctx, grad: Tensor) -> tuple[Any, ...]:
+        image_l, target, logits, sigma, d_rows, m_rows, *kept = ctx.saved_tensors
         gl, gs, gd = _native_backward(
-            ctx.k, "mll", grad, [image_l, target, logits, sigma], logits, disp_rows, mask_rows, kept
+            ctx.k, "mll", grad, [image_l, target, logits, sigma], logits, d_rows, m_rows, kept
         )
-        return None, None, None, gl, gs, _disp_grad(gd, disp_rows), None
+        return None, None, None, gl, gs, _disp_grad(gd, d_rows), None
 
 
 class _NativeCompose(torch.autograd.Function):
     """Eq. 4 (the official composition) by the compiled kernel."""
 
     @staticmethod
-    def forward(
-        ctx: Any,
-        k: Kernels,
-        logits: torch.Tensor,
-        sigma: torch.Tensor,
-        disp_rows: torch.Tensor,
-        mask_rows: torch.Tensor,
-    ) -> torch.Tensor:
+    def forward(ctx, k: Kernels, logits: Tensor, sigma: Tensor, d_rows: Tensor, m_rows: Tensor) -> Tensor:
         ctx.k = k
-        out, saved = _native_forward(k, "compose", [logits, sigma], logits, disp_rows, mask_rows)
-        ctx.save_for_backward(logits, sigma, disp_rows, mask_rows, out, *saved)
+        out, saved = _native_forward(k, "compose", [logits, sigma], logits, d_rows, m_rows)
+        ctx.save_for_backward(logits, sigma, d_rows, m_rows, out, *saved)
         return out.unsqueeze(1)
 
     @staticmethod
-    def backward(ctx: Any, grad: torch.Tensor) -> tuple[Any, ...]:
-        logits, sigma, disp_rows, mask_rows, *kept = ctx.saved_tensors
-        gl, gs, gd = _native_backward(ctx.k, "compose", grad, [logits, sigma], logits, disp_rows, mask_rows, kept)
-        return None, gl, gs, _disp_grad(gd, disp_rows), None
+    def backward(ctx, grad: Tensor) -> tuple[Any, ...]:
+        logits, sigma, d_rows, m_rows, *kept = ctx.saved_tensors
+        gl, gs, gd = _native_backward(ctx.k, "compose", grad, [logits, sigma], logits, d_rows, m_rows, kept)
+        return None, gl, gs, _disp_grad(gd, d_rows), None
 
 
 class _NativeStereoTerms(torch.autograd.Function):
@@ -400,45 +362,41 @@ class _NativeStereoTerms(torch.autograd.Function):
 
     @staticmethod
     def forward(
-        ctx: Any,
-        k: Kernels,
-        image_l: torch.Tensor,
-        target: torch.Tensor,
-        logits: torch.Tensor,
-        sigma: torch.Tensor,
-        disp_rows: torch.Tensor,
-        mask_rows: torch.Tensor,
-    ) -> tuple[torch.Tensor, torch.Tensor]:
+        ctx, k: Kernels, image_l: Tensor, target: Tensor, logits: Tensor, sigma: Tensor, d_rows: Tensor, m_rows: Tensor
+    ) -> tuple[Tensor, Tensor]:
         ctx.k = k
-        lik, kept_l = _native_forward(k, "mll", [image_l, target, logits, sigma], logits, disp_rows, mask_rows)
-        disp, kept_c = _native_forward(k, "compose", [logits, sigma], logits, disp_rows, mask_rows)
-        ctx.save_for_backward(image_l, target, logits, sigma, disp_rows, mask_rows, lik, *kept_l, disp, *kept_c)
+        lik, kept_l = _native_forward(k, "mll", [image_l, target, logits, sigma], logits, d_rows, m_rows)
+        disp, kept_c = _native_forward(k, "compose", [logits, sigma], logits, d_rows, m_rows)
+        ctx.save_for_backward(image_l, target, logits, sigma, d_rows, m_rows, lik, *kept_l, disp, *kept_c)
         return lik, disp.unsqueeze(1)
 
     @staticmethod
-    def backward(ctx: Any, g_lik: torch.Tensor, g_disp: torch.Tensor) -> tuple[Any, ...]:
-        image_l, target, logits, sigma, disp_rows, mask_rows, lik, pi, t, disp, u, total = ctx.saved_tensors
+    def backward(ctx, g_lik: Tensor, g_disp: Tensor) -> tuple[Any, ...]:
+        image_l, target, logits, sigma, d_rows, m_rows, lik, pi, t, disp, u, total = ctx.saved_tensors
         g = _native_backward(
-            ctx.k, "mll", g_lik, [image_l, target, logits, sigma], logits, disp_rows, mask_rows, [lik, pi, t]
+            ctx.k, "mll", g_lik, [image_l, target, logits, sigma], logits, d_rows, m_rows, [lik, pi, t]
         )
         gl, gs, gd = _native_backward(
-            ctx.k, "compose", g_disp, [logits, sigma], logits, disp_rows, mask_rows, [disp, u, total], into=g
+            ctx.k, "compose", g_disp, [logits, sigma], logits, d_rows, m_rows, [disp, u, total], into=g
         )
-        return None, None, None, gl, gs, _disp_grad(gd, disp_rows), None
+        return None, None, None, gl, gs, _disp_grad(gd, d_rows), None
 
 
-def composite_right(
-    image_l: torch.Tensor, logits: torch.Tensor, sigma: torch.Tensor, disp: torch.Tensor, mask: torch.Tensor
-) -> torch.Tensor:
+def composite_right(image_l: Tensor, mix: PlaneMixture) -> Tensor:
     """The reconstructed right view [B,3,H,W] = sum_i w_i RGB_i with the warped, masked mixture
     weights w = (pi / sigma) / sum (as `warp_reference.photometric_terms`), by row shifts."""
-    m = rows_of(mask).unsqueeze(2)
-    ls = row_shift(torch.stack([logits, sigma], dim=2), disp) * m
+    m = rows_of(mix.mask).unsqueeze(2)
+    ls = row_shift(torch.stack([mix.logits, mix.sigma], dim=2), mix.disp) * m
     pi = torch.softmax(ls[:, :, 0], dim=1)
     wts = pi / ls[:, :, 1].clamp(SIGMA_MIN, SIGMA_MAX)
     wts = wts / wts.sum(dim=1, keepdim=True)
-    rgb = row_shift(image_l.detach().unsqueeze(1), disp) * m
+    rgb = row_shift(image_l.detach().unsqueeze(1), mix.disp) * m
     return (wts.unsqueeze(2) * rgb).sum(dim=1)
+
+
+def _rows(mix: PlaneMixture) -> tuple[Tensor, Tensor, Tensor, Tensor]:
+    """(logits, sigma, row disparities, detached row masks): what the autograd nodes take."""
+    return mix.logits, mix.sigma, rows_of(mix.disp), rows_of(mix.mask).detach()
 
 
 class TensorRowOps:
@@ -457,58 +415,28 @@ class TensorRowOps:
             self.fwd = torch.compile(_mll_forward, dynamic=False)
             self.bwd = torch.compile(_mll_backward, dynamic=False)
 
-    def planes(
-        self, cfg: Config, residual: torch.Tensor, grid: torch.Tensor, width: int
-    ) -> tuple[torch.Tensor, torch.Tensor]:
+    def planes(self, cfg: Config, residual: Tensor, grid: Tensor, width: int) -> tuple[Tensor, Tensor]:
         return plane_rows(cfg, residual, grid, width)
 
-    def likelihood(
-        self,
-        image_l: torch.Tensor,
-        target: torch.Tensor,
-        logits: torch.Tensor,
-        sigma: torch.Tensor,
-        disp: torch.Tensor,
-        mask: torch.Tensor,
-    ) -> torch.Tensor:
-        return _TensorLikelihood.apply(
-            self.fwd, self.bwd, image_l.detach(), target.detach(), logits, sigma, rows_of(disp), rows_of(mask).detach()
-        )
+    def likelihood(self, image_l: Tensor, target: Tensor, mix: PlaneMixture) -> Tensor:
+        return _TensorLikelihood.apply(self.fwd, self.bwd, image_l.detach(), target.detach(), *_rows(mix))
 
-    def compose(
-        self, logits: torch.Tensor, sigma: torch.Tensor, disp: torch.Tensor, mask: torch.Tensor
-    ) -> torch.Tensor:
-        return compose_official(logits, sigma, disp, mask)[0]
+    def compose(self, mix: PlaneMixture) -> Tensor:
+        return compose_official(mix.logits, mix.sigma, mix.disp, mix.mask)[0]
 
-    def likelihood_and_compose(
-        self,
-        image_l: torch.Tensor,
-        target: torch.Tensor,
-        logits: torch.Tensor,
-        sigma: torch.Tensor,
-        disp: torch.Tensor,
-        mask: torch.Tensor,
-    ) -> tuple[torch.Tensor, torch.Tensor]:
+    def likelihood_and_compose(self, image_l: Tensor, target: Tensor, mix: PlaneMixture) -> tuple[Tensor, Tensor]:
         """(`likelihood(...)`, `compose(...)`) of the same plane maps."""
-        return self.likelihood(image_l, target, logits, sigma, disp, mask), self.compose(logits, sigma, disp, mask)
+        return self.likelihood(image_l, target, mix), self.compose(mix)
 
     def terms(
-        self,
-        image_l: torch.Tensor,
-        target: torch.Tensor,
-        logits: torch.Tensor,
-        sigma: torch.Tensor,
-        disp: torch.Tensor,
-        mask: torch.Tensor,
-        need_lik: bool,
-        need_rgb: bool,
-    ) -> tuple[torch.Tensor | None, torch.Tensor, torch.Tensor | None]:
+        self, image_l: Tensor, target: Tensor, mix: PlaneMixture, need_lik: bool, need_rgb: bool
+    ) -> tuple[Tensor | None, Tensor, Tensor | None]:
         """(likelihood or None, composed disparity, composite right view or None)."""
         if need_lik:
-            lik, composed = self.likelihood_and_compose(image_l, target, logits, sigma, disp, mask)
+            lik, composed = self.likelihood_and_compose(image_l, target, mix)
         else:
-            lik, composed = None, self.compose(logits, sigma, disp, mask)
-        rgb = composite_right(image_l, logits, sigma, disp, mask) if need_rgb else None
+            lik, composed = None, self.compose(mix)
+        rgb = composite_right(image_l, mix) if need_rgb else None
         return lik, composed, rgb
 
 
@@ -520,34 +448,12 @@ class NativeRowOps(TensorRowOps):
         super().__init__()
         self.k = k
 
-    def likelihood(
-        self,
-        image_l: torch.Tensor,
-        target: torch.Tensor,
-        logits: torch.Tensor,
-        sigma: torch.Tensor,
-        disp: torch.Tensor,
-        mask: torch.Tensor,
-    ) -> torch.Tensor:
-        return _NativeLikelihood.apply(
-            self.k, image_l.detach(), target.detach(), logits, sigma, rows_of(disp), rows_of(mask).detach()
-        )
+    def likelihood(self, image_l: Tensor, target: Tensor, mix: PlaneMixture) -> Tensor:
+        return _NativeLikelihood.apply(self.k, image_l.detach(), target.detach(), *_rows(mix))
 
-    def compose(
-        self, logits: torch.Tensor, sigma: torch.Tensor, disp: torch.Tensor, mask: torch.Tensor
-    ) -> torch.Tensor:
-        return _NativeCompose.apply(self.k, logits, sigma, rows_of(disp), rows_of(mask).detach())
+    def compose(self, mix: PlaneMixture) -> Tensor:
+        return _NativeCompose.apply(self.k, *_rows(mix))
 
-    def likelihood_and_compose(
-        self,
-        image_l: torch.Tensor,
-        target: torch.Tensor,
-        logits: torch.Tensor,
-        sigma: torch.Tensor,
-        disp: torch.Tensor,
-        mask: torch.Tensor,
-    ) -> tuple[torch.Tensor, torch.Tensor]:
+    def likelihood_and_compose(self, image_l: Tensor, target: Tensor, mix: PlaneMixture) -> tuple[Tensor, Tensor]:
         """Both in one autograd node (the kernel adds the two gradients): the same bits."""
-        return _NativeStereoTerms.apply(
-            self.k, image_l.detach(), target.detach(), logits, sigma, rows_of(disp), rows_of(mask).detach()
-        )
+        return _NativeStereoTerms.apply(self.k, image_l.detach(), target.detach(), *_rows(mix))

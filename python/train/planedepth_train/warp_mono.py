@@ -106,13 +106,7 @@ def map_points(
 
 
 def map_pixels(
-    k: torch.Tensor,
-    r: torch.Tensor,
-    t: torch.Tensor,
-    n: torch.Tensor,
-    delta: torch.Tensor,
-    height: int,
-    width: int,
+    k: torch.Tensor, r: torch.Tensor, t: torch.Tensor, n: torch.Tensor, delta: torch.Tensor, height: int, width: int
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """(source pixel coordinates [B,N,H,W,2] (x, y), validity [B,N,H,W]) of every reference pixel."""
     b = k.shape[0]

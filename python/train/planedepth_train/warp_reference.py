@@ -14,10 +14,11 @@ from __future__ import annotations
 
 import torch
 import torch.nn.functional as F
+from torch import Tensor
 from torch.utils.checkpoint import checkpoint
 
 from .config import Config
-from .mixture import compose_official
+from .mixture import PlaneMixture, compose_official
 from .planes import plane_maps
 
 
@@ -122,22 +123,12 @@ class ReferenceOps:
     """The stereo terms by per-plane grid_sample (`kernel=reference`): plane maps [B,N,H,W], the
     composition `mixture.compose_official` (Eq. 4) and `photometric_terms` (Eq. 7)."""
 
-    def planes(
-        self, cfg: Config, residual: torch.Tensor, grid: torch.Tensor, width: int
-    ) -> tuple[torch.Tensor, torch.Tensor]:
+    def planes(self, cfg: Config, residual: Tensor, grid: Tensor, width: int) -> tuple[Tensor, Tensor]:
         return plane_maps(cfg, residual, grid, width)
 
     def terms(
-        self,
-        image_l: torch.Tensor,
-        target: torch.Tensor,
-        logits: torch.Tensor,
-        sigma: torch.Tensor,
-        disp: torch.Tensor,
-        mask: torch.Tensor,
-        need_lik: bool,
-        need_rgb: bool,
-    ) -> tuple[torch.Tensor | None, torch.Tensor, torch.Tensor | None]:
-        composed, _ = compose_official(logits, sigma, disp, mask)
-        lik, rgb = photometric_terms(image_l, target, logits, sigma, disp, mask, need_rgb)
+        self, image_l: Tensor, target: Tensor, mix: PlaneMixture, need_lik: bool, need_rgb: bool
+    ) -> tuple[Tensor | None, Tensor, Tensor | None]:
+        composed, _ = compose_official(mix.logits, mix.sigma, mix.disp, mix.mask)
+        lik, rgb = photometric_terms(image_l, target, mix.logits, mix.sigma, mix.disp, mix.mask, need_rgb)
         return (lik if need_lik else None), composed, rgb

@@ -14,7 +14,7 @@ import torch
 
 from planedepth_train.config import Config
 from planedepth_train.losses import stereo_objective
-from planedepth_train.mixture import compose_official
+from planedepth_train.mixture import PlaneMixture, compose_official
 from planedepth_train.models import build_model
 from planedepth_train.planes import plane_maps, plane_rows
 from planedepth_train.rectify import crop_grid, flip_grid, full_grid
@@ -58,7 +58,7 @@ def _loss_and_grads(cfg: Config, x: dict[str, torch.Tensor], fast: TensorRowOps 
     res, lg, sg = (x[k].clone().requires_grad_() for k in ("residual", "logits", "sigma"))
     if fast is not None:
         d, m = plane_rows(cfg, res, x["grid"], W)
-        lik = fast.likelihood(x["image"], x["target"], lg, sg, d, m)
+        lik = fast.likelihood(x["image"], x["target"], PlaneMixture(lg, sg, d, m))
     else:
         d, m = plane_maps(cfg, res, x["grid"], W)
         lik, _ = photometric_terms(x["image"], x["target"], lg, sg, d, m, need_rgb=False)
@@ -125,7 +125,7 @@ def test_composite_equals_reconstruct_right() -> None:
     dm, mm = plane_maps(cfg, x["residual"], x["grid"], W)
     dr, mr = plane_rows(cfg, x["residual"], x["grid"], W)
     ref = reconstruct_right(x["image"], x["logits"], x["sigma"], dm, mm).rgb
-    assert _rel(composite_right(x["image"], x["logits"], x["sigma"], dr, mr), ref) < 1e-12
+    assert _rel(composite_right(x["image"], PlaneMixture(x["logits"], x["sigma"], dr, mr)), ref) < 1e-12
 
 
 @pytest.mark.parametrize("dtype", [torch.float64, torch.float32])
@@ -137,7 +137,7 @@ def test_compose_rows_equals_official(backend: TensorRowOps, dtype: torch.dtype)
     for fast in (False, True):
         res, lg, sg = (x[k].clone().requires_grad_() for k in ("residual", "logits", "sigma"))
         d, m = (plane_rows if fast else plane_maps)(cfg, res, x["grid"], W)
-        disp = backend.compose(lg, sg, d, m) if fast else compose_official(lg, sg, d, m)[0]
+        disp = backend.compose(PlaneMixture(lg, sg, d, m)) if fast else compose_official(lg, sg, d, m)[0]
         wgt = torch.randn(disp.shape, generator=torch.Generator().manual_seed(2), dtype=dtype)
         outs.append([disp.detach(), *torch.autograd.grad((disp * wgt).sum(), [lg, sg, res])])
     tol = 1e-12 if dtype == torch.float64 else 2e-5
@@ -159,9 +159,10 @@ def test_stereo_terms_equal_the_separate_functions(dtype: torch.dtype) -> None:
         res, lg, sg = (x[k].clone().requires_grad_() for k in ("residual", "logits", "sigma"))
         d, m = plane_rows(cfg, res, x["grid"], W)
         if joint:
-            lik, disp = ops.likelihood_and_compose(x["image"], x["target"], lg, sg, d, m)
+            lik, disp = ops.likelihood_and_compose(x["image"], x["target"], PlaneMixture(lg, sg, d, m))
         else:
-            lik, disp = ops.likelihood(x["image"], x["target"], lg, sg, d, m), ops.compose(lg, sg, d, m)
+            mix = PlaneMixture(lg, sg, d, m)
+            lik, disp = ops.likelihood(x["image"], x["target"], mix), ops.compose(mix)
         loss = (lik * w_lik).sum() + (disp * w_disp).sum()
         outs.append([lik.detach(), disp.detach(), *torch.autograd.grad(loss, [lg, sg, res])])
     for a, b in zip(*outs):
@@ -247,6 +248,7 @@ def test_avx2_and_baseline_kernels_agree_bitwise(tmp_path) -> None:
 
     script = (
         "import torch, numpy as np\n"
+        "from planedepth_train.mixture import PlaneMixture\n"
         "from planedepth_train.warp_fast import NativeRowOps, native_kernel\n"
         "ops = NativeRowOps(native_kernel())\n"
         "g = torch.Generator().manual_seed(0)\n"
@@ -255,7 +257,7 @@ def test_avx2_and_baseline_kernels_agree_bitwise(tmp_path) -> None:
         "D = (40 * torch.rand(2, 9, 5, 1, generator=g) - 5).requires_grad_()\n"
         "M = (torch.rand(2, 9, 5, 1, generator=g) > 0.2).float()\n"
         "I, T = torch.rand(2, 3, 5, 33, generator=g), torch.rand(2, 3, 5, 33, generator=g)\n"
-        "lik = ops.likelihood(I, T, L, S, D, M); disp = ops.compose(L, S, D, M)\n"
+        "mix = PlaneMixture(L, S, D, M); lik = ops.likelihood(I, T, mix); disp = ops.compose(mix)\n"
         "gr = torch.autograd.grad(lik.sum() + disp.sum(), [L, S, D])\n"
         f"np.savez('{tmp_path}/' + __import__('os').environ.get('PLANEDEPTH_KERNELS_ISA', 'auto') + '.npz',"
         " lik=lik.detach().numpy(), disp=disp.detach().numpy(), *[x.numpy() for x in gr])\n"
@@ -293,4 +295,4 @@ def test_native_ops_refuse_other_dtypes() -> None:
     x = {key: v.half() for key, v in _inputs(cfg, torch.float32).items()}
     d, m = plane_rows(cfg, x["residual"], x["grid"], W)
     with pytest.raises(TypeError, match="float32 or float64"):
-        NativeRowOps(k).compose(x["logits"], x["sigma"], d, m)
+        NativeRowOps(k).compose(PlaneMixture(x["logits"], x["sigma"], d, m))

@@ -32,11 +32,7 @@ class DenseASPP(nn.Module):
     """
 
     def __init__(
-        self,
-        channels: int = 256,
-        mid: int = 512,
-        growth: int = 128,
-        dilations: tuple[int, ...] = (3, 6, 12, 18, 24),
+        self, channels: int = 256, mid: int = 512, growth: int = 128, dilations: tuple[int, ...] = (3, 6, 12, 18, 24)
     ) -> None:
         super().__init__()
         self.blocks = nn.ModuleList(
