@@ -53,7 +53,7 @@ def make_data(work: Path, frames: int, images: int) -> dict[str, Path]:
 
 def commands(binary: str, d: dict[str, Path], work: Path, tag: str, outputs: str) -> dict[str, list[str]]:
     gt = work / f"gt_{tag}"
-    return {
+    cmds = {
         "export-gt": [
             binary,
             "export-gt",
@@ -91,17 +91,49 @@ def commands(binary: str, d: dict[str, Path], work: Path, tag: str, outputs: str
     }
     if "world" in d:
         w = d["world"]
-        cmds["eval-model"] = [binary, "eval", "--model", str(REPO / "models" / "planedepth-tiny-synth.onnx"),
-                              "--kitti-root", str(w), "--split", str(w / "splits" / "test_files.txt"),
-                              "--threads", "2", "--quiet", "--json", str(work / f"model_metrics_{tag}.json")]
+        cmds["eval-model"] = [
+            binary,
+            "eval",
+            "--model",
+            str(REPO / "models" / "planedepth-tiny-synth.onnx"),
+            "--kitti-root",
+            str(w),
+            "--split",
+            str(w / "splits" / "test_files.txt"),
+            "--threads",
+            "2",
+            "--quiet",
+            "--json",
+            str(work / f"model_metrics_{tag}.json"),
+        ]
     return cmds
 
 
 def model_world(out: Path, frames: int) -> Path:
     """A synthetic KITTI-layout world with one test drive of `frames` 1242x375 frames."""
-    cmd = [sys.executable, "-m", "planedepth_train.synth", "--out", str(out), "--drives", "2", "--test-drives", "1",
-           "--frames", str(frames), "--width", "1242", "--height", "375", "--lidar", "test", "--seed", "5",
-           "--workers", "2"]
+    cmd = [
+        sys.executable,
+        "-m",
+        "planedepth_train.synth",
+        "--out",
+        str(out),
+        "--drives",
+        "2",
+        "--test-drives",
+        "1",
+        "--frames",
+        str(frames),
+        "--width",
+        "1242",
+        "--height",
+        "375",
+        "--lidar",
+        "test",
+        "--seed",
+        "5",
+        "--workers",
+        "2",
+    ]
     subprocess.run(cmd, check=True, capture_output=True)
     return out
 
@@ -115,6 +147,37 @@ def timed(cmd: list[str]) -> float:
     if r.returncode != 0:
         sys.exit(f"{' '.join(cmd)} failed:\n{r.stderr[-2000:]}")
     return time.perf_counter() - t
+
+
+def report(a: argparse.Namespace, builds: dict, times: dict, load0: tuple, same: bool) -> None:
+    """Prints the table and writes the JSON."""
+    lines = ["| command | old s (median) | new s (median) | old / new (paired median) |", "|---|---|---|---|"]
+    rows = {}
+    for cmd in builds["old"]:
+        o, n = times["old"][cmd], times["new"][cmd]
+        ratio = statistics.median(x / y for x, y in zip(o, n))
+        rows[cmd] = {"old_s": o, "new_s": n, "paired_ratio": ratio}
+        lines.append(f"| {cmd} | {statistics.median(o):.2f} | {statistics.median(n):.2f} | {ratio:.3f} |")
+    print("\n".join(lines))
+    print(f"eval metrics identical between the builds: {same}; load average {load0[0]:.2f} -> {os.getloadavg()[0]:.2f}")
+    a.json.parent.mkdir(parents=True, exist_ok=True)
+    a.json.write_text(
+        json.dumps(
+            {
+                "old": a.old,
+                "new": a.new,
+                "frames": a.frames,
+                "images": a.images,
+                "rounds": a.rounds,
+                "rows": rows,
+                "metrics_identical": same,
+                "load": [load0, os.getloadavg()],
+                "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
+            },
+            indent=1,
+        )
+        + "\n"
+    )
 
 
 def main() -> int:
@@ -150,33 +213,7 @@ def main() -> int:
         for kind in ("metrics", "model_metrics")
         if (a.work / f"{kind}_old.json").exists()
     )
-    lines = ["| command | old s (median) | new s (median) | old / new (paired median) |", "|---|---|---|---|"]
-    rows = {}
-    for cmd in builds["old"]:
-        o, n = times["old"][cmd], times["new"][cmd]
-        ratio = statistics.median(x / y for x, y in zip(o, n))
-        rows[cmd] = {"old_s": o, "new_s": n, "paired_ratio": ratio}
-        lines.append(f"| {cmd} | {statistics.median(o):.2f} | {statistics.median(n):.2f} | {ratio:.3f} |")
-    print("\n".join(lines))
-    print(f"eval metrics identical between the builds: {same}; load average {load0[0]:.2f} -> {os.getloadavg()[0]:.2f}")
-    a.json.parent.mkdir(parents=True, exist_ok=True)
-    a.json.write_text(
-        json.dumps(
-            {
-                "old": a.old,
-                "new": a.new,
-                "frames": a.frames,
-                "images": a.images,
-                "rounds": a.rounds,
-                "rows": rows,
-                "metrics_identical": same,
-                "load": [load0, os.getloadavg()],
-                "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
-            },
-            indent=1,
-        )
-        + "\n"
-    )
+    report(a, builds, times, load0, same)
     shutil.rmtree(a.work)
     return 0 if same else 1
 

@@ -100,6 +100,22 @@ impl Network {
     /// inter-op threads of `opts` (the graph is a chain: nothing to run in parallel),
     /// memory pattern and arena on.
     pub fn open(model: &Path, opts: &RuntimeOptions) -> Result<Self> {
+        match Self::open_on(model, opts) {
+            // `auto`: a CUDA provider that passed the checks but failed to register -> the CPU
+            Err(Error::Device { reason, .. }) if opts.device == Device::Auto => {
+                let cpu = RuntimeOptions {
+                    device: Device::Cpu,
+                    ..opts.clone()
+                };
+                let mut net = Self::open_on(model, &cpu)?;
+                net.device.note = Some(reason);
+                Ok(net)
+            }
+            r => r,
+        }
+    }
+
+    fn open_on(model: &Path, opts: &RuntimeOptions) -> Result<Self> {
         planedepth_io::regular::open(model, planedepth_io::regular::MAX_MODEL_BYTES).map_err(
             |e| Error::ModelFile {
                 path: model.to_path_buf(),
