@@ -52,10 +52,10 @@ impl<'a> FrameView<'a> {
         self.stride
     }
 
-    /// The `3 × width` bytes of row `y`.
-    pub fn row(&self, y: usize) -> &'a [u8] {
-        let start = y * self.stride;
-        &self.pixels[start..start + 3 * self.width]
+    /// The `3 × width` bytes of row `y`, or `None` past the buffer (see [`FrameView::check`]).
+    pub fn row(&self, y: usize) -> Option<&'a [u8]> {
+        let start = y.checked_mul(self.stride)?;
+        self.pixels.get(start..start.checked_add(3 * self.width)?)
     }
 
     /// Checks the layout: non-zero size within [`MAX_FRAME_PIXELS`], a stride of at least
@@ -98,7 +98,8 @@ impl<'a> FrameView<'a> {
         let plane = w * h;
         let mut planar = vec![0f32; 3 * plane];
         for y in 0..h {
-            let row = self.row(y);
+            // `check` made sure every row is in the buffer
+            let row = self.row(y).unwrap_or(&[]);
             for (x, px) in row.chunks_exact(3).enumerate() {
                 let i = y * w + x;
                 for c in 0..3 {
