@@ -1,36 +1,22 @@
 """Writes seed corpora for the cargo-fuzz targets into fuzz/corpus/<target>/ (git-ignored),
 from the fake-KITTI writer of tests/reference and small numpy arrays.
 
-Run: .venv/bin/python fuzz/make_seeds.py
+Run from the repository root: .venv/bin/python -m fuzz.make_seeds
 """
 
 from __future__ import annotations
 
-import importlib.util
 import io
-import sys
 import tempfile
 from pathlib import Path
 
 import numpy as np
 from PIL import Image
 
+from tests.reference import fake_kitti
+
 REPO = Path(__file__).resolve().parents[1]
 CORPUS = REPO / "fuzz" / "corpus"
-
-
-def _reference():
-    here = REPO / "tests" / "reference"
-    spec = importlib.util.spec_from_file_location(
-        "planedepth_eval_reference", here / "__init__.py", submodule_search_locations=[str(here)]
-    )
-    assert spec is not None and spec.loader is not None
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = mod
-    spec.loader.exec_module(mod)
-    from planedepth_eval_reference import fake_kitti
-
-    return fake_kitti
 
 
 def _put(target: str, name: str, data: bytes) -> None:
@@ -40,7 +26,6 @@ def _put(target: str, name: str, data: bytes) -> None:
 
 
 def main() -> None:
-    fake_kitti = _reference()
     with tempfile.TemporaryDirectory() as tmp:
         root = Path(tmp)
         split = fake_kitti.write_fake_kitti(root, 3, 64, width=64, height=32, improved_dir="imp")

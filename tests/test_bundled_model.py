@@ -4,16 +4,12 @@ test set, `planedepth eval --model --baseline-metrics` must find no metric worse
 
 from __future__ import annotations
 
-import importlib.util
 import json
 from pathlib import Path
 
 import pytest
 
-HERE = Path(__file__).resolve().parent
-_spec = importlib.util.spec_from_file_location("bundled_model", HERE / "bundled_model.py")
-bm = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(bm)
+from tests import bundled_model as bm
 
 
 @pytest.fixture(scope="module")

@@ -4,28 +4,21 @@ resize, so the Rust resize stays pinned to torch."""
 
 from __future__ import annotations
 
-import importlib.util
 import json
 from pathlib import Path
 
 import numpy as np
 import torch
 
+from tests.fixtures.infer.make_bicubic_golden import cases
+
 FIX = Path(__file__).resolve().parent / "fixtures" / "infer"
-
-
-def _generator():
-    spec = importlib.util.spec_from_file_location("make_bicubic_golden", FIX / "make_bicubic_golden.py")
-    assert spec is not None and spec.loader is not None
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
 
 
 def test_golden_equals_torch() -> None:
     torch.set_num_threads(1)
     stored = json.loads((FIX / "bicubic_golden.json").read_text())["cases"]
-    fresh = _generator().cases()
+    fresh = cases()
     assert len(stored) == len(fresh) == 5
     for s, f in zip(stored, fresh):
         assert s["shape"] == f["shape"]
