@@ -5,13 +5,21 @@
 - A weights file (`.safetensors`) holds the network's tensors plus its config as metadata,
   loadable without unpickling anything (`save_weights`, `load_weights`).
 
-`model_from_checkpoint` and `read_training_state` accept either kind (`is_weights_file`)."""
+`model_from_checkpoint` and `read_training_state` accept either kind (`is_weights_file`).
+
+Nothing in a file runs code: checkpoints are read with ``torch.load(weights_only=True)``; the
+RNG states are stored as tensors and plain types (`rng_state`), and the numpy arrays of
+checkpoints written before that are the only other types allowed (`SAFE_NUMPY`). A file that
+needs anything more (a crafted pickle), or a legacy non-zip torch file, is refused with a
+message naming it (`UnsafeFileError`, a ValueError)."""
 
 from __future__ import annotations
 
 import json
 import os
+import pickle
 import random
+import re
 import tempfile
 from collections.abc import Callable
 from pathlib import Path
@@ -37,6 +45,43 @@ FORMAT_KEY = "planedepth.format"
 FORMAT = "planedepth-weights-1"
 
 
+class UnsafeFileError(ValueError):
+    """A torch file that cannot be read without running code from it (refused)."""
+
+
+def _numpy_globals() -> list[Any]:
+    """The numpy types of an RNG state saved by an older version (uint32 array of MT19937)."""
+    core = getattr(np, "_core", None) or np.core
+    return [core.multiarray._reconstruct, np.ndarray, np.dtype, type(np.dtype(np.uint32))]
+
+
+#: Allowed beyond torch's weights-only set: numpy uint32 arrays (older checkpoints' RNG state).
+SAFE_NUMPY = _numpy_globals()
+
+
+def safe_torch_load(path: Path, what: str, map_location: str = "cpu", extra: list[Any] | None = None) -> Any:
+    """``torch.load(weights_only=True)`` of `path`: tensors, containers and plain types only
+    (plus `extra`). A file that would need more, or a legacy non-zip file (which torch cannot
+    read without unpickling), raises UnsafeFileError naming `what` and the file."""
+    try:
+        with torch.serialization.safe_globals(extra or []):
+            return torch.load(path, map_location=map_location, weights_only=True)
+    except pickle.UnpicklingError as e:
+        msg = str(e)
+        if "not in the zipfile format" in msg:
+            why = "a legacy (non-zip) torch file, which cannot be read without running code from it"
+        else:
+            m = re.search(r"(?:Unsupported global: GLOBAL|but got) ([^\s]+?)\.? ", msg)
+            name = m.group(1).strip("<>'") if m else "a type outside tensors and plain data"
+            why = f"it asks to run or build {name}, which a weights file never needs"
+        raise UnsafeFileError(
+            f"{what} {path}: refused ({why}); only safetensors files and this project's own "
+            f"checkpoints are loaded (docs/training.md, 'What is safe to load')"
+        ) from None
+    except Exception as e:  # torch raises many types for corrupt files
+        raise ValueError(f"{what} {path}: cannot be read ({e})") from e
+
+
 def unwrap(model: nn.Module) -> nn.Module:
     """The bare module under DistributedDataParallel (or the model itself)."""
     inner = getattr(model, "module", None)
@@ -45,9 +90,12 @@ def unwrap(model: nn.Module) -> nn.Module:
 
 def rng_state() -> dict[str, Any]:
     """Python, numpy and torch (CPU and CUDA) generator states."""
+    kind, keys, pos, has_gauss, gauss = np.random.get_state(legacy=True)
+    keys = np.asarray(keys)
     state: dict[str, Any] = {
         "python": random.getstate(),
-        "numpy": np.random.get_state(),
+        # as a tensor and plain types, loadable with weights_only=True
+        "numpy": (kind, torch.from_numpy(keys.astype(np.int64)), int(pos), int(has_gauss), float(gauss)),
         "torch": torch.get_rng_state(),
     }
     if torch.cuda.is_available():
@@ -57,8 +105,12 @@ def rng_state() -> dict[str, Any]:
 
 def set_rng_state(state: dict[str, Any]) -> None:
     """Restore what `rng_state` captured."""
-    random.setstate(state["python"])
-    np.random.set_state(state["numpy"])
+    py = state["python"]
+    random.setstate((py[0], tuple(py[1]), py[2]))
+    kind, keys, pos, has_gauss, gauss = state["numpy"]
+    if isinstance(keys, torch.Tensor):
+        keys = keys.numpy().astype(np.uint32)
+    np.random.set_state((kind, keys, pos, has_gauss, gauss))
     torch.set_rng_state(state["torch"])
     if "cuda" in state and torch.cuda.is_available():
         torch.cuda.set_rng_state_all(state["cuda"])
@@ -133,10 +185,7 @@ def load_checkpoint(path: str | os.PathLike[str], map_location: str = "cpu") -> 
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"checkpoint {path} not found")
-    try:
-        state = torch.load(path, map_location=map_location, weights_only=False)
-    except Exception as e:  # torch raises many types for corrupt files
-        raise ValueError(f"checkpoint {path}: cannot be read ({e})") from e
+    state = safe_torch_load(path, "checkpoint", map_location, SAFE_NUMPY)
     if not isinstance(state, dict) or "model" not in state or "config" not in state:
         raise ValueError(f"checkpoint {path}: not a planedepth_train checkpoint (no model/config)")
     return state
@@ -175,14 +224,29 @@ def load_weights(path: str | os.PathLike[str]) -> tuple[dict[str, Any], Config, 
             f"weights file {path}: no planedepth config in its metadata "
             f"(written by `python -m planedepth_train.export --weights-only`?)"
         )
-    cfg = Config.from_dict(json.loads(meta[CONFIG_KEY]))
-    info = {
-        "stage": int(meta.get(STAGE_KEY, cfg.stage)),
-        "step": int(meta.get(STEP_KEY, 0)),
-        "epoch": None,
-        "version": meta[FORMAT_KEY],
-    }
+    try:
+        saved = json.loads(meta[CONFIG_KEY])
+    except RecursionError:
+        raise ValueError(f"weights file {path}: metadata key {CONFIG_KEY} is nested too deeply") from None
+    except ValueError as e:
+        raise ValueError(f"weights file {path}: metadata key {CONFIG_KEY} is not JSON ({e})") from None
+    cfg = config_from(saved, f"weights file {path}: metadata key {CONFIG_KEY}")
+    try:
+        stage, step = int(meta.get(STAGE_KEY, cfg.stage)), int(meta.get(STEP_KEY, 0))
+    except ValueError:
+        raise ValueError(f"weights file {path}: metadata keys {STAGE_KEY}/{STEP_KEY} are not integers") from None
+    info = {"stage": stage, "step": step, "epoch": None, "version": meta[FORMAT_KEY]}
     return state, cfg, info
+
+
+def config_from(saved: Any, where: str) -> Config:
+    """The validated Config of a saved dict; ValueError prefixed by `where` (file and key)."""
+    if not isinstance(saved, dict):
+        raise ValueError(f"{where}: not a JSON object of config keys")
+    try:
+        return Config.from_dict(saved).validate()
+    except (ValueError, TypeError) as e:
+        raise ValueError(f"{where}: {e}") from None
 
 
 def is_weights_file(path: str | os.PathLike[str]) -> bool:
@@ -204,7 +268,7 @@ def model_from_checkpoint(path: str | os.PathLike[str]) -> tuple[nn.Module, Conf
         weights, cfg, meta = load_weights(path)
     else:
         state = load_checkpoint(path)
-        cfg = Config.from_dict(state["config"])
+        cfg = config_from(state["config"], f"checkpoint {path}: key 'config'")
         weights = state["model"]
         meta = {k: state.get(k) for k in ("stage", "step", "epoch", "version", "training_data")}
     cfg.pretrained = ""  # the weights come from the checkpoint

@@ -15,6 +15,7 @@ field types, so a misspelt key or a bad value is a clear error.
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Iterable
 from dataclasses import dataclass, fields
 from enum import Enum
@@ -25,6 +26,11 @@ KITTI_BASELINE_M = 0.54
 #: Normalised focal lengths of the KITTI intrinsics used by monodepth2 / PlaneDepth.
 KITTI_FX_NORM = 0.58
 KITTI_FY_NORM = 1.92
+
+
+#: Largest network input side (width or height) accepted: far above KITTI's 1242 x 375, far
+#: below sizes whose activations cannot be allocated.
+MAX_SIDE = 8192
 
 
 class ConfigError(ValueError):
@@ -251,14 +257,24 @@ class Config:
         self.__post_init__()
         if self.encoder_layers not in (18, 34, 50, 101, 152):
             raise ConfigError(f"encoder_layers must be 18/34/50/101/152, got {self.encoder_layers}")
-        if self.width % 32 or self.height % 32 or self.width < 64 or self.height < 64:
+        if self.width % 32 or self.height % 32 or min(self.width, self.height) < 64:
             raise ConfigError(f"width/height must be multiples of 32 and >= 64, got {self.width}x{self.height}")
+        if max(self.width, self.height) > MAX_SIDE:
+            raise ConfigError(f"width/height must be <= {MAX_SIDE}, got {self.width}x{self.height}")
         if self.n_vertical < 2 or not 0 < self.d_min < self.d_max:
-            raise ConfigError("need n_vertical >= 2 and 0 < d_min < d_max")
+            raise ConfigError(
+                f"need n_vertical >= 2 and 0 < d_min < d_max, got n_vertical={self.n_vertical}, "
+                f"d_min={self.d_min}, d_max={self.d_max}"
+            )
         if self.n_ground_used == 1 or (self.n_ground_used and not 0 < self.h_min < self.h_max):
             raise ConfigError("need n_ground = 0 or >= 2, and 0 < h_min < h_max")
-        if self.batch_size < 1 or (self.flip_right and self.batch_size % 2):
-            raise ConfigError(f"batch_size must be >= 1 (even with flip_right), got {self.batch_size}")
+        if self.batch_size < 1:
+            raise ConfigError(f"batch_size must be >= 1, got {self.batch_size}")
+        if self.flip_right and self.batch_size % 2:
+            raise ConfigError(
+                f"batch_size must be even with flip_right=true (half of each batch is the mirrored "
+                f"right view), got {self.batch_size}: use an even batch_size or flip_right=false"
+            )
         if not 0 < self.scale_min <= self.scale_max:
             raise ConfigError("need 0 < scale_min <= scale_max")
         if self.threads < 0 or self.num_workers < 0:
@@ -284,6 +300,9 @@ class Config:
         unknown = sorted(set(d) - set(known))
         if unknown:
             raise ConfigError(f"unknown config keys {unknown}")
+        defaults = Config()
+        for k, v in d.items():
+            _check_type(k, v, getattr(defaults, k))
         kwargs: dict[str, Any] = {k: tuple(v) if isinstance(v, list) else v for k, v in d.items()}
         return Config(**kwargs)
 
@@ -300,6 +319,24 @@ class Config:
                 raise ConfigError(f"unknown config key {key!r} in override {item!r}")
             setattr(c, key, _parse(raw.strip(), getattr(self, key), key))
         return c
+
+
+def _check_type(key: str, value: Any, default: Any) -> None:
+    """ConfigError naming `key` when a saved `value` is not of the field's JSON type (a float
+    field takes an integer; floats must be finite where the default is)."""
+    if isinstance(default, bool):
+        ok, kind = isinstance(value, bool), "true/false"
+    elif isinstance(default, (int, float)):
+        num = isinstance(value, (int, float)) and not isinstance(value, bool)
+        ok = num and (isinstance(default, float) or isinstance(value, int))
+        ok = ok and (not isinstance(value, float) or math.isfinite(value) or not math.isfinite(default))
+        kind = "a finite number" if isinstance(default, float) else "an integer"
+    elif isinstance(default, tuple):
+        ok, kind = isinstance(value, (list, tuple)), "a list"
+    else:
+        ok, kind = isinstance(value, str), "a string"
+    if not ok:
+        raise ConfigError(f"config key {key!r} must be {kind}, got {value!r:.60}")
 
 
 def _parse(raw: str, current: Any, key: str) -> Any:

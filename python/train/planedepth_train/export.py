@@ -14,8 +14,9 @@ The graph has inputs ``image`` [B,3,H,W] (RGB in [0,1]; (x-0.45)/0.225 happens i
 dynamic. ``metadata_props`` (keys ``planedepth.*``) carry the plane set, input size,
 normalisation, the disparity/baseline convention and provenance; ``planedepth infer`` refuses a
 model without them. The export verifies itself: onnxruntime vs torch on a batch of 2, per output
-``max|diff| / max(1, max|torch|)`` printed, failure above ``--tol`` (1e-5; relative to the output's
-scale, because official-scale logits of 20-30 alone give float differences above 1e-4).
+``max|diff| / max(1, max|torch|)`` printed, failure above ``--tol`` (1e-4: the fp32 noise of
+the official HR network, 2.6e-5, with a margin; relative to the output's scale, because
+official-scale logits of 20-30 alone give float differences above 1e-4).
 ``planedepth.variant`` names the numeric form (``fp32``, ``fp32-int8-weights``, ``int8-qdq``).
 
 int8 static QDQ quantisation (calibrated on synthetic frames, with the measured accuracy delta
@@ -149,6 +150,17 @@ def export_onnx(model: nn.Module, out: Path, width: int, height: int) -> None:
         )
 
 
+class VerifyError(RuntimeError):
+    """The exported graph does not reproduce torch within the tolerance (exit 1, no traceback)."""
+
+
+#: onnxruntime vs torch, relative to the output scale, measured on the largest supported network
+#: (official HR: ResNet-50 + DenseASPP at 1280x384, random weights, perturbed BatchNorm).
+FP32_NOISE = 2.63e-05
+#: `--tol`'s default: the measured fp32 noise with a margin (a wrong graph differs by >> 1e-2).
+DEFAULT_TOL = 1e-4
+
+
 def verify(model: nn.Module, path: Path, width: int, height: int, tol: float, seed: int = 0) -> float:
     """Max over the three outputs (batch 2) of ``max|ort - torch| / max(1, max|torch|)``, the
     difference relative to the output's scale; raises above tol."""
@@ -174,7 +186,10 @@ def verify(model: nn.Module, path: Path, width: int, height: int, tol: float, se
         f"{', '.join(parts)} (tolerance {tol:g})"
     )
     if not diff <= tol:
-        raise RuntimeError(f"{path}: onnxruntime differs from torch by {diff:.3g} of the output scale > {tol:g}")
+        raise VerifyError(
+            f"{path}: onnxruntime differs from torch by {diff:.3g} of the output scale > {tol:g} "
+            f"(--tol; fp32 noise of the largest network is about {FP32_NOISE:g})"
+        )
     return diff
 
 
@@ -253,8 +268,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument(
         "--tol",
         type=float,
-        default=1e-5,
-        help="max |onnxruntime - torch| allowed, relative to max(1, max|torch|) of each output",
+        default=DEFAULT_TOL,
+        help=f"max |onnxruntime - torch| allowed, relative to max(1, max|torch|) of each output "
+        f"(default {DEFAULT_TOL:g}: about 4x the fp32 noise of the official HR network)",
     )
     p.add_argument("--compress-tol", type=float, default=0.1, help="the same for the int8-compressed graph")
     return p.parse_args(argv)
@@ -355,7 +371,11 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     if args.weights_only:
         return write_weights(args, model, cfg, meta, source)
-    return write_onnx(args, model, cfg, meta, source)
+    try:
+        return write_onnx(args, model, cfg, meta, source)
+    except VerifyError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":

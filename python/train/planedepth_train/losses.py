@@ -57,7 +57,9 @@ class VGGPerceptual(nn.Module):
         path = Path(weights)
         if not path.is_file():
             raise FileNotFoundError(f"VGG19 weights {path} not found")
-        state = torch.load(path, map_location="cpu", weights_only=True)
+        from .checkpoint import safe_torch_load
+
+        state = safe_torch_load(path, "VGG19 weights")
         if not isinstance(state, dict):
             raise ValueError(f"{path}: not a torchvision VGG19 state_dict")
         # VGG19 `features` up to pool3; a state_dict holding only these layers is enough

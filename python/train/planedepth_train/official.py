@@ -17,6 +17,7 @@ The official decoder keeps its modules in an ``OrderedDict`` turned into ``nn.Mo
 from __future__ import annotations
 
 import json
+import math
 import re
 from dataclasses import dataclass
 from pathlib import Path
@@ -24,7 +25,7 @@ from typing import Any
 
 import torch
 
-from .config import KITTI_BASELINE_M, Config
+from .config import KITTI_BASELINE_M, MAX_SIDE, Config, ConfigError
 
 #: Official ``DepthDecoder`` constants: ground heights in net units (x 5.4 = metres).
 OFFICIAL_XZ_MIN = 0.1852
@@ -88,12 +89,47 @@ def read_options(folder: Path) -> tuple[dict[str, Any], Path | None]:
     if not path.is_file():
         return {}, None
     try:
-        saved = json.loads(path.read_text())
+        saved = json.loads(path.read_bytes().decode("utf-8"))
+    except UnicodeDecodeError as e:
+        raise OfficialImportError(f"{path}: not UTF-8 text ({e.reason} at byte {e.start})") from None
+    except RecursionError:
+        raise OfficialImportError(f"{path}: JSON nested too deeply to be an options file") from None
     except (OSError, json.JSONDecodeError) as e:
         raise OfficialImportError(f"{path}: not readable JSON ({e})") from e
     if not isinstance(saved, dict):
         raise OfficialImportError(f"{path}: expected a JSON object of training options")
-    return {k: saved[k] for k in OPT_KEYS if k in saved}, path
+    opts = {k: saved[k] for k in OPT_KEYS if k in saved}
+    check_option_types(opts, path)
+    return opts, path
+
+
+#: The JSON type of each ``opt.json`` key the import reads.
+OPT_TYPES: dict[str, type] = {
+    **{k: type(v) for k, v in OFFICIAL_DEFAULTS.items()},
+    "use_denseaspp": bool,
+    "plane_residual": bool,
+    "use_mixture_loss": bool,
+    "net_type": str,
+}
+
+
+def check_option_types(opts: dict[str, Any], path: Path) -> None:
+    """Each option of the expected JSON type (a float key takes an integer too), finite, and
+    ``disp_min < disp_max``; OfficialImportError naming the file and the key otherwise."""
+    for k, v in opts.items():
+        want = OPT_TYPES[k]
+        ok = isinstance(v, want) and not (want is int and isinstance(v, bool))
+        if want is float:
+            ok = isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+        if not ok:
+            kind = "a finite number" if want is float else {int: "an integer", bool: "true/false"}.get(want, "a string")
+            raise OfficialImportError(f"{path}: key {k!r} must be {kind}, got {v!r:.60}")
+    lo = opts.get("disp_min", OFFICIAL_DEFAULTS["disp_min"])
+    hi = opts.get("disp_max", OFFICIAL_DEFAULTS["disp_max"])
+    if not 0 < lo < hi:
+        raise OfficialImportError(
+            f"{path}: keys 'disp_min' and 'disp_max' need 0 < disp_min < disp_max, got {lo}, {hi}"
+        )
 
 
 def _refuse(what: str, option: str, why: str) -> OfficialImportError:
@@ -319,7 +355,10 @@ def config_for(
     )
     cfg.pretrained = ""
     cfg.name = f"official-resnet{layers}"
-    return cfg.validate()
+    try:
+        return cfg.validate()
+    except ConfigError as e:
+        raise OfficialImportError(f"{where}: the imported options give an invalid config: {e}") from None
 
 
 def import_official(folder: str | Path) -> OfficialImport:
@@ -337,6 +376,11 @@ def import_official(folder: str | Path) -> OfficialImport:
     if not (isinstance(width, int) and width > 0 and isinstance(height, int) and height > 0):
         raise OfficialImportError(
             f"{enc_path}: needs integer 'height' and 'width' entries (official save_model), found {sizes}"
+        )
+    if max(width, height) > MAX_SIDE:
+        raise OfficialImportError(
+            f"{enc_path}: entries 'height' and 'width' ({height}x{width}) exceed the largest "
+            f"supported input side, {MAX_SIDE}"
         )
     saved, opt_path = read_options(folder)
     state, origin, roles = map_state(enc, dec, enc_path, dec_path)

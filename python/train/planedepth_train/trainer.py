@@ -12,6 +12,7 @@ import argparse
 import dataclasses
 import json
 import logging
+import sys
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -148,12 +149,20 @@ def build_loader(dataset: torch.utils.data.Dataset, sampler: StepBatchSampler, c
     )
 
 
-def set_threads(cfg: Config, device: torch.device) -> int:
-    """torch CPU threads of this process: `threads`, or the auto rule of speed.py (which samples
-    the machine's load for half a second, so only where the threads run the step: on CPU)."""
+def set_threads(cfg: Config, device: torch.device, saved: int | None = None) -> int:
+    """torch CPU threads of this process: `threads`, else on a resume the count the run used
+    (`saved`, recorded in last.ckpt: the auto rule depends on the machine's load, and another
+    count changes the float sums), else the auto rule of speed.py (which samples the machine's
+    load for half a second, so only where the threads run the step: on CPU)."""
     if device.type != "cpu":
         return cfg.threads or torch.get_num_threads()
-    n = cfg.threads or auto_threads()
+    if saved and cfg.threads and cfg.threads != saved:
+        print(
+            f"note: threads={cfg.threads} overrides the {saved} thread(s) recorded in the resumed "
+            f"checkpoint: the continuation may differ from an uninterrupted run in the last bits",
+            file=sys.stderr,
+        )
+    n = cfg.threads or saved or auto_threads()
     torch.set_num_threads(n)
     return n
 
@@ -259,6 +268,8 @@ class Run:
     start_step: int
     resumed: bool
     warned_no_val: bool = False
+    saved_threads: int | None = None  # the thread count recorded in the resumed last.ckpt
+    threads: int = 0  # the thread count of this invocation (recorded in last.ckpt)
 
     @property
     def out(self) -> Path:
@@ -322,6 +333,7 @@ class Run:
             progress,
             progress.step,
             state is not None,
+            saved_threads=int(state["threads"]) if state is not None and state.get("threads") else None,
         )
 
     def announce(self, threads: int) -> None:
@@ -359,7 +371,11 @@ class Run:
         rngs = gather_objects(rng_state(), self.env)
         if self.env.is_main:
             p = self.progress
-            extra: dict[str, Any] = {"best": p.best, "training_data": training_data(self.args.data_root)}
+            extra: dict[str, Any] = {
+                "best": p.best,
+                "training_data": training_data(self.args.data_root),
+                "threads": self.threads,
+            }
             if self.pose_net is not None:
                 extra["pose_net"] = unwrap(self.pose_net).state_dict()
             save_checkpoint(
@@ -461,7 +477,7 @@ def run(args: argparse.Namespace, after_step: StepHook | None = None) -> int:
     logging.basicConfig(level=logging.INFO if env.is_main else logging.WARNING, format="%(message)s")
     r = Run.start(args, env)
     loader = build_loader(r.dataset, r.sampler, r.cfg)
-    threads = set_threads(r.cfg, env.device)
+    threads = r.threads = set_threads(r.cfg, env.device, r.saved_threads)
     net = prepare_model(r.model, r.cfg.channels_last, r.cfg.compile, env.device)
     if env.is_main:
         r.announce(threads)

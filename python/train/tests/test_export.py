@@ -76,7 +76,7 @@ def test_verification_catches_a_wrong_graph(exported, tmp_path: Path) -> None:
     init.CopyFrom(onnx.numpy_helper.from_array(arr.astype(np.float32), init.name))
     bad = tmp_path / "bad.onnx"
     onnx.save(proto, str(bad))
-    with pytest.raises(RuntimeError, match="differs from torch"):
+    with pytest.raises(export.VerifyError, match="differs from torch.*--tol"):
         export.verify(model, bad, W, H, tol=1e-4)
 
 

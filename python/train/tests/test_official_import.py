@@ -8,6 +8,7 @@ mapping, inverted), with `height`/`width` in encoder.pth as the official `save_m
 from __future__ import annotations
 
 import json
+import re
 import shutil
 from pathlib import Path
 
@@ -279,3 +280,55 @@ def test_colour_multipliers_are_drawn_per_image_as_the_official_pair_transforms(
     assert not torch.allclose(la, rb_)
     corr = float(torch.corrcoef(torch.stack([la, rb_]))[0, 1])
     assert abs(corr) < 0.3  # independent draws (a shared draw gives 1.0)
+
+
+def test_bad_sizes_and_opt_json_are_one_line_naming_file_and_key(small_official, tmp_path: Path, capsys) -> None:
+    _, enc, dec = small_official
+
+    def refused(name: str, pattern: str, e: dict | None = None, opt_text: bytes | None = None) -> None:
+        folder = write_official(tmp_path / name / "w", e if e is not None else enc, dec)
+        if opt_text is not None:
+            (folder.parent / "opt.json").write_bytes(opt_text)
+        assert export.main(["--official-weights", str(folder), "--out", str(tmp_path / "x.onnx")]) == 2
+        err = capsys.readouterr().err
+        assert err.startswith("error: ") and len(err.strip().splitlines()) == 1, err
+        assert re.search(pattern, err), err
+        assert not (tmp_path / "x.onnx").exists()
+
+    huge = {**enc, "height": 10**9, "width": 10**9}
+    refused("huge", r"encoder\.pth: entries 'height' and 'width' \(1000000000x1000000000\) exceed .* 8192", e=huge)
+    refused("deep", r"opt\.json: JSON nested too deeply", opt_text=b"[" * 100000 + b"]" * 100000)
+    refused("latin1", r"opt\.json: not UTF-8 text", opt_text=b'{"net_type": "r\xe9seau"}')
+    refused("type", r"opt\.json: key 'disp_min' must be a finite number, got 'two'", opt_text=b'{"disp_min": "two"}')
+    refused("int", r"opt\.json: key 'disp_levels' must be an integer, got 4\.5", opt_text=b'{"disp_levels": 4.5}')
+    refused("nan", r"opt\.json: key 'disp_max' must be a finite number, got nan", opt_text=b'{"disp_max": NaN}')
+    refused(
+        "order",
+        r"opt\.json: keys 'disp_min' and 'disp_max' need 0 < disp_min < disp_max, got 300, 2",
+        opt_text=b'{"disp_min": 300, "disp_max": 2}',
+    )
+    refused(
+        "few",
+        r"opt\.json: the imported options give an invalid config: need n_ground = 0 or >= 2",
+        opt_text=b'{"disp_levels": 62, "xz_levels": 1}',
+    )
+
+
+def test_hr_official_import_passes_the_default_export_check(tmp_path: Path, capsys) -> None:
+    """The largest supported network (the released HR model's shape: ResNet-50 + DenseASPP at
+    1280x384) with seeded random weights and perturbed BatchNorm statistics exports with the
+    default --tol; its measured noise stays below it (issue 29: 2.63e-05 > the old 1e-05)."""
+    torch.manual_seed(29)
+    cfg = Config.preset("paper").override(["width=1280", "height=384"])
+    assert cfg.encoder_layers == 50 and cfg.use_denseaspp
+    cfg.pretrained = ""
+    model = randomise(build_model(cfg), 29)
+    enc, dec = official_state(model, cfg)
+    folder = write_official(tmp_path / "hr" / "w", enc, dec)
+    del model, enc, dec
+    out = tmp_path / "hr.onnx"
+    assert export.main(["--official-weights", str(folder), "--out", str(out)]) == 0
+    line = next(ln for ln in capsys.readouterr().out.splitlines() if ln.startswith("verify:"))
+    noise = max(float(m) for m in re.findall(r"(?:logits|sigma|residual) ([0-9.e+-]+) \(scale", line))
+    print(f"HR fp32 noise {noise:.3g} (default --tol {export.DEFAULT_TOL:g})")
+    assert noise < export.DEFAULT_TOL and export.DEFAULT_TOL >= 3 * export.FP32_NOISE

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 import torch
 
+from planedepth_train.checkpoint import load_checkpoint
 from planedepth_train.config import Config, ConfigError
 from planedepth_train.data import DataError, StereoDataset, image_path, load_image, read_split, resize_image
 from planedepth_train.sequence_data import SequenceDataset, append_mirrored_sequence, read_poses, relative_pose
@@ -132,7 +133,7 @@ def test_short_run_end_to_end(world: Path, tmp_path: Path, mode: str) -> None:
         ]
     )
     assert rc == 0
-    state = torch.load(out / "last.ckpt", map_location="cpu", weights_only=False)
+    state = load_checkpoint(out / "last.ckpt")  # weights_only=True, as every load
     assert state["config"]["mode"] == mode and "pose_net" in state and state["step"] == 2
     rows = (out / "log.csv").read_text().splitlines()
     assert len(rows) == 3 and all(np.isfinite(float(r.split(",")[3])) for r in rows[1:])

@@ -44,7 +44,9 @@ def load_torchvision_weights(net: nn.Module, path: Path) -> None:
     """Load an ImageNet state_dict saved from torchvision (the `fc.*` keys are optional)."""
     if not path.is_file():
         raise FileNotFoundError(f"pretrained weights {path} not found")
-    state = torch.load(path, map_location="cpu", weights_only=True)
+    from ..checkpoint import safe_torch_load  # (checkpoint imports models)
+
+    state = safe_torch_load(path, "pretrained weights")
     if isinstance(state, dict) and "state_dict" in state:
         state = state["state_dict"]
     missing, unexpected = net.load_state_dict(state, strict=False)
