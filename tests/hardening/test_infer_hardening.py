@@ -109,13 +109,17 @@ def test_file_size_limit_is_a_clean_error_without_leftovers(run, model: Path, tm
 
 
 def test_stale_temporaries_of_a_killed_run_are_removed(run, model: Path, tmp_path: Path) -> None:
+    # Where the run writes (--out and the sub-folders its outputs go to); --out is not walked.
     out = tmp_path / "out"
     dead = 4_000_000_000  # above any pid_max: no such process
     (out / "sub").mkdir(parents=True)
     (out / f".pdtmp.{dead}.0").write_bytes(b"partial")
     (out / "sub" / f".pdtmp.{dead}.7").mkdir()
     (out / ".notes").write_text("not ours")
-    r = infer(run, model, out, png(tmp_path / "a.png"))
+    src = tmp_path / "in"
+    png(src / "a.png")
+    png(src / "sub" / "b.png", seed=1)
+    r = infer(run, model, out, src)
     assert r.code == 0, r.stderr
     assert leftovers(out) == [".notes"]
 

@@ -3,7 +3,9 @@
 //!
 //! Temporary names are `.pdtmp.<pid>.<n>` (at most 35 bytes, whatever the target's name):
 //! they fit any file-name limit, and [`crate::stale`] recognises and removes those left by a
-//! killed run.
+//! killed run. The writer holds an exclusive `flock` on its temporary from its creation to
+//! its rename, which is how [`crate::stale`] tells a live writer (in any PID namespace)
+//! from a dead one.
 
 use std::fs;
 use std::io::Write;
@@ -23,6 +25,57 @@ pub fn temp_path(path: &Path) -> PathBuf {
     path.with_file_name(format!("{TEMP_PREFIX}{}.{n}", std::process::id()))
 }
 
+/// Whether `file` is still the file named `path` (a stale-temporary clean-up may have
+/// removed the name between its creation and its lock).
+fn still_named(file: &fs::File, path: &Path) -> bool {
+    use std::os::unix::fs::MetadataExt;
+    match (file.metadata(), fs::symlink_metadata(path)) {
+        (Ok(a), Ok(b)) => a.dev() == b.dev() && a.ino() == b.ino(),
+        _ => false,
+    }
+}
+
+/// Creates a fresh temporary file beside `path` and locks it (`flock`, held until the file
+/// is closed). The name is checked again once the lock is held: a clean-up that took the
+/// name in the instant before the lock ([`crate::stale`]) makes this try another name, so a
+/// temporary whose lock can be taken is never a live writer's.
+pub fn create_locked(path: &Path) -> Result<(PathBuf, fs::File)> {
+    for _ in 0..8 {
+        let tmp = temp_path(path);
+        let file = fs::OpenOptions::new()
+            .write(true)
+            .create_new(true)
+            .open(&tmp)
+            .context("cannot create a temporary file")?;
+        file.lock().context("cannot lock the temporary file")?;
+        if still_named(&file, &tmp) {
+            return Ok((tmp, file));
+        }
+    }
+    anyhow::bail!(
+        "cannot keep a temporary file beside {}: it keeps being removed",
+        path.display()
+    )
+}
+
+/// Creates a fresh temporary folder for `path` and locks it like [`create_locked`].
+pub fn create_locked_dir(path: &Path) -> Result<(PathBuf, fs::File)> {
+    for _ in 0..8 {
+        let tmp = temp_path(path);
+        fs::create_dir(&tmp).with_context(|| format!("cannot create {}", tmp.display()))?;
+        let dir = fs::File::open(&tmp).with_context(|| format!("cannot open {}", tmp.display()))?;
+        dir.lock()
+            .with_context(|| format!("cannot lock {}", tmp.display()))?;
+        if still_named(&dir, &tmp) {
+            return Ok((tmp, dir));
+        }
+    }
+    anyhow::bail!(
+        "cannot keep a temporary folder beside {}: it keeps being removed",
+        path.display()
+    )
+}
+
 /// Writes `bytes` to `path` atomically, creating parent directories.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     write_atomic_with(path, |w| w.write_all(bytes).map_err(Into::into))
@@ -39,22 +92,126 @@ where
                 .with_context(|| format!("cannot create directory {}", parent.display()))?;
         }
     }
-    let tmp = temp_path(path);
+    let (tmp, file) =
+        create_locked(path).with_context(|| format!("writing {}", crate::failures::name(path)))?;
     let result = (|| -> Result<()> {
-        let file = fs::File::create(&tmp).context("cannot create a temporary file")?;
+        // The lock is held until the file is renamed (the handle closes after the rename).
+        let keep = file
+            .try_clone()
+            .context("cannot keep the temporary file open")?;
         let mut w = std::io::BufWriter::new(file);
         fill(&mut w)?;
         w.flush().context("cannot write")?;
+        drop(w);
+        fs::rename(&tmp, path)
+            .with_context(|| format!("cannot move {} into place", path.display()))?;
+        drop(keep);
         Ok(())
     })();
     if let Err(e) = result {
         let _ = fs::remove_file(&tmp);
         return Err(e.context(format!("writing {}", crate::failures::name(path))));
     }
-    fs::rename(&tmp, path).with_context(|| {
-        let _ = fs::remove_file(&tmp);
-        format!("cannot move {} into place", path.display())
-    })
+    Ok(())
+}
+
+/// Checks, before any work, that `path` could be written: not a directory, and its folder
+/// (or the deepest existing folder above it, which `write_atomic` would create the rest
+/// under) is a writable directory.
+pub fn check_writable(path: &Path) -> Result<()> {
+    if path.is_dir() {
+        anyhow::bail!("{} is a directory", path.display());
+    }
+    let parent = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    };
+    let existing = parent
+        .ancestors()
+        .find(|d| d.as_os_str().is_empty() || d.exists())
+        .unwrap_or(Path::new("."));
+    let existing = if existing.as_os_str().is_empty() {
+        Path::new(".")
+    } else {
+        existing
+    };
+    if !existing.is_dir() {
+        anyhow::bail!("{} is not a directory", existing.display());
+    }
+    // A real probe (permissions, read-only mounts, quotas on creation): a temporary file
+    // created and removed at once.
+    let probe = temp_path(&existing.join("probe"));
+    match fs::OpenOptions::new()
+        .write(true)
+        .create_new(true)
+        .open(&probe)
+    {
+        Ok(_) => {
+            let _ = fs::remove_file(&probe);
+        }
+        Err(e) => anyhow::bail!("cannot write into {}: {e}", existing.display()),
+    }
+    Ok(())
+}
+
+/// Files written to temporaries now and moved into place together by [`Staged::commit`];
+/// dropped uncommitted, the temporaries are removed (nothing of the run is left).
+#[derive(Default)]
+pub struct Staged {
+    files: Vec<(PathBuf, PathBuf, fs::File)>,
+    committed: bool,
+}
+
+impl Staged {
+    /// Writes `path`'s content to a locked temporary beside it (creating its folder).
+    pub fn add<F>(&mut self, path: &Path, fill: F) -> Result<()>
+    where
+        F: FnOnce(&mut std::io::BufWriter<fs::File>) -> Result<()>,
+    {
+        if let Some(parent) = path.parent() {
+            if !parent.as_os_str().is_empty() {
+                fs::create_dir_all(parent)
+                    .with_context(|| format!("cannot create directory {}", parent.display()))?;
+            }
+        }
+        let (tmp, file) =
+            create_locked(path).with_context(|| format!("writing {}", path.display()))?;
+        let keep = file
+            .try_clone()
+            .context("cannot keep the temporary file open")?;
+        self.files.push((tmp.clone(), path.to_path_buf(), keep));
+        let mut w = std::io::BufWriter::new(file);
+        fill(&mut w)
+            .and_then(|()| w.flush().map_err(Into::into))
+            .with_context(|| format!("writing {}", path.display()))
+    }
+
+    /// Moves every temporary into place, in order.
+    pub fn commit(mut self) -> Result<()> {
+        self.committed = true;
+        let files = std::mem::take(&mut self.files);
+        let mut result = Ok(());
+        for (tmp, path, _lock) in &files {
+            if result.is_ok() {
+                result = fs::rename(tmp, path)
+                    .with_context(|| format!("cannot move {} into place", path.display()));
+            }
+            if result.is_err() {
+                let _ = fs::remove_file(tmp);
+            }
+        }
+        result
+    }
+}
+
+impl Drop for Staged {
+    fn drop(&mut self) {
+        if !self.committed {
+            for (tmp, _, _) in &self.files {
+                let _ = fs::remove_file(tmp);
+            }
+        }
+    }
 }
 
 #[cfg(test)]

@@ -13,6 +13,7 @@ pub mod frame_warnings;
 pub mod gate;
 pub mod gt;
 pub mod model;
+pub mod paths;
 pub mod progress;
 pub mod render;
 pub mod stale;

@@ -56,15 +56,28 @@ impl Camera {
             None => None,
             Some(_) => {
                 let (w, h) = planedepth_core::kitti::rect_size(&calib, "S_rect_02")?;
-                Some((w as f64, h as f64))
+                let (w, h) = (w as f64, h as f64);
+                // The principal point lies near the image the intrinsics are given for; one
+                // far outside says the size (`S_rect_02: 1 1`) or the matrix is wrong.
+                if !((-w..=2.0 * w).contains(&k.cx) && (-h..=2.0 * h).contains(&k.cy)) {
+                    return Err(Error::Camera {
+                        message: format!(
+                            "{what}: `P_rect_02`'s principal point ({}, {}) lies far outside                              the {w}x{h} image of `S_rect_02`: one of the two is wrong",
+                            k.cx, k.cy
+                        ),
+                    });
+                }
+                Some((w, h))
             }
         };
         Ok(Camera::Calib(k, size))
     }
 
     /// `[fx, fy, cx, cy]` in pixels of an input of `w × h` pixels (`fx_norm`: the model's
-    /// normalised focal length, used by [`Camera::Kitti`]).
-    pub fn at(&self, w: usize, h: usize, fx_norm: f32) -> [f32; 4] {
+    /// normalised focal length, used by [`Camera::Kitti`]). Intrinsics scaled to the input
+    /// are checked again ([`checked_intrinsics`]): a calibration for another size can scale
+    /// them out of range.
+    pub fn at(&self, w: usize, h: usize, fx_norm: f32) -> Result<[f32; 4]> {
         let k = match self {
             Camera::Kitti => {
                 let mut k = Intrinsics::kitti(w, h);
@@ -73,9 +86,16 @@ impl Camera {
             }
             Camera::Intrinsics(k) => *k,
             Camera::Calib(k, None) => *k,
-            Camera::Calib(k, Some((sw, sh))) => k.scaled(w as f64 / sw, h as f64 / sh),
+            Camera::Calib(k, Some((sw, sh))) => {
+                let s = k.scaled(w as f64 / sw, h as f64 / sh);
+                checked_intrinsics([s.fx, s.fy, s.cx, s.cy]).map_err(|e| Error::Camera {
+                    message: format!(
+                        "the calibration's intrinsics for {sw}x{sh} scaled to the {w}x{h}                          input are out of range: {e}"
+                    ),
+                })?
+            }
         };
-        [k.fx as f32, k.fy as f32, k.cx as f32, k.cy as f32]
+        Ok([k.fx as f32, k.fy as f32, k.cx as f32, k.cy as f32])
     }
 }
 
@@ -101,19 +121,26 @@ mod tests {
 
     #[test]
     fn kitti_default_and_fixed_intrinsics() {
-        let k = Camera::Kitti.at(1242, 375, 0.58);
+        let k = Camera::Kitti.at(1242, 375, 0.58).unwrap();
         assert_eq!(k, [0.58 * 1242.0, 1.92 * 375.0, 621.0, 187.5]);
         let fixed = Intrinsics::new(700.0, 710.0, 600.0, 180.0).unwrap();
         assert_eq!(
-            Camera::Intrinsics(fixed).at(10, 10, 0.58),
+            Camera::Intrinsics(fixed).at(10, 10, 0.58).unwrap(),
             [700.0, 710.0, 600.0, 180.0]
         );
-        let half = Camera::Calib(fixed, Some((1242.0, 375.0))).at(621, 375, 0.58);
+        let half = Camera::Calib(fixed, Some((1242.0, 375.0)))
+            .at(621, 375, 0.58)
+            .unwrap();
         assert_eq!(half, [350.0, 710.0, 300.0, 180.0]);
         assert_eq!(
             depth_from_disparity(&[2.0, 0.0, -1.0], 10.0),
             vec![5.0, 0.0, 0.0]
         );
+        let tiny = Camera::Calib(fixed, Some((1.0, 1.0))).at(40_000, 30_000, 0.58);
+        assert!(tiny.unwrap_err().to_string().contains("scaled"));
+        let calib = b"S_rect_02: 1 1\nP_rect_02: 40 0 20 0 0 40 12 0 0 0 1 0\n";
+        let e = Camera::from_calib(calib, "c.txt").unwrap_err().to_string();
+        assert!(e.contains("c.txt") && e.contains("S_rect_02"), "{e}");
         assert!(checked_intrinsics([0.0, 1.0, 0.0, 0.0])
             .unwrap_err()
             .starts_with("fx = 0.0"));

@@ -43,6 +43,15 @@ pub const MAX_PLANES: usize = 1024;
 /// Most values of one per-plane output (`planes × width × height`) accepted from metadata.
 pub const MAX_VALUES: usize = 1 << 28;
 
+/// Accepted stereo baseline `baseline_m`, metres (KITTI 0.54; docs/limits.md).
+pub const BASELINE_M: (f32, f32) = (1e-3, 100.0);
+/// Accepted normalised focal length `fx_norm` (KITTI 0.58).
+pub const FX_NORM: (f32, f32) = (1e-2, 100.0);
+/// Accepted vertical-plane disparities `d_min`, `d_max`, pixels at the network width.
+pub const DISPARITY_PX: (f32, f32) = (1e-3, 1e5);
+/// Accepted ground-plane camera heights `h_min`, `h_max`, metres.
+pub const HEIGHT_M: (f32, f32) = (1e-3, 1e3);
+
 /// The numeric form of the network (`planedepth.variant`; absent means fp32).
 #[derive(Debug, Clone, PartialEq, Eq, Default)]
 pub enum Variant {
@@ -184,6 +193,16 @@ impl ModelInfo {
             all,
         };
         meta.validate(what)?;
+        // The plane set has no side planes (official `n_side`); a model asking for them
+        // would be composed without them.
+        if let Some(v) = r.get("n_side") {
+            if v.trim() != "0" {
+                bail!(
+                    what,
+                    "{what}: metadata `{PREFIX}n_side` = {v:?}: side planes are not supported (only 0)"
+                );
+            }
+        }
         Ok(meta)
     }
 
@@ -224,6 +243,27 @@ impl ModelInfo {
                 what,
                 "{what}: metadata needs a positive baseline_m and fx_norm"
             );
+        }
+        // Finite but absurd values would give absurd depths (1e30 m baselines).
+        let bounded = [
+            ("baseline_m", self.baseline_m, BASELINE_M, "m"),
+            ("fx_norm", self.fx_norm, FX_NORM, ""),
+            ("d_min", self.d_min, DISPARITY_PX, "px"),
+            ("d_max", self.d_max, DISPARITY_PX, "px"),
+            ("h_min", self.h_min, HEIGHT_M, "m"),
+            ("h_max", self.h_max, HEIGHT_M, "m"),
+        ];
+        for (key, v, (lo, hi), unit) in bounded {
+            if key.starts_with('h') && self.n_ground == 0 {
+                continue;
+            }
+            if !(lo..=hi).contains(&v) {
+                bail!(
+                    what,
+                    "{what}: metadata `{PREFIX}{key}` = {v} is outside the accepted [{lo}, {hi}]{}{unit} (docs/limits.md)",
+                    if unit.is_empty() { "" } else { " " }
+                );
+            }
         }
         Ok(())
     }
@@ -411,6 +451,21 @@ mod tests {
         let mut p = props();
         p.insert("planedepth.d_min".into(), "abc".into());
         assert!(ModelInfo::parse(&p, "m").is_err());
+        for (key, value, fragment) in [
+            ("baseline_m", "1e30", "baseline_m` = "),
+            ("fx_norm", "1e-9", "fx_norm"),
+            ("d_max", "1e9", "d_max"),
+            ("h_max", "1e9", "h_max"),
+            ("n_side", "5", "n_side"),
+        ] {
+            let mut p = props();
+            p.insert(format!("planedepth.{key}"), value.into());
+            let e = ModelInfo::parse(&p, "m.onnx").unwrap_err().to_string();
+            assert!(e.contains("m.onnx") && e.contains(fragment), "{key}: {e}");
+        }
+        let mut p = props();
+        p.insert("planedepth.n_side".into(), "0".into());
+        ModelInfo::parse(&p, "m").unwrap();
     }
 
     #[test]

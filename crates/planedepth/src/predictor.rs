@@ -269,7 +269,7 @@ impl Geometry {
             }
             _ => comp.disp,
         };
-        let intrinsics = camera.at(input.0, input.1, self.fx_norm);
+        let intrinsics = camera.at(input.0, input.1, self.fx_norm)?;
         // depth = B·fx_in / (d_net · W_in / W_net), the rule of `at_input_size`.
         let to_input = input.0 as f32 / w as f32;
         let bf = self.baseline_m * intrinsics[0];

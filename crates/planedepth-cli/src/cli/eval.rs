@@ -105,6 +105,9 @@ pub struct EvalArgs {
         help_heading = "One command (--model)"
     )]
     pub save_pred: Option<PathBuf>,
+    /// Replace files already in --save-pred (default: refuse to run when one exists).
+    #[arg(long, requires = "save_pred", help_heading = "One command (--model)")]
+    pub overwrite: bool,
     /// Images per network call.
     #[arg(long, default_value_t = 4, value_parser = parse::at_least_one, help_heading = "One command (--model)")]
     pub batch: usize,

@@ -13,6 +13,8 @@ pub struct OutDir {
     pub target: PathBuf,
     /// Where the files are written meanwhile.
     pub tmp: PathBuf,
+    /// The folder's `flock`, held until the folder is moved into place or removed.
+    _lock: fs::File,
     overwrite: bool,
     committed: bool,
 }
@@ -69,15 +71,16 @@ impl OutDir {
         if let Some(parent) = target.parent() {
             crate::stale::clean(parent, false);
         }
-        let tmp = crate::atomic::temp_path(target);
-        if tmp.exists() {
-            fs::remove_dir_all(&tmp)
-                .with_context(|| format!("cannot remove stale {}", tmp.display()))?;
+        if let Some(parent) = target.parent().filter(|p| !p.as_os_str().is_empty()) {
+            fs::create_dir_all(parent)
+                .with_context(|| format!("cannot create {}", parent.display()))?;
         }
-        fs::create_dir_all(&tmp).with_context(|| format!("cannot create {}", tmp.display()))?;
+        // Locked while this run fills it, so that no clean-up takes it for a dead run's.
+        let (tmp, lock) = crate::atomic::create_locked_dir(target)?;
         Ok(OutDir {
             target: target.to_path_buf(),
             tmp,
+            _lock: lock,
             overwrite,
             committed: false,
         })

@@ -93,8 +93,16 @@ fn resume_refuses_outputs_made_with_other_settings() {
     assert!(ok && err.contains("done 1, skipped 0"), "{err}");
     let record = std::fs::read_to_string(out.join(".planedepth-infer.json")).unwrap();
     let v: serde_json::Value = serde_json::from_str(&record).unwrap();
-    assert_eq!(v["format"], 1);
-    assert_eq!(v["model_fnv1a64"].as_str().unwrap().len(), 16);
+    assert_eq!(v["format"], 2);
+    let sets = v["sets"].as_object().unwrap();
+    assert_eq!(sets.len(), 1, "{record}");
+    let set = sets.values().next().unwrap();
+    assert_eq!(set["model_fnv1a64"].as_str().unwrap().len(), 16);
+    let id = sets.keys().next().unwrap();
+    assert_eq!(
+        v["files"]["synth_0000_depth.npy"].as_str(),
+        Some(id.as_str())
+    );
     let (ok, _, err) = run(&[]);
     assert!(
         ok && err.contains("done 0, skipped 1"),

@@ -10,4 +10,5 @@ mod infer_run_cli;
 mod library_parity;
 mod pictures;
 mod planes_cli;
+mod safety_cli;
 mod shell_cli;

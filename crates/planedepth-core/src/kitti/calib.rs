@@ -19,7 +19,7 @@ pub enum CalibValue {
 pub struct Calib {
     /// The file name (or description) used in error messages.
     pub what: String,
-    /// `(key, value)` pairs in file order; a repeated key keeps its last value on lookup.
+    /// `(key, value)` pairs in file order; each key once (a repeated key is refused).
     pub entries: Vec<(String, CalibValue)>,
 }
 
@@ -41,10 +41,12 @@ fn parse_value(v: &str) -> CalibValue {
 }
 
 impl Calib {
-    /// Parses calibration text. Blank lines are skipped; a non-blank line without `:` is an
-    /// error naming `what` and the line number.
+    /// Parses calibration text. Blank lines are skipped; a non-blank line without `:`, and a
+    /// key given twice (which value was meant is unknowable), are errors naming `what`, the
+    /// key and the line numbers.
     pub fn parse(text: &str, what: &str) -> Result<Calib> {
-        let mut entries = Vec::new();
+        let mut entries: Vec<(String, CalibValue)> = Vec::new();
+        let mut lines: std::collections::HashMap<String, usize> = Default::default();
         for (i, line) in text.lines().enumerate() {
             let line = line.trim();
             if line.is_empty() {
@@ -54,7 +56,17 @@ impl Calib {
                 what: what.to_string(),
                 msg: format!("line {}: expected `key: values`", i + 1),
             })?;
-            entries.push((key.trim().to_string(), parse_value(value.trim())));
+            let key = key.trim().to_string();
+            if let Some(first) = lines.insert(key.clone(), i + 1) {
+                return Err(Error::Parse {
+                    what: what.to_string(),
+                    msg: format!(
+                        "line {}: key `{key}` is given twice (first on line {first})",
+                        i + 1
+                    ),
+                });
+            }
+            entries.push((key, parse_value(value.trim())));
         }
         Ok(Calib {
             what: what.to_string(),
@@ -71,7 +83,7 @@ impl Calib {
         Calib::parse(text, what)
     }
 
-    /// The value stored under `key` (the last one if the key repeats).
+    /// The value stored under `key`.
     pub fn get(&self, key: &str) -> Option<&CalibValue> {
         self.entries
             .iter()

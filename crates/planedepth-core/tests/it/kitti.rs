@@ -231,3 +231,16 @@ fn improved_png_values() {
     assert!(improved_depth(&[1, 2, 3], 2, 2, 256.0).is_err());
     assert!(improved_depth(&[1], 1, 1, 0.0).is_err());
 }
+
+#[test]
+fn a_repeated_calibration_key_is_refused_naming_it_and_the_file() {
+    let text = format!("{CAM}P_rect_02: 1 0 0 0 0 1 0 0 0 0 1 0\n");
+    let e = Calib::parse(&text, "calib_cam_to_cam.txt")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("calib_cam_to_cam.txt") && e.contains("`P_rect_02`") && e.contains("twice"),
+        "{e}"
+    );
+    assert!(e.contains("line 8") && e.contains("first on line 5"), "{e}");
+}

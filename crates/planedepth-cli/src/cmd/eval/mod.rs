@@ -12,6 +12,7 @@ mod files;
 mod ground;
 mod load;
 mod model;
+mod paths;
 mod report;
 pub use crate::cli::eval::EvalArgs;
 use files::{crop_rows, score_values};
@@ -101,16 +102,24 @@ fn summarise(ok: &[(String, Scored)]) -> (Summary, Option<metrics::ground::Groun
     (summary, ground_summary)
 }
 
-/// The files the run writes: `--per-image`, `--json FILE`, `--summary-md`.
-fn write_files(
+/// The files the run writes (`--per-image`, `--json FILE`, `--summary-md`), staged as
+/// temporaries: they are moved into place together only when the run succeeds or the gate
+/// fails (exit 3), and removed on any other error.
+fn stage_files(
     args: &EvalArgs,
     s: &Scoring,
     summary: &Summary,
     cur: &Doc,
     gate: Option<&Gate>,
-) -> Result<()> {
+) -> Result<crate::atomic::Staged> {
+    let mut staged = crate::atomic::Staged::default();
     if let Some(p) = &args.per_image {
-        report::write_per_image(p, &s.ok, s.ok.iter().any(|(_, (_, g))| g.is_some()))?;
+        report::stage_per_image(
+            &mut staged,
+            p,
+            &s.ok,
+            s.ok.iter().any(|(_, (_, g))| g.is_some()),
+        )?;
     }
     if let Some(p) = args
         .json
@@ -118,14 +127,21 @@ fn write_files(
         .filter(|p| p.as_path() != std::path::Path::new("-"))
     {
         let text = serde_json::to_string_pretty(summary).context("cannot serialise metrics")?;
-        crate::atomic::write_atomic(p, format!("{text}\n").as_bytes())?;
+        staged.add(p, |w| {
+            use std::io::Write;
+            writeln!(w, "{text}").map_err(Into::into)
+        })?;
     }
     if let Some(p) = &args.summary_md {
         let md = gate::eval_markdown(&s.source, cur, gate);
-        crate::atomic::write_atomic(p, md.as_bytes())
+        staged
+            .add(p, |w| {
+                use std::io::Write;
+                w.write_all(md.as_bytes()).map_err(Into::into)
+            })
             .with_context(|| format!("cannot write --summary-md {}", p.display()))?;
     }
-    Ok(())
+    Ok(staged)
 }
 
 /// Runs the command.
@@ -134,6 +150,7 @@ pub fn run(args: EvalArgs) -> Result<()> {
     if args.model.is_none() && args.gt_ground.is_some() && args.pred_ground.is_none() {
         return crate::exit::usage("--pred-ground and --gt-ground must be given together");
     }
+    paths::check(&args)?;
     let gate_in = GateInput::load(&args)?;
     let scoring = match &args.model {
         Some(m) => model::score(&args, m, &opts, gate_in.as_ref())?,
@@ -159,7 +176,13 @@ pub fn run(args: EvalArgs) -> Result<()> {
         }
         None => None,
     };
-    write_files(&args, &scoring, &summary, &cur, gate.as_ref())?;
+    let staged = stage_files(&args, &scoring, &summary, &cur, gate.as_ref())?;
+    // Images that failed (--keep-going) make this an error: no file is written then.
+    if scoring.failed.is_empty() {
+        staged.commit()?;
+    } else {
+        drop(staged);
+    }
     if args.json.as_deref() == Some(std::path::Path::new("-")) {
         // stdout holds only the JSON document; the gate's table goes to stderr.
         let text = serde_json::to_string_pretty(&summary).context("cannot serialise metrics")?;

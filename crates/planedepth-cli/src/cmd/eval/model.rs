@@ -141,22 +141,22 @@ fn check_names(store: &ArrayStore, n: usize, flag: &str) -> Result<()> {
 
 /// The ground truth for the run: `--gt`, the `--gt-cache` directory (exported once with
 /// `export-gt`), or per-frame in memory.
-fn truth(args: &EvalArgs, root: &Path, split_path: &Path, split: &[SplitEntry]) -> Result<Truth> {
+fn truth(
+    args: &EvalArgs,
+    root: &Path,
+    split_path: &Path,
+    split: &[SplitEntry],
+) -> Result<(Truth, Option<PathBuf>)> {
     let source = args.gt_source.unwrap_or(Source::Velodyne);
     if let Some(gt) = &args.gt {
         let store = ArrayStore::open(gt).with_context(|| format!("--gt {}", gt.display()))?;
         check_names(&store, split.len(), "--gt")?;
-        return Ok(Truth::Store(store));
+        return Ok((Truth::Store(store), None));
     }
     let Some(cache) = &args.gt_cache else {
         let improved = args.improved_root.as_deref();
-        return Ok(Truth::Memory(GtFrames::new(
-            source,
-            root,
-            improved,
-            args.png_scale,
-            split,
-        )?));
+        let frames = GtFrames::new(source, root, improved, args.png_scale, split)?;
+        return Ok((Truth::Memory(frames), None));
     };
     let text = planedepth_io::regular::read_text(split_path)
         .with_context(|| format!("cannot read {}", split_path.display()))?;
@@ -192,7 +192,7 @@ fn truth(args: &EvalArgs, root: &Path, split_path: &Path, split: &[SplitEntry]) 
     }
     let store = ArrayStore::open(&dir)?;
     check_names(&store, split.len(), "--gt-cache")?;
-    Ok(Truth::Store(store))
+    Ok((Truth::Store(store), Some(dir)))
 }
 
 /// Everything the per-frame sink needs.
@@ -202,6 +202,8 @@ struct Ctx<'a> {
     split: &'a [SplitEntry],
     gt_masks: Option<&'a [PathBuf]>,
     save_pred: Option<&'a Path>,
+    /// The `--gt-cache` folder in use: its entries must have each frame's size.
+    cache: Option<PathBuf>,
     results: Mutex<Vec<Option<Scored>>>,
     progress: &'a indicatif::ProgressBar,
     network_size: (usize, usize),
@@ -300,6 +302,14 @@ impl Ctx<'_> {
                 let opts = self.opts;
                 let label = format!("ground truth `{name}`");
                 let (gh, gw, gwin) = side.load(name, &label, |h, w| crop_rows(opts, h, w))?;
+                if let Some(dir) = &self.cache {
+                    if (gw, gh) != (pw, ph) {
+                        bail!(
+                            "--gt-cache {}: entry `{name}` is {gw}x{gh} but its frame is                              {pw}x{ph}: the cache does not belong to these frames; remove it                              to export it again",
+                            dir.display()
+                        );
+                    }
+                }
                 let g = side.values((gh, gw), gwin);
                 let r = score_values(&g, (gw, gh), &p, (pw, ph), opts, &what, &mut w.scratch)?;
                 (r, (gw, gh))
@@ -367,7 +377,8 @@ pub(super) fn score(
         None => None,
         Some(dir) => Some(gt_mask_paths(dir, &split)?),
     };
-    let truth = truth(args, root, split_path, &split)?;
+    super::paths::check_save_pred(args, split.len(), gt_masks.is_some())?;
+    let (truth, cache_in_use) = truth(args, root, split_path, &split)?;
 
     let threads = crate::threads::init(args.threads);
     let runtime = RuntimeOptions {
@@ -386,6 +397,7 @@ pub(super) fn score(
         split: &split,
         gt_masks: gt_masks.as_deref(),
         save_pred: args.save_pred.as_deref(),
+        cache: cache_in_use,
         results: Mutex::new(vec![None; split.len()]),
         progress: &pb,
         network_size: predictor.network_size(),

@@ -10,9 +10,14 @@ use planedepth_core::metrics::{self, Crop, EvalOptions};
 
 use super::{ground, Scored, Summary};
 
-/// Writes the `--per-image` CSV: one row per image, in name order.
-pub(super) fn write_per_image(p: &Path, ok: &[(String, Scored)], with_ground: bool) -> Result<()> {
-    crate::atomic::write_atomic_with(p, |w| {
+/// Stages the `--per-image` CSV: one row per image, in name order.
+pub(super) fn stage_per_image(
+    staged: &mut crate::atomic::Staged,
+    p: &Path,
+    ok: &[(String, Scored)],
+    with_ground: bool,
+) -> Result<()> {
+    staged.add(p, |w| {
         write!(
             w,
             "name,n_pixels,scale,abs_rel,sq_rel,rmse,rmse_log,a1,a2,a3"

@@ -237,18 +237,38 @@ fn add_path(
     Ok(())
 }
 
+/// Whether `line` reads like a KITTI split line, `folder frame side` (`2011_09_26/... 5 l`).
+fn looks_like_split_line(line: &str) -> bool {
+    let f: Vec<&str> = line.split_whitespace().collect();
+    f.len() == 3 && f[1].bytes().all(|b| b.is_ascii_digit()) && matches!(f[2], "l" | "r")
+}
+
 /// Reads a list file: one path per line (relative to the current directory), blank lines
-/// and lines starting with `#` ignored. Only the first whitespace-separated field is used,
-/// so KITTI-style `folder frame side` lines are rejected with a clear message instead.
+/// and lines starting with `#` ignored. A KITTI split line (`folder frame side`) that is not
+/// an existing path is refused with a message saying what the line looks like and what is
+/// expected.
 fn read_list(list: &Path) -> Result<Vec<String>> {
     let text = planedepth_io::regular::read_text(list)
         .with_context(|| format!("cannot read input list {}", list.display()))?;
-    Ok(text
-        .lines()
-        .map(str::trim)
-        .filter(|l| !l.is_empty() && !l.starts_with('#'))
-        .map(str::to_string)
-        .collect())
+    let mut out = Vec::new();
+    for (i, line) in text.lines().enumerate() {
+        let line = line.trim();
+        if line.is_empty() || line.starts_with('#') {
+            continue;
+        }
+        if looks_like_split_line(line) && !Path::new(line).exists() {
+            bail!(
+                "input list {}: line {} `{line}` looks like a KITTI split line (folder frame \
+                 side), but --input-list takes one image path per line, e.g. \
+                 ROOT/<folder>/image_02/data/<frame>.png (to score a split, use \
+                 `planedepth eval --model M --kitti-root ROOT --split LIST`)",
+                list.display(),
+                i + 1
+            );
+        }
+        out.push(line.to_string());
+    }
+    Ok(out)
 }
 
 /// Collects, sorts (by path) and de-duplicates all inputs, then applies the shard. A walked

@@ -47,6 +47,8 @@ pub struct InferJob<'a> {
     pub settings: &'a Settings,
     /// The progress bar.
     pub progress: &'a indicatif::ProgressBar,
+    /// The output stems of the inputs fully written (for the record).
+    pub written: &'a std::sync::Mutex<Vec<PathBuf>>,
 }
 
 impl Job for InferJob<'_> {
@@ -90,10 +92,20 @@ impl Job for InferJob<'_> {
                 .collect::<Result<_>>()
         })?;
         times.time(Stage::Write, || {
-            encoded
-                .iter()
-                .try_for_each(|(path, bytes)| crate::atomic::write_atomic(path, bytes))
+            for (i, (path, bytes)) in encoded.iter().enumerate() {
+                if let Err(e) = crate::atomic::write_atomic(path, bytes) {
+                    // No half-written frame: remove the outputs of this frame already written.
+                    for (done, _) in &encoded[..i] {
+                        let _ = std::fs::remove_file(done);
+                    }
+                    return Err(e);
+                }
+            }
+            Ok(())
         })?;
+        if let Ok(mut w) = self.written.lock() {
+            w.push(item.rel_stem.clone());
+        }
         Ok(())
     }
 

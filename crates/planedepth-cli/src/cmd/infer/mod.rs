@@ -7,16 +7,18 @@
 pub mod inputs;
 pub mod job;
 pub mod outputs;
+pub mod plan;
 pub mod provenance;
 
 use std::path::Path;
 use std::time::Instant;
 
-use anyhow::{Context, Result};
+use anyhow::{bail, Context, Result};
 use planedepth::{Camera, ModelInfo, Predictor, RuntimeOptions, StreamOptions};
 
 use crate::cli::infer::InferArgs;
 use outputs::OutputKind;
+use provenance::Record;
 
 fn parse_calib(path: &Path) -> Result<Camera> {
     let bytes = planedepth_io::regular::read(path, planedepth_io::regular::MAX_TEXT_BYTES)
@@ -24,12 +26,12 @@ fn parse_calib(path: &Path) -> Result<Camera> {
     Ok(Camera::from_calib(&bytes, &path.display().to_string())?)
 }
 
-/// The flags that change what is written, by name, for the record in the output directory
-/// ([`provenance`]): the picture flags only when a picture they change is requested.
+/// The flags that change what output `kind` holds, by name, for the record in the output
+/// directory ([`provenance`]): the picture flags only for the pictures they change.
 fn output_settings(
     args: &InferArgs,
     camera: &Camera,
-    outputs: &[OutputKind],
+    kind: OutputKind,
 ) -> Vec<(&'static str, String)> {
     let mut v = vec![
         ("post-process", format!("{:?}", args.post_process)),
@@ -38,17 +40,32 @@ fn output_settings(
     if let Some(c) = &args.calib {
         v.push(("calib", format!("{} {camera:?}", c.display())));
     }
-    let pictures = [OutputKind::Color, OutputKind::Confidence, OutputKind::Panel];
-    if outputs.iter().any(|k| pictures.contains(k)) {
+    if [OutputKind::Color, OutputKind::Confidence, OutputKind::Panel].contains(&kind) {
         v.push(("no-legend", args.no_legend.to_string()));
     }
-    if outputs
-        .iter()
-        .any(|k| [OutputKind::Color, OutputKind::Panel].contains(k))
-    {
+    if [OutputKind::Color, OutputKind::Panel].contains(&kind) {
         v.push(("depth-range", format!("{:?}", depth_range(args))));
     }
     v
+}
+
+/// The settings set of every requested kind.
+fn sets_of(
+    args: &InferArgs,
+    camera: &Camera,
+    kinds: &[OutputKind],
+    model: &Path,
+) -> Result<provenance::Sets> {
+    let bytes = planedepth_io::regular::read(model, planedepth_io::regular::MAX_MODEL_BYTES)
+        .with_context(|| format!("cannot read model {}", model.display()))?;
+    let hash = provenance::fnv1a64(&bytes);
+    Ok(kinds
+        .iter()
+        .map(|&k| {
+            let p = provenance::Provenance::new(model, &hash, &output_settings(args, camera, k));
+            (k, p)
+        })
+        .collect())
 }
 
 /// `--depth-range` as the pictures take it.
@@ -115,11 +132,13 @@ fn stream(
     todo: Vec<inputs::InputItem>,
     settings: &job::Settings,
     args: &InferArgs,
+    written: &std::sync::Mutex<Vec<std::path::PathBuf>>,
 ) -> Result<Summary> {
     let pb = crate::progress::bar(todo.len() as u64, "infer");
     let job = job::InferJob {
         settings,
         progress: &pb,
+        written,
     };
     let opts = StreamOptions {
         batch: args.batch,
@@ -206,14 +225,120 @@ fn report(args: &InferArgs, r: &Report<'_>) -> Result<()> {
     Ok(())
 }
 
+/// The files the run reads besides its images: the model, `--calib`, `--input-list`.
+fn side_inputs<'a>(args: &'a InferArgs, model: &'a Path) -> Vec<&'a Path> {
+    let mut v = vec![model];
+    v.extend(args.calib.as_deref());
+    v.extend(args.input_list.as_deref());
+    v
+}
+
+/// Checks `--timings` before any work: not `-`, not an input or an output of the run, and
+/// in a folder that can be written.
+fn check_timings(args: &InferArgs, inputs: &plan::Inputs) -> Result<()> {
+    let Some(t) = &args.timings else {
+        return Ok(());
+    };
+    if t.as_os_str() == "-" {
+        return crate::exit::usage(
+            "--timings -: the timings are written to a file; name one (stdout holds --json)",
+        );
+    }
+    if let Some(i) = inputs.which(t) {
+        bail!(
+            "--timings {} is an input of this run ({}): name another file",
+            t.display(),
+            i.display()
+        );
+    }
+    let real = plan::resolve(t);
+    if real == plan::resolve(&provenance::record_path(&args.out)) {
+        bail!(
+            "--timings {}: that is infer's record in --out; name another file",
+            t.display()
+        );
+    }
+    crate::atomic::check_writable(t).with_context(|| format!("--timings {}", t.display()))
+}
+
+/// Directories from `dir` up that do not exist yet (deepest first), to remove again if the
+/// run leaves them empty.
+fn missing_dirs(dir: &Path) -> Vec<std::path::PathBuf> {
+    dir.ancestors()
+        .take_while(|d| !d.as_os_str().is_empty() && std::fs::symlink_metadata(d).is_err())
+        .map(Path::to_path_buf)
+        .collect()
+}
+
+/// Marks the outputs of `todo` as being written (pending) in the record of `out`, under
+/// the directory lock. Returns the record as it was, for [`finish_record`].
+fn start_record(out: &Path, todo: &[inputs::InputItem], kinds: &[OutputKind]) -> Result<Record> {
+    std::fs::create_dir_all(out)
+        .with_context(|| format!("cannot create output directory {}", out.display()))?;
+    let _lock = provenance::lock(out)?;
+    let before = Record::load(out)?;
+    let mut rec = before.clone();
+    for it in todo {
+        for &k in kinds {
+            let key = provenance::key_of(out, &outputs::output_path(out, &it.rel_stem, k));
+            rec.files.insert(key, None);
+        }
+    }
+    rec.store(out)?;
+    Ok(before)
+}
+
+/// Records what the stream wrote (also after a failure): the outputs of the inputs in
+/// `written` get their kind's set; an output of an input not written gets back what the
+/// record said before the run (its file was not replaced), or leaves the record when it is
+/// gone. The record is removed when it covers no file.
+fn finish_record(
+    out: &Path,
+    todo: &[inputs::InputItem],
+    written: &[std::path::PathBuf],
+    sets: &provenance::Sets,
+    before: &Record,
+) -> Result<()> {
+    let _lock = provenance::lock(out)?;
+    let mut rec = Record::load(out)?;
+    let written: std::collections::HashSet<&std::path::PathBuf> = written.iter().collect();
+    for it in todo {
+        for (&k, set) in sets {
+            let path = outputs::output_path(out, &it.rel_stem, k);
+            let key = provenance::key_of(out, &path);
+            let exists = std::fs::symlink_metadata(&path).is_ok();
+            if written.contains(&it.rel_stem) {
+                rec.sets.insert(set.id.clone(), set.value.clone());
+                rec.files.insert(key, Some(set.id.clone()));
+            } else {
+                match before.files.get(&key) {
+                    Some(old) if exists => {
+                        if let Some(id) = old {
+                            if let Some(v) = before.sets.get(id) {
+                                rec.sets.insert(id.clone(), v.clone());
+                            }
+                        }
+                        rec.files.insert(key, old.clone());
+                    }
+                    _ => {
+                        rec.files.remove(&key);
+                    }
+                }
+            }
+        }
+    }
+    // Entries of this tool's files that are gone (removed by hand) describe nothing.
+    rec.files
+        .retain(|k, id| id.is_none() || std::fs::symlink_metadata(out.join(k)).is_ok());
+    rec.store(out)
+}
+
 /// Runs the command.
 pub fn run(args: InferArgs) -> Result<()> {
     let start = Instant::now();
     let outputs = outputs::normalise(&args.outputs);
     let camera = camera_of(&args)?;
     let threads = crate::threads::init(args.threads);
-    // Temporaries a killed earlier run left under the output directory.
-    crate::stale::clean(&args.out, true);
 
     let (items, total) = inputs::collect(
         &args.inputs,
@@ -225,6 +350,30 @@ pub fn run(args: InferArgs) -> Result<()> {
         Some(m) => m.clone(),
         None => crate::model::default_model()?,
     };
+    let mut read = plan::Inputs::default();
+    for it in &items {
+        read.add(&it.path);
+    }
+    for p in side_inputs(&args, &model_path) {
+        read.add(p);
+    }
+    check_timings(&args, &read)?;
+    let sets = sets_of(&args, &camera, &outputs, &model_path)?;
+    let record = if args.out.is_dir() {
+        let _lock = provenance::lock(&args.out)?;
+        Record::load(&args.out)?
+    } else {
+        Record::default()
+    };
+    let plan = plan::plan(
+        items,
+        &args.out,
+        &outputs,
+        &sets,
+        &record,
+        &read,
+        args.overwrite,
+    )?;
     let runtime = RuntimeOptions {
         ort_lib: args.ort_lib.clone(),
         ..RuntimeOptions::with_threads(threads)
@@ -232,33 +381,53 @@ pub fn run(args: InferArgs) -> Result<()> {
     let predictor = Predictor::open(&model_path, &runtime)?;
     let info: &ModelInfo = predictor.info();
     crate::frame_warnings::synthetic(info, &model_path);
-
-    let (todo, skipped): (Vec<_>, Vec<_>) = items.into_iter().partition(|it| {
-        args.overwrite
-            || outputs
-                .iter()
-                .any(|&k| !outputs::output_path(&args.out, &it.rel_stem, k).exists())
-    });
-    let record =
-        provenance::Provenance::new(&model_path, &output_settings(&args, &camera, &outputs))?;
-    provenance::check(&args.out, &record, skipped.len(), args.overwrite)?;
-    if !todo.is_empty() {
-        provenance::write(&args.out, &record)?;
-    }
+    let (todo, skipped) = (plan.todo, plan.skipped);
     if let (Some(s), false) = (args.shard, crate::warn::quiet()) {
-        let n = todo.len() + skipped.len();
+        let n = todo.len() + skipped;
         eprintln!("shard {}/{}: {n} of {total} inputs", s.k, s.n);
     }
+    // Folders this run creates (removed again if it leaves them empty).
+    let mut created: Vec<std::path::PathBuf> = Vec::new();
+    let mut parents: std::collections::BTreeSet<std::path::PathBuf> = Default::default();
+    for it in &todo {
+        for &k in &outputs {
+            let p = outputs::output_path(&args.out, &it.rel_stem, k);
+            parents.insert(p.parent().unwrap_or(&args.out).to_path_buf());
+        }
+    }
+    for p in &parents {
+        created.extend(missing_dirs(p));
+    }
+    created.sort_by_key(|d| std::cmp::Reverse(d.components().count()));
+    created.dedup();
+    // Temporaries a killed earlier run left where this run writes (no walk of --out).
+    for p in &parents {
+        crate::stale::clean(p, false);
+    }
+    let before = if todo.is_empty() {
+        None
+    } else {
+        Some(start_record(&args.out, &todo, &outputs)?)
+    };
     let settings = settings_of(&args, outputs, camera, &predictor);
-    let result = stream(&predictor, todo, &settings, &args);
-    if skipped.is_empty() && result.as_ref().map_or(true, |s| s.done == 0) {
-        // Nothing was there and nothing was written: leave no record behind either.
-        let _ = std::fs::remove_file(provenance::record_path(&args.out));
+    let written = std::sync::Mutex::new(Vec::new());
+    let result = stream(&predictor, todo.clone(), &settings, &args, &written);
+    if let Some(before) = &before {
+        let written = written.into_inner().unwrap_or_default();
+        let recorded = finish_record(&args.out, &todo, &written, &sets, before);
+        if result.is_ok() {
+            recorded?;
+        } else if let Err(e) = recorded {
+            crate::warn::once("record", || format!("{e:#}"));
+        }
+    }
+    for d in &created {
+        let _ = std::fs::remove_dir(d); // only when empty
     }
     let summary = result?;
     let r = Report {
         summary: &summary,
-        skipped: skipped.len(),
+        skipped,
         secs: start.elapsed().as_secs_f64(),
         threads,
         model_path: &model_path,
