@@ -47,7 +47,7 @@ pub fn create_locked(path: &Path) -> Result<(PathBuf, fs::File)> {
             .create_new(true)
             .open(&tmp)
             .context("cannot create a temporary file")?;
-        file.lock().context("cannot lock the temporary file")?;
+        crate::flock::lock(&file).context("cannot lock the temporary file")?;
         if still_named(&file, &tmp) {
             return Ok((tmp, file));
         }
@@ -64,8 +64,7 @@ pub fn create_locked_dir(path: &Path) -> Result<(PathBuf, fs::File)> {
         let tmp = temp_path(path);
         fs::create_dir(&tmp).with_context(|| format!("cannot create {}", tmp.display()))?;
         let dir = fs::File::open(&tmp).with_context(|| format!("cannot open {}", tmp.display()))?;
-        dir.lock()
-            .with_context(|| format!("cannot lock {}", tmp.display()))?;
+        crate::flock::lock(&dir).with_context(|| format!("cannot lock {}", tmp.display()))?;
         if still_named(&dir, &tmp) {
             return Ok((tmp, dir));
         }

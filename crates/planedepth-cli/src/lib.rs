@@ -9,6 +9,7 @@ pub mod cmd;
 pub mod decode;
 pub mod exit;
 pub mod failures;
+pub mod flock;
 pub mod frame_warnings;
 pub mod gate;
 pub mod gt;

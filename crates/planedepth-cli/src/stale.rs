@@ -34,7 +34,7 @@ fn remove_if_unlocked(path: &Path, is_dir: bool) -> bool {
     else {
         return false;
     };
-    if f.try_lock().is_err() {
+    if !crate::flock::try_lock(&f).unwrap_or(false) {
         return false; // a live writer, whatever its pid
     }
     // Removed while the lock is held (a writer about to lock it then sees its name gone).

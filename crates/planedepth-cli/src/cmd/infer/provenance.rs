@@ -251,7 +251,7 @@ pub struct Locked {
 pub fn lock(out_dir: &Path) -> Result<Locked> {
     let dir = std::fs::File::open(out_dir)
         .with_context(|| format!("cannot open output directory {}", out_dir.display()))?;
-    dir.lock()
+    crate::flock::lock(&dir)
         .with_context(|| format!("cannot lock output directory {}", out_dir.display()))?;
     Ok(Locked { _dir: dir })
 }
