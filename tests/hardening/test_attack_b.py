@@ -86,8 +86,12 @@ def test_timings_may_not_be_an_input_and_is_checked_before_the_work(run, model: 
     r = infer(run, model, tmp_path / "o1", src, "--timings", src)
     assert_clean_failure(r, "--timings", str(src), "input")
     assert src.read_bytes() == before and outputs(tmp_path / "o1") == []
-    r = infer(run, model, tmp_path / "o2", src, "--timings", model)
+    # A copy of the model: on code without the check the bundled model would be replaced.
+    copy = tmp_path / "model.onnx"
+    copy.write_bytes(model.read_bytes())
+    r = infer(run, copy, tmp_path / "o2", src, "--timings", copy)
     assert_clean_failure(r, "--timings", "input")
+    assert copy.read_bytes() == model.read_bytes()
     # A --timings that cannot be written (its folder is a file; works as root too) is found
     # before any frame is processed.
     blocker = tmp_path / "afile"
