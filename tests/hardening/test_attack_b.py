@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
 try:  # main imports the harness as a package; this branch registers it by name
     from tests.hardening.harness import RECORD, REPO, assert_clean_failure, leftovers, outputs, png
 except ImportError:
@@ -25,8 +26,7 @@ CALIB = "S_rect_02: 40 24\nP_rect_02: 40 0 20 0 0 40 12 0 0 0 1 0\n"
 
 
 def infer(run, model: Path, out: Path, *args: str | Path, outs: str = "depth-npy", **kw):
-    return run("infer", "--model", model, "--outputs", outs, "--threads", "1", "-q",
-               "--out", out, *args, **kw)
+    return run("infer", "--model", model, "--outputs", outs, "--threads", "1", "-q", "--out", out, *args, **kw)
 
 
 def record(out: Path) -> dict:
@@ -50,8 +50,7 @@ def test_a_users_file_with_an_outputs_name_is_not_replaced(run, model: Path, tmp
     assert mine.read_bytes() != b"my own file"
 
 
-def test_an_output_that_is_an_input_is_refused_even_with_overwrite(run, model: Path,
-                                                                  tmp_path: Path) -> None:
+def test_an_output_that_is_an_input_is_refused_even_with_overwrite(run, model: Path, tmp_path: Path) -> None:
     d = tmp_path / "frames"
     x = png(d / "x.png")
     other = png(d / "x_depth.png", seed=2)  # an input with the name of x's depth picture
@@ -79,8 +78,7 @@ def test_a_symlinked_subfolder_cannot_take_outputs_outside_out(run, model: Path,
     assert sorted(p.name for p in outside.iterdir()) == ["a_depth.npy"]
 
 
-def test_timings_may_not_be_an_input_and_is_checked_before_the_work(run, model: Path,
-                                                                   tmp_path: Path) -> None:
+def test_timings_may_not_be_an_input_and_is_checked_before_the_work(run, model: Path, tmp_path: Path) -> None:
     src = png(tmp_path / "a.png")
     before = src.read_bytes()
     r = infer(run, model, tmp_path / "o1", src, "--timings", src)
@@ -123,8 +121,7 @@ def test_record_lists_every_output_per_file(run, model: Path, tmp_path: Path) ->
     assert all(i in rec["sets"] for i in ids)
 
 
-def test_another_models_outputs_are_not_skipped_as_this_models(run, model: Path, edited_model,
-                                                              tmp_path: Path) -> None:
+def test_another_models_outputs_are_not_skipped_as_this_models(run, model: Path, edited_model, tmp_path: Path) -> None:
     d = tmp_path / "f"
     png(d / "a.png")
     png(d / "b.png", seed=1)
@@ -142,8 +139,7 @@ def test_another_models_outputs_are_not_skipped_as_this_models(run, model: Path,
     assert r.code == 0 and "skipped 1" in r.stderr, r.stderr
 
 
-def test_bare_no_legend_pictures_are_redone_not_kept_when_legends_are_asked(run, model: Path,
-                                                                           tmp_path: Path) -> None:
+def test_bare_no_legend_pictures_are_redone_not_kept_when_legends_are_asked(run, model: Path, tmp_path: Path) -> None:
     a, b = png(tmp_path / "a.png"), png(tmp_path / "b.png", seed=1)
     out = tmp_path / "out"
     assert infer(run, model, out, a, "--no-legend", outs="color").code == 0
@@ -217,8 +213,7 @@ def test_a_one_pixel_s_rect_is_refused(run, model: Path, tmp_path: Path) -> None
     assert outputs(tmp_path / "out") == []
 
 
-@pytest.mark.parametrize("key,value", [("baseline_m", "1e30"), ("fx_norm", "1e12"),
-                                       ("d_max", "1e20"), ("n_side", "5")])
+@pytest.mark.parametrize("key,value", [("baseline_m", "1e30"), ("fx_norm", "1e12"), ("d_max", "1e20"), ("n_side", "5")])
 def test_absurd_metadata_is_refused(run, edited_model, tmp_path: Path, key: str, value: str) -> None:
     import onnx
 
@@ -290,10 +285,17 @@ def test_a_live_writers_temporary_is_kept_whatever_its_pid(run, model: Path, tmp
     for p in (live, dead):
         p.write_bytes(b"partial")
         os.utime(p, (time.time() - 3600, time.time() - 3600))
-    holder = subprocess.Popen([sys.executable, "-c",
-                               "import fcntl,sys,time; f=open(sys.argv[1],'rb+'); "
-                               "fcntl.flock(f, fcntl.LOCK_EX); print('locked', flush=True); time.sleep(60)",
-                               str(live)], stdout=subprocess.PIPE, text=True)
+    holder = subprocess.Popen(
+        [
+            sys.executable,
+            "-c",
+            "import fcntl,sys,time; f=open(sys.argv[1],'rb+'); "
+            "fcntl.flock(f, fcntl.LOCK_EX); print('locked', flush=True); time.sleep(60)",
+            str(live),
+        ],
+        stdout=subprocess.PIPE,
+        text=True,
+    )
     try:
         assert holder.stdout is not None and holder.stdout.readline().strip() == "locked"
         r = infer(run, model, out, src)
@@ -331,8 +333,9 @@ def test_eval_outputs_may_not_replace_the_baseline(run, tmp_path: Path, flag: st
     assert base.read_bytes() == before
 
 
-@pytest.mark.parametrize("a,b", [("--json", "--per-image"), ("--json", "--summary-md"),
-                                 ("--per-image", "--summary-md")])
+@pytest.mark.parametrize(
+    "a,b", [("--json", "--per-image"), ("--json", "--summary-md"), ("--per-image", "--summary-md")]
+)
 def test_eval_outputs_must_be_distinct(run, tmp_path: Path, a: str, b: str) -> None:
     gt, pred = arrays(tmp_path / "gt"), arrays(tmp_path / "pred", scale=1.1)
     same = tmp_path / "same.txt"
@@ -365,24 +368,57 @@ def test_eval_exit_1_leaves_no_json_csv_or_markdown(run, tmp_path: Path) -> None
 def world(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A synthetic KITTI-layout drive (4 frames) with velodyne scans and ground masks."""
     w = tmp_path_factory.mktemp("world") / "w"
-    r = subprocess.run([sys.executable, "-m", "planedepth_train.synth", "--out", str(w), "--drives", "2",
-                        "--test-drives", "1", "--frames", "4", "--seed", "29", "--width", "320",
-                        "--height", "96", "--lidar", "test", "--workers", "1"],
-                       capture_output=True, text=True, cwd=REPO)
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "planedepth_train.synth",
+            "--out",
+            str(w),
+            "--drives",
+            "2",
+            "--test-drives",
+            "1",
+            "--frames",
+            "4",
+            "--seed",
+            "29",
+            "--width",
+            "320",
+            "--height",
+            "96",
+            "--lidar",
+            "test",
+            "--workers",
+            "1",
+        ],
+        capture_output=True,
+        text=True,
+        cwd=REPO,
+    )
     if r.returncode != 0:
         pytest.skip(f"synthetic world not made: {r.stderr[-500:]}")
     return w
 
 
 def model_eval(run, model: Path, world: Path, *args):
-    return run("eval", "--model", model, "--kitti-root", world, "--split",
-               world / "splits" / "test_files.txt", "--threads", "1", *args)
+    return run(
+        "eval",
+        "--model",
+        model,
+        "--kitti-root",
+        world,
+        "--split",
+        world / "splits" / "test_files.txt",
+        "--threads",
+        "1",
+        *args,
+    )
 
 
 def test_save_pred_into_the_gt_folders_is_refused(run, model: Path, world: Path, tmp_path: Path) -> None:
     gt = tmp_path / "gt"
-    r = run("export-gt", "--kitti-root", world, "--split", world / "splits" / "test_files.txt",
-            "--out", gt)
+    r = run("export-gt", "--kitti-root", world, "--split", world / "splits" / "test_files.txt", "--out", gt)
     assert r.code == 0, r.stderr
     before = {p.name: p.read_bytes() for p in gt.iterdir()}
     r = model_eval(run, model, world, "--gt", gt, "--save-pred", gt)
@@ -406,8 +442,7 @@ def test_save_pred_does_not_replace_files_silently(run, model: Path, world: Path
     assert mine.read_bytes() != before
 
 
-def test_a_gt_cache_entry_of_the_wrong_shape_is_an_error(run, model: Path, world: Path,
-                                                        tmp_path: Path) -> None:
+def test_a_gt_cache_entry_of_the_wrong_shape_is_an_error(run, model: Path, world: Path, tmp_path: Path) -> None:
     cache = tmp_path / "cache"
     r = model_eval(run, model, world, "--gt-cache", cache, "--json", tmp_path / "a.json")
     assert r.code == 0, r.stderr
