@@ -105,6 +105,9 @@ pub struct EvalArgs {
         help_heading = "One command (--model)"
     )]
     pub save_pred: Option<PathBuf>,
+    /// Replace files already in --save-pred (default: refuse to run when one exists).
+    #[arg(long, requires = "save_pred", help_heading = "One command (--model)")]
+    pub overwrite: bool,
     /// Images per network call (default: 4 on the CPU, 16 on a GPU).
     #[arg(long, value_parser = parse::at_least_one, help_heading = "One command (--model)")]
     pub batch: Option<usize>,
