@@ -43,6 +43,12 @@ if ! .venv/bin/python -c "import planedepth" 2>/dev/null || [ ! -e .venv/.planed
   .venv/bin/pip install -q --force-reinstall --no-deps ./crates/planedepth-py
   touch .venv/.planedepth-py-installed
 fi
+# actionlint lints the docs/ci.md workflow (tests/test_ci_workflow.py): a Go module, built from
+# the Go module proxy where Go is installed (the test skips, saying why, without it)
+if command -v go >/dev/null 2>&1 && [ ! -x "$(go env GOPATH)/bin/actionlint" ]; then
+  echo "== installing actionlint (go install)"
+  go install github.com/rhysd/actionlint/cmd/actionlint@v1.7.12 || echo "warning: actionlint not installed"
+fi
 echo "== building planedepth (release)"
 cargo build --release --workspace --quiet
 echo "== ready: target/release/planedepth"
