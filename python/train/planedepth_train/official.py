@@ -74,10 +74,12 @@ class OfficialImport:
 def _load(path: Path) -> dict[str, Any]:
     if not path.is_file():
         raise OfficialImportError(f"{path}: not found (an official weights folder holds encoder.pth and depth.pth)")
-    try:
-        obj = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as e:  # torch raises many types for corrupt files
-        raise OfficialImportError(f"{path}: cannot be read as a torch state_dict ({e})") from e
+    from .checkpoint import safe_torch_load
+
+    try:  # weights_only=True; a crafted or legacy pickle is refused in one line naming the file
+        obj = safe_torch_load(path, "official weights")
+    except ValueError as e:
+        raise OfficialImportError(str(e)) from None
     if not isinstance(obj, dict):
         raise OfficialImportError(f"{path}: not a state_dict (a {type(obj).__name__})")
     return obj

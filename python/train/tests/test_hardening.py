@@ -81,6 +81,13 @@ def test_a_crafted_checkpoint_is_refused_and_runs_nothing(tmp_path: Path, capsys
     assert "last.ckpt: refused" in capsys.readouterr().err
     with pytest.raises(UnsafeFileError):
         model_from_checkpoint(evil)  # the --teacher path
+    official = tmp_path / "official" / "w"
+    official.mkdir(parents=True)
+    crafted(official / "encoder.pth", marker, legacy)
+    crafted(official / "depth.pth", marker, legacy)
+    assert export.main(["--official-weights", str(official), "--out", str(tmp_path / "m.onnx")]) == 2
+    err = capsys.readouterr().err
+    assert "encoder.pth: refused" in err and len(err.strip().splitlines()) == 1
     assert not marker.exists()
     if not legacy:  # the file is a real attack: the unsafe load would have run it
         torch.load(evil, weights_only=False)

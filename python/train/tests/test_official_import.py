@@ -322,7 +322,19 @@ def test_hr_official_import_passes_the_default_export_check(tmp_path: Path, caps
     cfg = Config.preset("paper").override(["width=1280", "height=384"])
     assert cfg.encoder_layers == 50 and cfg.use_denseaspp
     cfg.pretrained = ""
-    model = randomise(build_model(cfg), 29)
+    model = build_model(cfg).eval()
+    g = torch.Generator().manual_seed(29)
+    with torch.no_grad():  # running variances 0.3-0.8: activations grow layer by layer, as trained ones
+        for m in model.modules():
+            if isinstance(m, nn.BatchNorm2d):
+                m.weight.copy_(0.5 + torch.rand(m.weight.shape, generator=g))
+                m.bias.copy_(0.2 * torch.randn(m.bias.shape, generator=g))
+                m.running_mean.copy_(0.3 * torch.randn(m.running_mean.shape, generator=g))
+                m.running_var.copy_(0.3 + 0.5 * torch.rand(m.running_var.shape, generator=g))
+            elif isinstance(m, nn.Conv2d):
+                m.weight.mul_(0.5 + torch.rand(1, generator=g))
+                if m.bias is not None:
+                    m.bias.copy_(0.1 * torch.randn(m.bias.shape, generator=g))
     enc, dec = official_state(model, cfg)
     folder = write_official(tmp_path / "hr" / "w", enc, dec)
     del model, enc, dec
@@ -331,4 +343,5 @@ def test_hr_official_import_passes_the_default_export_check(tmp_path: Path, caps
     line = next(ln for ln in capsys.readouterr().out.splitlines() if ln.startswith("verify:"))
     noise = max(float(m) for m in re.findall(r"(?:logits|sigma|residual) ([0-9.e+-]+) \(scale", line))
     print(f"HR fp32 noise {noise:.3g} (default --tol {export.DEFAULT_TOL:g})")
-    assert noise < export.DEFAULT_TOL and export.DEFAULT_TOL >= 3 * export.FP32_NOISE
+    assert 1e-5 < noise < export.DEFAULT_TOL  # measured 1.9e-5: the old default 1e-5 refused it
+    assert export.DEFAULT_TOL >= 3 * export.FP32_NOISE
