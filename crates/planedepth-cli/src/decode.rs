@@ -5,7 +5,7 @@
 use std::path::Path;
 
 use anyhow::{bail, Context, Result};
-use planedepth::{Image, MAX_FRAME_PIXELS};
+use planedepth::Image;
 
 /// Image extensions picked up when walking directories and globs (case-insensitive), and
 /// tried for KITTI frames.
@@ -39,7 +39,8 @@ pub fn jpeg_complete(bytes: &[u8]) -> bool {
 }
 
 /// Reads and decodes the image file `path` to RGB8, upright. The header's size is checked
-/// against [`MAX_FRAME_PIXELS`] before anything is decoded.
+/// against [`planedepth::MAX_FRAME_PIXELS`] and [`planedepth::MAX_ASPECT_RATIO`] before anything is
+/// decoded.
 pub fn read_image(path: &Path) -> Result<Image> {
     let bytes = planedepth_io::regular::read(path, planedepth_io::regular::MAX_IMAGE_BYTES)
         .map_err(|e| anyhow::anyhow!("{}", e.problem()))?;
@@ -66,9 +67,8 @@ pub fn read_image(path: &Path) -> Result<Image> {
     if w == 0 || h == 0 {
         bail!("has zero size ({w}x{h})");
     }
-    if w as u64 * h as u64 > MAX_FRAME_PIXELS {
-        bail!("is too large ({w}x{h} pixels; the limit is {MAX_FRAME_PIXELS})");
-    }
+    // The size and aspect limits, from the header, before anything is decoded.
+    planedepth::check_size(w as usize, h as usize).map_err(|e| anyhow::anyhow!("{e}"))?;
     let img = decode_upright(&bytes).context("is not a valid image (truncated or corrupt data)")?;
     let rgb = img.into_rgb8();
     Ok(Image {

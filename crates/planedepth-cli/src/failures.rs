@@ -91,7 +91,7 @@ impl Failures {
     /// Prints every failure to stderr as `failed: MESSAGE`.
     pub fn print(&self) {
         for m in &self.messages {
-            eprintln!("failed: {m}");
+            crate::errln!("failed: {m}");
         }
     }
 

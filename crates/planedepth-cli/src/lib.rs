@@ -16,6 +16,7 @@ pub mod model;
 pub mod progress;
 pub mod render;
 pub mod stale;
+pub mod stdout;
 pub mod threads;
 pub mod warn;
 

@@ -4,13 +4,15 @@ use std::process::ExitCode;
 
 use clap::{CommandFactory, FromArgMatches};
 
-/// The text after `planedepth ` for `--version`: the crate version, then the ONNX Runtime in
-/// use (or why none can be loaded), one line.
+/// The text after `planedepth ` for `--version`: the crate version, the ONNX Runtime in use
+/// (or why none can be loaded) and the default model, each with the rule that found it, one
+/// line.
 fn long_version() -> String {
     format!(
-        "{}, {}",
+        "{}, {}; {}",
         env!("CARGO_PKG_VERSION"),
-        planedepth::runtime::describe_runtime(None)
+        planedepth::runtime::describe_runtime(None),
+        planedepth::runtime::describe_default_model()
     )
 }
 
@@ -49,7 +51,7 @@ fn main() -> ExitCode {
             {
                 return ExitCode::SUCCESS;
             }
-            eprintln!("error: {err:#}");
+            planedepth_cli::errln!("error: {err:#}");
             ExitCode::from(planedepth_cli::exit::code(&err))
         }
     }

@@ -50,7 +50,7 @@ fn spawn_plain_lines(pb: ProgressBar, what: String) {
             break;
         }
         let len = pb.length().unwrap_or(0);
-        eprintln!(
+        crate::errln!(
             "{}",
             plain_line(&what, pb.position(), len, start.elapsed().as_secs_f64())
         );
@@ -87,6 +87,48 @@ pub fn bar(len: u64, what: &str) -> ProgressBar {
     pb.set_style(style);
     pb.set_message(what.to_string());
     pb
+}
+
+/// Seconds a step may run before [`Slow`] reports its progress.
+pub const SLOW_AFTER_S: f64 = 2.0;
+
+/// Progress of a step that is usually instant (reading a CSV, a bootstrap): silent for the
+/// first [`SLOW_AFTER_S`] seconds (or `PLANEDEPTH_PROGRESS_SECS`, when that is shorter), then
+/// a [`plain_line`] on stderr at that interval; `--quiet` silences it.
+#[derive(Debug)]
+pub struct Slow {
+    what: String,
+    start: Instant,
+    next: Instant,
+    every: Duration,
+}
+
+impl Slow {
+    /// Starts the clock for step `what`.
+    pub fn new(what: &str) -> Self {
+        let every = plain_interval().min(Duration::from_secs_f64(SLOW_AFTER_S));
+        let start = Instant::now();
+        Slow {
+            what: what.to_string(),
+            start,
+            next: start + every,
+            every,
+        }
+    }
+
+    /// Reports `pos` of `len` when the step has run long enough since the last report.
+    pub fn tick(&mut self, pos: u64, len: u64) {
+        if crate::warn::quiet() {
+            return;
+        }
+        let now = Instant::now();
+        if now < self.next {
+            return;
+        }
+        self.next = now + self.every;
+        let elapsed = now.duration_since(self.start).as_secs_f64();
+        crate::errln!("{}", plain_line(&self.what, pos, len, elapsed));
+    }
 }
 
 #[cfg(test)]

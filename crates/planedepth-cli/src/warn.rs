@@ -29,7 +29,7 @@ pub fn once(key: &str, message: impl FnOnce() -> String) -> bool {
         .map(|mut said| said.insert(key.to_string()))
         .unwrap_or(true);
     if new {
-        eprintln!("warning: {}", message());
+        crate::errln!("warning: {}", message());
     }
     new
 }

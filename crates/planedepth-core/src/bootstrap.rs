@@ -110,6 +110,21 @@ pub fn paired_mean_diff(
     seed: u64,
     what: &str,
 ) -> Result<PairedInterval> {
+    paired_mean_diff_with(a, b, resamples, level, seed, what, &mut |_| {})
+}
+
+/// [`paired_mean_diff`], calling `done(k)` after the `k`-th resample (progress for long
+/// runs: a resample costs one pass over the images). The resamples' buffer is reserved with
+/// `try_reserve`, so a count beyond memory is an error, not an abort.
+pub fn paired_mean_diff_with(
+    a: &[f64],
+    b: &[f64],
+    resamples: usize,
+    level: f64,
+    seed: u64,
+    what: &str,
+    done: &mut dyn FnMut(usize),
+) -> Result<PairedInterval> {
     if a.len() != b.len() {
         let msg = format!("the runs have {} and {} per-image values", a.len(), b.len());
         return Err(bad(what, msg));
@@ -139,12 +154,16 @@ pub fn paired_mean_diff(
     let n = diff.len();
     let mean_diff = diff.iter().sum::<f64>() / n as f64;
     let mut rng = Rng::new(seed);
-    let mut means: Vec<f64> = (0..resamples)
-        .map(|_| {
-            let s: f64 = (0..n).map(|_| diff[rng.below(n as u64) as usize]).sum();
-            s / n as f64
-        })
-        .collect();
+    let mut means: Vec<f64> = Vec::new();
+    if means.try_reserve_exact(resamples).is_err() {
+        let msg = format!("{resamples} resamples need more memory than is available");
+        return Err(bad(what, msg));
+    }
+    for k in 0..resamples {
+        let s: f64 = (0..n).map(|_| diff[rng.below(n as u64) as usize]).sum();
+        means.push(s / n as f64);
+        done(k + 1);
+    }
     means.sort_by(f64::total_cmp);
     let tail = (1.0 - level) / 2.0;
     Ok(PairedInterval {

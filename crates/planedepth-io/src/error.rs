@@ -193,7 +193,7 @@ pub enum Error {
         source: std::io::Error,
     },
     /// An `.npz` entry larger than the reader accepts (a guard against zip bombs).
-    #[error("{what}: entry larger than {limit} bytes")]
+    #[error("{what}: entry larger than the limit of {limit} bytes (or more than memory holds)")]
     EntryTooLarge {
         /// `archive[key]`.
         what: String,

@@ -9,9 +9,12 @@ use std::path::{Path, PathBuf};
 use crate::npy::{decode_f32, decode_f32_into, NpyArray};
 use crate::{Error, Result};
 
-/// Largest `.npy` entry read from an `.npz` (guards against zip bombs); an entry that
-/// declares more is refused before anything is inflated.
-const MAX_ENTRY_BYTES: u64 = crate::regular::MAX_ARRAY_BYTES;
+/// Largest `.npy` entry read from an `.npz`: 256 MiB (64 million float32 values, 1.6 times a
+/// 40-megapixel map). An entry that declares more is refused before anything is inflated:
+/// deflate shrinks a constant array a thousandfold, so an 8 MB archive can hold a
+/// 20000×20000 entry whose 1.6 GB (decoded twice, for ground truth and prediction) would
+/// exhaust the memory of `eval` instead of being an error (docs/limits.md).
+pub const MAX_ENTRY_BYTES: u64 = 256 << 20;
 
 /// Largest `.npz` archive opened (its entries are read one at a time).
 pub const MAX_ARCHIVE_BYTES: u64 = 1 << 40;
@@ -192,7 +195,15 @@ fn read_npz_entry<R: Read + Seek>(
             limit: MAX_ENTRY_BYTES,
         });
     }
-    bytes.reserve(declared.min(RESERVE_LIMIT) as usize);
+    if bytes
+        .try_reserve(declared.min(RESERVE_LIMIT) as usize)
+        .is_err()
+    {
+        return Err(Error::EntryTooLarge {
+            what: what.to_string(),
+            limit: MAX_ENTRY_BYTES,
+        });
+    }
     entry
         .take(declared + 1)
         .read_to_end(bytes)

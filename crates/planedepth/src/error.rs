@@ -49,6 +49,19 @@ pub enum FrameProblem {
         /// The limit, pixels.
         limit: u64,
     },
+    /// One side is more than [`crate::MAX_ASPECT_RATIO`] times the other.
+    #[error(
+        "is too elongated ({width}x{height} pixels; a side may be at most {limit} times the \
+         other, the aspect-ratio limit)"
+    )]
+    TooElongated {
+        /// Width in pixels.
+        width: usize,
+        /// Height in pixels.
+        height: usize,
+        /// The limit, as a ratio of the long side to the short one.
+        limit: u64,
+    },
 }
 
 /// Every error of this crate.

@@ -10,6 +10,37 @@ use crate::error::{Error, FrameProblem, Result};
 /// (docs/limits.md).
 pub const MAX_FRAME_PIXELS: u64 = 40_000_000;
 
+/// Most a frame's long side may exceed its short side, as a ratio: 32 (a 32:1 strip, far
+/// beyond panoramas). The pictures (legend strips, panel tiles) and the resize to the
+/// network scale with each side separately, so a frame within [`MAX_FRAME_PIXELS`] but of
+/// 40,000,000×1 pixels would need tens of gigabytes; this bounds every side too (at most
+/// about 35,800 pixels at 40 megapixels; docs/limits.md).
+pub const MAX_ASPECT_RATIO: u64 = 32;
+
+/// Checks a frame's size against [`MAX_FRAME_PIXELS`] and [`MAX_ASPECT_RATIO`] (the header
+/// of an image file can be checked with this before anything is decoded).
+pub fn check_size(width: usize, height: usize) -> std::result::Result<(), FrameProblem> {
+    if width == 0 || height == 0 {
+        return Err(FrameProblem::ZeroSize { width, height });
+    }
+    let (w, h) = (width as u64, height as u64);
+    if w * h > MAX_FRAME_PIXELS {
+        return Err(FrameProblem::TooLarge {
+            width,
+            height,
+            limit: MAX_FRAME_PIXELS,
+        });
+    }
+    if w.max(h) > MAX_ASPECT_RATIO * w.min(h) {
+        return Err(FrameProblem::TooElongated {
+            width,
+            height,
+            limit: MAX_ASPECT_RATIO,
+        });
+    }
+    Ok(())
+}
+
 /// A borrowed RGB8 frame: `height` rows of `width` interleaved R, G, B bytes, each row
 /// starting `stride` bytes after the previous one (a row may carry padding after its
 /// `3 × width` bytes). Nothing is copied until the frame is resized for the network.
@@ -58,20 +89,12 @@ impl<'a> FrameView<'a> {
         &self.pixels[start..start + 3 * self.width]
     }
 
-    /// Checks the layout: non-zero size within [`MAX_FRAME_PIXELS`], a stride of at least
+    /// Checks the layout: non-zero size within [`MAX_FRAME_PIXELS`] and
+    /// [`MAX_ASPECT_RATIO`] ([`check_size`]), a stride of at least
     /// `3 × width`, and enough bytes for every row.
     pub fn check(&self) -> std::result::Result<(), FrameProblem> {
         let (width, height, stride) = (self.width, self.height, self.stride);
-        if width == 0 || height == 0 {
-            return Err(FrameProblem::ZeroSize { width, height });
-        }
-        if width as u64 * height as u64 > MAX_FRAME_PIXELS {
-            return Err(FrameProblem::TooLarge {
-                width,
-                height,
-                limit: MAX_FRAME_PIXELS,
-            });
-        }
+        check_size(width, height)?;
         let min = 3 * width;
         if stride < min {
             return Err(FrameProblem::Stride { stride, min });

@@ -41,7 +41,7 @@ pub mod timings;
 
 pub use camera::Camera;
 pub use error::{Error, FrameProblem, Result};
-pub use frame::{FrameView, Image, MAX_FRAME_PIXELS};
+pub use frame::{check_size, FrameView, Image, MAX_ASPECT_RATIO, MAX_FRAME_PIXELS};
 pub use model_info::{ModelInfo, Variant};
 pub use planedepth_core::camera::Intrinsics;
 pub use planedepth_core::postprocess::PostProcess;

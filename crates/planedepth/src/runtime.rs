@@ -2,7 +2,10 @@
 //! per process, and the session options ([`RuntimeOptions`]).
 //!
 //! The library is resolved in this order: [`RuntimeOptions::ort_lib`], `ORT_DYLIB_PATH`,
-//! the repository's `.venv` onnxruntime wheel, then `python3 -c 'import onnxruntime'`. `ort`
+//! the `.venv` onnxruntime wheel of the workspace recorded at build time, then that of the
+//! executable's install tree ([`search_roots`]), then the active `python3`'s `onnxruntime`
+//! package. The working directory and its parents are never searched: a library planted
+//! there would run its constructor on `planedepth --version`. `ort`
 //! panics when asked to run without a loadable library, so nothing touches `ort` before
 //! [`environment`] succeeds.
 
@@ -68,39 +71,98 @@ impl RuntimeOptions {
 pub struct OrtLibrary {
     /// The library file.
     pub path: PathBuf,
-    /// Which rule found it (`--ort-lib`, `ORT_DYLIB_PATH`, `.venv`, `python3`).
+    /// Which rule found it (`--ort-lib`, `ORT_DYLIB_PATH`, [`RULE_VENV_BUILD`],
+    /// [`RULE_VENV_EXE`], [`RULE_PYTHON`]).
     pub source: &'static str,
 }
 
-/// Candidate repository roots, searched in order for `.venv/` (ONNX Runtime) and `models/`
-/// (the bundled model): the current directory and its parents, the directories up to four
-/// levels above the executable (`target/release/planedepth`), and the build-time workspace.
-pub fn repo_roots() -> Vec<PathBuf> {
-    let mut roots = Vec::new();
-    if let Ok(cwd) = std::env::current_dir() {
-        roots.extend(cwd.ancestors().map(Path::to_path_buf));
+/// A place searched for `.venv/` (ONNX Runtime) or `models/` (the default model), with the
+/// rule that names it in `planedepth --version` and in errors.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Root {
+    /// The directory.
+    pub dir: PathBuf,
+    /// The rule (`the build workspace`, `the executable's install tree`).
+    pub rule: &'static str,
+}
+
+/// Rule of the workspace recorded at build time.
+pub const RULE_BUILD: &str = "the build workspace";
+/// Rule of the tree the running executable is installed in.
+pub const RULE_EXE: &str = "the executable's install tree";
+
+/// The workspace a `target/<profile>/` (or `target/<triple>/<profile>/`) directory holding
+/// the executable belongs to: the parent of `target`. `None` when `exe_dir` is not in a
+/// cargo target directory.
+fn workspace_of_target(exe_dir: &Path) -> Option<PathBuf> {
+    exe_dir
+        .ancestors()
+        .skip(1)
+        .take(2)
+        .find(|a| a.file_name().is_some_and(|n| n == "target"))
+        .and_then(Path::parent)
+        .map(Path::to_path_buf)
+}
+
+/// The places searched for `.venv/` and `models/`, in order: the workspace recorded at build
+/// time (`CARGO_MANIFEST_DIR/../..`), then the executable's own install tree (the directory
+/// that holds it and, for `target/release/planedepth`, the workspace above `target/`). Only
+/// places the build recorded or the executable lives in: never the working directory or its
+/// parents, where anyone who can write a folder could plant a library or a model.
+pub fn search_roots() -> Vec<Root> {
+    let build = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let mut roots = vec![Root {
+        dir: std::fs::canonicalize(&build).unwrap_or(build),
+        rule: RULE_BUILD,
+    }];
+    if let Some(dir) = std::env::current_exe()
+        .ok()
+        .and_then(|e| e.parent().map(Path::to_path_buf))
+    {
+        roots.extend(workspace_of_target(&dir).map(|ws| Root {
+            dir: ws,
+            rule: RULE_EXE,
+        }));
+        roots.push(Root {
+            dir,
+            rule: RULE_EXE,
+        });
     }
-    if let Ok(exe) = std::env::current_exe() {
-        roots.extend(exe.ancestors().skip(1).take(4).map(Path::to_path_buf));
-    }
-    roots.push(Path::new(env!("CARGO_MANIFEST_DIR")).join("../.."));
     roots
 }
 
 /// File name of the bundled default model under `models/`.
 pub const DEFAULT_MODEL: &str = "planedepth-tiny-synth.onnx";
 
-/// The model used when none is named: `$PLANEDEPTH_MODEL`, then `models/` under the first of
-/// [`repo_roots`] that has it (the same roots as the ONNX Runtime search, so the model is
-/// also found from a sub-directory of the repository). `None` when neither exists.
-pub fn default_model() -> Option<PathBuf> {
-    if let Some(p) = std::env::var_os("PLANEDEPTH_MODEL").filter(|v| !v.is_empty()) {
-        return Some(PathBuf::from(p));
+/// Rule of a default model named by the environment.
+pub const RULE_MODEL_ENV: &str = "PLANEDEPTH_MODEL";
+
+/// The model used when none is named and the rule that found it: `$PLANEDEPTH_MODEL`, then
+/// `models/` under the first of [`search_roots`] that has it. `None` when none exists.
+pub fn find_default_model() -> Option<(PathBuf, &'static str)> {
+    if let Some(p) = std::env::var_os(RULE_MODEL_ENV).filter(|v| !v.is_empty()) {
+        return Some((PathBuf::from(p), RULE_MODEL_ENV));
     }
-    repo_roots()
-        .iter()
-        .map(|r| r.join("models").join(DEFAULT_MODEL))
-        .find(|p| p.is_file())
+    search_roots().into_iter().find_map(|r| {
+        let p = r.dir.join("models").join(DEFAULT_MODEL);
+        p.is_file().then_some((p, r.rule))
+    })
+}
+
+/// The model used when none is named (see [`find_default_model`]).
+pub fn default_model() -> Option<PathBuf> {
+    find_default_model().map(|(p, _)| p)
+}
+
+/// One line part for `planedepth --version`: the default model and the rule that found it.
+pub fn describe_default_model() -> String {
+    match find_default_model() {
+        Some((p, rule)) => format!("default model {} (found via {rule})", p.display()),
+        None => format!(
+            "default model: none (set {RULE_MODEL_ENV} or pass --model; searched models/ of {} and {})",
+            RULE_BUILD, RULE_EXE
+        ),
+    }
 }
 
 /// The `libonnxruntime.so*` (or `.dylib`/`.dll`) inside an installed `onnxruntime` package.
@@ -136,12 +198,26 @@ fn lib_in_venv(root: &Path) -> Option<PathBuf> {
         .find_map(|py| lib_in_package(&py.join("site-packages").join("onnxruntime")))
 }
 
+/// Rule of the `.venv` of the build workspace.
+pub const RULE_VENV_BUILD: &str = "the build workspace's .venv";
+/// Rule of the `.venv` of the executable's install tree.
+pub const RULE_VENV_EXE: &str = "the executable's install tree's .venv";
+/// Rule of the active Python's `onnxruntime` package.
+pub const RULE_PYTHON: &str = "python3's onnxruntime package";
+
+/// What `python3` runs to name its `onnxruntime` package: the working directory is taken
+/// off `sys.path` first (`-c` puts it there), so a planted `onnxruntime/` folder next to the
+/// user is neither imported nor named.
+const PYTHON_FIND_ORT: &str = "import os, sys\n\
+cwd = os.getcwd()\n\
+sys.path[:] = [p for p in sys.path if p and os.path.abspath(p) != cwd]\n\
+import onnxruntime\n\
+print(os.path.dirname(onnxruntime.__file__))";
+
 fn lib_from_python() -> Option<PathBuf> {
     let out = std::process::Command::new("python3")
-        .args([
-            "-c",
-            "import onnxruntime, os; print(os.path.dirname(onnxruntime.__file__))",
-        ])
+        .args(["-c", PYTHON_FIND_ORT])
+        .stdin(std::process::Stdio::null())
         .stderr(std::process::Stdio::null())
         .output()
         .ok()?;
@@ -169,16 +245,21 @@ pub fn resolve_library(flag: Option<&Path>) -> Result<OrtLibrary> {
     if let Some(p) = std::env::var_os("ORT_DYLIB_PATH").filter(|v| !v.is_empty()) {
         return check(PathBuf::from(p), "ORT_DYLIB_PATH");
     }
-    if let Some(p) = repo_roots().iter().find_map(|r| lib_in_venv(r)) {
-        return Ok(OrtLibrary {
-            path: p,
-            source: ".venv",
-        });
+    if let Some((p, rule)) = search_roots()
+        .iter()
+        .find_map(|r| lib_in_venv(&r.dir).map(|p| (p, r.rule)))
+    {
+        let source = if rule == RULE_BUILD {
+            RULE_VENV_BUILD
+        } else {
+            RULE_VENV_EXE
+        };
+        return Ok(OrtLibrary { path: p, source });
     }
     if let Some(p) = lib_from_python() {
         return Ok(OrtLibrary {
             path: p,
-            source: "python3",
+            source: RULE_PYTHON,
         });
     }
     Err(Error::RuntimeMissing)
@@ -272,12 +353,28 @@ mod tests {
     }
 
     #[test]
-    fn repo_roots_start_at_the_current_directory_and_walk_up() {
-        let roots = super::repo_roots();
+    fn search_roots_are_the_build_workspace_and_the_executable_tree_only() {
+        let roots = super::search_roots();
+        assert_eq!(roots[0].rule, super::RULE_BUILD);
+        assert!(roots[1..].iter().all(|r| r.rule == super::RULE_EXE));
+        // The test runs from the crate directory: neither it nor its parent `crates/` is
+        // searched (the workspace is, as the build's record).
         let cwd = std::env::current_dir().unwrap_or_default();
-        assert_eq!(roots.first(), Some(&cwd));
-        if let Some(parent) = cwd.parent() {
-            assert!(roots.iter().any(|r| r == parent));
+        for d in cwd.ancestors().take(2) {
+            assert!(roots.iter().all(|r| r.dir != d), "{} searched", d.display());
         }
+    }
+
+    #[test]
+    fn a_target_directory_belongs_to_the_workspace_above_it() {
+        let ws = |d: &str| super::workspace_of_target(std::path::Path::new(d));
+        assert_eq!(ws("/w/target/release"), Some("/w".into()));
+        assert_eq!(
+            ws("/w/target/x86_64-unknown-linux-gnu/release"),
+            Some("/w".into())
+        );
+        assert_eq!(ws("/usr/local/bin"), None);
+        assert_eq!(ws("/tmp/x"), None);
+        assert_eq!(ws("/target/release"), Some("/".into()));
     }
 }

@@ -127,6 +127,44 @@ type Decoded<J> =
     Vec<std::result::Result<(<J as Job>::Item, Prepared), (<J as Job>::Item, <J as Job>::Error)>>;
 type Batch<J> = (Vec<(<J as Job>::Item, Prepared)>, Heads);
 
+/// Most input pixels of the frames of one network batch: 40 megapixels, one frame at
+/// [`crate::MAX_FRAME_PIXELS`]. The sink composes and renders a batch's frames at once, at
+/// their input size (up to about 86 bytes a pixel with every output), so a batch of four
+/// 40-megapixel frames would need some 14 GB; batches of huge frames are split to fit the
+/// budget instead (a frame over it goes alone), and the decoder takes fewer frames at a time
+/// after such a batch. Frames of ordinary size are batched as asked.
+pub const BATCH_PIXEL_BUDGET: u64 = crate::MAX_FRAME_PIXELS;
+
+/// A decoded frame, or the item and why it could not be decoded.
+type Slot<I, E> = std::result::Result<(I, Prepared), (I, E)>;
+
+/// The input pixels of a decoded frame (0 for one that failed).
+fn frame_pixels<I, E>(r: &Slot<I, E>) -> u64 {
+    r.as_ref()
+        .map_or(0, |(_, p)| p.image.width as u64 * p.image.height as u64)
+}
+
+/// Splits a decoded chunk, in order, into batches of at most [`BATCH_PIXEL_BUDGET`] pixels
+/// (each holds at least one frame).
+fn split_by_budget<I, E>(prepared: Vec<Slot<I, E>>) -> Vec<Vec<Slot<I, E>>> {
+    let mut out = Vec::new();
+    let mut cur = Vec::new();
+    let mut sum = 0u64;
+    for r in prepared {
+        let px = frame_pixels(&r);
+        if !cur.is_empty() && sum + px > BATCH_PIXEL_BUDGET {
+            out.push(std::mem::take(&mut cur));
+            sum = 0;
+        }
+        sum += px;
+        cur.push(r);
+    }
+    if !cur.is_empty() {
+        out.push(cur);
+    }
+    out
+}
+
 impl Predictor {
     fn prepare<J: Job>(
         &self,
@@ -158,7 +196,7 @@ impl Predictor {
         tx: SyncSender<Decoded<J>>,
     ) {
         let mut items = items.peekable();
-        let batch = opts.batch.max(1);
+        let mut batch = opts.batch.max(1);
         while items.peek().is_some() && !shared.stopped() {
             let chunk: Vec<J::Item> = items.by_ref().take(batch).collect();
             let keep = opts.keep_images;
@@ -169,7 +207,17 @@ impl Predictor {
                     Err(e) => Err((item, e)),
                 })
                 .collect();
-            if tx.send(prepared).is_err() {
+            // Huge frames: the next chunks hold as many frames of this size as fit the budget.
+            let frames = prepared.iter().filter(|r| r.is_ok()).count() as u64;
+            let pixels: u64 = prepared.iter().map(frame_pixels).sum();
+            if let Some(per) = pixels.checked_div(frames) {
+                let fit = BATCH_PIXEL_BUDGET / per.max(1);
+                batch = opts.batch.max(1).min(fit.max(1) as usize);
+            }
+            if split_by_budget(prepared)
+                .into_iter()
+                .any(|b| tx.send(b).is_err())
+            {
                 break;
             }
         }
@@ -293,5 +341,51 @@ impl Predictor {
             net_s,
             times: shared.times,
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{split_by_budget, Prepared, Slot, BATCH_PIXEL_BUDGET};
+    use crate::Image;
+
+    fn frame(w: usize, h: usize) -> Slot<usize, ()> {
+        let image = Image {
+            width: w,
+            height: h,
+            rgb: Vec::new(),
+        };
+        Ok((
+            w,
+            Prepared {
+                image,
+                net_input: Vec::new(),
+            },
+        ))
+    }
+
+    fn sizes(b: &[Vec<Slot<usize, ()>>]) -> Vec<usize> {
+        b.iter().map(Vec::len).collect()
+    }
+
+    #[test]
+    fn batches_of_huge_frames_are_split_to_the_pixel_budget() {
+        // Four 40-megapixel frames: one per batch, in order.
+        let big = (7300, 5470);
+        assert!((big.0 * big.1) as u64 <= BATCH_PIXEL_BUDGET);
+        let b = split_by_budget((0..4).map(|_| frame(big.0, big.1)).collect());
+        assert_eq!(sizes(&b), [1, 1, 1, 1]);
+        // Ordinary frames stay one batch; a failed frame costs nothing.
+        let mut v: Vec<_> = (0..4).map(|_| frame(1242, 375)).collect();
+        v.push(Err((9, ())));
+        assert_eq!(sizes(&split_by_budget(v)), [5]);
+        // Mixed: the small frames fill up to the budget around the big one.
+        let v = vec![
+            frame(4000, 4000),
+            frame(4000, 4000),
+            frame(5000, 5000),
+            frame(10, 10),
+        ];
+        assert_eq!(sizes(&split_by_budget(v)), [2, 2]);
     }
 }

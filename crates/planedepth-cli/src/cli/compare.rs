@@ -2,6 +2,10 @@
 
 use std::path::PathBuf;
 
+/// Most bootstrap resamples `--resamples` takes: 10⁶ resamples (8 MB of means) pin an
+/// interval's ends far below the printed precision; more only costs time.
+pub const MAX_RESAMPLES: u32 = 1_000_000;
+
 /// Arguments of `planedepth compare`.
 #[derive(Debug, clap::Args)]
 pub struct CompareArgs {
@@ -18,9 +22,10 @@ pub struct CompareArgs {
     /// Also write the markdown block to FILE (for a CI job summary).
     #[arg(long, value_name = "FILE")]
     pub summary_md: Option<PathBuf>,
-    /// Bootstrap resamples.
-    #[arg(long, default_value_t = 10_000)]
-    pub resamples: usize,
+    /// Bootstrap resamples (1 to 1,000,000: each costs one pass over the images).
+    #[arg(long, default_value_t = 10_000,
+          value_parser = clap::value_parser!(u32).range(1..=MAX_RESAMPLES as i64))]
+    pub resamples: u32,
     /// Seed of the bootstrap's generator.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,

@@ -26,8 +26,23 @@ pub struct PerImage {
     pub values: [Vec<f64>; 2],
 }
 
-/// Parses an `eval --per-image` CSV (`what` names it in errors).
+/// Fewer paired images than this get a caution beside their bootstrap interval: the
+/// percentile interval of a mean over a handful of images undercovers.
+pub const MIN_RELIABLE_IMAGES: usize = 30;
+
+/// Parses an `eval --per-image` CSV (`what` names it in errors). An image name given twice
+/// is an error (it would hide that two runs' image sets differ).
 pub fn parse_per_image(text: &str, what: &str) -> Result<PerImage> {
+    parse_per_image_with(text, what, &mut |_, _| {})
+}
+
+/// [`parse_per_image`], calling `at(line, lines)` every few thousand lines (progress).
+pub fn parse_per_image_with(
+    text: &str,
+    what: &str,
+    at: &mut dyn FnMut(usize, usize),
+) -> Result<PerImage> {
+    let total = text.lines().count();
     let mut lines = text
         .lines()
         .enumerate()
@@ -47,7 +62,11 @@ pub fn parse_per_image(text: &str, what: &str) -> Result<PerImage> {
         names: Vec::new(),
         values: [Vec::new(), Vec::new()],
     };
+    let mut seen: std::collections::HashMap<String, usize> = std::collections::HashMap::new();
     for (n, line) in lines {
+        if n % 4096 == 0 {
+            at(n, total);
+        }
         let cells: Vec<&str> = line.split(',').collect();
         if cells.len() != cols.len() {
             bail!(
@@ -57,7 +76,15 @@ pub fn parse_per_image(text: &str, what: &str) -> Result<PerImage> {
                 cols.len()
             );
         }
-        out.names.push(cells[name_col].trim().to_string());
+        let name = cells[name_col].trim().to_string();
+        if let Some(first) = seen.insert(name.clone(), n + 1) {
+            bail!(
+                "{what}: line {}: image `{name}` appears twice (first on line {first}); \
+                 per-image rows must name distinct images",
+                n + 1
+            );
+        }
+        out.names.push(name);
         for (k, &c) in idx.iter().enumerate() {
             let v: f64 = cells[c].trim().parse().map_err(|_| {
                 anyhow::anyhow!(
@@ -286,7 +313,44 @@ fn interval_table(
             );
         }
     }
+    if n < MIN_RELIABLE_IMAGES {
+        let _ = writeln!(s, "\n{}", caution(n));
+    }
     s
+}
+
+/// The caution printed under an interval over `n` (< [`MIN_RELIABLE_IMAGES`]) images.
+pub fn caution(n: usize) -> String {
+    format!(
+        "caution: only {n} images per run (fewer than {MIN_RELIABLE_IMAGES}): the bootstrap \
+         interval of so few images is too narrow to trust; read it as a rough guide"
+    )
+}
+
+/// Reads and parses the `--per-image` CSV `p`, with progress after 2 s.
+fn read_per_image(p: &std::path::Path) -> Result<PerImage> {
+    let what = format!("--per-image {}", p.display());
+    let text =
+        planedepth_io::regular::read_text(p).with_context(|| format!("cannot read {what}"))?;
+    let mut slow = crate::progress::Slow::new(&format!("compare: reading {}", p.display()));
+    parse_per_image_with(&text, &what, &mut |line, lines| {
+        slow.tick(line as u64, lines as u64)
+    })
+}
+
+/// Checks that the CSV of run `k` holds as many images as its JSON's `n_images`.
+fn check_rows(per: &PerImage, doc: &Doc, csv: &std::path::Path) -> Result<()> {
+    if per.names.len() as u64 != doc.n_images {
+        bail!(
+            "--per-image {} holds {} images but {} says n_images {}: not the same run \
+             (give each run's own --per-image CSV, in the order of the JSONs)",
+            csv.display(),
+            per.names.len(),
+            doc.label,
+            doc.n_images
+        );
+    }
+    Ok(())
 }
 
 /// Runs the command.
@@ -298,7 +362,8 @@ pub fn run(args: CompareArgs) -> Result<()> {
             args.runs.len()
         ));
     }
-    if args.resamples == 0 {
+    let resamples = args.resamples as usize;
+    if resamples == 0 {
         return exit::usage("--resamples must be at least 1");
     }
     if !(args.level > 0.0 && args.level < 1.0) {
@@ -315,43 +380,51 @@ pub fn run(args: CompareArgs) -> Result<()> {
         let per: Vec<PerImage> = args
             .per_image
             .iter()
-            .map(|p| {
-                let what = format!("--per-image {}", p.display());
-                let text = planedepth_io::regular::read_text(p)
-                    .with_context(|| format!("cannot read {what}"))?;
-                parse_per_image(&text, &what)
-            })
+            .map(|p| read_per_image(p))
             .collect::<Result<_>>()?;
+        for ((p, d), csv) in per.iter().zip(&docs).zip(&args.per_image) {
+            check_rows(p, d, csv)?;
+        }
         let what = |k: usize| args.per_image[k].display().to_string();
+        let mut slow = crate::progress::Slow::new("compare: bootstrap");
+        let total = ((per.len() - 1) * PAIRED.len() * resamples) as u64;
+        let mut base = 0u64;
         for k in 1..per.len() {
             let b = paired(&per[0], &per[k], &what(0), &what(k))?;
             for (j, m) in PAIRED.iter().enumerate() {
-                let iv = bootstrap::paired_mean_diff(
+                let iv = bootstrap::paired_mean_diff_with(
                     &per[0].values[j],
                     &b[j],
-                    args.resamples,
+                    resamples,
                     args.level,
                     args.seed,
                     &format!("{} vs {}: {m}", what(k), what(0)),
+                    &mut |done| slow.tick(base + done as u64, total),
                 )?;
+                base += resamples as u64;
                 intervals.push((k, m, iv));
             }
         }
+        if per[0].names.len() < MIN_RELIABLE_IMAGES {
+            crate::warn::once("compare-few-images", || {
+                caution(per[0].names.len())
+                    .trim_start_matches("caution: ")
+                    .to_string()
+            });
+        }
     }
-    let md = render(&labels, &docs, &intervals, args.resamples, args.seed, true);
+    let md = render(&labels, &docs, &intervals, resamples, args.seed, true);
     if let Some(p) = &args.summary_md {
         crate::atomic::write_atomic(p, md.as_bytes())
             .with_context(|| format!("cannot write --summary-md {}", p.display()))?;
     }
     if args.markdown {
-        print!("{md}");
+        crate::stdout::print(&md)
     } else {
-        print!(
-            "{}",
-            render(&labels, &docs, &intervals, args.resamples, args.seed, false)
-        );
+        crate::stdout::print(render(
+            &labels, &docs, &intervals, resamples, args.seed, false,
+        ))
     }
-    Ok(())
 }
 
 #[cfg(test)]

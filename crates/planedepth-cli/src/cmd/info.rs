@@ -19,6 +19,49 @@ pub fn human(v: f64) -> String {
     }
 }
 
+/// Whether `c` must not reach a terminal raw: C0 controls (ESC, CR, LF, TAB, …), DEL, C1
+/// controls (U+0080–U+009F, e.g. the one-byte CSI U+009B) and the bidirectional overrides and
+/// isolates that reorder what a terminal shows (U+202A–U+202E, U+2066–U+2069).
+fn is_unsafe_char(c: char) -> bool {
+    c.is_control() || matches!(c, '\u{202a}'..='\u{202e}' | '\u{2066}'..='\u{2069}')
+}
+
+/// `s` safe for a terminal or a log: every [`is_unsafe_char`] written as `\xHH` (below
+/// U+0100) or `\u{HHHH}`, so a model's metadata cannot move the cursor, clear the screen,
+/// rewrite earlier lines or hide text (`"a\x1b[2Jb"` is printed as the ten characters
+/// `a\x1b[2Jb`).
+pub fn escape_control(s: &str) -> String {
+    let mut out = String::with_capacity(s.len());
+    for c in s.chars() {
+        if !is_unsafe_char(c) {
+            out.push(c);
+        } else if (c as u32) < 0x100 {
+            let _ = write!(out, "\\x{:02x}", c as u32);
+        } else {
+            let _ = write!(out, "\\u{{{:04x}}}", c as u32);
+        }
+    }
+    out
+}
+
+/// A JSON text with the characters serde_json leaves raw inside strings (DEL, C1 controls,
+/// bidirectional controls; it escapes C0 itself) written as `\uHHHH` escapes: the same JSON
+/// value, safe to print. Those characters can only occur inside strings, so replacing them
+/// everywhere keeps the document valid.
+pub fn json_ascii_controls(text: &str) -> String {
+    let mut out = String::with_capacity(text.len());
+    for c in text.chars() {
+        // C0 characters only occur raw as whitespace between tokens: serde_json escapes them
+        // inside strings.
+        if is_unsafe_char(c) && c as u32 >= 0x20 {
+            let _ = write!(out, "\\u{:04x}", c as u32);
+        } else {
+            out.push(c);
+        }
+    }
+    out
+}
+
 /// The report as JSON: `model`, `metadata` (every `planedepth.*` key but `config_json`, as
 /// text), `plane_set` and `planes` (per plane its `index`, `kind`, and `disparity_px` with
 /// `depth_m` for vertical planes or `camera_height_m` for ground planes, at residual 0).
@@ -62,10 +105,10 @@ pub fn report_json(meta: &ModelInfo, model: &str) -> Result<serde_json::Value> {
 pub fn report(meta: &ModelInfo, model: &str) -> Result<String> {
     let set = &meta.plane_set()?;
     let mut s = String::new();
-    writeln!(s, "model: {model}")?;
+    writeln!(s, "model: {}", escape_control(model))?;
     for (k, v) in &meta.all {
         if k != "config_json" {
-            writeln!(s, "  {k}: {v}")?;
+            writeln!(s, "  {}: {}", escape_control(k), escape_control(v))?;
         }
     }
     writeln!(
@@ -113,15 +156,13 @@ pub fn run(args: InfoArgs) -> Result<()> {
     let predictor = Predictor::open(&path, &runtime)?;
     let name = path.display().to_string();
     let meta = predictor.info();
-    if args.json {
-        println!(
-            "{}",
-            serde_json::to_string_pretty(&report_json(meta, &name)?)?
-        );
+    let text = if args.json {
+        let json = serde_json::to_string_pretty(&report_json(meta, &name)?)?;
+        format!("{}\n", json_ascii_controls(&json))
     } else {
-        print!("{}", report(meta, &name)?);
-    }
-    Ok(())
+        report(meta, &name)?
+    };
+    crate::stdout::print(&text)
 }
 
 #[cfg(test)]
@@ -132,5 +173,24 @@ mod tests {
         assert_eq!(super::human(90.0), "90");
         assert_eq!(super::human(1.23456), "1.235");
         assert_eq!(super::human(-0.0001), "0");
+    }
+
+    #[test]
+    fn control_characters_are_escaped() {
+        use super::{escape_control, json_ascii_controls};
+        assert_eq!(escape_control("a\x1b[2Jb"), "a\\x1b[2Jb");
+        assert_eq!(escape_control("x\ry\nz\t"), "x\\x0dy\\x0az\\x09");
+        assert_eq!(escape_control("\u{7f}\u{9b}31m"), "\\x7f\\x9b31m");
+        assert_eq!(escape_control("\u{202e}abc"), "\\u{202e}abc");
+        assert_eq!(escape_control("Grüße, 东京 – ok"), "Grüße, 东京 – ok");
+        let v = serde_json::json!({"k": "a\u{1b}\u{7f}\u{9b}\u{2067}é"});
+        let text = json_ascii_controls(&serde_json::to_string_pretty(&v).unwrap_or_default());
+        assert!(text.is_ascii() || text.contains('é'), "{text}");
+        assert!(
+            !text.chars().any(|c| super::is_unsafe_char(c) && c != '\n'),
+            "{text}"
+        );
+        let back: serde_json::Value = serde_json::from_str(&text).unwrap_or_default();
+        assert_eq!(back, v);
     }
 }

@@ -178,14 +178,12 @@ pub fn run(args: PlanesArgs) -> Result<()> {
         args.crop_y,
         &residual,
     )?;
-    let stdout = std::io::stdout();
-    let mut out = std::io::BufWriter::new(stdout.lock());
+    let mut out: Vec<u8> = Vec::new();
     if args.json {
         serde_json::to_writer_pretty(&mut out, &r).context("writing JSON")?;
         writeln!(out)?;
     } else {
         write_table(&mut out, &r)?;
     }
-    out.flush()?;
-    Ok(())
+    crate::stdout::print(&out)
 }

@@ -1,8 +1,6 @@
 //! `planedepth completions SHELL` and `planedepth man`: shell completions and a roff man page
 //! generated from the clap definitions, so they always list the flags this build has.
 
-use std::io::Write;
-
 use anyhow::{Context, Result};
 use clap::CommandFactory;
 
@@ -13,9 +11,7 @@ pub fn completions(args: CompletionsArgs) -> Result<()> {
     let mut cmd = crate::cli::Cli::command();
     let mut out = Vec::new();
     clap_complete::generate(args.shell, &mut cmd, "planedepth", &mut out);
-    std::io::stdout()
-        .write_all(&out)
-        .context("cannot write the completion script to stdout")
+    crate::stdout::print(&out).context("cannot write the completion script to stdout")
 }
 
 /// Writes the man page `planedepth(1)` (roff) to stdout.
@@ -25,7 +21,5 @@ pub fn man() -> Result<()> {
     clap_mangen::Man::new(cmd)
         .render(&mut out)
         .context("cannot render the man page")?;
-    std::io::stdout()
-        .write_all(&out)
-        .context("cannot write the man page to stdout")
+    crate::stdout::print(&out).context("cannot write the man page to stdout")
 }

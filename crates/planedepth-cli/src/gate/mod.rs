@@ -3,6 +3,7 @@
 //! markdown blocks of `--summary-md` are in [`markdown`].
 
 mod markdown;
+pub mod strict;
 
 pub use markdown::{eval_markdown, fmt_delta, fmt_value};
 
@@ -40,6 +41,22 @@ pub const METRICS: [(&str, Better); 12] = [
 
 /// The count keys of `eval --json` (they identify the evaluation set).
 pub const COUNTS: [&str; 2] = ["n_images", "n_pixels"];
+
+/// Largest `abs_rel` a loaded document may hold: a mean relative error of 10 means the
+/// predictions are on average ten times off, which no run worth gating against or comparing
+/// with produces; a larger value is taken for a corrupt or hand-edited file.
+pub const MAX_ABS_REL: f64 = 10.0;
+
+/// The values metric `name` can take: `[lo, hi]`. Accuracies, overlaps, precision and recall
+/// are fractions; the errors are non-negative (`abs_rel` at most [`MAX_ABS_REL`]).
+pub fn range(name: &str) -> (f64, f64) {
+    match name {
+        "a1" | "a2" | "a3" | "ground_iou" | "ground_precision" | "ground_recall"
+        | "ground_iou_pooled" => (0.0, 1.0),
+        "abs_rel" => (0.0, MAX_ABS_REL),
+        _ => (0.0, f64::MAX),
+    }
+}
 
 /// The direction of metric `name`, if it is one.
 pub fn better(name: &str) -> Option<Better> {
@@ -120,16 +137,55 @@ impl Doc {
         })
     }
 
-    /// Reads and checks `path`; errors name `flag` and the file.
+    /// Reads and checks `path`; errors name `flag` and the file. Beyond [`Doc::from_json`]'s
+    /// checks, a key given twice, a value outside its metric's [`range`], `a1 > a2 > a3`
+    /// out of order, and `n_images = 0` are refused: such a file was not written by eval.
     pub fn load(path: &Path, flag: &str) -> Result<Doc> {
         let what = format!("{flag} {}", path.display());
         let text = planedepth_io::regular::read_text(path)
             .with_context(|| format!("cannot read {what}"))?;
         let v: serde_json::Value =
-            serde_json::from_str(&text).with_context(|| format!("{what}: not valid JSON"))?;
+            strict::parse(&text).with_context(|| format!("{what}: not valid JSON"))?;
         let mut doc = Doc::from_json(&v, &what)?;
+        doc.check_plausible(&what)?;
         doc.label = path.display().to_string();
         Ok(doc)
+    }
+
+    /// Refuses values no eval run produces (see [`Doc::load`]).
+    fn check_plausible(&self, what: &str) -> Result<()> {
+        if self.n_images == 0 {
+            bail!("{what}: `n_images` is 0 (a document over no image cannot be compared)");
+        }
+        for (m, v) in &self.values {
+            let Some(x) = *v else { continue };
+            let (lo, hi) = range(m);
+            if !(x.is_finite() && (lo..=hi).contains(&x)) {
+                let want = if hi == f64::MAX {
+                    format!("a finite number ≥ {lo}")
+                } else {
+                    format!("in [{lo}, {hi}]")
+                };
+                bail!("{what}: `{m}` = {x} is impossible (it must be {want})");
+            }
+        }
+        let acc: Vec<(&str, f64)> = ["a1", "a2", "a3"]
+            .iter()
+            .filter_map(|m| Some((*m, self.get(m)??)))
+            .collect();
+        for w in acc.windows(2) {
+            if w[0].1 > w[1].1 + 1e-12 {
+                bail!(
+                    "{what}: `{}` = {} is above `{}` = {}, which is impossible (the thresholds \
+                     1.25 < 1.25² < 1.25³ nest: a1 ≤ a2 ≤ a3)",
+                    w[0].0,
+                    w[0].1,
+                    w[1].0,
+                    w[1].1
+                );
+            }
+        }
+        Ok(())
     }
 
     /// The value of metric `m`: `None` if absent, `Some(None)` if `null`.
@@ -173,6 +229,21 @@ pub fn parse_allowances(s: &str) -> Result<Vec<(&'static str, f64)>> {
         return exit::usage("--max-regress is empty (expected METRIC=ALLOWANCE,...)");
     }
     Ok(out)
+}
+
+/// Checks that the baseline holds a finite number for metric `m` (named by `--max-regress`).
+pub fn check_baseline_holds(base: &Doc, m: &str) -> Result<()> {
+    match base.get(m) {
+        None => bail!(
+            "--max-regress names `{m}`, which the baseline {} does not hold",
+            base.label
+        ),
+        Some(v) if !v.is_some_and(f64::is_finite) => bail!(
+            "--max-regress names `{m}`, but the baseline {} holds `null` for it: it cannot be gated",
+            base.label
+        ),
+        Some(_) => Ok(()),
+    }
 }
 
 /// Checks that `base` was computed on the same evaluation set as a run of `n_images`
@@ -245,23 +316,28 @@ const EPS: f64 = 1e-12;
 impl Gate {
     /// Compares `cur` with `base`. With `allow` only the named metrics are gated (each must
     /// be in both documents); without it every metric both hold is gated with allowance 0.
+    /// Every metric `allow` names must be a finite number in both; a gate that would gate
+    /// no metric at all (the documents share none, or the baseline's are all `null`) is an
+    /// error, never a pass.
     pub fn new(base: &Doc, cur: &Doc, allow: Option<&[(&'static str, f64)]>) -> Result<Gate> {
         if let Some(allow) = allow {
             for (m, _) in allow {
-                if cur.get(m).is_none() {
-                    let hint = if m.starts_with("ground_") {
-                        " (ground metrics need --gt-ground)"
-                    } else {
-                        ""
-                    };
-                    bail!("--max-regress names `{m}`, which this run does not measure{hint}");
+                match cur.get(m) {
+                    None => {
+                        let hint = if m.starts_with("ground_") {
+                            " (ground metrics need --gt-ground)"
+                        } else {
+                            ""
+                        };
+                        bail!("--max-regress names `{m}`, which this run does not measure{hint}");
+                    }
+                    Some(v) if !v.is_some_and(f64::is_finite) => bail!(
+                        "--max-regress names `{m}`, which this run could not measure (null): \
+                         it cannot be gated"
+                    ),
+                    Some(_) => {}
                 }
-                if base.get(m).is_none() {
-                    bail!(
-                        "--max-regress names `{m}`, which the baseline {} does not hold",
-                        base.label
-                    );
-                }
+                check_baseline_holds(base, m)?;
             }
         }
         let mut rows = Vec::new();
@@ -287,10 +363,27 @@ impl Gate {
             };
             rows.push(row);
         }
-        Ok(Gate {
+        let gate = Gate {
             baseline: base.label.clone(),
             rows,
-        })
+        };
+        if gate.gated() == 0 {
+            let shared: Vec<&str> = gate.rows.iter().map(|r| r.metric).collect();
+            let why = if shared.is_empty() {
+                "the baseline and this run share no metric".to_string()
+            } else {
+                format!(
+                    "the baseline holds no number for the metrics both have ({})",
+                    shared.join(", ")
+                )
+            };
+            bail!(
+                "--baseline-metrics {}: nothing to gate: {why} (a gate over no metric would pass \
+                 on nothing)",
+                base.label
+            );
+        }
+        Ok(gate)
     }
 
     /// The metrics that regressed.
@@ -447,6 +540,73 @@ mod tests {
             Some(&parse_allowances("ground_iou=0.1").unwrap()),
         );
         assert!(e.unwrap_err().to_string().contains("--gt-ground"));
+    }
+
+    #[test]
+    fn numbers_read_back_exactly_so_a_tie_is_equal() {
+        // Values serde_json's default (not round-trip) parser reads one ULP off; with them a
+        // run gated against its own JSON showed "▼ -1.1e-16 (worse)".
+        for x in [0.9856906946328695, 0.21291890726713458, 0.44166130716816643] {
+            let text = serde_json::to_string(&json!({"a1": x, "n_images": 1})).unwrap();
+            let base = Doc::from_json(&strict::parse(&text).unwrap(), "b.json").unwrap();
+            assert_eq!(base.get("a1"), Some(Some(x)));
+            let cur = doc(json!({"a1": x, "n_images": 1}));
+            let g = Gate::new(&base, &cur, None).unwrap();
+            assert_eq!(g.rows[0].delta(), Some(0.0));
+            assert_eq!(fmt_delta(g.rows[0].delta(), Better::Higher), "= 0.0000");
+        }
+    }
+
+    #[test]
+    fn a_gate_over_nothing_is_an_error() {
+        let cur = doc(json!({"abs_rel": 0.1, "a1": 0.9, "n_images": 2}));
+        let nulls = doc(json!({"abs_rel": null, "a1": null, "n_images": 2}));
+        let e = Gate::new(&nulls, &cur, None).unwrap_err().to_string();
+        assert!(e.contains("nothing to gate"), "{e}");
+        let allow = parse_allowances("abs_rel=0.1").unwrap();
+        let e = Gate::new(&nulls, &cur, Some(&allow))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("holds `null`"), "{e}");
+        let other = doc(json!({"ground_iou": 0.5, "n_images": 2}));
+        let e = Gate::new(&other, &cur, None).unwrap_err().to_string();
+        assert!(e.contains("share no metric"), "{e}");
+        // A run that could not measure a named metric cannot pass it either.
+        let cur_null = doc(json!({"abs_rel": null, "a1": 0.9, "n_images": 2}));
+        let base = doc(json!({"abs_rel": 0.1, "n_images": 2}));
+        let e = Gate::new(&base, &cur_null, Some(&allow))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("could not measure"), "{e}");
+        // Without allowances, a null in this run against a number is a regression.
+        let g = Gate::new(&base, &cur_null, None).unwrap();
+        assert_eq!(g.regressed(), vec!["abs_rel"]);
+    }
+
+    #[test]
+    fn loaded_documents_must_be_possible() {
+        let d = tempfile::tempdir().unwrap();
+        let load = |text: &str| {
+            let p = d.path().join("b.json");
+            std::fs::write(&p, text).unwrap();
+            Doc::load(&p, "--baseline-metrics").map_err(|e| format!("{e:#}"))
+        };
+        assert!(load(r#"{"abs_rel": 0.1, "a1": 0.9, "a2": 0.95, "n_images": 1}"#).is_ok());
+        for (text, msg) in [
+            (r#"{"a1": -1, "n_images": 1}"#, "`a1` = -1 is impossible"),
+            (r#"{"a1": 1.01, "n_images": 1}"#, "must be in [0, 1]"),
+            (r#"{"abs_rel": 100, "n_images": 1}"#, "`abs_rel` = 100"),
+            (
+                r#"{"rmse": -1, "n_images": 1}"#,
+                "must be a finite number ≥ 0",
+            ),
+            (r#"{"a2": 0.9, "a3": 0.8, "n_images": 1}"#, "a1 ≤ a2 ≤ a3"),
+            (r#"{"a1": 0.9, "n_images": 0}"#, "`n_images` is 0"),
+            (r#"{"a1": 0.9, "a1": 0.8, "n_images": 1}"#, "appears twice"),
+        ] {
+            let e = load(text).unwrap_err();
+            assert!(e.contains(msg) && e.contains("b.json"), "{text}: {e}");
+        }
     }
 
     #[test]

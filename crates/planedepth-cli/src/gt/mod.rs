@@ -141,7 +141,7 @@ fn velodyne_input(
         .join(format!("{}.bin", e.frame_name()));
     read_into(&p, bytes)?;
     if bytes.is_empty() {
-        eprintln!(
+        crate::errln!(
             "warning: {}: the velodyne scan is empty (0 bytes): its ground truth has no points",
             crate::failures::name(&p)
         );
@@ -381,7 +381,7 @@ pub fn export(args: &ExportOptions) -> Result<()> {
             args.out.display()
         )
     })?;
-    eprintln!(
+    crate::errln!(
         "wrote {written} ground-truth depth maps to {}",
         args.out.display()
     );

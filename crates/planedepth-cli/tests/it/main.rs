@@ -5,6 +5,7 @@ mod eval_cli;
 mod eval_gate_cli;
 mod eval_ground_cli;
 mod export_gt_cli;
+mod hardening_a;
 mod infer_cli;
 mod infer_run_cli;
 mod library_parity;

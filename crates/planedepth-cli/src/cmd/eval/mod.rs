@@ -54,13 +54,15 @@ impl GateInput {
             return Ok(None);
         };
         let base = Doc::load(p, "--baseline-metrics")?;
-        if let Some(a) = &allow {
-            if let Some((m, _)) = a.iter().find(|(m, _)| base.get(m).is_none()) {
-                bail!(
-                    "--max-regress names `{m}`, which the baseline {} does not hold",
-                    base.label
-                );
-            }
+        for (m, _) in allow.iter().flatten() {
+            gate::check_baseline_holds(&base, m)?;
+        }
+        if allow.is_none() && base.values.iter().all(|(_, v)| v.is_none()) {
+            bail!(
+                "--baseline-metrics {}: every metric is null: nothing to gate (a gate over no \
+                 metric would pass on nothing)",
+                base.label
+            );
         }
         Ok(Some(GateInput { base, allow }))
     }
@@ -163,17 +165,18 @@ pub fn run(args: EvalArgs) -> Result<()> {
     if args.json.as_deref() == Some(std::path::Path::new("-")) {
         // stdout holds only the JSON document; the gate's table goes to stderr.
         let text = serde_json::to_string_pretty(&summary).context("cannot serialise metrics")?;
-        println!("{text}");
+        crate::stdout::print(format!("{text}\n"))?;
         if let Some(g) = &gate {
-            eprint!("{}", g.text());
+            crate::stdout::err_text(&g.text());
         }
     } else {
         let scales: Vec<f64> = scoring.ok.iter().map(|(_, (r, _))| r.scale).collect();
-        report::print_report(&summary, &opts, &scales, ground_summary.as_ref());
+        let mut text = report::report(&summary, &opts, &scales, ground_summary.as_ref());
         if let Some(g) = &gate {
-            println!();
-            print!("{}", g.text());
+            text.push('\n');
+            text.push_str(&g.text());
         }
+        crate::stdout::print(text)?;
     }
     let tried = scoring.tried;
     scoring.failed.finish(|n| {

@@ -174,7 +174,7 @@ fn truth(args: &EvalArgs, root: &Path, split_path: &Path, split: &[SplitEntry]) 
             .and_then(|s| s.names())
             .is_ok_and(|n| n.len() == split.len());
     if complete {
-        eprintln!("ground truth from the cache {}", dir.display());
+        crate::errln!("ground truth from the cache {}", dir.display());
     } else {
         std::fs::create_dir_all(cache)
             .with_context(|| format!("--gt-cache {}: cannot create it", cache.display()))?;
@@ -415,7 +415,7 @@ pub(super) fn score(
         .enumerate()
         .filter_map(|(i, r)| r.map(|r| (name_of(i), r)))
         .collect();
-    eprintln!(
+    crate::errln!(
         "scored {} frames in {:.1} s ({:.2} frames/s, network {:.0}% of the time)",
         summary.done,
         summary.wall_s,

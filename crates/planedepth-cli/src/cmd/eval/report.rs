@@ -37,18 +37,29 @@ pub(super) fn write_per_image(p: &Path, ok: &[(String, Scored)], with_ground: bo
     })
 }
 
-/// Prints the table, the `&` row and, with ground masks, the ground metrics.
-pub(super) fn print_report(
+/// `writeln!` into a `String` (which cannot fail).
+macro_rules! outln {
+    ($s:expr, $($arg:tt)*) => {{
+        let _ = std::fmt::Write::write_fmt(&mut $s, format_args!($($arg)*));
+        $s.push('\n');
+    }};
+}
+
+/// The report printed to stdout: the table, the `&` row and, with ground masks, the
+/// ground metrics.
+pub(super) fn report(
     r: &Summary,
     opts: &EvalOptions,
     scales: &[f64],
     ground: Option<&GroundSummary>,
-) {
+) -> String {
+    let mut out = String::new();
     let crop = match opts.crop {
         Crop::Eigen => "eigen",
         Crop::None => "none",
     };
-    println!(
+    outln!(
+        out,
         "evaluated {} images, {} pixels (crop {crop}, {} < gt < {}, median scaling {})",
         r.n_images,
         r.n_pixels,
@@ -66,41 +77,46 @@ pub(super) fn print_report(
             .sum::<f64>()
             / n)
             .sqrt();
-        println!(" Scaling ratios | med: {med:0.3} | std: {std:0.3}");
+        outln!(out, " Scaling ratios | med: {med:0.3} | std: {std:0.3}");
     }
     let names = ["abs_rel", "sq_rel", "rmse", "rmse_log", "a1", "a2", "a3"];
     let vals = [r.abs_rel, r.sq_rel, r.rmse, r.rmse_log, r.a1, r.a2, r.a3];
-    println!();
+    out.push('\n');
     for (n, v) in names.iter().zip(vals) {
-        println!("  {n:<9}{v:>10.4}");
+        outln!(out, "  {n:<9}{v:>10.4}");
     }
-    println!();
-    println!(
+    out.push('\n');
+    outln!(
+        out,
         "{}",
         names
             .iter()
             .map(|n| format!("{n:>8} | "))
             .collect::<String>()
     );
-    println!(
+    outln!(
+        out,
         "{}\\\\",
         vals.iter()
             .map(|v| format!("&{v:8.3}  "))
             .collect::<String>()
     );
     if let Some(g) = ground {
-        println!();
-        println!("ground (all pixels, no crop):");
-        println!("  {:<18}{:>10.4}", "ground_iou", g.iou);
-        println!("  {:<18}{:>10.4}", "ground_precision", g.precision);
-        println!("  {:<18}{:>10.4}", "ground_recall", g.recall);
+        out.push('\n');
+        outln!(out, "ground (all pixels, no crop):");
+        outln!(out, "  {:<18}{:>10.4}", "ground_iou", g.iou);
+        outln!(out, "  {:<18}{:>10.4}", "ground_precision", g.precision);
+        outln!(out, "  {:<18}{:>10.4}", "ground_recall", g.recall);
         match g.roughness {
-            Some(v) => println!(
+            Some(v) => outln!(
+                out,
                 "  {:<18}{v:>10.4}  (px, over {} images)",
-                "ground_roughness", g.n_roughness
+                "ground_roughness",
+                g.n_roughness
             ),
-            None => println!("  {:<18}{:>10}", "ground_roughness", "n/a"),
+            None => outln!(out, "  {:<18}{:>10}", "ground_roughness", "n/a"),
         }
-        println!("  {:<18}{:>10.4}", "ground_iou_pooled", g.iou_pooled);
+        outln!(out, "  {:<18}{:>10.4}", "ground_iou_pooled", g.iou_pooled);
     }
+    out
 }

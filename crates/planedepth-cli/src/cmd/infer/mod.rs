@@ -174,7 +174,7 @@ fn report(args: &InferArgs, r: &Report<'_>) -> Result<()> {
     } else {
         " (outputs exist; --overwrite to redo)"
     };
-    eprintln!(
+    crate::errln!(
         "done {}, skipped {}{hint}, failed {} in {:.1} s: {rate:.2} images/s \
          (network {:.1}% of the pipeline time)",
         summary.done,
@@ -183,7 +183,7 @@ fn report(args: &InferArgs, r: &Report<'_>) -> Result<()> {
         r.secs,
         100.0 * summary.net_s / summary.wall_s.max(1e-9)
     );
-    eprintln!("outputs under {}", args.out.display());
+    crate::errln!("outputs under {}", args.out.display());
     if args.json {
         let names: Vec<String> = r
             .outputs
@@ -201,7 +201,7 @@ fn report(args: &InferArgs, r: &Report<'_>) -> Result<()> {
             "model": r.model_path.display().to_string(),
             "outputs": names,
         });
-        println!("{}", serde_json::to_string_pretty(&doc)?);
+        crate::stdout::print(format!("{}\n", serde_json::to_string_pretty(&doc)?))?;
     }
     Ok(())
 }
@@ -247,7 +247,7 @@ pub fn run(args: InferArgs) -> Result<()> {
     }
     if let (Some(s), false) = (args.shard, crate::warn::quiet()) {
         let n = todo.len() + skipped.len();
-        eprintln!("shard {}/{}: {n} of {total} inputs", s.k, s.n);
+        crate::errln!("shard {}/{}: {n} of {total} inputs", s.k, s.n);
     }
     let settings = settings_of(&args, outputs, camera, &predictor);
     let result = stream(&predictor, todo, &settings, &args);
