@@ -40,7 +40,7 @@ def _planted_library(d: Path, marker: Path) -> Path:
 def _run_in(binary: Path, cwd: Path, *args: str | Path, env: dict | None = None):
     e = {k: v for k, v in os.environ.items() if k not in ("ORT_DYLIB_PATH", "PLANEDEPTH_MODEL")}
     e.update(env or {})
-    return subprocess.run([str(binary), *map(str, args)], cwd=cwd, env=e, capture_output=True,
+    return subprocess.run(check=False, args=[str(binary), *map(str, args)], cwd=cwd, env=e, capture_output=True,
                           text=True, errors="replace", timeout=60)
 
 
@@ -222,7 +222,7 @@ def _closed_stdout(binary: Path, *args: str | Path, env: dict | None = None):
     r_fd, w_fd = os.pipe()
     os.close(r_fd)
     try:
-        p = subprocess.run([str(binary), *map(str, args)], stdout=w_fd, stderr=subprocess.PIPE,
+        p = subprocess.run(check=False, args=[str(binary), *map(str, args)], stdout=w_fd, stderr=subprocess.PIPE,
                            text=True, errors="replace", timeout=120,
                            env={**os.environ, **(env or {})})
     finally:
@@ -278,7 +278,7 @@ def test_a_closed_stdout_exits_quietly(planedepth_bin: Path, model: Path, tmp_pa
 def test_head_on_info_json_through_a_shell(planedepth_bin: Path, model: Path) -> None:
     r = subprocess.run(f"set -o pipefail; '{planedepth_bin}' info --json '{model}' | head -c 1",
                        shell=True, executable="/bin/bash", capture_output=True, text=True,
-                       timeout=60)
+                       timeout=60, check=False)
     assert r.returncode == 0, r.stderr
     assert r.stdout == "{" and "panicked" not in r.stderr
 
@@ -372,7 +372,7 @@ def test_compare_reports_progress_on_a_long_bootstrap(planedepth_bin: Path, run,
     assert r.code == 0, r.stderr
     assert "compare: bootstrap" not in r.stderr  # fast: no progress before 2 s
     # With the progress interval made tiny, the same run reports its progress.
-    p = subprocess.run([str(planedepth_bin), *map(str, args)], capture_output=True, text=True,
+    p = subprocess.run(check=False, args=[str(planedepth_bin), *map(str, args)], capture_output=True, text=True,
                        env={**os.environ, "PLANEDEPTH_PROGRESS_SECS": "0.0001"}, timeout=120)
     assert p.returncode == 0, p.stderr
     assert "compare: bootstrap: " in p.stderr, p.stderr
@@ -397,7 +397,7 @@ def test_a_run_compared_with_itself_is_equal_everywhere(run, tmp_path: Path) -> 
 def test_identical_numbers_compare_equal(run, tmp_path: Path, value: str) -> None:
     a, b = tmp_path / "a.json", tmp_path / "b.json"
     for p in (a, b):
-        p.write_text('{"abs_rel": %s, "a1": 0.9, "n_images": 2}' % value)
+        p.write_text(f'{{"abs_rel": {value}, "a1": 0.9, "n_images": 2}}')
     r = run("compare", a, b)
     assert r.code == 0, r.stderr
     assert "▲" not in r.stdout and "▼" not in r.stdout, r.stdout
