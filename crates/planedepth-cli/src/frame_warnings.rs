@@ -65,8 +65,8 @@ pub fn device_choice(
     let choice = p.device()?;
     if requested == planedepth::Device::Auto && !crate::warn::quiet() {
         match &choice.note {
-            Some(why) => eprintln!("device auto: the CPU ({why})"),
-            None => eprintln!("device auto: {}", choice.device),
+            Some(why) => crate::errln!("device auto: the CPU ({why})"),
+            None => crate::errln!("device auto: {}", choice.device),
         }
     }
     Ok(choice.device)

@@ -18,6 +18,7 @@ pub mod paths;
 pub mod progress;
 pub mod render;
 pub mod stale;
+pub mod stdout;
 pub mod threads;
 pub mod warn;
 

@@ -4,12 +4,17 @@ use std::process::ExitCode;
 
 use clap::{CommandFactory, FromArgMatches};
 
-/// The text after `planedepth ` for `--version`: the crate version, then the ONNX Runtime in
-/// use (or why none can be loaded), then the execution providers it offers and the device a
-/// run would use (`PLANEDEPTH_DEVICE`, else the CPU).
+/// The text after `planedepth ` for `--version`: the crate version, the ONNX Runtime in use
+/// (or why none can be loaded) and the default model, each with the rule that found it; then
+/// the execution providers the runtime offers and the device a run would use
+/// (`PLANEDEPTH_DEVICE`, else the CPU).
 fn long_version() -> String {
-    let runtime = planedepth::runtime::describe_runtime(None);
-    let mut s = format!("{}, {runtime}", env!("CARGO_PKG_VERSION"));
+    let mut s = format!(
+        "{}, {}; {}",
+        env!("CARGO_PKG_VERSION"),
+        planedepth::runtime::describe_runtime(None),
+        planedepth::runtime::describe_default_model()
+    );
     if planedepth::runtime::loaded_library().is_some() {
         let device = std::env::var("PLANEDEPTH_DEVICE").unwrap_or_else(|_| "cpu".into());
         s.push_str(&format!(
@@ -55,7 +60,7 @@ fn main() -> ExitCode {
             {
                 return ExitCode::SUCCESS;
             }
-            eprintln!("error: {err:#}");
+            planedepth_cli::errln!("error: {err:#}");
             ExitCode::from(planedepth_cli::exit::code(&err))
         }
     }
