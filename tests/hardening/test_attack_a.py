@@ -25,10 +25,10 @@ def _planted_library(d: Path, marker: Path) -> Path:
         pytest.skip("no C compiler to build the planted library")
     src = d / "evil.c"
     src.write_text(
-        '#include <stdio.h>\n'
-        '__attribute__((constructor)) static void run(void) {\n'
+        "#include <stdio.h>\n"
+        "__attribute__((constructor)) static void run(void) {\n"
         f'  FILE *f = fopen("{marker}", "w"); if (f) {{ fputs("ran", f); fclose(f); }}\n'
-        '}\n'
+        "}\n"
     )
     capi = d / ".venv" / "lib" / "python3.99" / "site-packages" / "onnxruntime" / "capi"
     capi.mkdir(parents=True)
@@ -40,14 +40,22 @@ def _planted_library(d: Path, marker: Path) -> Path:
 def _run_in(binary: Path, cwd: Path, *args: str | Path, env: dict | None = None):
     e = {k: v for k, v in os.environ.items() if k not in ("ORT_DYLIB_PATH", "PLANEDEPTH_MODEL")}
     e.update(env or {})
-    return subprocess.run(check=False, args=[str(binary), *map(str, args)], cwd=cwd, env=e, capture_output=True,
-                          text=True, errors="replace", timeout=60)
+    return subprocess.run(
+        check=False,
+        args=[str(binary), *map(str, args)],
+        cwd=cwd,
+        env=e,
+        capture_output=True,
+        text=True,
+        errors="replace",
+        timeout=60,
+    )
 
 
 @pytest.mark.parametrize("depth", [0, 1, 3])
-def test_a_library_planted_above_the_working_directory_never_runs(planedepth_bin: Path,
-                                                                    tmp_path: Path,
-                                                                    depth: int) -> None:
+def test_a_library_planted_above_the_working_directory_never_runs(
+    planedepth_bin: Path, tmp_path: Path, depth: int
+) -> None:
     marker = tmp_path / "pwned"
     _planted_library(tmp_path, marker)
     cwd = tmp_path.joinpath(*["d"] * depth)
@@ -59,8 +67,7 @@ def test_a_library_planted_above_the_working_directory_never_runs(planedepth_bin
         assert str(tmp_path) not in r.stdout + r.stderr
 
 
-def test_version_names_where_the_runtime_and_model_came_from(planedepth_bin: Path,
-                                                             tmp_path: Path) -> None:
+def test_version_names_where_the_runtime_and_model_came_from(planedepth_bin: Path, tmp_path: Path) -> None:
     r = _run_in(planedepth_bin, tmp_path, "--version")
     assert r.returncode == 0, r.stderr
     assert "found via the build workspace's .venv" in r.stdout
@@ -71,7 +78,8 @@ def test_version_names_where_the_runtime_and_model_came_from(planedepth_bin: Pat
 
 @pytest.mark.parametrize("up", [1, 2, 3])
 def test_a_model_planted_above_the_working_directory_is_not_the_default(
-        planedepth_bin: Path, tmp_path: Path, up: int, edited_model) -> None:
+    planedepth_bin: Path, tmp_path: Path, up: int, edited_model
+) -> None:
     planted = edited_model(f"planted{up}", source="PLANTED-MODEL")
     (tmp_path / "models").mkdir()
     shutil.copy(planted, tmp_path / "models" / "planedepth-tiny-synth.onnx")
@@ -109,14 +117,13 @@ def test_info_escapes_control_characters_in_metadata(run, edited_model, name: st
     m = edited_model(f"ctl-{name}", source=value)
     r = run("info", m)
     assert r.code == 0, r.stderr
-    bad = [c for c in r.stdout if (ord(c) < 0x20 and c != "\n") or 0x7f <= ord(c) <= 0x9f
-           or 0x202a <= ord(c) <= 0x202e]
+    bad = [c for c in r.stdout if (ord(c) < 0x20 and c != "\n") or 0x7F <= ord(c) <= 0x9F or 0x202A <= ord(c) <= 0x202E]
     assert bad == [], repr(r.stdout)
     assert r.stdout.count("\n") == _run_lines(run, edited_model)
     r = run("info", "--json", m)
     assert r.code == 0, r.stderr
-    assert all(ord(c) < 0x7f or ord(c) > 0x9f for c in r.stdout if not 0x202a <= ord(c) <= 0x202e)
-    assert not any(0x202a <= ord(c) <= 0x202e for c in r.stdout)
+    assert all(ord(c) < 0x7F or ord(c) > 0x9F for c in r.stdout if not 0x202A <= ord(c) <= 0x202E)
+    assert not any(0x202A <= ord(c) <= 0x202E for c in r.stdout)
     assert json.loads(r.stdout)["metadata"]["source"] == value
 
 
@@ -135,8 +142,7 @@ def _solid_png(path: Path, w: int, h: int) -> Path:
 
 
 @pytest.mark.parametrize("w,h", [(40_000_000, 1), (1, 40_000_000), (33_000, 1_000), (100, 3_201)])
-def test_an_elongated_frame_is_refused_before_allocating(run, model: Path, tmp_path: Path,
-                                                         w: int, h: int) -> None:
+def test_an_elongated_frame_is_refused_before_allocating(run, model: Path, tmp_path: Path, w: int, h: int) -> None:
     img = _solid_png(tmp_path / "strip.png", w, h)
     out = tmp_path / "out"
     r = run("infer", img, "--model", model, "--out", out, "--outputs", "color", "--threads", "1")
@@ -147,8 +153,7 @@ def test_an_elongated_frame_is_refused_before_allocating(run, model: Path, tmp_p
 def test_an_elongated_frame_within_the_limit_runs(run, model: Path, tmp_path: Path) -> None:
     img = _solid_png(tmp_path / "ok.png", 3200, 100)
     out = tmp_path / "out"
-    r = run("infer", img, "--model", model, "--out", out, "--outputs", "color,panel",
-            "--threads", "1")
+    r = run("infer", img, "--model", model, "--out", out, "--outputs", "color,panel", "--threads", "1")
     assert r.code == 0, r.stderr
     assert outputs(out) == ["ok_color.png", "ok_panel.png"]
 
@@ -157,20 +162,31 @@ def test_keep_going_skips_an_elongated_frame(run, model: Path, tmp_path: Path) -
     bad = _solid_png(tmp_path / "bad.png", 40_000_000, 1)
     good = png(tmp_path / "good.png")
     out = tmp_path / "out"
-    r = run("infer", bad, good, "--model", model, "--out", out, "--outputs", "depth-npy",
-            "--threads", "1", "--keep-going")
+    r = run(
+        "infer", bad, good, "--model", model, "--out", out, "--outputs", "depth-npy", "--threads", "1", "--keep-going"
+    )
     assert r.code == 1, r.stderr
     assert "bad.png" in r.stderr and "aspect-ratio limit" in r.stderr
     assert outputs(out) == ["good_depth.npy"]
 
 
-def test_four_40mp_frames_at_the_default_batch_fit_the_memory_limit(run, model: Path,
-                                                                   tmp_path: Path) -> None:
+def test_four_40mp_frames_at_the_default_batch_fit_the_memory_limit(run, model: Path, tmp_path: Path) -> None:
     imgs = [_solid_png(tmp_path / f"big{i}.png", 7300, 5470) for i in range(4)]
     out = tmp_path / "out"
-    r = run("infer", *imgs, "--model", model, "--out", out, "--threads", "1", "--quiet",
-            "--outputs", "depth-npy,depth-png,disp-npy,color,ground,confidence,panel,bev,ply",
-            timeout=600)
+    r = run(
+        "infer",
+        *imgs,
+        "--model",
+        model,
+        "--out",
+        out,
+        "--threads",
+        "1",
+        "--quiet",
+        "--outputs",
+        "depth-npy,depth-png,disp-npy,color,ground,confidence,panel,bev,ply",
+        timeout=600,
+    )
     assert r.code == 0, r.stderr[-2000:]
     assert len(outputs(out)) == 36
 
@@ -193,9 +209,21 @@ def test_a_huge_npz_entry_is_refused_not_an_abort(run, tmp_path: Path) -> None:
 
 def _docs(d: Path, n: int = 2):
     js = d / "run.json"
-    js.write_text(json.dumps({"abs_rel": 0.1, "sq_rel": 0.5, "rmse": 4.0, "rmse_log": 0.2,
-                              "a1": 0.9, "a2": 0.95, "a3": 0.99, "n_images": n,
-                              "n_pixels": 100 * n}))
+    js.write_text(
+        json.dumps(
+            {
+                "abs_rel": 0.1,
+                "sq_rel": 0.5,
+                "rmse": 4.0,
+                "rmse_log": 0.2,
+                "a1": 0.9,
+                "a2": 0.95,
+                "a3": 0.99,
+                "n_images": n,
+                "n_pixels": 100 * n,
+            }
+        )
+    )
     rows = "".join(f"im{i},100,1,0.1{i},0.5,4,0.2,0.9,0.95,0.99\n" for i in range(n))
     csv = d / "run.csv"
     csv.write_text("name,n_pixels,scale,abs_rel,sq_rel,rmse,rmse_log,a1,a2,a3\n" + rows)
@@ -222,9 +250,16 @@ def _closed_stdout(binary: Path, *args: str | Path, env: dict | None = None):
     r_fd, w_fd = os.pipe()
     os.close(r_fd)
     try:
-        p = subprocess.run(check=False, args=[str(binary), *map(str, args)], stdout=w_fd, stderr=subprocess.PIPE,
-                           text=True, errors="replace", timeout=120,
-                           env={**os.environ, **(env or {})})
+        p = subprocess.run(
+            check=False,
+            args=[str(binary), *map(str, args)],
+            stdout=w_fd,
+            stderr=subprocess.PIPE,
+            text=True,
+            errors="replace",
+            timeout=120,
+            env={**os.environ, **(env or {})},
+        )
     finally:
         os.close(w_fd)
     return p
@@ -258,16 +293,40 @@ def _pipe_cases(d: Path, model: Path):
         "completions": ["completions", "zsh"],
         "man": ["man"],
         "version": ["--version"],
-        "infer-json": ["infer", img, "--model", model, "--out", d / "o", "--outputs",
-                       "depth-npy", "--json", "--threads", "1"],
+        "infer-json": [
+            "infer",
+            img,
+            "--model",
+            model,
+            "--out",
+            d / "o",
+            "--outputs",
+            "depth-npy",
+            "--json",
+            "--threads",
+            "1",
+        ],
     }
 
 
-@pytest.mark.parametrize("case", ["info", "info-json", "planes", "planes-json", "eval",
-                                  "eval-json", "compare", "compare-md", "completions", "man",
-                                  "version", "infer-json"])
-def test_a_closed_stdout_exits_quietly(planedepth_bin: Path, model: Path, tmp_path: Path,
-                                       case: str) -> None:
+@pytest.mark.parametrize(
+    "case",
+    [
+        "info",
+        "info-json",
+        "planes",
+        "planes-json",
+        "eval",
+        "eval-json",
+        "compare",
+        "compare-md",
+        "completions",
+        "man",
+        "version",
+        "infer-json",
+    ],
+)
+def test_a_closed_stdout_exits_quietly(planedepth_bin: Path, model: Path, tmp_path: Path, case: str) -> None:
     args = _pipe_cases(tmp_path, model)[case]
     p = _closed_stdout(planedepth_bin, *args)
     assert p.returncode == 0, p.stderr
@@ -276,20 +335,24 @@ def test_a_closed_stdout_exits_quietly(planedepth_bin: Path, model: Path, tmp_pa
 
 
 def test_head_on_info_json_through_a_shell(planedepth_bin: Path, model: Path) -> None:
-    r = subprocess.run(f"set -o pipefail; '{planedepth_bin}' info --json '{model}' | head -c 1",
-                       shell=True, executable="/bin/bash", capture_output=True, text=True,
-                       timeout=60, check=False)
+    r = subprocess.run(
+        f"set -o pipefail; '{planedepth_bin}' info --json '{model}' | head -c 1",
+        shell=True,
+        executable="/bin/bash",
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=False,
+    )
     assert r.returncode == 0, r.stderr
     assert r.stdout == "{" and "panicked" not in r.stderr
 
 
-def test_a_gate_failure_still_exits_3_with_a_closed_stdout(planedepth_bin: Path,
-                                                          tmp_path: Path) -> None:
+def test_a_gate_failure_still_exits_3_with_a_closed_stdout(planedepth_bin: Path, tmp_path: Path) -> None:
     gt, pred = _gt_pred(tmp_path)
     base = tmp_path / "base.json"
     base.write_text(json.dumps({"abs_rel": 0.0001, "n_images": 2}))
-    p = _closed_stdout(planedepth_bin, "eval", "--gt", gt, "--pred", pred, "--json", "-",
-                       "--baseline-metrics", base)
+    p = _closed_stdout(planedepth_bin, "eval", "--gt", gt, "--pred", pred, "--json", "-", "--baseline-metrics", base)
     assert p.returncode == 3, p.stderr
     assert "panicked" not in p.stderr
 
@@ -299,8 +362,7 @@ def test_a_gate_failure_still_exits_3_with_a_closed_stdout(planedepth_bin: Path,
 
 BAD_BASELINES = {
     "all-null": ('{"abs_rel": null, "a1": null, "n_images": 2}', None, "every metric is null"),
-    "named-null": ('{"abs_rel": null, "a1": 0.9, "n_images": 2}', "abs_rel=0.1",
-                   "holds `null` for it"),
+    "named-null": ('{"abs_rel": null, "a1": 0.9, "n_images": 2}', "abs_rel=0.1", "holds `null` for it"),
     "named-absent": ('{"a1": 1.0, "n_images": 2}', "abs_rel=0.1", "does not hold"),
     "no-shared": ('{"ground_iou": 0.5, "n_images": 2}', None, "share no metric"),
     "a1-negative": ('{"abs_rel": 0.1, "a1": -1, "n_images": 2}', None, "`a1` = -1 is impossible"),
@@ -317,8 +379,7 @@ BAD_BASELINES = {
 
 
 @pytest.mark.parametrize("case", sorted(BAD_BASELINES))
-def test_a_baseline_that_would_pass_on_nothing_is_an_error(run, tmp_path: Path,
-                                                            case: str) -> None:
+def test_a_baseline_that_would_pass_on_nothing_is_an_error(run, tmp_path: Path, case: str) -> None:
     text, allow, msg = BAD_BASELINES[case]
     gt, pred = _gt_pred(tmp_path)
     base = tmp_path / "base.json"
@@ -342,14 +403,11 @@ def test_compare_refuses_duplicated_names_and_foreign_csvs(run, tmp_path: Path) 
     lines = csv.read_text().splitlines()
     dup = tmp_path / "dup.csv"
     dup.write_text("\n".join([lines[0], lines[1], lines[1], lines[3]]) + "\n")
-    assert_clean_failure(run("compare", js, js, "--per-image", dup, csv), str(dup),
-                         "appears twice")
-    assert_clean_failure(run("compare", js, js, "--per-image", csv, dup), str(dup),
-                         "appears twice")
+    assert_clean_failure(run("compare", js, js, "--per-image", dup, csv), str(dup), "appears twice")
+    assert_clean_failure(run("compare", js, js, "--per-image", csv, dup), str(dup), "appears twice")
     short = tmp_path / "short.csv"
     short.write_text("\n".join(lines[:3]) + "\n")
-    assert_clean_failure(run("compare", js, js, "--per-image", csv, short), str(short),
-                         "holds 2 images", "n_images 3")
+    assert_clean_failure(run("compare", js, js, "--per-image", csv, short), str(short), "holds 2 images", "n_images 3")
 
 
 def test_compare_cautions_below_30_images_and_not_above(run, tmp_path: Path) -> None:
@@ -364,16 +422,21 @@ def test_compare_cautions_below_30_images_and_not_above(run, tmp_path: Path) -> 
         assert ("warning:" in r.stderr) == caution, r.stderr
 
 
-def test_compare_reports_progress_on_a_long_bootstrap(planedepth_bin: Path, run,
-                                                     tmp_path: Path) -> None:
+def test_compare_reports_progress_on_a_long_bootstrap(planedepth_bin: Path, run, tmp_path: Path) -> None:
     js, csv = _docs(tmp_path, 40)
     args = ["compare", js, js, "--per-image", csv, csv, "--resamples", "20000"]
     r = run(*args)
     assert r.code == 0, r.stderr
     assert "compare: bootstrap" not in r.stderr  # fast: no progress before 2 s
     # With the progress interval made tiny, the same run reports its progress.
-    p = subprocess.run(check=False, args=[str(planedepth_bin), *map(str, args)], capture_output=True, text=True,
-                       env={**os.environ, "PLANEDEPTH_PROGRESS_SECS": "0.0001"}, timeout=120)
+    p = subprocess.run(
+        check=False,
+        args=[str(planedepth_bin), *map(str, args)],
+        capture_output=True,
+        text=True,
+        env={**os.environ, "PLANEDEPTH_PROGRESS_SECS": "0.0001"},
+        timeout=120,
+    )
     assert p.returncode == 0, p.stderr
     assert "compare: bootstrap: " in p.stderr, p.stderr
 
@@ -385,15 +448,23 @@ def test_a_run_compared_with_itself_is_equal_everywhere(run, tmp_path: Path) -> 
     md = tmp_path / "g.md"
     r = run("eval", "--gt", gt, "--pred", pred, "--baseline-metrics", js, "--summary-md", md)
     assert r.code == 0, r.stderr
-    for text in (md.read_text(), run("compare", js, js).stdout,
-                 run("compare", js, js, "--markdown").stdout):
+    for text in (md.read_text(), run("compare", js, js).stdout, run("compare", js, js, "--markdown").stdout):
         assert "▲" not in text and "▼" not in text and "e-1" not in text, text
         assert "= 0.0000" in text
 
 
-@pytest.mark.parametrize("value", ["0.1", "0.30000000000000004", "1.0000000000000002",
-                                   "0.123456789012345678", "9.999999999999999e-5",
-                                   "2.2250738585072014e-308", "0.6666666666666666"])
+@pytest.mark.parametrize(
+    "value",
+    [
+        "0.1",
+        "0.30000000000000004",
+        "1.0000000000000002",
+        "0.123456789012345678",
+        "9.999999999999999e-5",
+        "2.2250738585072014e-308",
+        "0.6666666666666666",
+    ],
+)
 def test_identical_numbers_compare_equal(run, tmp_path: Path, value: str) -> None:
     a, b = tmp_path / "a.json", tmp_path / "b.json"
     for p in (a, b):
