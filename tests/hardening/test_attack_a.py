@@ -14,7 +14,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from planedepth_hardening import MEMORY_LIMIT, assert_clean_failure, outputs, png
+
+from tests.hardening.harness import MEMORY_LIMIT, assert_clean_failure, outputs, png
 
 # ---------------------------------------------------------------- no code from files
 
