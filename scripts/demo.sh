@@ -11,7 +11,7 @@ if [ ! -x .venv/bin/python ]; then
   echo "== creating .venv"
   "$PY" -m venv .venv
 fi
-# the CLI loads libonnxruntime.so from .venv's onnxruntime wheel (crates/planedepth-cli/src/ort_runtime.rs)
+# the CLI loads libonnxruntime.so from .venv's onnxruntime wheel (crates/planedepth/src/runtime.rs)
 if ! .venv/bin/python -c "import onnxruntime" 2>/dev/null; then
   echo "== installing ONNX Runtime into .venv (about 20 MB; no PyTorch)"
   .venv/bin/pip install -q "onnxruntime>=1.22"

@@ -233,7 +233,8 @@ def test_absurd_metadata_is_refused(run, edited_model, tmp_path: Path, key: str,
 
 def test_kitti_split_lines_in_an_input_list_are_explained(run, model: Path, tmp_path: Path) -> None:
     lst = tmp_path / "list.txt"
-    lst.write_text("2011_09_26/2011_09_26_drive_0002_sync 0000000069 l\n")
+    # a line in the KITTI split layout (`folder frame side`), made up for the test
+    lst.write_text("2099_01_01/2099_01_01_drive_0001_sync 0000000007 l\n")
     r = infer(run, model, tmp_path / "out", "--input-list", lst)
     assert_clean_failure(r, str(lst), "line 1", "KITTI split line", "one image path per line")
 

@@ -6,9 +6,11 @@ from __future__ import annotations
 
 import builtins
 import json
+import pickletools
 import random
 import subprocess
 import sys
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -55,6 +57,17 @@ def crafted(path: Path, marker: Path, legacy: bool = False) -> Path:
     return path
 
 
+def pickle_calls(path: Path, func: str, text: str) -> bool:
+    """Whether the zip checkpoint's pickle imports `builtins.<func>`, calls it (REDUCE) and
+    carries `text` among its strings, read with pickletools: nothing of it runs."""
+    with zipfile.ZipFile(path) as z:
+        data = z.read(next(n for n in z.namelist() if n.endswith("data.pkl")))
+    ops = [(op.name, arg) for op, arg, _ in pickletools.genops(data)]
+    strings = [a for _, a in ops if isinstance(a, str)]
+    imports = [a.split()[-1] for n, a in ops if n == "GLOBAL"]  # "module name"
+    return "REDUCE" in {n for n, _ in ops} and func in imports and any(text in s for s in strings)
+
+
 def tiny_cfg() -> Config:
     cfg = Config.preset("tiny")
     cfg.pretrained = ""
@@ -89,9 +102,8 @@ def test_a_crafted_checkpoint_is_refused_and_runs_nothing(tmp_path: Path, capsys
     err = capsys.readouterr().err
     assert "encoder.pth: refused" in err and len(err.strip().splitlines()) == 1
     assert not marker.exists()
-    if not legacy:  # the file is a real attack: the unsafe load would have run it
-        torch.load(evil, weights_only=False)
-        assert marker.exists()
+    if not legacy:  # the file is a real attack: its pickle calls exec on the marker's code
+        assert pickle_calls(evil, "exec", str(marker))
 
 
 def test_pickled_pretrained_and_vgg_weights_are_refused_with_a_message(tmp_path: Path) -> None:

@@ -14,6 +14,7 @@ mod load;
 mod model;
 mod paths;
 mod report;
+mod truth;
 pub use crate::cli::eval::EvalArgs;
 use files::{crop_rows, score_values};
 pub use files::{pred_suffix, INFER_SUFFIXES};

@@ -6,7 +6,6 @@
 //! metric functions as `eval --pred`, so its numbers equal the three-step path infer →
 //! export-gt → eval bit for bit (tests/test_eval_model.py).
 
-use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 
@@ -18,19 +17,11 @@ use planedepth::{
 use planedepth_core::kitti::{self, SplitEntry};
 use planedepth_core::metrics::{self, EvalOptions, PredKind};
 
+use super::truth::{truth, Truth};
 use super::{crop_rows, ground, load, score_values, EvalArgs, GateInput, Scored, Scoring};
 use crate::decode::IMAGE_EXTENSIONS;
-use crate::gt::{self, ExportOptions, GtFrames, Source};
+use crate::gt::{self, Source};
 use crate::render::{self, OutputKind};
-use planedepth_io::store::ArrayStore;
-
-/// Where each frame's ground truth comes from.
-enum Truth {
-    /// Arrays named `NNNNNN` (`--gt`, or the `--gt-cache` directory).
-    Store(ArrayStore),
-    /// Computed per frame (no `--gt`, no cache).
-    Memory(GtFrames),
-}
 
 /// One split line to score: its index (the array name `NNNNNN`) and its image.
 struct SplitFrame {
@@ -47,7 +38,7 @@ struct Worker {
 }
 
 /// The array name of split line `i` (0-based), as `export-gt` writes it.
-fn name_of(i: usize) -> String {
+pub(super) fn name_of(i: usize) -> String {
     format!("{i:06}")
 }
 
@@ -76,123 +67,6 @@ fn gt_mask_path(dir: &Path, i: usize, e: &SplitEntry) -> Option<PathBuf> {
             .join(format!("{}.png", e.frame_name()));
         p.is_file().then_some(p)
     })
-}
-
-/// A short stable hash (FNV-1a, 64 bits) for the GT cache key.
-fn fnv1a(parts: &[&[u8]]) -> u64 {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for part in parts {
-        for &b in part.iter().chain(&[0xff]) {
-            h ^= b as u64;
-            h = h.wrapping_mul(0x0100_0000_01b3);
-        }
-    }
-    h
-}
-
-/// The cache directory of a split's GT: `DIR/<split stem>-<source>-<hash>`, the hash over
-/// the split's text, the source, the roots and the PNG scale.
-fn cache_dir(
-    dir: &Path,
-    split: &Path,
-    text: &str,
-    source: Source,
-    roots: (&Path, &Path),
-    png_scale: f32,
-) -> PathBuf {
-    let canon = |p: &Path| {
-        p.canonicalize()
-            .unwrap_or_else(|_| p.to_path_buf())
-            .display()
-            .to_string()
-    };
-    let src = match source {
-        Source::Velodyne => "velodyne",
-        Source::Improved => "improved",
-    };
-    let (root, improved) = (canon(roots.0), canon(roots.1));
-    let scale = png_scale.to_bits().to_le_bytes();
-    let key = match source {
-        Source::Velodyne => fnv1a(&[text.as_bytes(), src.as_bytes(), root.as_bytes()]),
-        Source::Improved => fnv1a(&[text.as_bytes(), src.as_bytes(), improved.as_bytes(), &scale]),
-    };
-    let stem = split
-        .file_stem()
-        .map_or("split".into(), |s| s.to_string_lossy().into_owned());
-    dir.join(format!("{stem}-{src}-{key:016x}"))
-}
-
-/// Checks that `store` holds exactly the arrays `000000 .. n-1`.
-fn check_names(store: &ArrayStore, n: usize, flag: &str) -> Result<()> {
-    let have = store.names()?;
-    let want: BTreeSet<String> = (0..n).map(name_of).collect();
-    if have != want {
-        let missing: Vec<&String> = want.difference(&have).take(3).collect();
-        let extra: Vec<&String> = have.difference(&want).take(3).collect();
-        bail!(
-            "{flag} {}: holds {} arrays but the split has {n} lines (expected 000000 .. {}; missing {missing:?}, unexpected {extra:?})",
-            store.path().display(),
-            have.len(),
-            name_of(n.saturating_sub(1))
-        );
-    }
-    Ok(())
-}
-
-/// The ground truth for the run: `--gt`, the `--gt-cache` directory (exported once with
-/// `export-gt`), or per-frame in memory.
-fn truth(
-    args: &EvalArgs,
-    root: &Path,
-    split_path: &Path,
-    split: &[SplitEntry],
-) -> Result<(Truth, Option<PathBuf>)> {
-    let source = args.gt_source.unwrap_or(Source::Velodyne);
-    if let Some(gt) = &args.gt {
-        let store = ArrayStore::open(gt).with_context(|| format!("--gt {}", gt.display()))?;
-        check_names(&store, split.len(), "--gt")?;
-        return Ok((Truth::Store(store), None));
-    }
-    let Some(cache) = &args.gt_cache else {
-        let improved = args.improved_root.as_deref();
-        let frames = GtFrames::new(source, root, improved, args.png_scale, split)?;
-        return Ok((Truth::Memory(frames), None));
-    };
-    let text = planedepth_io::regular::read_text(split_path)
-        .with_context(|| format!("cannot read {}", split_path.display()))?;
-    let improved = args.improved_root.clone().unwrap_or(root.to_path_buf());
-    let dir = cache_dir(
-        cache,
-        split_path,
-        &text,
-        source,
-        (root, &improved),
-        args.png_scale,
-    );
-    let complete = dir.is_dir()
-        && ArrayStore::open(&dir)
-            .and_then(|s| s.names())
-            .is_ok_and(|n| n.len() == split.len());
-    if complete {
-        crate::errln!("ground truth from the cache {}", dir.display());
-    } else {
-        std::fs::create_dir_all(cache)
-            .with_context(|| format!("--gt-cache {}: cannot create it", cache.display()))?;
-        gt::export(&ExportOptions {
-            kitti_root: root.to_path_buf(),
-            split: split_path.to_path_buf(),
-            out: dir.clone(),
-            source,
-            improved_root: Some(improved),
-            png_scale: args.png_scale,
-            overwrite: true,
-            keep_going: false,
-        })
-        .context("--gt-cache: exporting the ground truth")?;
-    }
-    let store = ArrayStore::open(&dir)?;
-    check_names(&store, split.len(), "--gt-cache")?;
-    Ok((Truth::Store(store), Some(dir)))
 }
 
 /// Everything the per-frame sink needs.
