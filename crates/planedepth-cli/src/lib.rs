@@ -17,6 +17,7 @@ pub mod model;
 pub mod paths;
 pub mod progress;
 pub mod render;
+pub mod sequence;
 pub mod stale;
 pub mod stdout;
 pub mod threads;
