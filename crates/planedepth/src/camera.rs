@@ -5,6 +5,10 @@
 //! metric depth is `z = B · fx / d_in` with the stereo baseline `B` of the model's
 //! convention and `fx` the camera's focal length in input pixels. With the default camera
 //! (`fx = fx_norm · W_in`) this is the official `0.54 · 0.58 · W_net / d_net`.
+//!
+//! `fy` never enters the depth; it places the points of a point cloud. When the camera is
+//! not given ([`Camera::Kitti`], [`Camera::Focal35mm`]) the pixels are taken as square:
+//! `fy = fx`.
 
 use planedepth_core::camera::Intrinsics;
 
@@ -13,14 +17,25 @@ use crate::error::{Error, Result};
 /// How the camera is known.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Camera {
-    /// KITTI stereo convention scaled to each input (fx = fx_norm·W, fy = 1.92·H, centred).
+    /// KITTI stereo convention scaled to each input: the KITTI horizontal field of view
+    /// (`fx = fx_norm·W`), square pixels (`fy = fx`), principal point at the centre.
     Kitti,
+    /// A 35 mm-equivalent focal length in millimetres (EXIF `FocalLengthIn35mmFilm`): `f =
+    /// f35 / 43.27 mm · √(W² + H²)` pixels (over the 43.27 mm diagonal of a full-frame
+    /// sensor, as Apple's Depth Pro does), `fx = fy = f`, principal point at the centre.
+    /// Build it with [`Camera::focal_35mm`].
+    Focal35mm(f64),
     /// Fixed intrinsics in input pixels.
     Intrinsics(Intrinsics),
     /// KITTI calibration (`P_rect_02`): intrinsics at the size `S_rect_02` (when given),
     /// scaled to each input.
     Calib(Intrinsics, Option<(f64, f64)>),
 }
+
+/// Diagonal of a 35 mm full-frame sensor (36 × 24 mm), millimetres.
+pub const FULL_FRAME_DIAGONAL_MM: f64 = 43.27;
+/// Longest 35 mm-equivalent focal length taken from a file, millimetres (beyond any lens).
+pub const MAX_FOCAL_35MM: f64 = 10_000.0;
 
 /// Largest focal length or principal-point coordinate accepted, pixels.
 pub const MAX_PIXELS_COORD: f64 = 1e7;
@@ -44,6 +59,12 @@ pub fn checked_intrinsics(v: [f64; 4]) -> std::result::Result<Intrinsics, String
 }
 
 impl Camera {
+    /// The camera of a 35 mm-equivalent focal length `f35` (millimetres), or `None` unless
+    /// it is finite and in `(0, MAX_FOCAL_35MM]`.
+    pub fn focal_35mm(f35: f64) -> Option<Camera> {
+        (f35.is_finite() && f35 > 0.0 && f35 <= MAX_FOCAL_35MM).then_some(Camera::Focal35mm(f35))
+    }
+
     /// The camera of a KITTI `calib_cam_to_cam.txt` (its bytes; `what` names it in
     /// errors): `P_rect_02`, at the size `S_rect_02` when the file gives one.
     pub fn from_calib(bytes: &[u8], what: &str) -> Result<Camera> {
@@ -62,7 +83,8 @@ impl Camera {
                 if !((-w..=2.0 * w).contains(&k.cx) && (-h..=2.0 * h).contains(&k.cy)) {
                     return Err(Error::Camera {
                         message: format!(
-                            "{what}: `P_rect_02`'s principal point ({}, {}) lies far outside                              the {w}x{h} image of `S_rect_02`: one of the two is wrong",
+                            "{what}: `P_rect_02`'s principal point ({}, {}) lies far outside \
+                             the {w}x{h} image of `S_rect_02`: one of the two is wrong",
                             k.cx, k.cy
                         ),
                     });
@@ -82,7 +104,19 @@ impl Camera {
             Camera::Kitti => {
                 let mut k = Intrinsics::kitti(w, h);
                 k.fx = fx_norm as f64 * w as f64;
+                k.fy = k.fx;
                 k
+            }
+            Camera::Focal35mm(f35) => {
+                let diagonal = ((w as f64).powi(2) + (h as f64).powi(2)).sqrt();
+                let f = f35 / FULL_FRAME_DIAGONAL_MM * diagonal;
+                let (cx, cy) = (w as f64 / 2.0, h as f64 / 2.0);
+                checked_intrinsics([f, f, cx, cy]).map_err(|e| Error::Camera {
+                    message: format!(
+                        "the 35 mm-equivalent focal length {f35} mm gives out-of-range \
+                         intrinsics for the {w}x{h} input: {e}"
+                    ),
+                })?
             }
             Camera::Intrinsics(k) => *k,
             Camera::Calib(k, None) => *k,
@@ -90,7 +124,8 @@ impl Camera {
                 let s = k.scaled(w as f64 / sw, h as f64 / sh);
                 checked_intrinsics([s.fx, s.fy, s.cx, s.cy]).map_err(|e| Error::Camera {
                     message: format!(
-                        "the calibration's intrinsics for {sw}x{sh} scaled to the {w}x{h}                          input are out of range: {e}"
+                        "the calibration's intrinsics for {sw}x{sh} scaled to the {w}x{h} \
+                         input are out of range: {e}"
                     ),
                 })?
             }
@@ -122,7 +157,17 @@ mod tests {
     #[test]
     fn kitti_default_and_fixed_intrinsics() {
         let k = Camera::Kitti.at(1242, 375, 0.58).unwrap();
-        assert_eq!(k, [0.58 * 1242.0, 1.92 * 375.0, 621.0, 187.5]);
+        assert_eq!(k, [0.58 * 1242.0, 0.58 * 1242.0, 621.0, 187.5]);
+        // 26 mm equivalent on a 4000×3000 photo: 26 / 43.27 × 5000 px, square, centred.
+        let phone = Camera::focal_35mm(26.0)
+            .unwrap()
+            .at(4000, 3000, 0.58)
+            .unwrap();
+        let f = (26.0 / 43.27 * 5000.0) as f32;
+        assert_eq!(phone, [f, f, 2000.0, 1500.0]);
+        for bad in [0.0, -5.0, f64::NAN, f64::INFINITY, 1e9] {
+            assert_eq!(Camera::focal_35mm(bad), None);
+        }
         let fixed = Intrinsics::new(700.0, 710.0, 600.0, 180.0).unwrap();
         assert_eq!(
             Camera::Intrinsics(fixed).at(10, 10, 0.58).unwrap(),
@@ -141,6 +186,10 @@ mod tests {
         let calib = b"S_rect_02: 1 1\nP_rect_02: 40 0 20 0 0 40 12 0 0 0 1 0\n";
         let e = Camera::from_calib(calib, "c.txt").unwrap_err().to_string();
         assert!(e.contains("c.txt") && e.contains("S_rect_02"), "{e}");
+        assert!(e.contains("far outside the 1x1 image"), "{e}");
+        let tiny = Camera::Calib(fixed, Some((1.0, 1.0))).at(40_000, 30_000, 0.58);
+        let e = tiny.unwrap_err().to_string();
+        assert!(e.contains("scaled to the 40000x30000 input are"), "{e}");
         assert!(checked_intrinsics([0.0, 1.0, 0.0, 0.0])
             .unwrap_err()
             .starts_with("fx = 0.0"));

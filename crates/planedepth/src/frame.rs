@@ -112,6 +112,25 @@ impl<'a> FrameView<'a> {
         Ok(())
     }
 
+    /// The view of the `band` of this frame (rows and columns in this frame's pixels), or
+    /// `None` when the band does not lie inside it.
+    pub fn band(&self, band: crate::fit::Band) -> Option<FrameView<'a>> {
+        if band.width == 0
+            || band.height == 0
+            || band.x.checked_add(band.width)? > self.width
+            || band.y.checked_add(band.height)? > self.height
+        {
+            return None;
+        }
+        let start = band.y.checked_mul(self.stride)?.checked_add(3 * band.x)?;
+        Some(FrameView {
+            pixels: self.pixels.get(start..)?,
+            width: band.width,
+            height: band.height,
+            stride: self.stride,
+        })
+    }
+
     /// The planar `[3][H][W]` copy in `[0, 1]` (`v / 255`), resized to `net_w × net_h` with
     /// the training loader's bicubic rule. `index` names the frame in errors.
     pub fn network_input(&self, net_w: usize, net_h: usize, index: usize) -> Result<Vec<f32>> {

@@ -32,6 +32,7 @@
 pub mod camera;
 pub mod device;
 pub mod error;
+pub mod fit;
 pub mod frame;
 pub mod model_info;
 pub mod network;
@@ -43,6 +44,7 @@ pub mod timings;
 pub use camera::Camera;
 pub use device::{Device, DeviceChoice};
 pub use error::{Error, FrameProblem, Result};
+pub use fit::{Band, Fit};
 pub use frame::{check_size, FrameView, Image, MAX_ASPECT_RATIO, MAX_FRAME_PIXELS};
 pub use model_info::{ModelInfo, Variant};
 pub use planedepth_core::camera::Intrinsics;

@@ -15,17 +15,20 @@ use rayon::prelude::*;
 
 use crate::camera::{depth_from_disparity, Camera};
 use crate::error::{Error, Result};
+use crate::fit::{fitted_input, Band, Fit};
 use crate::frame::FrameView;
 use crate::model_info::ModelInfo;
 use crate::network::{Heads, Network};
 use crate::runtime::RuntimeOptions;
 
 /// What a prediction computes beyond the network.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct PredictOptions {
     /// Flip post-processing (official `--post_process`): the mirrored frame runs through
     /// the network too, so a batch costs twice the network time.
     pub post_process: PostProcess,
+    /// How each frame is fitted to the network input (squashed whole, or a band cropped).
+    pub fit: Fit,
 }
 
 /// Seconds one frame spent in each step of [`Predictor::predict`].
@@ -67,6 +70,8 @@ pub struct Prediction {
     pub input_width: usize,
     /// The input frame's height.
     pub input_height: usize,
+    /// The part of the input the network saw ([`Fit`]): the whole frame unless cropped.
+    pub band: Band,
     /// Disparity in pixels of the network width (Eq. pred_depth, official rule), after
     /// post-processing.
     pub disparity: Vec<f32>,
@@ -79,6 +84,8 @@ pub struct Prediction {
     pub confidence: Vec<f32>,
     /// The camera at the input's size: `[fx, fy, cx, cy]`, pixels.
     pub intrinsics: [f32; 4],
+    /// The camera the frame was seen by (the stream's, or the frame's own, e.g. from EXIF).
+    pub camera: Camera,
     /// Stereo baseline of the model's metric convention, metres.
     pub baseline_m: f32,
     /// Where the time went.
@@ -92,16 +99,18 @@ pub struct InputPrediction {
     pub width: usize,
     /// Input height.
     pub height: usize,
-    /// Metric depth (metres), 0 where invalid.
+    /// Metric depth (metres), 0 where invalid, NaN outside the [`InputPrediction::band`].
     pub depth_m: Vec<f32>,
-    /// Disparity in pixels of the input width.
+    /// Disparity in pixels of the input width, NaN outside the band.
     pub disparity: Vec<f32>,
-    /// Ground probability; empty unless [`Maps::ground`].
+    /// Ground probability; empty unless [`Maps::ground`]; NaN outside the band.
     pub ground_prob: Vec<f32>,
-    /// Confidence in `[0, 1]`; empty unless [`Maps::confidence`].
+    /// Confidence in `[0, 1]`; empty unless [`Maps::confidence`]; NaN outside the band.
     pub confidence: Vec<f32>,
     /// Camera intrinsics at the input's size (`fx, fy, cx, cy`), pixels.
     pub intrinsics: [f32; 4],
+    /// The part of the frame that holds predictions (the whole frame unless cropped).
+    pub band: Band,
 }
 
 impl InputPrediction {
@@ -125,33 +134,47 @@ impl InputPrediction {
 
 impl Prediction {
     /// The maps at the input frame's size: disparity and the chosen `maps` resized with
-    /// the cv2-style bilinear rule (disparity values rescaled to input pixels, as the
-    /// official evaluation does), depth from the resized disparity.
+    /// the cv2-style bilinear rule to the band the network saw (the whole frame unless
+    /// cropped; disparity values rescaled to input pixels, as the official evaluation
+    /// does), depth from the resized disparity; a cropped band is placed at its rows (or
+    /// columns) of the frame, NaN elsewhere.
     pub fn at_input_size(&self, maps: Maps) -> Result<InputPrediction> {
         let (w, h) = (self.width, self.height);
         let (iw, ih) = (self.input_width, self.input_height);
+        let band = self.band;
+        let (bw, bh) = (band.width, band.height);
+        let whole = band.is_whole(iw, ih);
+        let place = |m: Vec<f32>| if whole { m } else { band.place(&m, iw, ih) };
         let back = |m: &[f32]| -> Result<Vec<f32>> {
-            if (iw, ih) == (w, h) {
+            if (bw, bh) == (w, h) {
                 Ok(m.to_vec())
             } else {
-                Ok(resize::resize_bilinear(m, w, h, iw, ih)?)
+                Ok(resize::resize_bilinear(m, w, h, bw, bh)?)
             }
         };
-        let wanted = |on: bool, m: &[f32]| if on { back(m) } else { Ok(Vec::new()) };
-        let to_input = iw as f32 / w as f32;
+        let wanted = |on: bool, m: &[f32]| {
+            if on {
+                back(m).map(place)
+            } else {
+                Ok(Vec::new())
+            }
+        };
+        let to_input = bw as f32 / w as f32;
         let disparity: Vec<f32> = back(&self.disparity)?
             .iter()
             .map(|&d| d * to_input)
             .collect();
         let bf = self.baseline_m * self.intrinsics[0];
+        let depth_m = place(depth_from_disparity(&disparity, bf));
         Ok(InputPrediction {
             width: iw,
             height: ih,
-            depth_m: depth_from_disparity(&disparity, bf),
-            disparity,
+            depth_m,
+            disparity: place(disparity),
             ground_prob: wanted(maps.ground, &self.ground_prob)?,
             confidence: wanted(maps.confidence, &self.confidence)?,
             intrinsics: self.intrinsics,
+            band,
         })
     }
 }
@@ -250,12 +273,13 @@ impl Geometry {
     }
 
     /// Composes image `i` of `heads` (and, with post-processing, its mirror at `n + i`)
-    /// for an input of `input` size seen by `camera`.
+    /// for an input of `input` size, of which the network saw `band`, seen by `camera`.
     pub fn predict_one(
         &self,
         heads: &Heads,
         at: (usize, Option<usize>),
         input: (usize, usize),
+        band: Band,
         camera: &Camera,
         post: PostProcess,
     ) -> Result<Prediction> {
@@ -269,9 +293,10 @@ impl Geometry {
             }
             _ => comp.disp,
         };
+        // The camera of the full frame: a band keeps the frame's pixel coordinates.
         let intrinsics = camera.at(input.0, input.1, self.fx_norm)?;
-        // depth = B·fx_in / (d_net · W_in / W_net), the rule of `at_input_size`.
-        let to_input = input.0 as f32 / w as f32;
+        // depth = B·fx_in / (d_net · W_band / W_net), the rule of `at_input_size`.
+        let to_input = band.width as f32 / w as f32;
         let bf = self.baseline_m * intrinsics[0];
         let depth_m = disparity
             .iter()
@@ -290,11 +315,13 @@ impl Geometry {
             height: h,
             input_width: input.0,
             input_height: input.1,
+            band,
             disparity,
             depth_m,
             ground_prob: comp.ground_prob,
             confidence: comp.confidence,
             intrinsics,
+            camera: camera.clone(),
             baseline_m: self.baseline_m,
             timings: Timings {
                 compose_s: t0.elapsed().as_secs_f64(),
@@ -377,19 +404,19 @@ impl Predictor {
             return Err(Error::EmptyBatch);
         }
         let (w, h) = self.network_size();
-        let prepared: Vec<(Vec<f32>, f64)> = frames
+        let prepared: Vec<(Vec<f32>, Band, f64)> = frames
             .par_iter()
             .enumerate()
             .map(|(i, f)| {
                 let t0 = Instant::now();
-                let input = f.network_input(w, h, i)?;
-                Ok((input, t0.elapsed().as_secs_f64()))
+                let (input, band) = fitted_input(f, opts.fit, (w, h), i)?;
+                Ok((input, band, t0.elapsed().as_secs_f64()))
             })
             .collect::<Result<_>>()?;
         let flip = opts.post_process.flips();
         let (n, image, grid) = self
             .geometry
-            .network_inputs(prepared.iter().map(|(p, _)| p.as_slice()), flip);
+            .network_inputs(prepared.iter().map(|(p, _, _)| p.as_slice()), flip);
         let t0 = Instant::now();
         let heads = self.run_network(n, image, grid)?;
         let network_s = t0.elapsed().as_secs_f64() / frames.len() as f64;
@@ -398,12 +425,17 @@ impl Predictor {
             .par_iter()
             .zip(&prepared)
             .enumerate()
-            .map(|(i, (f, (_, resize_s)))| {
+            .map(|(i, (f, (_, band, resize_s)))| {
                 let at = (i, flip.then_some(count + i));
                 let size = (f.width(), f.height());
-                let mut p =
-                    self.geometry
-                        .predict_one(&heads, at, size, camera, opts.post_process)?;
+                let mut p = self.geometry.predict_one(
+                    &heads,
+                    at,
+                    size,
+                    *band,
+                    camera,
+                    opts.post_process,
+                )?;
                 p.timings.resize_s = *resize_s;
                 p.timings.network_s = network_s;
                 Ok(p)

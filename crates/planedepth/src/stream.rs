@@ -30,6 +30,7 @@ use rayon::prelude::*;
 
 use crate::camera::Camera;
 use crate::error::{Error, Result};
+use crate::fit::{fitted_input, Band, Fit};
 use crate::frame::Image;
 use crate::network::Heads;
 use crate::predictor::{Prediction, Predictor};
@@ -46,6 +47,16 @@ pub trait Job: Sync {
 
     /// Reads and decodes `item` (runs on the decoder stage, in parallel within a batch).
     fn load(&self, item: &Self::Item) -> std::result::Result<Image, Self::Error>;
+
+    /// Reads and decodes `item` with the camera it carries, if any (a photo's EXIF focal
+    /// length): that camera replaces [`StreamOptions::camera`] for this frame. The stream
+    /// calls this; the default is [`Job::load`] and no camera of its own.
+    fn load_with_camera(
+        &self,
+        item: &Self::Item,
+    ) -> std::result::Result<(Image, Option<Camera>), Self::Error> {
+        Ok((self.load(item)?, None))
+    }
 
     /// Uses one frame's prediction (runs on the sink stage, in parallel within a batch).
     /// `image` holds the decoded colours when [`StreamOptions::keep_images`] is set (else
@@ -72,8 +83,10 @@ pub struct StreamOptions {
     pub keep_going: bool,
     /// Flip post-processing.
     pub post_process: PostProcess,
-    /// The camera of every frame.
+    /// The camera of every frame (unless [`Job::load_with_camera`] gives a frame its own).
     pub camera: Camera,
+    /// How each frame is fitted to the network input.
+    pub fit: Fit,
     /// Keep the decoded colours until [`Job::done`] (point clouds, panels); otherwise they
     /// are dropped once the frame is resized.
     pub keep_images: bool,
@@ -98,6 +111,8 @@ pub struct StreamSummary<I, E> {
 struct Prepared {
     image: Image,
     net_input: Vec<f32>,
+    band: Band,
+    camera: Option<Camera>,
 }
 
 struct Shared<I, E> {
@@ -170,20 +185,24 @@ impl Predictor {
         &self,
         job: &J,
         item: &J::Item,
-        keep: bool,
+        opts: &StreamOptions,
         times: &StageTimes,
     ) -> std::result::Result<Prepared, J::Error> {
         let t0 = Instant::now();
-        let mut image = job.load(item)?;
+        let (mut image, camera) = job.load_with_camera(item)?;
         times.add(Stage::Decode, t0.elapsed());
         let t1 = Instant::now();
-        let (w, h) = self.network_size();
-        let net_input = image.view().network_input(w, h, 0)?;
-        if !keep {
+        let (net_input, band) = fitted_input(&image.view(), opts.fit, self.network_size(), 0)?;
+        if !opts.keep_images {
             image.rgb = Vec::new();
         }
         times.add(Stage::Resize, t1.elapsed());
-        Ok(Prepared { image, net_input })
+        Ok(Prepared {
+            image,
+            net_input,
+            band,
+            camera,
+        })
     }
 
     /// Decoder stage: pulls and prepares `items` a batch at a time (in parallel).
@@ -199,10 +218,9 @@ impl Predictor {
         let mut batch = opts.batch.max(1);
         while items.peek().is_some() && !shared.stopped() {
             let chunk: Vec<J::Item> = items.by_ref().take(batch).collect();
-            let keep = opts.keep_images;
             let prepared: Decoded<J> = chunk
                 .into_par_iter()
-                .map(|item| match self.prepare(job, &item, keep, &shared.times) {
+                .map(|item| match self.prepare(job, &item, opts, &shared.times) {
                     Ok(p) => Ok((item, p)),
                     Err(e) => Err((item, e)),
                 })
@@ -243,11 +261,13 @@ impl Predictor {
                     let size = (p.image.width, p.image.height);
                     let at = (i, flip.then_some(n + i));
                     let t0 = Instant::now();
+                    let camera = p.camera.as_ref().unwrap_or(&opts.camera);
                     let pred = self.geometry.predict_one(
                         &heads,
                         at,
                         size,
-                        &opts.camera,
+                        p.band,
+                        camera,
                         opts.post_process,
                     );
                     shared.times.add(Stage::Compose, t0.elapsed());
@@ -360,6 +380,8 @@ mod tests {
             Prepared {
                 image,
                 net_input: Vec::new(),
+                band: Default::default(),
+                camera: None,
             },
         ))
     }

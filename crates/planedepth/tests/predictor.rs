@@ -110,6 +110,7 @@ fn a_batch_equals_its_frames_one_by_one_up_to_batch_noise_and_keeps_sizes() {
     let c = FrameView::new(&padded, w, h, 3 * w + 6);
     let opts = PredictOptions {
         post_process: PostProcess::Edge,
+        ..PredictOptions::default()
     };
     let batch = p.predict(&[a.view(), c], &Camera::Kitti, &opts).unwrap();
     let alone = p.predict(&[c], &Camera::Kitti, &opts).unwrap();
@@ -305,6 +306,7 @@ fn the_stream_equals_predict_at_the_same_batch_and_reports_failures() {
         keep_going: true,
         post_process: PostProcess::None,
         camera: Camera::Kitti,
+        fit: planedepth::Fit::Squash,
         keep_images: false,
     };
     // item 3 has no frame: it fails, the others are done
