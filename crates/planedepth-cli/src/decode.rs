@@ -14,17 +14,26 @@ pub const IMAGE_EXTENSIONS: [&str; 7] = ["png", "jpg", "jpeg", "webp", "bmp", "t
 /// Decodes an image and turns it upright by its EXIF orientation (JPEG, WebP, TIFF): a phone
 /// photo tagged "rotate 90°" is processed, and its outputs written, as it is seen.
 pub fn decode_upright(bytes: &[u8]) -> image::ImageResult<image::DynamicImage> {
+    decode_upright_exif(bytes).map(|(img, _)| img)
+}
+
+/// [`decode_upright`], and the raw EXIF block of the file when it has one (TIFF bytes, for
+/// [`crate::exif::focal`]; a block that cannot be read counts as none).
+pub fn decode_upright_exif(
+    bytes: &[u8],
+) -> image::ImageResult<(image::DynamicImage, Option<Vec<u8>>)> {
     use image::ImageDecoder;
     let mut decoder = image::ImageReader::new(std::io::Cursor::new(bytes))
         .with_guessed_format()
         .map_err(image::ImageError::IoError)?
         .into_decoder()?;
+    let exif = decoder.exif_metadata().ok().flatten();
     let orientation = decoder
         .orientation()
         .unwrap_or(image::metadata::Orientation::NoTransforms);
     let mut img = image::DynamicImage::from_decoder(decoder)?;
     img.apply_orientation(orientation);
-    Ok(img)
+    Ok((img, exif))
 }
 
 /// Whether a JPEG stream is complete: an end-of-image marker (`FF D9`) follows its last
@@ -42,6 +51,11 @@ pub fn jpeg_complete(bytes: &[u8]) -> bool {
 /// against [`planedepth::MAX_FRAME_PIXELS`] and [`planedepth::MAX_ASPECT_RATIO`] before anything is
 /// decoded.
 pub fn read_image(path: &Path) -> Result<Image> {
+    read_image_exif(path).map(|(img, _)| img)
+}
+
+/// [`read_image`], and the file's raw EXIF block when it has one.
+pub fn read_image_exif(path: &Path) -> Result<(Image, Option<Vec<u8>>)> {
     let bytes = planedepth_io::regular::read(path, planedepth_io::regular::MAX_IMAGE_BYTES)
         .map_err(|e| anyhow::anyhow!("{}", e.problem()))?;
     if bytes.is_empty() {
@@ -69,13 +83,15 @@ pub fn read_image(path: &Path) -> Result<Image> {
     }
     // The size and aspect limits, from the header, before anything is decoded.
     planedepth::check_size(w as usize, h as usize).map_err(|e| anyhow::anyhow!("{e}"))?;
-    let img = decode_upright(&bytes).context("is not a valid image (truncated or corrupt data)")?;
+    let (img, exif) =
+        decode_upright_exif(&bytes).context("is not a valid image (truncated or corrupt data)")?;
     let rgb = img.into_rgb8();
-    Ok(Image {
+    let image = Image {
         width: rgb.width() as usize,
         height: rgb.height() as usize,
         rgb: rgb.into_raw(),
-    })
+    };
+    Ok((image, exif))
 }
 
 #[cfg(test)]

@@ -7,6 +7,7 @@ pub mod atomic;
 pub mod cli;
 pub mod cmd;
 pub mod decode;
+pub mod exif;
 pub mod exit;
 pub mod failures;
 pub mod flock;

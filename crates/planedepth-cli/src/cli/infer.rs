@@ -53,6 +53,20 @@ pub struct InferArgs {
     /// KITTI calib_cam_to_cam.txt: P_rect_02 (scaled by S_rect_02 to the input size).
     #[arg(long)]
     pub calib: Option<PathBuf>,
+    /// The camera when neither --intrinsics nor --calib is given: `auto` takes each photo's
+    /// EXIF focal length (35 mm equivalent, square pixels, centred) where it has one, else
+    /// the KITTI default; `kitti` always the KITTI default (fx = 0.58 x width, fy = fx).
+    #[arg(long, value_enum, default_value_t = CameraChoice::Auto, conflicts_with_all = ["intrinsics", "calib"])]
+    pub camera: CameraChoice,
+    /// How frames meet the model's aspect: `squash` resizes the whole frame (official,
+    /// distorts frames of another aspect); `crop` takes a band of the model's aspect
+    /// (undistorted; outside it depth is invalid: 0 in PNG, NaN in .npy).
+    #[arg(long, value_enum, default_value_t = FitChoice::Squash)]
+    pub fit: FitChoice,
+    /// Where the band of `--fit crop` lies, from 0 (top) to 1 (bottom) (default 0.5,
+    /// centred).
+    #[arg(long, value_name = "F", value_parser = parse::fraction)]
+    pub crop_y: Option<f32>,
     /// Continue after a bad input; exit non-zero at the end if any failed.
     #[arg(long)]
     pub keep_going: bool,
@@ -77,6 +91,24 @@ pub struct InferArgs {
     /// Write per-stage timings (decode, resize, network, compose, encode, write) as JSON.
     #[arg(long, value_name = "FILE")]
     pub timings: Option<PathBuf>,
+}
+
+/// `--camera`: what camera a frame without --intrinsics or --calib is seen by.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum CameraChoice {
+    /// The photo's EXIF focal length where it has one, else the KITTI default.
+    Auto,
+    /// The KITTI default for every frame.
+    Kitti,
+}
+
+/// `--fit`: how a frame is fitted to the model's input.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum FitChoice {
+    /// The whole frame resized to the model's size (official).
+    Squash,
+    /// A band of the model's aspect, placed by --crop-y.
+    Crop,
 }
 
 /// A `--shard K/N` selection: the K-th (0-based) of N contiguous slices.

@@ -58,6 +58,11 @@ pub fn crop_centre(s: &str) -> Result<f64, String> {
     within(s, -1e3, 1e3)
 }
 
+/// A fraction in `[0, 1]` (`infer --crop-y`).
+pub fn fraction(s: &str) -> Result<f32, String> {
+    within(s, 0.0, 1.0).map(|v| v as f32)
+}
+
 pub use planedepth::camera::checked_intrinsics;
 
 fn finite(s: &str) -> Result<f64, String> {

@@ -9,6 +9,7 @@ pub mod canvas;
 pub mod colormap;
 pub mod font;
 pub mod legend;
+pub mod outside;
 pub mod panel;
 pub mod picture;
 pub mod ply;
@@ -205,7 +206,12 @@ pub fn encode(
             h,
             r.ground_prob
                 .iter()
-                .map(|&p| if p > 0.5 { 255 } else { 0 })
+                .zip(r.disp)
+                .map(|(&p, d)| match (d.is_nan(), p > 0.5) {
+                    (true, _) => outside::GROUND_OUTSIDE,
+                    (false, true) => 255,
+                    (false, false) => 0,
+                })
                 .collect(),
         ),
         OutputKind::Confidence => {

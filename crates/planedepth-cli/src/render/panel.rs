@@ -77,7 +77,9 @@ pub fn render(r: &Frame<'_>, opts: &PictureOptions) -> Canvas {
         vec![128; w * h * 3]
     };
     let scale = picture::depth_scale(r, opts);
-    let depth = super::colormap::colorize_range(r.disp, scale.vmin, scale.vmax);
+    let mut depth = super::colormap::colorize_range(r.disp, scale.vmin, scale.vmax);
+    let mut rgb = rgb;
+    super::outside::dim_rgb(&mut rgb, r.disp);
     let mut ground = rgb.clone();
     for (px, &p) in ground.chunks_exact_mut(3).zip(r.ground_prob) {
         if p > 0.5 {
@@ -85,7 +87,7 @@ pub fn render(r: &Frame<'_>, opts: &PictureOptions) -> Canvas {
             px.copy_from_slice(&t);
         }
     }
-    let conf: Vec<u8> = r
+    let mut conf: Vec<u8> = r
         .confidence
         .iter()
         .flat_map(|&v| {
@@ -93,6 +95,8 @@ pub fn render(r: &Frame<'_>, opts: &PictureOptions) -> Canvas {
             [g, g, g]
         })
         .collect();
+    super::outside::hatch_rgb(&mut depth, r.disp, w);
+    super::outside::hatch_rgb(&mut conf, r.disp, w);
     let (tw, th, s) = (lay.tile_w, lay.tile_h, lay.scale);
     for (i, tile) in [&rgb, &depth, &ground, &conf].into_iter().enumerate() {
         let x = lay.tile_x(i);

@@ -117,8 +117,9 @@ pub fn draw_depth_legend(c: &mut Canvas, x0: usize, y0: usize, width: usize, sca
 /// (metres under the colour bar) below when `opts.legend`.
 pub fn color_picture(r: &Frame<'_>, opts: &PictureOptions) -> Canvas {
     let scale = depth_scale(r, opts);
-    let colours = colormap::colorize_range(r.disp, scale.vmin, scale.vmax);
+    let mut colours = colormap::colorize_range(r.disp, scale.vmin, scale.vmax);
     let (w, h) = (r.width, r.height);
+    super::outside::hatch_rgb(&mut colours, r.disp, w);
     let (pw, ph) = legend_size(w, h, opts.legend);
     let mut c = Canvas::new(pw, ph, legend::BG);
     c.blit(0, 0, w, h, &colours);
@@ -173,7 +174,8 @@ pub fn confidence_byte(c: f32) -> u8 {
 /// legend below when `opts.legend`.
 pub fn confidence_picture(r: &Frame<'_>, opts: &PictureOptions) -> (usize, usize, Vec<u8>) {
     let (w, h) = (r.width, r.height);
-    let grey: Vec<u8> = r.confidence.iter().map(|&c| confidence_byte(c)).collect();
+    let mut grey: Vec<u8> = r.confidence.iter().map(|&c| confidence_byte(c)).collect();
+    super::outside::hatch_grey(&mut grey, r.disp, w);
     if !opts.legend {
         return (w, h, grey);
     }

@@ -285,6 +285,7 @@ pub(super) fn score(
         keep_going: args.keep_going,
         post_process: args.post_process,
         camera: Camera::Kitti,
+        fit: planedepth::Fit::Squash,
         keep_images: false,
     };
     let summary = predictor.stream(items.into_iter(), &ctx, &stream);

@@ -4,7 +4,7 @@
 use std::path::PathBuf;
 
 use anyhow::{bail, Result};
-use planedepth::{Camera, Image, Job, Maps, Prediction, Stage, StageTimes};
+use planedepth::{Camera, Fit, Image, Job, Maps, Prediction, Stage, StageTimes};
 
 use super::inputs::InputItem;
 use super::outputs::{self, OutputKind};
@@ -24,6 +24,13 @@ pub struct Settings {
     pub comment: String,
     /// How the pictures are drawn (legends, fixed depth scale).
     pub pictures: PictureOptions,
+    /// How frames are fitted to the network input.
+    pub fit: Fit,
+    /// Whether a photo's EXIF focal length replaces the KITTI default (`--camera auto`
+    /// without `--intrinsics` or `--calib`).
+    pub exif: bool,
+    /// Which frames used their EXIF focal length.
+    pub cameras: super::camera::CameraLog,
 }
 
 impl Settings {
@@ -57,13 +64,29 @@ impl Job for InferJob<'_> {
     type State = ();
 
     fn load(&self, item: &InputItem) -> Result<Image> {
+        self.load_with_camera(item).map(|(image, _)| image)
+    }
+
+    fn load_with_camera(&self, item: &InputItem) -> Result<(Image, Option<Camera>)> {
         if let Some(problem) = &item.problem {
             bail!("{problem}");
         }
-        let image = crate::decode::read_image(&item.path)?;
+        let (image, exif) = crate::decode::read_image_exif(&item.path)?;
         let (mw, mh) = self.settings.network_size;
-        crate::frame_warnings::aspect(&item.path, image.width, image.height, mw, mh);
-        Ok(image)
+        if self.settings.fit == Fit::Squash {
+            crate::frame_warnings::aspect(&item.path, image.width, image.height, mw, mh);
+        }
+        let mut camera = None;
+        if self.settings.exif {
+            let focal = exif
+                .as_deref()
+                .and_then(|b| crate::exif::focal(b, image.width, image.height));
+            camera = focal.and_then(|f| Camera::focal_35mm(f.f35_mm));
+            self.settings
+                .cameras
+                .record(&item.path, focal.as_ref().filter(|_| camera.is_some()));
+        }
+        Ok((image, camera))
     }
 
     fn done(
@@ -76,7 +99,13 @@ impl Job for InferJob<'_> {
     ) -> Result<()> {
         let s = self.settings;
         let (w, h) = (prediction.input_width, prediction.input_height);
-        crate::frame_warnings::kitti_focal(&s.camera, w, h);
+        crate::frame_warnings::kitti_focal(&prediction.camera, w, h);
+        let exif = s.cameras.source_of(&item.path);
+        let comment = format!(
+            "{} {}",
+            s.comment,
+            super::camera::describe(prediction.intrinsics, &prediction.camera, exif)
+        );
         let full = times.time(Stage::Compose, || prediction.at_input_size(s.maps()))?;
         let frame = Frame::new(&full, &image.rgb);
         // Encode everything first, so a failure leaves no output of this frame at all.
@@ -86,7 +115,7 @@ impl Job for InferJob<'_> {
                 .map(|&k| {
                     Ok((
                         outputs::output_path(&s.out_dir, &item.rel_stem, k),
-                        render::encode(k, &frame, &s.comment, &s.pictures)?,
+                        render::encode(k, &frame, &comment, &s.pictures)?,
                     ))
                 })
                 .collect::<Result<_>>()

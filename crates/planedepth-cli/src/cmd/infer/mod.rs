@@ -4,6 +4,7 @@
 //! maps, the official Laplace-mixture composition, flip post-processing and the metric
 //! conversion run in planedepth-core. See docs/infer.md for the outputs and conventions.
 
+pub mod camera;
 pub mod inputs;
 pub mod job;
 pub mod outputs;
@@ -14,9 +15,9 @@ use std::path::Path;
 use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
-use planedepth::{Camera, ModelInfo, Predictor, RuntimeOptions, StreamOptions};
+use planedepth::{Camera, Fit, ModelInfo, Predictor, RuntimeOptions, StreamOptions};
 
-use crate::cli::infer::InferArgs;
+use crate::cli::infer::{CameraChoice, FitChoice, InferArgs};
 use outputs::OutputKind;
 use provenance::Record;
 
@@ -40,6 +41,10 @@ fn output_settings(
     if let Some(c) = &args.calib {
         v.push(("calib", format!("{} {camera:?}", c.display())));
     }
+    if !matches!(camera, Camera::Intrinsics(_) | Camera::Calib(..)) {
+        v.push(("camera", format!("{:?}", args.camera).to_lowercase()));
+    }
+    v.push(("fit", fit_text(args)));
     if [OutputKind::Color, OutputKind::Confidence, OutputKind::Panel].contains(&kind) {
         v.push(("no-legend", args.no_legend.to_string()));
     }
@@ -74,6 +79,27 @@ fn depth_range(args: &InferArgs) -> Option<crate::render::picture::DepthRange> {
         .map(|[min_m, max_m]| crate::render::picture::DepthRange { min_m, max_m })
 }
 
+/// `--fit` and `--crop-y` as the library takes them; `--crop-y` without `--fit crop` is a
+/// usage error.
+fn fit_of(args: &InferArgs) -> Result<Fit> {
+    match (args.fit, args.crop_y) {
+        (FitChoice::Squash, None) => Ok(Fit::Squash),
+        (FitChoice::Squash, Some(_)) => crate::exit::usage(
+            "--crop-y places the band of --fit crop: add --fit crop (the default, squash, \
+             resizes the whole frame)",
+        ),
+        (FitChoice::Crop, y) => Ok(Fit::crop(y.unwrap_or(0.5))?),
+    }
+}
+
+/// `--fit` for the record: `squash` or `crop Y`.
+fn fit_text(args: &InferArgs) -> String {
+    match args.fit {
+        FitChoice::Squash => "squash".into(),
+        FitChoice::Crop => format!("crop {}", args.crop_y.unwrap_or(0.5)),
+    }
+}
+
 /// The camera model of the run: `--intrinsics`, else `--calib`, else the KITTI default.
 fn camera_of(args: &InferArgs) -> Result<Camera> {
     Ok(match (&args.intrinsics, &args.calib) {
@@ -89,8 +115,12 @@ fn settings_of(
     outputs: Vec<OutputKind>,
     camera: Camera,
     predictor: &Predictor,
-) -> job::Settings {
-    job::Settings {
+) -> Result<job::Settings> {
+    let exif = args.camera == CameraChoice::Auto && matches!(camera, Camera::Kitti);
+    Ok(job::Settings {
+        fit: fit_of(args)?,
+        exif,
+        cameras: Default::default(),
         out_dir: args.out.clone(),
         outputs,
         camera,
@@ -108,7 +138,7 @@ fn settings_of(
             legend: !args.no_legend,
             depth_range: depth_range(args),
         },
-    }
+    })
 }
 
 /// What the stream did.
@@ -146,6 +176,7 @@ fn stream(
         keep_going: args.keep_going,
         post_process: args.post_process,
         camera: settings.camera.clone(),
+        fit: settings.fit,
         keep_images: settings.needs_rgb(),
     };
     let s = predictor.stream(todo.into_iter(), &job, &opts);
@@ -343,6 +374,7 @@ pub fn run(args: InferArgs) -> Result<()> {
     let start = Instant::now();
     let outputs = outputs::normalise(&args.outputs);
     let camera = camera_of(&args)?;
+    fit_of(&args)?;
     let threads = crate::threads::init(args.threads);
 
     let (items, total) = inputs::collect(
@@ -419,7 +451,7 @@ pub fn run(args: InferArgs) -> Result<()> {
     } else {
         Some(start_record(&args.out, &todo, &outputs)?)
     };
-    let settings = settings_of(&args, outputs, camera, &predictor);
+    let settings = settings_of(&args, outputs, camera, &predictor)?;
     let written = std::sync::Mutex::new(Vec::new());
     let result = stream(&predictor, todo.clone(), &settings, &args, batch, &written);
     if let Some(before) = &before {
@@ -435,6 +467,9 @@ pub fn run(args: InferArgs) -> Result<()> {
         let _ = std::fs::remove_dir(d); // only when empty
     }
     let summary = result?;
+    if let (Some(note), false) = (settings.cameras.note(), crate::warn::quiet()) {
+        crate::errln!("note: {note}");
+    }
     let r = Report {
         summary: &summary,
         skipped,
