@@ -292,7 +292,10 @@ mod tests {
         let zero_den = block(&[], &[(FOCAL_LENGTH, 5, 0), (PLANE_X_RES, 1, 1)]);
         assert_eq!(focal(&zero_den, 10, 10), None);
         assert_eq!(focal(&block(&[], &[(FOCAL_LENGTH, 5, 1)]), 10, 10), None);
-        let bad_unit = block(&[(PLANE_UNIT, 9)], &[(FOCAL_LENGTH, 5, 1), (PLANE_X_RES, 1, 1)]);
+        let bad_unit = block(
+            &[(PLANE_UNIT, 9)],
+            &[(FOCAL_LENGTH, 5, 1), (PLANE_X_RES, 1, 1)],
+        );
         assert_eq!(focal(&bad_unit, 10, 10), None);
         // Offsets past the end, anywhere.
         let mut wrong = good.clone();

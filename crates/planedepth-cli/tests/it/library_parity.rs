@@ -46,7 +46,10 @@ fn library_prediction_equals_infer_outputs_bit_for_bit() {
                 .to_rgb8();
             let (w, h) = (img.width() as usize, img.height() as usize);
             let frame = FrameView::packed(img.as_raw(), w, h);
-            let opts = PredictOptions { post_process: post };
+            let opts = PredictOptions {
+                post_process: post,
+                ..PredictOptions::default()
+            };
             let pred = p.predict(&[frame], &Camera::Kitti, &opts).unwrap();
             let full = pred[0].at_input_size(Maps::default()).unwrap();
             let disp = npy_f32(&out.join(format!("{stem}_disp.npy")));

@@ -1,5 +1,6 @@
 //! The CLI's integration tests, one binary (each module a former test file).
 
+mod camera_cli;
 mod decode;
 mod eval_cli;
 mod eval_gate_cli;

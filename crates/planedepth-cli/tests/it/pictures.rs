@@ -43,6 +43,12 @@ fn frame() -> InputPrediction {
             W as f32 / 2.0,
             H as f32 / 2.0,
         ],
+        band: planedepth::Band {
+            x: 0,
+            y: 0,
+            width: W,
+            height: H,
+        },
     }
 }
 

@@ -47,8 +47,9 @@ impl CameraLog {
             return None;
         }
         let mut default = self.default.lock().ok()?.clone();
+        let their = if exif.len() == 1 { "its" } else { "their" };
         let mut text = format!(
-            "{} used their EXIF focal length ({})",
+            "{} used {their} EXIF focal length ({})",
             frames(exif.len()),
             first_and_more(&mut exif)
         );
@@ -74,7 +75,10 @@ fn frames(n: usize) -> String {
 /// `a.jpg and 11 more` (the first by path).
 fn first_and_more(paths: &mut [PathBuf]) -> String {
     paths.sort();
-    let first = paths.first().map(|p| p.display().to_string()).unwrap_or_default();
+    let first = paths
+        .first()
+        .map(|p| p.display().to_string())
+        .unwrap_or_default();
     match paths.len() {
         0 | 1 => first,
         n => format!("{first} and {} more", n - 1),
@@ -121,7 +125,11 @@ mod tests {
         );
         assert_eq!(log.source_of(Path::new("IMG_5.jpg")), Some(Source::Film35));
         assert_eq!(log.source_of(Path::new("b.png")), None);
-        let d = describe([1.0, 1.0, 2.0, 3.0], &Camera::Focal35mm(26.0), Some(Source::Film35));
+        let d = describe(
+            [1.0, 1.0, 2.0, 3.0],
+            &Camera::Focal35mm(26.0),
+            Some(Source::Film35),
+        );
         assert_eq!(
             d,
             "intrinsics fx 1 fy 1 cx 2 cy 3 pixels from EXIF FocalLengthIn35mmFilm \
