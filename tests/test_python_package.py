@@ -150,3 +150,25 @@ def test_the_gil_is_released_while_predicting(predictor) -> None:
     t.join()
     # with the GIL held the counter would not move at all during the call
     assert ticks > 0.2 * wall / 0.001 * 0.5, (ticks, wall)
+
+
+def test_fit_crop_is_the_band_alone_with_nan_around(predictor) -> None:
+    band = np.ascontiguousarray(rgb(EXAMPLES[0])[:, :564])  # 564x188: the model's 3:1
+    tall = np.full((423, 564, 3), 90, np.uint8)  # 4:3; the band at rows 118..306 (crop_y 0.5)
+    tall[118:306] = band
+    alone = predictor.predict(band)
+    crop = predictor.predict(tall, fit="crop")
+    for name in ("depth", "disparity", "ground", "confidence"):
+        got, want = getattr(crop, name), getattr(alone, name)
+        assert got.shape == (423, 564)
+        assert np.array_equal(got[118:306], want), name
+        assert np.isnan(got[:118]).all() and np.isnan(got[306:]).all(), name
+    assert len(crop.points()) == len(alone.points())
+    assert np.array_equal(predictor.predict(band, fit="crop", crop_y=0.9).depth, alone.depth)
+    # the KITTI default has square pixels: fy = fx
+    fx, fy, _, cy = crop.intrinsics
+    assert fy == fx and cy == 423 / 2
+    with pytest.raises(ValueError, match="crop_y"):
+        predictor.predict(tall, crop_y=0.2)
+    with pytest.raises(ValueError, match="fit must be"):
+        predictor.predict(tall, fit="stretch")

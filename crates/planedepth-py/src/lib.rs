@@ -10,7 +10,7 @@ use numpy::{
     PyUntypedArray, PyUntypedArrayMethods,
 };
 use planedepth::{
-    Camera, Device, Error, FrameView, InputPrediction, Maps, PostProcess, PredictOptions,
+    Camera, Device, Error, Fit, FrameView, InputPrediction, Maps, PostProcess, PredictOptions,
     RuntimeOptions,
 };
 use pyo3::create_exception;
@@ -57,6 +57,21 @@ fn post_process_of(name: Option<&str>) -> PyResult<PostProcess> {
         "edge" => Ok(PostProcess::Edge),
         other => Err(PyValueError::new_err(format!(
             "post_process must be None, \"none\", \"plain\" or \"edge\", got {other:?}"
+        ))),
+    }
+}
+
+/// `fit="squash"` or `fit="crop"` with `crop_y` in [0, 1] (0.5 when not given).
+fn fit_of(fit: &str, crop_y: Option<f32>) -> PyResult<Fit> {
+    match (fit, crop_y) {
+        ("squash", None) => Ok(Fit::Squash),
+        ("squash", Some(_)) => Err(PyValueError::new_err(
+            "crop_y places the band of fit=\"crop\": pass fit=\"crop\" too",
+        )),
+        ("crop", y) => Fit::crop(y.unwrap_or(0.5))
+            .map_err(|_| PyValueError::new_err(format!("crop_y must be in [0, 1], got {y:?}"))),
+        (other, _) => Err(PyValueError::new_err(format!(
+            "fit must be \"squash\" or \"crop\", got {other:?}"
         ))),
     }
 }
@@ -130,7 +145,8 @@ fn map2<'py>(
 
 #[pymethods]
 impl Prediction {
-    /// Metric depth in metres, (H, W) float32, 0 where invalid.
+    /// Metric depth in metres, (H, W) float32, 0 where invalid, NaN outside the band of
+    /// `fit="crop"`.
     #[getter]
     fn depth<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f32>>> {
         map2(py, &self.full.depth_m, self.full.width, self.full.height)
@@ -282,17 +298,20 @@ impl Predictor {
     }
 
     /// Predicts one frame (a numpy array) or a batch (a list of arrays, sizes may differ).
-    #[pyo3(signature = (image, intrinsics = None, post_process = None))]
+    #[pyo3(signature = (image, intrinsics = None, post_process = None, fit = "squash", crop_y = None))]
     fn predict<'py>(
         &self,
         py: Python<'py>,
         image: &Bound<'py, PyAny>,
         intrinsics: Option<(f64, f64, f64, f64)>,
         post_process: Option<&str>,
+        fit: &str,
+        crop_y: Option<f32>,
     ) -> PyResult<Bound<'py, PyAny>> {
         let camera = camera_of(intrinsics)?;
         let opts = PredictOptions {
             post_process: post_process_of(post_process)?,
+            fit: fit_of(fit, crop_y)?,
         };
         let single = !image.is_instance_of::<PyList>();
         let arrays: Vec<PyReadonlyArray3<'py, u8>> = if single {

@@ -16,7 +16,7 @@ class Prediction:
 
     @property
     def depth(self) -> npt.NDArray[np.float32]:
-        """Metric depth in metres, (H, W), 0 where invalid."""
+        """Metric depth in metres, (H, W), 0 where invalid, NaN outside the band of fit="crop"."""
     @property
     def disparity(self) -> npt.NDArray[np.float32]:
         """Disparity in pixels of the input width, (H, W)."""
@@ -49,6 +49,8 @@ class Predictor:
         image: npt.NDArray[np.uint8],
         intrinsics: tuple[float, float, float, float] | None = None,
         post_process: str | None = None,
+        fit: str = "squash",
+        crop_y: float | None = None,
     ) -> Prediction: ...
     @overload
     def predict(
@@ -56,4 +58,6 @@ class Predictor:
         image: list[npt.NDArray[np.uint8]],
         intrinsics: tuple[float, float, float, float] | None = None,
         post_process: str | None = None,
+        fit: str = "squash",
+        crop_y: float | None = None,
     ) -> list[Prediction]: ...
