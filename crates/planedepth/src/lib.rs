@@ -34,6 +34,7 @@ pub mod device;
 pub mod error;
 pub mod fit;
 pub mod frame;
+pub mod input_size;
 pub mod model_info;
 pub mod network;
 pub mod predictor;

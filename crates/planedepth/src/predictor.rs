@@ -7,16 +7,17 @@ use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 use std::time::Instant;
 
+use planedepth_core::mixture;
 use planedepth_core::planes::{plane_rows, PlaneSet};
 use planedepth_core::postprocess::{self, PostProcess};
 use planedepth_core::rectify::CropGrid;
-use planedepth_core::{mixture, resize};
 use rayon::prelude::*;
 
-use crate::camera::{depth_from_disparity, Camera};
+use crate::camera::Camera;
 use crate::error::{Error, Result};
 use crate::fit::{fitted_input, Band, Fit};
 use crate::frame::FrameView;
+pub use crate::input_size::{InputPrediction, Maps};
 use crate::model_info::ModelInfo;
 use crate::network::{Heads, Network};
 use crate::runtime::RuntimeOptions;
@@ -40,23 +41,6 @@ pub struct Timings {
     pub network_s: f64,
     /// Plane maps, composition and post-processing.
     pub compose_s: f64,
-}
-
-/// Which maps [`Prediction::at_input_size`] resizes besides disparity and depth.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub struct Maps {
-    /// The ground probability.
-    pub ground: bool,
-    /// The confidence.
-    pub confidence: bool,
-}
-
-impl Maps {
-    /// Every map.
-    pub const ALL: Maps = Maps {
-        ground: true,
-        confidence: true,
-    };
 }
 
 /// One frame's prediction at the network's size.
@@ -90,93 +74,6 @@ pub struct Prediction {
     pub baseline_m: f32,
     /// Where the time went.
     pub timings: Timings,
-}
-
-/// A prediction resized to its input frame (the rule `planedepth infer` writes).
-#[derive(Debug, Clone, PartialEq, Default)]
-pub struct InputPrediction {
-    /// Input width.
-    pub width: usize,
-    /// Input height.
-    pub height: usize,
-    /// Metric depth (metres), 0 where invalid, NaN outside the [`InputPrediction::band`].
-    pub depth_m: Vec<f32>,
-    /// Disparity in pixels of the input width, NaN outside the band.
-    pub disparity: Vec<f32>,
-    /// Ground probability; empty unless [`Maps::ground`]; NaN outside the band.
-    pub ground_prob: Vec<f32>,
-    /// Confidence in `[0, 1]`; empty unless [`Maps::confidence`]; NaN outside the band.
-    pub confidence: Vec<f32>,
-    /// Camera intrinsics at the input's size (`fx, fy, cx, cy`), pixels.
-    pub intrinsics: [f32; 4],
-    /// The part of the frame that holds predictions (the whole frame unless cropped).
-    pub band: Band,
-}
-
-impl InputPrediction {
-    /// Back-projects every valid pixel: `X = (u - cx) Z / fx`, `Y = (v - cy) Z / fy`,
-    /// camera frame (x right, y down, z forward), metres; with each point its pixel index.
-    pub fn points(&self) -> Vec<([f32; 3], usize)> {
-        let [fx, fy, cx, cy] = self.intrinsics;
-        let mut pts = Vec::with_capacity(self.depth_m.len());
-        for v in 0..self.height {
-            for u in 0..self.width {
-                let i = v * self.width + u;
-                let z = self.depth_m[i];
-                if z.is_finite() && z > 0.0 {
-                    pts.push(([(u as f32 - cx) * z / fx, (v as f32 - cy) * z / fy, z], i));
-                }
-            }
-        }
-        pts
-    }
-}
-
-impl Prediction {
-    /// The maps at the input frame's size: disparity and the chosen `maps` resized with
-    /// the cv2-style bilinear rule to the band the network saw (the whole frame unless
-    /// cropped; disparity values rescaled to input pixels, as the official evaluation
-    /// does), depth from the resized disparity; a cropped band is placed at its rows (or
-    /// columns) of the frame, NaN elsewhere.
-    pub fn at_input_size(&self, maps: Maps) -> Result<InputPrediction> {
-        let (w, h) = (self.width, self.height);
-        let (iw, ih) = (self.input_width, self.input_height);
-        let band = self.band;
-        let (bw, bh) = (band.width, band.height);
-        let whole = band.is_whole(iw, ih);
-        let place = |m: Vec<f32>| if whole { m } else { band.place(&m, iw, ih) };
-        let back = |m: &[f32]| -> Result<Vec<f32>> {
-            if (bw, bh) == (w, h) {
-                Ok(m.to_vec())
-            } else {
-                Ok(resize::resize_bilinear(m, w, h, bw, bh)?)
-            }
-        };
-        let wanted = |on: bool, m: &[f32]| {
-            if on {
-                back(m).map(place)
-            } else {
-                Ok(Vec::new())
-            }
-        };
-        let to_input = bw as f32 / w as f32;
-        let disparity: Vec<f32> = back(&self.disparity)?
-            .iter()
-            .map(|&d| d * to_input)
-            .collect();
-        let bf = self.baseline_m * self.intrinsics[0];
-        let depth_m = place(depth_from_disparity(&disparity, bf));
-        Ok(InputPrediction {
-            width: iw,
-            height: ih,
-            depth_m,
-            disparity: place(disparity),
-            ground_prob: wanted(maps.ground, &self.ground_prob)?,
-            confidence: wanted(maps.confidence, &self.confidence)?,
-            intrinsics: self.intrinsics,
-            band,
-        })
-    }
 }
 
 /// What a model implies for every frame: plane set, input size, grids, metric convention.

@@ -1,14 +1,38 @@
-//! Which camera each frame of a run was seen by: the photo's EXIF focal length or the run's
-//! camera (`--intrinsics`, `--calib`, the KITTI default), for the once-per-run note and the
-//! PLY header.
+//! The camera and the fit of a run: `--fit`/`--crop-y` as the library takes them, and which
+//! camera each frame was seen by (the photo's EXIF focal length or the run's camera:
+//! `--intrinsics`, `--calib`, the KITTI default), for the once-per-run note and the PLY header.
 
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 
-use planedepth::Camera;
+use anyhow::Result;
+use planedepth::{Camera, Fit};
+
+use crate::cli::infer::{FitChoice, InferArgs};
 
 use crate::exif::{Focal, Source};
+
+/// `--fit` and `--crop-y` as the library takes them; `--crop-y` without `--fit crop` is a
+/// usage error.
+pub fn fit_of(args: &InferArgs) -> Result<Fit> {
+    match (args.fit, args.crop_y) {
+        (FitChoice::Squash, None) => Ok(Fit::Squash),
+        (FitChoice::Squash, Some(_)) => crate::exit::usage(
+            "--crop-y places the band of --fit crop: add --fit crop (the default, squash, \
+             resizes the whole frame)",
+        ),
+        (FitChoice::Crop, y) => Ok(Fit::crop(y.unwrap_or(0.5))?),
+    }
+}
+
+/// `--fit` for the record: `squash` or `crop Y`.
+pub fn fit_text(args: &InferArgs) -> String {
+    match args.fit {
+        FitChoice::Squash => "squash".into(),
+        FitChoice::Crop => format!("crop {}", args.crop_y.unwrap_or(0.5)),
+    }
+}
 
 /// The frames that used their EXIF focal length and those that used the KITTI default.
 #[derive(Debug, Default)]

@@ -15,9 +15,9 @@ use std::path::Path;
 use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
-use planedepth::{Camera, Fit, ModelInfo, Predictor, RuntimeOptions, StreamOptions};
+use planedepth::{Camera, ModelInfo, Predictor, RuntimeOptions, StreamOptions};
 
-use crate::cli::infer::{CameraChoice, FitChoice, InferArgs};
+use crate::cli::infer::{CameraChoice, InferArgs};
 use outputs::OutputKind;
 use provenance::Record;
 
@@ -44,7 +44,7 @@ fn output_settings(
     if !matches!(camera, Camera::Intrinsics(_) | Camera::Calib(..)) {
         v.push(("camera", format!("{:?}", args.camera).to_lowercase()));
     }
-    v.push(("fit", fit_text(args)));
+    v.push(("fit", camera::fit_text(args)));
     if [OutputKind::Color, OutputKind::Confidence, OutputKind::Panel].contains(&kind) {
         v.push(("no-legend", args.no_legend.to_string()));
     }
@@ -79,27 +79,6 @@ fn depth_range(args: &InferArgs) -> Option<crate::render::picture::DepthRange> {
         .map(|[min_m, max_m]| crate::render::picture::DepthRange { min_m, max_m })
 }
 
-/// `--fit` and `--crop-y` as the library takes them; `--crop-y` without `--fit crop` is a
-/// usage error.
-fn fit_of(args: &InferArgs) -> Result<Fit> {
-    match (args.fit, args.crop_y) {
-        (FitChoice::Squash, None) => Ok(Fit::Squash),
-        (FitChoice::Squash, Some(_)) => crate::exit::usage(
-            "--crop-y places the band of --fit crop: add --fit crop (the default, squash, \
-             resizes the whole frame)",
-        ),
-        (FitChoice::Crop, y) => Ok(Fit::crop(y.unwrap_or(0.5))?),
-    }
-}
-
-/// `--fit` for the record: `squash` or `crop Y`.
-fn fit_text(args: &InferArgs) -> String {
-    match args.fit {
-        FitChoice::Squash => "squash".into(),
-        FitChoice::Crop => format!("crop {}", args.crop_y.unwrap_or(0.5)),
-    }
-}
-
 /// The camera model of the run: `--intrinsics`, else `--calib`, else the KITTI default.
 fn camera_of(args: &InferArgs) -> Result<Camera> {
     Ok(match (&args.intrinsics, &args.calib) {
@@ -118,7 +97,7 @@ fn settings_of(
 ) -> Result<job::Settings> {
     let exif = args.camera == CameraChoice::Auto && matches!(camera, Camera::Kitti);
     Ok(job::Settings {
-        fit: fit_of(args)?,
+        fit: camera::fit_of(args)?,
         exif,
         cameras: Default::default(),
         out_dir: args.out.clone(),
@@ -374,7 +353,7 @@ pub fn run(args: InferArgs) -> Result<()> {
     let start = Instant::now();
     let outputs = outputs::normalise(&args.outputs);
     let camera = camera_of(&args)?;
-    fit_of(&args)?;
+    camera::fit_of(&args)?;
     let threads = crate::threads::init(args.threads);
 
     let (items, total) = inputs::collect(
