@@ -12,4 +12,5 @@ mod library_parity;
 mod pictures;
 mod planes_cli;
 mod safety_cli;
+mod same_stem_cli;
 mod shell_cli;

@@ -8,44 +8,17 @@ use planedepth_io::store::ArrayStore;
 use rayon::prelude::*;
 
 use super::ground::{self, GroundDirs};
+use super::names::{self, Pair};
 use super::{load, EvalArgs, GateInput, Scored, Scoring};
 use crate::failures::Failures;
 
-/// The suffixes `infer` gives its arrays (`NAME_depth.npy`, `NAME_disp.npy`), tried in this
-/// order when the prediction names do not match the ground truth's as they are.
-pub const INFER_SUFFIXES: [&str; 2] = ["_depth", "_disp"];
-
-/// The suffix to append to a GT name to get its prediction's name: `""` when the names match
-/// as they are, else the first of [`INFER_SUFFIXES`] that makes them match.
-pub fn pred_suffix(
-    g: &std::collections::BTreeSet<String>,
-    p: &std::collections::BTreeSet<String>,
-) -> &'static str {
-    if g.is_subset(p) {
-        return "";
-    }
-    INFER_SUFFIXES
-        .into_iter()
-        .find(|suffix| g.iter().all(|n| p.contains(&format!("{n}{suffix}"))))
-        .unwrap_or("")
-}
-
-/// Matches GT and prediction names; any name present on one side only is an error. The
-/// predictions may carry infer's suffix ([`pred_suffix`]); it is returned beside the names.
-fn matched_names(gt: &ArrayStore, pred: &ArrayStore) -> Result<(Vec<String>, &'static str)> {
+/// Pairs GT and prediction names ([`names`]); any name present on one side only is an
+/// error. The predictions may carry infer's suffix ([`names::pred_suffix`]); it is returned
+/// beside the pairs.
+fn matched_names(gt: &ArrayStore, pred: &ArrayStore) -> Result<(Vec<Pair>, &'static str)> {
     let (g, p) = (gt.names()?, pred.names()?);
-    let suffix = pred_suffix(&g, &p);
-    let p: std::collections::BTreeSet<String> = if suffix.is_empty() {
-        p
-    } else {
-        p.iter()
-            .filter_map(|n| n.strip_suffix(suffix).map(str::to_string))
-            .collect()
-    };
-    let only = |a: &std::collections::BTreeSet<String>, b: &std::collections::BTreeSet<String>| {
-        a.difference(b).cloned().collect::<Vec<_>>()
-    };
-    let (only_g, only_p) = (only(&g, &p), only(&p, &g));
+    let suffix = names::pred_suffix(&g, &p);
+    let (pairs, only_g, only_p) = names::pairs(&g, &p, suffix);
     if !only_g.is_empty() || !only_p.is_empty() {
         let show = |v: &[String]| {
             let mut s = v.iter().take(5).cloned().collect::<Vec<_>>().join(", ");
@@ -71,15 +44,13 @@ fn matched_names(gt: &ArrayStore, pred: &ArrayStore) -> Result<(Vec<String>, &'s
         }
         bail!(msg);
     }
-    Ok((g.into_iter().collect(), suffix))
+    Ok((pairs, suffix))
 }
 
 /// Per-thread readers and buffers, reused across images.
 struct Worker {
     gt: load::Side,
     pred: load::Side,
-    /// Appended to a GT name to get the prediction's (`_depth`/`_disp` for infer's arrays).
-    pred_suffix: &'static str,
     scratch: metrics::EvalScratch,
 }
 
@@ -122,15 +93,17 @@ pub(super) fn score_values(
 }
 
 fn eval_one(
-    name: &str,
+    pair: &Pair,
     w: &mut Worker,
     opts: &EvalOptions,
     ground: Option<&GroundDirs>,
 ) -> Result<Scored> {
     // The GT rows the crop keeps, then the prediction rows their resize taps read.
-    let (gh, gw, gwin) = w.gt.load(name, &format!("ground truth `{name}`"), |h, w| {
-        crop_rows(opts, h, w)
-    })?;
+    let (name, gt_name) = (&pair.name, &pair.gt);
+    let (gh, gw, gwin) =
+        w.gt.load(gt_name, &format!("ground truth `{gt_name}`"), |h, w| {
+            crop_rows(opts, h, w)
+        })?;
     let (r0, r1) = crop_rows(opts, gh, gw);
     let pred_rows = |h: usize, _w: usize| {
         if ground.is_some() || r0 >= r1 {
@@ -139,18 +112,18 @@ fn eval_one(
         let yt = axis_taps(h, gh);
         (yt[r0].0, yt[r1 - 1].1 + 1)
     };
-    let pred_name = format!("{name}{}", w.pred_suffix);
+    let pred_name = &pair.pred;
     let (ph, pw, pwin) = w
         .pred
-        .load(&pred_name, &format!("prediction `{name}`"), pred_rows)?;
+        .load(pred_name, &format!("prediction `{name}`"), pred_rows)?;
     let what = format!("image `{name}`");
     let (g, p) = (w.gt.values((gh, gw), gwin), w.pred.values((ph, pw), pwin));
     let r = score_values(&g, (gw, gh), &p, (pw, ph), opts, &what, &mut w.scratch)?;
     let Some(dirs) = ground else {
         return Ok((r, None));
     };
-    let pred = w.pred.decoded(&pred_name, ph, pwin)?;
-    let g = ground::evaluate(dirs, name, pred, (pw, ph), (gw, gh), opts)?;
+    let pred = w.pred.decoded(pred_name, ph, pwin)?;
+    let g = ground::evaluate(dirs, (gt_name, name), pred, (pw, ph), (gw, gh), opts)?;
     Ok((r, Some(g)))
 }
 
@@ -186,7 +159,11 @@ pub(super) fn score_files(
                 pred: p.clone(),
                 gt: g.clone(),
             };
-            d.check(&names)?;
+            let both: Vec<(&str, &str)> = names
+                .iter()
+                .map(|p| (p.gt.as_str(), p.name.as_str()))
+                .collect();
+            d.check(&both)?;
             Some(d)
         }
         (None, None) => None,
@@ -201,7 +178,6 @@ pub(super) fn score_files(
                 Ok(Worker {
                     gt: load::Side::new(gt.reader()?),
                     pred: load::Side::new(pred.reader()?),
-                    pred_suffix,
                     scratch: metrics::EvalScratch::default(),
                 })
             },
@@ -220,7 +196,7 @@ pub(super) fn score_files(
     let mut failed = Failures::new(args.keep_going);
     for (name, r) in names.iter().zip(results) {
         if let Some(r) = failed.note(r)? {
-            ok.push((name.clone(), r));
+            ok.push((name.name.clone(), r));
         }
     }
     Ok(Scoring {

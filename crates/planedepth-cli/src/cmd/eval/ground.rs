@@ -39,22 +39,26 @@ pub fn find_mask(dir: &Path, name: &str) -> Option<PathBuf> {
 }
 
 impl GroundDirs {
-    /// Checks that both directories exist and hold a mask for every name; the error lists
-    /// the names without one.
-    pub fn check(&self, names: &[String]) -> Result<()> {
-        for (flag, dir) in [("--pred-ground", &self.pred), ("--gt-ground", &self.gt)] {
+    /// Checks that both directories exist and hold a mask for every image, named
+    /// `(ground truth, prediction)`; the error lists the names without one.
+    pub fn check(&self, names: &[(&str, &str)]) -> Result<()> {
+        for (flag, dir, side) in [
+            ("--pred-ground", &self.pred, 1),
+            ("--gt-ground", &self.gt, 0),
+        ] {
             if !dir.is_dir() {
                 bail!("{flag} {}: not a directory", dir.display());
             }
-            let missing: Vec<&String> = names
+            let missing: Vec<&str> = names
                 .iter()
+                .map(|&(g, p)| if side == 0 { g } else { p })
                 .filter(|n| find_mask(dir, n).is_none())
                 .collect();
             if let Some(first) = missing.first() {
                 let mut list = missing
                     .iter()
                     .take(5)
-                    .map(|s| s.as_str())
+                    .copied()
                     .collect::<Vec<_>>()
                     .join(", ");
                 if missing.len() > 5 {
@@ -89,18 +93,19 @@ pub fn read_mask(path: &Path) -> Result<Mask> {
     })
 }
 
-/// The ground metrics of image `name`: `pred` is its decoded prediction (`pred_w × pred_h`),
-/// the GT depth is `gt_w × gt_h`, which the true mask must match; the predicted mask is
-/// resized to it by nearest neighbour if needed.
+/// The ground metrics of image `name` (its true mask found by `gt_name`, its predicted one by
+/// `name`): `pred` is its decoded prediction (`pred_w × pred_h`), the GT depth is
+/// `gt_w × gt_h`, which the true mask must match; the predicted mask is resized to it by
+/// nearest neighbour if needed.
 pub fn evaluate(
     dirs: &GroundDirs,
-    name: &str,
+    (gt_name, name): (&str, &str),
     pred: &[f32],
     pred_size: (usize, usize),
     gt_size: (usize, usize),
     opts: &EvalOptions,
 ) -> Result<GroundResult> {
-    let locate = |dir: &Path| {
+    let locate = |dir: &Path, name: &str| {
         find_mask(dir, name).with_context(|| {
             format!(
                 "{}: no ground mask for `{name}` (it disappeared?)",
@@ -108,7 +113,7 @@ pub fn evaluate(
             )
         })
     };
-    let (gt_path, pred_path) = (locate(&dirs.gt)?, locate(&dirs.pred)?);
+    let (gt_path, pred_path) = (locate(&dirs.gt, gt_name)?, locate(&dirs.pred, name)?);
     score(
         name,
         &gt_path,

@@ -12,12 +12,13 @@ mod files;
 mod ground;
 mod load;
 mod model;
+mod names;
 mod paths;
 mod report;
 mod truth;
 pub use crate::cli::eval::EvalArgs;
 use files::{crop_rows, score_values};
-pub use files::{pred_suffix, INFER_SUFFIXES};
+pub use names::{pred_suffix, INFER_SUFFIXES};
 use planedepth_core::metrics::ground::GroundResult;
 
 /// One image's depth metrics and, with ground masks, its ground metrics.

@@ -273,7 +273,9 @@ fn read_list(list: &Path) -> Result<Vec<String>> {
 
 /// Collects, sorts (by path) and de-duplicates all inputs, then applies the shard. A walked
 /// directory never enters `skip` (the output directory, when it lies inside an input).
-/// Errors when nothing is given, or when two inputs would write the same outputs.
+/// Inputs whose stems collide keep their extension in their output names
+/// ([`super::stems::disambiguate`]). Errors when nothing is given, or when two inputs would
+/// still write the same outputs.
 pub fn collect(
     args: &[PathBuf],
     list: Option<&Path>,
@@ -295,17 +297,7 @@ pub fn collect(
     }
     items.sort_by(|a, b| a.path.cmp(&b.path));
     items.dedup_by(|a, b| a.path == b.path);
-    let mut seen: BTreeMap<&Path, &Path> = BTreeMap::new();
-    for it in items.iter().filter(|it| it.problem.is_none()) {
-        if let Some(other) = seen.insert(&it.rel_stem, &it.path) {
-            bail!(
-                "inputs {} and {} would write the same outputs ({}_*): pass their common directory instead",
-                other.display(),
-                it.path.display(),
-                it.rel_stem.display()
-            );
-        }
-    }
+    super::stems::disambiguate(&mut items)?;
     let total = items.len();
     if let Some(s) = shard {
         let r = s.range(total);
@@ -394,5 +386,11 @@ mod tests {
             .unwrap_err()
             .to_string()
             .contains("same outputs"));
+        // Same stem, other extension, in one folder: both, named with their extension.
+        std::fs::write(root.join("z.jpg"), b"x").unwrap();
+        let (items, _) = collect(&[root.to_path_buf()], None, None, None).unwrap();
+        let stems: Vec<_> = items.iter().map(|i| i.rel_stem.clone()).collect();
+        let want = ["a/1", "a/b/2", "z.jpg", "z.png"].map(PathBuf::from);
+        assert_eq!(stems, want);
     }
 }

@@ -9,6 +9,7 @@ pub mod job;
 pub mod outputs;
 pub mod plan;
 pub mod provenance;
+pub mod stems;
 
 use std::path::Path;
 use std::time::Instant;
