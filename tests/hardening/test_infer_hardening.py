@@ -240,10 +240,17 @@ def test_an_image_over_the_pixel_cap_is_refused_from_its_header(run, model: Path
     def chunk(kind: bytes, data: bytes) -> bytes:
         return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
 
-    big = tmp_path / "big.png"  # 8000 x 6000 = 48 MP declared, 40 bytes of data
+    big = tmp_path / "big.png"  # 20000 x 10001 = 200.02 MP declared, 40 bytes of data
+    ihdr = struct.pack(">IIBBBBB", 20000, 10001, 8, 2, 0, 0, 0)
+    big.write_bytes(
+        b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", ihdr) + chunk(b"IDAT", zlib.compress(bytes(40))) + chunk(b"IEND", b"")
+    )
+    r = infer(run, model, tmp_path / "out", big)
+    assert_clean_failure(r, str(big), "is too large (20000x10001 pixels; the limit is 200000000, 200 MP")
+    # 48 MP declared is accepted by its header (shrunk while decoded): its missing data is the error.
     ihdr = struct.pack(">IIBBBBB", 8000, 6000, 8, 2, 0, 0, 0)
     big.write_bytes(
         b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", ihdr) + chunk(b"IDAT", zlib.compress(bytes(40))) + chunk(b"IEND", b"")
     )
     r = infer(run, model, tmp_path / "out", big)
-    assert_clean_failure(r, str(big), "is too large (8000x6000 pixels; the limit is 40000000)")
+    assert_clean_failure(r, str(big), "is not a valid image (truncated or corrupt data)")

@@ -42,6 +42,16 @@ pub fn jpeg_complete(bytes: &[u8]) -> bool {
 /// against [`planedepth::MAX_FRAME_PIXELS`] and [`planedepth::MAX_ASPECT_RATIO`] before anything is
 /// decoded.
 pub fn read_image(path: &Path) -> Result<Image> {
+    let (bytes, _, (w, h)) = read_header(path)?;
+    // The size and aspect limits, from the header, before anything is decoded.
+    planedepth::check_size(w as usize, h as usize).map_err(|e| anyhow::anyhow!("{e}"))?;
+    decode_checked(&bytes)
+}
+
+/// Reads the image file `path` and its header: the file's bytes, its format and its size
+/// (not zero; no size limit is checked here). A file that is empty, not an image, or a JPEG
+/// cut off inside its scan is an error.
+pub fn read_header(path: &Path) -> Result<(Vec<u8>, image::ImageFormat, (u32, u32))> {
     let bytes = planedepth_io::regular::read(path, planedepth_io::regular::MAX_IMAGE_BYTES)
         .map_err(|e| anyhow::anyhow!("{}", e.problem()))?;
     if bytes.is_empty() {
@@ -50,7 +60,7 @@ pub fn read_image(path: &Path) -> Result<Image> {
     let reader = image::ImageReader::new(std::io::Cursor::new(&bytes))
         .with_guessed_format()
         .context("cannot read the file")?;
-    match reader.format() {
+    let format = match reader.format() {
         None => {
             bail!("is not a PNG or JPEG image, nor WebP, BMP or TIFF (unrecognised content)")
         }
@@ -59,17 +69,20 @@ pub fn read_image(path: &Path) -> Result<Image> {
                 "is not a valid image (truncated JPEG: no end-of-image marker after its last scan)"
             )
         }
-        Some(_) => {}
-    }
+        Some(f) => f,
+    };
     let (w, h) = reader
         .into_dimensions()
         .context("is not a valid image (bad header)")?;
     if w == 0 || h == 0 {
         bail!("has zero size ({w}x{h})");
     }
-    // The size and aspect limits, from the header, before anything is decoded.
-    planedepth::check_size(w as usize, h as usize).map_err(|e| anyhow::anyhow!("{e}"))?;
-    let img = decode_upright(&bytes).context("is not a valid image (truncated or corrupt data)")?;
+    Ok((bytes, format, (w, h)))
+}
+
+/// Decodes image bytes whose header was checked to RGB8, upright.
+pub fn decode_checked(bytes: &[u8]) -> Result<Image> {
+    let img = decode_upright(bytes).context("is not a valid image (truncated or corrupt data)")?;
     let rgb = img.into_rgb8();
     Ok(Image {
         width: rgb.width() as usize,

@@ -70,6 +70,12 @@ pub struct InferArgs {
     /// sequence get comparable colours (default: each frame's own scale).
     #[arg(long, value_name = "MIN,MAX", value_parser = parse::depth_range)]
     pub depth_range: Option<[f32; 2]>,
+    /// The size of the outputs (and of the frame as decoded): `input` (the frame's own, at
+    /// most 40 MP), `network` (the model's input size, e.g. 640x192) or `max-side=N` (long
+    /// side at most N pixels, aspect kept, never enlarged; also `max-side:N`). Default: the
+    /// input's size up to 40 MP, else max-side=4096. Photos up to 200 MP are accepted.
+    #[arg(long, value_name = "input|network|max-side=N")]
+    pub output_size: Option<crate::output_size::OutputSize>,
     /// Print a JSON summary of the run on stdout (done, skipped, failed, seconds, images/s,
     /// out, model, outputs).
     #[arg(long)]

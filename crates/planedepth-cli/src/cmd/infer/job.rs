@@ -24,6 +24,13 @@ pub struct Settings {
     pub comment: String,
     /// How the pictures are drawn (legends, fixed depth scale).
     pub pictures: PictureOptions,
+    /// `--output-size` (`None`: the default).
+    pub output_size: Option<crate::output_size::OutputSize>,
+    /// The model's normalised focal length (for the camera of a shrunk frame).
+    pub fx_norm: f32,
+    /// The full size of each frame decoded at another output size, until its outputs are
+    /// written (their intrinsics are the full frame's, scaled).
+    pub shrunk: std::sync::Mutex<std::collections::HashMap<PathBuf, (usize, usize)>>,
 }
 
 impl Settings {
@@ -60,9 +67,17 @@ impl Job for InferJob<'_> {
         if let Some(problem) = &item.problem {
             bail!("{problem}");
         }
-        let image = crate::decode::read_image(&item.path)?;
-        let (mw, mh) = self.settings.network_size;
-        crate::frame_warnings::aspect(&item.path, image.width, image.height, mw, mh);
+        let s = self.settings;
+        let photo = crate::decode_scaled::read_photo(&item.path, s.output_size, s.network_size)?;
+        let image = photo.image;
+        let (mw, mh) = s.network_size;
+        let (fw, fh) = photo.full;
+        crate::frame_warnings::aspect(&item.path, fw, fh, mw, mh);
+        if (image.width, image.height) != photo.full {
+            if let Ok(mut m) = s.shrunk.lock() {
+                m.insert(item.path.clone(), photo.full);
+            }
+        }
         Ok(image)
     }
 
@@ -71,11 +86,17 @@ impl Job for InferJob<'_> {
         _: &mut (),
         item: &InputItem,
         image: &Image,
-        prediction: Prediction,
+        mut prediction: Prediction,
         times: &StageTimes,
     ) -> Result<()> {
         let s = self.settings;
         let (w, h) = (prediction.input_width, prediction.input_height);
+        let full = s.shrunk.lock().ok().and_then(|mut m| m.remove(&item.path));
+        if let Some(full) = full {
+            // Metric depth and points of the full frame: its camera, scaled to the outputs.
+            let k = crate::output_size::scaled_intrinsics(&s.camera, full, (w, h), s.fx_norm)?;
+            prediction.intrinsics = k;
+        }
         crate::frame_warnings::kitti_focal(&s.camera, w, h);
         let full = times.time(Stage::Compose, || prediction.at_input_size(s.maps()))?;
         let frame = Frame::new(&full, &image.rgb);

@@ -41,6 +41,9 @@ fn output_settings(
     if let Some(c) = &args.calib {
         v.push(("calib", format!("{} {camera:?}", c.display())));
     }
+    if let Some(o) = args.output_size {
+        v.push(("output-size", o.to_string()));
+    }
     if [OutputKind::Color, OutputKind::Confidence, OutputKind::Panel].contains(&kind) {
         v.push(("no-legend", args.no_legend.to_string()));
     }
@@ -109,6 +112,9 @@ fn settings_of(
             legend: !args.no_legend,
             depth_range: depth_range(args),
         },
+        output_size: args.output_size,
+        fx_norm: predictor.info().fx_norm,
+        shrunk: Default::default(),
     }
 }
 
