@@ -9,6 +9,7 @@ mod hardening_a;
 mod infer_cli;
 mod infer_run_cli;
 mod library_parity;
+mod photos_cli;
 mod pictures;
 mod planes_cli;
 mod safety_cli;
