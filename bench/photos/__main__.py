@@ -1,0 +1,7 @@
+"""`python -m bench.photos`: `bench/photos/bench.py`."""
+
+import sys
+
+from .bench import main
+
+sys.exit(main())
