@@ -31,6 +31,13 @@ pub struct Settings {
     pub exif: bool,
     /// Which frames used their EXIF focal length.
     pub cameras: super::camera::CameraLog,
+    /// `--output-size` (`None`: the default).
+    pub output_size: Option<crate::output_size::OutputSize>,
+    /// The model's normalised focal length (for the camera of a shrunk frame).
+    pub fx_norm: f32,
+    /// The full size of each frame decoded at another output size, until its outputs are
+    /// written (their intrinsics are the full frame's, scaled).
+    pub shrunk: std::sync::Mutex<std::collections::HashMap<PathBuf, (usize, usize)>>,
 }
 
 impl Settings {
@@ -71,19 +78,29 @@ impl Job for InferJob<'_> {
         if let Some(problem) = &item.problem {
             bail!("{problem}");
         }
-        let (image, exif) = crate::decode::read_image_exif(&item.path)?;
-        let (mw, mh) = self.settings.network_size;
-        if self.settings.fit == Fit::Squash {
-            crate::frame_warnings::aspect(&item.path, image.width, image.height, mw, mh);
+        let s = self.settings;
+        let photo = crate::decode_scaled::read_photo(&item.path, s.output_size, s.network_size)?;
+        let image = photo.image;
+        let (mw, mh) = s.network_size;
+        let (fw, fh) = photo.full;
+        if s.fit == Fit::Squash {
+            crate::frame_warnings::aspect(&item.path, fw, fh, mw, mh);
+        }
+        if (image.width, image.height) != photo.full {
+            if let Ok(mut m) = s.shrunk.lock() {
+                m.insert(item.path.clone(), photo.full);
+            }
         }
         let mut camera = None;
-        if self.settings.exif {
-            let focal = exif
+        if s.exif {
+            // The EXIF focal length refers to the full frame; a 35 mm-equivalent camera
+            // scales with the frame, so the shrunk frame keeps it.
+            let focal = photo
+                .exif
                 .as_deref()
-                .and_then(|b| crate::exif::focal(b, image.width, image.height));
+                .and_then(|b| crate::exif::focal(b, fw, fh));
             camera = focal.and_then(|f| Camera::focal_35mm(f.f35_mm));
-            self.settings
-                .cameras
+            s.cameras
                 .record(&item.path, focal.as_ref().filter(|_| camera.is_some()));
         }
         Ok((image, camera))
@@ -94,11 +111,18 @@ impl Job for InferJob<'_> {
         _: &mut (),
         item: &InputItem,
         image: &Image,
-        prediction: Prediction,
+        mut prediction: Prediction,
         times: &StageTimes,
     ) -> Result<()> {
         let s = self.settings;
         let (w, h) = (prediction.input_width, prediction.input_height);
+        let full = s.shrunk.lock().ok().and_then(|mut m| m.remove(&item.path));
+        if let Some(full) = full {
+            // Metric depth and points of the full frame: its camera, scaled to the outputs.
+            let k =
+                crate::output_size::scaled_intrinsics(&prediction.camera, full, (w, h), s.fx_norm)?;
+            prediction.intrinsics = k;
+        }
         crate::frame_warnings::kitti_focal(&prediction.camera, w, h);
         let exif = s.cameras.source_of(&item.path);
         let comment = format!(

@@ -10,6 +10,7 @@ pub mod job;
 pub mod outputs;
 pub mod plan;
 pub mod provenance;
+pub mod stems;
 
 use std::path::Path;
 use std::time::Instant;
@@ -45,6 +46,9 @@ fn output_settings(
         v.push(("camera", format!("{:?}", args.camera).to_lowercase()));
     }
     v.push(("fit", camera::fit_text(args)));
+    if let Some(o) = args.output_size {
+        v.push(("output-size", o.to_string()));
+    }
     if [OutputKind::Color, OutputKind::Confidence, OutputKind::Panel].contains(&kind) {
         v.push(("no-legend", args.no_legend.to_string()));
     }
@@ -117,6 +121,9 @@ fn settings_of(
             legend: !args.no_legend,
             depth_range: depth_range(args),
         },
+        output_size: args.output_size,
+        fx_norm: predictor.info().fx_norm,
+        shrunk: Default::default(),
     })
 }
 
