@@ -34,6 +34,6 @@ pub fn run(cli: cli::Cli) -> anyhow::Result<()> {
         cli::Command::Infer(a) => cmd::infer::run(a),
         cli::Command::Info(a) => cmd::info::run(a),
         cli::Command::Completions(a) => cmd::shell::completions(a),
-        cli::Command::Man => cmd::shell::man(),
+        cli::Command::Man(a) => cmd::shell::man(a),
     }
 }

@@ -42,6 +42,21 @@ pub enum Command {
     Info(info::InfoArgs),
     /// Print a shell completion script (bash, zsh, fish, elvish, powershell) to stdout.
     Completions(shell::CompletionsArgs),
-    /// Print the man page planedepth(1) (roff) to stdout: `planedepth man > planedepth.1`.
-    Man,
+    /// Print a man page (roff) to stdout: `planedepth man > planedepth.1` is the top page,
+    /// `planedepth man infer` the page planedepth-infer(1); `--out DIR` writes them all.
+    Man(shell::ManArgs),
+}
+
+#[cfg(test)]
+mod tests {
+    use clap::CommandFactory;
+
+    #[test]
+    fn every_subcommand_has_a_man_page_name() {
+        let names: Vec<String> = super::Cli::command()
+            .get_subcommands()
+            .map(|c| c.get_name().to_string())
+            .collect();
+        assert_eq!(names, super::shell::MAN_PAGES);
+    }
 }

@@ -65,3 +65,64 @@ fn completions_and_man_page_come_from_the_flags() {
         .success()
         .stdout(contains(".TH planedepth").and(contains("infer")));
 }
+
+#[test]
+fn man_has_a_page_per_subcommand() {
+    // The top page promises planedepth-infer(1) under SEE ALSO; `man infer` prints it.
+    cmd()
+        .arg("man")
+        .assert()
+        .success()
+        .stdout(contains("planedepth\\-infer(1)"));
+    cmd().args(["man", "infer"]).assert().success().stdout(
+        contains(".TH planedepth-infer 1")
+            .and(contains("depth\\-range"))
+            .and(contains(".TH planedepth 1").not()),
+    );
+    cmd()
+        .args(["man", "export-gt"])
+        .assert()
+        .success()
+        .stdout(contains(".TH planedepth-export-gt 1"));
+    // An unknown subcommand is a usage error that lists the valid ones.
+    cmd().args(["man", "infre"]).assert().code(2).stderr(
+        contains("invalid value 'infre'")
+            .and(contains("infer"))
+            .and(contains("export-gt")),
+    );
+    // --out writes every page, refuses to replace them, and replaces them with --overwrite.
+    let d = tempfile::tempdir().unwrap();
+    let out = d.path().join("man/man1");
+    cmd().args(["man", "--out"]).arg(&out).assert().success();
+    let mut names: Vec<String> = std::fs::read_dir(&out)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    names.sort();
+    assert_eq!(names.len(), 9, "{names:?}");
+    assert!(names.contains(&"planedepth.1".to_string()));
+    assert!(names.contains(&"planedepth-infer.1".to_string()));
+    let infer = std::fs::read(out.join("planedepth-infer.1")).unwrap();
+    let printed = cmd().args(["man", "infer"]).output().unwrap().stdout;
+    assert_eq!(infer, printed);
+    std::fs::write(out.join("planedepth-eval.1"), b"mine").unwrap();
+    cmd()
+        .args(["man", "--out"])
+        .arg(&out)
+        .assert()
+        .code(1)
+        .stderr(contains("already exists").and(contains("--overwrite")));
+    assert_eq!(
+        std::fs::read(out.join("planedepth-eval.1")).unwrap(),
+        b"mine"
+    );
+    cmd()
+        .args(["man", "--overwrite", "--out"])
+        .arg(&out)
+        .assert()
+        .success();
+    assert_ne!(
+        std::fs::read(out.join("planedepth-eval.1")).unwrap(),
+        b"mine"
+    );
+}
