@@ -1,5 +1,5 @@
 //! The warnings of `infer` about inputs the model was not made for, each printed once per run
-//! (see [`crate::warn`]): an aspect ratio far from the model's, metric scale resting on the
+//! (see [`crate::warn`]; the per-frame ones name the first frame and, at the end, the count): an aspect ratio far from the model's, metric scale resting on the
 //! KITTI focal-length default, a model trained on synthetic frames only.
 
 use std::path::Path;
@@ -24,35 +24,53 @@ pub fn aspect_differs(w: usize, h: usize, mw: usize, mh: usize) -> bool {
     ratio_apart(r_in, r_model) > ASPECT_TOLERANCE
 }
 
-/// Warns (once) when an input's aspect ratio is more than 20 % from the model's.
+/// Warns when an input's aspect ratio is more than 20 % from the model's: in full at the first
+/// such frame, and at the end of the run the first and how many more ([`crate::warn::per_frame`]).
 pub fn aspect(path: &Path, w: usize, h: usize, mw: usize, mh: usize) {
     if aspect_differs(w, h, mw, mh) {
-        crate::warn::once("aspect", || {
-            format!(
-                "{} is {w}x{h} (aspect {:.2}) but the model takes {mw}x{mh} ({:.2}): frames are \
-                 squashed to it, which distorts depth (crop your frames to about {:.2} for better results)",
-                path.display(),
-                w as f64 / h.max(1) as f64,
-                mw as f64 / mh.max(1) as f64,
-                mw as f64 / mh.max(1) as f64,
-            )
-        });
+        crate::warn::per_frame(
+            "aspect",
+            &path.display().to_string(),
+            || {
+                format!(
+                    "{} is {w}x{h} (aspect {:.2}) but the model takes {mw}x{mh} ({:.2}): frames are \
+                     squashed to it, which distorts depth (crop your frames to about {:.2} for better results)",
+                    path.display(),
+                    w as f64 / h.max(1) as f64,
+                    mw as f64 / mh.max(1) as f64,
+                    mw as f64 / mh.max(1) as f64,
+                )
+            },
+            || {
+                format!(
+                    "were squashed to the model's aspect {:.2}",
+                    mw as f64 / mh.max(1) as f64
+                )
+            },
+        );
     }
 }
 
-/// Warns (once) when metres rest on the KITTI focal-length default for a frame that is not
-/// KITTI-shaped.
-pub fn kitti_focal(camera: &Camera, w: usize, h: usize) {
+/// Warns when metres rest on the KITTI focal-length default for a frame that is not
+/// KITTI-shaped: in full at the first such frame, and at the end of the run the first and how
+/// many more.
+pub fn kitti_focal(camera: &Camera, path: &Path, w: usize, h: usize) {
     let kitti_shaped =
         ratio_apart(w as f64 / h.max(1) as f64, KITTI_ASPECT) <= KITTI_ASPECT_TOLERANCE;
     if matches!(camera, Camera::Kitti) && !kitti_shaped {
-        crate::warn::once("kitti-focal", || {
-            format!(
-                "metric scale rests on the KITTI focal-length default (fx = 0.58 x width) for \
-                 {w}x{h} frames, which are not KITTI-shaped: pass --intrinsics fx,fy,cx,cy or \
-                 --calib for depths in metres you can trust"
-            )
-        });
+        crate::warn::per_frame(
+            "kitti-focal",
+            &path.display().to_string(),
+            || {
+                format!(
+                    "metric scale rests on the KITTI focal-length default (fx = 0.58 x width) for \
+                     {} ({w}x{h}), which is not KITTI-shaped: pass --intrinsics fx,fy,cx,cy or \
+                     --calib for depths in metres you can trust",
+                    path.display()
+                )
+            },
+            || "that are not KITTI-shaped have metres from the KITTI focal-length default".into(),
+        );
     }
 }
 

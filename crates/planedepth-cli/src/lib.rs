@@ -26,7 +26,7 @@ pub mod warn;
 /// Runs one parsed command line.
 pub fn run(cli: cli::Cli) -> anyhow::Result<()> {
     warn::set_quiet(cli.quiet);
-    match cli.command {
+    let result = match cli.command {
         cli::Command::Planes(a) => cmd::planes::run(a),
         cli::Command::ExportGt(a) => cmd::export_gt::run(a),
         cli::Command::Eval(a) => cmd::eval::run(a),
@@ -35,5 +35,7 @@ pub fn run(cli: cli::Cli) -> anyhow::Result<()> {
         cli::Command::Info(a) => cmd::info::run(a),
         cli::Command::Completions(a) => cmd::shell::completions(a),
         cli::Command::Man(a) => cmd::shell::man(a),
-    }
+    };
+    warn::finish();
+    result
 }

@@ -57,8 +57,27 @@ fn pixel_format(what: &str, expected: &'static str, img: &image::DynamicImage) -
     Error::PixelFormat {
         what: what.to_string(),
         expected,
-        found: format!("{:?}", img.color()),
+        found: color_words(img.color()),
     }
+}
+
+/// A pixel format in words: `8-bit RGB`, `16-bit grey with alpha`, …
+fn color_words(c: image::ColorType) -> String {
+    use image::ColorType as C;
+    let (bits, kind) = match c {
+        C::L8 => ("8-bit", "grey"),
+        C::La8 => ("8-bit", "grey with alpha"),
+        C::Rgb8 => ("8-bit", "RGB"),
+        C::Rgba8 => ("8-bit", "RGBA"),
+        C::L16 => ("16-bit", "grey"),
+        C::La16 => ("16-bit", "grey with alpha"),
+        C::Rgb16 => ("16-bit", "RGB"),
+        C::Rgba16 => ("16-bit", "RGBA"),
+        C::Rgb32F => ("32-bit float", "RGB"),
+        C::Rgba32F => ("32-bit float", "RGBA"),
+        _ => return format!("a {}-channel format", c.channel_count()),
+    };
+    format!("{bits} {kind}")
 }
 
 /// Decodes a 16-bit grayscale PNG (KITTI depth annotations); any other pixel format is an

@@ -211,7 +211,11 @@ impl ModelInfo {
         if self.n_vertical < 2 || self.width < 2 || self.height < 2 {
             bail!(
                 what,
-                "{what}: metadata gives an unusable plane set or input size ({self:?})"
+                "{what}: metadata gives an unusable plane set or input size ({} vertical planes, \
+                 input {}x{}; at least 2 planes and 2x2 pixels are needed)",
+                self.n_vertical,
+                self.width,
+                self.height
             );
         }
         let pixels = self.width * self.height;

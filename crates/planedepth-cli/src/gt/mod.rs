@@ -141,9 +141,16 @@ fn velodyne_input(
         .join(format!("{}.bin", e.frame_name()));
     read_into(&p, bytes)?;
     if bytes.is_empty() {
-        crate::errln!(
-            "warning: {}: the velodyne scan is empty (0 bytes): its ground truth has no points",
-            crate::failures::name(&p)
+        let name = crate::failures::name(&p);
+        crate::warn::per_frame(
+            "empty-velodyne",
+            &name,
+            || {
+                format!(
+                    "{name}: the velodyne scan is empty (0 bytes): its ground truth has no points"
+                )
+            },
+            || "have an empty velodyne scan (no ground-truth points)".into(),
         );
     }
     Ok((proj, p.display().to_string()))

@@ -105,10 +105,55 @@ impl Canvas {
     }
 }
 
-/// Text scale for a picture `width` pixels wide: 1 up to 500 px, then one step per 500 px (at
-/// most 4), so labels stay readable on large frames.
+/// Text scale for a picture `width` pixels wide: 1 up to 500 px, then one step per 500 px
+/// with no upper bound, so a label stays about as legible on a 4000-pixel frame shown
+/// whole as on a 500-pixel one (its glyphs at least `width / 72` pixels tall).
 pub fn scale_for(width: usize) -> usize {
-    (width / 500 + 1).clamp(1, 4)
+    width / 500 + 1
+}
+
+/// A rectangle of pixels: `x..x + w` by `y..y + h`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Rect {
+    /// Left edge.
+    pub x: usize,
+    /// Top edge.
+    pub y: usize,
+    /// Width.
+    pub w: usize,
+    /// Height.
+    pub h: usize,
+}
+
+impl Rect {
+    /// Whether the two rectangles share a pixel.
+    pub fn intersects(&self, o: &Rect) -> bool {
+        self.x < o.x + o.w && o.x < self.x + self.w && self.y < o.y + o.h && o.y < self.y + self.h
+    }
+
+    /// Whether the rectangle lies inside a `width × height` canvas.
+    pub fn inside(&self, width: usize, height: usize) -> bool {
+        self.x + self.w <= width && self.y + self.h <= height
+    }
+
+    /// Whether `(px, py)` is one of its pixels.
+    pub fn contains(&self, px: usize, py: usize) -> bool {
+        (self.x..self.x + self.w).contains(&px) && (self.y..self.y + self.h).contains(&py)
+    }
+}
+
+/// Whether no two of `boxes` share a pixel and all lie inside a `width × height` canvas;
+/// else the first problem, in words.
+pub fn check_apart_and_inside(boxes: &[Rect], width: usize, height: usize) -> Result<(), String> {
+    for (i, a) in boxes.iter().enumerate() {
+        if !a.inside(width, height) {
+            return Err(format!("{a:?} is not inside {width}x{height}"));
+        }
+        if let Some(b) = boxes[i + 1..].iter().find(|b| a.intersects(b)) {
+            return Err(format!("{a:?} overlaps {b:?}"));
+        }
+    }
+    Ok(())
 }
 
 /// Nearest-neighbour resize of an interleaved image with `channels` bytes per pixel.
@@ -154,9 +199,33 @@ mod tests {
         let small = resize_nearest(&[1, 2, 3, 4], 2, 2, 1, 1, 1);
         assert_eq!(small, vec![1]);
         assert_eq!(resize_nearest(&[7, 8], 2, 1, 1, 4, 1), vec![7, 7, 8, 8]);
+        let a = Rect {
+            x: 0,
+            y: 0,
+            w: 4,
+            h: 2,
+        };
+        let b = Rect {
+            x: 4,
+            y: 0,
+            w: 4,
+            h: 2,
+        };
+        assert!(
+            !a.intersects(&b)
+                && a.intersects(&Rect {
+                    x: 3,
+                    y: 1,
+                    w: 1,
+                    h: 1
+                })
+        );
+        assert!(b.inside(8, 2) && !b.inside(7, 2));
+        assert!(check_apart_and_inside(&[a, b], 8, 2).is_ok());
+        assert!(check_apart_and_inside(&[a, b, a], 8, 2).is_err());
         assert_eq!(
-            (scale_for(300), scale_for(1242), scale_for(9000)),
-            (1, 3, 4)
+            (scale_for(300), scale_for(1242), scale_for(4000)),
+            (1, 3, 9)
         );
     }
 }

@@ -1,5 +1,5 @@
 //! A 5×7 bitmap font for the labels of the pictures `infer` writes: digits, upper-case
-//! letters (lower case is drawn as upper case) and a few signs. Each glyph is seven rows of
+//! letters (lower case is drawn as upper case) and a few signs (`≥` and `≤` among them). Each glyph is seven rows of
 //! five bits, the most significant of the five being the leftmost pixel.
 
 /// Glyph width in font pixels.
@@ -59,6 +59,8 @@ const GLYPHS: &[(char, [u8; GLYPH_H])] = &[
     (')', [0b01000, 0b00100, 0b00010, 0b00010, 0b00010, 0b00100, 0b01000]),
     ('<', [0b00010, 0b00100, 0b01000, 0b10000, 0b01000, 0b00100, 0b00010]),
     ('>', [0b01000, 0b00100, 0b00010, 0b00001, 0b00010, 0b00100, 0b01000]),
+    ('≥', [0b01000, 0b00100, 0b00010, 0b00100, 0b01000, 0b00000, 0b01110]),
+    ('≤', [0b00010, 0b00100, 0b01000, 0b00100, 0b00010, 0b00000, 0b01110]),
     ('%', [0b11000, 0b11001, 0b00010, 0b00100, 0b01000, 0b10011, 0b00011]),
     ('|', [0b00100; GLYPH_H]),
     (' ', [0; GLYPH_H]),
@@ -124,7 +126,7 @@ mod tests {
 
     #[test]
     fn glyphs_fit_five_columns_and_differ() {
-        let chars: Vec<char> = "0123456789ABCDEFGHIJKLMNOPQRSTUVWXYZ.,-+=:/()<>%| "
+        let chars: Vec<char> = "0123456789ABCDEFGHIJKLMNOPQRSTUVWXYZ.,-+=:/()<>≥≤%| "
             .chars()
             .collect();
         for &c in &chars {

@@ -1,26 +1,39 @@
 //! `_panel.png`: the picture people share. Four captioned tiles side by side, input | depth
-//! | ground | confidence, each at most [`TILE_MAX_W`] wide, with the depth and confidence
-//! legends under their tiles when legends are on.
+//! | ground | confidence, each at most [`TILE_MAX_W`] wide (and at least [`MIN_COL_W`], so
+//! captions fit), with the depth and confidence legends under their tiles when legends are on.
 
-use super::canvas::{resize_nearest, scale_for, Canvas};
+use super::canvas::{resize_nearest, scale_for, Canvas, Rect};
+use super::font;
 use super::legend;
 use super::picture::{self, PictureOptions};
 use super::Frame;
 
 /// Widest tile, pixels (wider inputs are shrunk to it, keeping their aspect).
 pub const TILE_MAX_W: usize = 480;
+/// Narrowest column, pixels: narrower inputs are enlarged (by a whole factor, while the tile
+/// stays at most [`TILE_MAX_W`] tall) and centred in columns this wide, so that captions and
+/// legends fit.
+pub const MIN_COL_W: usize = 120;
 /// Background between and around the tiles.
 pub const BG: [u8; 3] = [0, 0, 0];
-/// The tiles' captions, left to right.
-pub const CAPTIONS: [&str; 4] = ["INPUT", "DEPTH", "GROUND (VIOLET)", "CONFIDENCE"];
+/// The tiles' captions, left to right, each the longest first (the first that fits is drawn).
+pub const CAPTIONS: [&[&str]; 4] = [
+    &["INPUT"],
+    &["DEPTH"],
+    &["GROUND (VIOLET)", "GROUND"],
+    &["CONFIDENCE", "CONF."],
+];
 
-/// The layout of a panel: tile size, text scale, caption height and gap, all in pixels.
+/// The layout of a panel: tile size, column width, text scale, caption height and gap, all
+/// in pixels.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Layout {
     /// Tile width.
     pub tile_w: usize,
     /// Tile height.
     pub tile_h: usize,
+    /// Column width (the tile, or [`MIN_COL_W`] for narrow tiles).
+    pub col_w: usize,
     /// Text scale.
     pub scale: usize,
     /// Height of the caption row above the tiles.
@@ -34,12 +47,19 @@ pub struct Layout {
 impl Layout {
     /// The layout for a `w × h` input.
     pub fn new(w: usize, h: usize, legend: bool) -> Self {
-        let tile_w = w.clamp(1, TILE_MAX_W);
-        let tile_h = (h * tile_w / w.max(1)).max(1);
-        let scale = scale_for(tile_w);
+        let mut tile_w = w.clamp(1, TILE_MAX_W);
+        let mut tile_h = (h * tile_w / w.max(1)).max(1);
+        if tile_w < MIN_COL_W {
+            let k = MIN_COL_W.div_ceil(tile_w).min((TILE_MAX_W / tile_h).max(1));
+            tile_w *= k;
+            tile_h *= k;
+        }
+        let col_w = tile_w.max(MIN_COL_W);
+        let scale = scale_for(col_w);
         Layout {
             tile_w,
             tile_h,
+            col_w,
             scale,
             caption_h: 11 * scale,
             gap: 4 * scale,
@@ -54,14 +74,48 @@ impl Layout {
     /// The panel's `(width, height)`.
     pub fn size(&self) -> (usize, usize) {
         (
-            4 * self.tile_w + 3 * self.gap,
+            4 * self.col_w + 3 * self.gap,
             self.caption_h + self.tile_h + self.legend_h,
         )
     }
 
-    /// The left edge of tile `i`.
+    /// The left edge of column `i`.
+    pub fn col_x(&self, i: usize) -> usize {
+        i * (self.col_w + self.gap)
+    }
+
+    /// The left edge of tile `i` (centred in its column).
     pub fn tile_x(&self, i: usize) -> usize {
-        i * (self.tile_w + self.gap)
+        self.col_x(i) + (self.col_w - self.tile_w) / 2
+    }
+
+    /// Caption `i` as drawn (the first of [`CAPTIONS`]`[i]` that fits its column) and its box.
+    pub fn caption(&self, i: usize) -> (&'static str, Rect) {
+        let s = self.scale;
+        let text = legend::fit(CAPTIONS[i], self.col_w.saturating_sub(2 * s), s);
+        let r = Rect {
+            x: self.col_x(i) + s,
+            y: 2 * s,
+            w: font::text_width(text, s),
+            h: font::text_height(s),
+        };
+        (text, r)
+    }
+
+    /// The boxes of every label the panel draws: the four captions and, with legends, the
+    /// depth legend's (colours on `scale`) and the confidence legend's.
+    pub fn label_boxes(&self, scale: &picture::DepthScale) -> Vec<Rect> {
+        let mut boxes: Vec<Rect> = (0..4).map(|i| self.caption(i).1).collect();
+        if self.legend_h > 0 {
+            let y = self.caption_h + self.tile_h;
+            boxes.extend(
+                picture::depth_legend_layout(self.col_x(1), y, self.col_w, scale).label_boxes(),
+            );
+            boxes.extend(
+                picture::confidence_legend_layout(self.col_x(3), y, self.col_w).label_boxes(),
+            );
+        }
+        boxes
     }
 }
 
@@ -95,10 +149,10 @@ pub fn render(r: &Frame<'_>, opts: &PictureOptions) -> Canvas {
         .collect();
     let (tw, th, s) = (lay.tile_w, lay.tile_h, lay.scale);
     for (i, tile) in [&rgb, &depth, &ground, &conf].into_iter().enumerate() {
-        let x = lay.tile_x(i);
-        c.text(x + s, 2 * s, CAPTIONS[i], s, legend::FG);
+        let (text, r) = lay.caption(i);
+        c.text(r.x, r.y, text, s, legend::FG);
         c.blit(
-            x,
+            lay.tile_x(i),
             lay.caption_h,
             tw,
             th,
@@ -107,8 +161,8 @@ pub fn render(r: &Frame<'_>, opts: &PictureOptions) -> Canvas {
     }
     if opts.legend {
         let y = lay.caption_h + th;
-        picture::draw_depth_legend(&mut c, lay.tile_x(1), y, tw, &scale);
-        picture::draw_confidence_legend(&mut c, lay.tile_x(3), y, tw);
+        picture::draw_depth_legend(&mut c, lay.col_x(1), y, lay.col_w, &scale);
+        picture::draw_confidence_legend(&mut c, lay.col_x(3), y, lay.col_w);
     }
     c
 }

@@ -84,32 +84,66 @@ pub fn legend_size(w: usize, h: usize, legend: bool) -> (usize, usize) {
     }
 }
 
-/// Draws the depth legend for `scale` `width` wide at `(x0, y0)`.
-pub fn draw_depth_legend(c: &mut Canvas, x0: usize, y0: usize, width: usize, scale: &DepthScale) {
-    let s = canvas::scale_for(width);
+/// What a legend strip shows, before layout: where it goes, its captions (the longest first:
+/// the first that fits is drawn) and its ticks.
+struct Spec {
+    at: legend::Place,
+    captions: &'static [&'static str],
+    ticks: Vec<Tick>,
+}
+
+fn place(x0: usize, y0: usize, width: usize) -> legend::Place {
+    legend::Place {
+        x0,
+        y0,
+        width,
+        scale: canvas::scale_for(width),
+    }
+}
+
+fn depth_spec(x0: usize, y0: usize, width: usize, scale: &DepthScale) -> Spec {
+    let at = place(x0, y0, width);
+    let s = at.scale;
     let bar_w = width.saturating_sub(2 * legend::margin(s)).max(1);
     let ticks = scale
         .bf
         .map(|bf| legend::depth_ticks(scale.vmin, scale.vmax, bf, bar_w, s))
         .unwrap_or_default();
-    let caption = if scale.fixed {
-        "DEPTH M, FIXED SCALE"
+    let captions: &'static [&'static str] = if scale.fixed {
+        &["DEPTH M, FIXED SCALE", "DEPTH M", "M"]
     } else {
-        "DEPTH M, THIS FRAME"
+        &["DEPTH M, THIS FRAME", "DEPTH M", "M"]
     };
+    Spec {
+        at,
+        captions,
+        ticks,
+    }
+}
+
+/// Where the depth legend for `scale`, `width` wide at `(x0, y0)`, puts its caption, bar and
+/// metre ticks.
+pub fn depth_legend_layout(
+    x0: usize,
+    y0: usize,
+    width: usize,
+    scale: &DepthScale,
+) -> legend::StripLayout {
+    let sp = depth_spec(x0, y0, width, scale);
+    legend::layout(sp.at, sp.captions, &sp.ticks)
+}
+
+/// Draws the depth legend for `scale` `width` wide at `(x0, y0)`, as [`depth_legend_layout`]
+/// places it.
+pub fn draw_depth_legend(c: &mut Canvas, x0: usize, y0: usize, width: usize, scale: &DepthScale) {
+    let sp = depth_spec(x0, y0, width, scale);
     let (vmin, vmax) = (scale.vmin, scale.vmax);
-    let at = legend::Place {
-        x0,
-        y0,
-        width,
-        scale: s,
-    };
     legend::draw_strip(
         c,
-        at,
-        caption,
+        sp.at,
+        sp.captions,
         |t| colormap::magma_at(vmin + t * (vmax - vmin), vmin, vmax),
-        &ticks,
+        &sp.ticks,
     );
 }
 
@@ -128,40 +162,84 @@ pub fn color_picture(r: &Frame<'_>, opts: &PictureOptions) -> Canvas {
     c
 }
 
-/// Draws the confidence legend `width` wide at `(x0, y0)`: a grey bar from 0 (black) to 1
-/// (white) and what the ends mean.
-pub fn draw_confidence_legend(c: &mut Canvas, x0: usize, y0: usize, width: usize) {
-    let s = canvas::scale_for(width);
-    let ticks = [
+fn confidence_spec(x0: usize, y0: usize, width: usize) -> Spec {
+    let at = place(x0, y0, width);
+    let s = at.scale;
+    // The ends' meaning in words where both fit apart on the bar, else just 0 and 1.
+    let bar_w = width.saturating_sub(2 * legend::margin(s));
+    let words = font::text_width("0 UNSURE", s) + font::text_width("1 SURE", s) + 3 * s <= bar_w;
+    let (lo, hi) = if words {
+        ("0 UNSURE", "1 SURE")
+    } else {
+        ("0", "1")
+    };
+    let ticks = vec![
         Tick {
             at: 0.0,
-            text: "0 UNSURE".into(),
+            text: lo.into(),
             align: Align::Left,
         },
         Tick {
             at: 1.0,
-            text: "1 SURE".into(),
+            text: hi.into(),
             align: Align::Right,
         },
     ];
-    let long = "SHARE OF THE LIKELIEST PLANE";
-    let fits = font::text_width(long, s) + 2 * legend::margin(s) <= width;
-    let at = legend::Place {
-        x0,
-        y0,
-        width,
-        scale: s,
-    };
+    Spec {
+        at,
+        captions: &["SHARE OF THE LIKELIEST PLANE", "CONFIDENCE", "CONF."],
+        ticks,
+    }
+}
+
+/// Where the confidence legend `width` wide at `(x0, y0)` puts its caption, bar and ticks.
+pub fn confidence_legend_layout(x0: usize, y0: usize, width: usize) -> legend::StripLayout {
+    let sp = confidence_spec(x0, y0, width);
+    legend::layout(sp.at, sp.captions, &sp.ticks)
+}
+
+/// Draws the confidence legend `width` wide at `(x0, y0)`: a grey bar from 0 (black) to 1
+/// (white) and what the ends mean.
+pub fn draw_confidence_legend(c: &mut Canvas, x0: usize, y0: usize, width: usize) {
+    let sp = confidence_spec(x0, y0, width);
     legend::draw_strip(
         c,
-        at,
-        if fits { long } else { "CONFIDENCE" },
+        sp.at,
+        sp.captions,
         |t| {
             let v = (t * 255.0).round() as u8;
             [v, v, v]
         },
-        &ticks,
+        &sp.ticks,
     );
+}
+
+/// The boxes of every label `kind`'s picture of `r` draws (captions and tick labels), with
+/// the picture's size: for [`OutputKind::Color`](super::OutputKind::Color),
+/// [`OutputKind::Confidence`](super::OutputKind::Confidence) and
+/// [`OutputKind::Panel`](super::OutputKind::Panel); none for the others.
+pub fn label_boxes(
+    kind: super::OutputKind,
+    r: &Frame<'_>,
+    opts: &PictureOptions,
+) -> ((usize, usize), Vec<canvas::Rect>) {
+    use super::OutputKind as K;
+    let (w, h) = (r.width, r.height);
+    let (pw, ph) = legend_size(w, h, opts.legend);
+    match kind {
+        K::Color if opts.legend => (
+            (pw, ph),
+            depth_legend_layout(0, h, pw, &depth_scale(r, opts)).label_boxes(),
+        ),
+        K::Confidence if opts.legend => {
+            ((pw, ph), confidence_legend_layout(0, h, pw).label_boxes())
+        }
+        K::Panel => {
+            let lay = super::panel::Layout::new(w, h, opts.legend);
+            (lay.size(), lay.label_boxes(&depth_scale(r, opts)))
+        }
+        _ => ((w, h), Vec::new()),
+    }
 }
 
 /// The grey value of a confidence (`confidence × 255`, clamped).

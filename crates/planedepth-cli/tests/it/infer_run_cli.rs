@@ -113,7 +113,7 @@ fn resume_refuses_outputs_made_with_other_settings() {
     let (ok, _, err) = run(&["--post-process", "plain"]);
     assert!(!ok, "{err}");
     assert!(
-        err.contains("made with other settings (--post-process: None -> Plain)")
+        err.contains("made with other settings (--post-process: none -> plain)")
             && err.contains("--overwrite"),
         "{err}"
     );

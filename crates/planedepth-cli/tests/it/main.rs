@@ -9,6 +9,8 @@ mod hardening_a;
 mod infer_cli;
 mod infer_run_cli;
 mod library_parity;
+mod messages_cli;
+mod picture_sizes;
 mod pictures;
 mod planes_cli;
 mod safety_cli;

@@ -103,6 +103,9 @@ impl Job for Ctx<'_> {
         prediction: Prediction,
         times: &StageTimes,
     ) -> Result<()> {
+        // infer's default camera (no --intrinsics / --calib): the KITTI stereo convention.
+        let (iw, ih) = (prediction.input_width, prediction.input_height);
+        crate::frame_warnings::kitti_focal(&Camera::Kitti, &item.path, iw, ih);
         self.frame_done(w, item.index, prediction, times)
     }
 
@@ -127,9 +130,6 @@ impl Ctx<'_> {
             }
         }
         let ground_wanted = self.gt_masks.is_some();
-        // infer's default camera (no --intrinsics / --calib): the KITTI stereo convention.
-        let (iw, ih) = (prediction.input_width, prediction.input_height);
-        crate::frame_warnings::kitti_focal(&Camera::Kitti, iw, ih);
         let maps = Maps {
             ground: ground_wanted,
             confidence: false,

@@ -70,10 +70,20 @@ fn check_names(store: &ArrayStore, n: usize, flag: &str) -> Result<()> {
     let have = store.names()?;
     let want: BTreeSet<String> = (0..n).map(name_of).collect();
     if have != want {
-        let missing: Vec<&String> = want.difference(&have).take(3).collect();
-        let extra: Vec<&String> = have.difference(&want).take(3).collect();
+        let list = |v: Vec<&String>, total: usize| match v.first() {
+            None => "none".to_string(),
+            Some(first) => crate::warn::first_and_more(first, total),
+        };
+        let missing = list(
+            want.difference(&have).take(1).collect(),
+            want.difference(&have).count(),
+        );
+        let extra = list(
+            have.difference(&want).take(1).collect(),
+            have.difference(&want).count(),
+        );
         bail!(
-            "{flag} {}: holds {} arrays but the split has {n} lines (expected 000000 .. {}; missing {missing:?}, unexpected {extra:?})",
+            "{flag} {}: holds {} arrays but the split has {n} lines (expected 000000 .. {}; missing {missing}, unexpected {extra})",
             store.path().display(),
             have.len(),
             name_of(n.saturating_sub(1))

@@ -76,7 +76,7 @@ impl Job for InferJob<'_> {
     ) -> Result<()> {
         let s = self.settings;
         let (w, h) = (prediction.input_width, prediction.input_height);
-        crate::frame_warnings::kitti_focal(&s.camera, w, h);
+        crate::frame_warnings::kitti_focal(&s.camera, &item.path, w, h);
         let full = times.time(Stage::Compose, || prediction.at_input_size(s.maps()))?;
         let frame = Frame::new(&full, &image.rgb);
         // Encode everything first, so a failure leaves no output of this frame at all.

@@ -9,6 +9,7 @@ pub mod job;
 pub mod outputs;
 pub mod plan;
 pub mod provenance;
+pub mod settings;
 
 use std::path::Path;
 use std::time::Instant;
@@ -34,17 +35,24 @@ fn output_settings(
     kind: OutputKind,
 ) -> Vec<(&'static str, String)> {
     let mut v = vec![
-        ("post-process", format!("{:?}", args.post_process)),
-        ("intrinsics", format!("{:?}", args.intrinsics)),
+        (
+            "post-process",
+            settings::post_process_words(args.post_process),
+        ),
+        (
+            "intrinsics",
+            settings::intrinsics_words(args.intrinsics.as_ref()),
+        ),
     ];
     if let Some(c) = &args.calib {
-        v.push(("calib", format!("{} {camera:?}", c.display())));
+        let words = settings::camera_words(camera);
+        v.push(("calib", format!("{}: {words}", c.display())));
     }
     if [OutputKind::Color, OutputKind::Confidence, OutputKind::Panel].contains(&kind) {
         v.push(("no-legend", args.no_legend.to_string()));
     }
     if [OutputKind::Color, OutputKind::Panel].contains(&kind) {
-        v.push(("depth-range", format!("{:?}", depth_range(args))));
+        v.push(("depth-range", settings::depth_range_words(args.depth_range)));
     }
     v
 }

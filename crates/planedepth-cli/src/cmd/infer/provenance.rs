@@ -67,8 +67,10 @@ impl Provenance {
         Provenance { value, id }
     }
 
-    /// The differences from an earlier set, as `name: old -> new` (the model compared by
-    /// hash, the path only named).
+    /// The differences from an earlier set, as `name: old -> new` in words (the model
+    /// compared by hash, the path only named; settings compared by
+    /// [`settings::same_setting`](super::settings::same_setting), so the debug text of an
+    /// earlier record is the same as today's words for the same value).
     pub fn differences(&self, old: &Value) -> Vec<String> {
         let mut diffs = Vec::new();
         let text = |v: &Value, k: &str| match v.get(k) {
@@ -101,9 +103,20 @@ impl Provenance {
         }
         keys.sort();
         keys.dedup();
+        let setting = |v: &Value, k: &str| match v.get(k) {
+            Some(Value::String(s)) => Some(s.clone()),
+            Some(other) => Some(other.to_string()),
+            None => None,
+        };
         for k in keys {
-            if text(old_s, k) != text(new_s, k) {
-                diffs.push(format!("--{k}: {} -> {}", text(old_s, k), text(new_s, k)));
+            let (o, n) = (setting(old_s, k), setting(new_s, k));
+            if !super::settings::same_setting(k, o.as_deref(), n.as_deref()) {
+                let words = |v: Option<String>| {
+                    v.map_or("(not recorded)".to_string(), |v| {
+                        super::settings::legacy_words(k, &v)
+                    })
+                };
+                diffs.push(format!("--{k}: {} -> {}", words(o), words(n)));
             }
         }
         diffs
@@ -147,7 +160,8 @@ pub struct Record {
 /// What the record says about one existing output file.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Made {
-    /// Made with this run's set for its kind.
+    /// Made with this run's set for its kind (or the same settings in an earlier
+    /// version's words).
     Same,
     /// Made by this tool with another set (the set, as recorded).
     Other(Value),
@@ -213,7 +227,15 @@ impl Record {
             None => Made::Foreign,
             Some(None) => Made::Pending,
             Some(Some(id)) if *id == now.id => Made::Same,
-            Some(Some(id)) => Made::Other(self.sets.get(id).cloned().unwrap_or(Value::Null)),
+            Some(Some(id)) => {
+                let old = self.sets.get(id).cloned().unwrap_or(Value::Null);
+                // The same settings in an earlier record's words (see `settings`).
+                if old.is_object() && now.differences(&old).is_empty() {
+                    Made::Same
+                } else {
+                    Made::Other(old)
+                }
+            }
         }
     }
 
