@@ -211,8 +211,8 @@ impl ModelInfo {
         if self.n_vertical < 2 || self.width < 2 || self.height < 2 {
             bail!(
                 what,
-                "{what}: metadata gives an unusable plane set or input size ({} vertical planes, \
-                 input {}x{}; at least 2 planes and 2x2 pixels are needed)",
+                "{what}: metadata gives an unusable plane set or input size (n_vertical {}, \
+                 input {}x{}; at least 2 vertical planes and 2x2 pixels are needed)",
                 self.n_vertical,
                 self.width,
                 self.height
