@@ -123,7 +123,7 @@ impl Job for InferJob<'_> {
                 crate::output_size::scaled_intrinsics(&prediction.camera, full, (w, h), s.fx_norm)?;
             prediction.intrinsics = k;
         }
-        crate::frame_warnings::kitti_focal(&prediction.camera, w, h);
+        crate::frame_warnings::kitti_focal(&prediction.camera, &item.path, w, h);
         let exif = s.cameras.source_of(&item.path);
         let comment = format!(
             "{} {}",
