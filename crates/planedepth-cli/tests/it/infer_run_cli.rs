@@ -59,7 +59,10 @@ fn warnings_come_once_and_quiet_silences_them() {
     for what in [
         "trained on synthetic frames only",
         "aspect 1.00) but the model takes 192x64",
-        "KITTI focal-length default",
+        "metric scale rests on the KITTI focal-length default",
+        // The end-of-run summaries of the per-frame warnings.
+        "3 frames were squashed to the model's aspect 3.00",
+        "3 frames that are not KITTI-shaped have metres from the KITTI focal-length default",
     ] {
         assert_eq!(err.matches(what).count(), 1, "{what} once in:\n{err}");
     }
