@@ -11,7 +11,10 @@ use crate::render::OutputKind;
 /// Arguments of `planedepth infer`.
 #[derive(Debug, clap::Args)]
 pub struct InferArgs {
-    /// Images (PNG, JPEG, WebP, BMP, TIFF), directories (searched recursively) or glob patterns.
+    /// Images (PNG, JPEG, WebP, BMP, TIFF), videos (MP4, MKV, MOV, WebM, AVI: decoded by the
+    /// system's FFmpeg, docs/video.md), directories (searched recursively) or glob patterns.
+    /// A video's frames are written as `<stem>_<frame:06>_…` (frames numbered from 0 in
+    /// decode order) with the table `<stem>_frames.csv` (frame,time_s,stem).
     pub inputs: Vec<PathBuf>,
     /// Output directory (sub-folders of directory inputs are kept under it).
     #[arg(long)]
@@ -70,6 +73,18 @@ pub struct InferArgs {
     /// sequence get comparable colours (default: each frame's own scale).
     #[arg(long, value_name = "MIN,MAX", value_parser = parse::depth_range)]
     pub depth_range: Option<[f32; 2]>,
+    /// Videos: take every N-th frame in range (decode order; the first in range, then every
+    /// N-th after it: `--every 5` takes frames 0, 5, 10, …).
+    #[arg(long, value_name = "N", value_parser = parse::every, default_value_t = 1)]
+    pub every: u64,
+    /// Videos: first frame to take, inclusive: seconds of presentation time (`2.5` or
+    /// `2.5s`) or a frame number in decode order (`f120`).
+    #[arg(long, value_name = "T")]
+    pub start: Option<crate::video::select::Point>,
+    /// Videos: end of the range, exclusive: seconds (`10`, `10s`: frames before 10 s) or a
+    /// frame number (`f300`: frames before frame 300).
+    #[arg(long, value_name = "T")]
+    pub end: Option<crate::video::select::Point>,
     /// Print a JSON summary of the run on stdout (done, skipped, failed, seconds, images/s,
     /// out, model, outputs).
     #[arg(long)]

@@ -26,6 +26,15 @@ pub fn at_least_one(s: &str) -> Result<usize, String> {
     }
 }
 
+/// A frame step of at least 1 (`infer --every`).
+pub fn every(s: &str) -> Result<u64, String> {
+    match s.trim().parse::<u64>() {
+        Ok(n) if n >= 1 => Ok(n),
+        Ok(_) => Err("must be at least 1".into()),
+        Err(_) => Err(format!("{s:?} is not a whole number")),
+    }
+}
+
 /// Most worker threads accepted by `--threads`.
 pub const MAX_THREADS: usize = 256;
 

@@ -37,14 +37,15 @@ pub fn skipped_summary(dir: &Path) -> String {
     }
     let kinds: Vec<String> = by_ext.iter().map(|(e, k)| format!("{k} {e}")).collect();
     format!(
-        "{n} file{} skipped ({}): not PNG, JPEG, WebP, BMP or TIFF by extension",
+        "{n} file{} skipped ({}): not PNG, JPEG, WebP, BMP or TIFF images nor MP4, MKV, MOV, WebM or AVI videos by extension",
         if n == 1 { "" } else { "s" },
         kinds.join(", ")
     )
 }
 
-/// One frame to process.
-#[derive(Debug, Clone, PartialEq, Eq)]
+/// One frame to process: an image file, a video file (before it is decoded), or one decoded
+/// frame of a video (`seq` and `pixels` set).
+#[derive(Debug, Clone, PartialEq)]
 pub struct InputItem {
     /// The image file.
     pub path: PathBuf,
@@ -53,12 +54,32 @@ pub struct InputItem {
     /// Why this input already failed while the inputs were collected (a folder that cannot
     /// be listed): it is reported as one failure among the others.
     pub problem: Option<String>,
+    /// Where the frame sits in its sequence (a frame of a video); `None` for an image file.
+    pub seq: Option<crate::sequence::SeqFrame>,
+    /// The decoded pixels of a video frame (not part of the item's equality).
+    pub pixels: crate::video::FramePixels,
 }
 
+impl InputItem {
+    /// An input file with output stem `rel_stem`, and the problem found while collecting it.
+    pub fn file(path: PathBuf, rel_stem: PathBuf, problem: Option<String>) -> InputItem {
+        InputItem {
+            path,
+            rel_stem,
+            problem,
+            seq: None,
+            pixels: Default::default(),
+        }
+    }
+}
+
+/// Whether `p` is an input by its extension: an image, or a video (docs/video.md).
 fn is_image(p: &Path) -> bool {
-    p.extension()
+    let image = p
+        .extension()
         .map(|e| IMAGE_EXTENSIONS.iter().any(|x| e.eq_ignore_ascii_case(x)))
-        .unwrap_or(false)
+        .unwrap_or(false);
+    image || crate::video::is_video(p)
 }
 
 fn stem_of(p: &Path) -> PathBuf {
@@ -187,11 +208,7 @@ fn add_path(
         for (f, problem) in walk.found {
             let rel = f.strip_prefix(p).unwrap_or(&f).to_path_buf();
             let rel_stem = clean_relative(&rel).unwrap_or_else(|| stem_of(&f));
-            items.push(InputItem {
-                path: f,
-                rel_stem,
-                problem,
-            });
+            items.push(InputItem::file(f, rel_stem, problem));
         }
         return Ok(());
     }
@@ -209,16 +226,12 @@ fn add_path(
             if f.is_file() && is_image(&f) && !hidden {
                 let rel = f.strip_prefix(&base).unwrap_or(&f).to_path_buf();
                 let rel_stem = clean_relative(&rel).unwrap_or_else(|| stem_of(&f));
-                items.push(InputItem {
-                    path: f,
-                    rel_stem,
-                    problem: None,
-                });
+                items.push(InputItem::file(f, rel_stem, None));
                 n += 1;
             }
         }
         if n == 0 {
-            bail!("glob {arg:?} matches no PNG, JPEG, WebP, BMP or TIFF file");
+            bail!("glob {arg:?} matches no PNG, JPEG, WebP, BMP or TIFF image nor MP4, MKV, MOV, WebM or AVI video");
         }
         return Ok(());
     }
@@ -229,11 +242,7 @@ fn add_path(
     } else {
         stem_of(p)
     };
-    items.push(InputItem {
-        path: p.to_path_buf(),
-        rel_stem,
-        problem: None,
-    });
+    items.push(InputItem::file(p.to_path_buf(), rel_stem, None));
     Ok(())
 }
 
@@ -291,7 +300,7 @@ pub fn collect(
         }
     }
     if items.is_empty() {
-        bail!("no input images: give files, directories, globs or --input-list");
+        bail!("no input images or videos: give files, directories, globs or --input-list");
     }
     items.sort_by(|a, b| a.path.cmp(&b.path));
     items.dedup_by(|a, b| a.path == b.path);

@@ -60,7 +60,12 @@ impl Job for InferJob<'_> {
         if let Some(problem) = &item.problem {
             bail!("{problem}");
         }
-        let image = crate::decode::read_image(&item.path)?;
+        // A decoded video frame carries its pixels; an image file is read here.
+        let image = match item.pixels.take() {
+            Some(image) => image,
+            None if crate::video::is_video(&item.path) => bail!("internal: frame without pixels"),
+            None => crate::decode::read_image(&item.path)?,
+        };
         let (mw, mh) = self.settings.network_size;
         crate::frame_warnings::aspect(&item.path, image.width, image.height, mw, mh);
         Ok(image)

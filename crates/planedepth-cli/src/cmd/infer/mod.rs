@@ -125,17 +125,18 @@ pub struct Summary {
     pub times: planedepth::StageTimes,
 }
 
-/// Runs the stream over `todo`; without `--keep-going` the first failure (by path) is the
-/// error.
+/// Runs the stream over `todo`, then the frames of `videos` (decoded as the stream pulls
+/// them); without `--keep-going` the first failure (by path) is the error.
 fn stream(
     predictor: &Predictor,
     todo: Vec<inputs::InputItem>,
+    videos: &crate::video::input::Videos<'_>,
     settings: &job::Settings,
     args: &InferArgs,
     batch: usize,
     written: &std::sync::Mutex<Vec<std::path::PathBuf>>,
 ) -> Result<Summary> {
-    let pb = crate::progress::bar(todo.len() as u64, "infer");
+    let pb = crate::progress::bar(todo.len() as u64 + videos.estimate(), "infer");
     let job = job::InferJob {
         settings,
         progress: &pb,
@@ -148,10 +149,22 @@ fn stream(
         camera: settings.camera.clone(),
         keep_images: settings.needs_rgb(),
     };
-    let s = predictor.stream(todo.into_iter(), &job, &opts);
+    let s = predictor.stream(todo.into_iter().chain(videos.frames()), &job, &opts);
     pb.finish_and_clear();
+    let w = written.lock().map(|w| w.clone()).unwrap_or_default();
+    let from_videos = videos.finish(&w);
     let s = s?;
-    let failed = s.failed.into_iter().map(|(it, e)| (it.path, e)).collect();
+    let mut failed: Vec<_> = s
+        .failed
+        .into_iter()
+        .map(|(it, e)| match &it.seq {
+            Some(f) if crate::video::is_video(&it.path) => {
+                (it.path, e.context(format!("frame {}", f.index)))
+            }
+            _ => (it.path, e),
+        })
+        .collect();
+    failed.extend(from_videos?);
     Ok(Summary {
         done: s.done,
         failed: crate::failures::from_stream(failed, args.keep_going)?,
@@ -345,18 +358,34 @@ pub fn run(args: InferArgs) -> Result<()> {
     let camera = camera_of(&args)?;
     let threads = crate::threads::init(args.threads);
 
+    let selection = crate::video::select::Selection {
+        start: args.start,
+        end: args.end,
+        every: args.every,
+    };
+    if let Err(e) = selection.check() {
+        return crate::exit::usage(&e);
+    }
     let (items, total) = inputs::collect(
         &args.inputs,
         args.input_list.as_deref(),
         args.shard,
         Some(&args.out),
     )?;
+    let (video_items, items): (Vec<_>, Vec<_>) = items
+        .into_iter()
+        .partition(|it| crate::video::is_video(&it.path));
+    if video_items.is_empty() && !selection.is_default() {
+        crate::warn::once("video flags", || {
+            "--every, --start and --end select frames of videos; no input is a video".into()
+        });
+    }
     let model_path = match &args.model {
         Some(m) => m.clone(),
         None => crate::model::default_model()?,
     };
     let mut read = plan::Inputs::default();
-    for it in &items {
+    for it in items.iter().chain(&video_items) {
         read.add(&it.path);
     }
     for p in side_inputs(&args, &model_path) {
@@ -378,6 +407,20 @@ pub fn run(args: InferArgs) -> Result<()> {
         &record,
         &read,
         args.overwrite,
+    )?;
+    let videos = crate::video::input::Videos::prepare(
+        video_items,
+        crate::video::input::Context {
+            out: &args.out,
+            kinds: &outputs,
+            sets: &sets,
+            csv_set: provenance::Provenance::new(Path::new("-"), "-", &selection.settings()),
+            record: &record,
+            inputs: &read,
+            overwrite: args.overwrite,
+            keep_going: args.keep_going,
+            selection,
+        },
     )?;
     let runtime = RuntimeOptions {
         ort_lib: args.ort_lib.clone(),
@@ -405,6 +448,7 @@ pub fn run(args: InferArgs) -> Result<()> {
             parents.insert(p.parent().unwrap_or(&args.out).to_path_buf());
         }
     }
+    parents.extend(videos.parents());
     for p in &parents {
         created.extend(missing_dirs(p));
     }
@@ -419,9 +463,17 @@ pub fn run(args: InferArgs) -> Result<()> {
     } else {
         Some(start_record(&args.out, &todo, &outputs)?)
     };
-    let settings = settings_of(&args, outputs, camera, &predictor);
+    let settings = settings_of(&args, outputs.clone(), camera, &predictor);
     let written = std::sync::Mutex::new(Vec::new());
-    let result = stream(&predictor, todo.clone(), &settings, &args, batch, &written);
+    let result = stream(
+        &predictor,
+        todo.clone(),
+        &videos,
+        &settings,
+        &args,
+        batch,
+        &written,
+    );
     if let Some(before) = &before {
         let written = written.into_inner().unwrap_or_default();
         let recorded = finish_record(&args.out, &todo, &written, &sets, before);
@@ -437,7 +489,7 @@ pub fn run(args: InferArgs) -> Result<()> {
     let summary = result?;
     let r = Report {
         summary: &summary,
-        skipped,
+        skipped: skipped + videos.skipped(),
         secs: start.elapsed().as_secs_f64(),
         threads,
         batch,

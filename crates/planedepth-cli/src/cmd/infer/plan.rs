@@ -51,7 +51,7 @@ pub struct Plan {
 }
 
 /// Errors when an output of `item` at `path` would replace an input or leave `--out`.
-fn check_place(
+pub fn check_place(
     path: &Path,
     item: &InputItem,
     out_real: &Path,

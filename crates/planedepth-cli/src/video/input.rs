@@ -1,0 +1,483 @@
+//! The video inputs of one `infer` run: checked before the stream ([`Videos::prepare`]),
+//! then decoded lazily, frame by frame, as the stream pulls items ([`Videos::frames`]), and
+//! finished after it ([`Videos::finish`]: the frame tables and the record).
+//!
+//! A frame whose outputs all exist and were made by this tool with this run's settings is
+//! decoded (the decoder has to pass it) but not sent to the stream, so an interrupted run
+//! resumes at the first missing frame. A video that fails (cannot be read, decode error
+//! mid-stream, no frame selected) is one failure naming the file and, mid-stream, the frame;
+//! the frames before it are written. Without `--keep-going` it ends the run's input.
+
+use std::collections::HashSet;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::{Arc, Mutex};
+
+use anyhow::{anyhow, Result};
+use planedepth::Image;
+
+use super::decode::FrameReader;
+use super::probe::{self, Probe};
+use super::record::{self, Marks, Row};
+use super::select::Selection;
+use super::tools::Tools;
+use crate::cmd::infer::inputs::InputItem;
+use crate::cmd::infer::outputs::{self, OutputKind};
+use crate::cmd::infer::plan;
+use crate::cmd::infer::provenance::{self, Made, Provenance, Record, Sets};
+use crate::sequence::{SeqFrame, Sequence};
+
+/// What the video inputs need from the run.
+pub struct Context<'a> {
+    /// `--out`.
+    pub out: &'a Path,
+    /// The requested per-frame outputs.
+    pub kinds: &'a [OutputKind],
+    /// Their settings sets.
+    pub sets: &'a Sets,
+    /// The frame table's settings set.
+    pub csv_set: Provenance,
+    /// The record as it was before the run.
+    pub record: &'a Record,
+    /// The files the run reads.
+    pub inputs: &'a plan::Inputs,
+    /// `--overwrite`.
+    pub overwrite: bool,
+    /// `--keep-going`.
+    pub keep_going: bool,
+    /// `--start`, `--end`, `--every`.
+    pub selection: Selection,
+}
+
+/// One video that passed the checks.
+struct Video {
+    seq: Arc<Sequence>,
+    probe: Probe,
+}
+
+/// Per-video progress of the decoder, read after the stream.
+#[derive(Default)]
+struct Track {
+    rows: Vec<Row>,
+    /// Frames at or after this index are not marked pending yet.
+    marked_until: u64,
+}
+
+/// The video inputs of a run.
+pub struct Videos<'a> {
+    ctx: Context<'a>,
+    tools: Option<Tools>,
+    list: Vec<Video>,
+    tracks: Mutex<Vec<Track>>,
+    marks: Mutex<Marks>,
+    failures: Mutex<Vec<(PathBuf, anyhow::Error)>>,
+    skipped: AtomicUsize,
+    stop: AtomicBool,
+}
+
+/// Why `path` cannot be decoded as a file: missing, or not a regular file.
+fn file_problem(path: &Path) -> Option<String> {
+    match std::fs::metadata(path) {
+        Err(e) => Some(format!("cannot read: {e}")),
+        Ok(m) if m.is_file() => None,
+        Ok(m) => {
+            use std::os::unix::fs::FileTypeExt;
+            let t = m.file_type();
+            let what = if t.is_fifo() {
+                "a FIFO (named pipe)"
+            } else if t.is_char_device() || t.is_block_device() {
+                "a device"
+            } else if t.is_socket() {
+                "a socket"
+            } else {
+                "not a regular file"
+            };
+            Some(format!(
+                "is {what}, not a regular file: a video input must be a file (FFmpeg reads it \
+                 twice, once to probe and once to decode); save the stream to a file first"
+            ))
+        }
+    }
+}
+
+impl<'a> Videos<'a> {
+    /// Checks the video inputs before anything is written: FFmpeg is there, each file is a
+    /// regular file with a video stream this FFmpeg decodes, its outputs stay inside
+    /// `--out`, and (without `--overwrite`) no existing output of it was made by something
+    /// else or with other settings. Without `--keep-going` a bad video is the error.
+    pub fn prepare(items: Vec<InputItem>, ctx: Context<'a>) -> Result<Videos<'a>> {
+        let mut v = Videos {
+            ctx,
+            tools: None,
+            list: Vec::new(),
+            tracks: Mutex::new(Vec::new()),
+            marks: Mutex::new(Marks::default()),
+            failures: Mutex::new(Vec::new()),
+            skipped: AtomicUsize::new(0),
+            stop: AtomicBool::new(false),
+        };
+        if items.is_empty() {
+            return Ok(v);
+        }
+        let tools = Tools::find();
+        let mut failed = Vec::new();
+        let (mut foreign, mut other) = (Vec::new(), Vec::new());
+        for it in items {
+            let r = (|| -> Result<Video> {
+                if let Some(p) = &it.problem {
+                    anyhow::bail!("{p}");
+                }
+                if let Some(p) = file_problem(&it.path) {
+                    anyhow::bail!("{p}");
+                }
+                let tools = tools.as_ref().map_err(|e| anyhow!("{e:#}"))?;
+                let probe = probe::probe(tools, &it.path)?;
+                v.check_outputs(&it, &mut foreign, &mut other)?;
+                let seq = Arc::new(Sequence {
+                    rel_stem: it.rel_stem.clone(),
+                    source: it.path.clone(),
+                    fps: probe.fps,
+                    frames: None,
+                });
+                Ok(Video { seq, probe })
+            })();
+            match r {
+                Ok(video) => v.list.push(video),
+                Err(e) => failed.push((it.path, e)),
+            }
+        }
+        if !v.ctx.keep_going && !failed.is_empty() {
+            crate::failures::from_stream(failed, false)?;
+            unreachable!("from_stream without keep_going fails on a failure");
+        }
+        if !v.ctx.overwrite {
+            provenance::refusal(v.ctx.out, &foreign, &other)?;
+        }
+        v.tools = tools.ok();
+        v.failures = Mutex::new(failed);
+        let tracks = v.list.iter().map(|_| Track::default()).collect();
+        v.tracks = Mutex::new(tracks);
+        Ok(v)
+    }
+
+    /// The up-front check of one video's outputs (see [`Videos::prepare`]).
+    fn check_outputs(
+        &self,
+        it: &InputItem,
+        foreign: &mut Vec<PathBuf>,
+        other: &mut Vec<(PathBuf, Vec<String>)>,
+    ) -> Result<()> {
+        let c = &self.ctx;
+        let out_real = plan::resolve(c.out);
+        let mut parents = Default::default();
+        let first = record::frame_stem(&it.rel_stem, 0);
+        let csv = record::csv_path(c.out, &it.rel_stem);
+        let mut paths = vec![csv.clone()];
+        paths.extend(
+            c.kinds
+                .iter()
+                .map(|&k| outputs::output_path(c.out, &first, k)),
+        );
+        for p in &paths {
+            plan::check_place(p, it, &out_real, c.out, c.inputs, &mut parents)?;
+        }
+        let mut existing: Vec<(PathBuf, &Provenance)> = Vec::new();
+        for (p, k) in record::existing_frame_outputs(c.out, &it.rel_stem, c.kinds) {
+            if let Some(set) = c.sets.get(&k) {
+                existing.push((p, set));
+            }
+        }
+        // The frame table lists the frames of the latest run over the video: one made by
+        // this tool is replaced whatever its selection; one it did not make is refused.
+        if std::fs::symlink_metadata(&csv).is_ok()
+            && record::made(c.record, c.out, &csv, &c.csv_set) == Made::Foreign
+        {
+            foreign.push(csv);
+        }
+        for (p, now) in existing {
+            match record::made(c.record, c.out, &p, now) {
+                Made::Same | Made::Pending => {}
+                Made::Foreign => foreign.push(p),
+                Made::Other(old) => other.push((p.clone(), now.differences(&old))),
+            }
+        }
+        Ok(())
+    }
+
+    /// Whether there is any video to decode.
+    pub fn is_empty(&self) -> bool {
+        self.list.is_empty()
+    }
+
+    /// The folders the videos' outputs go to.
+    pub fn parents(&self) -> Vec<PathBuf> {
+        let out = self.ctx.out;
+        self.list
+            .iter()
+            .map(|v| {
+                let p = record::csv_path(out, &v.seq.rel_stem);
+                p.parent().unwrap_or(out).to_path_buf()
+            })
+            .collect()
+    }
+
+    /// About how many frames the stream gets (for the progress bar).
+    pub fn estimate(&self) -> u64 {
+        let every = self.ctx.selection.every.max(1);
+        self.list
+            .iter()
+            .map(|v| v.probe.frames.unwrap_or(0).div_ceil(every))
+            .sum()
+    }
+
+    /// Frames that were not sent because their outputs were all there.
+    pub fn skipped(&self) -> usize {
+        self.skipped.load(Ordering::SeqCst)
+    }
+
+    fn fail(&self, path: &Path, e: anyhow::Error) {
+        if !self.ctx.keep_going {
+            self.stop.store(true, Ordering::SeqCst);
+        }
+        if let Ok(mut f) = self.failures.lock() {
+            f.push((path.to_path_buf(), e));
+        }
+    }
+
+    /// The frames to process, decoded as they are pulled, video after video.
+    pub fn frames(&self) -> impl Iterator<Item = InputItem> + Send + '_ {
+        Frames {
+            videos: self,
+            next: 0,
+            cur: None,
+        }
+    }
+
+    /// Marks frame `index` of video `v` (and the frames likely to follow) pending.
+    fn mark_ahead(&self, v: usize, index: u64, taken_before: u64) -> Result<()> {
+        let c = &self.ctx;
+        let seq = &self.list[v].seq;
+        let every = c.selection.every.max(1);
+        let mut tracks = self
+            .tracks
+            .lock()
+            .map_err(|_| anyhow!("internal: poisoned"))?;
+        let track = &mut tracks[v];
+        if index < track.marked_until {
+            return Ok(());
+        }
+        let chunk = taken_before.clamp(16, 4096);
+        let mut paths = Vec::new();
+        if index == 0 || track.marked_until == 0 {
+            paths.push((record::csv_path(c.out, &seq.rel_stem), None));
+        }
+        for k in 0..chunk {
+            let i = index + k * every;
+            let stem = record::frame_stem(&seq.rel_stem, i);
+            if k > 0 && !c.overwrite && record::frame_done(c.record, c.out, &stem, c.kinds, c.sets)
+            {
+                continue;
+            }
+            for &kind in c.kinds {
+                paths.push((outputs::output_path(c.out, &stem, kind), Some(kind)));
+            }
+        }
+        track.marked_until = index + chunk * every;
+        drop(tracks);
+        let mut marks = self
+            .marks
+            .lock()
+            .map_err(|_| anyhow!("internal: poisoned"))?;
+        marks.mark(c.out, &paths)
+    }
+
+    /// After the stream: writes each video's frame table (its frames whose outputs exist)
+    /// and records what was written. Returns the videos' failures.
+    pub fn finish(&self, written: &[PathBuf]) -> Result<Vec<(PathBuf, anyhow::Error)>> {
+        let c = &self.ctx;
+        let written: HashSet<PathBuf> = written.iter().cloned().collect();
+        let tracks = std::mem::take(&mut *self.tracks.lock().map_err(|_| anyhow!("poisoned"))?);
+        let mut failures =
+            std::mem::take(&mut *self.failures.lock().map_err(|_| anyhow!("poisoned"))?);
+        let mut tables = Vec::new();
+        for (video, track) in self.list.iter().zip(&tracks) {
+            let rows: Vec<&Row> = track
+                .rows
+                .iter()
+                .filter(|r| !r.sent || written.contains(&r.stem))
+                .collect();
+            if rows.is_empty() {
+                continue;
+            }
+            let path = record::csv_path(c.out, &video.seq.rel_stem);
+            match record::write_csv(&path, &rows) {
+                Ok(()) => tables.push(path),
+                Err(e) => failures.push((video.seq.source.clone(), e)),
+            }
+        }
+        let marks = self.marks.lock().map_err(|_| anyhow!("poisoned"))?;
+        marks.finish(c.out, &written, &tables, c.sets, &c.csv_set)?;
+        Ok(failures)
+    }
+}
+
+/// The video being decoded.
+struct Current {
+    v: usize,
+    reader: FrameReader,
+    decider: super::select::Decider,
+    taken: u64,
+}
+
+struct Frames<'v, 'a> {
+    videos: &'v Videos<'a>,
+    next: usize,
+    cur: Option<Current>,
+}
+
+impl Frames<'_, '_> {
+    /// The next frame of the current video to send, or `None` when it is over.
+    fn from_current(&mut self) -> Option<InputItem> {
+        let vs = self.videos;
+        let c = &vs.ctx;
+        let cur = self.cur.as_mut()?;
+        let video = &vs.list[cur.v];
+        let path = &video.seq.source;
+        loop {
+            let decider = &mut cur.decider;
+            let frame = match cur.reader.next(|n, t| decider.decide(n, t)) {
+                Ok(Some(f)) => f,
+                Ok(None) => {
+                    if cur.taken == 0 {
+                        let why = if cur.reader.delivered() == 0 {
+                            "has no frames (FFmpeg decoded none)".to_string()
+                        } else if c.selection.is_default() {
+                            "has no frames".to_string()
+                        } else {
+                            format!(
+                                "none of its {} frames decoded is selected by --start, --end \
+                                 and --every",
+                                cur.reader.delivered()
+                            )
+                        };
+                        vs.fail(path, anyhow!("{why}"));
+                    }
+                    return None;
+                }
+                Err(e) if e.frame == 0 && e.message.contains("after EOF") => {
+                    vs.fail(path, anyhow!("has no frames ({})", e.message));
+                    return None;
+                }
+                Err(e) => {
+                    vs.fail(
+                        path,
+                        anyhow!(
+                            "decode error at frame {} (the frames before it were processed): {}",
+                            e.frame,
+                            e.message
+                        ),
+                    );
+                    return None;
+                }
+            };
+            if let Err(e) = planedepth::check_size(frame.width, frame.height) {
+                vs.fail(path, anyhow!("frame {}: {e}", frame.index));
+                return None;
+            }
+            let stem = record::frame_stem(&video.seq.rel_stem, frame.index);
+            let clash = c.kinds.iter().find_map(|&k| {
+                let p = outputs::output_path(c.out, &stem, k);
+                c.inputs.which(&p).map(|i| (p, i.to_path_buf()))
+            });
+            if let Some((p, i)) = clash {
+                let msg = format!(
+                    "output {} of frame {} is an input of this run ({}): choose another --out",
+                    p.display(),
+                    frame.index,
+                    i.display()
+                );
+                vs.fail(path, anyhow!(msg));
+                return None;
+            }
+            let done = !c.overwrite && record::frame_done(c.record, c.out, &stem, c.kinds, c.sets);
+            let row = Row {
+                index: frame.index,
+                time_s: frame.time_s,
+                stem: stem.clone(),
+                sent: !done,
+            };
+            let taken_before = cur.taken;
+            cur.taken += 1;
+            if let Ok(mut t) = vs.tracks.lock() {
+                t[cur.v].rows.push(row);
+            }
+            if done {
+                vs.skipped.fetch_add(1, Ordering::SeqCst);
+                continue;
+            }
+            if let Err(e) = vs.mark_ahead(cur.v, frame.index, taken_before) {
+                vs.fail(path, e.context("cannot update the record of --out"));
+                return None;
+            }
+            let image = Image {
+                width: frame.width,
+                height: frame.height,
+                rgb: frame.rgb,
+            };
+            return Some(InputItem {
+                path: path.clone(),
+                rel_stem: stem,
+                problem: None,
+                seq: Some(SeqFrame {
+                    seq: video.seq.clone(),
+                    index: frame.index,
+                    time_s: frame.time_s,
+                }),
+                pixels: super::FramePixels::new(image),
+            });
+        }
+    }
+}
+
+impl Iterator for Frames<'_, '_> {
+    type Item = InputItem;
+
+    fn next(&mut self) -> Option<InputItem> {
+        let vs = self.videos;
+        loop {
+            if vs.stop.load(Ordering::SeqCst) {
+                self.cur = None; // kills the decoder
+                return None;
+            }
+            if self.cur.is_some() {
+                if let Some(item) = self.from_current() {
+                    return Some(item);
+                }
+                self.cur = None;
+                continue;
+            }
+            let v = self.next;
+            if v >= vs.list.len() {
+                return None;
+            }
+            self.next += 1;
+            let (Some(tools), video) = (&vs.tools, &vs.list[v]) else {
+                return None;
+            };
+            match FrameReader::start(tools, &video.seq.source, video.seq.fps) {
+                Ok(reader) => {
+                    self.cur = Some(Current {
+                        v,
+                        reader,
+                        decider: vs.ctx.selection.decider(),
+                        taken: 0,
+                    })
+                }
+                Err(e) => vs.fail(
+                    &video.seq.source,
+                    anyhow!("cannot start {}: {e}", tools.ffmpeg.display()),
+                ),
+            }
+        }
+    }
+}
