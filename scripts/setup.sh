@@ -49,6 +49,22 @@ if command -v go >/dev/null 2>&1 && [ ! -x "$(go env GOPATH)/bin/actionlint" ]; 
   echo "== installing actionlint (go install)"
   go install github.com/rhysd/actionlint/cmd/actionlint@v1.7.12 || echo "warning: actionlint not installed"
 fi
+# FFmpeg decodes video inputs of `planedepth infer` (docs/video.md): Debian's `ffmpeg`
+# package where apt can install it; never a failure of the set-up (the video tests skip)
+if ! command -v ffmpeg >/dev/null 2>&1 || ! command -v ffprobe >/dev/null 2>&1; then
+  SUDO=""
+  if [ "$(id -u)" != 0 ] && command -v sudo >/dev/null 2>&1 && sudo -n true 2>/dev/null; then
+    SUDO="sudo -n"
+  fi
+  if command -v apt-get >/dev/null 2>&1 && { [ "$(id -u)" = 0 ] || [ -n "$SUDO" ]; }; then
+    echo "== installing FFmpeg (apt-get install ffmpeg) for video inputs"
+    { $SUDO apt-get update -qq && DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq ffmpeg; } \
+      || echo "warning: ffmpeg could not be installed: video inputs fail and the video tests skip"
+  else
+    echo "note: ffmpeg is not installed and apt cannot be used here: video inputs need it" \
+         "(install FFmpeg, docs/video.md); the video tests skip"
+  fi
+fi
 echo "== building planedepth (release)"
 cargo build --release --workspace --quiet
 echo "== ready: target/release/planedepth"

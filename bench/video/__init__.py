@@ -1,0 +1,1 @@
+"""`python -m bench.video`: video inputs of `planedepth infer` against the same frames as PNG files."""

@@ -1,0 +1,7 @@
+"""`python -m bench.video`: `bench/video/bench.py`."""
+
+import sys
+
+from .bench import main
+
+sys.exit(main())
