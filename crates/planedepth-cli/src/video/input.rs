@@ -14,9 +14,7 @@ use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
 
 use anyhow::{anyhow, Result};
-use planedepth::Image;
 
-use super::decode::FrameReader;
 use super::probe::{self, Probe};
 use super::record::{self, Marks, Row};
 use super::select::Selection;
@@ -25,7 +23,7 @@ use crate::cmd::infer::inputs::InputItem;
 use crate::cmd::infer::outputs::{self, OutputKind};
 use crate::cmd::infer::plan;
 use crate::cmd::infer::provenance::{self, Made, Provenance, Record, Sets};
-use crate::sequence::{SeqFrame, Sequence};
+use crate::sequence::Sequence;
 
 /// What the video inputs need from the run.
 pub struct Context<'a> {
@@ -50,29 +48,29 @@ pub struct Context<'a> {
 }
 
 /// One video that passed the checks.
-struct Video {
-    seq: Arc<Sequence>,
-    probe: Probe,
+pub(super) struct Video {
+    pub(super) seq: Arc<Sequence>,
+    pub(super) probe: Probe,
 }
 
 /// Per-video progress of the decoder, read after the stream.
 #[derive(Default)]
-struct Track {
-    rows: Vec<Row>,
+pub(super) struct Track {
+    pub(super) rows: Vec<Row>,
     /// Frames at or after this index are not marked pending yet.
     marked_until: u64,
 }
 
 /// The video inputs of a run.
 pub struct Videos<'a> {
-    ctx: Context<'a>,
-    tools: Option<Tools>,
-    list: Vec<Video>,
-    tracks: Mutex<Vec<Track>>,
+    pub(super) ctx: Context<'a>,
+    pub(super) tools: Option<Tools>,
+    pub(super) list: Vec<Video>,
+    pub(super) tracks: Mutex<Vec<Track>>,
     marks: Mutex<Marks>,
     failures: Mutex<Vec<(PathBuf, anyhow::Error)>>,
-    skipped: AtomicUsize,
-    stop: AtomicBool,
+    pub(super) skipped: AtomicUsize,
+    pub(super) stop: AtomicBool,
 }
 
 /// Why `path` cannot be decoded as a file: missing, or not a regular file.
@@ -147,8 +145,8 @@ impl<'a> Videos<'a> {
             }
         }
         if !v.ctx.keep_going && !failed.is_empty() {
-            crate::failures::from_stream(failed, false)?;
-            unreachable!("from_stream without keep_going fails on a failure");
+            let e = crate::failures::from_stream(failed, false).err();
+            return Err(e.unwrap_or_else(|| anyhow!("internal: a video failed")));
         }
         if !v.ctx.overwrite {
             provenance::refusal(v.ctx.out, &foreign, &other)?;
@@ -235,7 +233,7 @@ impl<'a> Videos<'a> {
         self.skipped.load(Ordering::SeqCst)
     }
 
-    fn fail(&self, path: &Path, e: anyhow::Error) {
+    pub(super) fn fail(&self, path: &Path, e: anyhow::Error) {
         if !self.ctx.keep_going {
             self.stop.store(true, Ordering::SeqCst);
         }
@@ -246,15 +244,11 @@ impl<'a> Videos<'a> {
 
     /// The frames to process, decoded as they are pulled, video after video.
     pub fn frames(&self) -> impl Iterator<Item = InputItem> + Send + '_ {
-        Frames {
-            videos: self,
-            next: 0,
-            cur: None,
-        }
+        super::frames::Frames::new(self)
     }
 
     /// Marks frame `index` of video `v` (and the frames likely to follow) pending.
-    fn mark_ahead(&self, v: usize, index: u64, taken_before: u64) -> Result<()> {
+    pub(super) fn mark_ahead(&self, v: usize, index: u64, taken_before: u64) -> Result<()> {
         let c = &self.ctx;
         let seq = &self.list[v].seq;
         let every = c.selection.every.max(1);
@@ -318,166 +312,5 @@ impl<'a> Videos<'a> {
         let marks = self.marks.lock().map_err(|_| anyhow!("poisoned"))?;
         marks.finish(c.out, &written, &tables, c.sets, &c.csv_set)?;
         Ok(failures)
-    }
-}
-
-/// The video being decoded.
-struct Current {
-    v: usize,
-    reader: FrameReader,
-    decider: super::select::Decider,
-    taken: u64,
-}
-
-struct Frames<'v, 'a> {
-    videos: &'v Videos<'a>,
-    next: usize,
-    cur: Option<Current>,
-}
-
-impl Frames<'_, '_> {
-    /// The next frame of the current video to send, or `None` when it is over.
-    fn from_current(&mut self) -> Option<InputItem> {
-        let vs = self.videos;
-        let c = &vs.ctx;
-        let cur = self.cur.as_mut()?;
-        let video = &vs.list[cur.v];
-        let path = &video.seq.source;
-        loop {
-            let decider = &mut cur.decider;
-            let frame = match cur.reader.next(|n, t| decider.decide(n, t)) {
-                Ok(Some(f)) => f,
-                Ok(None) => {
-                    if cur.taken == 0 {
-                        let why = if cur.reader.delivered() == 0 {
-                            "has no frames (FFmpeg decoded none)".to_string()
-                        } else if c.selection.is_default() {
-                            "has no frames".to_string()
-                        } else {
-                            format!(
-                                "none of its {} frames decoded is selected by --start, --end \
-                                 and --every",
-                                cur.reader.delivered()
-                            )
-                        };
-                        vs.fail(path, anyhow!("{why}"));
-                    }
-                    return None;
-                }
-                Err(e) if e.frame == 0 && e.message.contains("after EOF") => {
-                    vs.fail(path, anyhow!("has no frames ({})", e.message));
-                    return None;
-                }
-                Err(e) => {
-                    vs.fail(
-                        path,
-                        anyhow!(
-                            "decode error at frame {} (the frames before it were processed): {}",
-                            e.frame,
-                            e.message
-                        ),
-                    );
-                    return None;
-                }
-            };
-            if let Err(e) = planedepth::check_size(frame.width, frame.height) {
-                vs.fail(path, anyhow!("frame {}: {e}", frame.index));
-                return None;
-            }
-            let stem = record::frame_stem(&video.seq.rel_stem, frame.index);
-            let clash = c.kinds.iter().find_map(|&k| {
-                let p = outputs::output_path(c.out, &stem, k);
-                c.inputs.which(&p).map(|i| (p, i.to_path_buf()))
-            });
-            if let Some((p, i)) = clash {
-                let msg = format!(
-                    "output {} of frame {} is an input of this run ({}): choose another --out",
-                    p.display(),
-                    frame.index,
-                    i.display()
-                );
-                vs.fail(path, anyhow!(msg));
-                return None;
-            }
-            let done = !c.overwrite && record::frame_done(c.record, c.out, &stem, c.kinds, c.sets);
-            let row = Row {
-                index: frame.index,
-                time_s: frame.time_s,
-                stem: stem.clone(),
-                sent: !done,
-            };
-            let taken_before = cur.taken;
-            cur.taken += 1;
-            if let Ok(mut t) = vs.tracks.lock() {
-                t[cur.v].rows.push(row);
-            }
-            if done {
-                vs.skipped.fetch_add(1, Ordering::SeqCst);
-                continue;
-            }
-            if let Err(e) = vs.mark_ahead(cur.v, frame.index, taken_before) {
-                vs.fail(path, e.context("cannot update the record of --out"));
-                return None;
-            }
-            let image = Image {
-                width: frame.width,
-                height: frame.height,
-                rgb: frame.rgb,
-            };
-            return Some(InputItem {
-                path: path.clone(),
-                rel_stem: stem,
-                problem: None,
-                seq: Some(SeqFrame {
-                    seq: video.seq.clone(),
-                    index: frame.index,
-                    time_s: frame.time_s,
-                }),
-                pixels: super::FramePixels::new(image),
-            });
-        }
-    }
-}
-
-impl Iterator for Frames<'_, '_> {
-    type Item = InputItem;
-
-    fn next(&mut self) -> Option<InputItem> {
-        let vs = self.videos;
-        loop {
-            if vs.stop.load(Ordering::SeqCst) {
-                self.cur = None; // kills the decoder
-                return None;
-            }
-            if self.cur.is_some() {
-                if let Some(item) = self.from_current() {
-                    return Some(item);
-                }
-                self.cur = None;
-                continue;
-            }
-            let v = self.next;
-            if v >= vs.list.len() {
-                return None;
-            }
-            self.next += 1;
-            let (Some(tools), video) = (&vs.tools, &vs.list[v]) else {
-                return None;
-            };
-            match FrameReader::start(tools, &video.seq.source, video.seq.fps) {
-                Ok(reader) => {
-                    self.cur = Some(Current {
-                        v,
-                        reader,
-                        decider: vs.ctx.selection.decider(),
-                        taken: 0,
-                    })
-                }
-                Err(e) => vs.fail(
-                    &video.seq.source,
-                    anyhow!("cannot start {}: {e}", tools.ffmpeg.display()),
-                ),
-            }
-        }
     }
 }

@@ -5,6 +5,7 @@
 //! `<stem>_frames.csv` and the output record kept by [`record`].
 
 pub mod decode;
+mod frames;
 pub mod input;
 pub mod probe;
 pub mod record;
