@@ -18,3 +18,4 @@ mod planes_cli;
 mod safety_cli;
 mod same_stem_cli;
 mod shell_cli;
+mod video_in;

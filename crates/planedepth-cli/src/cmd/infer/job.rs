@@ -79,9 +79,20 @@ impl Job for InferJob<'_> {
             bail!("{problem}");
         }
         let s = self.settings;
+        let (mw, mh) = s.network_size;
+        // A decoded video frame carries its pixels (no EXIF, never shrunk); an image file is
+        // read here.
+        if let Some(image) = item.pixels.take() {
+            if s.fit == Fit::Squash {
+                crate::frame_warnings::aspect(&item.path, image.width, image.height, mw, mh);
+            }
+            return Ok((image, None));
+        }
+        if crate::video::is_video(&item.path) {
+            bail!("internal: frame without pixels");
+        }
         let photo = crate::decode_scaled::read_photo(&item.path, s.output_size, s.network_size)?;
         let image = photo.image;
-        let (mw, mh) = s.network_size;
         let (fw, fh) = photo.full;
         if s.fit == Fit::Squash {
             crate::frame_warnings::aspect(&item.path, fw, fh, mw, mh);

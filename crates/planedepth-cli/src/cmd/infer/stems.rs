@@ -89,11 +89,7 @@ mod tests {
     use super::*;
 
     fn item(path: &str, stem: &str) -> InputItem {
-        InputItem {
-            path: PathBuf::from(path),
-            rel_stem: PathBuf::from(stem),
-            problem: None,
-        }
+        InputItem::file(PathBuf::from(path), PathBuf::from(stem), None)
     }
 
     fn stems(items: &[InputItem]) -> Vec<String> {
