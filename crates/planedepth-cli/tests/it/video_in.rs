@@ -370,7 +370,7 @@ fn an_interrupted_run_resumes_at_the_first_missing_frame() {
     std::fs::remove_file(p.join("o/c_000003_depth.npy")).unwrap();
     let (ok, err) = run(&["--post-process", "plain"]);
     assert!(
-        !ok && err.contains("--post-process: None -> Plain"),
+        !ok && err.contains("--post-process: none -> plain"),
         "{err}"
     );
 }
