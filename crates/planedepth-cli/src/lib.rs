@@ -21,6 +21,7 @@ pub mod sequence;
 pub mod stale;
 pub mod stdout;
 pub mod threads;
+pub mod video;
 pub mod warn;
 
 /// Runs one parsed command line.

@@ -67,9 +67,20 @@ pub struct InferArgs {
     #[arg(long)]
     pub no_legend: bool,
     /// A fixed depth scale for `_color.png` and the panel, metres (near,far): frames of one
-    /// sequence get comparable colours (default: each frame's own scale).
+    /// sequence get comparable colours (default: each frame's own scale; videos: a scale
+    /// set from the first 8 frames of their sequence and kept).
     #[arg(long, value_name = "MIN,MAX", value_parser = parse::depth_range)]
     pub depth_range: Option<[f32; 2]>,
+    /// Treat the images of each directory given (each folder of it that holds images) as
+    /// one sequence, in the order of their names, for the video outputs (color-video,
+    /// ground-video, panel-video): a KITTI drive's `image_02/data` becomes one video.
+    #[arg(long)]
+    pub as_video: bool,
+    /// Frame rate of the videos of `--as-video` image sequences, frames per second
+    /// (default 10, KITTI's camera rate).
+    #[arg(long, value_name = "F", default_value_t = crate::video::frames_dir::DEFAULT_FPS,
+          value_parser = parse::positive, requires = "as_video")]
+    pub fps: f64,
     /// Print a JSON summary of the run on stdout (done, skipped, failed, seconds, images/s,
     /// out, model, outputs).
     #[arg(long)]

@@ -45,6 +45,13 @@ pub enum OutputKind {
     Bev,
     /// `<stem>_panel.png`: input | depth | ground | confidence side by side, with captions.
     Panel,
+    /// `<seq>_color.mp4`: the `_color.png` pictures of a sequence's frames as one video, on
+    /// one fixed depth scale (a per-sequence output, docs/video.md).
+    ColorVideo,
+    /// `<seq>_ground.mp4`: the `_ground.png` masks of a sequence's frames as one video.
+    GroundVideo,
+    /// `<seq>_panel.mp4`: the `_panel.png` pictures of a sequence's frames as one video.
+    PanelVideo,
 }
 
 impl OutputKind {
@@ -60,25 +67,46 @@ impl OutputKind {
             OutputKind::Ply => ".ply",
             OutputKind::Bev => "_bev.png",
             OutputKind::Panel => "_panel.png",
+            OutputKind::ColorVideo => "_color.mp4",
+            OutputKind::GroundVideo => "_ground.mp4",
+            OutputKind::PanelVideo => "_panel.mp4",
         }
+    }
+
+    /// Whether this output is one video per sequence rather than a file per frame.
+    pub fn is_video(self) -> bool {
+        matches!(
+            self,
+            OutputKind::ColorVideo | OutputKind::GroundVideo | OutputKind::PanelVideo
+        )
     }
 
     /// Whether this output needs the input image's colours.
     pub fn needs_rgb(self) -> bool {
-        matches!(self, OutputKind::Ply | OutputKind::Bev | OutputKind::Panel)
+        matches!(
+            self,
+            OutputKind::Ply | OutputKind::Bev | OutputKind::Panel | OutputKind::PanelVideo
+        )
     }
 
     /// Whether this output needs the ground probability map.
     pub fn needs_ground(self) -> bool {
         matches!(
             self,
-            OutputKind::Ground | OutputKind::Bev | OutputKind::Panel
+            OutputKind::Ground
+                | OutputKind::Bev
+                | OutputKind::Panel
+                | OutputKind::GroundVideo
+                | OutputKind::PanelVideo
         )
     }
 
     /// Whether this output needs the confidence map.
     pub fn needs_confidence(self) -> bool {
-        matches!(self, OutputKind::Confidence | OutputKind::Panel)
+        matches!(
+            self,
+            OutputKind::Confidence | OutputKind::Panel | OutputKind::PanelVideo
+        )
     }
 }
 
@@ -226,6 +254,9 @@ pub fn encode(
         OutputKind::Panel => {
             let c = panel::render(r, pics);
             png_rgb8(c.width, c.height, c.data)
+        }
+        OutputKind::ColorVideo | OutputKind::GroundVideo | OutputKind::PanelVideo => {
+            anyhow::bail!("internal: {kind:?} is a video of a sequence, not a file of a frame")
         }
     }
 }

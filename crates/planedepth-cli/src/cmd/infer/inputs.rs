@@ -44,7 +44,7 @@ pub fn skipped_summary(dir: &Path) -> String {
 }
 
 /// One frame to process.
-#[derive(Debug, Clone, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct InputItem {
     /// The image file.
     pub path: PathBuf,
@@ -53,6 +53,9 @@ pub struct InputItem {
     /// Why this input already failed while the inputs were collected (a folder that cannot
     /// be listed): it is reported as one failure among the others.
     pub problem: Option<String>,
+    /// Where the frame sits in its sequence (a frame of a video, or an image of an
+    /// `--as-video` directory); `None` for a single image.
+    pub seq: Option<crate::sequence::SeqFrame>,
 }
 
 fn is_image(p: &Path) -> bool {
@@ -191,6 +194,7 @@ fn add_path(
                 path: f,
                 rel_stem,
                 problem,
+                seq: None,
             });
         }
         return Ok(());
@@ -213,6 +217,7 @@ fn add_path(
                     path: f,
                     rel_stem,
                     problem: None,
+                    seq: None,
                 });
                 n += 1;
             }
@@ -233,6 +238,7 @@ fn add_path(
         path: p.to_path_buf(),
         rel_stem,
         problem: None,
+        seq: None,
     });
     Ok(())
 }
@@ -273,21 +279,32 @@ fn read_list(list: &Path) -> Result<Vec<String>> {
 
 /// Collects, sorts (by path) and de-duplicates all inputs, then applies the shard. A walked
 /// directory never enters `skip` (the output directory, when it lies inside an input).
+/// With `as_video` (`--as-video`'s frame rate), the images of each folder of a directory
+/// named are one sequence ([`crate::video::frames_dir`]), numbered before the shard.
 /// Errors when nothing is given, or when two inputs would write the same outputs.
 pub fn collect(
     args: &[PathBuf],
     list: Option<&Path>,
     shard: Option<Shard>,
     skip: Option<&Path>,
+    as_video: Option<f64>,
 ) -> Result<(Vec<InputItem>, usize)> {
     let skip = skip.and_then(identity);
     let mut items = Vec::new();
+    let mut dirs = Vec::new();
     for a in args {
+        if a.is_dir() {
+            dirs.push(a.clone());
+        }
         add_path(a, false, skip, &mut items)?;
     }
     if let Some(list) = list {
         for line in read_list(list)? {
-            add_path(Path::new(&line), true, skip, &mut items)?;
+            let p = Path::new(&line);
+            if p.is_dir() {
+                dirs.push(p.to_path_buf());
+            }
+            add_path(p, true, skip, &mut items)?;
         }
     }
     if items.is_empty() {
@@ -305,6 +322,9 @@ pub fn collect(
                 it.rel_stem.display()
             );
         }
+    }
+    if let Some(fps) = as_video {
+        crate::video::frames_dir::mark(&mut items, &dirs, fps)?;
     }
     let total = items.len();
     if let Some(s) = shard {
@@ -359,7 +379,7 @@ mod tests {
         std::os::unix::fs::symlink(root.join("a.png"), root.join("link.png")).unwrap();
         let arg = [root.clone()];
         let out = root.join("sub/out");
-        let (items, total) = collect(&arg, None, None, Some(&out)).unwrap();
+        let (items, total) = collect(&arg, None, None, Some(&out), None).unwrap();
         let stems: Vec<_> = items.iter().map(|i| i.rel_stem.clone()).collect();
         assert_eq!(total, 3);
         assert_eq!(stems, ["a", "link", "sub/b"].map(PathBuf::from));
@@ -381,16 +401,16 @@ mod tests {
             std::fs::write(root.join(f), b"x").unwrap();
         }
         let dir = root.join("a");
-        let (items, total) = collect(&[dir], None, None, None).unwrap();
+        let (items, total) = collect(&[dir], None, None, None, None).unwrap();
         assert_eq!(total, 2);
         let stems: Vec<_> = items.iter().map(|i| i.rel_stem.clone()).collect();
         assert_eq!(stems, vec![PathBuf::from("1"), PathBuf::from("b/2")]);
         let pat = PathBuf::from(format!("{}/**/*.png", root.display()));
-        let (items, _) = collect(&[pat], None, Some(Shard { k: 1, n: 2 }), None).unwrap();
+        let (items, _) = collect(&[pat], None, Some(Shard { k: 1, n: 2 }), None, None).unwrap();
         assert_eq!(items.len(), 1);
         assert_eq!(items[0].rel_stem, PathBuf::from("z"));
         let clash = [root.join("z.png"), root.join("a/b/../../z.png")];
-        assert!(collect(&clash, None, None, None)
+        assert!(collect(&clash, None, None, None, None)
             .unwrap_err()
             .to_string()
             .contains("same outputs"));

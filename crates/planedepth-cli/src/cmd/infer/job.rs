@@ -49,14 +49,20 @@ pub struct InferJob<'a> {
     pub progress: &'a indicatif::ProgressBar,
     /// The output stems of the inputs fully written (for the record).
     pub written: &'a std::sync::Mutex<Vec<PathBuf>>,
+    /// The ordered writers of the sequences whose videos this run writes.
+    pub videos: Option<&'a crate::video::sequence_writer::SequenceWriters>,
 }
 
-impl Job for InferJob<'_> {
-    type Item = InputItem;
-    type Error = anyhow::Error;
-    type State = ();
+impl InferJob<'_> {
+    /// A failed frame of a sequence fails the sequence's videos.
+    fn failed<T>(&self, item: &InputItem, r: Result<T>) -> Result<T> {
+        if let (Err(_), Some(v), Some(sf)) = (&r, self.videos, &item.seq) {
+            v.frame_failed(sf, &item.path);
+        }
+        r
+    }
 
-    fn load(&self, item: &InputItem) -> Result<Image> {
+    fn load_frame(&self, item: &InputItem) -> Result<Image> {
         if let Some(problem) = &item.problem {
             bail!("{problem}");
         }
@@ -65,10 +71,38 @@ impl Job for InferJob<'_> {
         crate::frame_warnings::aspect(&item.path, image.width, image.height, mw, mh);
         Ok(image)
     }
+}
+
+impl Job for InferJob<'_> {
+    type Item = InputItem;
+    type Error = anyhow::Error;
+    type State = ();
+
+    fn load(&self, item: &InputItem) -> Result<Image> {
+        self.failed(item, self.load_frame(item))
+    }
 
     fn done(
         &self,
         _: &mut (),
+        item: &InputItem,
+        image: &Image,
+        prediction: Prediction,
+        times: &StageTimes,
+    ) -> Result<()> {
+        let r = self.done_frame(item, image, prediction, times);
+        self.failed(item, r)
+    }
+
+    fn progress(&self, finished: u64) {
+        self.progress.inc(finished);
+    }
+}
+
+impl InferJob<'_> {
+    /// Writes the per-frame outputs of a frame, then hands it to its sequence's videos.
+    fn done_frame(
+        &self,
         item: &InputItem,
         image: &Image,
         prediction: Prediction,
@@ -83,6 +117,7 @@ impl Job for InferJob<'_> {
         let encoded: Vec<(PathBuf, Vec<u8>)> = times.time(Stage::Encode, || {
             s.outputs
                 .iter()
+                .filter(|k| !k.is_video())
                 .map(|&k| {
                     Ok((
                         outputs::output_path(&s.out_dir, &item.rel_stem, k),
@@ -106,10 +141,9 @@ impl Job for InferJob<'_> {
         if let Ok(mut w) = self.written.lock() {
             w.push(item.rel_stem.clone());
         }
+        if let (Some(v), Some(sf)) = (self.videos, &item.seq) {
+            times.time(Stage::Encode, || v.frame_done(sf, &item.path, &frame));
+        }
         Ok(())
-    }
-
-    fn progress(&self, finished: u64) {
-        self.progress.inc(finished);
     }
 }

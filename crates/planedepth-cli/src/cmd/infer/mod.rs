@@ -17,8 +17,14 @@ use anyhow::{bail, Context, Result};
 use planedepth::{Camera, ModelInfo, Predictor, RuntimeOptions, StreamOptions};
 
 use crate::cli::infer::InferArgs;
+use crate::sequence::Sequence;
+use crate::video::encode::VideoTool;
+use crate::video::sequence_writer::{SeqOutcome, SequenceWriters, VideoSettings};
 use outputs::OutputKind;
 use provenance::Record;
+
+/// The sequences whose videos a run writes, with their frames' indices.
+type Videos = [(std::sync::Arc<Sequence>, Vec<u64>)];
 
 fn parse_calib(path: &Path) -> Result<Camera> {
     let bytes = planedepth_io::regular::read(path, planedepth_io::regular::MAX_TEXT_BYTES)
@@ -27,11 +33,13 @@ fn parse_calib(path: &Path) -> Result<Camera> {
 }
 
 /// The flags that change what output `kind` holds, by name, for the record in the output
-/// directory ([`provenance`]): the picture flags only for the pictures they change.
+/// directory ([`provenance`]): the picture flags only for the pictures they change; for
+/// the videos also the frame rate of image sequences and the encoder.
 fn output_settings(
     args: &InferArgs,
     camera: &Camera,
     kind: OutputKind,
+    video: Option<&VideoTool>,
 ) -> Vec<(&'static str, String)> {
     let mut v = vec![
         ("post-process", format!("{:?}", args.post_process)),
@@ -40,11 +48,16 @@ fn output_settings(
     if let Some(c) = &args.calib {
         v.push(("calib", format!("{} {camera:?}", c.display())));
     }
-    if [OutputKind::Color, OutputKind::Confidence, OutputKind::Panel].contains(&kind) {
+    use OutputKind::{Color, ColorVideo, Confidence, Panel, PanelVideo};
+    if [Color, Confidence, Panel, ColorVideo, PanelVideo].contains(&kind) {
         v.push(("no-legend", args.no_legend.to_string()));
     }
-    if [OutputKind::Color, OutputKind::Panel].contains(&kind) {
+    if [Color, Panel, ColorVideo, PanelVideo].contains(&kind) {
         v.push(("depth-range", format!("{:?}", depth_range(args))));
+    }
+    if let (true, Some(t)) = (kind.is_video(), video) {
+        v.push(("fps", args.fps.to_string()));
+        v.push(("video-encoder", t.encoder.name().to_string()));
     }
     v
 }
@@ -55,6 +68,7 @@ fn sets_of(
     camera: &Camera,
     kinds: &[OutputKind],
     model: &Path,
+    video: Option<&VideoTool>,
 ) -> Result<provenance::Sets> {
     let bytes = planedepth_io::regular::read(model, planedepth_io::regular::MAX_MODEL_BYTES)
         .with_context(|| format!("cannot read model {}", model.display()))?;
@@ -62,7 +76,8 @@ fn sets_of(
     Ok(kinds
         .iter()
         .map(|&k| {
-            let p = provenance::Provenance::new(model, &hash, &output_settings(args, camera, k));
+            let settings = output_settings(args, camera, k, video);
+            let p = provenance::Provenance::new(model, &hash, &settings);
             (k, p)
         })
         .collect())
@@ -123,6 +138,8 @@ pub struct Summary {
     pub net_s: f64,
     /// Per-stage thread-seconds.
     pub times: planedepth::StageTimes,
+    /// What became of the videos of the run's sequences.
+    pub videos: Vec<SeqOutcome>,
 }
 
 /// Runs the stream over `todo`; without `--keep-going` the first failure (by path) is the
@@ -134,12 +151,18 @@ fn stream(
     args: &InferArgs,
     batch: usize,
     written: &std::sync::Mutex<Vec<std::path::PathBuf>>,
+    videos: (
+        Option<SequenceWriters>,
+        &std::sync::Mutex<Vec<std::path::PathBuf>>,
+    ),
 ) -> Result<Summary> {
     let pb = crate::progress::bar(todo.len() as u64, "infer");
+    let (writers, written_videos) = videos;
     let job = job::InferJob {
         settings,
         progress: &pb,
         written,
+        videos: writers.as_ref(),
     };
     let opts = StreamOptions {
         batch,
@@ -150,14 +173,26 @@ fn stream(
     };
     let s = predictor.stream(todo.into_iter(), &job, &opts);
     pb.finish_and_clear();
+    // The videos end (in place, or removed) whatever became of the stream.
+    let outcomes = writers.map(SequenceWriters::finish).unwrap_or_default();
+    if let Ok(mut w) = written_videos.lock() {
+        w.extend(
+            outcomes
+                .iter()
+                .filter(|o| o.result.is_ok())
+                .map(|o| o.seq.rel_stem.clone()),
+        );
+    }
     let s = s?;
-    let failed = s.failed.into_iter().map(|(it, e)| (it.path, e)).collect();
+    let mut failed: Vec<_> = s.failed.into_iter().map(|(it, e)| (it.path, e)).collect();
+    failed.extend(outcomes.iter().filter_map(SeqOutcome::failure));
     Ok(Summary {
         done: s.done,
         failed: crate::failures::from_stream(failed, args.keep_going)?,
         wall_s: s.wall_s,
         net_s: s.net_s,
         times: s.times,
+        videos: outcomes,
     })
 }
 
@@ -172,6 +207,7 @@ struct Report<'a> {
     model_path: &'a Path,
     variant: &'a str,
     outputs: &'a [OutputKind],
+    video: Option<&'a VideoTool>,
 }
 
 /// `--timings FILE`: the pipeline's per-stage times as JSON.
@@ -224,6 +260,8 @@ fn report(args: &InferArgs, r: &Report<'_>) -> Result<()> {
             "model": r.model_path.display().to_string(),
             "device": r.device.to_string(),
             "outputs": names,
+            "video_encoder": r.video.map(|t| t.encoder.name()),
+            "videos": summary.videos.iter().map(|o| o.json(r.video)).collect::<Vec<_>>(),
         });
         crate::stdout::print(format!("{}\n", serde_json::to_string_pretty(&doc)?))?;
     }
@@ -275,44 +313,79 @@ fn missing_dirs(dir: &Path) -> Vec<std::path::PathBuf> {
         .collect()
 }
 
-/// Marks the outputs of `todo` as being written (pending) in the record of `out`, under
-/// the directory lock. Returns the record as it was, for [`finish_record`].
-fn start_record(out: &Path, todo: &[inputs::InputItem], kinds: &[OutputKind]) -> Result<Record> {
+/// Every output path the run writes, with its kind and the stem (a frame's or a
+/// sequence's) whose completion makes it: per-frame kinds for each input of `todo`,
+/// video kinds for each sequence of `videos`.
+fn run_outputs<'a>(
+    out: &'a Path,
+    todo: &'a [inputs::InputItem],
+    videos: &'a Videos,
+    kinds: &'a [OutputKind],
+) -> impl Iterator<Item = (OutputKind, std::path::PathBuf, &'a Path, bool)> + 'a {
+    let frames = todo.iter().flat_map(move |it| {
+        kinds.iter().filter(|k| !k.is_video()).map(move |&k| {
+            let p = outputs::output_path(out, &it.rel_stem, k);
+            (k, p, it.rel_stem.as_path(), false)
+        })
+    });
+    let seqs = videos.iter().flat_map(move |(seq, _)| {
+        kinds.iter().filter(|k| k.is_video()).map(move |&k| {
+            let p = outputs::output_path(out, &seq.rel_stem, k);
+            (k, p, seq.rel_stem.as_path(), true)
+        })
+    });
+    frames.chain(seqs)
+}
+
+/// Marks the outputs of `todo` and `videos` as being written (pending) in the record of
+/// `out`, under the directory lock. Returns the record as it was, for [`finish_record`].
+fn start_record(
+    out: &Path,
+    todo: &[inputs::InputItem],
+    videos: &Videos,
+    kinds: &[OutputKind],
+) -> Result<Record> {
     std::fs::create_dir_all(out)
         .with_context(|| format!("cannot create output directory {}", out.display()))?;
     let _lock = provenance::lock(out)?;
     let before = Record::load(out)?;
     let mut rec = before.clone();
-    for it in todo {
-        for &k in kinds {
-            let key = provenance::key_of(out, &outputs::output_path(out, &it.rel_stem, k));
-            rec.files.insert(key, None);
-        }
+    for (_, path, _, _) in run_outputs(out, todo, videos, kinds) {
+        rec.files.insert(provenance::key_of(out, &path), None);
     }
     rec.store(out)?;
     Ok(before)
 }
 
 /// Records what the stream wrote (also after a failure): the outputs of the inputs in
-/// `written` get their kind's set; an output of an input not written gets back what the
-/// record said before the run (its file was not replaced), or leaves the record when it is
-/// gone. The record is removed when it covers no file.
+/// `written` (and the videos of the sequences in `written_videos`) get their kind's set;
+/// an output not written gets back what the record said before the run (its file was not
+/// replaced), or leaves the record when it is gone. The record is removed when it covers
+/// no file.
 fn finish_record(
     out: &Path,
-    todo: &[inputs::InputItem],
-    written: &[std::path::PathBuf],
+    (todo, videos): (&[inputs::InputItem], &Videos),
+    (written, written_videos): (&[std::path::PathBuf], &[std::path::PathBuf]),
     sets: &provenance::Sets,
     before: &Record,
 ) -> Result<()> {
     let _lock = provenance::lock(out)?;
     let mut rec = Record::load(out)?;
-    let written: std::collections::HashSet<&std::path::PathBuf> = written.iter().collect();
-    for it in todo {
-        for (&k, set) in sets {
-            let path = outputs::output_path(out, &it.rel_stem, k);
+    let written: std::collections::HashSet<&Path> = written.iter().map(|p| p.as_path()).collect();
+    let written_videos: std::collections::HashSet<&Path> =
+        written_videos.iter().map(|p| p.as_path()).collect();
+    let kinds: Vec<OutputKind> = sets.keys().copied().collect();
+    for (k, path, stem, video) in run_outputs(out, todo, videos, &kinds) {
+        let Some(set) = sets.get(&k) else { continue };
+        {
             let key = provenance::key_of(out, &path);
             let exists = std::fs::symlink_metadata(&path).is_ok();
-            if written.contains(&it.rel_stem) {
+            let done = if video {
+                written_videos.contains(stem)
+            } else {
+                written.contains(stem)
+            };
+            if done {
                 rec.sets.insert(set.id.clone(), set.value.clone());
                 rec.files.insert(key, Some(set.id.clone()));
             } else {
@@ -344,13 +417,16 @@ pub fn run(args: InferArgs) -> Result<()> {
     let outputs = outputs::normalise(&args.outputs);
     let camera = camera_of(&args)?;
     let threads = crate::threads::init(args.threads);
+    let video = crate::video::request::prepare(&outputs, args.shard.is_some())?;
 
     let (items, total) = inputs::collect(
         &args.inputs,
         args.input_list.as_deref(),
         args.shard,
         Some(&args.out),
+        args.as_video.then_some(args.fps),
     )?;
+    crate::video::request::check_inputs(&outputs, &items, args.as_video)?;
     let model_path = match &args.model {
         Some(m) => m.clone(),
         None => crate::model::default_model()?,
@@ -363,7 +439,7 @@ pub fn run(args: InferArgs) -> Result<()> {
         read.add(p);
     }
     check_timings(&args, &read)?;
-    let sets = sets_of(&args, &camera, &outputs, &model_path)?;
+    let sets = sets_of(&args, &camera, &outputs, &model_path, video.as_ref())?;
     let record = if args.out.is_dir() {
         let _lock = provenance::lock(&args.out)?;
         Record::load(&args.out)?
@@ -391,7 +467,7 @@ pub fn run(args: InferArgs) -> Result<()> {
         .unwrap_or(crate::cli::parse::default_batch(device));
     let info: &ModelInfo = predictor.info();
     crate::frame_warnings::synthetic(info, &model_path);
-    let (todo, skipped) = (plan.todo, plan.skipped);
+    let (todo, skipped, videos) = (plan.todo, plan.skipped, plan.videos);
     if let (Some(s), false) = (args.shard, crate::warn::quiet()) {
         let n = todo.len() + skipped;
         crate::errln!("shard {}/{}: {n} of {total} inputs", s.k, s.n);
@@ -399,11 +475,8 @@ pub fn run(args: InferArgs) -> Result<()> {
     // Folders this run creates (removed again if it leaves them empty).
     let mut created: Vec<std::path::PathBuf> = Vec::new();
     let mut parents: std::collections::BTreeSet<std::path::PathBuf> = Default::default();
-    for it in &todo {
-        for &k in &outputs {
-            let p = outputs::output_path(&args.out, &it.rel_stem, k);
-            parents.insert(p.parent().unwrap_or(&args.out).to_path_buf());
-        }
+    for (_, p, _, _) in run_outputs(&args.out, &todo, &videos, &outputs) {
+        parents.insert(p.parent().unwrap_or(&args.out).to_path_buf());
     }
     for p in &parents {
         created.extend(missing_dirs(p));
@@ -417,14 +490,40 @@ pub fn run(args: InferArgs) -> Result<()> {
     let before = if todo.is_empty() {
         None
     } else {
-        Some(start_record(&args.out, &todo, &outputs)?)
+        Some(start_record(&args.out, &todo, &videos, &outputs)?)
     };
     let settings = settings_of(&args, outputs, camera, &predictor);
+    let writers = video.as_ref().map(|tool| {
+        let vs = VideoSettings {
+            tool: tool.clone(),
+            kinds: settings
+                .outputs
+                .iter()
+                .copied()
+                .filter(|k| k.is_video())
+                .collect(),
+            out_dir: args.out.clone(),
+            pictures: settings.pictures,
+        };
+        SequenceWriters::new(vs, videos.clone(), batch)
+    });
     let written = std::sync::Mutex::new(Vec::new());
-    let result = stream(&predictor, todo.clone(), &settings, &args, batch, &written);
+    let written_videos = std::sync::Mutex::new(Vec::new());
+    let vids = (writers, &written_videos);
+    let result = stream(
+        &predictor,
+        todo.clone(),
+        &settings,
+        &args,
+        batch,
+        &written,
+        vids,
+    );
     if let Some(before) = &before {
         let written = written.into_inner().unwrap_or_default();
-        let recorded = finish_record(&args.out, &todo, &written, &sets, before);
+        let written_videos = written_videos.into_inner().unwrap_or_default();
+        let made = (written.as_slice(), written_videos.as_slice());
+        let recorded = finish_record(&args.out, (&todo, &videos), made, &sets, before);
         if result.is_ok() {
             recorded?;
         } else if let Err(e) = recorded {
@@ -445,6 +544,7 @@ pub fn run(args: InferArgs) -> Result<()> {
         model_path: &model_path,
         variant: info.variant.as_str(),
         outputs: &settings.outputs,
+        video: video.as_ref(),
     };
     if let Some(path) = &args.timings {
         write_timings(path, &r)?;

@@ -36,11 +36,15 @@ mod tests {
             .filter_map(clap::ValueEnum::to_possible_value)
             .map(|v| v.get_name().to_string())
             .collect();
-        let want = "depth-npy depth-png disp-npy color ground confidence ply bev panel";
+        let want = "depth-npy depth-png disp-npy color ground confidence ply bev panel \
+                    color-video ground-video panel-video";
         assert_eq!(names.join(" "), want);
         let p = output_path(Path::new("out"), Path::new("a/b/0001"), OutputKind::Ply);
         assert_eq!(p, PathBuf::from("out/a/b/0001.ply"));
         let p = output_path(Path::new("out"), Path::new("x"), OutputKind::DepthPng);
         assert_eq!(p, PathBuf::from("out/x_depth.png"));
+        let p = output_path(Path::new("out"), Path::new("d/seq"), OutputKind::PanelVideo);
+        assert_eq!(p, PathBuf::from("out/d/seq_panel.mp4"));
+        assert!(OutputKind::ColorVideo.is_video() && !OutputKind::Color.is_video());
     }
 }
