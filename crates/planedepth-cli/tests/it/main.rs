@@ -13,3 +13,4 @@ mod pictures;
 mod planes_cli;
 mod safety_cli;
 mod shell_cli;
+mod video_out;

@@ -185,7 +185,10 @@ fn stream(
     }
     let s = s?;
     let mut failed: Vec<_> = s.failed.into_iter().map(|(it, e)| (it.path, e)).collect();
-    failed.extend(outcomes.iter().filter_map(SeqOutcome::failure));
+    // Without --keep-going a failed frame is the error (its videos fail with it).
+    if args.keep_going || failed.is_empty() {
+        failed.extend(outcomes.iter().filter_map(SeqOutcome::failure));
+    }
     Ok(Summary {
         done: s.done,
         failed: crate::failures::from_stream(failed, args.keep_going)?,
@@ -551,7 +554,14 @@ pub fn run(args: InferArgs) -> Result<()> {
     }
     report(&args, &r)?;
     let done = summary.done;
-    summary
-        .failed
-        .finish(|n| format!("{n} of {} inputs failed", n + done))
+    let videos = summary.videos.iter().filter(|o| o.result.is_err()).count();
+    summary.failed.finish(|n| {
+        let k = n.saturating_sub(videos);
+        let inputs = format!("{k} of {} inputs", k + done);
+        match videos {
+            0 => format!("{inputs} failed"),
+            1 => format!("{inputs} and the videos of 1 sequence failed"),
+            v => format!("{inputs} and the videos of {v} sequences failed"),
+        }
+    })
 }
