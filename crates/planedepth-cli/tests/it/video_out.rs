@@ -74,7 +74,7 @@ fn probe(p: &Path) -> (String, u32, u32, String, u64) {
     let get = |k: &str| {
         text.lines()
             .find_map(|l| l.strip_prefix(&format!("{k}=")))
-            .unwrap_or_else(|| panic!("{k} in {text}"))
+            .expect("ffprobe names every field asked for")
             .to_string()
     };
     (
