@@ -12,6 +12,7 @@ use super::record::{self, Row};
 use crate::cmd::infer::inputs::InputItem;
 use crate::cmd::infer::outputs;
 use crate::sequence::SeqFrame;
+use crate::video::sequence_writer::SequenceWriters;
 
 /// The video being decoded.
 struct Current {
@@ -19,21 +20,41 @@ struct Current {
     reader: FrameReader,
     decider: super::select::Decider,
     taken: u64,
+    /// How the decoding ended: `Some(None)` at the end of the stream, `Some(Some(why))` on
+    /// a decode error; `None` while it goes on or when it stopped early.
+    ended: Option<Option<String>>,
 }
 
 pub(super) struct Frames<'v, 'a> {
     videos: &'v Videos<'a>,
+    writers: Option<&'v SequenceWriters>,
     next: usize,
     cur: Option<Current>,
 }
 
 impl<'v, 'a> Frames<'v, 'a> {
-    /// The frames of `videos`, from the first.
-    pub(super) fn new(videos: &'v Videos<'a>) -> Self {
+    /// The frames of `videos`, from the first (`writers`: the run's video outputs).
+    pub(super) fn new(videos: &'v Videos<'a>, writers: Option<&'v SequenceWriters>) -> Self {
         Frames {
             videos,
+            writers,
             next: 0,
             cur: None,
+        }
+    }
+
+    /// The writers of the current video's video outputs, when this run writes them.
+    fn writers_of(&self, v: usize) -> Option<&'v SequenceWriters> {
+        self.writers.filter(|_| self.videos.list[v].videos_todo)
+    }
+
+    /// Ends the current video's decoding: its videos get what they were sent (`Err`: the
+    /// decoding failed, and so do they).
+    fn end_current(&mut self, why: Option<String>) {
+        if let Some(cur) = self.cur.take() {
+            if let Some(w) = self.writers_of(cur.v) {
+                w.close(&self.videos.list[cur.v].seq, why);
+            }
         }
     }
 
@@ -49,6 +70,7 @@ impl<'v, 'a> Frames<'v, 'a> {
             let frame = match cur.reader.next(|n, t| decider.decide(n, t)) {
                 Ok(Some(f)) => f,
                 Ok(None) => {
+                    cur.ended = Some(None);
                     if cur.taken == 0 {
                         let why = if cur.reader.delivered() == 0 {
                             "has no frames (FFmpeg decoded none)".to_string()
@@ -70,6 +92,7 @@ impl<'v, 'a> Frames<'v, 'a> {
                     return None;
                 }
                 Err(e) => {
+                    cur.ended = Some(Some(format!("decode error at frame {}", e.frame)));
                     vs.fail(
                         path,
                         anyhow!(
@@ -100,7 +123,10 @@ impl<'v, 'a> Frames<'v, 'a> {
                 vs.fail(path, anyhow!(msg));
                 return None;
             }
-            let done = !c.overwrite && record::frame_done(c.record, c.out, &stem, c.kinds, c.sets);
+            let videos_todo = video.videos_todo && self.writers.is_some();
+            let done = !videos_todo
+                && !c.overwrite
+                && record::frame_done(c.record, c.out, &stem, c.kinds, c.sets);
             let row = Row {
                 index: frame.index,
                 time_s: frame.time_s,
@@ -125,15 +151,19 @@ impl<'v, 'a> Frames<'v, 'a> {
                 height: frame.height,
                 rgb: frame.rgb,
             };
+            let sf = SeqFrame {
+                seq: video.seq.clone(),
+                index: frame.index,
+                time_s: frame.time_s,
+            };
+            if let (true, Some(w)) = (videos_todo, self.writers) {
+                w.expect(&sf);
+            }
             return Some(InputItem {
                 path: path.clone(),
                 rel_stem: stem,
                 problem: None,
-                seq: Some(SeqFrame {
-                    seq: video.seq.clone(),
-                    index: frame.index,
-                    time_s: frame.time_s,
-                }),
+                seq: Some(sf),
                 pixels: super::FramePixels::new(image),
             });
         }
@@ -147,14 +177,18 @@ impl Iterator for Frames<'_, '_> {
         let vs = self.videos;
         loop {
             if vs.stop.load(Ordering::SeqCst) {
-                self.cur = None; // kills the decoder
+                self.end_current(Some("the run stopped".into())); // kills the decoder
                 return None;
             }
             if self.cur.is_some() {
                 if let Some(item) = self.next_of_current() {
                     return Some(item);
                 }
-                self.cur = None;
+                let why = match self.cur.as_mut().map(|c| c.ended.take()) {
+                    Some(Some(why)) => why,
+                    _ => Some("its decoding failed".into()),
+                };
+                self.end_current(why);
                 continue;
             }
             let v = self.next;
@@ -172,12 +206,18 @@ impl Iterator for Frames<'_, '_> {
                         reader,
                         decider: vs.ctx.selection.decider(),
                         taken: 0,
+                        ended: None,
                     })
                 }
-                Err(e) => vs.fail(
-                    &video.seq.source,
-                    anyhow!("cannot start {}: {e}", tools.ffmpeg.display()),
-                ),
+                Err(e) => {
+                    if let Some(w) = self.writers_of(v) {
+                        w.close(&video.seq, Some("FFmpeg did not start".into()));
+                    }
+                    vs.fail(
+                        &video.seq.source,
+                        anyhow!("cannot start {}: {e}", tools.ffmpeg.display()),
+                    )
+                }
             }
         }
     }

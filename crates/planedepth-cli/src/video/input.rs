@@ -24,6 +24,7 @@ use crate::cmd::infer::outputs::{self, OutputKind};
 use crate::cmd::infer::plan;
 use crate::cmd::infer::provenance::{self, Made, Provenance, Record, Sets};
 use crate::sequence::Sequence;
+use crate::video::sequence_writer::SequenceWriters;
 
 /// What the video inputs need from the run.
 pub struct Context<'a> {
@@ -31,6 +32,8 @@ pub struct Context<'a> {
     pub out: &'a Path,
     /// The requested per-frame outputs.
     pub kinds: &'a [OutputKind],
+    /// The requested video outputs (one video per input video, `<stem>_color.mp4` …).
+    pub video_kinds: &'a [OutputKind],
     /// Their settings sets.
     pub sets: &'a Sets,
     /// The frame table's settings set.
@@ -51,6 +54,9 @@ pub struct Context<'a> {
 pub(super) struct Video {
     pub(super) seq: Arc<Sequence>,
     pub(super) probe: Probe,
+    /// Whether this run writes the video's video outputs: then every selected frame is
+    /// processed (a video needs them all), whatever per-frame outputs exist.
+    pub(super) videos_todo: bool,
 }
 
 /// Per-video progress of the decoder, read after the stream.
@@ -130,14 +136,18 @@ impl<'a> Videos<'a> {
                 }
                 let tools = tools.as_ref().map_err(|e| anyhow!("{e:#}"))?;
                 let probe = probe::probe(tools, &it.path)?;
-                v.check_outputs(&it, &mut foreign, &mut other)?;
+                let videos_todo = v.check_outputs(&it, &mut foreign, &mut other)?;
                 let seq = Arc::new(Sequence {
                     rel_stem: it.rel_stem.clone(),
                     source: it.path.clone(),
                     fps: probe.fps,
                     frames: None,
                 });
-                Ok(Video { seq, probe })
+                Ok(Video {
+                    seq,
+                    probe,
+                    videos_todo,
+                })
             })();
             match r {
                 Ok(video) => v.list.push(video),
@@ -158,13 +168,14 @@ impl<'a> Videos<'a> {
         Ok(v)
     }
 
-    /// The up-front check of one video's outputs (see [`Videos::prepare`]).
+    /// The up-front check of one video's outputs (see [`Videos::prepare`]); returns whether
+    /// its video outputs are to be written (asked for, and not all made with these settings).
     fn check_outputs(
         &self,
         it: &InputItem,
         foreign: &mut Vec<PathBuf>,
         other: &mut Vec<(PathBuf, Vec<String>)>,
-    ) -> Result<()> {
+    ) -> Result<bool> {
         let c = &self.ctx;
         let out_real = plan::resolve(c.out);
         let mut parents = Default::default();
@@ -176,8 +187,34 @@ impl<'a> Videos<'a> {
                 .iter()
                 .map(|&k| outputs::output_path(c.out, &first, k)),
         );
+        let videos: Vec<(PathBuf, OutputKind)> = c
+            .video_kinds
+            .iter()
+            .map(|&k| (outputs::output_path(c.out, &it.rel_stem, k), k))
+            .collect();
+        paths.extend(videos.iter().map(|(p, _)| p.clone()));
         for p in &paths {
             plan::check_place(p, it, &out_real, c.out, c.inputs, &mut parents)?;
+        }
+        let mut videos_todo = false;
+        for (p, k) in &videos {
+            let Some(set) = c.sets.get(k) else { continue };
+            if std::fs::symlink_metadata(p).is_err() {
+                videos_todo = true;
+                continue;
+            }
+            match record::made(c.record, c.out, p, set) {
+                Made::Same => videos_todo |= c.overwrite,
+                Made::Pending => videos_todo = true,
+                Made::Foreign => {
+                    videos_todo = true;
+                    foreign.push(p.clone());
+                }
+                Made::Other(old) => {
+                    videos_todo = true;
+                    other.push((p.clone(), set.differences(&old)));
+                }
+            }
         }
         let mut existing: Vec<(PathBuf, &Provenance)> = Vec::new();
         for (p, k) in record::existing_frame_outputs(c.out, &it.rel_stem, c.kinds) {
@@ -199,7 +236,16 @@ impl<'a> Videos<'a> {
                 Made::Other(old) => other.push((p.clone(), now.differences(&old))),
             }
         }
-        Ok(())
+        Ok(videos_todo)
+    }
+
+    /// The sequences whose video outputs this run writes (their frames are all processed).
+    pub fn sequences(&self) -> Vec<Arc<Sequence>> {
+        self.list
+            .iter()
+            .filter(|v| v.videos_todo)
+            .map(|v| v.seq.clone())
+            .collect()
     }
 
     /// Whether there is any video to decode.
@@ -242,9 +288,13 @@ impl<'a> Videos<'a> {
         }
     }
 
-    /// The frames to process, decoded as they are pulled, video after video.
-    pub fn frames(&self) -> impl Iterator<Item = InputItem> + Send + '_ {
-        super::frames::Frames::new(self)
+    /// The frames to process, decoded as they are pulled, video after video; the frames of
+    /// a video whose videos this run writes are announced to `writers` as they are sent.
+    pub fn frames<'w>(
+        &'w self,
+        writers: Option<&'w SequenceWriters>,
+    ) -> impl Iterator<Item = InputItem> + Send + 'w {
+        super::frames::Frames::new(self, writers)
     }
 
     /// Marks frame `index` of video `v` (and the frames likely to follow) pending.
@@ -264,6 +314,11 @@ impl<'a> Videos<'a> {
         let mut paths = Vec::new();
         if index == 0 || track.marked_until == 0 {
             paths.push((record::csv_path(c.out, &seq.rel_stem), None));
+            if self.list[v].videos_todo {
+                for &kind in c.video_kinds {
+                    paths.push((outputs::output_path(c.out, &seq.rel_stem, kind), Some(kind)));
+                }
+            }
         }
         for k in 0..chunk {
             let i = index + k * every;
@@ -286,10 +341,15 @@ impl<'a> Videos<'a> {
     }
 
     /// After the stream: writes each video's frame table (its frames whose outputs exist)
-    /// and records what was written. Returns the videos' failures.
-    pub fn finish(&self, written: &[PathBuf]) -> Result<Vec<(PathBuf, anyhow::Error)>> {
+    /// and records what was written (`written`: the frames' output stems; `made`: the
+    /// stems of the sequences whose videos were written). Returns the videos' failures.
+    pub fn finish(
+        &self,
+        written: &[PathBuf],
+        made: &[PathBuf],
+    ) -> Result<Vec<(PathBuf, anyhow::Error)>> {
         let c = &self.ctx;
-        let written: HashSet<PathBuf> = written.iter().cloned().collect();
+        let written: HashSet<PathBuf> = written.iter().chain(made).cloned().collect();
         let tracks = std::mem::take(&mut *self.tracks.lock().map_err(|_| anyhow!("poisoned"))?);
         let mut failures =
             std::mem::take(&mut *self.failures.lock().map_err(|_| anyhow!("poisoned"))?);

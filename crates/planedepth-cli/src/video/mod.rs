@@ -1,15 +1,24 @@
-//! Video files as inputs of `planedepth infer` (docs/video.md): found by extension,
-//! described by `ffprobe` ([`probe`]), decoded frame by frame by an `ffmpeg` child process
-//! ([`decode`]), selected by `--start`/`--end`/`--every` ([`select`]) and fed to the
-//! prediction stream one frame at a time ([`input`]), with the frame table
-//! `<stem>_frames.csv` and the output record kept by [`record`].
+//! Video: frame sequences in and out of `planedepth infer` (docs/video.md).
+//!
+//! In: video files found by extension, described by `ffprobe` ([`probe`]), decoded frame
+//! by frame by an `ffmpeg` child process ([`decode`]), selected by `--start`/`--end`/
+//! `--every` ([`select`]) and fed to the prediction stream one frame at a time ([`input`]),
+//! with the frame table `<stem>_frames.csv` and the output record kept by [`record`].
+//!
+//! Out: [`encode`] (the FFmpeg subprocess and the encoder choice), [`sequence_writer`]
+//! (per-sequence ordered writers on a fixed depth scale), [`frames_dir`] (`--as-video`
+//! directories as sequences), [`request`] (checks of a run's video outputs before any work).
 
 pub mod decode;
+pub mod encode;
 mod frames;
+pub mod frames_dir;
 pub mod input;
 pub mod probe;
 pub mod record;
+pub mod request;
 pub mod select;
+pub mod sequence_writer;
 pub mod tools;
 
 use std::path::Path;

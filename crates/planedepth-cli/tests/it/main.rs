@@ -19,3 +19,4 @@ mod safety_cli;
 mod same_stem_cli;
 mod shell_cli;
 mod video_in;
+mod video_out;

@@ -43,8 +43,9 @@ pub fn skipped_summary(dir: &Path) -> String {
     )
 }
 
-/// One frame to process: an image file, a video file (before it is decoded), or one decoded
-/// frame of a video (`seq` and `pixels` set).
+/// One frame to process: an image file, a video file (before it is decoded), one decoded
+/// frame of a video (`seq` and `pixels` set), or an image of an `--as-video` directory
+/// (`seq` set).
 #[derive(Debug, Clone, PartialEq)]
 pub struct InputItem {
     /// The image file.
@@ -54,7 +55,8 @@ pub struct InputItem {
     /// Why this input already failed while the inputs were collected (a folder that cannot
     /// be listed): it is reported as one failure among the others.
     pub problem: Option<String>,
-    /// Where the frame sits in its sequence (a frame of a video); `None` for an image file.
+    /// Where the frame sits in its sequence (a frame of a video, or an image of an
+    /// `--as-video` directory); `None` for a single image or a video file not yet decoded.
     pub seq: Option<crate::sequence::SeqFrame>,
     /// The decoded pixels of a video frame (not part of the item's equality).
     pub pixels: crate::video::FramePixels,
@@ -285,20 +287,31 @@ fn read_list(list: &Path) -> Result<Vec<String>> {
 /// Inputs whose stems collide keep their extension in their output names
 /// ([`super::stems::disambiguate`]). Errors when nothing is given, or when two inputs would
 /// still write the same outputs.
+/// With `as_video` (`--as-video`'s frame rate), the images of each folder of a directory
+/// named are one sequence ([`crate::video::frames_dir`]), numbered before the shard.
 pub fn collect(
     args: &[PathBuf],
     list: Option<&Path>,
     shard: Option<Shard>,
     skip: Option<&Path>,
+    as_video: Option<f64>,
 ) -> Result<(Vec<InputItem>, usize)> {
     let skip = skip.and_then(identity);
     let mut items = Vec::new();
+    let mut dirs = Vec::new();
     for a in args {
+        if a.is_dir() {
+            dirs.push(a.clone());
+        }
         add_path(a, false, skip, &mut items)?;
     }
     if let Some(list) = list {
         for line in read_list(list)? {
-            add_path(Path::new(&line), true, skip, &mut items)?;
+            let p = Path::new(&line);
+            if p.is_dir() {
+                dirs.push(p.to_path_buf());
+            }
+            add_path(p, true, skip, &mut items)?;
         }
     }
     if items.is_empty() {
@@ -307,6 +320,9 @@ pub fn collect(
     items.sort_by(|a, b| a.path.cmp(&b.path));
     items.dedup_by(|a, b| a.path == b.path);
     super::stems::disambiguate(&mut items)?;
+    if let Some(fps) = as_video {
+        crate::video::frames_dir::mark(&mut items, &dirs, fps)?;
+    }
     let total = items.len();
     if let Some(s) = shard {
         let r = s.range(total);
@@ -360,7 +376,7 @@ mod tests {
         std::os::unix::fs::symlink(root.join("a.png"), root.join("link.png")).unwrap();
         let arg = [root.clone()];
         let out = root.join("sub/out");
-        let (items, total) = collect(&arg, None, None, Some(&out)).unwrap();
+        let (items, total) = collect(&arg, None, None, Some(&out), None).unwrap();
         let stems: Vec<_> = items.iter().map(|i| i.rel_stem.clone()).collect();
         assert_eq!(total, 3);
         assert_eq!(stems, ["a", "link", "sub/b"].map(PathBuf::from));
@@ -382,22 +398,22 @@ mod tests {
             std::fs::write(root.join(f), b"x").unwrap();
         }
         let dir = root.join("a");
-        let (items, total) = collect(&[dir], None, None, None).unwrap();
+        let (items, total) = collect(&[dir], None, None, None, None).unwrap();
         assert_eq!(total, 2);
         let stems: Vec<_> = items.iter().map(|i| i.rel_stem.clone()).collect();
         assert_eq!(stems, vec![PathBuf::from("1"), PathBuf::from("b/2")]);
         let pat = PathBuf::from(format!("{}/**/*.png", root.display()));
-        let (items, _) = collect(&[pat], None, Some(Shard { k: 1, n: 2 }), None).unwrap();
+        let (items, _) = collect(&[pat], None, Some(Shard { k: 1, n: 2 }), None, None).unwrap();
         assert_eq!(items.len(), 1);
         assert_eq!(items[0].rel_stem, PathBuf::from("z"));
         let clash = [root.join("z.png"), root.join("a/b/../../z.png")];
-        assert!(collect(&clash, None, None, None)
+        assert!(collect(&clash, None, None, None, None)
             .unwrap_err()
             .to_string()
             .contains("same outputs"));
         // Same stem, other extension, in one folder: both, named with their extension.
         std::fs::write(root.join("z.jpg"), b"x").unwrap();
-        let (items, _) = collect(&[root.to_path_buf()], None, None, None).unwrap();
+        let (items, _) = collect(&[root.to_path_buf()], None, None, None, None).unwrap();
         let stems: Vec<_> = items.iter().map(|i| i.rel_stem.clone()).collect();
         let want = ["a/1", "a/b/2", "z.jpg", "z.png"].map(PathBuf::from);
         assert_eq!(stems, want);
