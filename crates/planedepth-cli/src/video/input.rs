@@ -239,12 +239,14 @@ impl<'a> Videos<'a> {
         Ok(videos_todo)
     }
 
-    /// The sequences whose video outputs this run writes (their frames are all processed).
-    pub fn sequences(&self) -> Vec<Arc<Sequence>> {
+    /// The sequences whose video outputs this run writes (their frames are all processed),
+    /// each with its videos' frame rate: the source's over `--every`.
+    pub fn sequences(&self) -> Vec<(Arc<Sequence>, f64)> {
+        let every = self.ctx.selection.every.max(1) as f64;
         self.list
             .iter()
             .filter(|v| v.videos_todo)
-            .map(|v| v.seq.clone())
+            .map(|v| (v.seq.clone(), v.seq.fps / every))
             .collect()
     }
 

@@ -145,6 +145,8 @@ struct SeqState {
     seq: Arc<Sequence>,
     /// The frame indices this run delivers, in order (the encoders take them in this order).
     expected: Vec<u64>,
+    /// The videos' frame rate.
+    fps: f64,
     /// Whether `expected` is complete: always for an image sequence; for a video input once
     /// its decoding ended (its frames are announced as they are decoded).
     closed: bool,
@@ -176,6 +178,8 @@ pub struct SeqOutcome {
     pub frames: u64,
     /// The depth scale of the pictures (`None`: each frame's own).
     pub depth_range: Option<DepthRange>,
+    /// The videos' frame rate.
+    pub fps: f64,
 }
 
 /// The ordered writers of a run's sequences.
@@ -206,6 +210,7 @@ impl SequenceWriters {
                 let st = SeqState {
                     seq: seq.clone(),
                     expected,
+                    fps: seq.fps,
                     closed: true,
                     at: 0,
                     scale,
@@ -227,12 +232,14 @@ impl SequenceWriters {
 
     /// Adds the sequences of video inputs, whose frames are announced one by one as they
     /// are decoded ([`SequenceWriters::expect`]) until their decoding ends
-    /// ([`SequenceWriters::close`]).
-    pub fn with_open(mut self, open: Vec<Arc<Sequence>>) -> Self {
-        for seq in open {
+    /// ([`SequenceWriters::close`]), each with its videos' frame rate (the source's, over
+    /// `--every`: a clip plays as long as its source).
+    pub fn with_open(mut self, open: Vec<(Arc<Sequence>, f64)>) -> Self {
+        for (seq, fps) in open {
             let st = SeqState {
                 seq: seq.clone(),
                 expected: Vec::new(),
+                fps,
                 closed: false,
                 at: 0,
                 scale: self.settings.pictures.depth_range.map(Some),
@@ -431,7 +438,7 @@ impl SequenceWriters {
                     &path,
                     *w,
                     *h,
-                    st.seq.fps,
+                    st.fps,
                 )?);
             }
         }
@@ -483,6 +490,7 @@ impl SequenceWriters {
                     result,
                     frames,
                     depth_range: st.scale.flatten(),
+                    fps: st.fps,
                 }
             })
             .collect();
@@ -527,7 +535,7 @@ impl SeqOutcome {
             "files": files,
             "error": error,
             "frames": self.frames,
-            "fps": self.seq.fps,
+            "fps": self.fps,
             "depth_range": self.depth_range.map(|r| [r.min_m, r.max_m]),
             "encoder": tool.map(|t| t.encoder.name()),
         })

@@ -384,3 +384,91 @@ fn video_outputs_need_ffmpeg_a_sequence_and_no_shard() {
         .arg(&clip);
     assert_eq!(c.output().unwrap().status.code(), Some(2));
 }
+
+/// A lossless 15 fps clip of `n` frames (the examples' frames in turn) made with FFmpeg.
+fn clip(dir: &Path, n: usize) -> PathBuf {
+    let src = dir.join("src");
+    frames(&src, n);
+    let clip = dir.join("drive.mkv");
+    let o = Std::new("ffmpeg")
+        .args(["-v", "error", "-framerate", "15", "-i"])
+        .arg(src.join("%04d.png"))
+        .args(["-c:v", "ffv1", "-pix_fmt", "bgr0"])
+        .arg(&clip)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    std::fs::remove_dir_all(src).unwrap();
+    clip
+}
+
+#[test]
+fn a_video_input_gets_its_videos_at_its_rate_over_every_and_they_resume() {
+    if !have_ffmpeg() {
+        return;
+    }
+    let d = tempfile::tempdir().unwrap();
+    let clip = clip(d.path(), 12);
+    let out = d.path().join("out");
+    let infer = |extra: &[&str]| {
+        let mut c = cmd();
+        c.args(["infer", "--threads", "1", "--every", "2", "--json"])
+            .args(["--outputs", "depth-npy,color,color-video,ground-video"])
+            .args(extra)
+            .arg(&clip)
+            .arg("--out")
+            .arg(&out);
+        run(&mut c)
+    };
+    let (ok, stdout, err) = infer(&[]);
+    assert!(ok, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+    assert_eq!(v["done"], 6, "{stdout}");
+    assert_eq!(v["videos"][0]["frames"], 6, "{stdout}");
+    assert_eq!(v["videos"][0]["fps"], 7.5, "{stdout}");
+    let png = image::open(out.join("drive_000000_color.png")).unwrap();
+    for (name, w, h) in [
+        ("drive_color.mp4", png.width(), png.height()),
+        ("drive_ground.mp4", 621, 188),
+    ] {
+        let (_, vw, vh, rate, n) = probe(&out.join(name));
+        assert_eq!(
+            (vw, vh, rate.as_str(), n),
+            (even(w), even(h), "15/2", 6),
+            "{name}"
+        );
+    }
+    // Everything made: nothing to do. The videos are in the record.
+    let rec = std::fs::read_to_string(out.join(".planedepth-infer.json")).unwrap();
+    assert!(
+        rec.contains("\"drive_color.mp4\": \"") && !rec.contains("null"),
+        "{rec}"
+    );
+    let (ok, stdout, err) = infer(&[]);
+    assert!(ok, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+    assert_eq!(
+        (v["done"].as_u64(), v["skipped"].as_u64()),
+        (Some(0), Some(6))
+    );
+    // A video gone: every frame is processed again (a video needs them all) and it is back.
+    std::fs::remove_file(out.join("drive_color.mp4")).unwrap();
+    let (ok, stdout, err) = infer(&[]);
+    assert!(ok, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+    assert_eq!(v["done"], 6, "{stdout}");
+    assert_eq!(probe(&out.join("drive_color.mp4")).4, 6);
+    // A video this tool did not make is refused, named, and left alone.
+    std::fs::write(out.join("drive_panel.mp4"), b"mine").unwrap();
+    let mut c = cmd();
+    c.args(["infer", "-q", "--every", "2", "--outputs", "panel-video"])
+        .arg(&clip)
+        .arg("--out")
+        .arg(&out);
+    let (ok, _, err) = run(&mut c);
+    assert!(
+        !ok && err.contains("drive_panel.mp4") && err.contains("not made by planedepth infer"),
+        "{err}"
+    );
+    assert_eq!(std::fs::read(out.join("drive_panel.mp4")).unwrap(), b"mine");
+}
