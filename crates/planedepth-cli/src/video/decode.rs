@@ -64,23 +64,34 @@ fn event(line: &str) -> Option<Event> {
             let (n, d): (f64, f64) = (n.trim().parse().ok()?, d.trim().parse().ok()?);
             return (d > 0.0).then(|| Event::TimeBase(n / d));
         }
-        let mut toks = rest.split_whitespace();
-        if toks.next()? != "n:" {
+        // `key: value` or, once the number fills its column, `key:value` (`n:1000`,
+        // `pts:12345678`): FFmpeg pads the numbers to a width, not the keys.
+        let toks: Vec<&str> = rest.split_whitespace().collect();
+        let value = |key: &str| -> Option<&str> {
+            toks.iter().enumerate().find_map(|(i, t)| {
+                let v = t.strip_prefix(key)?.strip_prefix(':')?;
+                if v.is_empty() {
+                    toks.get(i + 1).copied()
+                } else {
+                    Some(v)
+                }
+            })
+        };
+        if !toks.first().is_some_and(|t| t.starts_with("n:")) {
             return None;
         }
-        let n: u64 = toks.next()?.parse().ok()?;
-        let mut pts = None;
-        let mut size = None;
-        while let Some(t) = toks.next() {
-            if t == "pts:" {
-                pts = toks.next().and_then(|p| p.parse::<i64>().ok());
-            } else if let Some(s) = t.strip_prefix("s:") {
-                let (w, h) = s.split_once('x')?;
-                size = Some((w.parse().ok()?, h.parse().ok()?));
-            }
-        }
-        let (w, h) = size?;
-        return Some(Event::Frame(n, pts, w, h));
+        let n = value("n").and_then(|n| n.parse::<u64>().ok());
+        let pts = value("pts").and_then(|p| p.parse::<i64>().ok());
+        let size = value("s").and_then(|s| {
+            let (w, h) = s.split_once('x')?;
+            Some((w.parse().ok()?, h.parse().ok()?))
+        });
+        // A frame line that cannot be read would leave its frame's pixels unclaimed (and the
+        // decoder waiting): it is an error, not a line to skip.
+        return Some(match (n, size) {
+            (Some(n), Some((w, h))) => Event::Frame(n, pts, w, h),
+            _ => Event::Problem(format!("[error] cannot read FFmpeg's frame line: {rest}")),
+        });
     }
     (line.contains("[error] ") || line.contains("[fatal] ")).then(|| Event::Problem(line.into()))
 }
@@ -305,6 +316,13 @@ mod tests {
         assert!(matches!(
             event(f),
             Some(Event::Frame(6, Some(1000), 64, 48))
+        ));
+        // Past the padded width the value touches its key.
+        let big = "[Parsed_showinfo_1 @ 0x5594] [info] n:1000 pts:12345678 pts_time:1205.6 \
+                   pos:  5977 fmt:rgb24 sar:1/1 s:320x96 i:P iskey:0 type:P ";
+        assert!(matches!(
+            event(big),
+            Some(Event::Frame(1000, Some(12345678), 320, 96))
         ));
         let nopts = "[Parsed_showinfo_1 @ 0x1] [info] n: 2 pts: NOPTS pts_time:NOPTS s:8x2";
         assert!(matches!(event(nopts), Some(Event::Frame(2, None, 8, 2))));
