@@ -667,3 +667,49 @@ fn the_ffmpeg_child_is_reaped_when_the_reader_stops_early() {
         "ffmpeg {pid} is still there (zombie?)"
     );
 }
+
+/// FFmpeg writes `n:1000` (no space) once a frame number fills its column: frames from
+/// 1,000 on are read like the others (they once hung the decoder).
+#[test]
+fn frames_past_a_thousand_are_read() {
+    if !have_ffmpeg() {
+        return;
+    }
+    let d = tempfile::tempdir().unwrap();
+    let p = d.path();
+    ffmpeg(
+        p,
+        &[
+            "-f",
+            "lavfi",
+            "-i",
+            "testsrc=size=48x16:rate=100",
+            "-frames:v",
+            "1003",
+            "-c:v",
+            "ffv1",
+            "long.mkv",
+        ],
+    );
+    let (ok, err) = infer(
+        &[
+            "long.mkv",
+            "--out",
+            "o",
+            "--start",
+            "f998",
+            "--outputs",
+            "depth-npy",
+        ],
+        p,
+    );
+    assert!(ok, "{err}");
+    let csv = std::fs::read_to_string(p.join("o/long_frames.csv")).unwrap();
+    let frames: Vec<&str> = csv
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').next().unwrap())
+        .collect();
+    assert_eq!(frames, ["998", "999", "1000", "1001", "1002"], "{csv}");
+    assert!(p.join("o/long_001002_depth.npy").is_file());
+}
