@@ -48,15 +48,11 @@ def make_frames(d: Path, n: int, size: tuple[int, int]) -> None:
     """n frames at `size` from examples/, each with its own brightness and horizontal shift."""
     d.mkdir(parents=True, exist_ok=True)
     srcs = [
-        np.asarray(
-            Image.open(p).convert("RGB").resize(size, Image.BILINEAR), dtype=np.float32
-        )
+        np.asarray(Image.open(p).convert("RGB").resize(size, Image.BILINEAR), dtype=np.float32)
         for p in sorted((REPO / "examples").glob("synth_*.png"))
     ]
     for i in range(n):
-        a = np.roll(srcs[i % len(srcs)], i % size[0], axis=1) * (
-            0.7 + 0.3 * ((i * 7) % 10) / 10
-        )
+        a = np.roll(srcs[i % len(srcs)], i % size[0], axis=1) * (0.7 + 0.3 * ((i * 7) % 10) / 10)
         Image.fromarray(np.clip(a, 0, 255).astype(np.uint8)).save(d / f"f_{i:06d}.png")
 
 
@@ -81,9 +77,7 @@ def make_clip(work: Path, n: int, size: tuple[int, int], name: str) -> Path:
     return clip
 
 
-def peak_rss(
-    bin_: str, inputs: list[str], out: Path, args: argparse.Namespace, extra: list[str]
-) -> dict:
+def peak_rss(bin_: str, inputs: list[str], out: Path, args: argparse.Namespace, extra: list[str]) -> dict:
     """Like `run`, waiting with wait4 to read this child's own peak RSS."""
     cmd = [
         bin_,
@@ -119,16 +113,10 @@ def peak_rss(
 
 
 def main() -> int:
-    ap = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--size", default="320x96", help="frame size WxH (default 320x96)")
-    ap.add_argument(
-        "--frames", type=int, default=100, help="frames of the throughput clip"
-    )
-    ap.add_argument(
-        "--long", type=int, default=2000, help="frames of the long clip (memory)"
-    )
+    ap.add_argument("--frames", type=int, default=100, help="frames of the throughput clip")
+    ap.add_argument("--long", type=int, default=2000, help="frames of the long clip (memory)")
     ap.add_argument("--every", type=int, default=10, help="--every of the memory runs (default 10)")
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--batch", type=int, default=4)
