@@ -98,21 +98,20 @@ def parse_sizes(s: str) -> list[int]:
     return sizes
 
 
-def main() -> int:
+def parse_args() -> argparse.Namespace:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--sizes", default="12,48,200", help="JPEG sizes in MP (of 12, 24, 48, 100, 200)")
     ap.add_argument("--png-sizes", default="12,48", help="PNG sizes in MP (empty for none)")
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--outputs", default="depth-png,color,ply")
     ap.add_argument("--keep", action="store_true", help="keep the photos under bench/out/photos/")
-    args = ap.parse_args()
-    if not binary().exists():
-        raise SystemExit(f"{binary()} is missing: cargo build --release -p planedepth-cli (or set PLANEDEPTH_BIN)")
-    if not Path("/usr/bin/time").exists():
-        raise SystemExit("/usr/bin/time is missing (Debian package `time`)")
+    return ap.parse_args()
+
+
+def run_jobs(args: argparse.Namespace) -> list[dict]:
+    """One row per photo (size, format) and `--output-size` (the default, then network)."""
     jobs = [(mp, "jpg") for mp in parse_sizes(args.sizes)] + [(mp, "png") for mp in parse_sizes(args.png_sizes)]
     rows = []
-    load_before = os.getloadavg()
     for mp, ext in jobs:
         w, h = SIZES[mp]
         photo = WORK / f"photo_{mp}mp.{ext}"
@@ -134,6 +133,17 @@ def main() -> int:
                 f"{row['seconds']:>6} s",
                 flush=True,
             )
+    return rows
+
+
+def main() -> int:
+    args = parse_args()
+    if not binary().exists():
+        raise SystemExit(f"{binary()} is missing: cargo build --release -p planedepth-cli (or set PLANEDEPTH_BIN)")
+    if not Path("/usr/bin/time").exists():
+        raise SystemExit("/usr/bin/time is missing (Debian package `time`)")
+    load_before = os.getloadavg()
+    rows = run_jobs(args)
     if not args.keep:
         shutil.rmtree(WORK, ignore_errors=True)
     doc = {

@@ -112,7 +112,7 @@ def peak_rss(bin_: str, inputs: list[str], out: Path, args: argparse.Namespace, 
     return doc
 
 
-def main() -> int:
+def parse_args() -> argparse.Namespace:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--size", default="320x96", help="frame size WxH (default 320x96)")
     ap.add_argument("--frames", type=int, default=100, help="frames of the throughput clip")
@@ -122,22 +122,18 @@ def main() -> int:
     ap.add_argument("--batch", type=int, default=4)
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--bin", default=str(REPO / "target" / "release" / "planedepth"))
-    args = ap.parse_args()
-    w, h = (int(v) for v in args.size.split("x"))
+    return ap.parse_args()
+
+
+def measure(args: argparse.Namespace, w: int, h: int) -> tuple[dict[str, list[float]], bool, dict, dict]:
+    """The throughput runs (mp4 and PNG, alternating), whether their depth is bit-equal, and
+    the memory runs over the short and the long clip."""
     with tempfile.TemporaryDirectory() as tmp:
         work = Path(tmp)
         clip = make_clip(work, args.frames, (w, h), "clip")
         pngs = work / "png"
         pngs.mkdir()
-        ffmpeg(
-            "-i",
-            str(clip),
-            "-pix_fmt",
-            "rgb24",
-            "-start_number",
-            "0",
-            str(pngs / "clip_%06d.png"),
-        )
+        ffmpeg("-i", str(clip), "-pix_fmt", "rgb24", "-start_number", "0", str(pngs / "clip_%06d.png"))
         rates: dict[str, list[float]] = {"mp4": [], "png": []}
         for _ in range(args.repeat):
             for kind, inp in (("mp4", str(clip)), ("png", str(pngs))):
@@ -153,6 +149,35 @@ def main() -> int:
         every = ["--every", str(args.every)]
         mem_short = peak_rss(args.bin, [str(clip)], work / "mem_short", args, every)
         mem_long = peak_rss(args.bin, [str(long_clip)], work / "mem_long", args, every)
+    return rates, same, mem_short, mem_long
+
+
+def print_tables(result: dict, args: argparse.Namespace) -> None:
+    w, h = result["size"]
+    t = result["throughput"]
+    mp4, png = t["mp4_frames_per_s"], t["png_frames_per_s"]
+    print(
+        f"video input vs PNG frames ({w}x{h}, --threads {args.threads}, --batch {args.batch}, "
+        f"median of {args.repeat}; load {result['machine']['load'][0]:.1f})"
+    )
+    print(
+        f"| input | frames | frames/s |\n|---|---:|---:|\n| mp4 | {args.frames} | {mp4:.1f} |\n"
+        f"| PNG | {args.frames} | {png:.1f} |"
+    )
+    print(f"ratio mp4/PNG {mp4 / png:.2f} (target >= 0.90); depth bit-equal: {t['depth_bit_equal']}")
+    m = result["memory"]
+    print(
+        f"| clip | frames | processed | peak RSS MiB |\n|---|---:|---:|---:|\n"
+        f"| short | {args.frames} | {m['short']['done']} | {m['short']['peak_rss_mib']:.1f} |\n"
+        f"| long | {args.long} | {m['long']['done']} | {m['long']['peak_rss_mib']:.1f} |"
+    )
+    print(f"peak RSS long/short {m['ratio']:.2f}")
+
+
+def main() -> int:
+    args = parse_args()
+    w, h = (int(v) for v in args.size.split("x"))
+    rates, same, mem_short, mem_long = measure(args, w, h)
     mp4, png = statistics.median(rates["mp4"]), statistics.median(rates["png"])
     result = {
         "command": "python -m bench.video " + " ".join(sys.argv[1:]),
@@ -190,22 +215,7 @@ def main() -> int:
             "ratio": mem_long["peak_rss_mib"] / mem_short["peak_rss_mib"],
         },
     }
-    print(
-        f"video input vs PNG frames ({w}x{h}, --threads {args.threads}, --batch {args.batch}, "
-        f"median of {args.repeat}; load {result['machine']['load'][0]:.1f})"
-    )
-    print(
-        f"| input | frames | frames/s |\n|---|---:|---:|\n| mp4 | {args.frames} | {mp4:.1f} |\n"
-        f"| PNG | {args.frames} | {png:.1f} |"
-    )
-    print(f"ratio mp4/PNG {mp4 / png:.2f} (target >= 0.90); depth bit-equal: {same}")
-    m = result["memory"]
-    print(
-        f"| clip | frames | processed | peak RSS MiB |\n|---|---:|---:|---:|\n"
-        f"| short | {args.frames} | {m['short']['done']} | {m['short']['peak_rss_mib']:.1f} |\n"
-        f"| long | {args.long} | {m['long']['done']} | {m['long']['peak_rss_mib']:.1f} |"
-    )
-    print(f"peak RSS long/short {m['ratio']:.2f}")
+    print_tables(result, args)
     OUT.parent.mkdir(parents=True, exist_ok=True)
     OUT.write_text(json.dumps(result, indent=2) + "\n")
     print(f"wrote {OUT}")
