@@ -28,6 +28,11 @@ fn have_ffmpeg() -> bool {
     false
 }
 
+/// [`ffmpeg`] with the words of `line` as its arguments (none holds a space).
+fn ffmpeg_line(dir: &Path, line: &str) {
+    ffmpeg(dir, &line.split_whitespace().collect::<Vec<_>>());
+}
+
 /// Runs ffmpeg with `args` (quiet, overwriting), asserting success.
 fn ffmpeg(dir: &Path, args: &[&str]) {
     let o = Std::new("ffmpeg")
@@ -83,35 +88,13 @@ fn synth_clip(dir: &Path) -> PathBuf {
     {
         std::fs::copy(ex.join(format!("{f}.png")), dir.join(format!("in_{i}.png"))).unwrap();
     }
-    ffmpeg(
+    ffmpeg_line(
         dir,
-        &[
-            "-f",
-            "lavfi",
-            "-i",
-            "testsrc=size=192x64:rate=10",
-            "-frames:v",
-            "4",
-            "-start_number",
-            "4",
-            "in_%d.png",
-        ],
+        "-f lavfi -i testsrc=size=192x64:rate=10 -frames:v 4 -start_number 4 in_%d.png",
     );
-    ffmpeg(
+    ffmpeg_line(
         dir,
-        &[
-            "-framerate",
-            "10",
-            "-i",
-            "in_%d.png",
-            "-vf",
-            "scale=192:64",
-            "-c:v",
-            "libx264rgb",
-            "-crf",
-            "0",
-            "clip.mp4",
-        ],
+        "-framerate 10 -i in_%d.png -vf scale=192:64 -c:v libx264rgb -crf 0 clip.mp4",
     );
     dir.join("clip.mp4")
 }
@@ -130,17 +113,9 @@ fn frames_of_a_clip_have_the_depth_of_the_same_frames_as_png() {
     );
     assert!(ok, "{err}");
     std::fs::create_dir(p.join("png")).unwrap();
-    ffmpeg(
+    ffmpeg_line(
         p,
-        &[
-            "-i",
-            "clip.mp4",
-            "-pix_fmt",
-            "rgb24",
-            "-start_number",
-            "0",
-            "png/f_%06d.png",
-        ],
+        "-i clip.mp4 -pix_fmt rgb24 -start_number 0 png/f_%06d.png",
     );
     let (ok, err) = infer(&["png", "--out", "i", "--outputs", "depth-npy,ground"], p);
     assert!(ok, "{err}");
@@ -195,25 +170,11 @@ fn variable_frame_rate_selects_by_timestamps_and_rotation_is_upright() {
     let d = tempfile::tempdir().unwrap();
     let p = d.path();
     // Frames 0-4 at 10 fps, then 2 fps: 0, .1, .2, .3, .4, .5, 1, 1.5, 2, 2.5 s.
-    ffmpeg(
+    ffmpeg_line(
         p,
-        &[
-            "-f",
-            "lavfi",
-            "-i",
-            "testsrc=size=96x32:rate=10",
-            "-frames:v",
-            "10",
-            "-vf",
-            "setpts='if(lt(N,5),N*0.1,0.5+(N-5)*0.5)/TB'",
-            "-fps_mode",
-            "vfr",
-            "-c:v",
-            "libx264rgb",
-            "-crf",
-            "0",
-            "vfr.mkv",
-        ],
+        "-f lavfi -i testsrc=size=96x32:rate=10 -frames:v 10 -vf \
+         setpts='if(lt(N,5),N*0.1,0.5+(N-5)*0.5)/TB' -fps_mode vfr -c:v libx264rgb -crf 0 \
+         vfr.mkv",
     );
     let (ok, err) = infer(
         &[
@@ -238,54 +199,21 @@ fn variable_frame_rate_selects_by_timestamps_and_rotation_is_upright() {
     // A phone-style clip tagged "rotate 90" (a display matrix of 90°, counter-clockwise, as
     // ffprobe reports `rotation: 90`): its frames come out upright (48 wide, 64 high), equal
     // to the unrotated frames turned counter-clockwise.
-    ffmpeg(
+    ffmpeg_line(
         p,
-        &[
-            "-f",
-            "lavfi",
-            "-i",
-            "testsrc=size=64x48:rate=10",
-            "-frames:v",
-            "2",
-            "-c:v",
-            "libx264rgb",
-            "-crf",
-            "0",
-            "flat.mp4",
-        ],
+        "-f lavfi -i testsrc=size=64x48:rate=10 -frames:v 2 -c:v libx264rgb -crf 0 flat.mp4",
     );
-    ffmpeg(
-        p,
-        &[
-            "-i",
-            "flat.mp4",
-            "-c",
-            "copy",
-            "-metadata:s:v:0",
-            "rotate=90",
-            "phone.mp4",
-        ],
-    );
+    ffmpeg_line(p, "-i flat.mp4 -c copy -metadata:s:v:0 rotate=90 phone.mp4");
     let (ok, err) = infer(&["phone.mp4", "--out", "r", "--outputs", "depth-npy"], p);
     assert!(ok, "{err}");
     let npy = std::fs::read(p.join("r/phone_000000_depth.npy")).unwrap();
     let header = String::from_utf8_lossy(&npy[..128]).into_owned();
     assert!(header.contains("'shape': (64, 48)"), "{header}");
     std::fs::create_dir(p.join("t")).unwrap();
-    ffmpeg(
+    ffmpeg_line(
         p,
-        &[
-            "-noautorotate",
-            "-i",
-            "flat.mp4",
-            "-vf",
-            "transpose=cclock",
-            "-pix_fmt",
-            "rgb24",
-            "-start_number",
-            "0",
-            "t/phone_%06d.png",
-        ],
+        "-noautorotate -i flat.mp4 -vf transpose=cclock -pix_fmt rgb24 -start_number 0 \
+         t/phone_%06d.png",
     );
     let (ok, err) = infer(&["t", "--out", "rt", "--outputs", "depth-npy"], p);
     assert!(ok, "{err}");
@@ -299,21 +227,9 @@ fn an_interrupted_run_resumes_at_the_first_missing_frame() {
     }
     let d = tempfile::tempdir().unwrap();
     let p = d.path();
-    ffmpeg(
+    ffmpeg_line(
         p,
-        &[
-            "-f",
-            "lavfi",
-            "-i",
-            "testsrc=size=96x32:rate=10",
-            "-frames:v",
-            "10",
-            "-c:v",
-            "libx264rgb",
-            "-crf",
-            "0",
-            "c.mp4",
-        ],
+        "-f lavfi -i testsrc=size=96x32:rate=10 -frames:v 10 -c:v libx264rgb -crf 0 c.mp4",
     );
     let run = |extra: &[&str]| {
         let mut a = vec![
@@ -382,43 +298,18 @@ fn a_corrupt_clip_writes_the_frames_before_the_error_and_keep_going_goes_on() {
     }
     let d = tempfile::tempdir().unwrap();
     let p = d.path();
-    ffmpeg(
+    ffmpeg_line(
         p,
-        &[
-            "-f",
-            "lavfi",
-            "-i",
-            "testsrc=size=320x240:rate=10,noise=alls=40:allf=t",
-            "-frames:v",
-            "100",
-            "-c:v",
-            "libx264",
-            "-pix_fmt",
-            "yuv420p",
-            "-movflags",
-            "+faststart",
-            "full.mp4",
-        ],
+        "-f lavfi -i testsrc=size=320x240:rate=10,noise=alls=40:allf=t -frames:v 100 -c:v \
+         libx264 -pix_fmt yuv420p -movflags +faststart full.mp4",
     );
     let mut bytes = std::fs::read(p.join("full.mp4")).unwrap();
     let at = bytes.len() * 6 / 10;
     bytes[at..at + 2000].fill(0x5a);
     std::fs::write(p.join("bad.mp4"), &bytes).unwrap();
-    ffmpeg(
+    ffmpeg_line(
         p,
-        &[
-            "-f",
-            "lavfi",
-            "-i",
-            "testsrc=size=96x32:rate=10",
-            "-frames:v",
-            "3",
-            "-c:v",
-            "libx264rgb",
-            "-crf",
-            "0",
-            "good.mp4",
-        ],
+        "-f lavfi -i testsrc=size=96x32:rate=10 -frames:v 3 -c:v libx264rgb -crf 0 good.mp4",
     );
     let args = [
         "bad.mp4",
@@ -475,33 +366,13 @@ fn bad_video_inputs_are_clean_errors_with_nothing_written() {
     let p = d.path();
     std::fs::write(p.join("text.mp4"), b"not a video\n").unwrap();
     ffmpeg(p, &["-f", "lavfi", "-i", "sine=d=1", "audio.mp4"]);
-    ffmpeg(
+    ffmpeg_line(
         p,
-        &[
-            "-f",
-            "lavfi",
-            "-i",
-            "testsrc=size=64x48",
-            "-frames:v",
-            "0",
-            "-c:v",
-            "mpeg4",
-            "zero.avi",
-        ],
+        "-f lavfi -i testsrc=size=64x48 -frames:v 0 -c:v mpeg4 zero.avi",
     );
-    ffmpeg(
+    ffmpeg_line(
         p,
-        &[
-            "-f",
-            "lavfi",
-            "-i",
-            "testsrc=size=64x48:rate=10",
-            "-frames:v",
-            "3",
-            "-c:v",
-            "libx264",
-            "k.mkv",
-        ],
+        "-f lavfi -i testsrc=size=64x48:rate=10 -frames:v 3 -c:v libx264 k.mkv",
     );
     let mkv = std::fs::read(p.join("k.mkv")).unwrap();
     let at = mkv
@@ -529,21 +400,9 @@ fn bad_video_inputs_are_clean_errors_with_nothing_written() {
         assert!(names(&p.join("o")).is_empty(), "{file}: nothing written");
     }
     // A 1x1 video works; --end not after --start is a usage error.
-    ffmpeg(
+    ffmpeg_line(
         p,
-        &[
-            "-f",
-            "lavfi",
-            "-i",
-            "testsrc=size=64x48:rate=10",
-            "-frames:v",
-            "2",
-            "-vf",
-            "scale=1:1",
-            "-c:v",
-            "ffv1",
-            "one.mkv",
-        ],
+        "-f lavfi -i testsrc=size=64x48:rate=10 -frames:v 2 -vf scale=1:1 -c:v ffv1 one.mkv",
     );
     let (ok, err) = infer(
         &["one.mkv", "--out", "one", "--outputs", "depth-npy,color"],
@@ -677,19 +536,9 @@ fn frames_past_a_thousand_are_read() {
     }
     let d = tempfile::tempdir().unwrap();
     let p = d.path();
-    ffmpeg(
+    ffmpeg_line(
         p,
-        &[
-            "-f",
-            "lavfi",
-            "-i",
-            "testsrc=size=48x16:rate=100",
-            "-frames:v",
-            "1003",
-            "-c:v",
-            "ffv1",
-            "long.mkv",
-        ],
+        "-f lavfi -i testsrc=size=48x16:rate=100 -frames:v 1003 -c:v ffv1 long.mkv",
     );
     let (ok, err) = infer(
         &[
