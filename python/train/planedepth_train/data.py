@@ -159,8 +159,10 @@ class StereoDataset(Dataset):
         line = self.lines[i]
         left = load_image(image_path(self.root, line, line.side))
         right = load_image(image_path(self.root, line, OTHER[line.side]))
-        if line.side == "r":  # the "left" of an r line is image_03: mirror to keep geometry
-            left, right = right.flip(-1), left.flip(-1)
+        if line.side == "r":  # an r line's view is image_03, a RIGHT camera: mirroring both
+            # views (no swap) makes flip(image_03) a left view of flip(image_02), with positive
+            # disparities (a swap as well would reverse them: tests/test_data.py)
+            left, right = left.flip(-1), right.flip(-1)
         if self.augment and self.cfg.lr_flip and torch.rand(1, generator=g).item() < 0.5:
             left, right = right.flip(-1), left.flip(-1)
         h, w = self.cfg.height, self.cfg.width

@@ -116,8 +116,8 @@ class SequenceDataset(Dataset):
         g = torch.Generator().manual_seed(int(seed))
         line = self.lines[i]
         left, right = self.frames(line, line.side), self.frames(line, OTHER[line.side])
-        if line.side == "r":  # keep the stereo geometry: mirror both cameras
-            left, right = [x.flip(-1) for x in right], [x.flip(-1) for x in left]
+        if line.side == "r":  # keep the stereo geometry: mirror both cameras (no swap, data.py)
+            left, right = [x.flip(-1) for x in left], [x.flip(-1) for x in right]
         if self.augment and self.cfg.lr_flip and torch.rand(1, generator=g).item() < 0.5:
             left, right = [x.flip(-1) for x in right], [x.flip(-1) for x in left]
         h, w = self.cfg.height, self.cfg.width

@@ -154,3 +154,20 @@ def test_toy_gt_matches_its_disparity(toy: tuple[Path, Path]) -> None:
         Image.open(root / "2011_01_01/2011_01_01_drive_0001_sync/proj_depth/groundtruth/image_02/0000000000.png")
     )
     assert gt.dtype == np.uint16 and abs(gt[0, 0] / 256 - 0.54 * 0.58 * 120 / 4) < 1 / 256
+
+
+@pytest.mark.parametrize("side", ["l", "r"])
+def test_every_line_has_positive_disparity(toy: tuple[Path, Path], side: str) -> None:
+    """The right view x samples the left view at x + d (d = 4 > 0) for l AND r lines: an r line
+    (image_03, a right camera) is mirrored without a swap, so its pair keeps the geometry the
+    planes model (a swap as well reversed it: half of every training split was unlearnable)."""
+    root, split = toy
+    lines = [ln.replace(" l", f" {side}") for ln in split.read_text().splitlines()]
+    split.write_text("\n".join(lines) + "\n")
+    cfg = Config.preset("tiny").override(["width=120", "height=48", "do_crop=false", "color_aug=false"])
+    for augment in (False, True):  # and with the l/r swap-and-mirror of lr_flip
+        ds = StereoDataset(root, split, cfg, augment=augment)
+        for seed in range(4):
+            it = ds[(0, seed)]
+            assert torch.equal(it["color_r"][..., :-4], it["color_l"][..., 4:])
+            assert not torch.equal(it["color_r"][..., 4:], it["color_l"][..., :-4])
