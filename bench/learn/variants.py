@@ -35,6 +35,9 @@ VARIANTS: dict[str, tuple[list[str], str]] = {
     "no_rc": (["rectify_planes=false"], "no R_C plane rectification"),
     "no_npe": (["use_npe=false"], "no NPE"),
     "no_rc_no_npe": (["rectify_planes=false", "use_npe=false"], "neither R_C nor NPE"),
+    # controls (docs/results.md "Controls"): not the method
+    "sup": (["supervision=depth"], "supervised ceiling: L1 on log depth of the composed depth vs dense GT"),
+    "smooth0": (["lambda_smooth=0"], "no smoothness term (ground-recall control)"),
     # stage 3 on top of the main run's checkpoint (the teacher, run.py --teacher); the stage-3
     # preset's LR (the tiny LR / 5) restored over BASE's, 192x64 kept (BASE overrides the preset)
     "sd_pp": (["lr=4e-5"], "stage 3, label d_pp (plain post-processing)"),
@@ -55,6 +58,7 @@ TABLES: dict[str, list[str]] = {
     "loss": ["op", "l1"],
     "rc_npe": ["op", "no_rc", "no_npe", "no_rc_no_npe"],
     "sd": ["sd_bi", "sd_pp", "sd_uni"],
+    "controls": ["op", "sup", "smooth0"],
 }
 
 

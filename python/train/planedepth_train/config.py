@@ -92,6 +92,14 @@ class MonoScale(StrEnum):
     GROUND = "ground"
 
 
+class Supervision(StrEnum):
+    """Training signal of stage 1: the stereo self-supervision, or the supervised ceiling on the
+    dense ground truth (`supervised.py`, a control of bench/learn; not the method)."""
+
+    SELF = "self"
+    DEPTH = "depth"
+
+
 class SdLabel(StrEnum):
     """Stage-3 distillation label (docs/distillation.md)."""
 
@@ -167,6 +175,7 @@ class Config:
     automask: bool = True  # monodepth2 auto-mask of static pixels
     pose_npe: bool = True  # NPE of the crop grid at the pose decoder input
     lambda_mono: float = 1.0
+    supervision: Supervision = Supervision.SELF  # depth: L1 on log depth vs dense GT (a control)
     mono_warmup: int = 0  # ms: steps of the stereo objective alone before the temporal term joins
     # --- schedule ---
     stage: int = 1
@@ -279,6 +288,8 @@ class Config:
             raise ConfigError("need 0 < scale_min <= scale_max")
         if self.threads < 0 or self.num_workers < 0:
             raise ConfigError(f"threads and num_workers must be >= 0, got {self.threads}, {self.num_workers}")
+        if self.supervision == "depth" and (self.mode != "stereo" or self.stage == 3):
+            raise ConfigError("supervision=depth (the supervised ceiling) is a stage-1/2 stereo-mode control")
         if self.mono_warmup < 0:
             raise ConfigError(f"mono_warmup must be >= 0 steps, got {self.mono_warmup}")
         return self

@@ -49,6 +49,7 @@ from .predict import predict
 from .sequence_data import SequenceDataset, append_mirrored_sequence
 from .speed import auto_threads, prepare_model, span
 from .stereo_ops import StereoOps, build_stereo_ops
+from .supervised import DepthDataset, append_mirrored_depth, depth_objective
 
 log = logging.getLogger("planedepth_train")
 
@@ -181,8 +182,11 @@ def one_step(
     """One optimiser step on a loader batch (mirrored half appended here); returns the outputs.
     `ops`: the stereo terms' backend (`build_stereo_ops`, built once per run)."""
     if cfg.flip_right:
-        batch = append_mirrored(batch) if pose_net is None else append_mirrored_sequence(batch)
-    if pose_net is None or step < cfg.mono_warmup:  # (ms warm-up: stereo alone, pose net idle)
+        mirror = append_mirrored_depth if "depth_l" in batch else append_mirrored
+        batch = mirror(batch) if pose_net is None else append_mirrored_sequence(batch)
+    if cfg.supervision == "depth":  # the supervised ceiling (a control, supervised.py)
+        outp = depth_objective(net, batch, cfg)
+    elif pose_net is None or step < cfg.mono_warmup:  # (ms warm-up: stereo alone, pose net idle)
         if teacher is not None:
             outp = distill_objective(net, teacher, batch, cfg, perceptual, ops)
         else:
@@ -214,6 +218,8 @@ def init_weights_from(model: torch.nn.Module, opt: torch.optim.Optimizer, cfg: C
 
 def build_dataset(args: argparse.Namespace, cfg: Config) -> StereoDataset | SequenceDataset:
     """Stereo pairs, or temporal sequences for `mode` mono / ms."""
+    if cfg.supervision == "depth":
+        return DepthDataset(args.data_root, args.train_split, cfg)
     if cfg.mode == "stereo":
         return StereoDataset(args.data_root, args.train_split, cfg)
     need_poses = cfg.mode == "mono" and cfg.mono_scale == "pose_prior"
