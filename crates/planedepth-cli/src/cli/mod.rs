@@ -36,7 +36,8 @@ pub enum Command {
     Eval(eval::EvalArgs),
     /// Compare `eval --json` runs: a table of every metric, paired bootstrap intervals.
     Compare(compare::CompareArgs),
-    /// Run the exported network on images: depth, ground mask, confidence, point clouds.
+    /// Run the exported network on images and videos: depth, ground mask, confidence, point
+    /// clouds, videos.
     Infer(infer::InferArgs),
     /// Show an exported model's metadata and its plane set.
     Info(info::InfoArgs),
