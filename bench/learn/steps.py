@@ -192,17 +192,35 @@ def link_indexed(stems: list[Path], suffix: str, out: Path) -> Path:
 
 
 def true_ground(world: Path, split: Path, out: Path) -> Path:
-    """DIR/NNNNNN.png -> the world's true ground mask of split line NNNNNN."""
-    if out.exists():
-        shutil.rmtree(out)
-    out.mkdir(parents=True)
+    """DIR/NNNNNN.png -> the world's true ground mask of split line NNNNNN. A folder that already
+    links every line to its mask is kept; otherwise it is built beside `out` and renamed into
+    place, so runs that share a work directory never see it half made."""
+    links: dict[str, Path] = {}
     for i, (folder, frame, side) in enumerate(split_lines(split)):
         cam = "image_02" if side == "l" else "image_03"
         date = folder.split("/")[0]
         src = world / date / folder.split("/")[-1] / "ground_mask" / cam / f"{frame:010d}.png"
         if not src.is_file():
             src = world / folder / "ground_mask" / cam / f"{frame:010d}.png"
-        (out / f"{i:06d}.png").symlink_to(src.resolve())
+        links[f"{i:06d}.png"] = src.resolve()
+    if out.is_dir() and {p.name: p.resolve() for p in out.iterdir()} == links:
+        return out
+    tmp = out.with_name(f"{out.name}.tmp{os.getpid()}")
+    shutil.rmtree(tmp, ignore_errors=True)
+    tmp.mkdir(parents=True)
+    for name, src in links.items():
+        (tmp / name).symlink_to(src)
+    if out.exists():
+        old = out.with_name(f"{out.name}.old{os.getpid()}")
+        try:
+            out.rename(old)
+            shutil.rmtree(old)
+        except FileNotFoundError:  # another run replaced it at the same moment
+            pass
+    try:
+        tmp.rename(out)
+    except OSError:  # another run put the same links in place first
+        shutil.rmtree(tmp)
     return out
 
 
