@@ -5,7 +5,8 @@
 //! `--every` ([`select`]) and fed to the prediction stream one frame at a time ([`input`]),
 //! with the frame table `<stem>_frames.csv` and the output record kept by [`record`].
 //!
-//! Out: [`encode`] (the FFmpeg subprocess and the encoder choice), [`sequence_writer`]
+//! Out: [`encode`] (the FFmpeg subprocess and the encoder choice), [`pictures`] (each
+//! video's picture of a frame, the sequence's depth scale), [`sequence_writer`]
 //! (per-sequence ordered writers on a fixed depth scale), [`frames_dir`] (`--as-video`
 //! directories as sequences), [`request`] (checks of a run's video outputs before any work).
 
@@ -14,6 +15,7 @@ pub mod encode;
 mod frames;
 pub mod frames_dir;
 pub mod input;
+pub mod pictures;
 pub mod probe;
 pub mod record;
 pub mod request;

@@ -25,8 +25,9 @@ use std::sync::{Arc, Mutex, MutexGuard};
 use anyhow::{bail, Result};
 
 use super::encode::{VideoEncoder, VideoTool};
-use crate::render::picture::{self, DepthRange, PictureOptions};
-use crate::render::{self, Frame, OutputKind};
+use super::pictures::{picture_of, scale_of};
+use crate::render::picture::{DepthRange, PictureOptions};
+use crate::render::{Frame, OutputKind};
 use crate::sequence::{SeqFrame, Sequence};
 
 /// Frames of a sequence that set its depth scale when `--depth-range` is not given.
@@ -88,58 +89,6 @@ impl Held {
 /// One frame's pictures, one per video kind: `(width, height, rgb)`.
 type Pictures = Vec<(usize, usize, Vec<u8>)>;
 
-/// The picture of video `kind` of a frame, as interleaved RGB.
-pub fn picture_of(
-    kind: OutputKind,
-    f: &Frame<'_>,
-    opts: &PictureOptions,
-) -> Result<(usize, usize, Vec<u8>)> {
-    Ok(match kind {
-        OutputKind::ColorVideo => {
-            let c = picture::color_picture(f, opts);
-            (c.width, c.height, c.data)
-        }
-        OutputKind::GroundVideo => {
-            let rgb = f
-                .ground_prob
-                .iter()
-                .flat_map(|&p| [if p > 0.5 { 255 } else { 0 }; 3])
-                .collect();
-            (f.width, f.height, rgb)
-        }
-        OutputKind::PanelVideo => {
-            let c = render::panel::render(f, opts);
-            (c.width, c.height, c.data)
-        }
-        other => bail!("internal: {other:?} is not a video output"),
-    })
-}
-
-/// The fixed scale of a sequence from its first frames: the nearest and the farthest depth
-/// of their own (monodepth2) scales, `None` when no frame has a valid pixel.
-pub fn scale_of<'a>(frames: impl IntoIterator<Item = Frame<'a>>) -> Option<DepthRange> {
-    let own = PictureOptions::default();
-    let (mut near, mut far) = (f32::INFINITY, 0.0f32);
-    for f in frames {
-        let s = picture::depth_scale(&f, &own);
-        let Some(bf) = s.bf else { continue };
-        let (n, d) = (bf / s.vmax, bf / s.vmin);
-        if n.is_finite() && n > 0.0 && d.is_finite() && d > 0.0 {
-            near = near.min(n);
-            far = far.max(d);
-        }
-    }
-    if !near.is_finite() {
-        return None;
-    }
-    // A frame of one disparity: a scale of some width, as `--depth-range` needs.
-    let far = if far > near { far } else { near * 1.01 };
-    Some(DepthRange {
-        min_m: near,
-        max_m: far,
-    })
-}
-
 /// The state of one sequence's videos.
 struct SeqState {
     seq: Arc<Sequence>,
@@ -165,6 +114,31 @@ struct SeqState {
     failed: Option<String>,
     /// The videos, once moved into place.
     written: Vec<PathBuf>,
+}
+
+impl SeqState {
+    /// A sequence with nothing encoded yet (`scale`: the fixed one of `--depth-range`).
+    fn new(
+        seq: Arc<Sequence>,
+        expected: Vec<u64>,
+        fps: f64,
+        closed: bool,
+        scale: Option<Option<DepthRange>>,
+    ) -> Self {
+        SeqState {
+            seq,
+            expected,
+            fps,
+            closed,
+            at: 0,
+            scale,
+            held: BTreeMap::new(),
+            ready: BTreeMap::new(),
+            encoders: Vec::new(),
+            failed: None,
+            written: Vec::new(),
+        }
+    }
 }
 
 /// What became of one sequence's videos.
@@ -201,26 +175,15 @@ impl SequenceWriters {
         sequences: Vec<(Arc<Sequence>, Vec<u64>)>,
         batch: usize,
     ) -> Self {
+        let scale = settings.pictures.depth_range.map(Some);
         let seqs = sequences
             .into_iter()
             .map(|(seq, mut expected)| {
                 expected.sort_unstable();
                 expected.dedup();
-                let scale = settings.pictures.depth_range.map(Some);
-                let st = SeqState {
-                    seq: seq.clone(),
-                    expected,
-                    fps: seq.fps,
-                    closed: true,
-                    at: 0,
-                    scale,
-                    held: BTreeMap::new(),
-                    ready: BTreeMap::new(),
-                    encoders: Vec::new(),
-                    failed: None,
-                    written: Vec::new(),
-                };
-                (seq.rel_stem.clone(), Mutex::new(st))
+                let fps = seq.fps;
+                let st = SeqState::new(seq, expected, fps, true, scale);
+                (st.seq.rel_stem.clone(), Mutex::new(st))
             })
             .collect();
         SequenceWriters {
@@ -235,21 +198,10 @@ impl SequenceWriters {
     /// ([`SequenceWriters::close`]), each with its videos' frame rate (the source's, over
     /// `--every`: a clip plays as long as its source).
     pub fn with_open(mut self, open: Vec<(Arc<Sequence>, f64)>) -> Self {
+        let scale = self.settings.pictures.depth_range.map(Some);
         for (seq, fps) in open {
-            let st = SeqState {
-                seq: seq.clone(),
-                expected: Vec::new(),
-                fps,
-                closed: false,
-                at: 0,
-                scale: self.settings.pictures.depth_range.map(Some),
-                held: BTreeMap::new(),
-                ready: BTreeMap::new(),
-                encoders: Vec::new(),
-                failed: None,
-                written: Vec::new(),
-            };
-            self.seqs.insert(seq.rel_stem.clone(), Mutex::new(st));
+            let st = SeqState::new(seq, Vec::new(), fps, false, scale);
+            self.seqs.insert(st.seq.rel_stem.clone(), Mutex::new(st));
         }
         self
     }
@@ -543,203 +495,5 @@ impl SeqOutcome {
 }
 
 #[cfg(test)]
-mod tests {
-    use super::super::encode::{find_ffmpeg, Encoder};
-    use super::*;
-
-    const W: usize = 16;
-    const H: usize = 16;
-
-    /// Lossless RGB video through the system's FFmpeg, or `None` (the test is skipped).
-    fn tool() -> Option<VideoTool> {
-        match find_ffmpeg("test") {
-            Ok(ffmpeg) => Some(VideoTool {
-                ffmpeg,
-                encoder: Encoder::H264RgbLossless,
-            }),
-            Err(e) => {
-                eprintln!("skipped: {e:#}");
-                None
-            }
-        }
-    }
-
-    fn decode(tool: &VideoTool, path: &Path) -> Vec<Vec<u8>> {
-        let out = std::process::Command::new(&tool.ffmpeg)
-            .args(["-v", "error", "-i"])
-            .arg(path)
-            .args(["-f", "rawvideo", "-pix_fmt", "rgb24", "-"])
-            .output()
-            .unwrap();
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-        out.stdout.chunks(W * H * 3).map(<[u8]>::to_vec).collect()
-    }
-
-    /// Frame `i`'s maps: its first `i + 1` pixels are ground (so the video says which
-    /// frame came where), disparity `1 + i` everywhere (depth `10 / (1 + i)`).
-    fn maps(i: usize) -> (Vec<f32>, Vec<f32>, Vec<f32>) {
-        let ground = (0..W * H).map(|k| if k <= i { 1.0 } else { 0.0 }).collect();
-        let disp = vec![1.0 + i as f32; W * H];
-        let depth = disp.iter().map(|d| 10.0 / d).collect();
-        (depth, disp, ground)
-    }
-
-    fn frame<'a>(m: &'a (Vec<f32>, Vec<f32>, Vec<f32>)) -> Frame<'a> {
-        Frame {
-            width: W,
-            height: H,
-            depth: &m.0,
-            disp: &m.1,
-            ground_prob: &m.2,
-            confidence: &[],
-            rgb: &[],
-            intrinsics: [10.0, 10.0, 8.0, 8.0],
-        }
-    }
-
-    fn writers(
-        tool: &VideoTool,
-        dir: &Path,
-        n: u64,
-        range: Option<DepthRange>,
-    ) -> (SequenceWriters, Arc<Sequence>) {
-        let seq = Arc::new(Sequence {
-            rel_stem: PathBuf::from("seq"),
-            source: dir.join("frames"),
-            fps: 5.0,
-            frames: Some(n),
-        });
-        let settings = VideoSettings {
-            tool: tool.clone(),
-            kinds: vec![OutputKind::GroundVideo],
-            out_dir: dir.to_path_buf(),
-            pictures: PictureOptions {
-                legend: false,
-                depth_range: range,
-            },
-        };
-        let w = SequenceWriters::new(settings, vec![(seq.clone(), (0..n).collect())], 1);
-        (w, seq)
-    }
-
-    fn sf(seq: &Arc<Sequence>, index: u64) -> SeqFrame {
-        SeqFrame {
-            seq: seq.clone(),
-            index,
-            time_s: index as f64 / seq.fps,
-        }
-    }
-
-    #[test]
-    fn frames_done_out_of_order_are_encoded_in_order() {
-        let Some(tool) = tool() else { return };
-        let order = [2usize, 0, 4, 1, 3, 6, 5, 9, 7, 8, 11, 10];
-        // With --depth-range (drawn at once) and without (held until the scale is set).
-        for range in [
-            Some(DepthRange {
-                min_m: 1.0,
-                max_m: 20.0,
-            }),
-            None,
-        ] {
-            let d = tempfile::tempdir().unwrap();
-            let (w, seq) = writers(&tool, d.path(), order.len() as u64, range);
-            for &i in &order {
-                let m = maps(i);
-                w.frame_done(&sf(&seq, i as u64), Path::new("x.png"), &frame(&m));
-            }
-            let out = w.finish();
-            assert_eq!(out.len(), 1);
-            let files = out[0].result.clone().unwrap();
-            assert_eq!(files, vec![d.path().join("seq_ground.mp4")]);
-            assert_eq!(out[0].frames, order.len() as u64);
-            let frames = decode(&tool, &files[0]);
-            assert_eq!(frames.len(), order.len());
-            for (i, f) in frames.iter().enumerate() {
-                let white = f.chunks(3).filter(|p| p == &[255, 255, 255]).count();
-                assert_eq!(white, i + 1, "video frame {i}");
-            }
-            // Without --depth-range the scale is that of the first 8 frames: the nearest
-            // depth 10/8 m (frame 7), the farthest 10 m (frame 0).
-            if range.is_none() {
-                let r = out[0].depth_range.unwrap();
-                assert!((r.min_m - 1.25).abs() < 1e-5 && (r.max_m - 10.0).abs() < 1e-5);
-            }
-            let names: Vec<_> = std::fs::read_dir(d.path()).unwrap().collect();
-            assert_eq!(names.len(), 1, "only the video is left");
-        }
-    }
-
-    #[test]
-    fn a_failed_frame_fails_the_video_and_nothing_waits_for_it() {
-        let Some(tool) = tool() else { return };
-        let d = tempfile::tempdir().unwrap();
-        let range = Some(DepthRange {
-            min_m: 1.0,
-            max_m: 20.0,
-        });
-        let (w, seq) = writers(&tool, d.path(), 6, range);
-        for i in [0, 1, 3] {
-            let m = maps(i);
-            w.frame_done(&sf(&seq, i as u64), Path::new("x.png"), &frame(&m));
-        }
-        w.frame_failed(&sf(&seq, 2), Path::new("frames/2.png"));
-        for i in [4, 5] {
-            let m = maps(i);
-            w.frame_done(&sf(&seq, i as u64), Path::new("x.png"), &frame(&m));
-        }
-        let out = w.finish();
-        let e = out[0].result.clone().unwrap_err();
-        assert!(e.contains("frame 2 (frames/2.png) failed"), "{e}");
-        assert_eq!(
-            std::fs::read_dir(d.path()).unwrap().count(),
-            0,
-            "no video, no temporary"
-        );
-        // A sequence whose last frames never came fails when the run ends.
-        let (w, seq) = writers(&tool, d.path(), 3, range);
-        let m = maps(0);
-        w.frame_done(&sf(&seq, 0), Path::new("x.png"), &frame(&m));
-        let e = w.finish()[0].result.clone().unwrap_err();
-        assert!(e.contains("only 1 of its 3 frames"), "{e}");
-        assert_eq!(std::fs::read_dir(d.path()).unwrap().count(), 0);
-    }
-
-    #[test]
-    fn the_reorder_buffer_is_bounded() {
-        let Some(tool) = tool() else { return };
-        let d = tempfile::tempdir().unwrap();
-        let range = Some(DepthRange {
-            min_m: 1.0,
-            max_m: 20.0,
-        });
-        let n = 40u64;
-        let (w, seq) = writers(&tool, d.path(), n, range);
-        assert_eq!(w.max_pending(), SCALE_FRAMES + 4);
-        // Frame 0 never comes: the frames after it may not pile up.
-        for i in 1..n as usize {
-            let m = maps(i % 200);
-            w.frame_done(&sf(&seq, i as u64), Path::new("x.png"), &frame(&m));
-        }
-        let e = w.finish()[0].result.clone().unwrap_err();
-        assert!(e.contains("the reorder bound"), "{e}");
-    }
-
-    #[test]
-    fn the_scale_spans_the_first_frames() {
-        let (a, b) = (maps(0), maps(3));
-        let r = scale_of([frame(&a), frame(&b)]).unwrap();
-        assert_eq!((r.min_m, r.max_m), (2.5, 10.0));
-        let none = (vec![0.0; 4], vec![0.0; 4], vec![]);
-        let f = Frame {
-            width: 2,
-            height: 2,
-            ..frame(&none)
-        };
-        assert_eq!(scale_of([f]), None);
-    }
-}
+#[path = "sequence_writer_tests.rs"]
+mod tests;
