@@ -10,6 +10,8 @@ pub mod job;
 pub mod outputs;
 pub mod plan;
 pub mod provenance;
+mod report;
+mod run_record;
 pub mod settings;
 pub mod stems;
 
@@ -20,14 +22,12 @@ use anyhow::{bail, Context, Result};
 use planedepth::{Camera, ModelInfo, Predictor, RuntimeOptions, StreamOptions};
 
 use crate::cli::infer::{CameraChoice, InferArgs};
-use crate::sequence::Sequence;
 use crate::video::encode::VideoTool;
 use crate::video::sequence_writer::{SeqOutcome, SequenceWriters, VideoSettings};
 use outputs::OutputKind;
 use provenance::Record;
-
-/// The sequences whose videos a run writes, with their frames' indices.
-type Videos = [(std::sync::Arc<Sequence>, Vec<u64>)];
+use report::{report, write_timings, Report};
+use run_record::{finish_record, run_outputs, start_record};
 
 fn parse_calib(path: &Path) -> Result<Camera> {
     let bytes = planedepth_io::regular::read(path, planedepth_io::regular::MAX_TEXT_BYTES)
@@ -237,78 +237,6 @@ fn stream(
     })
 }
 
-/// What the run did, for its closing report.
-struct Report<'a> {
-    summary: &'a Summary,
-    skipped: usize,
-    secs: f64,
-    threads: usize,
-    batch: usize,
-    device: planedepth::Device,
-    model_path: &'a Path,
-    variant: &'a str,
-    outputs: &'a [OutputKind],
-    video: Option<&'a VideoTool>,
-}
-
-/// `--timings FILE`: the pipeline's per-stage times as JSON.
-fn write_timings(path: &Path, r: &Report<'_>) -> Result<()> {
-    let mut json = r
-        .summary
-        .times
-        .to_json(r.summary.done, r.summary.wall_s, r.batch, r.threads);
-    json["device"] = serde_json::json!(r.device.to_string());
-    json["model"] = serde_json::json!(r.model_path.display().to_string());
-    json["variant"] = serde_json::json!(r.variant);
-    let text = serde_json::to_string_pretty(&json)? + "\n";
-    crate::atomic::write_atomic(path, text.as_bytes())
-        .with_context(|| format!("cannot write --timings {}", path.display()))
-}
-
-/// The summary line on stderr, and the `--json` document on stdout.
-fn report(args: &InferArgs, r: &Report<'_>) -> Result<()> {
-    let summary = r.summary;
-    let rate = summary.done as f64 / summary.wall_s.max(1e-9);
-    let hint = if r.skipped == 0 {
-        ""
-    } else {
-        " (outputs exist; --overwrite to redo)"
-    };
-    crate::errln!(
-        "done {}, skipped {}{hint}, failed {} in {:.1} s: {rate:.2} images/s \
-         (network {:.1}% of the pipeline time)",
-        summary.done,
-        r.skipped,
-        summary.failed.len(),
-        r.secs,
-        100.0 * summary.net_s / summary.wall_s.max(1e-9)
-    );
-    crate::errln!("outputs under {}", args.out.display());
-    if args.json {
-        let names: Vec<String> = r
-            .outputs
-            .iter()
-            .filter_map(clap::ValueEnum::to_possible_value)
-            .map(|v| v.get_name().to_string())
-            .collect();
-        let doc = serde_json::json!({
-            "done": summary.done,
-            "skipped": r.skipped,
-            "failed": summary.failed.len(),
-            "seconds": r.secs,
-            "images_per_s": rate,
-            "out": args.out.display().to_string(),
-            "model": r.model_path.display().to_string(),
-            "device": r.device.to_string(),
-            "outputs": names,
-            "video_encoder": r.video.map(|t| t.encoder.name()),
-            "videos": summary.videos.iter().map(|o| o.json(r.video)).collect::<Vec<_>>(),
-        });
-        crate::stdout::print(format!("{}\n", serde_json::to_string_pretty(&doc)?))?;
-    }
-    Ok(())
-}
-
 /// The files the run reads besides its images: the model, `--calib`, `--input-list`.
 fn side_inputs<'a>(args: &'a InferArgs, model: &'a Path) -> Vec<&'a Path> {
     let mut v = vec![model];
@@ -352,104 +280,6 @@ fn missing_dirs(dir: &Path) -> Vec<std::path::PathBuf> {
         .take_while(|d| !d.as_os_str().is_empty() && std::fs::symlink_metadata(d).is_err())
         .map(Path::to_path_buf)
         .collect()
-}
-
-/// Every output path the run writes, with its kind and the stem (a frame's or a
-/// sequence's) whose completion makes it: per-frame kinds for each input of `todo`,
-/// video kinds for each sequence of `videos`.
-fn run_outputs<'a>(
-    out: &'a Path,
-    todo: &'a [inputs::InputItem],
-    videos: &'a Videos,
-    kinds: &'a [OutputKind],
-) -> impl Iterator<Item = (OutputKind, std::path::PathBuf, &'a Path, bool)> + 'a {
-    let frames = todo.iter().flat_map(move |it| {
-        kinds.iter().filter(|k| !k.is_video()).map(move |&k| {
-            let p = outputs::output_path(out, &it.rel_stem, k);
-            (k, p, it.rel_stem.as_path(), false)
-        })
-    });
-    let seqs = videos.iter().flat_map(move |(seq, _)| {
-        kinds.iter().filter(|k| k.is_video()).map(move |&k| {
-            let p = outputs::output_path(out, &seq.rel_stem, k);
-            (k, p, seq.rel_stem.as_path(), true)
-        })
-    });
-    frames.chain(seqs)
-}
-
-/// Marks the outputs of `todo` and `videos` as being written (pending) in the record of
-/// `out`, under the directory lock. Returns the record as it was, for [`finish_record`].
-fn start_record(
-    out: &Path,
-    todo: &[inputs::InputItem],
-    videos: &Videos,
-    kinds: &[OutputKind],
-) -> Result<Record> {
-    std::fs::create_dir_all(out)
-        .with_context(|| format!("cannot create output directory {}", out.display()))?;
-    let _lock = provenance::lock(out)?;
-    let before = Record::load(out)?;
-    let mut rec = before.clone();
-    for (_, path, _, _) in run_outputs(out, todo, videos, kinds) {
-        rec.files.insert(provenance::key_of(out, &path), None);
-    }
-    rec.store(out)?;
-    Ok(before)
-}
-
-/// Records what the stream wrote (also after a failure): the outputs of the inputs in
-/// `written` (and the videos of the sequences in `written_videos`) get their kind's set;
-/// an output not written gets back what the record said before the run (its file was not
-/// replaced), or leaves the record when it is gone. The record is removed when it covers
-/// no file.
-fn finish_record(
-    out: &Path,
-    (todo, videos): (&[inputs::InputItem], &Videos),
-    (written, written_videos): (&[std::path::PathBuf], &[std::path::PathBuf]),
-    sets: &provenance::Sets,
-    before: &Record,
-) -> Result<()> {
-    let _lock = provenance::lock(out)?;
-    let mut rec = Record::load(out)?;
-    let written: std::collections::HashSet<&Path> = written.iter().map(|p| p.as_path()).collect();
-    let written_videos: std::collections::HashSet<&Path> =
-        written_videos.iter().map(|p| p.as_path()).collect();
-    let kinds: Vec<OutputKind> = sets.keys().copied().collect();
-    for (k, path, stem, video) in run_outputs(out, todo, videos, &kinds) {
-        let Some(set) = sets.get(&k) else { continue };
-        {
-            let key = provenance::key_of(out, &path);
-            let exists = std::fs::symlink_metadata(&path).is_ok();
-            let done = if video {
-                written_videos.contains(stem)
-            } else {
-                written.contains(stem)
-            };
-            if done {
-                rec.sets.insert(set.id.clone(), set.value.clone());
-                rec.files.insert(key, Some(set.id.clone()));
-            } else {
-                match before.files.get(&key) {
-                    Some(old) if exists => {
-                        if let Some(id) = old {
-                            if let Some(v) = before.sets.get(id) {
-                                rec.sets.insert(id.clone(), v.clone());
-                            }
-                        }
-                        rec.files.insert(key, old.clone());
-                    }
-                    _ => {
-                        rec.files.remove(&key);
-                    }
-                }
-            }
-        }
-    }
-    // Entries of this tool's files that are gone (removed by hand) describe nothing.
-    rec.files
-        .retain(|k, id| id.is_none() || std::fs::symlink_metadata(out.join(k)).is_ok());
-    rec.store(out)
 }
 
 /// Runs the command.
