@@ -36,34 +36,16 @@ REPO = Path(__file__).resolve().parents[2]
 
 def parse(argv: list[str] | None) -> argparse.Namespace:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument(
-        "--work",
-        type=Path,
-        required=True,
-        help="work directory (world, runs, predictions)",
-    )
-    p.add_argument(
-        "--steps",
-        type=int,
-        default=1500,
-        help="optimiser steps per variant (the budget)",
-    )
+    p.add_argument("--work", type=Path, required=True, help="work directory (world, runs, predictions)")
+    p.add_argument("--steps", type=int, default=1500, help="optimiser steps per variant (the budget)")
     p.add_argument(
         "--budget-min",
         type=float,
         default=0.0,
         help="wall-clock training budget per variant in minutes (then --steps is the cap)",
     )
-    p.add_argument(
-        "--tables",
-        default="",
-        help="comma list of ablation tables: " + ",".join(TABLES),
-    )
-    p.add_argument(
-        "--variants",
-        default="",
-        help="comma list of variants (default: op, or the tables')",
-    )
+    p.add_argument("--tables", default="", help="comma list of ablation tables: " + ",".join(TABLES))
+    p.add_argument("--variants", default="", help="comma list of variants (default: op, or the tables')")
     p.add_argument("--drives", type=int, default=10)
     p.add_argument("--frames", type=int, default=60)
     p.add_argument("--test-drives", type=int, default=2)
@@ -89,29 +71,16 @@ def parse(argv: list[str] | None) -> argparse.Namespace:
         default=None,
         help="checkpoint whose encoder starts the init_* variants (default: WORK/runs/sup_sSTEPS/last.ckpt)",
     )
-    p.add_argument(
-        "--set",
-        nargs="*",
-        default=[],
-        help="extra key=value overrides for every variant",
-    )
+    p.add_argument("--set", nargs="*", default=[], help="extra key=value overrides for every variant")
     p.add_argument("--json", type=Path, default=REPO / "bench" / "out" / "learn.json")
     p.add_argument(
-        "--pictures",
-        type=Path,
-        default=None,
-        help="write image | depth | predicted ground | true ground panels here",
+        "--pictures", type=Path, default=None, help="write image | depth | predicted ground | true ground panels here"
     )
     return p.parse_args(argv)
 
 
 def run_variant(
-    a: argparse.Namespace,
-    name: str,
-    world: Path,
-    split: Path,
-    gts: dict[str, Path],
-    gt_ground: Path,
+    a: argparse.Namespace, name: str, world: Path, split: Path, gts: dict[str, Path], gt_ground: Path
 ) -> dict:
     over, what = VARIANTS[name]
     tag = f"{name}_s{a.steps}"
@@ -123,16 +92,7 @@ def run_variant(
     if any("{pretext}" in o for o in over):
         enc = pretext.write_pretext(a.pretext, a.work / "pretext" / f"{a.pretext.parent.name}_encoder.pt")
         over = [o.replace("{pretext}", str(enc)) for o in over]
-    t_train = steps.train(
-        world,
-        run,
-        a.steps,
-        BASE + over + a.set,
-        extra,
-        a.nice,
-        a.train_threads,
-        a.budget_min,
-    )
+    t_train = steps.train(world, run, a.steps, BASE + over + a.set, extra, a.nice, a.train_threads, a.budget_min)
     t_export = steps.export(run, onnx)
     t_infer, stems = steps.infer(world, split, onnx, a.work / "pred" / tag, a.threads)
     depth = steps.link_indexed(stems, "_depth.npy", a.work / "pred" / f"{tag}_depth")
@@ -145,11 +105,7 @@ def run_variant(
         "onnx": str(onnx),
         "onnx_mb": round(onnx.stat().st_size / 2**20, 2),
         "frames": len(stems),
-        "times_s": {
-            "train": round(t_train, 1),
-            "export": round(t_export, 1),
-            "infer": round(t_infer, 1),
-        },
+        "times_s": {"train": round(t_train, 1), "export": round(t_export, 1), "infer": round(t_infer, 1)},
         "mmp": steps.mmp(stems),
         "steps_reached": json.loads((run / "done.json").read_text()).get("steps", a.steps),
     }

@@ -36,46 +36,23 @@ VARIANTS: dict[str, tuple[list[str], str]] = {
     "no_npe": (["use_npe=false"], "no NPE"),
     "no_rc_no_npe": (["rectify_planes=false", "use_npe=false"], "neither R_C nor NPE"),
     # controls (docs/results.md "Controls"): not the method
-    "sup": (
-        ["supervision=depth"],
-        "supervised ceiling: L1 on log depth of the composed depth vs dense GT",
-    ),
+    "sup": (["supervision=depth"], "supervised ceiling: L1 on log depth of the composed depth vs dense GT"),
     "smooth0": (["lambda_smooth=0"], "no smoothness term (ground-recall control)"),
     # control 3: resolution and width at the same wall-clock. The plane range and the crop
     # coverage stay those of BASE: d in pixels at the network width (x 320/192, x 640/192), and
     # the resize scale that keeps the crop at f_s = 0.34-0.68 of the frame width.
     "res320": (
-        [
-            "width=320",
-            "height=96",
-            "d_min=1.0",
-            "d_max=150",
-            "scale_min=0.7333",
-            "scale_max=1.4667",
-        ],
+        ["width=320", "height=96", "d_min=1.0", "d_max=150", "scale_min=0.7333", "scale_max=1.4667"],
         "320x96 network input",
     ),
     "res640": (
-        [
-            "width=640",
-            "height=192",
-            "d_min=2.0",
-            "d_max=300",
-            "scale_min=1.4667",
-            "scale_max=2.9333",
-        ],
+        ["width=640", "height=192", "d_min=2.0", "d_max=300", "scale_min=1.4667", "scale_max=2.9333"],
         "640x192 network input",
     ),
-    "wide": (
-        ["dec_channels=32,64,128,256,512"],
-        "wider tiny: decoder channels x2 (ResNet-18 kept)",
-    ),
+    "wide": (["dec_channels=32,64,128,256,512"], "wider tiny: decoder channels x2 (ResNet-18 kept)"),
     # control 4: the encoder starts from the supervised ceiling's (a pretext on the world's
     # dense GT, run.py --pretext), decoder and heads random
-    "init_sup": (
-        ["pretrained={pretext}"],
-        "encoder initialised from the supervised ceiling's",
-    ),
+    "init_sup": (["pretrained={pretext}"], "encoder initialised from the supervised ceiling's"),
     # stage 3 on top of the main run's checkpoint (the teacher, run.py --teacher); the stage-3
     # preset's LR (the tiny LR / 5) restored over BASE's, 192x64 kept (BASE overrides the preset)
     "sd_pp": (["lr=4e-5"], "stage 3, label d_pp (plain post-processing)"),
