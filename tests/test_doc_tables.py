@@ -55,9 +55,10 @@ def test_check_fails_on_an_edited_table(tmp_path: Path):
 
 def test_bundled_rows_are_the_metrics_file():
     metrics = json.loads((REPO / "models" / "planedepth-tiny-synth.metrics.json").read_text())["benchmark"]
-    table = json.loads((REPO / "bench" / "out" / "doc_learn.json").read_text())["tables"]["learn-main"]
+    table = json.loads((REPO / "bench" / "out" / "doc_learn.json").read_text())["tables"]["learn-results"]
     bundled = [r for r in table["rows"] if "bundled" in str(r.get("run", ""))]
-    assert {r["gt"] for r in bundled} == {"velodyne", "dense"}
+    assert len(bundled) == 1, [r.get("run") for r in table["rows"]]
+    row = bundled[0]
     keys = {
         "abs_rel": "abs_rel",
         "sq_rel": "sq_rel",
@@ -69,8 +70,7 @@ def test_bundled_rows_are_the_metrics_file():
         "precision": "ground_precision",
         "recall": "ground_recall",
     }
-    for row in bundled:
-        rec = metrics[row["gt"]]
-        for col, key in keys.items():
-            assert round(rec[key], 3) == row[col], (row["gt"], col, rec[key], row[col])
-        assert round(metrics["mmp"], 3) == row["mmp"]
+    for col, key in keys.items():
+        assert round(metrics["velodyne"][key], 3) == row[col], (col, metrics["velodyne"][key], row[col])
+    assert round(metrics["dense"]["abs_rel"], 3) == row["abs_rel_dense"]
+    assert round(metrics["mmp"], 3) == row["mmp"]
