@@ -305,8 +305,10 @@ def test_bad_inputs_fail_in_one_line_without_output(planedepth_bin: Path, world:
 
 
 def test_compare_separates_a_depth_scaling_from_noise(planedepth_bin: Path, world: Path, tmp_path: Path) -> None:
-    """A model vs the same model with depth x1.1: the paired bootstrap interval of the change of
-    abs_rel excludes 0; two identical runs give [0, 0] for abs_rel and a1."""
+    """A model vs the same model with depth x2: the paired bootstrap interval of the change of
+    abs_rel excludes 0; two identical runs give [0, 0] for abs_rel and a1. (x2, not a small
+    factor: a small scaling brings a model that sees some frames too near closer on those, so
+    whether it is worse everywhere would depend on the bundled model's bias.)"""
     split, _ = split_of(world)
     saved = tmp_path / "saved"
     a_js, a_csv = tmp_path / "a.json", tmp_path / "a.csv"
@@ -335,7 +337,7 @@ def test_compare_separates_a_depth_scaling_from_noise(planedepth_bin: Path, worl
     scaled = tmp_path / "scaled"
     scaled.mkdir()
     for p in saved.glob("*.npy"):
-        np.save(scaled / p.name, np.load(p) * np.float32(1.1))
+        np.save(scaled / p.name, np.load(p) * np.float32(2.0))
     b_js, b_csv = tmp_path / "b.json", tmp_path / "b.csv"
     run([planedepth_bin, "eval", "--gt", gt, "--pred", scaled, "--json", b_js, "--per-image", b_csv])
     md = tmp_path / "cmp.md"
