@@ -25,8 +25,12 @@ def test_every_variant_is_a_valid_tiny_config(name: str, tmp_path: Path) -> None
     # ... and so is the crop's share of the 640-wide frame, f_s = width / (640 * scale).
     assert cfg.width / (640 * cfg.scale_max) == pytest.approx(192 / (640 * 0.88), rel=1e-3)
     assert cfg.width / (640 * cfg.scale_min) == pytest.approx(192 / (640 * 0.44), rel=1e-3)
-    for table in TABLES.values():
-        assert all(v in VARIANTS for v in table)
+
+
+def test_every_table_names_known_variants() -> None:
+    assert TABLES["resolution"] == ["op", "res320", "res640", "wide"]
+    assert TABLES["init"] == ["op", "init_sup", "sup"]
+    assert all(v in VARIANTS for table in TABLES.values() for v in table)
 
 
 def test_the_pretext_encoder_is_what_the_new_model_starts_from(tmp_path: Path) -> None:
