@@ -14,6 +14,7 @@ import json
 import logging
 import sys
 import time
+from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -242,16 +243,42 @@ def restore(
     opt: torch.optim.Optimizer,
     sched: Any,
     rank: int,
+    cfg: Config | None = None,
 ) -> Progress:
-    """Loads a `last.ckpt` into the run's objects and RNGs; returns where it stopped."""
+    """Loads a `last.ckpt` into the run's objects and RNGs; returns where it stopped. With `cfg`,
+    a step schedule changed on resume (`milestones=`, `lr_gamma=`) replaces the saved one."""
     model.load_state_dict(state["model"])
     if pose_net is not None:
         pose_net.load_state_dict(state["pose_net"])
     opt.load_state_dict(state["optimizer"])
     sched.load_state_dict(state["scheduler"])
+    if cfg is not None:
+        reschedule(opt, sched, cfg, int(state["epoch"]))
     rngs = state["rng"]
     set_rng_state(rngs[rank] if isinstance(rngs, list) and rank < len(rngs) else rngs)
     return Progress(int(state["step"]), int(state["epoch"]), float(state.get("best", float("inf"))))
+
+
+def reschedule(opt: torch.optim.Optimizer, sched: Any, cfg: Config, epoch: int) -> None:
+    """Puts the config's step schedule on a restored MultiStepLR when it differs from the saved
+    one (a resume with new `milestones=`/`lr_gamma=`): later milestones fire as configured, and
+    the LR becomes what the new schedule gives at `epoch` (base LR x gamma^(milestones passed)).
+    An unchanged schedule is left alone, so an exact resume stays exact."""
+    milestones = Counter(int(m) for m in cfg.milestones)
+    if milestones == sched.milestones and cfg.lr_gamma == sched.gamma:
+        return
+    log.warning(
+        "resume with a new LR schedule: milestones %s, gamma %s (was %s, %s)",
+        sorted(milestones.elements()),
+        cfg.lr_gamma,
+        sorted(sched.milestones.elements()),
+        sched.gamma,
+    )
+    sched.milestones, sched.gamma = milestones, cfg.lr_gamma
+    passed = sum(n for m, n in milestones.items() if m <= epoch)
+    for group, base in zip(opt.param_groups, sched.base_lrs, strict=True):
+        group["lr"] = base * cfg.lr_gamma**passed
+    sched._last_lr = [g["lr"] for g in opt.param_groups]
 
 
 @dataclass
@@ -309,7 +336,7 @@ class Run:
         opt, sched = setup_optim(model if pose_net is None else torch.nn.ModuleList([model, pose_net]), cfg)
         progress = Progress()
         if state is not None:
-            progress = restore(state, model, pose_net, opt, sched, env.rank)
+            progress = restore(state, model, pose_net, opt, sched, env.rank, cfg)
         elif cfg.init_from:
             init_weights_from(model, opt, cfg, cfg.init_from)
         elif cfg.stage > 1:
