@@ -122,9 +122,10 @@ class _Runner:
         from planedepth_train.data import StepBatchSampler, StereoDataset
         from planedepth_train.distill import freeze
         from planedepth_train.models import build_model
+        from planedepth_train.schedule import setup_optim
         from planedepth_train.speed import Spans
         from planedepth_train.stereo_ops import build_stereo_ops
-        from planedepth_train.trainer import build_loader, set_threads, setup_optim
+        from planedepth_train.trainer import build_loader, set_threads
 
         preset, over = RECIPES[spec["recipe"]]
         cfg = Config.preset(preset).override(over + PATHS[path] + [f"threads={spec['threads']}"])

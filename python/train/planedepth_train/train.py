@@ -10,7 +10,7 @@ best.ckpt (best validation Abs Rel), log.csv and curves.png. A RUN_DIR that alre
 run is refused unless `--resume` (continue it exactly) or `--force` (start over, replacing it).
 
 This module is the command line only and imports no torch (so `--help` answers at once); the
-run itself is `trainer.py` (`one_step`, `validate`, `setup_optim`, ...).
+run itself is `trainer.py` (`one_step`, `validate`, ...), the optimiser `schedule.py`.
 """
 
 from __future__ import annotations

@@ -14,7 +14,6 @@ import json
 import logging
 import sys
 import time
-from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -47,6 +46,7 @@ from .models.pose import build_pose_net
 from .mono import mono_objective, scale_report
 from .plots import plot_curves
 from .predict import predict
+from .schedule import reschedule, setup_optim
 from .sequence_data import SequenceDataset, append_mirrored_sequence
 from .speed import auto_threads, prepare_model, span
 from .stereo_ops import StereoOps, build_stereo_ops
@@ -126,15 +126,6 @@ def validate(model: torch.nn.Module, cfg: Config, root: Path, split: Path, devic
             scores.append(abs_rel(gt, pred.depth))
     net.train(was_training)
     return mean_score(scores)
-
-
-def setup_optim(model: torch.nn.Module, cfg: Config) -> tuple[torch.optim.Optimizer, Any]:
-    """Adam (official betas) and the step schedule. The fused Adam kernel (one pass over all
-    parameters; 6x faster than the per-tensor loop on CPU) unless `kernel=reference`."""
-    fused = cfg.kernel == "fused" and all(p.dtype in (torch.float32, torch.float64) for p in model.parameters())
-    opt = torch.optim.Adam(model.parameters(), lr=cfg.lr, betas=(cfg.beta1, cfg.beta2), fused=fused or None)
-    sched = torch.optim.lr_scheduler.MultiStepLR(opt, milestones=[int(m) for m in cfg.milestones], gamma=cfg.lr_gamma)
-    return opt, sched
 
 
 def build_loader(dataset: torch.utils.data.Dataset, sampler: StepBatchSampler, cfg: Config) -> DataLoader:
@@ -257,28 +248,6 @@ def restore(
     rngs = state["rng"]
     set_rng_state(rngs[rank] if isinstance(rngs, list) and rank < len(rngs) else rngs)
     return Progress(int(state["step"]), int(state["epoch"]), float(state.get("best", float("inf"))))
-
-
-def reschedule(opt: torch.optim.Optimizer, sched: Any, cfg: Config, epoch: int) -> None:
-    """Puts the config's step schedule on a restored MultiStepLR when it differs from the saved
-    one (a resume with new `milestones=`/`lr_gamma=`): later milestones fire as configured, and
-    the LR becomes what the new schedule gives at `epoch` (base LR x gamma^(milestones passed)).
-    An unchanged schedule is left alone, so an exact resume stays exact."""
-    milestones = Counter(int(m) for m in cfg.milestones)
-    if milestones == sched.milestones and cfg.lr_gamma == sched.gamma:
-        return
-    log.warning(
-        "resume with a new LR schedule: milestones %s, gamma %s (was %s, %s)",
-        sorted(milestones.elements()),
-        cfg.lr_gamma,
-        sorted(sched.milestones.elements()),
-        sched.gamma,
-    )
-    sched.milestones, sched.gamma = milestones, cfg.lr_gamma
-    passed = sum(n for m, n in milestones.items() if m <= epoch)
-    for group, base in zip(opt.param_groups, sched.base_lrs, strict=True):
-        group["lr"] = base * cfg.lr_gamma**passed
-    sched._last_lr = [g["lr"] for g in opt.param_groups]
 
 
 @dataclass

@@ -7,7 +7,7 @@ import dataclasses
 import torch
 
 from planedepth_train.config import Config
-from planedepth_train.trainer import reschedule, setup_optim
+from planedepth_train.schedule import reschedule, setup_optim
 
 
 def saved_after(epochs: int, cfg: Config) -> tuple[dict, dict]:

@@ -1,4 +1,4 @@
-"""Speed switches (speed.py, train.setup_optim): each keeps the numbers, or a stated tolerance."""
+"""Speed switches (speed.py, schedule.setup_optim): each keeps the numbers, or a stated tolerance."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ from planedepth_train.config import Config
 from planedepth_train.losses import stereo_objective
 from planedepth_train.models import build_model
 from planedepth_train.rectify import crop_grid, full_grid
-from planedepth_train.trainer import setup_optim
+from planedepth_train.schedule import setup_optim
 
 
 def _cfg(*over: str) -> Config:
