@@ -234,17 +234,16 @@ def restore(
     opt: torch.optim.Optimizer,
     sched: Any,
     rank: int,
-    cfg: Config | None = None,
+    cfg: Config,
 ) -> Progress:
-    """Loads a `last.ckpt` into the run's objects and RNGs; returns where it stopped. With `cfg`,
-    a step schedule changed on resume (`milestones=`, `lr_gamma=`) replaces the saved one."""
+    """Loads a `last.ckpt` into the run's objects and RNGs; returns where it stopped. A step
+    schedule changed on resume (`milestones=`, `lr_gamma=` in `cfg`) replaces the saved one."""
     model.load_state_dict(state["model"])
     if pose_net is not None:
         pose_net.load_state_dict(state["pose_net"])
     opt.load_state_dict(state["optimizer"])
     sched.load_state_dict(state["scheduler"])
-    if cfg is not None:
-        reschedule(opt, sched, cfg, int(state["epoch"]))
+    reschedule(opt, sched, cfg, int(state["epoch"]))
     rngs = state["rng"]
     set_rng_state(rngs[rank] if isinstance(rngs, list) and rank < len(rngs) else rngs)
     return Progress(int(state["step"]), int(state["epoch"]), float(state.get("best", float("inf"))))

@@ -3,11 +3,16 @@
 from __future__ import annotations
 
 import dataclasses
+from pathlib import Path
 
 import torch
 
 from planedepth_train.config import Config
+from planedepth_train.logging_utils import read_csv
 from planedepth_train.schedule import reschedule, setup_optim
+from planedepth_train.train import main
+from tests.reference.toy_stereo import write_toy_stereo
+from tests.test_resume import train_args
 
 
 def saved_after(epochs: int, cfg: Config) -> tuple[dict, dict]:
@@ -52,3 +57,17 @@ def test_an_unchanged_schedule_is_left_alone() -> None:
     opt, sched = restored(cfg, states)
     reschedule(opt, sched, cfg, 4)
     assert opt.param_groups[0]["lr"] == 1.2345e-4
+
+
+def test_train_resume_with_milestones_halves_the_lr_at_the_new_milestone(tmp_path: Path) -> None:
+    """End to end: 4 steps (1 epoch of 4 pairs) at a constant LR, then `--resume --steps 12
+    milestones=2`: epoch 2 (steps 5-8) keeps 2e-4, the LR halves when epoch 2 ends (steps 9-12)."""
+    split = write_toy_stereo(tmp_path / "data", n_frames=4, height=48, width=120, disparity=3)
+    run = tmp_path / "run"
+    torch.set_num_threads(1)
+    args = train_args(tmp_path / "data", split, run)
+    steps = args.index("--steps") + 1
+    assert main([*args[:steps], "4", *args[steps + 1 :], "lr=2e-4", "milestones="]) == 0
+    assert main([*args[:steps], "12", *args[steps + 1 :], "--resume", "milestones=2"]) == 0
+    lrs = [float(r["lr"]) for r in read_csv(run / "log.csv")]
+    assert lrs == [2e-4] * 8 + [1e-4] * 4
