@@ -12,7 +12,6 @@ from planedepth_train.logging_utils import read_csv
 from planedepth_train.schedule import reschedule, setup_optim
 from planedepth_train.train import main
 from tests.reference.toy_stereo import write_toy_stereo
-from tests.test_resume import train_args
 
 
 def saved_after(epochs: int, cfg: Config) -> tuple[dict, dict]:
@@ -65,9 +64,9 @@ def test_train_resume_with_milestones_halves_the_lr_at_the_new_milestone(tmp_pat
     split = write_toy_stereo(tmp_path / "data", n_frames=4, height=48, width=120, disparity=3)
     run = tmp_path / "run"
     torch.set_num_threads(1)
-    args = train_args(tmp_path / "data", split, run)
-    steps = args.index("--steps") + 1
-    assert main([*args[:steps], "4", *args[steps + 1 :], "lr=2e-4", "milestones="]) == 0
-    assert main([*args[:steps], "12", *args[steps + 1 :], "--resume", "milestones=2"]) == 0
+    base = ["--config", "tiny", "--data-root", str(tmp_path / "data"), "--train-split", str(split), "--out", str(run)]
+    small = ["width=128", "height=64", "batch_size=2", "log_every=1", "threads=1", "lr=2e-4", "milestones="]
+    assert main([*base, "--steps", "4", *small]) == 0
+    assert main([*base, "--steps", "12", "--resume", "milestones=2"]) == 0
     lrs = [float(r["lr"]) for r in read_csv(run / "log.csv")]
     assert lrs == [2e-4] * 8 + [1e-4] * 4
